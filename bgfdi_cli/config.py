@@ -1,0 +1,302 @@
+"""Vehicle configuration (``configs/robucar.toml``), loaded once into frozen dataclasses.
+
+The configuration holds the reference vehicle (DESIGN §2.1), the tire model, the default traction
+chain parameters, sensor specifications, default uncertainty bounds and the signal map (DESIGN §1).
+Validation is strict: unknown keys, missing keys and non-positive physical values are errors that
+name the key and the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.errors import ConfigError
+
+#: Parameters of one traction chain, in the order of Θ (DESIGN §5).
+CHAIN_KEYS: tuple[str, ...] = ("L", "R", "ke", "Je", "fe", "K", "Js", "fs")
+
+#: Canonical per-wheel signal stems; the canonical name is ``f"{stem}_{wheel}"``.
+WHEEL_SIGNALS: tuple[str, ...] = ("voltage", "current", "motor_angle", "wheel_angle")
+#: Canonical vehicle-level signals, all optional (``speed`` is needed for r3).
+VEHICLE_SIGNALS: tuple[str, ...] = ("speed", "yaw_rate", "x", "y", "heading")
+#: Every canonical signal except ``time``.
+CANONICAL_SIGNALS: tuple[str, ...] = tuple(
+    f"{s}_{w}" for s in WHEEL_SIGNALS for w in WHEELS
+) + VEHICLE_SIGNALS
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent / "data" / "robucar.toml"
+
+
+@dataclass(frozen=True)
+class ChainParams:
+    """Parameters of one wheel's traction chain (SI).
+
+    L [H], R [Ω], ke [V·s/rad = N·m/A], Je [kg·m²], fe [N·m·s/rad], K [N·m/rad],
+    Js [kg·m²], fs [N·m·s/rad].
+    """
+
+    L: float
+    R: float
+    ke: float
+    Je: float
+    fe: float
+    K: float
+    Js: float
+    fs: float
+
+    def as_array(self) -> np.ndarray:
+        """Θ = [L, R, ke, Je, fe, K, Js, fs], shape (8,)."""
+        return np.array([getattr(self, k) for k in CHAIN_KEYS], dtype=float)
+
+    @classmethod
+    def from_array(cls, theta: np.ndarray) -> ChainParams:
+        """Inverse of :meth:`as_array`."""
+        return cls(*(float(v) for v in np.asarray(theta, dtype=float).reshape(8)))
+
+    def replace(self, **changes: float) -> ChainParams:
+        """A copy with some parameters changed."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Vehicle-level parameters (SI): gear ratio, wheel radius, mass, geometry, resistances."""
+
+    N: float
+    rho: float
+    rho_min: float
+    mass: float
+    length: float
+    width: float
+    track: float
+    wheelbase: float
+    Iz: float
+    Crr: float
+    CdA: float
+    c_yaw: float
+    rho_air: float
+    g: float
+    supply_voltage: float
+    motor_power: float
+    max_speed: float
+
+    @property
+    def Fz(self) -> float:
+        """Static normal load per wheel, m·g/4 [N] (DESIGN §2)."""
+        return self.mass * self.g / 4.0
+
+
+@dataclass(frozen=True)
+class TireParams:
+    """Burckhardt tire–road friction coefficients and the slip-denominator floor ``v_eps`` [m/s]."""
+
+    c1: float
+    c2: float
+    c3: float
+    v_eps: float
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Sensor specification: rates [Hz], encoder resolution [counts/rev], noise 1σ, speed bound δv."""
+
+    rate: float
+    motor_counts_per_rev: int
+    wheel_counts_per_rev: int
+    current_sigma: float
+    voltage_sigma: float
+    speed_rate: float
+    speed_sigma: float
+    speed_uncertainty: float
+    yaw_rate_sigma: float
+
+
+@dataclass(frozen=True)
+class UncertaintyDefaults:
+    """Default relative structured bounds δ̄ (chain keys and ``Fx``), their floors, and w̄1..w̄3."""
+
+    delta: Mapping[str, float]
+    floor: Mapping[str, float]
+    unstructured: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ProcessingConfig:
+    """Loader and masking settings."""
+
+    gap_periods: float
+    min_speed: float
+    saturation_margin: float
+    mostly_missing: float
+    min_samples: int
+
+
+@dataclass(frozen=True)
+class SignalMap:
+    """Where each canonical signal comes from.
+
+    ``csv[name]`` is the CSV column; ``mcap[name]`` is ``(topic, field)``.
+    """
+
+    csv: Mapping[str, str]
+    mcap: Mapping[str, tuple[str, str]]
+
+    def mcap_topics(self) -> tuple[str, ...]:
+        """The distinct MCAP topics the map reads, sorted."""
+        return tuple(sorted({t for t, _ in self.mcap.values()}))
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """The whole vehicle configuration."""
+
+    name: str
+    path: str
+    vehicle: VehicleParams
+    tire: TireParams
+    chain: ChainParams
+    sensors: SensorSpec
+    uncertainty: UncertaintyDefaults
+    processing: ProcessingConfig
+    signals: SignalMap
+
+
+# ----------------------------------------------------------------------------------------------
+# loading and validation
+
+
+def _section(doc: Mapping[str, Any], key: str, path: str) -> Mapping[str, Any]:
+    if key not in doc:
+        raise ConfigError(f"missing section [{key}]", path)
+    sec = doc[key]
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"[{key}] must be a table", path)
+    return sec
+
+
+def _numbers(
+    sec: Mapping[str, Any],
+    keys: tuple[str, ...],
+    where: str,
+    path: str,
+    *,
+    positive: bool = True,
+    nonneg: tuple[str, ...] = (),
+) -> dict[str, float]:
+    unknown = sorted(set(sec) - set(keys))
+    if unknown:
+        raise ConfigError(f"unknown key {where}.{unknown[0]}", path)
+    out: dict[str, float] = {}
+    for k in keys:
+        if k not in sec:
+            raise ConfigError(f"missing key {where}.{k}", path)
+        v = sec[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ConfigError(f"{where}.{k} must be a finite number, got {v!r}", path)
+        if k in nonneg:
+            if v < 0:
+                raise ConfigError(f"{where}.{k} must be ≥ 0, got {v!r}", path)
+        elif positive and v <= 0:
+            raise ConfigError(f"{where}.{k} must be > 0, got {v!r}", path)
+        out[k] = float(v)
+    return out
+
+
+def _names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls))
+
+
+def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
+    allowed = {"csv", "mcap"}
+    unknown = sorted(set(sec) - allowed)
+    if unknown:
+        raise ConfigError(f"unknown key signals.{unknown[0]}", path)
+    csv_sec = _section(sec, "csv", path)
+    mcap_sec = _section(sec, "mcap", path)
+    csv: dict[str, str] = {}
+    for k, v in csv_sec.items():
+        if k != "time" and k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.csv.{k}", path)
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"signals.csv.{k} must be a column name", path)
+        csv[k] = v
+    csv.setdefault("time", "time")
+    mcap: dict[str, tuple[str, str]] = {}
+    for k, v in mcap_sec.items():
+        if k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
+        if not isinstance(v, Mapping) or set(v) != {"topic", "field"}:
+            raise ConfigError(f"signals.mcap.{k} must be {{ topic = ..., field = ... }}", path)
+        mcap[k] = (str(v["topic"]), str(v["field"]))
+    return SignalMap(csv=csv, mcap=mcap)
+
+
+def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfig:
+    """Validate a parsed TOML document and build a :class:`VehicleConfig`."""
+    top = {"name", "vehicle", "tire", "chain", "sensors", "uncertainty", "processing", "signals"}
+    unknown = sorted(set(doc) - top)
+    if unknown:
+        raise ConfigError(f"unknown key {unknown[0]}", path)
+    name = doc.get("name", Path(path).stem)
+    veh = VehicleParams(**_numbers(_section(doc, "vehicle", path), _names(VehicleParams), "vehicle", path))
+    if veh.rho_min > veh.rho:
+        raise ConfigError("vehicle.rho_min must not exceed vehicle.rho", path)
+    tire = TireParams(**_numbers(_section(doc, "tire", path), _names(TireParams), "tire", path))
+    chain = ChainParams(**_numbers(_section(doc, "chain", path), CHAIN_KEYS, "chain", path))
+    s = _numbers(_section(doc, "sensors", path), _names(SensorSpec), "sensors", path)
+    for k in ("motor_counts_per_rev", "wheel_counts_per_rev"):
+        if s[k] != int(s[k]):
+            raise ConfigError(f"sensors.{k} must be an integer", path)
+    sensors = SensorSpec(
+        **{k: (int(v) if k.endswith("counts_per_rev") else v) for k, v in s.items()}
+    )
+    unc = _section(doc, "uncertainty", path)
+    unknown = sorted(set(unc) - {"delta", "floor", "unstructured"})
+    if unknown:
+        raise ConfigError(f"unknown key uncertainty.{unknown[0]}", path)
+    delta = _numbers(_section(unc, "delta", path), (*CHAIN_KEYS, "Fx"), "uncertainty.delta", path,
+                     nonneg=(*CHAIN_KEYS, "Fx"))
+    floor = _numbers(_section(unc, "floor", path), CHAIN_KEYS, "uncertainty.floor", path,
+                     nonneg=CHAIN_KEYS)
+    w = _numbers(_section(unc, "unstructured", path), ("w1", "w2", "w3"),
+                 "uncertainty.unstructured", path, nonneg=("w1", "w2", "w3"))
+    proc = _numbers(_section(doc, "processing", path), _names(ProcessingConfig), "processing", path,
+                    nonneg=("saturation_margin", "min_speed"))
+    processing = ProcessingConfig(**{**proc, "min_samples": int(proc["min_samples"])})
+    signals = _signal_map(_section(doc, "signals", path), path)
+    return VehicleConfig(
+        name=str(name),
+        path=str(path),
+        vehicle=veh,
+        tire=tire,
+        chain=chain,
+        sensors=sensors,
+        uncertainty=UncertaintyDefaults(delta=delta, floor=floor,
+                                        unstructured=(w["w1"], w["w2"], w["w3"])),
+        processing=processing,
+        signals=signals,
+    )
+
+
+def load_config(path: str | Path | None = None) -> VehicleConfig:
+    """Load and validate a vehicle configuration; ``None`` loads the reference vehicle."""
+    p = Path(path) if path is not None else DEFAULT_CONFIG
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("no such file", p) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror}", p) from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML: {exc}", p) from None
+    return parse_config(doc, str(p))

@@ -1,0 +1,100 @@
+"""Result objects of a diagnosis. ``bgfdi_cli.report`` and the writers read only these."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bgfdi_cli.logs import Log
+from bgfdi_cli.params import ParameterSet
+
+
+@dataclass(frozen=True)
+class AlarmEpisode:
+    """One alarm episode of one residual on one wheel (a row of ``alarms.csv``).
+
+    start_s : time the alarm was raised, after persistence [s]
+    end_s   : time it cleared, after hold [s]; None while still active at the end of the log
+    onset_s : first sample of the excursion that led to the alarm [s]
+    peak_ratio : max |r|/a over the episode
+    candidates : fault names consistent with the alarm pattern on that wheel (DESIGN §4)
+    """
+
+    wheel: str
+    residual: str  # "r1" | "r2" | "r3"
+    start_s: float
+    end_s: float | None
+    onset_s: float
+    peak_ratio: float
+    candidates: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Unavailable:
+    """A residual that was not computed, and why (e.g. ``r3_fl``: no ``speed`` in the log)."""
+
+    residual: str  # e.g. "r3_fl"
+    reason: str
+
+
+@dataclass(frozen=True)
+class DiagnoseSettings:
+    """Options of one diagnosis."""
+
+    persistence_s: float = 0.2
+    hold_s: float = 1.0
+    differentiator: str = "gaussian"  # "gaussian" | "savgol" | "super-twisting"
+    filter_s: float | None = None  # differentiator time scale [s]; None: chosen from the rate
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Residuals, envelopes, alarms and isolation of one log.
+
+    Attributes
+    ----------
+    log : Log
+        The log diagnosed (time base, signals, provenance).
+    residuals : ndarray, shape (n, 3, 4)
+        r1, r2, r3 for wheels fl, fr, rl, rr [V, N·m, N·m]; NaN where unavailable.
+    thresholds : ndarray, shape (n, 3, 4)
+        Adaptive thresholds a1, a2, a3 (≥ 0), same units; NaN where unavailable.
+    masked : ndarray, shape (n, 3, 4), bool
+        Samples excluded from alarm logic (gaps, edges, standstill for r3, saturation).
+    mask_intervals : tuple of (residual_name, start_s, end_s, reason)
+        Masked intervals per residual, for reporting.
+    alarms : tuple of AlarmEpisode
+    unavailable : tuple of Unavailable
+    params : ParameterSet
+    settings : DiagnoseSettings
+    fsm : Any
+        The fault signature matrix used for isolation (``bgfdi_cli.isolation.FaultSignatureMatrix``).
+    ground_truth : Mapping or None
+        Ground-truth JSON of a simulated or injected log, when found beside it.
+    """
+
+    log: Log
+    residuals: np.ndarray
+    thresholds: np.ndarray
+    masked: np.ndarray
+    mask_intervals: tuple[tuple[str, float, float, str], ...]
+    alarms: tuple[AlarmEpisode, ...]
+    unavailable: tuple[Unavailable, ...]
+    params: ParameterSet
+    settings: DiagnoseSettings
+    fsm: Any
+    ground_truth: Mapping[str, Any] | None = None
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample time [s], shape (n,)."""
+        return self.log.time
+
+    @property
+    def verdict(self) -> str:
+        """``"fault"`` when any alarm was raised, else ``"healthy"``."""
+        return "fault" if self.alarms else "healthy"

@@ -1,0 +1,97 @@
+"""The loaded-log object: one time base, per-wheel arrays, vehicle signals, masks, provenance."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MaskedInterval:
+    """A time interval [start_s, end_s] in which samples are not to be trusted, and why."""
+
+    start_s: float
+    end_s: float
+    reason: str  # e.g. "gap", "nan current_rl", "standstill", "saturation voltage_fl"
+
+
+@dataclass(frozen=True)
+class SourceInfo:
+    """One source stream of a log (an MCAP topic, or the CSV table) as found by the loader."""
+
+    name: str  # MCAP topic, or "csv"
+    n_samples: int
+    rate_hz: float  # median sample rate
+    signals: tuple[str, ...]  # canonical signals it fed
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a log came from and what the loader did to it."""
+
+    path: str
+    sha256: str
+    format: str  # "csv", "csv.gz", "csv.zst", "mcap"
+    sources: tuple[SourceInfo, ...] = ()
+    notes: tuple[str, ...] = ()  # alignment and resampling done, in words
+    warnings: tuple[str, ...] = ()  # e.g. truncated MCAP: where it stops
+    metadata: Mapping[str, str] = field(default_factory=dict)  # MCAP metadata records, flattened
+
+
+@dataclass(frozen=True)
+class Log:
+    """A log on one time base.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n,)
+        Sample time [s], strictly increasing, relative to the log's first sample.
+    voltage, current, motor_angle, wheel_angle : ndarray, shape (n, 4)
+        Armature voltage [V], armature current [A], motor-shaft angle [rad], wheel angle [rad],
+        columns in wheel order fl, fr, rl, rr.
+    vehicle : Mapping[str, ndarray]
+        Vehicle-level signals present in the log, each shape (n,): ``speed`` [m/s],
+        ``yaw_rate`` [rad/s], ``x``, ``y`` [m], ``heading`` [rad].
+    valid : ndarray, shape (n,), bool
+        False inside masked intervals (gaps, NaN/inf runs).
+    masked : tuple of MaskedInterval
+        The masked intervals, for reporting.
+    provenance : Provenance
+    """
+
+    time: np.ndarray
+    voltage: np.ndarray
+    current: np.ndarray
+    motor_angle: np.ndarray
+    wheel_angle: np.ndarray
+    vehicle: Mapping[str, np.ndarray]
+    valid: np.ndarray
+    masked: tuple[MaskedInterval, ...]
+    provenance: Provenance
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.time.shape[0])
+
+    @property
+    def dt(self) -> float:
+        """Median sample period [s]."""
+        return float(np.median(np.diff(self.time)))
+
+    @property
+    def duration(self) -> float:
+        """Time span [s]."""
+        return float(self.time[-1] - self.time[0])
+
+    @property
+    def speed(self) -> np.ndarray | None:
+        """Vehicle speed [m/s], shape (n,), or None when not logged."""
+        return self.vehicle.get("speed")
+
+    @property
+    def yaw_rate(self) -> np.ndarray | None:
+        """Yaw rate [rad/s], shape (n,), or None when not logged."""
+        return self.vehicle.get("yaw_rate")
