@@ -1,0 +1,37 @@
+"""`make bench`: run every benchmarks/bench_*.py module's ``run()`` and print the ratios.
+
+Each module defines ``run(workdir: pathlib.Path) -> list[tuple[str, float, str]]`` returning
+(measurement, value, explanation). Speed is reported as ratios (e.g. diagnose time / time
+pyarrow takes to read the same file), never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main() -> int:
+    mods = sorted(HERE.glob("bench_*.py"))
+    if not mods:
+        print("no benchmarks found", file=sys.stderr)
+        return 1
+    rows: list[tuple[str, float, str]] = []
+    for path in mods:
+        spec = importlib.util.spec_from_file_location(path.stem, path)
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
+            for row in mod.run(Path(tmp)):
+                rows.append(row)
+                print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
