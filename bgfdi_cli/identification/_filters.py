@@ -1,0 +1,77 @@
+"""Gaussian smoothing and derivative filters with exact low-order moments.
+
+Every term of one regression equation is filtered by the same Gaussian ``g`` (its derivatives for
+the derivative terms), so ``u_f = L·i'_f + R·i_f + ke·θ̇e_f`` holds exactly for the filtered signals
+(DESIGN §5): ``(g * x)' = g' * x``. Zero phase, so no lag between terms.
+
+Why not ``scipy.ndimage.gaussian_filter1d(order=k)`` (and ``bgfdi_cli.derivatives``, which wraps
+it): its kernels truncated at 4σ are not moment-exact — the order-2 kernel sums to −5.9e−5 instead
+of 0 and its second moment is 0.995 instead of 1 — so the second derivative of an unwrapped
+encoder angle of 170 rad sampled at 1 kHz gets an error of ~1e4 rad/s². Here the sampled kernels
+are corrected so that, in correlation form ``y[i] = Σ_n w[n]·x[i+n]``,
+
+    order 0:  Σ w = 1
+    order 1:  Σ w = 0,  Σ n·w = 1             (per sample; divided by dt)
+    order 2:  Σ w = 0,  Σ n·w = 0,  Σ n²·w = 2  (divided by dt²)
+
+i.e. each kernel is exact on polynomials of degree ≤ 2 (derivatives of any offset or ramp are
+exact, whatever the angle's magnitude).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import correlate1d
+
+#: kernel half-width in standard deviations
+TRUNCATE = 5.0
+
+
+def gaussian_kernels(sigma_n: float, truncate: float = TRUNCATE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Moment-exact Gaussian kernels (w0, w1, w2), each shape (2M+1,), M = ceil(truncate·σn).
+
+    ``sigma_n`` is the standard deviation in samples (≥ 0.5). Correlation form (see module doc).
+    """
+    if sigma_n < 0.5:
+        raise ValueError(f"filter sigma {sigma_n} samples is below half a sample")
+    M = int(np.ceil(truncate * sigma_n))
+    n = np.arange(-M, M + 1, dtype=float)
+    g = np.exp(-0.5 * (n / sigma_n) ** 2)
+    w0 = g / g.sum()
+    w1 = n * g / np.sum(n * n * g)
+    S0, S2, S4 = g.sum(), np.sum(n**2 * g), np.sum(n**4 * g)
+    # w2 = a·n²·g + b·g with Σw2 = 0 and Σn²·w2 = 2
+    a, b = np.linalg.solve(np.array([[S2, S0], [S4, S2]]), np.array([0.0, 2.0]))
+    w2 = a * n * n * g + b * g
+    return w0, w1, w2
+
+
+def smooth_derivatives(
+    x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2)
+) -> tuple[np.ndarray, ...]:
+    """Gaussian-filtered signal and its consistent first/second derivatives.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,) or (n, m)
+        Uniformly sampled signal(s), time along axis 0.
+    dt : float
+        Sample period [s].
+    sigma_s : float
+        Gaussian standard deviation [s] (gain ``exp(−(2πfσ)²/2)``, −3 dB at f ≈ 0.1325/σ).
+    orders : tuple of int
+        Derivative orders wanted, each 0, 1 or 2.
+
+    Returns
+    -------
+    tuple of ndarray, each the shape of ``x``: ``d^k/dt^k (g * x)`` [unit of x / s^k]. The first and
+    last :func:`edge` samples see the reflected edge and must be discarded.
+    """
+    x = np.asarray(x, dtype=float)
+    ks = gaussian_kernels(sigma_s / dt)
+    return tuple(correlate1d(x, ks[k], axis=0, mode="nearest") / dt**k for k in orders)
+
+
+def edge(dt: float, sigma_s: float, truncate: float = TRUNCATE) -> int:
+    """Samples at each end (and around a masked sample) affected by the kernel's support."""
+    return int(np.ceil(truncate * sigma_s / dt))
