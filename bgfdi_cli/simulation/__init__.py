@@ -1,0 +1,50 @@
+"""Traction-system simulator (DESIGN §2): plant, drives, sensors.
+
+Public face:
+
+* :func:`simulate` — a lift or road drive, with a scenario's plant faults → :class:`SimResult`;
+* :func:`replay` — open-loop replay of given voltages (for ``bgfdi inject``), bitwise deterministic;
+* :func:`initial_state_from_log` — plant state at a log's first sample, for :func:`replay`;
+* :func:`measure` — sensors (noise, quantization, vehicle-rate sampling, sensor faults) → ``Log``;
+* :func:`truth_document` — the ground-truth JSON document of a simulated log.
+"""
+
+from bgfdi_cli.simulation._drives import (
+    DRIVES,
+    PROFILES,
+    lift_excitation,
+    load_profile_csv,
+    profile_names,
+    speed_reference,
+)
+from bgfdi_cli.simulation._plant import (
+    SimResult,
+    chain_matrix,
+    initial_state_from_log,
+    replay,
+    rest_state,
+    run_closed_loop,
+    vehicle_vector,
+)
+from bgfdi_cli.simulation._sensors import (
+    measure,
+    measure_signals,
+    quantize_angle,
+    signals_to_log,
+    vehicle_sample_index,
+)
+from bgfdi_cli.simulation._simulate import (
+    CONTROLLERS,
+    simulate,
+    time_base,
+    true_parameters,
+    truth_document,
+)
+
+__all__ = [
+    "CONTROLLERS", "DRIVES", "PROFILES", "SimResult", "chain_matrix", "initial_state_from_log",
+    "lift_excitation", "load_profile_csv", "measure", "measure_signals", "profile_names",
+    "quantize_angle", "replay", "rest_state", "run_closed_loop", "signals_to_log", "simulate",
+    "speed_reference", "time_base", "true_parameters", "truth_document", "vehicle_sample_index",
+    "vehicle_vector",
+]

@@ -1,0 +1,127 @@
+"""Drives: the lift calibration excitation and the road speed profiles.
+
+Lift (DESIGN §5, paper §V.A): wheels free, ``Fx = 0``. Each motor gets its own voltage:
+
+    u_j(t) = level_j(t) + multisine_j(t)        clipped to ±0.95·supply
+
+* ``level_j``: a staircase of random levels (held 2.5 s each, in [−6, 14] V, reversals included):
+  steps excite the electrical time constant L/R ≈ 0.23 s and the mechanical one
+  J·R/ke² ≈ 0.14 s, and the speed range separates ``fe``, ``fs`` from the inertias;
+* ``multisine_j``: 30 log-spaced tones 0.2–40 Hz with random phases, amplitudes weighted ×3 in
+  12–30 Hz, so the shaft resonance ω² = K·(1/Je + N²/Js) (≈ 21 Hz for the reference chain) is
+  excited — it is what makes ``K``, ``Je`` and ``Js`` separable; peak ≈ 6 V.
+
+Wheels use independent random streams (``SeedSequence([seed, 101, j])``), so their inputs are
+uncorrelated. Road: a speed set-point v_ref(t) [m/s] from a named profile or a CSV file
+(columns ``time,speed``), piecewise linear, held at its last value.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from bgfdi_cli.errors import ConfigError
+
+#: Named road profiles: breakpoints (time [s], speed [m/s]), linear in between, last value held.
+PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
+    # 0 → 4 m/s at 0.5 m/s², then hold (the scenario runs)
+    "cruise": ((0.0, 0.0), (2.0, 0.0), (10.0, 4.0)),
+    # varied speeds 1–5 m/s with accelerations and decelerations (road calibration)
+    "calibration": ((0.0, 0.0), (2.0, 0.0), (6.0, 2.0), (14.0, 2.0), (18.0, 4.0), (26.0, 4.0),
+                    (30.0, 5.0), (36.0, 5.0), (42.0, 2.0), (50.0, 2.0), (54.0, 3.5), (62.0, 3.5),
+                    (68.0, 1.0), (76.0, 1.0), (80.0, 3.0), (90.0, 3.0), (95.0, 4.5), (110.0, 4.5),
+                    (116.0, 1.5), (120.0, 1.5)),
+    # stop and go: 0 → 3 m/s in 6 s, hold 8 s, stop in 5 s, wait 5 s; repeated
+    "urban": tuple(
+        (24.0 * c + dt, v) for c in range(10)
+        for dt, v in ((0.0, 0.0), (2.0, 0.0), (8.0, 3.0), (16.0, 3.0), (21.0, 0.0))
+    ),
+}
+
+#: Drives of ``bgfdi simulate``.
+DRIVES: tuple[str, ...] = ("lift", "road")
+
+
+def profile_names() -> tuple[str, ...]:
+    """The named road profiles, sorted."""
+    return tuple(sorted(PROFILES))
+
+
+def load_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a speed profile CSV (header ``time,speed``; s, m/s), time strictly increasing."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("no such profile file", p) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read profile: {exc}", p) from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or [c.strip() for c in rows[0][:2]] != ["time", "speed"]:
+        raise ConfigError("speed profile must have the header 'time,speed'", p)
+    ts: list[float] = []
+    vs: list[float] = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        try:
+            t, v = float(row[0]), float(row[1])
+        except (ValueError, IndexError):
+            raise ConfigError(f"line {lineno}: expected two numbers time,speed, got {row!r}", p) from None
+        if not (np.isfinite(t) and np.isfinite(v)):
+            raise ConfigError(f"line {lineno}: values must be finite", p)
+        ts.append(t)
+        vs.append(v)
+    if not ts:
+        raise ConfigError("speed profile has no rows", p)
+    t_arr, v_arr = np.array(ts), np.array(vs)
+    if np.any(np.diff(t_arr) <= 0):
+        raise ConfigError("speed profile: time must be strictly increasing", p)
+    return t_arr, v_arr
+
+
+def speed_reference(profile: str | Path, t: np.ndarray, *, max_speed: float | None = None) -> np.ndarray:
+    """Speed set-point at times ``t`` (n,) [s] → (n,) [m/s].
+
+    ``profile``: a name of :data:`PROFILES` or a path to a ``time,speed`` CSV file. Speeds beyond
+    ``max_speed`` [m/s] are an error (the drive could not follow them).
+    """
+    name = str(profile)
+    if name in PROFILES:
+        bp = np.array(PROFILES[name], dtype=float)
+        tb, vb = bp[:, 0], bp[:, 1]
+        where: str | None = None
+    elif name.lower().endswith(".csv") or Path(name).exists():
+        tb, vb = load_profile_csv(name)
+        where = name
+    else:
+        raise ConfigError(f"unknown speed profile {name!r} (one of {', '.join(profile_names())}, "
+                          "or a CSV file with columns time,speed)")
+    if max_speed is not None and np.max(np.abs(vb)) > max_speed:
+        raise ConfigError(f"speed profile exceeds the vehicle's max_speed {max_speed} m/s", where)
+    return np.interp(np.asarray(t, dtype=float), tb, vb)
+
+
+def lift_excitation(t: np.ndarray, seed: int, *, supply_voltage: float) -> np.ndarray:
+    """Per-wheel calibration voltages on the lift, shape (n, 4) [V] (see the module docstring)."""
+    t = np.asarray(t, dtype=float)
+    n = t.shape[0]
+    out = np.empty((n, 4))
+    freqs = np.geomspace(0.2, 40.0, 30)  # Hz
+    weight = np.where((freqs >= 12.0) & (freqs <= 30.0), 3.0, 1.0)
+    hold = 2.5  # s per staircase level
+    n_levels = int(np.floor(t[-1] / hold)) + 1 if n else 1
+    for j in range(4):
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), 101, j])))
+        levels = rng.uniform(-6.0, 14.0, n_levels)
+        levels[0] = rng.uniform(6.0, 12.0)  # start forward
+        phases = rng.uniform(0.0, 2.0 * np.pi, freqs.size)
+        ms = np.sin(2.0 * np.pi * t[:, None] * freqs[None, :] + phases[None, :]) @ weight
+        ms *= 6.0 / max(float(np.max(np.abs(ms))), 1e-12)
+        lev = levels[np.minimum((t // hold).astype(int), n_levels - 1)]
+        out[:, j] = lev + ms
+    lim = 0.95 * supply_voltage
+    return np.clip(out, -lim, lim)

@@ -1,0 +1,253 @@
+"""Compiled plant kernel: right-hand side of the four traction chains and the vehicle, and a
+sub-stepped RK4 integrator with piecewise-constant (sampled) inputs and an optional speed controller.
+
+State vector ``x``, shape (25,):
+
+    x[5j + 0] = i_j     armature current [A]          (wheel j = 0..3, order fl fr rl rr)
+    x[5j + 1] = θe_j    motor angle [rad]
+    x[5j + 2] = ωe_j    motor speed [rad/s]
+    x[5j + 3] = θs_j    wheel angle [rad]
+    x[5j + 4] = ωs_j    wheel speed [rad/s]
+    x[20] = v  vehicle speed [m/s],  x[21] = r  yaw rate [rad/s],  x[22] = ψ  heading [rad],
+    x[23] = x, x[24] = y  position [m]
+
+Per-wheel parameters ``theta``, shape (4, 8): Θ = [L, R, ke, Je, fe, K, Js, fs] (DESIGN §5).
+Vehicle constants ``vp``, shape (14,): see :data:`VP_LAYOUT` (built in ``_plant.py``).
+
+Stiffness (DESIGN §2): near standstill the slip dynamics have an eigenvalue of about
+``Fz·c1·c2/v_eps · (ρ²/Js + 4/m + track²/Iz)`` ≈ 1.7e4 1/s (τ ≈ 60 µs). The integrator chooses its
+sub-step on every input sample from this bound evaluated at the current state, ``h = k_tau/λmax``
+(``k_tau`` = 0.5, well inside RK4's stability limit of 2.78), capped by ``h_max``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+NX = 25
+
+#: names of the entries of the vehicle-constant vector ``vp``
+VP_LAYOUT: tuple[str, ...] = (
+    "N", "mass", "Iz", "track", "Crr", "CdA", "rho_air", "g", "c_yaw", "c1", "c2", "c3", "v_eps", "Fz",
+)
+
+# controller modes
+OPEN_LOOP = 0
+COMMON_PI = 1
+PER_WHEEL_PI = 2
+
+
+@njit(cache=True)
+def _mu(lam: float, c1: float, c2: float, c3: float) -> float:
+    """Burckhardt friction μ(λ) = sign(λ)·(c1·(1 − exp(−c2·|λ|)) − c3·|λ|) (DESIGN §2)."""
+    a = abs(lam)
+    m = c1 * (1.0 - math.exp(-c2 * a)) - c3 * a
+    return m if lam >= 0.0 else -m
+
+
+@njit(cache=True)
+def tire_forces(x, rho, vp, lift, fx_out):  # pragma: no cover - compiled
+    """Tire–road force of each wheel [N] into ``fx_out`` (4,); zero on the lift."""
+    if lift:
+        for j in range(4):
+            fx_out[j] = 0.0
+        return
+    c1 = vp[9]
+    c2 = vp[10]
+    c3 = vp[11]
+    v_eps = vp[12]
+    fz = vp[13]
+    half = 0.5 * vp[3]
+    v = x[20]
+    r = x[21]
+    for j in range(4):
+        # vw = v ∓ (track/2)·r, left −, right + (DESIGN §2); wheels 0, 2 are left
+        vw = v - half * r if (j % 2) == 0 else v + half * r
+        vr = rho[j] * x[5 * j + 4]  # ρ·θ̇s
+        den = max(abs(vr), abs(vw), v_eps)
+        lam = (vr - vw) / den  # λ = (ρ·θ̇s − vw) / max(|ρ·θ̇s|, |vw|, v_eps)
+        fx_out[j] = fz * _mu(lam, c1, c2, c3)  # Fx = Fz·μ(λ)
+
+
+@njit(cache=True)
+def rhs(x, u, theta, rho, fext, vp, lift, dx, fx):  # pragma: no cover - compiled
+    """dx/dt of the plant (DESIGN §2) into ``dx`` (25,); tire forces into ``fx`` (4,)."""
+    n_gear = vp[0]
+    tire_forces(x, rho, vp, lift, fx)
+    for j in range(4):
+        L = theta[j, 0]
+        R = theta[j, 1]
+        ke = theta[j, 2]
+        Je = theta[j, 3]
+        fe = theta[j, 4]
+        K = theta[j, 5]
+        Js = theta[j, 6]
+        fs = theta[j, 7]
+        b = 5 * j
+        i = x[b]
+        we = x[b + 2]
+        ws = x[b + 4]
+        twist = x[b + 1] - n_gear * x[b + 3]  # Δθ = θe − N·θs
+        dx[b] = (u[j] - R * i - ke * we) / L  # L·di/dt = u − R·i − ke·θ̇e
+        dx[b + 1] = we
+        dx[b + 2] = (ke * i - fe * we - K * twist) / Je  # Je·θ̈e = ke·i − fe·θ̇e − K·Δθ
+        dx[b + 3] = ws
+        # Js·θ̈s = N·K·Δθ − fs·θ̇s − ρ·(Fx + Fx_ext)
+        dx[b + 4] = (n_gear * K * twist - fs * ws - rho[j] * (fx[j] + fext[j])) / Js
+    if lift:
+        for k in range(20, NX):
+            dx[k] = 0.0
+        return
+    m = vp[1]
+    iz = vp[2]
+    half = 0.5 * vp[3]
+    v = x[20]
+    r = x[21]
+    psi = x[22]
+    # m·dv/dt = ΣFx − Crr·m·g·tanh(v/0.1) − ½·ρ_air·CdA·v·|v|
+    dx[20] = (fx[0] + fx[1] + fx[2] + fx[3] - vp[4] * m * vp[7] * math.tanh(v / 0.1)
+              - 0.5 * vp[6] * vp[5] * v * abs(v)) / m
+    # Iz·dr/dt = (track/2)·(Fx_fr + Fx_rr − Fx_fl − Fx_rl) − c_yaw·r
+    dx[21] = (half * (fx[1] + fx[3] - fx[0] - fx[2]) - vp[8] * r) / iz
+    dx[22] = r  # dψ/dt = r
+    dx[23] = v * math.cos(psi)  # dx/dt = v·cos ψ
+    dx[24] = v * math.sin(psi)  # dy/dt = v·sin ψ
+
+
+@njit(cache=True)
+def _lambda_max(x, theta, rho, vp, lift):  # pragma: no cover - compiled
+    """Bound on the fastest (slip) eigenvalue at state ``x`` [1/s]."""
+    if lift:
+        return 0.0
+    c1c2 = vp[9] * vp[10]
+    v_eps = vp[12]
+    fz = vp[13]
+    half = 0.5 * vp[3]
+    v = x[20]
+    r = x[21]
+    lam = 0.0
+    for j in range(4):
+        vw = v - half * r if (j % 2) == 0 else v + half * r
+        vr = rho[j] * x[5 * j + 4]
+        # the denominator can only shrink by a little within one input sample: 20 % margin
+        den = max(0.8 * max(abs(vr), abs(vw)), v_eps)
+        k = fz * c1c2 / den
+        lj = k * (rho[j] * rho[j] / theta[j, 6] + 4.0 / vp[1] + 4.0 * half * half / vp[2])
+        if lj > lam:
+            lam = lj
+    return lam
+
+
+@njit(cache=True)
+def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
+                  k1, k2, k3, k4, xt, fx):  # pragma: no cover - compiled
+    """Advance ``x`` in place by ``dt`` with constant inputs; returns the number of sub-steps."""
+    lam = _lambda_max(x, theta, rho, vp, lift)
+    h = h_max
+    if lam > 0.0 and k_tau / lam < h:
+        h = k_tau / lam
+    nsub = int(math.ceil(dt / h - 1e-9))
+    if nsub < 1:
+        nsub = 1
+    h = dt / nsub
+    n = x.shape[0]
+    for _ in range(nsub):
+        rhs(x, u, theta, rho, fext, vp, lift, k1, fx)
+        for q in range(n):
+            xt[q] = x[q] + 0.5 * h * k1[q]
+        rhs(xt, u, theta, rho, fext, vp, lift, k2, fx)
+        for q in range(n):
+            xt[q] = x[q] + 0.5 * h * k2[q]
+        rhs(xt, u, theta, rho, fext, vp, lift, k3, fx)
+        for q in range(n):
+            xt[q] = x[q] + h * k3[q]
+        rhs(xt, u, theta, rho, fext, vp, lift, k4, fx)
+        for q in range(n):
+            x[q] = x[q] + h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
+    return nsub
+
+
+@njit(cache=True)
+def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d_rho, fext_in,
+              vp, lift, h_max, k_tau):  # pragma: no cover - compiled
+    """Simulate over the sample times ``t`` (n,).
+
+    Inputs are piecewise constant over ``[t_k, t_k+1)``. ``mode`` OPEN_LOOP uses ``u_in`` (n, 4);
+    COMMON_PI / PER_WHEEL_PI compute the voltage at each ``t_k`` with a PI on ``v_ref`` (n,)
+    [m/s]: common (one voltage, feedback on the vehicle speed) or per wheel (feedback ρn·ωs),
+    ``gains = [Kp, Ki, u_ff_per_mps]``, saturation ±``u_max`` with conditional-integration
+    anti-windup. ``d_theta`` (n or 1, 4, 8), ``d_rho`` (n or 1, 4), ``fext_in`` (n or 1, 4) are the
+    additive fault offsets (first axis of length 1 = constant).
+
+    Returns ``(X (n, 25), U (n, 4), FX (n, 4), nsub_total)`` — states and tire forces at ``t_k``,
+    the voltage applied from ``t_k``.
+    """
+    n = t.shape[0]
+    X = np.empty((n, NX))
+    U = np.empty((n, 4))
+    FX = np.empty((n, 4))
+    x = x0.copy()
+    theta = np.empty((4, 8))
+    rho = np.empty(4)
+    fext = np.empty(4)
+    u = np.zeros(4)
+    integ = np.zeros(4)
+    k1 = np.empty(NX)
+    k2 = np.empty(NX)
+    k3 = np.empty(NX)
+    k4 = np.empty(NX)
+    xt = np.empty(NX)
+    fx = np.empty(4)
+    kp = gains[0]
+    ki = gains[1]
+    kff = gains[2]
+    nsub_total = 0
+    for k in range(n):
+        kt = k if d_theta.shape[0] > 1 else 0
+        kr = k if d_rho.shape[0] > 1 else 0
+        kf = k if fext_in.shape[0] > 1 else 0
+        for j in range(4):
+            for q in range(8):
+                theta[j, q] = theta_n[j, q] + d_theta[kt, j, q]
+            rho[j] = rho_n[j] + d_rho[kr, j]
+            fext[j] = fext_in[kf, j]
+        for q in range(NX):
+            X[k, q] = x[q]
+        tire_forces(x, rho, vp, lift, fx)
+        for j in range(4):
+            FX[k, j] = fx[j]
+        dt = t[k + 1] - t[k] if k + 1 < n else 0.0
+        if mode == OPEN_LOOP:
+            for j in range(4):
+                u[j] = u_in[k, j]
+        elif mode == COMMON_PI:
+            e = v_ref[k] - x[20]
+            uc = kff * v_ref[k] + kp * e + integ[0]
+            if uc > u_max:
+                uc = u_max
+            elif uc < -u_max:
+                uc = -u_max
+            else:
+                integ[0] += ki * e * dt  # integrate only when not saturated (anti-windup)
+            for j in range(4):
+                u[j] = uc
+        else:
+            for j in range(4):
+                e = v_ref[k] - rho_n[j] * x[5 * j + 4]
+                uj = kff * v_ref[k] + kp * e + integ[j]
+                if uj > u_max:
+                    uj = u_max
+                elif uj < -u_max:
+                    uj = -u_max
+                else:
+                    integ[j] += ki * e * dt
+                u[j] = uj
+        for j in range(4):
+            U[k, j] = u[j]
+        if k + 1 < n:
+            nsub_total += _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
+                                        k1, k2, k3, k4, xt, fx)
+    return X, U, FX, nsub_total

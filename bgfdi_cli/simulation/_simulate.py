@@ -1,0 +1,100 @@
+"""``simulate``: a drive (lift or road) of the plant with optional faults, and its ground truth."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from bgfdi_cli import WHEELS, __version__
+from bgfdi_cli.config import CHAIN_KEYS
+from bgfdi_cli.errors import ConfigError
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.simulation._drives import DRIVES, lift_excitation, speed_reference
+from bgfdi_cli.simulation._plant import (
+    SimResult,
+    replay,
+    rest_state,
+    run_closed_loop,
+)
+
+CONTROLLERS: tuple[str, ...] = ("common", "per-wheel")
+
+
+def time_base(duration: float, rate: float) -> np.ndarray:
+    """Sample times 0, 1/rate, …, duration [s], shape (round(duration·rate) + 1,)."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be > 0 s, got {duration!r}")
+    if not (np.isfinite(rate) and rate > 0):
+        raise ConfigError(f"rate must be > 0 Hz, got {rate!r}")
+    n = int(round(duration * rate)) + 1
+    return np.arange(n, dtype=float) / rate
+
+
+def simulate(params: ParameterSet, drive: str, *, duration: float, rate: float, seed: int = 0,
+             scenario: Any = None, profile: str = "cruise", controller: str = "common",
+             cfg: Any = None) -> SimResult:
+    """Simulate a drive of the traction system; true (noise-free) trajectories.
+
+    Parameters
+    ----------
+    params : ParameterSet — per-wheel chain parameters, radii and the vehicle
+    drive : ``"lift"`` (wheels free, per-wheel calibration excitation, see :mod:`._drives`) or
+        ``"road"`` (PI speed controller following ``profile``)
+    duration : float — [s];  rate : float — output and control sample rate [Hz]
+    seed : int — seeds the lift excitation (the sensors are seeded in :func:`measure`)
+    scenario : bgfdi_cli.scenario.Scenario or None — its parameter and ``Fx`` faults change the
+        plant over time (sensor faults are applied by :func:`measure`)
+    profile : str — a named speed profile or a ``time,speed`` CSV file (road)
+    controller : ``"common"`` (one voltage for all four motors) or ``"per-wheel"`` (road)
+    cfg : unused, accepted for symmetry with :func:`measure` callers
+    """
+    if drive not in DRIVES:
+        raise ConfigError(f"unknown drive {drive!r} (one of {', '.join(DRIVES)})")
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"unknown controller {controller!r} (one of {', '.join(CONTROLLERS)})")
+    t = time_base(duration, rate)
+    traj = None
+    if scenario is not None and scenario.parameter_faults:
+        from bgfdi_cli.scenario import plant_trajectories
+
+        traj = plant_trajectories(scenario, t)
+    x0 = rest_state(params)
+    if drive == "lift":
+        u = lift_excitation(t, seed, supply_voltage=params.vehicle.supply_voltage)
+        return replay(params, t, u, x0, lift=True, trajectories=traj)
+    v_ref = speed_reference(profile, t, max_speed=params.vehicle.max_speed)
+    return run_closed_loop(params, t, v_ref, x0, per_wheel=controller == "per-wheel",
+                           trajectories=traj)
+
+
+def true_parameters(params: ParameterSet) -> dict[str, dict[str, float]]:
+    """The plant's healthy per-wheel parameters (Θ and ρ), JSON-able."""
+    rho = params.rho()
+    return {w: {**{k: float(params.nominal(k)[j]) for k in CHAIN_KEYS}, "rho": float(rho[j])}
+            for j, w in enumerate(WHEELS)}
+
+
+def truth_document(params: ParameterSet, scenario: Any, t: np.ndarray, *, drive: str, seed: int,
+                   rate: float, duration: float, profile: str | None, controller: str | None,
+                   config_name: str) -> dict[str, Any]:
+    """Ground truth of a simulated log: the scenario's faults and onsets (``faults``, from
+    :func:`bgfdi_cli.scenario.ground_truth`), the healthy true parameters and how the run was made."""
+    from bgfdi_cli.scenario import Scenario, ground_truth
+
+    sc = scenario if scenario is not None else Scenario(name="normal", faults=())
+    doc = ground_truth(sc, t)
+    doc["source"] = "simulated"
+    doc["simulation"] = {
+        "tool": f"bgfdi {__version__}",
+        "drive": drive,
+        "profile": profile if drive == "road" else None,
+        "controller": controller if drive == "road" else None,
+        "seed": int(seed),
+        "rate_hz": float(rate),
+        "duration_s": float(duration),
+        "config": config_name,
+    }
+    doc["true_parameters"] = true_parameters(params)
+    doc["onsets_s"] = {f["name"]: f["onset_s"] for f in doc["faults"]}
+    return doc
