@@ -1,5 +1,111 @@
-"""Log ingestion (CSV, MCAP) and writing: :func:`read_log` → :class:`Log`, :func:`write_log`."""
+"""Log ingestion (CSV, MCAP) and writing: :func:`read_log` → :class:`Log`, :func:`write_log`.
 
+Formats follow the file name: ``.csv``, ``.csv.gz``, ``.csv.zst`` (DESIGN §1.1) and ``.mcap`` with
+JSON channels (DESIGN §1.2). The signal map of the vehicle configuration (or ``signal_map``) says
+which column / topic field feeds each canonical signal. Every problem a user can cause raises a
+:class:`~bgfdi_cli.errors.LogError` naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+from bgfdi_cli._atomic import atomic_path, sha256_file
+from bgfdi_cli.config import SignalMap, VehicleConfig, load_config
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._assemble import assemble
+from bgfdi_cli.logs._describe import describe_log, unavailable_residuals
+from bgfdi_cli.logs._formats import DECIMALS, FORMATS, REQUIRED_SIGNALS, detect_format
 from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
 
-__all__ = ["Log", "MaskedInterval", "Provenance", "SourceInfo"]
+
+def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
+             signal_map: SignalMap | None = None) -> Log:
+    """Read a log onto one time base.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        ``.csv``, ``.csv.gz``, ``.csv.zst`` or ``.mcap``; anything else is a ``LogError``.
+    cfg : VehicleConfig, optional
+        Vehicle configuration (signal map, ``[processing]`` limits); default the reference vehicle.
+    signal_map : SignalMap, optional
+        Overrides ``cfg.signals``.
+
+    Returns
+    -------
+    Log
+        Time [s] (n,), per-wheel arrays (n, 4) in wheel order fl, fr, rl, rr, the vehicle signals
+        present, masks, and provenance (path, sha256, format, sources, notes, warnings, metadata).
+
+    Raises
+    ------
+    LogError
+        Unknown format, unreadable file, missing required signals (all named), a non-numeric
+        cell (row and column), time not strictly increasing or duplicated (where), too few
+        samples, a required signal mostly missing.
+    """
+    p = str(path)
+    fmt = detect_format(p)
+    if cfg is None:
+        cfg = load_config()
+    smap = signal_map if signal_map is not None else cfg.signals
+    if not Path(p).is_file():
+        raise LogError("no such file" if not Path(p).exists() else "not a file", p)
+    try:
+        digest = sha256_file(p)
+    except OSError as exc:
+        raise LogError(f"cannot read: {exc.strerror}", p) from None
+    if fmt == "mcap":
+        from bgfdi_cli.logs._mcap import read_mcap_raw
+
+        raw = read_mcap_raw(p, smap.mcap, digest)
+    else:
+        from bgfdi_cli.logs._csv import read_csv_raw
+
+        raw = read_csv_raw(p, fmt, smap.csv, digest)
+    return assemble(raw, cfg.processing)
+
+
+def write_log(log: Log, path: str | os.PathLike[str], *,
+              metadata: Mapping[str, Mapping[str, str]] | None = None,
+              vehicle_rate: float | None = None, compression: str = "zstd") -> None:
+    """Write a log atomically and deterministically; the format follows the file name.
+
+    CSV (``.csv``, ``.csv.gz``, ``.csv.zst``): canonical header ``time, voltage_fl … voltage_rr,
+    current_…, motor_angle_…, wheel_angle_…`` then the vehicle signals present, one row per sample,
+    fixed decimals per signal (:data:`DECIMALS`), NaN as empty cells; ``metadata`` is ignored
+    (write a JSON beside). MCAP: topics ``/traction/<w>`` at the log's rate and ``/vehicle/state``
+    (decimated to ``vehicle_rate`` Hz when given), JSON encoding with jsonschema schemas,
+    ``log_time = publish_time = T0_NS + round(time·1e9)``, ``metadata`` as metadata records,
+    chunk ``compression`` ``"zstd"``, ``"lz4"`` or ``"none"``.
+    """
+    fmt = detect_format(path)
+    with atomic_path(path) as tmp:
+        if fmt == "mcap":
+            from bgfdi_cli.logs._mcap import write_mcap
+
+            write_mcap(log, str(tmp), metadata=metadata, vehicle_rate=vehicle_rate,
+                       compression=compression)
+        else:
+            from bgfdi_cli.logs._csv import write_csv
+
+            write_csv(log, str(tmp), fmt)
+
+
+__all__ = [
+    "DECIMALS",
+    "FORMATS",
+    "REQUIRED_SIGNALS",
+    "Log",
+    "MaskedInterval",
+    "Provenance",
+    "SourceInfo",
+    "describe_log",
+    "detect_format",
+    "read_log",
+    "unavailable_residuals",
+    "write_log",
+]

@@ -38,6 +38,8 @@ class Provenance:
     notes: tuple[str, ...] = ()  # alignment and resampling done, in words
     warnings: tuple[str, ...] = ()  # e.g. truncated MCAP: where it stops
     metadata: Mapping[str, str] = field(default_factory=dict)  # MCAP metadata records, flattened
+    #: MCAP: absolute log_time [ns since epoch] of ``time == 0``; None for CSV.
+    start_ns: int | None = None
 
 
 @dataclass(frozen=True)
@@ -55,10 +57,16 @@ class Log:
         Vehicle-level signals present in the log, each shape (n,): ``speed`` [m/s],
         ``yaw_rate`` [rad/s], ``x``, ``y`` [m], ``heading`` [rad].
     valid : ndarray, shape (n,), bool
-        False inside masked intervals (gaps, NaN/inf runs).
+        False inside masked intervals of the required (per-wheel) signals: NaN/inf runs, which the
+        loader fills by linear interpolation so that every array stays finite, and the two samples
+        on either side of a gap in time.
     masked : tuple of MaskedInterval
-        The masked intervals, for reporting.
+        The masked intervals, for reporting (gaps, required and vehicle signals), sorted by start.
     provenance : Provenance
+    vehicle_valid : Mapping[str, ndarray]
+        Per vehicle signal, shape (n,), bool: False where the signal was not logged (NaN/inf, or
+        outside the span of its slower topic) and has been filled by interpolation or held at the
+        nearest logged value. A signal absent from this mapping is valid everywhere.
     """
 
     time: np.ndarray
@@ -70,6 +78,7 @@ class Log:
     valid: np.ndarray
     masked: tuple[MaskedInterval, ...]
     provenance: Provenance
+    vehicle_valid: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n(self) -> int:

@@ -1,0 +1,228 @@
+"""From raw source streams (CSV table, MCAP topics) to one :class:`Log` on one time base.
+
+What happens here, in order (DESIGN §1):
+
+1. required signals present? (all missing ones are named in one error);
+2. the time base is that of the source feeding ``voltage_fl`` (the CSV table, or ``/traction/fl``);
+   other sources with different timestamps (other traction topics with their own jitter, the
+   50 Hz ``/vehicle/state``) are interpolated linearly onto it; samples outside a source's span
+   are NaN;
+3. NaN/inf runs become masked intervals (``"nan current_rl"``), filled by linear interpolation so
+   that the residual engine's convolutions do not spread NaNs, with ``valid`` (required signals)
+   or ``vehicle_valid`` (vehicle signals) False there; a required signal missing in more than
+   ``processing.mostly_missing`` of the samples is an error;
+4. time steps longer than ``processing.gap_periods`` median periods become ``"gap"`` intervals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import VEHICLE_SIGNALS, ProcessingConfig
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
+from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
+
+
+@dataclass
+class RawSource:
+    """One source stream: strictly increasing time [s] (m,) and canonical signals, each (m,)."""
+
+    name: str
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+
+
+@dataclass
+class RawLog:
+    """What a format reader found, before alignment."""
+
+    path: str
+    sha256: str
+    format: str
+    sources: list[RawSource]
+    #: canonical signal → where the signal map says it comes from, in words (for errors)
+    expected: Mapping[str, str]
+    notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    metadata: dict[str, str] = field(default_factory=dict)
+    start_ns: int | None = None
+
+
+def _fmt_t(t: float) -> str:
+    return f"{t:.6g} s"
+
+
+def _runs(bad: np.ndarray) -> list[tuple[int, int]]:
+    """Index runs [i0, i1] (inclusive) where ``bad`` is True."""
+    if not bad.any():
+        return []
+    b = np.concatenate(([False], bad, [False])).astype(np.int8)
+    d = np.diff(b)
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1) - 1
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _fill(x: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    """Linear interpolation over the bad samples (held constant beyond the last good ones)."""
+    idx = np.arange(x.shape[0])
+    good = ~bad
+    out = x.copy()
+    out[bad] = np.interp(idx[bad], idx[good], x[good])
+    return out
+
+
+def _rate(t: np.ndarray) -> float:
+    return float(1.0 / np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
+
+
+def _same_time(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    return a.shape == b.shape and bool(np.all(np.abs(a - b) <= tol))
+
+
+def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
+    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+
+    Raises
+    ------
+    LogError
+        Missing required signals (all named), too few samples, a required signal mostly missing.
+    """
+    path = raw.path
+    owner: dict[str, RawSource] = {}
+    for src in raw.sources:
+        for sig in src.signals:
+            owner.setdefault(sig, src)
+    missing = [s for s in REQUIRED_SIGNALS if s not in owner]
+    if missing:
+        listed = ", ".join(f"{s} ({raw.expected[s]})" if raw.expected.get(s, s) != s else s
+                           for s in missing)
+        raise LogError(f"missing required signal{'s' if len(missing) > 1 else ''}: {listed}", path)
+
+    base = owner["voltage_fl"]
+    t = base.time
+    n = t.shape[0]
+    if n < proc.min_samples:
+        raise LogError(f"too few samples: {n} (at least {proc.min_samples} needed)", path)
+    period = float(np.median(np.diff(t)))
+    tol = 0.01 * period
+    notes = list(raw.notes)
+    warnings = list(raw.warnings)
+
+    # ---- 2. alignment onto the base time base
+    values: dict[str, np.ndarray] = {}
+    for src in raw.sources:
+        sigs = [s for s in src.signals if owner[s] is src]
+        if not sigs:
+            continue
+        if src is base or _same_time(src.time, t, tol):
+            for s in sigs:
+                values[s] = np.asarray(src.signals[s], dtype=float)
+            continue
+        # within one of the source's own periods beyond its span the end value is held (np.interp);
+        # farther out there is no data: NaN, masked below
+        hold = float(np.median(np.diff(src.time))) if src.time.shape[0] > 1 else tol
+        out = (t < src.time[0] - hold - tol) | (t > src.time[-1] + hold + tol)
+        for s in sigs:
+            v = np.interp(t, src.time, src.signals[s])
+            v[out] = np.nan
+            values[s] = v
+        outside = int(np.count_nonzero(out))
+        what = (f"{', '.join(sigs)} from {src.name} ({src.time.shape[0]} samples at "
+                f"{_rate(src.time):.4g} Hz) interpolated linearly onto {base.name}'s time base "
+                f"({_rate(t):.4g} Hz)")
+        if src.time.shape == t.shape:
+            off = float(np.median(src.time - t))
+            what += f"; its timestamps differ from {base.name}'s (median offset {off * 1e3:.3g} ms)"
+        if outside:
+            what += f"; {outside} samples outside its span [{_fmt_t(src.time[0])}, {_fmt_t(src.time[-1])}]"
+        notes.append(what)
+
+    # ---- 3. NaN/inf runs
+    valid = np.ones(n, dtype=bool)
+    runs_by_span: dict[tuple[int, int], list[str]] = {}
+    for s in REQUIRED_SIGNALS:
+        bad = ~np.isfinite(values[s])
+        nbad = int(np.count_nonzero(bad))
+        if nbad == 0:
+            continue
+        if nbad > proc.mostly_missing * n or nbad == n:
+            raise LogError(
+                f"required signal {s} is missing (empty, NaN or inf) in {nbad} of {n} samples "
+                f"({100.0 * nbad / n:.0f} %, limit {100.0 * proc.mostly_missing:.0f} %)", path)
+        values[s] = _fill(values[s], bad)
+        valid &= ~bad
+        for span in _runs(bad):
+            runs_by_span.setdefault(span, []).append(s)
+    vehicle: dict[str, np.ndarray] = {}
+    vehicle_valid: dict[str, np.ndarray] = {}
+    for s in VEHICLE_SIGNALS:
+        if s not in values:
+            continue
+        v = values[s]
+        bad = ~np.isfinite(v)
+        nbad = int(np.count_nonzero(bad))
+        if nbad == n:
+            warnings.append(f"{s} has no value in the log; treated as not logged")
+            continue
+        if nbad:
+            if nbad > proc.mostly_missing * n:
+                warnings.append(f"{s} is missing in {nbad} of {n} samples ({100.0 * nbad / n:.0f} %)")
+            v = _fill(v, bad)
+            vehicle_valid[s] = ~bad
+            for span in _runs(bad):
+                runs_by_span.setdefault(span, []).append(s)
+        vehicle[s] = v
+    masked = [MaskedInterval(float(t[i0]), float(t[i1]), "nan " + ", ".join(sigs))
+              for (i0, i1), sigs in runs_by_span.items()]
+    if runs_by_span:
+        nreq = int(np.count_nonzero(~valid))
+        nrun = len(runs_by_span)
+        notes.append(f"{nrun} run{'s' if nrun > 1 else ''} of missing values (empty, NaN, inf, or "
+                     f"outside a topic's span) masked and filled by linear interpolation "
+                     f"({nreq} samples of required signals invalid)")
+
+    # ---- 4. gaps in time
+    dt = np.diff(t)
+    gaps = np.flatnonzero(dt > proc.gap_periods * period)
+    for i in gaps.tolist():
+        masked.append(MaskedInterval(float(t[i]), float(t[i + 1]), "gap"))
+    if gaps.size:
+        valid[gaps] = False
+        valid[gaps + 1] = False
+        longest = float(dt[gaps].max())
+        notes.append(f"{gaps.size} gap{'s' if gaps.size > 1 else ''} in time longer than "
+                     f"{proc.gap_periods:g} sample periods ({proc.gap_periods * period * 1e3:.3g} ms) "
+                     f"masked; longest {longest:.6g} s")
+    masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
+
+    def stack(stem: str) -> np.ndarray:
+        return np.column_stack([values[f"{stem}_{w}"] for w in WHEELS])
+
+    sources = tuple(
+        SourceInfo(name=src.name, n_samples=int(src.time.shape[0]), rate_hz=_rate(src.time),
+                   signals=tuple(s for s in src.signals if owner[s] is src and
+                                 (s in REQUIRED_SIGNALS or s in vehicle)))
+        for src in raw.sources
+    )
+    return Log(
+        time=np.ascontiguousarray(t, dtype=float),
+        voltage=stack("voltage"),
+        current=stack("current"),
+        motor_angle=stack("motor_angle"),
+        wheel_angle=stack("wheel_angle"),
+        vehicle=vehicle,
+        valid=valid,
+        masked=tuple(masked),
+        provenance=Provenance(
+            path=raw.path, sha256=raw.sha256, format=raw.format, sources=sources,
+            notes=tuple(notes), warnings=tuple(warnings), metadata=dict(raw.metadata),
+            start_ns=raw.start_ns,
+        ),
+        vehicle_valid=vehicle_valid,
+    )

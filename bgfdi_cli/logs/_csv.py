@@ -1,0 +1,171 @@
+"""CSV logs (``.csv``, ``.csv.gz``, ``.csv.zst``), read with pyarrow; canonical CSV writer.
+
+Reading: one header row, one row per sample (DESIGN §1.1); the signal map says which column feeds
+each canonical signal, extra columns are ignored. Mapped columns are parsed as float64, so a
+non-numeric cell is an error that names its row and column. Empty cells and ``nan`` are missing
+values (masked by the loader).
+
+Writing: canonical header, fixed decimals per signal (:data:`~bgfdi_cli.logs._formats.DECIMALS`),
+NaN as empty cells, ``\\n`` line ends; gzip without a time stamp, zstd at a fixed level, so the
+bytes depend only on the log.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+from collections.abc import Mapping
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._assemble import RawLog, RawSource
+from bgfdi_cli.logs._formats import canonical_columns, decimals
+from bgfdi_cli.logs._types import Log
+
+_CODEC = {"csv": None, "csv.gz": "gzip", "csv.zst": "zstd"}
+
+
+def _open(path: str, fmt: str) -> pa.NativeFile:
+    raw = pa.OSFile(path, "rb")
+    codec = _CODEC[fmt]
+    return raw if codec is None else pa.CompressedInputStream(raw, codec)
+
+
+def _header(path: str, fmt: str) -> list[str]:
+    """The header row's column names."""
+    buf = b""
+    try:
+        with _open(path, fmt) as fh:
+            while b"\n" not in buf:
+                block = fh.read(1 << 16)
+                if not block:
+                    break
+                buf += block
+    except (OSError, pa.ArrowException) as exc:
+        raise LogError(f"cannot read {fmt} file: {exc}", path) from None
+    line = buf.split(b"\n", 1)[0].rstrip(b"\r")
+    if not line.strip():
+        raise LogError("empty file: no header row", path)
+    try:
+        text = line.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise LogError("header row is not UTF-8 text", path) from None
+    return [c.strip() for c in next(csv.reader([text]))]
+
+
+def _locate_bad_cell(path: str, fmt: str, columns: list[str]) -> str:
+    """Find the first non-numeric cell among ``columns`` (error path only)."""
+    import pandas as pd
+
+    with _open(path, fmt) as fh:
+        table = pacsv.read_csv(fh, convert_options=pacsv.ConvertOptions(
+            include_columns=columns, column_types={c: pa.string() for c in columns},
+            strings_can_be_null=True))
+    best: tuple[int, str, str] | None = None
+    for c in columns:
+        s = table.column(c).to_pandas()
+        num = pd.to_numeric(s.str.strip(), errors="coerce")
+        bad = np.flatnonzero(num.isna().to_numpy() & s.notna().to_numpy()
+                             & ~s.str.strip().str.lower().isin(_NULLS).to_numpy())
+        if bad.size and (best is None or bad[0] < best[0]):
+            best = (int(bad[0]), c, str(s.iloc[bad[0]]))
+    if best is None:
+        return "a cell is not a number"
+    row, col, cell = best
+    return f"row {row + 1} (line {row + 2}), column {col}: {cell!r} is not a number"
+
+
+_NULLS = ["", "nan", "-nan", "na", "n/a", "null", "none", "#n/a", "-1.#ind", "1.#qnan"]
+
+
+def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -> RawLog:
+    """Read the mapped columns of a CSV log (``csv_map``: canonical → column)."""
+    header = _header(path, fmt)
+    present = {c for c in header if c}
+    tcol = csv_map.get("time", "time")
+    expected = {k: f"column {v!r}" for k, v in csv_map.items()}
+    if tcol not in present:
+        raise LogError(f"no time column {tcol!r} in the header", path)
+    wanted = {k: v for k, v in csv_map.items() if v in present}
+    columns = sorted(set(wanted.values()))
+    try:
+        with _open(path, fmt) as fh:
+            table = pacsv.read_csv(
+                fh,
+                read_options=pacsv.ReadOptions(block_size=1 << 22),
+                convert_options=pacsv.ConvertOptions(
+                    include_columns=columns,
+                    column_types={c: pa.float64() for c in columns},
+                    null_values=_NULLS + ["NaN", "NA", "N/A", "NULL", "None", "-NaN"],
+                    strings_can_be_null=False,
+                ),
+            )
+    except pa.ArrowInvalid as exc:
+        msg = str(exc)
+        if "conversion error" in msg:
+            raise LogError(_locate_bad_cell(path, fmt, columns), path) from None
+        raise LogError(f"cannot parse CSV: {msg}", path) from None
+    except (OSError, pa.ArrowException) as exc:
+        raise LogError(f"cannot read {fmt} file: {exc}", path) from None
+    cols = {c: table.column(c).to_numpy() for c in columns}
+    t = np.asarray(cols[tcol], dtype=float)
+    if t.shape[0] == 0:
+        raise LogError("no data rows", path)
+    bad_t = np.flatnonzero(~np.isfinite(t))
+    if bad_t.size:
+        r = int(bad_t[0])
+        raise LogError(f"row {r + 1} (line {r + 2}), column {tcol}: time is empty or not finite", path)
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        r = int(bad[0]) + 1
+        kind = "duplicates the previous row's" if dt[r - 1] == 0 else "is earlier than the previous row's"
+        raise LogError(
+            f"row {r + 1} (line {r + 2}), column {tcol}: time {t[r]!r} {kind} {t[r - 1]!r} "
+            f"(time must be strictly increasing)", path)
+    signals = {k: np.asarray(cols[v], dtype=float) for k, v in wanted.items() if k != "time"}
+    return RawLog(path=path, sha256=sha256, format=fmt,
+                  sources=[RawSource(name="csv", time=t, signals=signals)], expected=expected)
+
+
+# ----------------------------------------------------------------------------------------------
+# writing
+
+
+def format_csv(log: Log) -> bytes:
+    """The canonical CSV text of a log (uncompressed), deterministic."""
+    vehicle = [v for v in log.vehicle]
+    names = canonical_columns(vehicle)
+    arrays = [log.time]
+    for stem in ("voltage", "current", "motor_angle", "wheel_angle"):
+        a = getattr(log, stem)
+        arrays.extend(a[:, j] for j in range(a.shape[1]))
+    arrays.extend(log.vehicle[v] for v in names[17:])
+    data = np.column_stack([np.asarray(a, dtype=float) for a in arrays])
+    if not np.all(np.isfinite(log.time)):
+        raise ValueError("time must be finite to be written")
+    line = ",".join(f"%.{decimals(c)}f" for c in names)
+    body = "\n".join([line % tuple(row) for row in data.tolist()])
+    if not np.isfinite(data).all():  # NaN → empty cell (time, first column, is always finite)
+        body = body.replace(",nan", ",")
+    return (",".join(names) + "\n" + body + "\n").encode("ascii")
+
+
+def write_csv(log: Log, tmp_path: str, fmt: str) -> None:
+    """Write the canonical CSV (``fmt``: csv, csv.gz, csv.zst) to ``tmp_path``."""
+    data = format_csv(log)
+    if fmt == "csv.gz":
+        out = io.BytesIO()
+        with gzip.GzipFile(filename="", mode="wb", fileobj=out, mtime=0, compresslevel=6) as gz:
+            gz.write(data)
+        data = out.getvalue()
+    elif fmt == "csv.zst":
+        import zstandard
+
+        data = zstandard.ZstdCompressor(level=9).compress(data)
+    with open(tmp_path, "wb") as fh:
+        fh.write(data)

@@ -1,0 +1,62 @@
+"""Log formats: detection from the file name, canonical column order, fixed decimal formatting."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import VEHICLE_SIGNALS, WHEEL_SIGNALS
+from bgfdi_cli.errors import LogError
+
+#: Recognised formats, longest suffix first.
+FORMATS: tuple[str, ...] = ("csv.gz", "csv.zst", "csv", "mcap")
+
+#: Required canonical signals, in canonical order (voltage_fl … wheel_angle_rr).
+REQUIRED_SIGNALS: tuple[str, ...] = tuple(f"{s}_{w}" for s in WHEEL_SIGNALS for w in WHEELS)
+
+#: Decimal places written per signal stem (CSV cells and MCAP JSON values alike), so output is
+#: deterministic and compresses well, and a CSV and an MCAP written from one log read back equal:
+#: time 1 µs; voltage 1 mV (sensor noise ~50 mV); current 0.1 mA (noise ~50 mA); angles 1e-7 rad
+#: (the 65536-count wheel encoder resolves 9.6e-5 rad); speed 0.1 mm/s; yaw rate 1e-5 rad/s;
+#: x, y 0.1 mm; heading 1e-5 rad.
+DECIMALS: dict[str, int] = {
+    "time": 6,
+    "voltage": 3,
+    "current": 4,
+    "motor_angle": 7,
+    "wheel_angle": 7,
+    "speed": 4,
+    "yaw_rate": 5,
+    "x": 4,
+    "y": 4,
+    "heading": 5,
+}
+
+
+def decimals(signal: str) -> int:
+    """Decimal places for a canonical signal name (``current_rl`` → 4)."""
+    stem = signal.rsplit("_", 1)[0] if signal.endswith(tuple(f"_{w}" for w in WHEELS)) else signal
+    return DECIMALS[stem]
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """The log format from the file name: ``csv``, ``csv.gz``, ``csv.zst`` or ``mcap``.
+
+    Raises
+    ------
+    LogError
+        The suffix is none of those.
+    """
+    name = Path(path).name.lower()
+    for fmt in FORMATS:
+        if name.endswith("." + fmt):
+            return fmt
+    raise LogError(
+        "unknown format (expected a .csv, .csv.gz, .csv.zst or .mcap file name)", path
+    )
+
+
+def canonical_columns(vehicle: tuple[str, ...] | list[str]) -> list[str]:
+    """CSV column order: time, the 16 per-wheel signals, then the present vehicle signals."""
+    return ["time", *REQUIRED_SIGNALS, *(v for v in VEHICLE_SIGNALS if v in vehicle)]
