@@ -578,23 +578,41 @@ def apply_sensor_faults(scenario: Scenario, t: np.ndarray, signals: Mapping[str,
     t = np.asarray(t, dtype=float)
     out = {k: np.array(v, dtype=float, copy=True) for k, v in signals.items()}
     for k, f in enumerate(scenario.faults, start=1):
-        if not f.is_sensor:
-            continue
-        if f.target not in out:
+        if f.is_sensor and f.target not in out:
             raise ScenarioError(f"fault[{k}].target: the log has no {f.target!r} signal",
                                 scenario.path or "<scenario>")
-        arr = out[f.target]
-        q = None
-        if f.target in ENCODER_SIGNALS:
-            counts = encoder_counts.get(f.target)
-            q = 2.0 * math.pi / counts if counts else None
-        on = f.active(t)
-        if f.wheel is None:
-            out[f.target] = _apply_one(f, t, arr, on, (int(seed), k), q)
+    for stem, arr in out.items():
+        if stem not in SENSOR_TARGETS:
+            continue
+        if arr.ndim == 1:
+            out[stem] = apply_sensor_faults_column(scenario, stem, None, t, arr, seed=seed,
+                                                   encoder_counts=encoder_counts)
         else:
-            j = WHEELS.index(f.wheel)
-            arr[:, j] = _apply_one(f, t, arr[:, j], on, (int(seed), k), q)
+            for j, w in enumerate(WHEELS):
+                arr[:, j] = apply_sensor_faults_column(scenario, stem, w, t, arr[:, j], seed=seed,
+                                                       encoder_counts=encoder_counts)
     return out
+
+
+def apply_sensor_faults_column(scenario: Scenario, stem: str, wheel: str | None, t: np.ndarray,
+                               y: np.ndarray, *, seed: int,
+                               encoder_counts: Mapping[str, int]) -> np.ndarray:
+    """The scenario's sensor faults on one measured stream, in file order.
+
+    ``stem`` is a sensor target (``current``, ``speed``...), ``wheel`` its wheel (None for vehicle
+    signals); ``t`` (m,) [s from the log's start] and ``y`` (m,) are that stream's own samples (a
+    topic may have its own rate). Same seeding as :func:`apply_sensor_faults`. Returns ``y`` itself
+    when no fault touches it, else a new array.
+    """
+    t = np.asarray(t, dtype=float)
+    q = None
+    if stem in ENCODER_SIGNALS:
+        counts = encoder_counts.get(stem)
+        q = 2.0 * math.pi / counts if counts else None
+    for k, f in enumerate(scenario.faults, start=1):
+        if f.is_sensor and f.target == stem and f.wheel == wheel:
+            y = _apply_one(f, t, np.asarray(y, dtype=float), f.active(t), (int(seed), k), q)
+    return y
 
 
 # ----------------------------------------------------------------------------------------------
