@@ -1,0 +1,176 @@
+"""Differentiators for the residuals: the smoothed signal and its first two derivatives.
+
+Every term of one residual goes through the same differentiator with the same time scale, so all
+terms share one filter (and one lag):
+
+* ``gaussian`` (default): g*x, g'*x, g''*x with a Gaussian kernel g of standard deviation σ,
+  sampled on ±5σ, zero-phase and consistent (d/dt(g*x) = g'*x up to the kernel's sampling error,
+  ~1e-10). The sampled kernels are moment-corrected so that they are exact on polynomials of degree
+  ≤ 2 (Σh0 = 1; Σh1 = 0, Σk·h1 = −1; Σh2 = 0, Σk²·h2 = 2). Without that correction (as in
+  ``scipy.ndimage.gaussian_filter1d(order=k)`` and :func:`bgfdi_cli.derivatives.gaussian_derivatives`,
+  truncated at 4σ) the second-derivative kernel does not sum to zero, and an unwrapped encoder angle
+  of a few hundred rad picks up an error of thousands of rad/s²; a linear ARR evaluated on
+  noise-free model data is then far from zero. With it, it is zero to rounding.
+* ``savgol``: Savitzky–Golay (scipy.signal.savgol_filter, polynomial order 3) with deriv=0/1/2, the
+  same window (2·⌈3σ/dt⌉+1 samples) for all terms; zero-phase, consistent only up to the fit error.
+* ``super-twisting``: Levant's second-order robust exact differentiator (causal, sliding-mode;
+  Levant 2003), a compiled kernel. Every signal goes through the same differentiator, with a
+  Lipschitz constant L scaled to that signal (a robust bound of its third derivative), so the
+  convergence behaviour, and hence the lag, is the same up to the signal's shape; it is not exactly
+  consistent and its thresholds need w̄ identified with it.
+
+Default time scale (``default_filter_s``): σ = 5 ms at 1 kHz with a 16384 counts/rev motor encoder.
+Quantization noise (step q, rate 1/dt) through g'' has standard deviation ∝ q·√dt/σ^2.5, so σ is
+scaled as σ = 5 ms·(q/q_ref)^0.4·(dt/1 ms)^0.2, floored at 2.5 samples and capped at 50 ms. At the
+reference rate this keeps 82 % of the 20 Hz shaft mode (gain exp(−(2π·20·σ)²/2)) while the
+quantization noise of Je·θ̈e is ~2 mN·m and of Js·θ̈s ~0.05 N·m — well below w̄2, w̄3.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.ndimage import convolve1d
+from scipy.signal import savgol_filter
+
+DIFFERENTIATORS: tuple[str, ...] = ("gaussian", "savgol", "super-twisting")
+
+_SIGMA_REF = 5e-3  # s, at dt = 1 ms and 16384 counts/rev
+_Q_REF = 2.0 * math.pi / 16384.0  # rad
+
+
+def default_filter_s(dt: float, motor_counts_per_rev: int = 16384) -> float:
+    """Default differentiator time scale σ [s] for sample period ``dt`` [s] and encoder resolution."""
+    q = 2.0 * math.pi / float(motor_counts_per_rev)
+    sigma = _SIGMA_REF * (q / _Q_REF) ** 0.4 * (dt / 1e-3) ** 0.2
+    return float(min(max(sigma, 2.5 * dt), 0.05))
+
+
+_TRUNCATE = 5.0  # kernel half-width [σ]
+
+
+def gaussian_kernels(sigma_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sampled Gaussian kernels h0, h1, h2 (smoothing, 1st and 2nd derivative) on ±5σ.
+
+    sigma_n : standard deviation [samples]. Returns kernels indexed k = −R..R for
+    ``y[n] = Σ h[k]·x[n − k]``, in per-sample units (divide h1 by dt and h2 by dt²), each corrected
+    to be exact on polynomials of degree ≤ 2.
+    """
+    R = max(1, int(math.ceil(_TRUNCATE * sigma_n)))
+    k = np.arange(-R, R + 1, dtype=float)
+    phi = np.exp(-0.5 * (k / sigma_n) ** 2)
+    h0 = phi / phi.sum()
+    h1 = -k * h0  # ∝ g'(k)
+    h1 /= -(k * h1).sum()  # Σ k·h1 = −1  → exact on ramps
+    e = k**2 * h0  # g''(k) ∝ (k²/σ⁴ − 1/σ²)·g: fit a·k²·h0 − b·h0 with Σh2 = 0, Σk²·h2 = 2
+    A, B, C, D = e.sum(), h0.sum(), (k**2 * e).sum(), e.sum()
+    a, b = np.linalg.solve(np.array([[A, -B], [C, -D]]), np.array([0.0, 2.0]))
+    h2 = a * e - b * h0
+    return h0, h1, h2
+
+
+def _gaussian(x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    h = gaussian_kernels(sigma_s / dt)
+    x0 = x[:1]
+    xc = x - x0  # remove the offset (unwrapped angles) before filtering, for rounding
+    out = []
+    for k in orders:
+        y = convolve1d(xc, h[k], axis=0, mode="nearest")
+        out.append(y + x0 if k == 0 else y / dt**k)
+    return tuple(out)
+
+
+@njit(cache=True)
+def _levant2(f: np.ndarray, dt: float, lip: np.ndarray) -> np.ndarray:
+    """Levant's 2nd-order robust exact differentiator, explicit Euler (Levant 2003).
+
+        ż0 = v0,  v0 = −2·L^(1/3)·|z0 − f|^(2/3)·sign(z0 − f) + z1
+        ż1 = v1,  v1 = −1.5·L^(1/2)·|z1 − v0|^(1/2)·sign(z1 − v0) + z2
+        ż2 = −1.1·L·sign(z2 − v1)
+
+    f : shape (n, m); lip : L per column, shape (m,). Returns z, shape (3, n, m): f, f', f'' estimates.
+    """
+    n, m = f.shape
+    z = np.empty((3, n, m))
+    for j in range(m):
+        L = lip[j]
+        k0 = 2.0 * L ** (1.0 / 3.0)
+        k1 = 1.5 * L ** 0.5
+        k2 = 1.1 * L
+        z0 = f[0, j]
+        z1 = 0.0
+        z2 = 0.0
+        for t in range(n):
+            z[0, t, j] = z0
+            z[1, t, j] = z1
+            z[2, t, j] = z2
+            e0 = z0 - f[t, j]
+            v0 = -k0 * abs(e0) ** (2.0 / 3.0) * np.sign(e0) + z1
+            e1 = z1 - v0
+            v1 = -k1 * abs(e1) ** 0.5 * np.sign(e1) + z2
+            z0 += dt * v0
+            z1 += dt * v1
+            z2 += dt * (-k2 * np.sign(z2 - v1))
+    return z
+
+
+@dataclass(frozen=True)
+class Differentiator:
+    """A differentiator with a time scale.
+
+    name : one of :data:`DIFFERENTIATORS`; dt : sample period [s]; filter_s : time scale σ [s].
+    """
+
+    name: str
+    dt: float
+    filter_s: float
+
+    def __post_init__(self) -> None:
+        if self.name not in DIFFERENTIATORS:
+            raise ValueError(f"unknown differentiator {self.name!r}; choose from {', '.join(DIFFERENTIATORS)}")
+        if not (self.filter_s > 0 and math.isfinite(self.filter_s)):
+            raise ValueError(f"filter time scale must be > 0 s, got {self.filter_s}")
+        if self.filter_s < 0.5 * self.dt:
+            raise ValueError(f"filter time scale {self.filter_s} s is below half a sample period ({self.dt} s)")
+
+    @property
+    def window(self) -> int:
+        """Savitzky–Golay window length [samples] (odd)."""
+        return 2 * max(2, math.ceil(3.0 * self.filter_s / self.dt)) + 1
+
+    @property
+    def support(self) -> int:
+        """Samples at each end (and around each gap) that the filter's support reaches.
+
+        Gaussian: 5σ; Savitzky–Golay: half a window; super-twisting: a settling time of 40σ.
+        """
+        if self.name == "gaussian":
+            return max(1, int(math.ceil(_TRUNCATE * self.filter_s / self.dt)))
+        if self.name == "savgol":
+            return self.window // 2
+        return int(math.ceil(40.0 * self.filter_s / self.dt))
+
+    def apply(self, x: np.ndarray, orders: tuple[int, ...] = (0, 1, 2)) -> tuple[np.ndarray, ...]:
+        """Filtered signal and derivatives ``d^k x/dt^k`` for k in ``orders`` (k ≤ 2).
+
+        x : shape (n,) or (n, m), uniformly sampled with period ``dt``; each output has x's shape
+        [unit of x / s^k].
+        """
+        x = np.asarray(x, dtype=float)
+        if self.name == "gaussian":
+            return _gaussian(x, self.dt, self.filter_s, orders)
+        if self.name == "savgol":
+            w = min(self.window, x.shape[0] - (1 - x.shape[0] % 2))
+            return tuple(
+                savgol_filter(x, w, 3, deriv=k, delta=self.dt, axis=0, mode="interp") for k in orders
+            )
+        x2 = x.reshape(x.shape[0], -1)
+        # L: a robust bound of |x'''|, from the Gaussian third derivative at the same time scale.
+        (d2,) = _gaussian(x2, self.dt, self.filter_s, (2,))
+        d3 = np.gradient(d2, self.dt, axis=0)
+        lip = 2.0 * np.quantile(np.abs(d3), 0.999, axis=0) + 1e-9
+        z = _levant2(np.ascontiguousarray(x2), float(self.dt), np.ascontiguousarray(lip))
+        return tuple(z[k].reshape(x.shape) for k in orders)

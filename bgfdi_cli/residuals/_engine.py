@@ -1,0 +1,264 @@
+"""The residual engine: r1, r2, r3 and their adaptive thresholds a1, a2, a3 for every wheel.
+
+Nominal residuals (DESIGN §3), every term filtered by the same differentiator F (F0 = smoothing,
+F1, F2 = first and second derivative; see ``_differentiators``):
+
+    r1 = F0·u − Ln·F1·i − Rn·F0·i − ken·F1·θe                      (ARR1, electrical)
+    r2 = ken·F0·i − Jen·F2·θe − fen·F1·θe − Kn·F0·Δθ               (ARR2, motor mechanics)
+    r3 = N·Kn·G0·Δθ − Jsn·G2·θs − fsn·G1·θs − F0·[ρn·Fx(ρn, F1·θs, F0·vw)]   (ARR3, wheel side)
+
+with Δθ = θe − N·θs. ``Fx`` is nonlinear, so it is computed sample by sample from the smoothed
+wheel speed F1·θs and the smoothed ground speed at the wheel vw = F0·speed ∓ (track/2)·F0·yaw_rate,
+and then filtered by F0; the linear terms of r3 are filtered by G = F∘F (F applied twice), so that
+to first order in the slip every term of r3 has seen the same filter (F0·(k·F1·θs) = k·G1·θs).
+
+Adaptive thresholds, on the same filtered quantities (DESIGN §3, with the lead's correction for ρ):
+
+    a1 = |δ̄L·Ln·F1·i| + |δ̄R·Rn·F0·i| + |δ̄ke·ken·F1·θe| + w̄1
+    a2 = |δ̄ke·ken·F0·i| + |δ̄Je·Jen·F2·θe| + |δ̄fe·fen·F1·θe| + |δ̄K·Kn·F0·Δθ| + w̄2
+    a3 = |N·δ̄K·Kn·G0·Δθ| + |δ̄Js·Jsn·G2·θs| + |δ̄fs·fsn·G1·θs|
+         + F0·D + δ̄Fx·F0·|ρn·Fx| + w̄3
+
+    D  = max over the corners (ρ, v) ∈ {ρn(1 ± δ̄ρ)} × {vw ± δv} of |ρ·Fx(ρ, v) − ρn·Fx(ρn, vw)|
+
+The radius enters the slip λ = (ρ·θ̇s − vw)/max(...) as well as the lever arm, and the slip
+stiffness (Fz·c1·c2 ≈ 26 kN per unit slip) makes the slip part dominant: a 1 % radius error is a
+0.01 slip, ≈ 260 N, ≈ 70 N·m. The interval term D replaces both the ``|δ̄ρ·ρn·Fx|`` term of DESIGN
+§3 and the speed-measurement term (δv = ``params.speed_uncertainty``): interval evaluation is
+exact where ρ·Fx is monotonic over the box (slips below the friction peak λ* ≈ 0.17) and, unlike
+linearization, stays honest where μ saturates. Since F0 of the Gaussian is a positive kernel,
+F0·D ≥ |F0·(true − nominal)|. ρn and δ̄ρ are per wheel (``params.rho()``, ``params.rho_bound()``):
+without a road calibration δ̄ρ = (ρn − ρmin)/ρn ≈ 3.6 % and r3 is honestly coarse.
+
+Masks (samples excluded from the alarm logic, reported as intervals):
+``edge`` (the filter support at both ends of the log), ``invalid data`` (``log.valid`` false or a
+non-finite sample, widened by the filter support), ``saturation`` (r1 only — r2 and r3 do not
+contain u: |u| ≥ (1 − saturation_margin)·supply, widened), ``standstill`` (r3: |speed| below
+``processing.min_speed`` or non-finite, where the slip is ill-defined, widened). Without ``speed``
+r3 is unavailable on every wheel (NaN, reason given), never zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import VehicleConfig, load_config
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs import Log
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.residuals._differentiators import Differentiator, default_filter_s
+from bgfdi_cli.residuals._masks import dilate, edge_mask, intervals
+from bgfdi_cli.residuals._structure import RESIDUALS
+from bgfdi_cli.residuals._tire import tire_force, wheel_ground_speed
+
+if TYPE_CHECKING:
+    from bgfdi_cli.diagnosis._result import DiagnoseSettings
+
+
+@dataclass(frozen=True)
+class ResidualSet:
+    """Residuals and adaptive thresholds of one log.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n,) — sample time [s]
+    r : ndarray, shape (n, 3, 4) — r1, r2, r3 per wheel fl fr rl rr [V, N·m, N·m]; NaN if unavailable
+    a_structured : ndarray, shape (n, 3, 4) — every term of a except w̄ (≥ 0), same units
+    a : ndarray, shape (n, 3, 4) — a_structured + w̄, the envelope half-width
+    masked : ndarray, shape (n, 3, 4), bool — excluded from alarm logic (True where unavailable)
+    available : ndarray, shape (3, 4), bool
+    reasons : Mapping[str, str] — residual name (``"r3_fl"``) → why it is unavailable
+    mask_intervals : tuple of (residual name, start_s, end_s, reason)
+    differentiator : str — differentiator used
+    filter_s : float — its time scale σ [s]
+    support : int — filter support [samples] used for edge and gap masks (r3: twice this)
+    """
+
+    time: np.ndarray
+    r: np.ndarray
+    a_structured: np.ndarray
+    a: np.ndarray
+    masked: np.ndarray
+    available: np.ndarray
+    reasons: Mapping[str, str]
+    mask_intervals: tuple[tuple[str, float, float, str], ...]
+    differentiator: str
+    filter_s: float
+    support: int
+
+    def name(self, k: int, w: int) -> str:
+        """Residual name of ARR index ``k`` (0..2) on wheel index ``w`` (0..3), e.g. ``"r3_fl"``."""
+        return f"{RESIDUALS[k]}_{WHEELS[w]}"
+
+
+def _fill_nonfinite(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Replace non-finite samples by linear interpolation per column; return (x, bad rows (n,))."""
+    x = np.array(x, dtype=float, copy=True)
+    x2 = x.reshape(x.shape[0], -1)
+    bad = ~np.isfinite(x2)
+    if not bad.any():
+        return x, np.zeros(x.shape[0], dtype=bool)
+    idx = np.arange(x2.shape[0])
+    for j in np.flatnonzero(bad.any(axis=0)):
+        good = ~bad[:, j]
+        x2[:, j] = np.interp(idx, idx[good], x2[good, j]) if good.any() else 0.0
+    return x, bad.any(axis=1)
+
+
+def _settings_values(settings: Any) -> tuple[str, float | None]:
+    if settings is None:
+        from bgfdi_cli.diagnosis._result import DiagnoseSettings
+
+        settings = DiagnoseSettings()
+    return str(settings.differentiator), settings.filter_s
+
+
+def evaluate(
+    log: Log,
+    params: ParameterSet,
+    settings: DiagnoseSettings | None = None,
+    cfg: VehicleConfig | None = None,
+) -> ResidualSet:
+    """Residuals r1..r3 and thresholds a1..a3 of every wheel over the whole log (vectorized).
+
+    Parameters
+    ----------
+    log : Log — uniformly sampled (the loader aligns topics onto one time base)
+    params : ParameterSet — nominal parameters, structured bounds δ̄, unstructured bounds w̄
+    settings : DiagnoseSettings, optional — differentiator and its time scale (``filter_s`` None:
+        :func:`default_filter_s` from the sample period and the motor encoder resolution)
+    cfg : VehicleConfig, optional — processing limits (min_speed, saturation margin) and sensors
+
+    Returns
+    -------
+    ResidualSet
+    """
+    cfg = cfg if cfg is not None else load_config()
+    name, filter_s = _settings_values(settings)
+    path = log.provenance.path
+    n = log.n
+    if n < 8:
+        raise LogError(f"too few samples to diagnose ({n})", path)
+    dt = log.dt
+    sigma = float(filter_s) if filter_s is not None else default_filter_s(dt, cfg.sensors.motor_counts_per_rev)
+    try:
+        F = Differentiator(name, dt, sigma)
+    except ValueError as exc:
+        raise LogError(str(exc), path) from None
+    k1 = F.support
+    k3 = 2 * k1
+    if n <= 2 * k3 + 1:
+        raise LogError(f"log of {n} samples is shorter than the filter support ({2 * k3 + 1} samples)", path)
+
+    # parameters, shape (4,) each (wheel order fl fr rl rr)
+    Ln, Rn, ken, Jen, fen, Kn, Jsn, fsn = (params.nominal(k) for k in ("L", "R", "ke", "Je", "fe", "K", "Js", "fs"))
+    dL, dR, dke, dJe, dfe, dK, dJs, dfs = (params.bound(k) for k in ("L", "R", "ke", "Je", "fe", "K", "Js", "fs"))
+    N = float(params.vehicle.N)
+    rho_n = params.rho()
+    d_rho = params.rho_bound()
+    wbar = params.unstructured()  # (4, 3)
+
+    u, bad_u = _fill_nonfinite(log.voltage)
+    i, bad_i = _fill_nonfinite(log.current)
+    te, bad_te = _fill_nonfinite(log.motor_angle)
+    ts, bad_ts = _fill_nonfinite(log.wheel_angle)
+    invalid = ~np.asarray(log.valid, dtype=bool) | bad_u | bad_i | bad_te | bad_ts
+
+    r = np.full((n, 3, 4), np.nan)
+    a_s = np.full((n, 3, 4), np.nan)
+    masked = np.zeros((n, 3, 4), dtype=bool)
+    available = np.ones((3, 4), dtype=bool)
+    reasons: dict[str, str] = {}
+
+    # --- ARR1 and ARR2 ------------------------------------------------------------------------
+    (u0,) = F.apply(u, (0,))
+    i0, i1 = F.apply(i, (0, 1))
+    te1, te2 = F.apply(te, (1, 2))
+    twist = te - N * ts  # Δθ = θe − N·θs [rad]
+    (tw0,) = F.apply(twist, (0,))
+    r[:, 0, :] = u0 - Ln * i1 - Rn * i0 - ken * te1  # ARR1: u − L·di/dt − R·i − ke·θ̇e
+    a_s[:, 0, :] = np.abs(dL * Ln * i1) + np.abs(dR * Rn * i0) + np.abs(dke * ken * te1)
+    r[:, 1, :] = ken * i0 - Jen * te2 - fen * te1 - Kn * tw0  # ARR2: ke·i − Je·θ̈e − fe·θ̇e − K·Δθ
+    a_s[:, 1, :] = (np.abs(dke * ken * i0) + np.abs(dJe * Jen * te2) + np.abs(dfe * fen * te1)
+                    + np.abs(dK * Kn * tw0))
+    del u0, i0, i1, te1, te2
+
+    edges1 = edge_mask(n, k1)
+    edges3 = edge_mask(n, k3)
+    inv1 = dilate(invalid, k1)
+    inv3 = dilate(invalid, k3)
+    supply = float(params.vehicle.supply_voltage)
+    sat = dilate(np.abs(u) >= (1.0 - cfg.processing.saturation_margin) * supply, k1)  # (n, 4)
+    masked[:, 0, :] = (edges1 | inv1)[:, None] | sat
+    masked[:, 1, :] = (edges1 | inv1)[:, None]
+
+    # --- ARR3 ---------------------------------------------------------------------------------
+    speed = log.speed
+    slow = None
+    if speed is None or not np.isfinite(np.asarray(speed, dtype=float)).any():
+        why = "no speed signal in the log" if speed is None else "speed signal has no finite sample"
+        available[2, :] = False
+        for w in WHEELS:
+            reasons[f"r3_{w}"] = why + " (r3 needs the vehicle speed for the tire force)"
+        masked[:, 2, :] = True
+    else:
+        v_raw = np.asarray(speed, dtype=float)
+        v, bad_v = _fill_nonfinite(v_raw)
+        (v0,) = F.apply(v, (0,))
+        yaw0 = None
+        if log.yaw_rate is not None:
+            yaw, _bad_y = _fill_nonfinite(log.yaw_rate)
+            (yaw0,) = F.apply(yaw, (0,))
+        veh = params.vehicle
+        vw = wheel_ground_speed(v0, yaw0, veh.track)  # (n, 4) [m/s]
+        (omega,) = F.apply(ts, (1,))  # F1·θs [rad/s]
+        Fz = veh.Fz
+        rhoF = rho_n * tire_force(omega, vw, rho_n, Fz, params.tire)  # ρn·Fx(ρn, vw) [N·m]
+        dev = np.zeros_like(rhoF)
+        dv = float(params.speed_uncertainty)
+        for sr in (-1.0, 1.0):
+            rc = rho_n * (1.0 + sr * d_rho)
+            for sv in (-1.0, 1.0):
+                np.maximum(dev, np.abs(rc * tire_force(omega, vw + sv * dv, rc, Fz, params.tire) - rhoF),
+                           out=dev)
+        del omega, vw
+        (tw00,) = F.apply(tw0, (0,))  # G0·Δθ
+        (ts0,) = F.apply(ts, (0,))
+        ts1, ts2 = F.apply(ts0, (1, 2))  # G1·θs, G2·θs
+        del ts0
+        stacked = F.apply(np.concatenate([rhoF, np.abs(rhoF), dev], axis=1), (0,))[0]
+        rhoF0, absF0, dev0 = stacked[:, :4], np.abs(stacked[:, 4:8]), np.abs(stacked[:, 8:])
+        del stacked, rhoF, dev
+        r[:, 2, :] = N * Kn * tw00 - Jsn * ts2 - fsn * ts1 - rhoF0  # ARR3: N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx
+        a_s[:, 2, :] = (np.abs(N * dK * Kn * tw00) + np.abs(dJs * Jsn * ts2) + np.abs(dfs * fsn * ts1)
+                        + dev0 + params.delta_Fx * absF0)
+        slow = dilate((np.abs(v_raw) < cfg.processing.min_speed) | bad_v, k3)
+        masked[:, 2, :] = (edges3 | inv3 | slow)[:, None]
+
+    a = a_s + wbar.T[None, :, :]
+
+    # --- mask intervals -------------------------------------------------------------------
+    time = np.asarray(log.time, dtype=float)
+    out: list[tuple[str, float, float, str]] = []
+    shared = {0: [("edge", edges1), ("invalid data", inv1)], 1: [("edge", edges1), ("invalid data", inv1)],
+              2: [("edge", edges3), ("invalid data", inv3)] + ([("standstill", slow)] if slow is not None else [])}
+    for k in range(3):
+        for w in range(4):
+            if not available[k, w]:
+                continue
+            nm = f"{RESIDUALS[k]}_{WHEELS[w]}"
+            reason_masks = list(shared[k])
+            if k == 0:
+                reason_masks.append(("saturation", sat[:, w]))
+            for reason, m in reason_masks:
+                out.extend((nm, s, e, reason) for s, e in intervals(time, m))
+    out.sort(key=lambda t: (t[0], t[1], t[3]))
+    return ResidualSet(
+        time=time, r=r, a_structured=a_s, a=a, masked=masked, available=available, reasons=reasons,
+        mask_intervals=tuple(out), differentiator=F.name, filter_s=sigma, support=k1,
+    )
