@@ -23,7 +23,7 @@ K_TAU = 0.5
 H_MAX = 2.5e-4
 
 #: PI speed controller defaults: Kp [V/(m/s)], Ki [V/m], feed-forward [V/(m/s)].
-PI_GAINS = (30.0, 20.0, 3.6)
+PI_GAINS = (60.0, 60.0, 3.6)
 
 
 class Trajectories(Protocol):
