@@ -1,0 +1,199 @@
+"""Output files of a diagnosis (DESIGN §7): alarms.csv, alarms.parquet, residuals.parquet,
+summary.json, report.pdf — atomic as a set and byte-deterministic.
+
+All files are first written into a temporary folder inside ``out_dir`` and then renamed into place
+one by one, so that a failure leaves no partial output (the temporary folder is removed). Nothing
+time-dependent is written: no creation times, sorted JSON keys, fixed float formatting, parquet
+with zstd compression and no pandas metadata, the PDF with fixed metadata (``bgfdi_cli.report``).
+
+``residuals.parquet``: ``time`` (float64, s), then for each wheel fl fr rl rr ``r1_<w>, a1_<w>,
+r2_<w>, a2_<w>, r3_<w>, a3_<w>`` as float32 (7 significant digits: far finer than any envelope; it
+halves the file), all-null columns for unavailable residuals, then ``masked_r1_<w>`` … booleans.
+Units and provenance (log path and sha256, parameter meta, settings, tool version) are JSON in the
+schema metadata under the key ``bgfdi``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from bgfdi_cli import WHEELS, __version__
+from bgfdi_cli.diagnosis._result import AlarmEpisode, Diagnosis
+from bgfdi_cli.residuals import RESIDUALS
+
+_log = logging.getLogger("bgfdi")
+
+ALARM_COLUMNS: tuple[str, ...] = ("wheel", "residual", "onset_s", "start_s", "end_s", "peak_ratio", "candidates")
+UNITS = {"time": "s", "r1": "V", "a1": "V", "r2": "N·m", "a2": "N·m", "r3": "N·m", "a3": "N·m"}
+OUTPUT_FILES: tuple[str, ...] = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
+
+
+def _t(x: float | None) -> float | None:
+    return None if x is None else round(float(x), 6)
+
+
+def alarm_rows(alarms: tuple[AlarmEpisode, ...] | list[AlarmEpisode]) -> list[dict[str, Any]]:
+    """The alarm table, one dict per episode (times rounded to 1 µs, peak ratio to 4 decimals)."""
+    return [
+        {"wheel": a.wheel, "residual": a.residual, "onset_s": _t(a.onset_s), "start_s": _t(a.start_s),
+         "end_s": _t(a.end_s), "peak_ratio": round(float(a.peak_ratio), 4),
+         "candidates": ";".join(a.candidates)}
+        for a in alarms
+    ]
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, int | str | bool) or x is None:
+        return x
+    if isinstance(x, np.generic):
+        return _jsonable(x.item())
+    return str(x)
+
+
+def provenance(d: Diagnosis) -> dict[str, Any]:
+    """Log, parameters, settings and tool of a diagnosis, as JSON-able data."""
+    p = d.log.provenance
+    return _jsonable({
+        "log": {"path": p.path, "sha256": p.sha256, "format": p.format, "n_samples": d.log.n,
+                "duration_s": round(d.log.duration, 6), "rate_hz": round(1.0 / d.log.dt, 6),
+                "notes": list(p.notes), "warnings": list(p.warnings)},
+        "params": dict(d.params.meta),
+        "settings": {"persistence_s": d.settings.persistence_s, "hold_s": d.settings.hold_s,
+                     "differentiator": d.extras.get("differentiator", d.settings.differentiator),
+                     "filter_s": d.extras.get("filter_s", d.settings.filter_s)},
+        "tool": {"name": "bgfdi", "version": __version__},
+    })
+
+
+def summary(d: Diagnosis) -> dict[str, Any]:
+    """The ``summary.json`` document."""
+    rows = alarm_rows(d.alarms)
+    prov = provenance(d)
+    return _jsonable({
+        "verdict": d.verdict,
+        "alarms": rows,
+        "first_alarm_s": min((r["start_s"] for r in rows), default=None),
+        "residuals_alarmed": sorted({f"{r['residual']}_{r['wheel']}" for r in rows}),
+        "candidates": sorted({c for r in rows for c in r["candidates"].split(";") if c}),
+        "unavailable": [{"residual": u.residual, "reason": u.reason} for u in d.unavailable],
+        "masked": [{"residual": n, "start_s": _t(s), "end_s": _t(e), "reason": why}
+                   for n, s, e, why in d.mask_intervals],
+        "log_masked": [{"start_s": _t(m.start_s), "end_s": _t(m.end_s), "reason": m.reason} for m in d.log.masked],
+        "log": prov["log"],
+        "params": prov["params"],
+        "settings": prov["settings"],
+        "tool": prov["tool"],
+        "ground_truth": d.ground_truth,
+    })
+
+
+def _csv_cell(v: Any) -> str:
+    if v is None:
+        return ""
+    s = repr(v) if isinstance(v, float) else str(v)
+    return f'"{s}"' if ("," in s or '"' in s) else s
+
+
+def write_alarms_csv(d: Diagnosis, path: Path) -> None:
+    """``alarms.csv``: header then one row per episode; ``end_s`` empty while still active."""
+    lines = [",".join(ALARM_COLUMNS)]
+    lines += [",".join(_csv_cell(r[c]) for c in ALARM_COLUMNS) for r in alarm_rows(d.alarms)]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _alarm_table(d: Diagnosis) -> pa.Table:
+    rows = alarm_rows(d.alarms)
+    cols = {
+        "wheel": pa.array([r["wheel"] for r in rows], pa.string()),
+        "residual": pa.array([r["residual"] for r in rows], pa.string()),
+        "onset_s": pa.array([a.onset_s for a in d.alarms], pa.float64()),
+        "start_s": pa.array([a.start_s for a in d.alarms], pa.float64()),
+        "end_s": pa.array([a.end_s for a in d.alarms], pa.float64()),
+        "peak_ratio": pa.array([a.peak_ratio for a in d.alarms], pa.float64()),
+        "candidates": pa.array([r["candidates"] for r in rows], pa.string()),
+    }
+    meta = {"bgfdi": json.dumps(provenance(d), sort_keys=True, ensure_ascii=False)}
+    return pa.table(cols).replace_schema_metadata(meta)
+
+
+def residual_table(d: Diagnosis) -> pa.Table:
+    """The ``residuals.parquet`` table (see module docstring)."""
+    n = d.log.n
+    names: list[str] = ["time"]
+    arrays: list[pa.Array] = [pa.array(np.asarray(d.time, dtype=np.float64))]
+    avail = np.isfinite(d.residuals).any(axis=0)  # (3, 4)
+    for w, wn in enumerate(WHEELS):
+        for k, rk in enumerate(RESIDUALS):
+            for sym, arr in ((rk, d.residuals), (f"a{rk[1:]}", d.thresholds)):
+                names.append(f"{sym}_{wn}")
+                if avail[k, w]:
+                    arrays.append(pa.array(arr[:, k, w].astype(np.float32)))
+                else:
+                    arrays.append(pa.nulls(n, pa.float32()))
+    for w, wn in enumerate(WHEELS):
+        for k, rk in enumerate(RESIDUALS):
+            names.append(f"masked_{rk}_{wn}")
+            arrays.append(pa.array(np.asarray(d.masked[:, k, w], dtype=bool)))
+    meta = provenance(d)
+    meta["units"] = UNITS
+    meta["unavailable"] = {u.residual: u.reason for u in d.unavailable}
+    meta["columns"] = ("r<k>_<w>: nominal residual k of wheel w; a<k>_<w>: adaptive threshold (envelope "
+                       "−a ≤ r ≤ a); masked_r<k>_<w>: sample excluded from the alarm logic")
+    schema_meta = {"bgfdi": json.dumps(_jsonable(meta), sort_keys=True, ensure_ascii=False)}
+    return pa.Table.from_arrays(arrays, names=names).replace_schema_metadata(schema_meta)
+
+
+def _write_parquet(table: pa.Table, path: Path) -> None:
+    pq.write_table(table, str(path), compression="zstd", write_statistics=True)
+
+
+def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool = True) -> list[Path]:
+    """Write every output file of ``d`` into ``out_dir`` (created); return their paths.
+
+    Files are written into a temporary folder inside ``out_dir`` and renamed into place only when
+    all of them were written; on any error nothing new is left behind. With ``report=False`` no
+    ``report.pdf`` is written and a stale one from an earlier run is removed.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".bgfdi-", dir=out))
+    try:
+        write_alarms_csv(d, tmp / "alarms.csv")
+        _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
+        _write_parquet(residual_table(d), tmp / "residuals.parquet")
+        (tmp / "summary.json").write_text(
+            json.dumps(summary(d), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n",
+            encoding="utf-8")
+        if report:
+            from bgfdi_cli.report import write_report
+
+            write_report(d, tmp / "report.pdf")
+        written = []
+        for f in OUTPUT_FILES:
+            if (tmp / f).exists():
+                (tmp / f).chmod(0o644)
+                (tmp / f).replace(out / f)
+                written.append(out / f)
+        if not report:
+            with contextlib.suppress(FileNotFoundError):
+                (out / "report.pdf").unlink()
+        return written
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
