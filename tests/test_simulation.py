@@ -264,17 +264,24 @@ def test_fault_scenarios_change_the_trajectory(params):
 def test_lift_excitation_reaches_the_shaft_resonance(params):
     """The calibration input must excite the shaft mode ω² = K·(1/Je + N²/Js) (≈ 21 Hz)."""
     s = simulate(params, "lift", duration=40.0, rate=200.0, seed=11)
-    K, Je, Js, N = 20.0, 2e-3, 0.25, params.vehicle.N
-    f_res = np.sqrt(K * (1 / Je + N**2 / Js)) / (2 * np.pi)
-    assert 20.0 < f_res < 22.0
+    L, R, ke, Je, fe, K, Js, fs = chain_matrix(params)[0]
+    N = params.vehicle.N
+    assert 20.0 < np.sqrt(K * (1 / Je + N**2 / Js)) / (2 * np.pi) < 22.0
+    # the exact lightly damped mode of the linear lift chain, state [i, θe, ωe, θs, ωs]
+    A = np.array([[-R / L, 0, -ke / L, 0, 0], [0, 0, 1, 0, 0], [ke / Je, -K / Je, -fe / Je, N * K / Je, 0],
+                  [0, 0, 0, 0, 1], [0, N * K / Js, 0, -N**2 * K / Js, -fs / Js]])
+    f_res = np.max(np.abs(np.linalg.eigvals(A).imag)) / (2 * np.pi)
     twist = s.motor_angle - N * s.wheel_angle
     freqs = np.fft.rfftfreq(s.n, 1 / 200.0)
     for j in range(4):
-        spec = np.abs(np.fft.rfft(twist[:, j] - twist[:, j].mean()))
-        band = (freqs > 5.0)
-        f_peak = freqs[band][np.argmax(spec[band])]
-        assert abs(f_peak - f_res) < 1.5
-        # voltage stays within the supply and currents in a sane range for 900 W motors
+        U = np.fft.rfft(s.voltage[:, j] - s.voltage[:, j].mean())
+        W = np.fft.rfft(twist[:, j] - twist[:, j].mean())
+        # excitation tones above 5 Hz: the largest twist/voltage gain is at the resonance
+        tones = (freqs > 5.0) & (np.abs(U) > 0.05 * np.abs(U[freqs > 5.0]).max())
+        gain = np.abs(W[tones]) / np.abs(U[tones])
+        assert abs(freqs[tones][np.argmax(gain)] - f_res) < 1.0
+        assert gain.max() > 5.0 * np.median(gain)
+    # voltage stays within the supply and currents in a sane range for 900 W motors
     assert np.all(np.abs(s.voltage) <= 0.95 * params.vehicle.supply_voltage + 1e-12)
     assert np.abs(s.current).max() < 40.0
     # speeds of both signs and a spread of levels (separates friction from inertia)

@@ -7,8 +7,8 @@ Lift (DESIGN §5, paper §V.A): wheels free, ``Fx = 0``. Each motor gets its own
 * ``level_j``: a staircase of random levels (held 2.5 s each, in [−6, 14] V, reversals included):
   steps excite the electrical time constant L/R ≈ 0.23 s and the mechanical one
   J·R/ke² ≈ 0.14 s, and the speed range separates ``fe``, ``fs`` from the inertias;
-* ``multisine_j``: 30 log-spaced tones 0.2–40 Hz with random phases, amplitudes weighted ×3 in
-  12–30 Hz, so the shaft resonance ω² = K·(1/Je + N²/Js) (≈ 21 Hz for the reference chain) is
+* ``multisine_j``: 24 log-spaced tones 0.2–40 Hz and a comb of 11 tones over 15–28 Hz, random
+  phases, amplitudes weighted ×2 in 12–30 Hz, so the shaft resonance ω² = K·(1/Je + N²/Js) (≈ 21 Hz for the reference chain) is
   excited — it is what makes ``K``, ``Je`` and ``Js`` separable; peak ≈ 6 V.
 
 Wheels use independent random streams (``SeedSequence([seed, 101, j])``), so their inputs are
@@ -110,8 +110,9 @@ def lift_excitation(t: np.ndarray, seed: int, *, supply_voltage: float) -> np.nd
     t = np.asarray(t, dtype=float)
     n = t.shape[0]
     out = np.empty((n, 4))
-    freqs = np.geomspace(0.2, 40.0, 30)  # Hz
-    weight = np.where((freqs >= 12.0) & (freqs <= 30.0), 3.0, 1.0)
+    # Hz: log-spaced over the band, plus a dense comb over the shaft resonance
+    freqs = np.concatenate([np.geomspace(0.2, 40.0, 24), np.linspace(15.25, 27.75, 11)])
+    weight = np.where((freqs >= 12.0) & (freqs <= 30.0), 2.0, 1.0)
     hold = 2.5  # s per staircase level
     n_levels = int(np.floor(t[-1] / hold)) + 1 if n else 1
     for j in range(4):
