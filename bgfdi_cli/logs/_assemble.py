@@ -106,13 +106,32 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
 
     base = owner["voltage_fl"]
     t = base.time
+    notes = list(raw.notes)
+    warnings = list(raw.warnings)
+    # the time base covers only the span where every required source has data (a truncated
+    # MCAP can end with a sample on /traction/fl whose fr/rl/rr messages were lost); within half
+    # a period of that span the nearest value is held
+    keep = None
+    required_sources = {id(owner[s]): owner[s] for s in REQUIRED_SIGNALS}.values()
+    if len(required_sources) > 1 and t.shape[0] > 1:
+        half = 0.5 * float(np.median(np.diff(t)))
+        lo = max(float(src.time[0]) for src in required_sources)
+        hi = min(float(src.time[-1]) for src in required_sources)
+        keep = (t >= lo - half) & (t <= hi + half)
+        if keep.all():
+            keep = None
+        else:
+            k0 = int(np.argmax(keep)) if keep.any() else t.shape[0]
+            k1 = t.shape[0] - k0 - int(np.count_nonzero(keep))
+            notes.append(f"time base trimmed to the span common to all traction sources "
+                         f"[{_fmt_t(lo)}, {_fmt_t(hi)}]: {k0} samples dropped at the start, "
+                         f"{k1} at the end")
+            t = t[keep]
     n = t.shape[0]
     if n < proc.min_samples:
         raise LogError(f"too few samples: {n} (at least {proc.min_samples} needed)", path)
     period = float(np.median(np.diff(t)))
     tol = 0.01 * period
-    notes = list(raw.notes)
-    warnings = list(raw.warnings)
 
     # ---- 2. alignment onto the base time base
     values: dict[str, np.ndarray] = {}
@@ -122,11 +141,13 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
             continue
         if src is base or _same_time(src.time, t, tol):
             for s in sigs:
-                values[s] = np.asarray(src.signals[s], dtype=float)
+                v = np.asarray(src.signals[s], dtype=float)
+                values[s] = v[keep] if src is base and keep is not None else v
             continue
         # within one of the source's own periods beyond its span the end value is held (np.interp);
         # farther out there is no data: NaN, masked below
-        hold = float(np.median(np.diff(src.time))) if src.time.shape[0] > 1 else tol
+        hold = (float(np.median(np.diff(src.time))) if src.time.shape[0] > 1 else tol) \
+            if any(s in VEHICLE_SIGNALS for s in sigs) else 0.5 * period
         out = (t < src.time[0] - hold - tol) | (t > src.time[-1] + hold + tol)
         for s in sigs:
             v = np.interp(t, src.time, src.signals[s])

@@ -55,18 +55,18 @@ class _Collected:
         return max(ends) if ends else None
 
 
-def _read_fast(fh: BinaryIO, topics: set[str]) -> tuple[_Collected, list[str]] | None:
-    """Indexed read; None when the summary is missing, unreadable or inconsistent."""
+def _read_fast(fh: BinaryIO, topics: set[str]) -> tuple[_Collected | None, list[str]]:
+    """Indexed read; (None, why) when the summary is missing, unreadable or inconsistent."""
     from mcap.reader import SeekingReader
 
     notes: list[str] = []
     try:
         reader = SeekingReader(fh)
         summary = reader.get_summary()
-    except _BROKEN:
-        return None
+    except _BROKEN as exc:
+        return None, [f"summary unreadable ({type(exc).__name__})"]
     if summary is None or not summary.chunk_indexes:
-        return None
+        return None, ["no summary or chunk index"]
     got = _Collected(topics)
     try:
         for _schema, channel, message in reader.iter_messages(log_time_order=False):
@@ -78,11 +78,10 @@ def _read_fast(fh: BinaryIO, topics: set[str]) -> tuple[_Collected, list[str]] |
                 got.datas[topic].append(message.data)
         stats = summary.statistics
         if stats is not None and stats.message_count != got.total:
-            notes.append(f"summary inconsistent (statistics count {stats.message_count} messages, "
-                         f"the chunks hold {got.total}); read sequentially")
-            return None
-        n_meta = stats.metadata_count if stats is not None else None
-        if n_meta is None or n_meta == len(summary.metadata_indexes):
+            return None, [f"summary inconsistent (statistics count {stats.message_count} messages, "
+                          f"the chunks hold {got.total})"]
+        n_idx = len(summary.metadata_indexes)
+        if (stats.metadata_count == n_idx) if stats is not None else n_idx > 0:
             for rec in reader.iter_metadata():
                 _add_metadata(got.metadata, rec.name, rec.metadata)
         else:
@@ -93,8 +92,8 @@ def _read_fast(fh: BinaryIO, topics: set[str]) -> tuple[_Collected, list[str]] |
             for rec in StreamReader(fh, emit_chunks=True).records:
                 if isinstance(rec, Metadata):
                     _add_metadata(got.metadata, rec.name, rec.metadata)
-    except _BROKEN:
-        return None
+    except _BROKEN as exc:
+        return None, [f"indexed read failed ({type(exc).__name__}: {exc})"]
     return got, notes
 
 
@@ -205,14 +204,14 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
         if magic != b"\x89MCAP0\r\n":
             raise LogError("not an MCAP file (bad magic bytes)", path)
         fh.seek(0)
-        fast = _read_fast(fh, topics)
+        fast, why = _read_fast(fh, topics)
         stop = None
         if fast is not None:
-            got, fnotes = fast
-            notes.extend(fnotes)
+            got = fast
+            notes.extend(why)
         else:
             got, stop = _read_sequential(fh, topics, path)
-            notes.append("no usable summary or chunk index: read sequentially")
+            notes.append(f"{'; '.join(why)}: read sequentially")
     for topic, enc in got.encoding.items():
         if enc != "json":
             raise LogError(f"topic {topic} has message encoding {enc!r}; only 'json' is supported", path)
@@ -235,7 +234,7 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
     if stop is not None:
         last = max(float(src.time[-1]) for src in sources)
         warnings.append(f"MCAP truncated or damaged ({stop}): read {got.total} messages; "
-                        f"data stop at t = {last:.6f} s")
+                        f"the last message read is at t = {last:.6f} s")
     expected = {sig: f"topic {t} field {f}" for sig, (t, f) in mcap_map.items()}
     return RawLog(path=path, sha256=sha256, format="mcap", sources=sources, expected=expected,
                   notes=notes, warnings=warnings, metadata=got.metadata, start_ns=t0)
