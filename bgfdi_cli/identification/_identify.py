@@ -1,0 +1,533 @@
+"""Identification driver: lift runs (and road drives) → nominal parameters and uncertainty bounds.
+
+Pipeline per wheel (DESIGN §5, issue 4):
+
+1. **Regressions** (:mod:`._regressors`): eq1 → L, R, ke; eq2 with ke → Je, fe, K; eq3 with K → Js,
+   fs; every term of an equation filtered by the same Gaussian (σ = 5 ms by default).
+2. **Estimator** (``method``): ``ls`` batch least squares over all lift runs (default, the most
+   accurate); ``rls`` recursive least squares with forgetting (memory 30 s); ``gradient`` the
+   paper's normalized gradient (eq. (11)), Λ = γ·(ΨᵀΨ/n)⁻¹, γ = 100. Recursive estimators start
+   from the configured chain and run through the runs in order; their final value is the estimate.
+3. **Structured bounds** (paper §V.A): the additive uncertainty of a parameter is the difference
+   between its maximum and its mean estimate. Estimates are taken on windows (each run cut into
+   ``windows`` pieces, default one per 5 s, 2 to 8) of every run, and, for the recursive methods,
+   also along the converged second half of the recursive trajectory:
+   ``δ̄ = max(|θ̂_w − mean_w θ̂_w|) / θn``, never below ``[uncertainty.floor]`` of the configuration.
+4. **Unstructured bounds**: a super-twisting observer per ARR (:mod:`._observer`) with the
+   identified nominal model estimates the lumped unknown input d̂k; gains from the bound
+   F = 2·max|rk|/J (rk the consistent-filter residual of the identified model, J = L, Je, Js), the
+   estimate is the 20 ms low-pass of the injection. ``w̄k = margin·max|d̂k|`` (margin 1.5) over the
+   lift runs and road drives; and never less than ``margin·max(|rk| − ak,structured)+`` of the
+   residual engine (:func:`bgfdi_cli.residuals.evaluate`, default differentiator) over the same
+   data, so that the calibration data, diagnosed with the written parameters, lie in the envelope.
+5. **Road drives** (``--road``): per-wheel rolling radius ρw = median(vw / θ̇s) over low-torque
+   cruise (|N·K·Δθ| < 5 % of its peak, |vw| > 1 m/s), its bound δ̄ρw = margin·max window
+   deviation (floor 0.2 %), and the speed uncertainty δv = margin·(99.9th percentile of
+   |vw − ρw·θ̇s| over the same samples), never below the configured ``sensors.speed_uncertainty``.
+
+Rejection (:class:`~bgfdi_cli.errors.IdentificationError`, naming file, wheel, parameter and why):
+a lift log whose ``speed`` exceeds 0.1 m/s, or whose wheel-side equation leaves more than 20 % of
+N·Δθ unexplained (the wheel is loaded, Fx ≠ 0); a parameter whose relative standard error
+(corrected for the filter's noise correlation) exceeds its limit (2 % for L, R, ke, Je, K, Js; 25 %
+for fe, fs) or whose estimate is not positive: not enough excitation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bgfdi_cli import WHEELS, __version__
+from bgfdi_cli.config import CHAIN_KEYS, ChainParams, VehicleConfig
+from bgfdi_cli.errors import IdentificationError
+from bgfdi_cli.identification._estimators import (
+    forgetting_factor,
+    gradient_batch,
+    gradient_gain,
+    least_squares,
+    rls_batch,
+)
+from bgfdi_cli.identification._filters import edge, smooth_derivatives
+from bgfdi_cli.identification._observer import sto1_batch, sto2_batch, sto_gains
+from bgfdi_cli.identification._regressors import (
+    LiftRegressors,
+    default_sigma,
+    kept_samples,
+    lift_regressors,
+)
+from bgfdi_cli.logs._types import Log
+from bgfdi_cli.params import ParameterSet, WheelModel
+
+METHODS: tuple[str, ...] = ("ls", "rls", "gradient")
+
+#: relative standard error above which a parameter counts as not identified
+MAX_REL_SE: dict[str, float] = {"L": 0.02, "R": 0.02, "ke": 0.02, "Je": 0.02, "fe": 0.25,
+                                "K": 0.02, "Js": 0.02, "fs": 0.25}
+
+
+@dataclass(frozen=True)
+class IdentifySettings:
+    """Options of one identification (see the module doc for their meaning)."""
+
+    method: str = "ls"
+    sigma_s: float | None = None  # Gaussian filter σ [s]; None: default_sigma(dt)
+    windows: int | None = None  # windows per run for the structured bounds; None: 1 per 5 s
+    margin: float = 1.5  # on w̄, δ̄ρ and δv
+    rls_memory_s: float = 30.0
+    gradient_gamma: float = 100.0
+    sto_tau_s: float = 0.02
+    max_lift_speed: float = 0.1  # m/s
+    max_unexplained: float = 0.2  # eq3 relative RMS residual on the lift
+
+
+@dataclass(frozen=True)
+class WheelResult:
+    """Identification of one wheel.
+
+    params : nominal Θ;  delta : relative bounds δ̄;  rel_se : relative standard errors (LS)
+    window_estimates : ndarray (n_windows, 8) — the window estimates behind δ̄
+    unstructured : (w̄1 [V], w̄2 [N·m], w̄3 [N·m])
+    w_observer, w_residual : the two candidates behind w̄ (observer, residual engine)
+    rho, delta_rho : road-calibrated rolling radius [m] and its relative bound (None: no road)
+    """
+
+    params: ChainParams
+    delta: ChainParams
+    rel_se: ChainParams
+    window_estimates: np.ndarray
+    unstructured: tuple[float, float, float]
+    w_observer: tuple[float, float, float]
+    w_residual: tuple[float, float, float]
+    rho: float | None = None
+    delta_rho: float | None = None
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """Everything :func:`identify` found, and the traces the report draws.
+
+    traces[wheel] holds: ``trajectory`` (time (m,), theta (m, 8)) of the recursive estimator
+    (physical units, scaled by the final ke and K; absent for ``ls``), ``fit`` per equation
+    (time, y, ŷ) of the first run, and ``observer`` (time, d̂ (n, 3)) of the first run.
+    """
+
+    wheels: dict[str, WheelResult]
+    method: str
+    sigma_s: float
+    sources: tuple[tuple[str, str, str], ...]  # (role, path, sha256)
+    speed_uncertainty: float | None
+    settings: IdentifySettings
+    traces: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def to_parameter_set(self, cfg: VehicleConfig, created_utc: str) -> ParameterSet:
+        """The parameter file contents (DESIGN §5)."""
+        base = ParameterSet.from_config(cfg)
+        wheels = {w: WheelModel(params=r.params, delta=r.delta, unstructured=r.unstructured,
+                                rho=r.rho, delta_rho=r.delta_rho) for w, r in self.wheels.items()}
+        meta = {
+            "tool": "bgfdi",
+            "version": __version__,
+            "method": self.method,
+            "filter_sigma_s": float(self.sigma_s),
+            "margin": float(self.settings.margin),
+            "config": cfg.name,
+            "created_utc": created_utc,
+            "sources": [{"role": role, "path": p, "sha256": h} for role, p, h in self.sources],
+        }
+        return dataclasses.replace(
+            base, wheels=wheels, meta=meta,
+            speed_uncertainty=(self.speed_uncertainty if self.speed_uncertainty is not None
+                               else base.speed_uncertainty),
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# chain solving
+
+
+def _chain_from_eqs(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray) -> np.ndarray:
+    """Θ (…, 8) from eq1 [L, R, ke], eq2 [Je/ke, fe/ke, K/ke, c2], eq3 [Js/K, fs/K, c3] (…, p)."""
+    ke = t1[..., 2]
+    K = t2[..., 2] * ke
+    return np.stack([t1[..., 0], t1[..., 1], ke, t2[..., 0] * ke, t2[..., 1] * ke, K,
+                     t3[..., 0] * K, t3[..., 1] * K], axis=-1)
+
+
+def _stack(regs: Sequence[LiftRegressors], eq: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    psi = np.concatenate([r.psi[eq][:, j, :] for r in regs])
+    y = np.concatenate([r.y[eq][:, j] for r in regs])
+    return psi, y
+
+
+def _ls_chain(regs: Sequence[LiftRegressors], j: int) -> tuple[np.ndarray, np.ndarray, list]:
+    """LS on all runs for wheel j → (Θ (8,), relative SE (8,), fits of eq1..eq3)."""
+    corr = regs[0].corr_samples
+    fits = [least_squares(*_stack(regs, eq, j), corr) for eq in range(3)]
+    theta = _chain_from_eqs(fits[0].theta, fits[1].theta, fits[2].theta)
+    # relative SE of the ratios; products add relative variances (first order)
+    r1 = np.abs(fits[0].se / np.where(fits[0].theta != 0, fits[0].theta, np.inf))
+    r2 = np.abs(fits[1].se / np.where(fits[1].theta != 0, fits[1].theta, np.inf))
+    r3 = np.abs(fits[2].se / np.where(fits[2].theta != 0, fits[2].theta, np.inf))
+    rke, rK = r1[2], np.hypot(r2[2], r1[2])
+    rel = np.array([r1[0], r1[1], rke, np.hypot(r2[0], rke), np.hypot(r2[1], rke), rK,
+                    np.hypot(r3[0], rK), np.hypot(r3[1], rK)])
+    return theta, rel, fits
+
+
+def _init_ratios(p: ChainParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (np.array([p.L, p.R, p.ke]), np.array([p.Je / p.ke, p.fe / p.ke, p.K / p.ke, 0.0]),
+            np.array([p.Js / p.K, p.fs / p.K, 0.0]))
+
+
+def _recursive_eq(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, method: str, dt: float,
+                  st: IdentifySettings) -> np.ndarray:
+    """Trajectory (n, p) of the recursive estimator on one equation (columns RMS-normalized)."""
+    scale = np.sqrt(np.mean(psi * psi, axis=0))
+    scale = np.where(scale > 0, scale, 1.0)
+    A = np.ascontiguousarray(psi / scale)
+    th0 = theta0 * scale
+    if method == "rls":
+        P0 = np.eye(A.shape[1]) * 1e3 * np.mean(y * y)
+        traj, _ = rls_batch(A, np.ascontiguousarray(y), th0, P0, forgetting_factor(dt, st.rls_memory_s))
+    else:
+        Lam = gradient_gain(A, st.gradient_gamma)
+        traj = gradient_batch(A, np.ascontiguousarray(y), th0, dt, Lam, 1)
+    return traj / scale
+
+
+def _windows(n_samples: int, dt: float, windows: int | None) -> int:
+    if windows is not None:
+        return max(int(windows), 1)
+    return int(np.clip(round(n_samples * dt / 5.0), 2, 8))
+
+
+# ----------------------------------------------------------------------------------------------
+# unstructured bounds
+
+
+def _residual_candidates(logs: Sequence[Log], ps: ParameterSet, cfg: VehicleConfig) -> np.ndarray:
+    """max over unmasked samples of (|r_k| − a_k,structured)+ from the residual engine, (4, 3)."""
+    from bgfdi_cli.residuals import evaluate
+
+    out = np.zeros((4, 3))
+    for log in logs:
+        rs = evaluate(log, ps, None, cfg)
+        ex = np.abs(rs.r) - rs.a_structured  # (n, 3, 4)
+        ex = np.where(rs.masked | ~np.isfinite(ex), 0.0, ex)
+        out = np.maximum(out, np.clip(ex.max(axis=0), 0.0, None).T)
+    return out
+
+
+def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
+                       rho: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Super-twisting estimates of the unknown inputs d̂1 [V], d̂2, d̂3 [N·m] of every wheel.
+
+    Returns (d̂ shape (n, 3, 4), keep mask shape (n,) of samples away from edges and gaps). The
+    known parts of the dynamics use the filtered signals (σ = ``sigma_s``); the observers track the
+    raw measured current, motor angle and wheel angle. ARR3 includes ρ·Fx when the log has
+    ``speed`` (road drive).
+    """
+    from bgfdi_cli.residuals import tire_force, wheel_ground_speed
+
+    dt = log.dt
+    N = float(ps.vehicle.N)
+    i0, = smooth_derivatives(log.current, dt, sigma_s, (0,))
+    u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
+    e0, e1 = smooth_derivatives(log.motor_angle, dt, sigma_s, (0, 1))
+    s0, s1 = smooth_derivatives(log.wheel_angle, dt, sigma_s, (0, 1))
+    tw = e0 - N * s0
+    rho_w = ps.rho() if rho is None else rho
+    fx = np.zeros_like(tw)
+    if log.speed is not None:
+        vw = wheel_ground_speed(log.speed, log.yaw_rate, ps.vehicle.track)
+        vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
+        fx = tire_force(s1, vw, rho_w, ps.vehicle.Fz, ps.tire)
+    keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
+    d = np.zeros((log.n, 3, 4))
+    for j in range(4):
+        L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
+        # known parts of the dynamics (acceleration units) and consistent-filter residuals
+        a1 = (u0[:, j] - ke * e1[:, j]) / L
+        a2 = (ke * i0[:, j] - K * tw[:, j]) / Je
+        a3 = (N * K * tw[:, j] - rho_w[j] * fx[:, j]) / Js
+        ests = []
+        for k, (x, a, c, J) in enumerate((
+            (log.current[:, j], a1, -R / L, L),
+            (log.motor_angle[:, j], a2, -fe / Je, Je),
+            (log.wheel_angle[:, j], a3, -fs / Js, Js),
+        )):
+            # bound on the unknown input, from the consistent-filter residual (acceleration units)
+            r = _filtered_residual(k, j, log, ps, sigma_s, fx, dt)
+            F = 2.0 * float(np.max(np.abs(r[keep]))) / J if keep.any() else 1.0
+            lam, alpha = sto_gains(F)
+            x = np.ascontiguousarray(x - x[0])
+            a = np.ascontiguousarray(a)
+            if k == 0:
+                st = sto1_batch(x, a, c, lam, alpha, dt, tau_s, 8, np.array([0.0, 0.0, 0.0]))
+            else:
+                x2_0 = float(e1[0, j] if k == 1 else s1[0, j])
+                st = sto2_batch(x, a, c, lam, alpha, dt, tau_s, 8, np.array([0.0, x2_0, 0.0]))
+            ests.append(J * st[:, 2])
+        d[:, :, j] = np.stack(ests, axis=1)
+    # the observers start from rest: drop their transient (5 low-pass time constants) too
+    keep = keep & (log.time - log.time[0] > 5 * tau_s)
+    return d, keep
+
+
+def _filtered_residual(k: int, j: int, log: Log, ps: ParameterSet, sigma_s: float, fx: np.ndarray,
+                       dt: float) -> np.ndarray:
+    """Consistent-filter residual r_k of wheel j with the nominal parameters (DESIGN §3)."""
+    L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(key)[j]) for key in CHAIN_KEYS)
+    N = float(ps.vehicle.N)
+    if k == 0:
+        u0, = smooth_derivatives(log.voltage[:, j], dt, sigma_s, (0,))
+        i0, i1 = smooth_derivatives(log.current[:, j], dt, sigma_s, (0, 1))
+        e1, = smooth_derivatives(log.motor_angle[:, j], dt, sigma_s, (1,))
+        return u0 - L * i1 - R * i0 - ke * e1
+    e0, e1, e2 = smooth_derivatives(log.motor_angle[:, j], dt, sigma_s)
+    s0, s1, s2 = smooth_derivatives(log.wheel_angle[:, j], dt, sigma_s)
+    tw = e0 - N * s0
+    if k == 1:
+        i0, = smooth_derivatives(log.current[:, j], dt, sigma_s, (0,))
+        return ke * i0 - Je * e2 - fe * e1 - K * tw
+    return N * K * tw - Js * s2 - fs * s1 - float(ps.rho()[j]) * fx[:, j]
+
+
+# ----------------------------------------------------------------------------------------------
+# checks
+
+
+def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
+    path = log.provenance.path
+    v = log.speed
+    if v is not None:
+        vmax = float(np.nanmax(np.abs(v))) if np.isfinite(v).any() else 0.0
+        if vmax > st.max_lift_speed:
+            raise IdentificationError(
+                f"speed reaches {vmax:.2f} m/s: not a lift run (the wheels must be off the ground, "
+                f"Fx = 0); pass road drives with --road", path)
+    for j, w in enumerate(WHEELS):
+        fit = least_squares(regs.psi[2][:, j, :], regs.y[2][:, j], regs.corr_samples)
+        ratio = fit.rms_residual / fit.rms_y if fit.rms_y > 0 else np.inf
+        if ratio > st.max_unexplained:
+            raise IdentificationError(
+                f"wheel {w}: the wheel-side equation N·K·Δθ = Js·θ̈s + fs·θ̇s leaves "
+                f"{100 * ratio:.0f} % of the shaft torque unexplained: the wheel is loaded "
+                f"(on the ground or braked, Fx ≠ 0), not free on a lift", path)
+
+
+def _check_identifiable(path: str, w: str, theta: np.ndarray, rel: np.ndarray) -> None:
+    for k, key in enumerate(CHAIN_KEYS):
+        if not np.isfinite(theta[k]) or theta[k] <= 0:
+            raise IdentificationError(
+                f"wheel {w}: parameter {key} is not identifiable (estimate {theta[k]:.3g} ≤ 0): "
+                f"not enough excitation", path)
+        if not np.isfinite(rel[k]) or rel[k] > MAX_REL_SE[key]:
+            raise IdentificationError(
+                f"wheel {w}: parameter {key} is not identifiable: relative standard error "
+                f"{100 * rel[k]:.1f} % > {100 * MAX_REL_SE[key]:.0f} % (not enough excitation of "
+                f"{_WHY[key]})", path)
+
+
+_WHY = {"L": "di/dt", "R": "current", "ke": "motor speed", "Je": "motor acceleration",
+        "fe": "motor speed", "K": "shaft twist", "Js": "wheel acceleration", "fs": "wheel speed"}
+
+
+# ----------------------------------------------------------------------------------------------
+# road
+
+
+def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: VehicleConfig,
+                 margin: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Per-wheel rolling radius ρw [m], its relative bound, and δv [m/s] from road drives."""
+    from bgfdi_cli.residuals import wheel_ground_speed
+
+    ratios: list[list[np.ndarray]] = [[] for _ in WHEELS]
+    vws: list[list[np.ndarray]] = [[] for _ in WHEELS]
+    oms: list[list[np.ndarray]] = [[] for _ in WHEELS]
+    N = float(ps.vehicle.N)
+    K = ps.nominal("K")
+    for log in logs:
+        path = log.provenance.path
+        if log.speed is None:
+            raise IdentificationError("road drive without a speed signal: cannot calibrate the "
+                                      "rolling radius nor the speed uncertainty", path)
+        dt = log.dt
+        e0, = smooth_derivatives(log.motor_angle, dt, sigma_s, (0,))
+        s0, s1 = smooth_derivatives(log.wheel_angle, dt, sigma_s, (0, 1))
+        vw = wheel_ground_speed(np.nan_to_num(log.speed), None if log.yaw_rate is None
+                                else np.nan_to_num(log.yaw_rate), ps.vehicle.track)
+        vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
+        torque = np.abs(N * K * (e0 - N * s0))
+        keep = kept_samples(np.asarray(log.valid, dtype=bool) & np.isfinite(log.speed),
+                            edge(dt, sigma_s))
+        for j, w in enumerate(WHEELS):
+            sel = keep & (np.abs(vw[:, j]) > 1.0) & (np.abs(s1[:, j]) > 1.0)
+            if not sel.any():
+                raise IdentificationError(f"wheel {w}: no cruise above 1 m/s to calibrate the "
+                                          "rolling radius", path)
+            sel &= torque[:, j] < 0.05 * torque[sel, j].max()
+            if sel.sum() < 100:
+                raise IdentificationError(f"wheel {w}: fewer than 100 low-torque cruise samples "
+                                          "to calibrate the rolling radius", path)
+            ratios[j].append(vw[sel, j] / s1[sel, j])
+            vws[j].append(vw[sel, j])
+            oms[j].append(s1[sel, j])
+    rho = np.empty(4)
+    drho = np.empty(4)
+    dv = cfg.sensors.speed_uncertainty
+    for j in range(4):
+        allr = np.concatenate(ratios[j])
+        rho[j] = float(np.median(allr))
+        parts = np.array_split(allr, min(8, max(2, allr.size // 500)))
+        dev = max(abs(float(np.median(p)) - rho[j]) for p in parts)
+        drho[j] = max(margin * dev / rho[j], 0.002)
+        err = np.concatenate(vws[j]) - rho[j] * np.concatenate(oms[j])
+        dv = max(dv, margin * float(np.quantile(np.abs(err), 0.999)))
+    return rho, drho, dv
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySettings | None = None,
+             road_logs: Sequence[Log] = ()) -> IdentificationResult:
+    """Identify every wheel's chain and its uncertainty bounds from lift runs (and road drives).
+
+    Parameters
+    ----------
+    lift_logs : sequence of Log — calibration runs on the lift (Fx = 0), signals (n, 4)
+    cfg : VehicleConfig — gear ratio N, floors of δ̄, defaults
+    settings : IdentifySettings
+    road_logs : sequence of Log — healthy road drives with ``speed`` (optional)
+
+    Raises
+    ------
+    IdentificationError — see the module doc.
+    """
+    st = settings or IdentifySettings()
+    if st.method not in METHODS:
+        raise IdentificationError(f"unknown method {st.method!r} (one of {', '.join(METHODS)})")
+    if not lift_logs:
+        raise IdentificationError("no lift run given")
+    dt = lift_logs[0].dt
+    sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
+    N = cfg.vehicle.N
+    regs: list[LiftRegressors] = []
+    for log in lift_logs:
+        path = log.provenance.path
+        if abs(log.dt - dt) > 1e-3 * dt:
+            raise IdentificationError(f"sample period {log.dt:g} s differs from the first run's "
+                                      f"{dt:g} s", path)
+        r = lift_regressors(log, N, sigma)
+        if r.m < 20 * edge(dt, sigma):
+            raise IdentificationError(f"only {r.m} usable samples after trimming the filter edges "
+                                      "and gaps: the run is too short", path)
+        _check_lift(log, r, st)
+        regs.append(r)
+
+    floor = cfg.uncertainty.floor
+    init = _init_ratios(cfg.chain)
+    wheels: dict[str, WheelResult] = {}
+    traces: dict[str, dict[str, Any]] = {}
+    for j, w in enumerate(WHEELS):
+        # per run: identifiability check
+        for r, log in zip(regs, lift_logs, strict=True):
+            th_run, rel_run, _ = _ls_chain([r], j)
+            _check_identifiable(log.provenance.path, w, th_run, rel_run)
+        theta_ls, rel, fits = _ls_chain(regs, j)
+        trace: dict[str, Any] = {}
+        # window estimates (paper: max − mean)
+        wins = []
+        for r in regs:
+            nw = _windows(r.m, dt, st.windows)
+            bounds = np.linspace(0, r.m, nw + 1).astype(int)
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+                sub = LiftRegressors(time=r.time[a:b],
+                                     psi=tuple(p[a:b] for p in r.psi),  # type: ignore[arg-type]
+                                     y=tuple(y[a:b] for y in r.y),  # type: ignore[arg-type]
+                                     dt=r.dt, sigma_s=r.sigma_s, corr_samples=r.corr_samples)
+                wins.append(_ls_chain([sub], j)[0])
+        wins_a = np.array(wins)
+        if st.method == "ls":
+            theta = theta_ls
+            spread_sets = [wins_a]
+        else:
+            trajs = []
+            for eq in range(3):
+                psi, y = _stack(regs, eq, j)
+                trajs.append(_recursive_eq(psi, y, init[eq], st.method, dt, st))
+            # physical trajectories with the final ke and K (the ratios converge individually)
+            phys = _chain_from_eqs(trajs[0], trajs[1], trajs[2])
+            ke_f, K_f = phys[-1, 2], phys[-1, 5]
+            phys[:, 3:6] = trajs[1][:, :3] * ke_f
+            phys[:, 6:8] = trajs[2][:, :2] * K_f
+            theta = phys[-1]
+            offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs[:-1]])
+            tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs, offsets, strict=True)])
+            step = max(1, phys.shape[0] // 4000)
+            trace["trajectory"] = (tt[::step], phys[::step])
+            spread_sets = [wins_a, phys[phys.shape[0] // 2:]]
+        delta = np.empty(8)
+        for k, key in enumerate(CHAIN_KEYS):
+            dev = max(float(np.max(np.abs(s[:, k] - s[:, k].mean()))) for s in spread_sets)
+            delta[k] = max(dev / abs(theta[k]), floor[key])
+        # fits of the first run (for the report)
+        r0 = regs[0]
+        step = max(1, r0.m // 4000)
+        trace["fit"] = [(r0.time[::step], r0.y[eq][::step, j],
+                         (r0.psi[eq][:, j, :] @ fits[eq].theta)[::step]) for eq in range(3)]
+        traces[w] = trace
+        wheels[w] = WheelResult(
+            params=ChainParams.from_array(theta), delta=ChainParams.from_array(delta),
+            rel_se=ChainParams.from_array(rel), window_estimates=wins_a,
+            unstructured=(0.0, 0.0, 0.0), w_observer=(0.0, 0.0, 0.0), w_residual=(0.0, 0.0, 0.0))
+
+    # road: rolling radius and speed uncertainty
+    ps0 = _param_set(cfg, wheels)
+    dv = None
+    if road_logs:
+        rho, drho, dv = _road_radius(road_logs, ps0, sigma, cfg, st.margin)
+        wheels = {w: dataclasses.replace(wheels[w], rho=float(rho[j]), delta_rho=float(drho[j]))
+                  for j, w in enumerate(WHEELS)}
+        ps0 = _param_set(cfg, wheels, dv)
+
+    # unstructured bounds: observer and residual-engine candidates over all calibration data
+    all_logs = list(lift_logs) + list(road_logs)
+    w_obs = np.zeros((4, 3))
+    for li, log in enumerate(all_logs):
+        d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s)
+        if keep.any():
+            w_obs = np.maximum(w_obs, st.margin * np.abs(d[keep]).max(axis=0).T)
+        if li == 0:
+            stp = max(1, log.n // 4000)
+            for j, w in enumerate(WHEELS):
+                traces[w]["observer"] = (log.time[keep][::stp], d[keep][::stp, :, j])
+    ps_zero = _param_set(cfg, wheels, dv, w=np.zeros((4, 3)))
+    w_res = st.margin * _residual_candidates(all_logs, ps_zero, cfg)
+    wbar = np.maximum(w_obs, w_res)
+    wheels = {w: dataclasses.replace(wheels[w], unstructured=tuple(float(x) for x in wbar[j]),
+                                     w_observer=tuple(float(x) for x in w_obs[j]),
+                                     w_residual=tuple(float(x) for x in w_res[j]))
+              for j, w in enumerate(WHEELS)}
+    sources = tuple(("lift", log.provenance.path, log.provenance.sha256) for log in lift_logs) + \
+        tuple(("road", log.provenance.path, log.provenance.sha256) for log in road_logs)
+    return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
+                                speed_uncertainty=dv, settings=st, traces=traces)
+
+
+def _param_set(cfg: VehicleConfig, wheels: dict[str, WheelResult], dv: float | None = None,
+               w: np.ndarray | None = None) -> ParameterSet:
+    base = ParameterSet.from_config(cfg)
+    models = {}
+    for j, name in enumerate(WHEELS):
+        r = wheels[name]
+        un = tuple(float(x) for x in w[j]) if w is not None else r.unstructured
+        models[name] = WheelModel(params=r.params, delta=r.delta, unstructured=un,  # type: ignore[arg-type]
+                                  rho=r.rho, delta_rho=r.delta_rho)
+    return dataclasses.replace(base, wheels=models,
+                               speed_uncertainty=dv if dv is not None else base.speed_uncertainty)

@@ -1,0 +1,112 @@
+"""Filtered linear-in-parameter regressions of one lift run (DESIGN §5).
+
+Every term of one equation sees the same Gaussian filter ``g`` (its derivatives for derivative
+terms, :mod:`._filters`), so each equation holds exactly for the filtered signals (subscript f):
+
+    eq1   u_f        = L·i'_f + R·i_f + ke·θ̇e_f                       Θ1 = [L, R, ke]
+    eq2   i_f        = (Je/ke)·θ̈e_f + (fe/ke)·θ̇e_f + (K/ke)·Δθ_f + c2  Θ2 = [Je, fe, K]/ke, c2
+    eq3   N·Δθ_f     = (Js/K)·θ̈s_f + (fs/K)·θ̇s_f + c3                  Θ3 = [Js, fs]/K, c3
+
+(eq2 is ``ke·i = Je·θ̈e + fe·θ̇e + K·Δθ`` divided by ke, eq3 is ``N·K·Δθ = Js·θ̈s + fs·θ̇s``
+divided by K, Δθ = θe − N·θs.) The chain is solved in sequence: ke from eq1 scales eq2, K from eq2
+scales eq3. The intercepts c2, c3 absorb a current-sensor offset and a twist offset of the encoder
+zeros (an unknown pre-twist of the shaft at power-on); they are nuisance parameters.
+Keeping the noisy current on the left of eq2 and the fine wheel encoder on the right of eq3 keeps
+errors-in-variables small: only quantization noise of θe (through θ̈e_f) and current noise in
+eq1 (through i'_f) are in regressors; their bias is measured in the tests (< 0.1 % at σ = 5 ms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bgfdi_cli.identification._filters import edge, smooth_derivatives
+from bgfdi_cli.logs._types import Log
+
+#: parameter names of each regression's columns (ratio parameterization, see module doc)
+EQ_COLUMNS: tuple[tuple[str, ...], ...] = (
+    ("L", "R", "ke"),
+    ("Je/ke", "fe/ke", "K/ke", "c2"),
+    ("Js/K", "fs/K", "c3"),
+)
+
+
+@dataclass(frozen=True)
+class LiftRegressors:
+    """The three filtered regressions of one run, all four wheels.
+
+    Attributes
+    ----------
+    time : ndarray, shape (m,) — time of the kept samples [s]
+    psi : tuple of 3 ndarrays, shapes (m, 4, p_k) — regressors Ψ of eq1..eq3 per wheel
+    y : tuple of 3 ndarrays, shapes (m, 4) — left-hand sides Υ (V, A, rad)
+    dt : float — sample period [s]
+    sigma_s : float — Gaussian filter standard deviation [s]
+    corr_samples : float — correlation length of filtered noise [samples], 2√π·σ/dt
+    """
+
+    time: np.ndarray
+    psi: tuple[np.ndarray, np.ndarray, np.ndarray]
+    y: tuple[np.ndarray, np.ndarray, np.ndarray]
+    dt: float
+    sigma_s: float
+    corr_samples: float
+
+    @property
+    def m(self) -> int:
+        """Number of kept samples."""
+        return int(self.time.shape[0])
+
+
+def kept_samples(valid: np.ndarray, margin: int) -> np.ndarray:
+    """Boolean mask, shape (n,): valid samples at least ``margin`` samples from any invalid sample
+    and from both ends of the run."""
+    n = valid.shape[0]
+    bad = np.ones(n + 2 * margin, dtype=bool)
+    bad[margin:margin + n] = ~valid
+    # distance to the nearest bad sample ≤ margin ⇔ a bad sample inside the window [k−m, k+m]
+    c = np.concatenate([[0], np.cumsum(bad)])
+    w = 2 * margin + 1
+    count = c[w:] - c[:-w]
+    return count[:n] == 0
+
+
+def lift_regressors(log: Log, N: float, sigma_s: float) -> LiftRegressors:
+    """Build the filtered regressions of eq1..eq3 for all wheels of one lift run.
+
+    Parameters
+    ----------
+    log : Log — signals shape (n, 4); samples with ``log.valid`` False are excluded with a margin
+    N : float — gear ratio
+    sigma_s : float — Gaussian filter standard deviation [s] (same for every term)
+    """
+    dt = log.dt
+    u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
+    i0, i1 = smooth_derivatives(log.current, dt, sigma_s, (0, 1))
+    e0, e1, e2 = smooth_derivatives(log.motor_angle, dt, sigma_s)
+    s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
+    keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
+    d0 = e0 - N * s0  # Δθ_f = θe_f − N·θs_f
+    ones = np.ones_like(d0)
+    psi1 = np.stack([i1, i0, e1], axis=-1)[keep]
+    psi2 = np.stack([e2, e1, d0, ones], axis=-1)[keep]
+    psi3 = np.stack([s2, s1, ones], axis=-1)[keep]
+    return LiftRegressors(
+        time=log.time[keep],
+        psi=(psi1, psi2, psi3),
+        y=(u0[keep], i0[keep], N * d0[keep]),
+        dt=dt,
+        sigma_s=sigma_s,
+        corr_samples=2.0 * np.sqrt(np.pi) * sigma_s / dt,
+    )
+
+
+def default_sigma(dt: float) -> float:
+    """Default filter σ [s]: 5 ms, and never under 2.5 samples.
+
+    5 ms passes the 20 Hz shaft resonance at 95 % (gain exp(−(2π·20·0.005)²/2)) while cutting
+    quantization noise of θ̈e by (σ/1 ms)^2.5 ≈ 56 against 1 ms.
+    """
+    return max(5e-3, 2.5 * dt)
