@@ -125,7 +125,7 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         r = int(bad[0]) + 1
         kind = "duplicates the previous row's" if dt[r - 1] == 0 else "is earlier than the previous row's"
         raise LogError(
-            f"row {r + 1} (line {r + 2}), column {tcol}: time {t[r]!r} {kind} {t[r - 1]!r} "
+            f"row {r + 1} (line {r + 2}), column {tcol}: time {float(t[r])!r} {kind} {float(t[r - 1])!r} "
             f"(time must be strictly increasing)", path)
     signals = {k: np.asarray(cols[v], dtype=float) for k, v in wanted.items() if k != "time"}
     return RawLog(path=path, sha256=sha256, format=fmt,
