@@ -1,1 +1,89 @@
-"""Identification of the traction chains from calibration runs (DESIGN §5, issue 4)."""
+"""Identification of the traction chains from calibration runs (DESIGN §5, issue 4).
+
+Public face:
+
+* :func:`identify` (lift runs, optional road drives → :class:`IdentificationResult`), its
+  :class:`IdentifySettings` and :data:`METHODS`;
+* :func:`created_utc` — the timestamp written to the parameter file (``SOURCE_DATE_EPOCH``);
+* :func:`write_identify_report` — the ``--report`` PDF;
+* the building blocks: :func:`lift_regressors`, :func:`smooth_derivatives`, :func:`least_squares`,
+  :func:`rls_step` / :func:`rls_batch`, :func:`gradient_step` / :func:`gradient_batch`, the
+  super-twisting observers :func:`sto1_step` / :func:`sto1_batch`, :func:`sto2_step` /
+  :func:`sto2_batch`, :func:`observer_estimates`;
+* :mod:`bgfdi_cli.identification.synthetic` — exact synthetic lift runs (an independent oracle).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+from bgfdi_cli.identification._estimators import (
+    LSFit,
+    forgetting_factor,
+    gradient_batch,
+    gradient_gain,
+    gradient_step,
+    least_squares,
+    rls_batch,
+    rls_step,
+)
+from bgfdi_cli.identification._filters import gaussian_kernels, smooth_derivatives
+from bgfdi_cli.identification._identify import (
+    MAX_REL_SE,
+    METHODS,
+    IdentificationResult,
+    IdentifySettings,
+    WheelResult,
+    identify,
+    observer_estimates,
+)
+from bgfdi_cli.identification._observer import sto1_batch, sto1_step, sto2_batch, sto2_step, sto_gains
+from bgfdi_cli.identification._regressors import EQ_COLUMNS, LiftRegressors, default_sigma, lift_regressors
+
+
+def created_utc() -> str:
+    """ISO-8601 UTC timestamp for ``[meta] created_utc``: ``SOURCE_DATE_EPOCH`` when set (so that
+    identical inputs give byte-identical parameter files), otherwise the current time."""
+    sde = os.environ.get("SOURCE_DATE_EPOCH")
+    t = int(sde) if sde and sde.strip().isdigit() else int(time.time())
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t))
+
+
+def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str]) -> None:
+    """Write the identification report PDF (see :mod:`._report`)."""
+    from bgfdi_cli.identification._report import write_identify_report as _write
+
+    _write(res, path)
+
+
+__all__ = [
+    "EQ_COLUMNS",
+    "MAX_REL_SE",
+    "METHODS",
+    "IdentificationResult",
+    "IdentifySettings",
+    "LSFit",
+    "LiftRegressors",
+    "WheelResult",
+    "created_utc",
+    "default_sigma",
+    "forgetting_factor",
+    "gaussian_kernels",
+    "gradient_batch",
+    "gradient_gain",
+    "gradient_step",
+    "identify",
+    "least_squares",
+    "lift_regressors",
+    "observer_estimates",
+    "rls_batch",
+    "rls_step",
+    "smooth_derivatives",
+    "sto1_batch",
+    "sto1_step",
+    "sto2_batch",
+    "sto2_step",
+    "sto_gains",
+    "write_identify_report",
+]

@@ -1,0 +1,73 @@
+"""``bgfdi identify LIFT_LOG... [--road ROAD_LOG...] -o params.toml`` (DESIGN §5, §7)."""
+
+from __future__ import annotations
+
+import logging
+
+import click
+
+from bgfdi_cli.cli._common import config_option, progress
+
+log = logging.getLogger("bgfdi")
+
+
+@click.command("identify")
+@click.argument("lift_logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--road", "road_logs", multiple=True, type=click.Path(dir_okay=False),
+              help="Healthy road calibration drive (repeatable): rolling radius per wheel, speed "
+                   "uncertainty and the unstructured bounds of ARR3 with Fx ≠ 0.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Parameter file to write (TOML, atomically).")
+@click.option("--method", type=click.Choice(["ls", "rls", "gradient"]), default="ls", show_default=True,
+              help="Estimator: batch least squares (most accurate), recursive least squares with "
+                   "forgetting, or the paper's normalized gradient.")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False), default=None,
+              help="Also write a PDF: convergence of the estimates, the fits, the observer's estimates.")
+@click.option("--filter-ms", type=float, default=None,
+              help="Gaussian filter σ of the regressions [ms] (default: 5 ms, ≥ 2.5 samples).")
+@click.option("--windows", type=int, default=None,
+              help="Windows per run for the structured bounds (default: one per 5 s, 2 to 8).")
+@click.option("--margin", type=float, default=1.5, show_default=True,
+              help="Safety factor on the unstructured bounds w̄, the radius bound and δv.")
+@config_option
+def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str, method: str,
+            report_path: str | None, filter_ms: float | None, windows: int | None, margin: float,
+            config_path: str | None) -> int:
+    """Identify each wheel's traction chain from LIFT_LOG calibration runs (vehicle raised, wheels
+    free, motors excited) and write the parameter file: nominal L, R, ke, Je, fe, K, Js, fs per
+    wheel, relative structured bounds δ̄ (max − mean of the estimates over windows and runs,
+    never below the configuration's floors) and unstructured bounds w̄1..w̄3 (super-twisting
+    observer per ARR, with a margin). With --road, also the per-wheel rolling radius and the speed
+    uncertainty δv. ``[meta] created_utc`` comes from SOURCE_DATE_EPOCH when set.
+
+    Exit 0 on success, 2 when a log is unreadable or cannot identify a parameter (the message names
+    the file, wheel, parameter and why).
+    """
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.errors import BgfdiError
+    from bgfdi_cli.identification import IdentifySettings, created_utc, identify, write_identify_report
+    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.params import write_params
+
+    if filter_ms is not None and not filter_ms > 0:
+        raise BgfdiError(f"--filter-ms must be > 0, got {filter_ms}")
+    if not margin >= 1.0:
+        raise BgfdiError(f"--margin must be ≥ 1, got {margin}")
+    if windows is not None and windows < 2:
+        raise BgfdiError(f"--windows must be ≥ 2, got {windows}")
+    cfg = load_config(config_path)
+    lifts = [read_log(p, cfg) for p in progress(lift_logs, "reading lift runs")]
+    roads = [read_log(p, cfg) for p in progress(road_logs, "reading road drives")]
+    for lg in lifts + roads:
+        for w in lg.provenance.warnings:
+            log.warning("%s: %s", lg.provenance.path, w)
+    settings = IdentifySettings(method=method, sigma_s=None if filter_ms is None else filter_ms * 1e-3,
+                                windows=windows, margin=margin)
+    res = identify(lifts, cfg, settings, roads)
+    ps = res.to_parameter_set(cfg, created_utc())
+    if report_path is not None:
+        write_identify_report(res, report_path)
+    write_params(ps, output)
+    log.info("wrote %s (method %s, %d lift run(s), %d road drive(s))", output, method, len(lifts),
+             len(roads))
+    return 0
