@@ -1,0 +1,421 @@
+"""The pages of the PDF report, each drawn on a bare ``matplotlib.figure.Figure`` (no pyplot).
+
+Reads only the result objects of :mod:`bgfdi_cli.diagnosis._result` (and the log they carry).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.isolation import FaultSignatureMatrix, build_fsm, split_fault
+from bgfdi_cli.report._downsample import (
+    DEFAULT_BINS,
+    any_downsample,
+    decimate_path,
+    interleave,
+    minmax_downsample,
+    runs,
+)
+from bgfdi_cli.residuals._structure import RESIDUALS
+
+if TYPE_CHECKING:  # no import cycle with bgfdi_cli.diagnosis
+    from bgfdi_cli.diagnosis._result import AlarmEpisode, Diagnosis
+
+PAGE_SIZE = (11.69, 8.27)  # A4 landscape [in]
+MONO = {"family": "DejaVu Sans Mono", "size": 7.5}
+UNITS = {"r1": "V", "r2": "N·m", "r3": "N·m"}
+ARR_TITLES = {"r1": "r1 — electrical part (ARR1)", "r2": "r2 — motor mechanics (ARR2)",
+              "r3": "r3 — wheel side (ARR3)"}
+C_RES, C_ENV, C_ALARM, C_MASK, C_TRUTH = "#1f4e9c", "#d98c1f", "#d62728", "#9a9a9a", "#2ca02c"
+MAX_TABLE_ROWS = 34
+
+
+@dataclass(frozen=True)
+class Binned:
+    """The time plots' data, min/max-downsampled once for every page.
+
+    t_bin : shape (m,) — first time of each bin [s]; t_end : last sample time [s]
+    r_min, r_max : shape (m, 3, 4) — residual min/max per bin; a_max : shape (m, 3, 4) — threshold
+    max per bin; masked : shape (m, 3, 4) bool — any masked sample in the bin.
+    """
+
+    t_bin: np.ndarray
+    t_end: float
+    r_min: np.ndarray
+    r_max: np.ndarray
+    a_max: np.ndarray
+    masked: np.ndarray
+
+
+def bin_diagnosis(diag: Diagnosis, n_bins: int = DEFAULT_BINS) -> Binned:
+    """Downsample residuals, thresholds and mask of ``diag`` to at most ``n_bins`` columns."""
+    t = diag.time
+    t_bin, r_min, r_max = minmax_downsample(t, diag.residuals, n_bins)
+    _, _, a_max = minmax_downsample(t, diag.thresholds, n_bins)  # a ≥ 0: the envelope is ±a
+    masked = any_downsample(diag.masked, n_bins)
+    return Binned(t_bin, float(t[-1]) if t.size else 0.0, r_min, r_max, a_max, masked)
+
+
+# -- helpers ----------------------------------------------------------------------------------
+def _fmt(v: float | None, nd: int = 3) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    return f"{v:.{nd}f}"
+
+
+def truth_faults(ground_truth: Mapping[str, Any] | Sequence[Any] | None) -> list[tuple[str, float]]:
+    """(fault name, onset [s]) of each fault in a ground-truth document, read defensively.
+
+    Accepts ``{"faults": [...]}`` or a bare list; each fault has ``name`` (or ``target`` and
+    ``wheel``) and ``onset_s`` (or ``start_s`` / ``start``). Entries without a finite onset are
+    skipped; the result is sorted by onset then name.
+    """
+    if ground_truth is None:
+        return []
+    items: Any = ground_truth.get("faults", []) if isinstance(ground_truth, Mapping) else ground_truth
+    out: list[tuple[str, float]] = []
+    if not isinstance(items, Sequence) or isinstance(items, str):
+        return out
+    for f in items:
+        if not isinstance(f, Mapping):
+            continue
+        name = f.get("name")
+        if not isinstance(name, str):
+            target, wheel = f.get("target"), f.get("wheel")
+            if not isinstance(target, str):
+                continue
+            name = f"{target}_{wheel}" if isinstance(wheel, str) and wheel else target
+        onset = next((f[k] for k in ("onset_s", "start_s", "start", "onset") if k in f), None)
+        if isinstance(onset, bool) or not isinstance(onset, int | float) or not math.isfinite(onset):
+            continue
+        out.append((name, float(onset)))
+    return sorted(out, key=lambda t: (t[1], t[0]))
+
+
+def _fault_wheel(name: str) -> str | None:
+    try:
+        return split_fault(name)[1]
+    except ValueError:
+        tail = name.rsplit("_", 1)[-1]
+        return tail if tail in WHEELS else None
+
+
+def _fsm_of(diag: Diagnosis) -> FaultSignatureMatrix:
+    return diag.fsm if isinstance(diag.fsm, FaultSignatureMatrix) else build_fsm()
+
+
+def _spans(alarms: Sequence[AlarmEpisode], t_end: float) -> list[tuple[float, float]]:
+    return [(a.start_s, max((a.end_s if a.end_s is not None else t_end) - a.start_s, 0.0)) for a in alarms]
+
+
+def _mask_spans(t_bin: np.ndarray, t_end: float, mask_bins: np.ndarray) -> list[tuple[float, float]]:
+    lo, hi = runs(mask_bins)
+    edges = np.append(t_bin, t_end)
+    return [(float(edges[a]), float(edges[b] - edges[a])) for a, b in zip(lo, hi, strict=True)]
+
+
+def _text_block(fig: Figure, x: float, y: float, lines: Sequence[str], **kw: Any) -> None:
+    fig.text(x, y, "\n".join(lines), va="top", ha="left", fontdict={**MONO, **kw.pop("font", {})}, **kw)
+
+
+# -- page 1: summary ---------------------------------------------------------------------------
+def page_summary(diag: Diagnosis) -> Figure:
+    """Log, verdict, alarm table with candidates, unavailable residuals, masks, parameter source."""
+    fig = Figure(figsize=PAGE_SIZE)
+    log = diag.log
+    prov = log.provenance
+    fig.text(0.04, 0.95, "bgfdi — fault detection and isolation report", fontsize=15, weight="bold")
+    verdict = diag.verdict.upper()
+    fig.text(0.96, 0.95, f"verdict: {verdict}", fontsize=15, weight="bold", ha="right",
+             color=C_ALARM if diag.alarms else C_TRUTH)
+    rate = 1.0 / log.dt if log.n > 1 and log.dt > 0 else float("nan")
+    meta = diag.params.meta
+    psource = meta.get("source") or ", ".join(
+        str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "parameter file"
+    st = diag.settings
+    lines = [
+        f"log        {prov.path}",
+        f"format     {prov.format}   sha256 {prov.sha256[:16]}",
+        f"samples    {log.n}   duration {_fmt(log.duration if log.n else 0.0, 2)} s   "
+        f"rate {_fmt(rate, 1)} Hz   vehicle signals: {', '.join(sorted(log.vehicle)) or 'none'}",
+        f"parameters {psource}",
+        f"settings   persistence {st.persistence_s} s, hold {st.hold_s} s, "
+        f"differentiator {st.differentiator}, filter {st.filter_s if st.filter_s is not None else 'auto'}",
+    ]
+    for note in (*prov.notes, *prov.warnings):
+        lines.append(f"loader     {note}")
+    truth = truth_faults(diag.ground_truth)
+    if truth:
+        lines.append("truth      " + ", ".join(f"{n} from {_fmt(t, 2)} s" for n, t in truth))
+    _text_block(fig, 0.04, 0.91, lines[:12])
+
+    y0 = 0.91 - 0.022 * (min(len(lines), 12) + 1)
+    alarms = sorted(diag.alarms, key=lambda a: (a.start_s, WHEELS.index(a.wheel) if a.wheel in WHEELS
+                                                else 9, a.residual))
+    rows = [f"{'wheel':<6}{'res':<5}{'onset_s':>10}{'start_s':>10}{'end_s':>10}{'peak':>8}  candidates"]
+    for a in alarms[:MAX_TABLE_ROWS]:
+        rows.append(f"{a.wheel:<6}{a.residual:<5}{_fmt(a.onset_s, 2):>10}{_fmt(a.start_s, 2):>10}"
+                    f"{_fmt(a.end_s, 2):>10}{_fmt(a.peak_ratio, 2):>8}  {';'.join(a.candidates) or '—'}")
+    if len(alarms) > MAX_TABLE_ROWS:
+        rows.append(f"… and {len(alarms) - MAX_TABLE_ROWS} more alarm episodes (alarms.csv has them all)")
+    if not alarms:
+        rows.append("no alarm: every residual stayed inside its envelope")
+    fig.text(0.04, y0, f"Alarms ({len(alarms)})", fontsize=11, weight="bold")
+    _text_block(fig, 0.04, y0 - 0.025, rows)
+
+    side = ["Unavailable residuals"]
+    side += [f"  {u.residual}: {u.reason}" for u in diag.unavailable[:20]] or ["  none"]
+    if len(diag.unavailable) > 20:
+        side.append(f"  … and {len(diag.unavailable) - 20} more")
+    side += ["", "Masked intervals"]
+    grouped: dict[tuple[float, float, str], list[str]] = {}
+    for name, a, b, reason in diag.mask_intervals:  # one line per interval, its residuals listed
+        grouped.setdefault((float(a), float(b), str(reason)), []).append(str(name))
+    items = sorted(grouped.items())
+    for (a, b, reason), names in items[:20]:
+        who = "all residuals" if len(names) >= 12 else " ".join(names)
+        side.append(f"  {_fmt(a, 2)}–{_fmt(b, 2)} s  {reason}: {who}")
+    side += [] if items else ["  none"]
+    if len(items) > 20:
+        side.append(f"  … and {len(items) - 20} more")
+    _text_block(fig, 0.58, y0 + 0.01, side, font={"size": 7})
+    return fig
+
+
+# -- pages 2–5: per wheel ----------------------------------------------------------------------
+def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
+    """r1, r2, r3 of one wheel inside their ±a envelopes (paper Figs. 8–13), alarms shaded."""
+    wheel = WHEELS[w_idx]
+    fig = Figure(figsize=PAGE_SIZE)
+    fig.suptitle(f"Wheel {wheel}: residuals inside their adaptive envelopes ±a", fontsize=13,
+                 weight="bold", x=0.04, ha="left")
+    t = diag.time
+    t_end, t_bin = b.t_end, b.t_bin
+    r_min, r_max = b.r_min[:, :, w_idx], b.r_max[:, :, w_idx]
+    a_max, m_bins = b.a_max[:, :, w_idx], b.masked[:, :, w_idx]
+    unavailable = {u.residual: u.reason for u in diag.unavailable}
+    truth = [(n, s) for n, s in truth_faults(diag.ground_truth) if _fault_wheel(n) in (wheel, None)]
+    axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25})
+    for k, (ax, rk) in enumerate(zip(axes, RESIDUALS, strict=True)):
+        name = f"{rk}_{wheel}"
+        ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
+        ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
+        if t.size == 0 or np.isnan(r_min[:, k]).all():
+            ax.text(0.5, 0.5, f"{name} unavailable: {unavailable.get(name, 'not computed')}",
+                    transform=ax.transAxes, ha="center", va="center", color=C_MASK)
+            ax.set_yticks([])
+            continue
+        env = a_max[:, k]
+        ax.fill_between(t_bin, -env, env, step="post", color=C_ENV, alpha=0.18, linewidth=0,
+                        label="envelope ±a")
+        ax.plot(t_bin, env, drawstyle="steps-post", color=C_ENV, linewidth=0.7)
+        ax.plot(t_bin, -env, drawstyle="steps-post", color=C_ENV, linewidth=0.7)
+        x, y = interleave(t_bin, r_min[:, k], r_max[:, k], t_end)
+        ax.plot(x, y, color=C_RES, linewidth=0.6, label=name)
+        alarms = [e for e in diag.alarms if e.wheel == wheel and e.residual == rk]
+        if alarms:
+            ax.broken_barh(_spans(alarms, t_end), (0, 1), transform=ax.get_xaxis_transform(),
+                           facecolor=C_ALARM, alpha=0.25, label="alarm")
+        spans = _mask_spans(t_bin, t_end, m_bins[:, k])
+        if spans:
+            ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), facecolor="none",
+                           edgecolor=C_MASK, hatch="///", linewidth=0, label="masked")
+        for _fname, onset in truth:
+            ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
+        ax.legend(loc="upper left", fontsize=7, frameon=False, ncol=4)
+    for fname, onset in truth:
+        axes[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
+                         xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH)
+    axes[-1].set_xlabel("time [s]")
+    if t.size:
+        axes[-1].set_xlim(float(t[0]), t_end if t_end > t[0] else float(t[0]) + 1.0)
+    return fig
+
+
+# -- page 6: alarm timeline --------------------------------------------------------------------
+def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
+    """Alarm episodes of all twelve residuals on one time axis, masked spans grey."""
+    fig = Figure(figsize=PAGE_SIZE)
+    fig.suptitle("Alarm timeline of the twelve residuals", fontsize=13, weight="bold", x=0.04, ha="left")
+    ax = fig.add_axes((0.08, 0.1, 0.88, 0.8))
+    t = diag.time
+    t0 = float(t[0]) if t.size else 0.0
+    t_end = b.t_end if t.size else 1.0
+    names = [f"{rk}_{w}" for w in WHEELS for rk in RESIDUALS]
+    unavailable = {u.residual for u in diag.unavailable}
+    for row, name in enumerate(names):
+        y = len(names) - 1 - row
+        rk, w = name.split("_")
+        k, wi = RESIDUALS.index(rk), WHEELS.index(w)
+        if name in unavailable or np.isnan(b.r_min[:, k, wi]).all():
+            ax.broken_barh([(t0, t_end - t0)], (y - 0.4, 0.8), facecolor="#eeeeee", edgecolor="none")
+            ax.text(t0, y, "  unavailable", va="center", fontsize=7, color=C_MASK)
+            continue
+        spans = _mask_spans(b.t_bin, t_end, b.masked[:, k, wi])
+        if spans:
+            ax.broken_barh(spans, (y - 0.4, 0.8), facecolor=C_MASK, alpha=0.35, edgecolor="none")
+        alarms = [e for e in diag.alarms if e.wheel == w and e.residual == rk]
+        if alarms:
+            ax.broken_barh(_spans(alarms, t_end), (y - 0.35, 0.7), facecolor=C_ALARM, edgecolor=C_ALARM,
+                           linewidth=0.5)
+    for fname, onset in truth_faults(diag.ground_truth):
+        ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
+        ax.annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"), xytext=(2, 2),
+                    textcoords="offset points", fontsize=7, color=C_TRUTH)
+    ax.set_yticks(range(len(names)), names[::-1], fontsize=8)
+    ax.set_ylim(-0.7, len(names) - 0.3)
+    ax.set_xlim(t0, t_end if t_end > t0 else t0 + 1.0)
+    ax.set_xlabel("time [s]")
+    for b in range(1, len(WHEELS)):
+        ax.axhline(b * len(RESIDUALS) - 0.5, color="#cccccc", linewidth=0.6)
+    ax.grid(axis="x", color="#eeeeee", linewidth=0.5)
+    fig.text(0.08, 0.03, "red: alarm (raised after persistence, until cleared after hold); grey: masked; "
+             "dashed green: fault onset (ground truth)", fontsize=8)
+    return fig
+
+
+# -- page 7: FSM and candidates ----------------------------------------------------------------
+def alarm_patterns(diag: Diagnosis) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+    """Per wheel with alarms: (wheel, residuals ever in alarm, candidate faults of that pattern).
+
+    Patterns that reach the ``r3`` of several wheels are also given as a vehicle-level pattern.
+    """
+    fsm = _fsm_of(diag)
+    out = []
+    for w in WHEELS:
+        pat = tuple(f"{rk}_{w}" for rk in RESIDUALS
+                    if any(a.wheel == w and a.residual == rk for a in diag.alarms))
+        if pat:
+            try:
+                cands = fsm.candidates(pat)
+            except ValueError:
+                cands = ()
+            out.append((w, pat, cands))
+    r3 = tuple(f"r3_{w}" for w in WHEELS if any(a.wheel == w and a.residual == "r3" for a in diag.alarms))
+    if len(r3) > 1:
+        try:
+            cands = fsm.candidates(r3)
+        except ValueError:
+            cands = ()
+        out.append(("vehicle", r3, cands))
+    return out
+
+
+def page_fsm(diag: Diagnosis) -> Figure:
+    """The fault signature matrix (per wheel) and the candidate faults of each alarm."""
+    fsm = _fsm_of(diag)
+    fig = Figure(figsize=PAGE_SIZE)
+    fig.suptitle("Fault signature matrix and isolation", fontsize=13, weight="bold", x=0.04, ha="left")
+    head = f"{'fault':<14}" + "".join(f"{w:^12}" for w in WHEELS)
+    sub = f"{'':<14}" + "".join(f"{'r1 r2 r3':^12}" for _ in WHEELS)
+    views = [fsm.wheel_view(w) for w in WHEELS]
+    labels = views[0][0]
+    lines = [head, sub]
+    for i, lab in enumerate(labels):
+        cells = []
+        for _, _, m in views:
+            cells.append(" ".join(" -" if v < 0 else f"{int(v):>2}" for v in m[i]).center(12))
+        lines.append(f"{lab:<14}" + "".join(cells))
+    lines += ["", "1 = the fault moves the residual, - = residual unavailable;",
+              "vehicle-level faults (speed, yaw_rate) move that residual on every wheel."]
+    _text_block(fig, 0.04, 0.9, lines, font={"size": 8})
+    groups = [g for g in fsm.isolability() if len(g) > 1]
+    iso = ["Not isolable from each other (same signature):"]
+    iso += ["  " + " ".join(g) for g in groups if _fault_wheel(g[0]) in ("fl", None)]
+    iso += ["  (same groups on fr, rl, rr)", "", "Undetectable with the available residuals:"]
+    iso += ["  " + " ".join(fsm.undetectable())] if fsm.undetectable() else ["  none"]
+    _text_block(fig, 0.58, 0.9, iso, font={"size": 7.5})
+
+    rows = ["Alarm patterns and candidate faults"]
+    pats = alarm_patterns(diag)
+    for w, pat, cands in pats:
+        rows.append(f"  {w:<8}{' '.join(pat):<34}→ {' '.join(cands) or 'no single fault explains it'}")
+    if not pats:
+        rows.append("  no alarm")
+    rows += ["", "Alarm episodes (first ones) and their candidates"]
+    for a in sorted(diag.alarms, key=lambda e: (e.start_s, e.wheel, e.residual))[:12]:
+        rows.append(f"  {a.residual}_{a.wheel:<4} from {_fmt(a.start_s, 2):>9} s → "
+                    f"{' '.join(a.candidates) or '—'}")
+    _text_block(fig, 0.04, 0.36, rows, font={"size": 8})
+    return fig
+
+
+# -- page 8: trajectory ------------------------------------------------------------------------
+def trajectory(diag: Diagnosis) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """Vehicle path x, y [m], shape (n,) each, and how it was obtained; None when impossible.
+
+    From the logged pose ``x``, ``y`` when present; else dead reckoning
+    ``ψ = heading`` or ``ψ = ∫ r dt`` and ``x = ∫ v·cos ψ dt``, ``y = ∫ v·sin ψ dt`` (DESIGN §2,
+    trapezoidal rule) from ``speed`` and ``heading``/``yaw_rate``. Speed alone: None.
+    """
+    veh = diag.log.vehicle
+    t = diag.time
+    if "x" in veh and "y" in veh:
+        return np.asarray(veh["x"], float), np.asarray(veh["y"], float), "logged pose x, y"
+    if "speed" not in veh or t.size < 2:
+        return None
+    v = np.nan_to_num(np.asarray(veh["speed"], float))
+    dt = np.diff(t)
+    if "heading" in veh:
+        psi = np.nan_to_num(np.asarray(veh["heading"], float))
+        how = "dead reckoning from speed and heading"
+    elif "yaw_rate" in veh:
+        rate = np.nan_to_num(np.asarray(veh["yaw_rate"], float))
+        psi = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)])  # dψ/dt = r
+        how = "dead reckoning from speed and yaw rate"
+    else:
+        return None
+    vx, vy = v * np.cos(psi), v * np.sin(psi)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (vx[1:] + vx[:-1]) * dt)])  # dx/dt = v·cos ψ
+    y = np.concatenate([[0.0], np.cumsum(0.5 * (vy[1:] + vy[:-1]) * dt)])  # dy/dt = v·sin ψ
+    return x, y, how
+
+
+def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | None,
+                    n_bins: int = DEFAULT_BINS) -> Figure:
+    """x–y path with alarm starts and fault onsets marked, and speed against time."""
+    fig = Figure(figsize=PAGE_SIZE)
+    fig.suptitle("Vehicle trajectory", fontsize=13, weight="bold", x=0.04, ha="left")
+    t = diag.time
+    ax = fig.add_axes((0.06, 0.1, 0.5, 0.8))
+    if path is not None:
+        x, y, how = path
+        px, py = decimate_path(x, y)
+        ax.plot(px, py, color=C_RES, linewidth=1.0, label=how)
+        ax.plot(px[:1], py[:1], "o", color="k", markersize=4, label="start")
+        if diag.alarms and t.size:
+            ts = np.array(sorted({a.start_s for a in diag.alarms}))
+            idx = np.clip(np.searchsorted(t, ts), 0, t.size - 1)
+            ax.plot(x[idx], y[idx], "x", color=C_ALARM, markersize=6, label="alarm raised")
+        for fname, onset in truth_faults(diag.ground_truth):
+            i = int(np.clip(np.searchsorted(t, onset), 0, t.size - 1))
+            ax.plot(x[i], y[i], "D", color=C_TRUTH, markersize=5)
+            ax.annotate(f"{fname} onset", (x[i], y[i]), xytext=(4, 4), textcoords="offset points",
+                        fontsize=7, color=C_TRUTH)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.legend(loc="best", fontsize=7, frameon=False)
+    else:
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no pose, and no heading or yaw rate to integrate", ha="center",
+                transform=ax.transAxes, color=C_MASK)
+    ax2 = fig.add_axes((0.64, 0.1, 0.32, 0.8))
+    speed = diag.log.vehicle.get("speed")
+    if speed is not None and t.size:
+        tb, s_min, s_max = minmax_downsample(t, np.asarray(speed, float), n_bins)
+        xs, ys = interleave(tb, s_min, s_max, float(t[-1]))
+        ax2.plot(xs, ys, color=C_RES, linewidth=0.7)
+        ax2.set_xlabel("time [s]")
+        ax2.set_ylabel("speed [m/s]")
+        ax2.set_title("vehicle speed", fontsize=9, loc="left")
+    else:
+        ax2.set_axis_off()
+    return fig

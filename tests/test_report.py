@@ -1,0 +1,170 @@
+"""The PDF report: pages, determinism, atomicity; min/max downsampling keeps every spike."""
+
+from __future__ import annotations
+
+import re
+import warnings
+
+import numpy as np
+import pytest
+from test_report_synth import synthetic_diagnosis
+
+from bgfdi_cli.report import _pages as P
+from bgfdi_cli.report import report_pages, write_report
+from bgfdi_cli.report._downsample import (
+    any_downsample,
+    decimate_path,
+    interleave,
+    minmax_downsample,
+    runs,
+)
+
+
+def _page_count(pdf: bytes) -> int:
+    return len(re.findall(rb"/Type\s*/Page\b(?!s)", pdf))
+
+
+# -- downsampling ------------------------------------------------------------------------------
+def test_single_sample_spike_survives_1m_rows():
+    rng = np.random.default_rng(7)
+    n = 1_000_003  # not a multiple of the bin size: a shorter last bin
+    y = rng.normal(0.0, 1.0, n)
+    t = np.arange(n) * 1e-3
+    for idx in (0, 123_457, n - 1):
+        z = y.copy()
+        z[idx] = 50.0
+        z[(idx + 500_000) % n] = -60.0
+        t_bin, lo, hi = minmax_downsample(t, z, 1500)
+        assert t_bin.shape == lo.shape == hi.shape and t_bin.size <= 1500
+        k = -(-n // 1500)
+        assert hi[idx // k] == 50.0 and hi.max() == 50.0
+        assert lo[((idx + 500_000) % n) // k] == -60.0 and lo.min() == -60.0
+
+
+def test_downsampling_exact_per_bin_against_loop_oracle():
+    rng = np.random.default_rng(3)
+    n, bins = 10_007, 97
+    y = rng.normal(size=(n, 3, 4))
+    y[:, 2, 1] = np.nan  # an unavailable residual
+    y[500:520, 0, 0] = np.nan  # a gap
+    t = np.linspace(0.0, 10.0, n)
+    t_bin, lo, hi = minmax_downsample(t, y, bins)
+    k = -(-n // bins)
+    assert lo.shape == (t_bin.size, 3, 4)
+    for b in range(t_bin.size):  # oracle: plain slicing per bin
+        blk = y[b * k:(b + 1) * k]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the all-NaN column
+            want_lo, want_hi = np.nanmin(blk, axis=0), np.nanmax(blk, axis=0)
+        np.testing.assert_array_equal(lo[b], want_lo)  # NaN where the whole bin is NaN
+        np.testing.assert_array_equal(hi[b], want_hi)
+        assert t_bin[b] == t[b * k]
+    assert np.isnan(lo[:, 2, 1]).all()
+    assert np.nanmax(hi[:, 0, 0]) == np.nanmax(y[:, 0, 0])
+
+
+def test_short_inputs_pass_through():
+    t = np.arange(10.0)
+    y = np.arange(10.0) ** 2
+    t_bin, lo, hi = minmax_downsample(t, y, 1500)
+    np.testing.assert_array_equal(lo, y)
+    np.testing.assert_array_equal(hi, y)
+    e = minmax_downsample(np.empty(0), np.empty((0, 3)), 10)
+    assert e[1].shape == (0, 3)
+    with pytest.raises(ValueError):
+        minmax_downsample(t, y[:5])
+
+
+def test_any_downsample_runs_interleave_decimate():
+    m = np.zeros(1001, dtype=bool)
+    m[333] = True  # a one-sample mask survives
+    b = any_downsample(m, 100)
+    assert b.sum() == 1 and b[333 // 11]
+    lo, hi = runs(np.array([1, 1, 0, 0, 1, 0, 1], dtype=bool))
+    assert lo.tolist() == [0, 4, 6] and hi.tolist() == [2, 5, 7]
+    x, y = interleave(np.array([0.0, 1.0, 2.0]), np.array([-1.0, -2, -3]), np.array([1.0, 2, 3]), 3.0)
+    assert x.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0, 2.5] and y.tolist() == [-1, 1, -2, 2, -3, 3]
+    px, py = decimate_path(np.arange(10_001.0), np.arange(10_001.0), 1000)
+    assert px.size <= 1002 and px[0] == 0 and px[-1] == 10_000
+
+
+# -- ground truth, trajectory, patterns --------------------------------------------------------
+def test_truth_faults_read_defensively():
+    assert P.truth_faults(None) == []
+    doc = {"faults": [{"name": "fe_fl", "onset_s": 58.0}, {"target": "R", "wheel": "rl", "start": 50},
+                      {"target": "speed", "start_s": 70.0}, {"name": "x"}, "junk",
+                      {"name": "y", "onset_s": float("nan")}]}
+    assert P.truth_faults(doc) == [("R_rl", 50.0), ("fe_fl", 58.0), ("speed", 70.0)]
+    assert P.truth_faults([{"name": "K_fr", "onset_s": 1}]) == [("K_fr", 1.0)]
+    assert P.truth_faults({"faults": "nonsense"}) == []
+
+
+def test_dead_reckoning_circle():
+    d = synthetic_diagnosis(4000, rate_hz=100.0, pose="yaw")
+    v = d.log.vehicle["speed"]
+    assert "x" not in d.log.vehicle
+    x, y, how = P.trajectory(d)
+    assert "yaw rate" in how
+    # oracle: integrate the same ODE (DESIGN §2) with a much finer step using the exact psi = r·t
+    t = d.time
+    psi = 0.05 * t
+    fine = np.linspace(0, t[-1], 40 * t.size)
+    vf = np.interp(fine, t, v)
+    xf = np.concatenate([[0], np.cumsum(0.5 * (vf[1:] * np.cos(0.05 * fine[1:]) + vf[:-1] * np.cos(0.05 * fine[:-1]))
+                                    * np.diff(fine))])
+    np.testing.assert_allclose(x[-1], xf[-1], atol=2e-3)
+    assert abs(np.arctan2(np.diff(y), np.diff(x))[-1] - ((psi[-1] + np.pi) % (2 * np.pi) - np.pi)) < 1e-2
+    assert P.trajectory(synthetic_diagnosis(100, pose="none")) is None
+
+
+def test_alarm_patterns_name_candidates():
+    d = synthetic_diagnosis(2000)
+    pats = P.alarm_patterns(d)
+    assert pats == [("fl", ("r2_fl",), ("Je_fl", "fe_fl")), ("rl", ("r1_rl",), ("L_rl", "R_rl", "voltage_rl"))]
+
+
+# -- the PDF -----------------------------------------------------------------------------------
+def test_report_pages_deterministic_and_atomic(tmp_path, monkeypatch):
+    d = synthetic_diagnosis(20_000)
+    a, b = tmp_path / "a" / "report.pdf", tmp_path / "report.pdf"
+    write_report(d, a)
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1234567890")
+    write_report(d, b)
+    data = a.read_bytes()
+    assert data.startswith(b"%PDF")
+    assert data == b.read_bytes()  # byte-identical, whatever SOURCE_DATE_EPOCH says
+    assert _page_count(data) == 8 == len(report_pages(d))
+    assert b"CreationDate" not in data and b"/Producer (bgfdi)" in data
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.is_file()) == ["report.pdf", "report.pdf"]
+
+
+def test_no_file_left_on_error(tmp_path, monkeypatch):
+    d = synthetic_diagnosis(2000)
+    out = tmp_path / "report.pdf"
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("drawing failed")
+
+    monkeypatch.setattr(P, "page_timeline", boom)
+    with pytest.raises(RuntimeError):
+        write_report(d, out)
+    assert list(tmp_path.iterdir()) == []
+    out.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        write_report(d, out)
+    assert out.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["report.pdf"]
+
+
+@pytest.mark.parametrize(("pose", "speed", "pages"), [("none", True, 8), ("none", False, 7), ("yaw", True, 8)])
+def test_pages_depend_on_pose_and_speed(tmp_path, pose, speed, pages):
+    d = synthetic_diagnosis(3000, pose=pose, speed=speed, alarms=speed, truth=not speed)
+    out = tmp_path / "r.pdf"
+    write_report(d, out)
+    assert _page_count(out.read_bytes()) == pages == len(report_pages(d))
+
+
+def test_healthy_log_without_truth(tmp_path):
+    d = synthetic_diagnosis(3000, alarms=False, truth=False)
+    assert d.verdict == "healthy" and P.alarm_patterns(d) == []
+    write_report(d, tmp_path / "r.pdf")
+    assert _page_count((tmp_path / "r.pdf").read_bytes()) == 8
