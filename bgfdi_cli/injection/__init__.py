@@ -1,0 +1,35 @@
+"""Fault injection (DESIGN §6, ``bgfdi inject``): co-simulation with real data.
+
+A healthy log's voltages drive the model twice, healthy and faulty; the difference of the outputs
+is added to the logged signals (:func:`plant_effect`, :func:`inject_stream`); sensor faults change
+the logged signals directly. :func:`inject_file` writes the faulty log in the input's format and a
+ground truth beside it; :func:`inject_log` does the same on a loaded log in memory;
+:func:`plot_trajectories` draws the healthy and faulty paths (paper Figs. 10, 12, 14).
+"""
+
+from bgfdi_cli.injection._effect import (
+    VEHICLE_OUTPUTS,
+    WHEEL_OUTPUTS,
+    PlantEffect,
+    inject_log,
+    inject_stream,
+    plant_effect,
+    split_name,
+)
+from bgfdi_cli.injection._plot import plot_trajectories
+from bgfdi_cli.injection._run import InjectionResult, inject_file, scenario_metadata, trajectory_plot
+
+__all__ = [
+    "VEHICLE_OUTPUTS",
+    "WHEEL_OUTPUTS",
+    "InjectionResult",
+    "PlantEffect",
+    "inject_file",
+    "inject_log",
+    "inject_stream",
+    "plant_effect",
+    "plot_trajectories",
+    "scenario_metadata",
+    "split_name",
+    "trajectory_plot",
+]

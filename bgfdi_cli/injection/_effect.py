@@ -1,0 +1,188 @@
+"""Co-simulation with real data (DESIGN §6): the fault's effect on the plant, added to logged streams.
+
+    y_faulty(t) = y_logged(t) + (y_sim,faulty(t) − y_sim,healthy(t))
+
+The model is replayed twice, open loop, with the log's measured voltages from the log's initial
+state (:func:`bgfdi_cli.simulation.replay`); the difference is added to every plant output the
+log carries: current, motor and wheel angles (per wheel), speed, yaw rate and pose. Encoder angles
+change by whole counts so they stay on the encoder's grid. Sensor faults are then applied to the
+(possibly changed) measured streams directly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.errors import ScenarioError
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.scenario import (
+    ENCODER_SIGNALS,
+    SENSOR_TARGETS,
+    Scenario,
+    apply_sensor_faults_column,
+    plant_trajectories,
+)
+
+#: Per-wheel plant outputs whose replay difference is added to the log.
+WHEEL_OUTPUTS: tuple[str, ...] = ("current", "motor_angle", "wheel_angle")
+#: Vehicle-level plant outputs whose replay difference is added to the log.
+VEHICLE_OUTPUTS: tuple[str, ...] = ("speed", "yaw_rate", "x", "y", "heading")
+
+
+@dataclass(frozen=True)
+class PlantEffect:
+    """The fault's effect on the plant's outputs on the log's time base.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n,) — the log's time [s]
+    deltas : mapping canonical signal name → ndarray (n,)
+        ``y_sim,faulty − y_sim,healthy`` for ``current_<w>``, ``motor_angle_<w>``,
+        ``wheel_angle_<w>`` and ``speed``, ``yaw_rate``, ``x``, ``y``, ``heading`` (road logs);
+        exactly 0 before the first plant fault acts. Empty when the scenario has no active plant fault.
+    healthy, faulty : SimResult or None — the two replays (None when not run)
+    lift : bool — replayed on the lift (no vehicle signals)
+    """
+
+    time: np.ndarray
+    deltas: Mapping[str, np.ndarray]
+    healthy: Any
+    faulty: Any
+    lift: bool
+
+    @property
+    def any(self) -> bool:
+        """True when some output changes."""
+        return any(bool(np.any(d)) for d in self.deltas.values())
+
+
+def _check_physical(params: ParameterSet, traj: Any, scenario: Scenario) -> None:
+    """Faulty parameters must stay physical (positive), else the replay is meaningless."""
+    from bgfdi_cli.config import CHAIN_KEYS
+
+    where = scenario.path or "<scenario>"
+    for j, w in enumerate(WHEELS):
+        for c, key in enumerate(CHAIN_KEYS):
+            lo = float(params.nominal(key)[j] + traj.chain[:, j, c].min(initial=0.0))
+            if lo <= 0:
+                raise ScenarioError(f"fault on {key}_{w}: the faulty {key} reaches {lo:g} "
+                                    f"(nominal {params.nominal(key)[j]:g}); it must stay > 0", where)
+        lo = float(params.rho()[j] + traj.rho[:, j].min(initial=0.0))
+        if lo <= 0:
+            raise ScenarioError(f"fault on rho_{w}: the faulty radius reaches {lo:g} m; it must stay > 0",
+                                where)
+
+
+def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bool | None = None,
+                 always_replay: bool = False) -> PlantEffect:
+    """Replay ``log``'s voltages healthy and faulty; the difference of the outputs.
+
+    Parameters
+    ----------
+    log : Log — the measured log (its ``voltage`` (n, 4) [V] drives the replay)
+    params : ParameterSet — the model (identified parameters, or the reference vehicle)
+    scenario : Scenario — only its parameter and ``Fx`` faults act here
+    lift : bool, optional — replay on the lift (default: the log has no ``speed``)
+    always_replay : bool — run the healthy replay even without a plant fault (trajectory plots)
+    """
+    from bgfdi_cli.simulation import initial_state_from_log, replay
+
+    t = np.asarray(log.time, dtype=float)
+    if lift is None:
+        lift = "speed" not in log.vehicle
+    traj = plant_trajectories(scenario, t)
+    if not traj.any and not always_replay:
+        return PlantEffect(time=t, deltas={}, healthy=None, faulty=None, lift=bool(lift))
+    _check_physical(params, traj, scenario)
+    x0 = initial_state_from_log(log, params, lift=lift)
+    healthy = replay(params, t, log.voltage, x0, lift=lift)
+    if not traj.any:
+        return PlantEffect(time=t, deltas={}, healthy=healthy, faulty=healthy, lift=bool(lift))
+    faulty = replay(params, t, log.voltage, x0, lift=lift, trajectories=traj)
+    deltas: dict[str, np.ndarray] = {}
+    for stem in WHEEL_OUTPUTS:
+        d = getattr(faulty, stem) - getattr(healthy, stem)
+        for j, w in enumerate(WHEELS):
+            deltas[f"{stem}_{w}"] = np.ascontiguousarray(d[:, j])
+    if not lift:
+        for name in VEHICLE_OUTPUTS:
+            deltas[name] = getattr(faulty, name) - getattr(healthy, name)
+    return PlantEffect(time=t, deltas=deltas, healthy=healthy, faulty=faulty, lift=bool(lift))
+
+
+def split_name(name: str) -> tuple[str, str | None]:
+    """Canonical signal name → (stem, wheel): ``current_rl`` → (``current``, ``rl``), ``speed`` → (``speed``, None)."""
+    stem, _, w = name.rpartition("_")
+    if stem and w in WHEELS:
+        return stem, w
+    return name, None
+
+
+def inject_stream(name: str, t: np.ndarray, y: np.ndarray, effect: PlantEffect, scenario: Scenario, *,
+                  seed: int, encoder_counts: Mapping[str, int]) -> np.ndarray:
+    """The faulty version of one measured stream.
+
+    Parameters
+    ----------
+    name : str — canonical signal name (``current_rl``, ``speed``, ``x``...)
+    t : ndarray, shape (m,) — the stream's own sample times [s from the log's start]
+    y : ndarray, shape (m,) — its logged values
+    effect : PlantEffect — interpolated onto ``t`` when the stream has its own time base
+
+    Returns ``y`` itself (unchanged) when nothing touches it; otherwise a new array in which
+    samples the faults do not reach keep their exact values.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    stem, wheel = split_name(name)
+    d = effect.deltas.get(name)
+    if d is not None and np.any(d):
+        if t.shape == effect.time.shape and np.array_equal(t, effect.time):
+            dd = d
+        else:
+            dd = np.interp(t, effect.time, d)
+            dd[(t < effect.time[0]) | (t > effect.time[-1])] = 0.0
+        if stem in ENCODER_SIGNALS and encoder_counts.get(stem):
+            q = 2.0 * math.pi / encoder_counts[stem]
+            dd = np.round(dd / q) * q  # whole counts: the reading stays on the encoder's grid
+        ch = dd != 0
+        if ch.any():
+            y = y.copy()
+            y[ch] = y[ch] + dd[ch]  # y_logged + (y_sim,faulty − y_sim,healthy), DESIGN §6
+    if stem in SENSOR_TARGETS:
+        y = apply_sensor_faults_column(scenario, stem, wheel, t, y, seed=seed, encoder_counts=encoder_counts)
+    return y
+
+
+def inject_log(log: Any, params: ParameterSet, scenario: Scenario, *, seed: int = 0,
+               encoder_counts: Mapping[str, int] | None = None,
+               effect: PlantEffect | None = None) -> tuple[Any, PlantEffect]:
+    """Inject ``scenario`` into a loaded :class:`~bgfdi_cli.logs.Log`: (faulty Log, plant effect).
+
+    Every signal is on the log's one time base. ``encoder_counts`` defaults to the reference
+    vehicle's encoders (16384 / 65536 counts per rev).
+    """
+    counts = dict(encoder_counts or {"motor_angle": 16384, "wheel_angle": 65536})
+    if effect is None:
+        effect = plant_effect(log, params, scenario)
+    for k, f in enumerate(scenario.faults, start=1):
+        if f.is_sensor and f.wheel is None and f.target not in log.vehicle:
+            raise ScenarioError(f"fault[{k}].target: the log has no {f.target!r} signal",
+                                scenario.path or "<scenario>")
+    t = np.asarray(log.time, dtype=float)
+    changes: dict[str, Any] = {}
+    for stem in ("voltage", "current", "motor_angle", "wheel_angle"):
+        arr = np.asarray(getattr(log, stem), dtype=float)
+        cols = [inject_stream(f"{stem}_{w}", t, arr[:, j], effect, scenario, seed=seed,
+                              encoder_counts=counts) for j, w in enumerate(WHEELS)]
+        changes[stem] = np.column_stack(cols)
+    vehicle = {name: inject_stream(name, t, np.asarray(v, dtype=float), effect, scenario, seed=seed,
+                                   encoder_counts=counts)
+               for name, v in log.vehicle.items()}
+    return replace(log, vehicle=vehicle, **changes), effect

@@ -1,0 +1,142 @@
+"""``bgfdi inject`` as a library call: log file in, faulty log file (same format) and ground truth out."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bgfdi_cli import __version__
+from bgfdi_cli._atomic import atomic_path
+from bgfdi_cli.config import VehicleConfig, load_config
+from bgfdi_cli.errors import LogError, ScenarioError
+from bgfdi_cli.injection._effect import PlantEffect, inject_stream, plant_effect
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.scenario import Scenario, ground_truth
+
+_CSV_FORMATS = ("csv", "csv.gz", "csv.zst")
+
+
+@dataclass(frozen=True)
+class InjectionResult:
+    """What :func:`inject_file` did.
+
+    output, truth : Path — the faulty log and its ground-truth JSON
+    changed : int — CSV cells or MCAP messages whose values changed
+    log : Log — the input log as loaded
+    effect : PlantEffect — the replays and the plant outputs' differences
+    scenario : Scenario
+    truth_doc : dict — the ground truth written
+    """
+
+    output: Path
+    truth: Path
+    changed: int
+    log: Any
+    effect: PlantEffect
+    scenario: Scenario
+    truth_doc: dict[str, Any]
+
+
+def _check_targets(scenario: Scenario, log: Any) -> None:
+    for k, f in enumerate(scenario.faults, start=1):
+        if f.is_sensor and f.wheel is None and f.target not in log.vehicle:
+            raise ScenarioError(f"fault[{k}].target: the log {Path(log.provenance.path).name} has no "
+                                f"{f.target!r} signal", scenario.path or "<scenario>")
+
+
+def scenario_metadata(scenario: Scenario, *, seed: int, source_sha256: str, params_source: str) -> dict[str, str]:
+    """The ``bgfdi.scenario`` MCAP metadata record: the scenario and how it was injected."""
+    return {
+        "name": scenario.name,
+        "scenario": json.dumps(scenario.to_doc(), sort_keys=True, separators=(",", ":")),
+        "seed": str(int(seed)),
+        "source_sha256": source_sha256,
+        "params": params_source,
+        "bgfdi_version": __version__,
+    }
+
+
+def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenario: Scenario,
+                params: ParameterSet | None = None, cfg: VehicleConfig | None = None, *,
+                seed: int = 0, params_source: str | None = None) -> InjectionResult:
+    """Inject ``scenario`` into the log ``src``; write the faulty log ``dst`` and its ground truth.
+
+    The output keeps the input's format: CSV → CSV with the same header and columns (only changed
+    cells re-formatted), MCAP → MCAP with the same topics, schemas and message times (changed
+    messages re-encoded) and a ``bgfdi.scenario`` metadata record. The ground truth is written
+    beside ``dst`` (``<stem>.truth.json``). Both files are written atomically; a fault that changes
+    nothing gives a log with identical values.
+
+    Raises
+    ------
+    LogError — unreadable input, output format not the input's, output = input
+    ScenarioError — a fault the log cannot take (no such signal; a parameter driven ≤ 0)
+    """
+    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.logs._formats import detect_format
+    from bgfdi_cli.truth import write_truth
+
+    cfg = cfg if cfg is not None else load_config()
+    params = params if params is not None else ParameterSet.from_config(cfg)
+    src_s, dst_p = str(src), Path(dst)
+    src_fmt, dst_fmt = detect_format(src_s), detect_format(dst_p)
+    if (src_fmt == "mcap") != (dst_fmt == "mcap"):
+        raise LogError(f"the output must have the input's format ({'MCAP' if src_fmt == 'mcap' else 'CSV'}: "
+                       f"{'.mcap' if src_fmt == 'mcap' else '.csv, .csv.gz or .csv.zst'})", dst_p)
+    if dst_p.exists() and Path(src_s).exists() and dst_p.resolve() == Path(src_s).resolve():
+        raise LogError("the output would overwrite the input log", dst_p)
+    log = read_log(src_s, cfg)
+    _check_targets(scenario, log)
+    effect = plant_effect(log, params, scenario)
+    counts = {"motor_angle": cfg.sensors.motor_counts_per_rev, "wheel_angle": cfg.sensors.wheel_counts_per_rev}
+
+    def transform(name: str, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return inject_stream(name, t, y, effect, scenario, seed=seed, encoder_counts=counts)
+
+    psrc = params_source or str(params.meta.get("source", "reference vehicle"))
+    with atomic_path(dst_p) as tmp:
+        if src_fmt == "mcap":
+            from bgfdi_cli.injection._mcap import rewrite_mcap
+
+            md = {"bgfdi.scenario": scenario_metadata(scenario, seed=seed, source_sha256=log.provenance.sha256,
+                                                      params_source=psrc)}
+            changed = rewrite_mcap(src_s, str(tmp), cfg.signals.mcap, log.provenance.start_ns, transform,
+                                   md, library=f"bgfdi {__version__} (inject)")
+        else:
+            from bgfdi_cli.injection._csv import rewrite_csv
+
+            changed = rewrite_csv(src_s, str(tmp), src_fmt, dst_fmt, cfg.signals.csv, transform)
+    doc = ground_truth(scenario, log.time)
+    doc["source"] = {"log": Path(src_s).name, "sha256": log.provenance.sha256}
+    doc["injection"] = {"seed": int(seed), "params": psrc, "replay": "lift" if effect.lift else "road",
+                        "bgfdi_version": __version__}
+    truth = write_truth(dst_p, doc)
+    return InjectionResult(output=dst_p, truth=truth, changed=changed, log=log, effect=effect,
+                           scenario=scenario, truth_doc=doc)
+
+
+def trajectory_plot(result: InjectionResult, params: ParameterSet, path: str | os.PathLike[str]) -> Path:
+    """The healthy and faulty vehicle paths of an injection (paper Figs. 10, 12, 14) into ``path``."""
+    from bgfdi_cli.injection._plot import plot_trajectories
+
+    eff = result.effect
+    if eff.lift:
+        raise LogError("no trajectory: the log is a lift run (no vehicle motion)", result.log.provenance.path)
+    if eff.healthy is None:
+        eff = plant_effect(result.log, params, result.scenario, always_replay=True)
+    onset = None
+    starts = [f.start for f in result.scenario.parameter_faults]
+    if starts:
+        k = int(np.searchsorted(eff.time, min(starts)))
+        if k < eff.time.shape[0]:
+            onset = (float(eff.faulty.x[k]), float(eff.faulty.y[k]))
+    logged = None
+    if "x" in result.log.vehicle and "y" in result.log.vehicle:
+        logged = (result.log.vehicle["x"], result.log.vehicle["y"])
+    return plot_trajectories(eff.healthy, eff.faulty, path, title=f"{result.scenario.name}: trajectory what-if",
+                             onset=onset, logged=logged)
