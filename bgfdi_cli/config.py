@@ -270,6 +270,14 @@ def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfi
                  "uncertainty.unstructured", path, nonneg=("w1", "w2", "w3"))
     proc = _numbers(_section(doc, "processing", path), _names(ProcessingConfig), "processing", path,
                     nonneg=("saturation_margin", "min_speed"))
+    if proc["min_samples"] != int(proc["min_samples"]):
+        raise ConfigError("processing.min_samples must be an integer", path)
+    if proc["mostly_missing"] > 1:
+        raise ConfigError(f"processing.mostly_missing must be ≤ 1 (a fraction), got {proc['mostly_missing']!r}",
+                          path)
+    if proc["saturation_margin"] >= 1:
+        raise ConfigError("processing.saturation_margin must be < 1 (a fraction of the supply), got "
+                          f"{proc['saturation_margin']!r}", path)
     processing = ProcessingConfig(**{**proc, "min_samples": int(proc["min_samples"])})
     signals = _signal_map(_section(doc, "signals", path), path)
     return VehicleConfig(
