@@ -3,7 +3,7 @@
 Nominal residuals (DESIGN §3), every term filtered by the same differentiator F (F0 = smoothing,
 F1, F2 = first and second derivative; see ``_differentiators``):
 
-    r1 = F0·u − Ln·F1·i − Rn·F0·i − ken·F1·θe                      (ARR1, electrical)
+    r1 = E0·u − Ln·E1·i − Rn·E0·i − ken·E1·θe                      (ARR1, electrical)
     r2 = ken·F0·i − Jen·F2·θe − fen·F1·θe − Kn·F0·Δθ               (ARR2, motor mechanics)
     r3 = N·Kn·G0·Δθ − Jsn·G2·θs − fsn·G1·θs − F0·[ρn·Fx(ρn, F1·θs, F0·vw)]   (ARR3, wheel side)
 
@@ -12,9 +12,15 @@ wheel speed F1·θs and the smoothed ground speed at the wheel vw = F0·speed �
 and then filtered by F0; the linear terms of r3 are filtered by G = F∘F (F applied twice), so that
 to first order in the slip every term of r3 has seen the same filter (F0·(k·F1·θs) = k·G1·θs).
 
+E is the same differentiator at 4× the time scale (``R1_SCALE``): ARR1 has no second derivative and
+its noise is the current noise through Ln·E1 (standard deviation ∝ σ^−1.5), which at σ = 5 ms,
+1 kHz and 0.05 A is ~0.13 V — larger than the r1 of a 0.1 Ω resistance increase at cruise current.
+At 4σ it is 8× smaller. Each residual keeps one filter (and one lag) for all its terms; the time
+scale may differ between residuals.
+
 Adaptive thresholds, on the same filtered quantities (DESIGN §3, with the lead's correction for ρ):
 
-    a1 = |δ̄L·Ln·F1·i| + |δ̄R·Rn·F0·i| + |δ̄ke·ken·F1·θe| + w̄1
+    a1 = |δ̄L·Ln·E1·i| + |δ̄R·Rn·E0·i| + |δ̄ke·ken·E1·θe| + w̄1
     a2 = |δ̄ke·ken·F0·i| + |δ̄Je·Jen·F2·θe| + |δ̄fe·fen·F1·θe| + |δ̄K·Kn·F0·Δθ| + w̄2
     a3 = |N·δ̄K·Kn·G0·Δθ| + |δ̄Js·Jsn·G2·θs| + |δ̄fs·fsn·G1·θs|
          + F0·D + δ̄Fx·F0·|ρn·Fx| + w̄3
@@ -59,6 +65,9 @@ from bgfdi_cli.residuals._tire import tire_force, wheel_ground_speed
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis._result import DiagnoseSettings
 
+#: time scale of ARR1's filter relative to the base σ (see the module docstring).
+R1_SCALE = 4.0
+
 
 @dataclass(frozen=True)
 class ResidualSet:
@@ -75,8 +84,9 @@ class ResidualSet:
     reasons : Mapping[str, str] — residual name (``"r3_fl"``) → why it is unavailable
     mask_intervals : tuple of (residual name, start_s, end_s, reason)
     differentiator : str — differentiator used
-    filter_s : float — its time scale σ [s]
-    support : int — filter support [samples] used for edge and gap masks (r3: twice this)
+    filter_s : float — its base time scale σ [s] (r2, r3; r1 uses ``R1_SCALE``·σ)
+    support : int — support [samples] of the base filter (edge and gap masks; r3: twice this)
+    time_scales : tuple of 3 float — σ of the filter of r1, r2, r3 [s] (r3's is applied twice)
     """
 
     time: np.ndarray
@@ -90,6 +100,7 @@ class ResidualSet:
     differentiator: str
     filter_s: float
     support: int
+    time_scales: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def name(self, k: int, w: int) -> str:
         """Residual name of ARR index ``k`` (0..2) on wheel index ``w`` (0..3), e.g. ``"r3_fl"``."""
@@ -148,10 +159,12 @@ def evaluate(
     sigma = float(filter_s) if filter_s is not None else default_filter_s(dt, cfg.sensors.motor_counts_per_rev)
     try:
         F = Differentiator(name, dt, sigma)
+        E = Differentiator(name, dt, R1_SCALE * sigma)
     except ValueError as exc:
         raise LogError(str(exc), path) from None
-    k1 = F.support
-    k3 = 2 * k1
+    k1 = E.support
+    k2 = F.support
+    k3 = 2 * k2
     if n <= 2 * k3 + 1:
         raise LogError(f"log of {n} samples is shorter than the filter support ({2 * k3 + 1} samples)", path)
 
@@ -176,26 +189,31 @@ def evaluate(
     reasons: dict[str, str] = {}
 
     # --- ARR1 and ARR2 ------------------------------------------------------------------------
-    (u0,) = F.apply(u, (0,))
-    i0, i1 = F.apply(i, (0, 1))
+    (u0,) = E.apply(u, (0,))
+    i0, i1 = E.apply(i, (0, 1))
+    (te1,) = E.apply(te, (1,))
+    r[:, 0, :] = u0 - Ln * i1 - Rn * i0 - ken * te1  # ARR1: u − L·di/dt − R·i − ke·θ̇e
+    a_s[:, 0, :] = np.abs(dL * Ln * i1) + np.abs(dR * Rn * i0) + np.abs(dke * ken * te1)
+    del u0, i0, i1, te1
+    (i0,) = F.apply(i, (0,))
     te1, te2 = F.apply(te, (1, 2))
     twist = te - N * ts  # Δθ = θe − N·θs [rad]
     (tw0,) = F.apply(twist, (0,))
-    r[:, 0, :] = u0 - Ln * i1 - Rn * i0 - ken * te1  # ARR1: u − L·di/dt − R·i − ke·θ̇e
-    a_s[:, 0, :] = np.abs(dL * Ln * i1) + np.abs(dR * Rn * i0) + np.abs(dke * ken * te1)
     r[:, 1, :] = ken * i0 - Jen * te2 - fen * te1 - Kn * tw0  # ARR2: ke·i − Je·θ̈e − fe·θ̇e − K·Δθ
     a_s[:, 1, :] = (np.abs(dke * ken * i0) + np.abs(dJe * Jen * te2) + np.abs(dfe * fen * te1)
                     + np.abs(dK * Kn * tw0))
-    del u0, i0, i1, te1, te2
+    del i0, te1, te2
 
     edges1 = edge_mask(n, k1)
+    edges2 = edge_mask(n, k2)
     edges3 = edge_mask(n, k3)
     inv1 = dilate(invalid, k1)
+    inv2 = dilate(invalid, k2)
     inv3 = dilate(invalid, k3)
     supply = float(params.vehicle.supply_voltage)
     sat = dilate(np.abs(u) >= (1.0 - cfg.processing.saturation_margin) * supply, k1)  # (n, 4)
     masked[:, 0, :] = (edges1 | inv1)[:, None] | sat
-    masked[:, 1, :] = (edges1 | inv1)[:, None]
+    masked[:, 1, :] = (edges2 | inv2)[:, None]
 
     # --- ARR3 ---------------------------------------------------------------------------------
     speed = log.speed
@@ -245,7 +263,7 @@ def evaluate(
     # --- mask intervals -------------------------------------------------------------------
     time = np.asarray(log.time, dtype=float)
     out: list[tuple[str, float, float, str]] = []
-    shared = {0: [("edge", edges1), ("invalid data", inv1)], 1: [("edge", edges1), ("invalid data", inv1)],
+    shared = {0: [("edge", edges1), ("invalid data", inv1)], 1: [("edge", edges2), ("invalid data", inv2)],
               2: [("edge", edges3), ("invalid data", inv3)] + ([("standstill", slow)] if slow is not None else [])}
     for k in range(3):
         for w in range(4):
@@ -260,5 +278,6 @@ def evaluate(
     out.sort(key=lambda t: (t[0], t[1], t[3]))
     return ResidualSet(
         time=time, r=r, a_structured=a_s, a=a, masked=masked, available=available, reasons=reasons,
-        mask_intervals=tuple(out), differentiator=F.name, filter_s=sigma, support=k1,
+        mask_intervals=tuple(out), differentiator=F.name, filter_s=sigma, support=k2,
+        time_scales=(E.filter_s, F.filter_s, F.filter_s),
     )

@@ -1,0 +1,158 @@
+"""``bgfdi diagnose LOG... [-p params.toml] -o OUT_DIR`` — residuals, alarms, isolation, report.
+
+One log: outputs directly in OUT_DIR. Several logs: one sub-folder per log, named by the log's
+stem (``run.csv.gz`` → ``run``; a repeated stem gets ``-2``, ``-3`` … in command-line order).
+Every log is processed even when another fails; each failure is reported on its own stderr line.
+
+Exit code: 3 if any log hit an internal error, else 2 if any log could not be read or diagnosed
+(input error), else 1 if any alarm was raised (0 with ``--exit-zero``), else 0.
+"""
+
+from __future__ import annotations
+
+import json
+import traceback
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import click
+
+from bgfdi_cli.cli import REPORT_URL, Settings
+from bgfdi_cli.cli._common import config_option, params_option, progress
+
+
+def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
+    from bgfdi_cli.truth import log_stem
+
+    if len(logs) == 1:
+        return [Path(out_dir)]
+    seen: dict[str, int] = {}
+    dirs = []
+    for p in logs:
+        stem = log_stem(p)
+        seen[stem] = seen.get(stem, 0) + 1
+        dirs.append(Path(out_dir) / (stem if seen[stem] == 1 else f"{stem}-{seen[stem]}"))
+    return dirs
+
+
+def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
+            settings: Any, report: bool) -> dict[str, Any]:
+    """Read, diagnose and write one log; never raises (errors are returned in the result)."""
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.diagnosis import diagnose, write_outputs
+    from bgfdi_cli.errors import BgfdiError
+    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.params import load_params
+    from bgfdi_cli.truth import read_truth
+
+    res: dict[str, Any] = {"log": log_path, "out": out, "verdict": None, "error": None, "internal": False}
+    try:
+        cfg = load_config(config_path)
+        params = load_params(params_path, cfg)
+        log = read_log(log_path, cfg)
+        d = diagnose(log, params, settings, cfg, ground_truth=read_truth(log_path))
+        write_outputs(d, out, report=report)
+    except BgfdiError as exc:
+        res["error"] = str(exc)
+        return res
+    except Exception as exc:  # a bug: keep going with the other logs, report it
+        res["error"] = f"{type(exc).__name__}: {exc}"
+        res["internal"] = True
+        res["traceback"] = traceback.format_exc()
+        return res
+    res.update({
+        "verdict": d.verdict,
+        "alarms": len(d.alarms),
+        "first_alarm_s": min((a.start_s for a in d.alarms), default=None),
+        "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
+        "candidates": sorted({c for a in d.alarms for c in a.candidates}),
+        "unavailable": [u.residual for u in d.unavailable],
+    })
+    return res
+
+
+def _line(res: dict[str, Any]) -> str:
+    if res["verdict"] == "healthy":
+        return f"{res['log']}: healthy → {res['out']}"
+    cands = ";".join(res["candidates"]) or "-"
+    return (f"{res['log']}: fault — first alarm at {res['first_alarm_s']:.3f} s, "
+            f"{' '.join(res['residuals'])} (candidates {cands}) → {res['out']}")
+
+
+@click.command("diagnose")
+@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@params_option
+@config_option
+@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Output folder (one sub-folder per log when several are given).")
+@click.option("--persistence", type=click.FloatRange(min=0.0), default=0.2, show_default=True,
+              help="Seconds outside the envelope before an alarm is raised.")
+@click.option("--hold", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
+              help="Seconds back inside before an alarm clears.")
+@click.option("--differentiator", type=click.Choice(["gaussian", "savgol", "super-twisting"]),
+              default="gaussian", show_default=True,
+              help="Derivative filter shared by every term of a residual.")
+@click.option("--filter", "filter_s", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Differentiator time scale σ in seconds (default: from the sample rate and "
+                   "encoder resolution, 5 ms at 1 kHz).")
+@click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
+@click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Logs diagnosed in parallel (processes).")
+@click.option("--exit-zero", is_flag=True, help="Exit 0 even when an alarm is raised.")
+@click.option("--json", "as_json", is_flag=True, help="Print the per-log results as JSON on stdout.")
+@click.pass_context
+def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
+            out_dir: str, persistence: float, hold: float, differentiator: str, filter_s: float | None,
+            no_report: bool, jobs: int, exit_zero: bool, as_json: bool) -> int:
+    """Diagnose LOG... : residuals r1–r3 per wheel inside adaptive thresholds, alarms, candidates.
+
+    Writes alarms.csv, alarms.parquet, residuals.parquet, summary.json and report.pdf per log.
+    Exit 0 no alarm, 1 alarm raised, 2 input error, 3 internal error.
+    """
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.diagnosis import DiagnoseSettings
+    from bgfdi_cli.params import load_params
+
+    cfg = load_config(config_path)  # validate once: a bad config or parameter file is exit 2 at once
+    load_params(params_path, cfg)
+    settings = DiagnoseSettings(persistence_s=persistence, hold_s=hold, differentiator=differentiator,
+                                filter_s=filter_s)
+    outs = _out_dirs(logs, out_dir)
+    args = [(lp, str(o), params_path, config_path, settings, not no_report) for lp, o in zip(logs, outs, strict=True)]
+    results: list[dict[str, Any]] = []
+    if jobs > 1 and len(logs) > 1:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(logs))) as pool:
+            futures = [pool.submit(run_one, *a) for a in args]
+            for f in progress(futures, "diagnose", length=len(futures)):
+                results.append(f.result())
+    else:
+        for a in progress(args, "diagnose", length=len(args)):
+            results.append(run_one(*a))
+
+    settings_obj = ctx.find_object(Settings) or Settings()
+    for res in results:
+        if res["error"] is not None:
+            if res["internal"]:
+                if settings_obj.debug and res.get("traceback"):
+                    click.echo(res["traceback"], err=True, nl=False)
+                click.echo(f"bgfdi: internal error: {res['log']}: {res['error']} — this is a bug; please "
+                           f"report it to {REPORT_URL} with the command line", err=True)
+            else:
+                click.echo(f"bgfdi: error: {res['error']}", err=True)
+        elif not as_json:
+            click.echo(_line(res))
+    if as_json:
+        click.echo(json.dumps([{k: v for k, v in r.items() if k != "traceback"} for r in results],
+                              indent=2, sort_keys=True))
+    if any(r["internal"] for r in results):
+        code = 3
+    elif any(r["error"] is not None for r in results):
+        code = 2
+    elif any(r["verdict"] == "fault" for r in results) and not exit_zero:
+        code = 1
+    else:
+        code = 0
+    if code:
+        ctx.exit(code)
+    return 0
