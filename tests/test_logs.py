@@ -392,3 +392,17 @@ def test_signal_map_renamed_columns_and_topics(tmp_path):
     assert_same_log(log, back)
     assert {s.name for s in back.provenance.sources} == {
         "/traction/fl", "/traction/fr", "/traction/rl", "/drive/rear_right", "/ins/odom", "/vehicle/state"}
+
+
+def test_signals_left_out_of_the_map_use_canonical_names(tmp_path):
+    import tomllib
+
+    from bgfdi_cli.config import DEFAULT_CONFIG, parse_config
+
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text())
+    del doc["signals"]["csv"]["speed"], doc["signals"]["mcap"]["current_fl"]
+    cfg = parse_config(doc, "partial.toml")
+    log = synthetic_log(n=100)
+    for name in ("p.csv", "p.mcap"):
+        write_log(log, tmp_path / name)
+        assert_same_log(log, read_log(tmp_path / name, cfg))

@@ -12,13 +12,33 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+from bgfdi_cli import WHEELS
 from bgfdi_cli._atomic import atomic_path, sha256_file
-from bgfdi_cli.config import SignalMap, VehicleConfig, load_config
+from bgfdi_cli.config import (
+    CANONICAL_SIGNALS,
+    VEHICLE_SIGNALS,
+    WHEEL_SIGNALS,
+    SignalMap,
+    VehicleConfig,
+    load_config,
+)
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import assemble
 from bgfdi_cli.logs._describe import describe_log, unavailable_residuals
 from bgfdi_cli.logs._formats import DECIMALS, FORMATS, REQUIRED_SIGNALS, detect_format
 from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
+
+
+def default_csv_map() -> dict[str, str]:
+    """Canonical signal → CSV column for signals the signal map leaves out: the canonical name."""
+    return {"time": "time", **{s: s for s in CANONICAL_SIGNALS}}
+
+
+def default_mcap_map() -> dict[str, tuple[str, str]]:
+    """Canonical signal → (topic, field) for signals the signal map leaves out (DESIGN §1.2)."""
+    out = {f"{s}_{w}": (f"/traction/{w}", s) for s in WHEEL_SIGNALS for w in WHEELS}
+    out.update({v: ("/vehicle/state", v) for v in VEHICLE_SIGNALS})
+    return out
 
 
 def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
@@ -32,7 +52,8 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     cfg : VehicleConfig, optional
         Vehicle configuration (signal map, ``[processing]`` limits); default the reference vehicle.
     signal_map : SignalMap, optional
-        Overrides ``cfg.signals``.
+        Overrides ``cfg.signals``. Canonical signals that the map leaves out are read from their
+        canonical column / topic (:func:`default_csv_map`, :func:`default_mcap_map`).
 
     Returns
     -------
@@ -61,11 +82,11 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     if fmt == "mcap":
         from bgfdi_cli.logs._mcap import read_mcap_raw
 
-        raw = read_mcap_raw(p, smap.mcap, digest)
+        raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, digest)
     else:
         from bgfdi_cli.logs._csv import read_csv_raw
 
-        raw = read_csv_raw(p, fmt, smap.csv, digest)
+        raw = read_csv_raw(p, fmt, {**default_csv_map(), **smap.csv}, digest)
     return assemble(raw, cfg.processing)
 
 
@@ -103,6 +124,8 @@ __all__ = [
     "MaskedInterval",
     "Provenance",
     "SourceInfo",
+    "default_csv_map",
+    "default_mcap_map",
     "describe_log",
     "detect_format",
     "read_log",
