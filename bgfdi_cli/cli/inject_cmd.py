@@ -1,0 +1,95 @@
+"""``bgfdi inject LOG -s scenario.toml [-p params.toml] -o FAULTY_LOG`` — fault what-if (DESIGN §6).
+
+The faulty log keeps the input's format (CSV → same columns, MCAP → same topics and schemas plus a
+``bgfdi.scenario`` metadata record); ``<stem>.truth.json`` beside it says which fault is active
+when. ``--fault`` adds one-off faults (``TARGET[:WHEEL][:PROFILE|KIND][:KEY=VALUE,...]``, see
+:func:`bgfdi_cli.scenario.parse_fault_option`); ``--diagnose OUT_DIR`` diagnoses the result at once
+(exit 1 when it raises an alarm, unless ``--exit-zero``); ``--trajectory-plot FILE`` draws the
+vehicle's path healthy and faulty.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from bgfdi_cli.cli._common import config_option, params_option
+
+_FAULT_HELP = ("One-off fault, repeatable: TARGET[:WHEEL][:PROFILE|KIND][:KEY=VALUE,...], e.g. "
+               "'R:rl:ramp:start=50,rate=0.0125,max=0.2' or 'current:fr:bias:start=10,value=3'.")
+
+
+@click.command("inject")
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("-s", "--scenario", "scenario_path", type=click.Path(dir_okay=False), default=None,
+              help="Scenario TOML ([[fault]] tables; configs/scenarios/*.toml).")
+@click.option("--fault", "faults", multiple=True, metavar="SPEC", help=_FAULT_HELP)
+@params_option
+@config_option
+@click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
+              help="Faulty log to write, in the input's format (.csv/.csv.gz/.csv.zst or .mcap).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of injected sensor noise.")
+@click.option("--diagnose", "diagnose_dir", type=click.Path(file_okay=False), default=None,
+              help="Diagnose the faulty log into this folder (as `bgfdi diagnose`).")
+@click.option("--no-report", is_flag=True, help="With --diagnose: do not write report.pdf.")
+@click.option("--exit-zero", is_flag=True, help="With --diagnose: exit 0 even when an alarm is raised.")
+@click.option("--trajectory-plot", "plot_path", type=click.Path(dir_okay=False), default=None,
+              help="Draw the vehicle path healthy and faulty (paper Figs. 10, 12, 14): .pdf, .png or .svg.")
+@click.pass_context
+def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tuple[str, ...],
+            params_path: str | None, config_path: str | None, out_path: str, seed: int,
+            diagnose_dir: str | None, no_report: bool, exit_zero: bool, plot_path: str | None) -> int:
+    """Inject the faults of a scenario into LOG: co-simulation with real data.
+
+    The log's voltages drive the model healthy and faulty; the difference is added to the logged
+    current, encoder angles, speed, yaw rate and pose (encoders stay on their count grid). Sensor
+    faults (bias, drift, gain, stuck, noise, dropout) change the logged signal directly. Writes
+    the faulty log and its ground truth (<stem>.truth.json). Exit 0, or 1 when --diagnose raises
+    an alarm; 2 on a usage or input error.
+    """
+    from dataclasses import replace
+
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.errors import ScenarioError
+    from bgfdi_cli.injection import inject_file, trajectory_plot
+    from bgfdi_cli.params import load_params
+    from bgfdi_cli.scenario import Scenario, load_scenario, parse_fault_option
+
+    if scenario_path is None and not faults:
+        raise click.UsageError("give a scenario (-s scenario.toml) or at least one --fault")
+    extra = tuple(parse_fault_option(f) for f in faults)
+    if scenario_path is not None:
+        scenario = load_scenario(scenario_path)
+        scenario = replace(scenario, faults=scenario.faults + extra)
+    else:
+        scenario = Scenario(name="+".join(f.name for f in extra), faults=extra, path="--fault")
+    if not scenario.faults:
+        raise ScenarioError("the scenario has no fault: nothing to inject", scenario_path or "--fault")
+    cfg = load_config(config_path)
+    params = load_params(params_path, cfg)
+    psrc = str(Path(params_path).name) if params_path else f"reference vehicle ({cfg.name})"
+    res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
+    quiet = ctx.find_root().params.get("quiet", False)
+    if not quiet:
+        active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
+        click.echo(f"{log}: {scenario.name} → {res.output} ({res.changed} values changed; "
+                   f"faults in the log: {', '.join(active) or 'none'}; truth {res.truth})")
+    if plot_path is not None:
+        trajectory_plot(res, params, plot_path)
+    if diagnose_dir is None:
+        return 0
+    from bgfdi_cli.diagnosis import diagnose, write_outputs
+    from bgfdi_cli.logs import read_log
+
+    d = diagnose(read_log(res.output, cfg), params, None, cfg, ground_truth=res.truth_doc)
+    write_outputs(d, diagnose_dir, report=not no_report)
+    if not quiet:
+        names = sorted({c for a in d.alarms for c in a.candidates})
+        click.echo(f"{res.output}: {d.verdict}"
+                   + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
+                   + f" → {diagnose_dir}")
+    code = 1 if d.alarms and not exit_zero else 0
+    if code:
+        ctx.exit(code)
+    return code
