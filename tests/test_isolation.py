@@ -114,8 +114,10 @@ def test_candidates_partial_pattern_consistent(fsm):
     assert fsm.candidates({"r1_fl", "r3_fl"}) == ("motor_angle_fl",)
     # r3 on two wheels: only the vehicle-level faults contain it (extra: two more wheels)
     assert fsm.candidates({"r3_fl", "r3_rr"}) == ("speed", "yaw_rate")
-    # r1 on two wheels: no single fault explains it
-    assert fsm.candidates({"r1_fl", "r1_fr"}) == ()
+    # r1 on two wheels: no single fault explains it; one fault per wheel does
+    assert fsm.candidates({"r1_fl", "r1_fr"}) == ("L_fl", "R_fl", "voltage_fl", "L_fr", "R_fr", "voltage_fr")
+    assert fsm.candidates({"r1_rl", "r2_fl", "r3_fl"}) == ("K_fl", "wheel_angle_fl", "L_rl", "R_rl",
+                                                           "voltage_rl")
     with pytest.raises(ValueError):
         fsm.candidates({"r9_fl"})
 
@@ -126,6 +128,8 @@ def test_consistent_candidates_sorted_by_extra_residuals():
                              matrix=np.array([[1, 1, 1], [1, 1, 0], [0, 1, 0]], dtype=bool))
     assert m.candidates({"x"}) == ("b", "a")
     assert m.candidates({"y"}) == ("c",)
+    m2 = FaultSignatureMatrix(faults=("a",), residuals=("x", "y"), matrix=np.array([[1, 0]], dtype=bool))
+    assert m2.candidates({"y"}) == ()  # nothing explains it, and no wheels to split it by
     with pytest.raises(ValueError):
         FaultSignatureMatrix(faults=("a",), residuals=("x", "y"), matrix=np.zeros((2, 2)))
 

@@ -120,7 +120,8 @@ def test_dead_reckoning_circle():
 def test_alarm_patterns_name_candidates():
     d = synthetic_diagnosis(2000)
     pats = P.alarm_patterns(d)
-    assert pats == [("fl", ("r2_fl",), ("Je_fl", "fe_fl")), ("rl", ("r1_rl",), ("L_rl", "R_rl", "voltage_rl"))]
+    assert pats == [(("r2_fl",), ("Je_fl", "fe_fl"), 1, d.alarms[1].start_s),
+                    (("r1_rl",), ("L_rl", "R_rl", "voltage_rl"), 1, d.alarms[0].start_s)]
 
 
 # -- the PDF -----------------------------------------------------------------------------------

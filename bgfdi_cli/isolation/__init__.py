@@ -146,12 +146,28 @@ class FaultSignatureMatrix:
         Exact match first: the faults whose signature equals ``pattern``, in the order of
         ``faults``. When no single fault has exactly that signature, the faults whose signature
         *contains* the pattern (consistent with it, some of their residuals not yet in alarm),
-        sorted by the number of extra residuals, then in the order of ``faults``. An empty
-        pattern, or one that no single fault explains, gives ``()``.
+        sorted by the number of extra residuals, then in the order of ``faults``. When no single
+        fault is consistent with it (simultaneous faults on several wheels), the union, in the
+        order of ``faults``, of the candidates of each wheel's part of the pattern. An empty
+        pattern gives ``()``.
         """
         p = self._pattern_vector(pattern)
         if not p.any():
             return ()
+        single = self._single_fault_candidates(p)
+        if single:
+            return single
+        wheel_of = [r.rpartition("_")[2] for r in self.residuals]
+        wheels = {w for w, on in zip(wheel_of, p, strict=True) if on}
+        if len(wheels) < 2 or not wheels <= set(WHEELS):
+            return ()
+        found: set[str] = set()
+        for w in sorted(wheels):  # multiple-fault hypothesis: one fault per wheel
+            part = p & np.array([x == w for x in wheel_of], dtype=bool)
+            found.update(self._single_fault_candidates(part))
+        return tuple(f for f in self.faults if f in found)
+
+    def _single_fault_candidates(self, p: np.ndarray) -> tuple[str, ...]:
         m = self.matrix
         exact = np.flatnonzero((m == p).all(axis=1))
         if exact.size:

@@ -282,30 +282,21 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
 
 
 # -- page 7: FSM and candidates ----------------------------------------------------------------
-def alarm_patterns(diag: Diagnosis) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
-    """Per wheel with alarms: (wheel, residuals ever in alarm, candidate faults of that pattern).
+def alarm_patterns(diag: Diagnosis) -> list[tuple[tuple[str, ...], tuple[str, ...], int, float]]:
+    """Alarm episodes grouped by their candidate faults (as the diagnosis named them).
 
-    Patterns that reach the ``r3`` of several wheels are also given as a vehicle-level pattern.
+    Returns (residuals in alarm, candidates, number of episodes, first raise time [s]) per
+    distinct candidate set, ordered by first raise time; residuals in wheel-major order.
     """
-    fsm = _fsm_of(diag)
+    groups: dict[tuple[str, ...], list[AlarmEpisode]] = {}
+    for a in diag.alarms:
+        groups.setdefault(tuple(a.candidates), []).append(a)
+    order = {f"{rk}_{w}": i for i, (w, rk) in enumerate((w, rk) for w in WHEELS for rk in RESIDUALS)}
     out = []
-    for w in WHEELS:
-        pat = tuple(f"{rk}_{w}" for rk in RESIDUALS
-                    if any(a.wheel == w and a.residual == rk for a in diag.alarms))
-        if pat:
-            try:
-                cands = fsm.candidates(pat)
-            except ValueError:
-                cands = ()
-            out.append((w, pat, cands))
-    r3 = tuple(f"r3_{w}" for w in WHEELS if any(a.wheel == w and a.residual == "r3" for a in diag.alarms))
-    if len(r3) > 1:
-        try:
-            cands = fsm.candidates(r3)
-        except ValueError:
-            cands = ()
-        out.append(("vehicle", r3, cands))
-    return out
+    for cands, eps in groups.items():
+        res = tuple(sorted({f"{e.residual}_{e.wheel}" for e in eps}, key=lambda n: order.get(n, 99)))
+        out.append((res, cands, len(eps), min(e.start_s for e in eps)))
+    return sorted(out, key=lambda g: (g[3], g[0], g[1]))
 
 
 def page_fsm(diag: Diagnosis) -> Figure:
@@ -335,8 +326,9 @@ def page_fsm(diag: Diagnosis) -> Figure:
 
     rows = ["Alarm patterns and candidate faults"]
     pats = alarm_patterns(diag)
-    for w, pat, cands in pats:
-        rows.append(f"  {w:<8}{' '.join(pat):<34}→ {' '.join(cands) or 'no single fault explains it'}")
+    for res, cands, count, first in pats:
+        rows.append(f"  {' '.join(res):<30} {count:>4} episode{'s' if count > 1 else ' '} from "
+                    f"{_fmt(first, 2):>9} s → {' '.join(cands) or 'no fault explains it'}")
     if not pats:
         rows.append("  no alarm")
     rows += ["", "Alarm episodes (first ones) and their candidates"]
