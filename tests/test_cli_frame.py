@@ -1,0 +1,140 @@
+"""The command frame (DESIGN §7): --version, --help of every command, -q/-v/--debug, exit codes."""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+
+import click
+import pytest
+from click.testing import CliRunner
+from conftest import synthetic_log
+
+from bgfdi_cli import __version__
+from bgfdi_cli.cli import COMMANDS, main
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs import write_log
+
+
+def _commands() -> list[str]:
+    return main.list_commands(click.Context(main))
+
+
+@pytest.fixture
+def good_log(tmp_path):
+    p = tmp_path / "ok.csv"
+    write_log(synthetic_log(n=100), p)
+    return p
+
+
+def test_version():
+    res = CliRunner().invoke(main, ["--version"])
+    assert res.exit_code == 0
+    assert res.stdout == f"bgfdi, version {__version__}\n"
+
+
+def test_help_lists_every_existing_command():
+    res = CliRunner().invoke(main, ["--help"])
+    assert res.exit_code == 0
+    cmds = _commands()
+    assert "inspect" in cmds and set(cmds) <= set(COMMANDS)
+    for name in cmds:
+        assert f"  {name}" in res.stdout
+    assert "Exit codes: 0 no alarm, 1 alarm raised, 2 usage or input error, 3 internal error" in " ".join(
+        res.stdout.split())
+    assert CliRunner().invoke(main, ["-h"]).stdout == res.stdout
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_help_of_every_command(name):
+    if name not in _commands():
+        pytest.skip(f"command {name} not implemented in this checkout")
+    res = CliRunner().invoke(main, [name, "--help"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert res.stdout.startswith(f"Usage: main {name}") or res.stdout.startswith(f"Usage: bgfdi {name}")
+    assert len(res.stdout.splitlines()) > 3
+
+
+def test_usage_errors_exit_2():
+    runner = CliRunner()
+    for args in (["no-such-command"], ["inspect"], ["--no-such-option"], ["inspect", "--bogus", "x.csv"]):
+        res = runner.invoke(main, args)
+        assert res.exit_code == 2, (args, res.output)
+        assert "Traceback" not in res.output
+
+
+def test_input_error_exit_2_names_the_file(tmp_path, good_log):
+    res = CliRunner().invoke(main, ["inspect", "--config", str(tmp_path / "nope.toml"), str(good_log)])
+    assert res.exit_code == 2
+    assert res.stderr == f"bgfdi: error: {tmp_path / 'nope.toml'}: no such file\n"
+
+
+@pytest.mark.parametrize(("flags", "level"), [
+    ([], logging.WARNING), (["-q"], logging.ERROR), (["--quiet"], logging.ERROR),
+    (["-v"], logging.INFO), (["-vv"], logging.DEBUG), (["--verbose", "--verbose"], logging.DEBUG)])
+def test_verbosity_sets_the_log_level(good_log, flags, level):
+    res = CliRunner().invoke(main, [*flags, "inspect", str(good_log)])
+    assert res.exit_code == 0
+    assert logging.getLogger("bgfdi").level == level
+
+
+def _boom(*args, **kwargs):
+    raise RuntimeError("boom in the loader")
+
+
+def test_internal_error_exit_3_without_traceback(monkeypatch, good_log):
+    import bgfdi_cli.logs
+
+    monkeypatch.setattr(bgfdi_cli.logs, "read_log", _boom)
+    res = CliRunner().invoke(main, ["inspect", str(good_log)])
+    assert res.exit_code == 3
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.strip().split("\n")
+    assert len(lines) == 1
+    assert lines[0].startswith("bgfdi: internal error: RuntimeError: boom in the loader")
+    assert "this is a bug" in lines[0] and "--debug" in lines[0]
+
+
+def test_internal_error_exit_3_with_traceback_under_debug(monkeypatch, good_log):
+    import bgfdi_cli.logs
+
+    monkeypatch.setattr(bgfdi_cli.logs, "read_log", _boom)
+    res = CliRunner().invoke(main, ["--debug", "inspect", str(good_log)])
+    assert res.exit_code == 3
+    assert "Traceback (most recent call last)" in res.stderr
+    assert "_boom" in res.stderr and "RuntimeError: boom in the loader" in res.stderr
+    assert res.stderr.rstrip().split("\n")[-1].startswith("bgfdi: internal error: RuntimeError")
+
+
+def test_domain_error_from_library_is_exit_2_even_with_debug(monkeypatch, good_log):
+    import bgfdi_cli.logs
+
+    def bad(path, cfg=None, **kw):
+        raise LogError("something wrong inside", path)
+
+    monkeypatch.setattr(bgfdi_cli.logs, "read_log", bad)
+    res = CliRunner().invoke(main, ["--debug", "inspect", str(good_log)])
+    assert res.exit_code == 2
+    assert res.stderr == f"bgfdi: error: {good_log}: something wrong inside\n"
+
+
+def test_keyboard_interrupt_exit_130(monkeypatch, good_log):
+    import bgfdi_cli.logs
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bgfdi_cli.logs, "read_log", interrupted)
+    res = CliRunner().invoke(main, ["inspect", str(good_log)])
+    assert res.exit_code == 130 and "interrupted" in res.stderr
+
+
+def test_real_process_version_and_success(good_log):
+    v = subprocess.run([sys.executable, "-m", "bgfdi_cli", "--version"], capture_output=True,
+                       text=True, timeout=120)
+    assert v.returncode == 0 and v.stdout.strip() == f"bgfdi, version {__version__}"
+    ok = subprocess.run([sys.executable, "-m", "bgfdi_cli", "-q", "inspect", "--json", str(good_log)],
+                        capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0 and ok.stderr == ""
+    assert '"n_samples": 100' in ok.stdout
