@@ -17,13 +17,16 @@ Pipeline per wheel (DESIGN §5, issue 4):
    identified nominal model estimates the lumped unknown input d̂k; gains from the bound
    F = 2·max|rk|/J (rk the consistent-filter residual of the identified model, J = L, Je, Js), the
    estimate is the 20 ms low-pass of the injection. ``w̄k = margin·max|d̂k|`` (margin 1.5) over the
-   lift runs and road drives; and never less than ``margin·max(|rk| − ak,structured)+`` of the
+   lift runs and road drives (on road drives, for ARR3, max(|d̂3| − a3,structured)+ outside the
+   residual engine's standstill mask: the speed and radius part is a3's interval term); and never less than ``margin·max(|rk| − ak,structured)+`` of the
    residual engine (:func:`bgfdi_cli.residuals.evaluate`, default differentiator) over the same
    data, so that the calibration data, diagnosed with the written parameters, lie in the envelope.
-5. **Road drives** (``--road``): per-wheel rolling radius ρw = median(vw / θ̇s) over low-torque
-   cruise (|N·K·Δθ| < 5 % of its peak, |vw| > 1 m/s), its bound δ̄ρw = margin·max window
-   deviation (floor 0.2 %), and the speed uncertainty δv = margin·(99.9th percentile of
-   |vw − ρw·θ̇s| over the same samples), never below the configured ``sensors.speed_uncertainty``.
+5. **Road drives** (``--road``): per-wheel rolling radius ρw from small-slip cruise, corrected for
+   the slip the identified wheel torque needs (see :func:`_road_radius`), its bound
+   δ̄ρw = margin·max deviation of the medians of up to 8 pieces of the data (floor 0.2 %), and the
+   speed uncertainty δv = margin·(99.9th percentile of |vw − vw,predicted| over the same samples),
+   never below the configured ``sensors.speed_uncertainty``. δ̄ρw holds for the load state of the
+   drive; without ``--road`` δ̄ρ = (ρ − ρmin)/ρ of the configuration.
 
 Rejection (:class:`~bgfdi_cli.errors.IdentificationError`, naming file, wheel, parameter and why):
 a lift log whose ``speed`` exceeds 0.1 m/s, or whose wheel-side equation leaves more than 20 % of
@@ -209,19 +212,6 @@ def _windows(n_samples: int, dt: float, windows: int | None) -> int:
 # unstructured bounds
 
 
-def _residual_candidates(logs: Sequence[Log], ps: ParameterSet, cfg: VehicleConfig) -> np.ndarray:
-    """max over unmasked samples of (|r_k| − a_k,structured)+ from the residual engine, (4, 3)."""
-    from bgfdi_cli.residuals import evaluate
-
-    out = np.zeros((4, 3))
-    for log in logs:
-        rs = evaluate(log, ps, None, cfg)
-        ex = np.abs(rs.r) - rs.a_structured  # (n, 3, 4)
-        ex = np.where(rs.masked | ~np.isfinite(ex), 0.0, ex)
-        out = np.maximum(out, np.clip(ex.max(axis=0), 0.0, None).T)
-    return out
-
-
 def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
                        rho: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Super-twisting estimates of the unknown inputs d̂1 [V], d̂2, d̂3 [N·m] of every wheel.
@@ -343,14 +333,23 @@ _WHY = {"L": "di/dt", "R": "current", "ke": "motor speed", "Je": "motor accelera
 
 def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: VehicleConfig,
                  margin: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Per-wheel rolling radius ρw [m], its relative bound, and δv [m/s] from road drives."""
+    """Per-wheel rolling radius ρw [m], its relative bound, and δv [m/s] from road drives.
+
+    On cruise samples (|vw| > 1 m/s, |θ̇s| > 1 rad/s) the tire force is taken from the identified
+    wheel-side equation, ρ·Fx = N·K·Δθ − Js·θ̈s − fs·θ̇s, and the slip it needs from the linear
+    part of the Burckhardt curve, λ = Fx/(Fz·(c1·c2 − c3)); samples with |λ| < 0.005 give
+    ρ = vw/(θ̇s·(1 − λ)) (λ ≥ 0) or vw·(1 + λ)/θ̇s (λ < 0), exact inverses of the slip definition.
+    """
     from bgfdi_cli.residuals import wheel_ground_speed
 
     ratios: list[list[np.ndarray]] = [[] for _ in WHEELS]
     vws: list[list[np.ndarray]] = [[] for _ in WHEELS]
     oms: list[list[np.ndarray]] = [[] for _ in WHEELS]
+    lams: list[list[np.ndarray]] = [[] for _ in WHEELS]
     N = float(ps.vehicle.N)
-    K = ps.nominal("K")
+    K, Js, fs = ps.nominal("K"), ps.nominal("Js"), ps.nominal("fs")
+    tire = ps.tire
+    stiff = ps.vehicle.Fz * (tire.c1 * tire.c2 - tire.c3)  # N per unit slip, near λ = 0
     for log in logs:
         path = log.provenance.path
         if log.speed is None:
@@ -358,25 +357,24 @@ def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: Veh
                                       "rolling radius nor the speed uncertainty", path)
         dt = log.dt
         e0, = smooth_derivatives(log.motor_angle, dt, sigma_s, (0,))
-        s0, s1 = smooth_derivatives(log.wheel_angle, dt, sigma_s, (0, 1))
+        s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
         vw = wheel_ground_speed(np.nan_to_num(log.speed), None if log.yaw_rate is None
                                 else np.nan_to_num(log.yaw_rate), ps.vehicle.track)
         vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
-        torque = np.abs(N * K * (e0 - N * s0))
+        rho_fx = N * K * (e0 - N * s0) - Js * s2 - fs * s1  # ρ·Fx [N·m], ARR3 with Fx unknown
+        lam = rho_fx / ps.rho() / stiff
         keep = kept_samples(np.asarray(log.valid, dtype=bool) & np.isfinite(log.speed),
                             edge(dt, sigma_s))
         for j, w in enumerate(WHEELS):
-            sel = keep & (np.abs(vw[:, j]) > 1.0) & (np.abs(s1[:, j]) > 1.0)
-            if not sel.any():
-                raise IdentificationError(f"wheel {w}: no cruise above 1 m/s to calibrate the "
-                                          "rolling radius", path)
-            sel &= torque[:, j] < 0.05 * torque[sel, j].max()
+            sel = keep & (np.abs(vw[:, j]) > 1.0) & (np.abs(s1[:, j]) > 1.0) & (np.abs(lam[:, j]) < 0.005)
             if sel.sum() < 100:
-                raise IdentificationError(f"wheel {w}: fewer than 100 low-torque cruise samples "
-                                          "to calibrate the rolling radius", path)
-            ratios[j].append(vw[sel, j] / s1[sel, j])
-            vws[j].append(vw[sel, j])
-            oms[j].append(s1[sel, j])
+                raise IdentificationError(f"wheel {w}: fewer than 100 samples of cruise above 1 m/s "
+                                          "with small slip: cannot calibrate the rolling radius", path)
+            lj, vj, oj = lam[sel, j], vw[sel, j], s1[sel, j]
+            ratios[j].append(np.where(lj >= 0, vj / (oj * (1.0 - lj)), vj * (1.0 + lj) / oj))
+            vws[j].append(vj)
+            oms[j].append(oj)
+            lams[j].append(lj)
     rho = np.empty(4)
     drho = np.empty(4)
     dv = cfg.sensors.speed_uncertainty
@@ -386,8 +384,9 @@ def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: Veh
         parts = np.array_split(allr, min(8, max(2, allr.size // 500)))
         dev = max(abs(float(np.median(p)) - rho[j]) for p in parts)
         drho[j] = max(margin * dev / rho[j], 0.002)
-        err = np.concatenate(vws[j]) - rho[j] * np.concatenate(oms[j])
-        dv = max(dv, margin * float(np.quantile(np.abs(err), 0.999)))
+        lj, oj, vj = np.concatenate(lams[j]), np.concatenate(oms[j]), np.concatenate(vws[j])
+        pred = np.where(lj >= 0, rho[j] * oj * (1.0 - lj), rho[j] * oj / (1.0 + lj))  # vw from ρ, λ
+        dv = max(dv, margin * float(np.quantile(np.abs(vj - pred), 0.999)))
     return rho, drho, dv
 
 
@@ -497,18 +496,30 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         ps0 = _param_set(cfg, wheels, dv)
 
     # unstructured bounds: observer and residual-engine candidates over all calibration data
+    from bgfdi_cli.residuals import evaluate
+
     all_logs = list(lift_logs) + list(road_logs)
+    ps_zero = _param_set(cfg, wheels, dv, w=np.zeros((4, 3)))
     w_obs = np.zeros((4, 3))
+    w_res = np.zeros((4, 3))
     for li, log in enumerate(all_logs):
+        rs = evaluate(log, ps_zero, None, cfg)
+        ex = np.abs(rs.r) - rs.a_structured  # (n, 3, 4)
+        ex = np.where(rs.masked | ~np.isfinite(ex), 0.0, ex)
+        w_res = np.maximum(w_res, st.margin * np.clip(ex.max(axis=0), 0.0, None).T)
         d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s)
+        dd = np.abs(d)
+        if log.speed is not None:
+            # road: the speed-measurement and radius part of ARR3 is the a3 structured term
+            # (interval over ρ ± δ̄ρ, v ± δv): w̄3 bounds what is left, outside standstill
+            a3 = np.nan_to_num(rs.a_structured[:, 2, :])
+            dd[:, 2, :] = np.where(rs.masked[:, 2, :], 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
         if keep.any():
-            w_obs = np.maximum(w_obs, st.margin * np.abs(d[keep]).max(axis=0).T)
+            w_obs = np.maximum(w_obs, st.margin * dd[keep].max(axis=0).T)
         if li == 0:
             stp = max(1, log.n // 4000)
             for j, w in enumerate(WHEELS):
                 traces[w]["observer"] = (log.time[keep][::stp], d[keep][::stp, :, j])
-    ps_zero = _param_set(cfg, wheels, dv, w=np.zeros((4, 3)))
-    w_res = st.margin * _residual_candidates(all_logs, ps_zero, cfg)
     wbar = np.maximum(w_obs, w_res)
     wheels = {w: dataclasses.replace(wheels[w], unstructured=tuple(float(x) for x in wbar[j]),
                                      w_observer=tuple(float(x) for x in w_obs[j]),
