@@ -1,0 +1,80 @@
+"""``bgfdi simulate``: synthetic logs from the traction model (calibration, road, scenarios)."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from bgfdi_cli.cli import Settings
+from bgfdi_cli.cli._common import config_option, params_option
+
+#: default durations [s] per drive
+_DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
+
+
+@click.command("simulate")
+@click.option("--drive", type=click.Choice(["lift", "road"]), default="road", show_default=True,
+              help="lift: wheels free (Fx = 0), per-wheel calibration excitation; road: speed "
+                   "controller following --profile.")
+@click.option("--duration", type=float, default=None,
+              help="Simulated time [s] (default 60 for lift, 80 for road).")
+@click.option("--rate", type=float, default=None,
+              help="Sample (and control) rate [Hz] (default: sensors.rate of the configuration).")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the excitation and the sensor noise.")
+@click.option("--profile", default="cruise", show_default=True,
+              help="Road speed profile: cruise, calibration, urban, or a CSV file with columns time,speed.")
+@click.option("--controller", type=click.Choice(["common", "per-wheel"]), default="common",
+              show_default=True, help="common: one voltage for all four motors; per-wheel: a PI per wheel.")
+@click.option("-s", "--scenario", "scenario_path", type=click.Path(dir_okay=False), default=None,
+              help="Fault scenario TOML (configs/scenarios/); parameter faults change the plant, "
+                   "sensor faults the measurements.")
+@params_option
+@config_option
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
+              help="Log to write: .csv, .csv.gz, .csv.zst or .mcap; the ground truth goes beside "
+                   "it as <stem>.truth.json.")
+@click.pass_context
+def command(ctx: click.Context, drive: str, duration: float | None, rate: float | None, seed: int,
+            profile: str, controller: str, scenario_path: str | None, params_path: str | None,
+            config_path: str | None, output: str) -> int:
+    """Simulate the four traction chains and the vehicle, and write a log plus its ground truth.
+
+    \b
+    Examples:
+      bgfdi simulate --drive lift --duration 60 --rate 500 -o lift.csv.gz
+      bgfdi simulate --profile calibration --duration 120 -o road.mcap
+      bgfdi simulate -s configs/scenarios/resistance-ramp-rl.toml -o r_ramp.csv.gz
+    """
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.logs import detect_format
+    from bgfdi_cli.params import load_params
+    from bgfdi_cli.simulation import measure, simulate, truth_document
+    from bgfdi_cli.simulation._io import write_simulated
+
+    detect_format(output)  # fail early on an unknown suffix
+    cfg = load_config(config_path)
+    params = load_params(params_path, cfg)
+    scenario = None
+    if scenario_path is not None:
+        from bgfdi_cli.scenario import load_scenario
+
+        scenario = load_scenario(scenario_path)
+    duration = _DEFAULT_DURATION[drive] if duration is None else duration
+    rate = cfg.sensors.rate if rate is None else rate
+    sim = simulate(params, drive, duration=duration, rate=rate, seed=seed, scenario=scenario,
+                   profile=profile, controller=controller)
+    log = measure(sim, cfg.sensors, seed, scenario=scenario)
+    truth = truth_document(params, scenario, sim.time, drive=drive, seed=seed, rate=rate,
+                           duration=duration, profile=profile, controller=controller,
+                           config_name=cfg.name)
+    log_path, truth_path = write_simulated(log, output, truth, vehicle_rate=cfg.sensors.speed_rate)
+    settings = ctx.find_object(Settings)
+    if settings is None or settings.verbosity >= 0:
+        faults = ", ".join(f"{f['name']} from {f['onset_s']:g} s" for f in truth["faults"]) or "none"
+        click.echo(f"bgfdi: wrote {log_path} ({sim.n} samples, {duration:g} s, drive {drive}; "
+                   f"faults: {faults}) and {truth_path}", err=True)
+        if settings is not None and settings.verbosity > 0:
+            click.echo(json.dumps(truth["simulation"], sort_keys=True), err=True)
+    return 0

@@ -1,0 +1,45 @@
+"""Writing a simulated log and its ground truth side by side."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from bgfdi_cli.logs._types import Log
+
+
+def _metadata(truth: dict[str, Any]) -> dict[str, dict[str, str]]:
+    """MCAP metadata records of a simulated log (string values, deterministic)."""
+    sim = {k: json.dumps(v) if not isinstance(v, str) else v
+           for k, v in sorted(truth["simulation"].items())}
+    scen = {"name": str(truth["scenario"]),
+            "faults": json.dumps([f["fields"] for f in truth["faults"]], sort_keys=True)}
+    return {"bgfdi.simulation": sim, "bgfdi.scenario": scen}
+
+
+def write_simulated(log: Log, path: str | Path, truth: dict[str, Any], *,
+                    vehicle_rate: float | None = None, compact: bool = False) -> tuple[Path, Path]:
+    """Write ``log`` to ``path`` (format from the suffix; MCAP carries the run description as
+    metadata, the vehicle topic decimated to ``vehicle_rate`` [Hz]) and the ground truth beside it.
+
+    ``compact``: MCAP without per-message index records (chunk, metadata and statistics indexes
+    stay; readers scan the chunks), which halves the file of a 200 Hz log — used for the shipped
+    sample logs. Returns (log path, ground-truth path). Both files are written atomically.
+    """
+    from bgfdi_cli.logs import detect_format, write_log
+    from bgfdi_cli.truth import write_truth
+
+    meta = _metadata(truth)
+    if compact and detect_format(path) == "mcap":
+        from mcap.writer import IndexType
+
+        from bgfdi_cli._atomic import atomic_path
+        from bgfdi_cli.logs._mcap import write_mcap
+
+        with atomic_path(path) as tmp:
+            write_mcap(log, str(tmp), metadata=meta, vehicle_rate=vehicle_rate, compression="zstd",
+                       index_types=IndexType.ALL & ~IndexType.MESSAGE)
+    else:
+        write_log(log, path, metadata=meta, vehicle_rate=vehicle_rate)
+    return Path(path), write_truth(path, truth)
