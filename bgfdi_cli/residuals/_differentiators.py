@@ -101,7 +101,7 @@ def _levant2(f: np.ndarray, dt: float, lip: np.ndarray) -> np.ndarray:
         k1 = 1.5 * L ** 0.5
         k2 = 1.1 * L
         z0 = f[0, j]
-        z1 = 0.0
+        z1 = (f[min(2, n - 1), j] - f[0, j]) / (dt * min(2, n - 1)) if n > 1 else 0.0
         z2 = 0.0
         for t in range(n):
             z[0, t, j] = z0
@@ -145,13 +145,14 @@ class Differentiator:
     def support(self) -> int:
         """Samples at each end (and around each gap) that the filter's support reaches.
 
-        Gaussian: 5σ; Savitzky–Golay: half a window; super-twisting: a settling time of 40σ.
+        Gaussian: 5σ; Savitzky–Golay: half a window; super-twisting: a settling time of
+        max(40σ, 0.25 s).
         """
         if self.name == "gaussian":
             return max(1, int(math.ceil(_TRUNCATE * self.filter_s / self.dt)))
         if self.name == "savgol":
             return self.window // 2
-        return int(math.ceil(40.0 * self.filter_s / self.dt))
+        return int(math.ceil(max(40.0 * self.filter_s, 0.25) / self.dt))
 
     def apply(self, x: np.ndarray, orders: tuple[int, ...] = (0, 1, 2)) -> tuple[np.ndarray, ...]:
         """Filtered signal and derivatives ``d^k x/dt^k`` for k in ``orders`` (k ≤ 2).
@@ -171,6 +172,8 @@ class Differentiator:
         # L: a robust bound of |x'''|, from the Gaussian third derivative at the same time scale.
         (d2,) = _gaussian(x2, self.dt, self.filter_s, (2,))
         d3 = np.gradient(d2, self.dt, axis=0)
+        e = int(math.ceil(_TRUNCATE * self.filter_s / self.dt)) + 1  # the 'nearest' edges are not data
+        d3 = d3[e:-e] if d3.shape[0] > 4 * e else d3
         lip = 2.0 * np.quantile(np.abs(d3), 0.999, axis=0) + 1e-9
         z = _levant2(np.ascontiguousarray(x2), float(self.dt), np.ascontiguousarray(lip))
         return tuple(z[k].reshape(x.shape) for k in orders)
