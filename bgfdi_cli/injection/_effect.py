@@ -80,7 +80,7 @@ def _check_physical(params: ParameterSet, traj: Any, scenario: Scenario) -> None
 
 
 def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bool | None = None,
-                 always_replay: bool = False) -> PlantEffect:
+                 always_replay: bool = False, healthy: Any = None) -> PlantEffect:
     """Replay ``log``'s voltages healthy and faulty; the difference of the outputs.
 
     Parameters
@@ -90,6 +90,8 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
     scenario : Scenario — only its parameter and ``Fx`` faults act here
     lift : bool, optional — replay on the lift (default: the log has no ``speed``)
     always_replay : bool — run the healthy replay even without a plant fault (trajectory plots)
+    healthy : SimResult, optional — the healthy replay of this log with these parameters, when
+        already computed (several scenarios on one log); not checked
     """
     from bgfdi_cli.simulation import initial_state_from_log, replay
 
@@ -101,7 +103,8 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
         return PlantEffect(time=t, deltas={}, healthy=None, faulty=None, lift=bool(lift))
     _check_physical(params, traj, scenario)
     x0 = initial_state_from_log(log, params, lift=lift)
-    healthy = replay(params, t, log.voltage, x0, lift=lift)
+    if healthy is None:
+        healthy = replay(params, t, log.voltage, x0, lift=lift)
     if not traj.any:
         return PlantEffect(time=t, deltas={}, healthy=healthy, faulty=healthy, lift=bool(lift))
     faulty = replay(params, t, log.voltage, x0, lift=lift, trajectories=traj)
