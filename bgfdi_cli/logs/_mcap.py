@@ -13,6 +13,7 @@ T0_NS + round(time·1e9)``, a fixed library string: the bytes depend only on the
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Mapping
 from operator import itemgetter
@@ -25,6 +26,7 @@ from bgfdi_cli.config import VEHICLE_SIGNALS, WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._formats import decimals
+from bgfdi_cli.logs._mcap_scan import OP_CHANNEL, OP_MESSAGE, join_payloads, message_headers, scan_records
 from bgfdi_cli.logs._types import Log
 
 #: log_time [ns since epoch] written for ``time == 0`` (2026-01-01T00:00:00Z): fixed, so that
@@ -35,66 +37,157 @@ LIBRARY = "bgfdi"
 TRACTION_SCHEMA = "bgfdi.TractionSample"
 VEHICLE_SCHEMA = "bgfdi.VehicleState"
 
-#: Exceptions that mean "the bytes are not a well-formed MCAP" (mcap raises several kinds).
+#: Exceptions that mean "the bytes are not a well-formed MCAP" (mcap, zstd, lz4, struct raise
+#: several kinds; a damaged file may raise almost anything while being parsed).
 _BROKEN = (Exception,)
+_MAGIC = b"\x89MCAP0\r\n"
 
 
-class _Collected:
-    """Messages of the mapped topics: per topic, log times and raw JSON payloads."""
+class _Topics:
+    """Accumulates decoded messages of the mapped topics, batch by batch (bounded memory)."""
 
-    def __init__(self, topics: set[str]) -> None:
-        self.topics = topics
-        self.times: dict[str, list[int]] = {t: [] for t in topics}
-        self.datas: dict[str, list[bytes]] = {t: [] for t in topics}
-        self.encoding: dict[str, str] = {}
+    def __init__(self, fields: Mapping[str, list[str]], path: str) -> None:
+        self.fields = fields  # topic → JSON fields to extract, sorted
+        self.path = path
+        self.times: dict[str, list[np.ndarray]] = {t: [] for t in fields}
+        self.values: dict[str, list[np.ndarray]] = {t: [] for t in fields}
+        self.seen: dict[str, set[str]] = {t: set() for t in fields}
+        self.channels: dict[int, tuple[str, str]] = {}  # channel id → (topic, message encoding)
         self.total = 0  # messages of every topic
         self.metadata: dict[str, str] = {}
+        # top-level messages (unchunked files): channel id → (log times, payloads)
+        self._pending: dict[int, tuple[list[int], list[bytes]]] = {}
 
-    def last_time_ns(self) -> int | None:
-        ends = [max(v) for v in self.times.values() if v]
-        return max(ends) if ends else None
+    def add_channel(self, cid: int, topic: str, encoding: str) -> None:
+        self.channels[cid] = (topic, encoding)
+        if topic in self.fields and encoding != "json":
+            raise LogError(f"topic {topic} has message encoding {encoding!r}; only 'json' is "
+                           f"supported", self.path)
+
+    def add_chunk(self, data: bytes) -> None:
+        """All records of a decompressed chunk."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Channel
+
+        buf, ops, starts, ends, stop = scan_records(data)
+        if stop != len(data):
+            raise ValueError(f"chunk records overrun the chunk at byte {stop}")
+        for i in np.flatnonzero(ops == OP_CHANNEL).tolist():
+            ch = Channel.read(ReadDataStream(io.BytesIO(data[starts[i]:ends[i]])))
+            self.add_channel(ch.id, ch.topic, ch.message_encoding)
+        msg = ops == OP_MESSAGE
+        ms, me = starts[msg], ends[msg]
+        if ms.size == 0:
+            return
+        self.total += int(ms.size)
+        cid, lt = message_headers(buf, ms)
+        ids = np.unique(cid).tolist()
+        for c in ids:
+            if c not in self.channels:
+                raise LogError(f"message on channel {c}, which no channel record defines", self.path)
+            topic = self.channels[c][0]
+            if topic not in self.fields:
+                continue
+            sel = np.flatnonzero(cid == c) if len(ids) > 1 else slice(None)
+            self._decode(topic, lt[sel], join_payloads(buf, ms[sel], me[sel]))
+
+    def add_message(self, cid: int, log_time: int, data: bytes) -> None:
+        """One top-level message record (files written without chunks)."""
+        self.total += 1
+        if cid not in self.channels:
+            raise LogError(f"message on channel {cid}, which no channel record defines", self.path)
+        if self.channels[cid][0] in self.fields:
+            times, datas = self._pending.setdefault(cid, ([], []))
+            times.append(log_time)
+            datas.append(data)
+            if len(times) >= 100_000:
+                self.flush()
+
+    def flush(self) -> None:
+        for cid, (times, datas) in self._pending.items():
+            if times:
+                self._decode(self.channels[cid][0], np.array(times, dtype=np.int64),
+                             b"[" + b",".join(datas) + b"]")
+        self._pending = {}
+
+    def _decode(self, topic: str, lt: np.ndarray, text: bytes) -> None:
+        """Decode one batch: ``text`` is a JSON array of the batch's message payloads."""
+        fields = self.fields[topic]
+        try:
+            objs = json.loads(text)  # one call for the whole batch: the hot path
+        except (ValueError, UnicodeDecodeError):
+            objs = None
+        if not isinstance(objs, list) or len(objs) != lt.shape[0]:
+            self._bad_json(topic, lt, text)
+        try:
+            table = np.array(list(map(itemgetter(*fields), objs)), dtype=float)
+            table = table.reshape(len(objs), len(fields))
+            self.seen[topic].update(fields)
+        except (KeyError, TypeError, ValueError):
+            table = np.full((len(objs), len(fields)), np.nan)
+            for j, f in enumerate(fields):
+                col = [o.get(f) if isinstance(o, dict) else None for o in objs]
+                if all(v is None for v in col):
+                    continue
+                self.seen[topic].add(f)
+                try:
+                    table[:, j] = np.array(col, dtype=float)
+                except (TypeError, ValueError):
+                    i = next(i for i, v in enumerate(col)
+                             if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)))
+                    raise LogError(f"topic {topic}, field {f}: message at log_time {int(lt[i])} ns "
+                                   f"has non-numeric value {col[i]!r}", self.path) from None
+        self.times[topic].append(lt)
+        self.values[topic].append(table)
+
+    def _bad_json(self, topic: str, lt: np.ndarray, text: bytes) -> None:
+        # locate the culprit: decode the payloads one by one (error path only)
+        dec = json.JSONDecoder()
+        body = text[1:-1].decode("utf-8", errors="replace")
+        pos, i = 0, 0
+        while pos < len(body):
+            try:
+                _, end = dec.raw_decode(body, pos)
+            except ValueError:
+                break
+            pos, i = end + 1, i + 1
+        at = f" (log_time {int(lt[min(i, lt.shape[0] - 1)])} ns)" if lt.shape[0] else ""
+        raise LogError(f"topic {topic}: message {i + 1} of a batch{at} is not a valid JSON value",
+                       self.path)
+
+    def result(self) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:
+        """Per topic with messages: sorted int64 log times (m,), field → float array (m,)."""
+        self.flush()
+        out = {}
+        for topic, fields in sorted(self.fields.items()):
+            if not self.times[topic]:
+                continue
+            lt = np.concatenate(self.times[topic])
+            table = np.concatenate(self.values[topic])
+            if lt.size > 1 and np.any(np.diff(lt) < 0):  # file order → time order, with numpy
+                order = np.argsort(lt, kind="stable")
+                lt, table = lt[order], table[order]
+            dup = np.flatnonzero(np.diff(lt) == 0)
+            if dup.size:
+                raise LogError(f"topic {topic}: duplicated log_time {int(lt[dup[0]])} ns (message "
+                               f"{int(dup[0]) + 2} in time order); time must be strictly increasing",
+                               self.path)
+            out[topic] = (lt, {f: table[:, j] for j, f in enumerate(fields) if f in self.seen[topic]})
+        return out
 
 
-def _read_fast(fh: BinaryIO, topics: set[str]) -> tuple[_Collected | None, list[str]]:
-    """Indexed read; (None, why) when the summary is missing, unreadable or inconsistent."""
-    from mcap.reader import SeekingReader
+def _decompress(chunk: Any) -> bytes:
+    if chunk.compression == "zstd":
+        import zstandard
 
-    notes: list[str] = []
-    try:
-        reader = SeekingReader(fh)
-        summary = reader.get_summary()
-    except _BROKEN as exc:
-        return None, [f"summary unreadable ({type(exc).__name__})"]
-    if summary is None or not summary.chunk_indexes:
-        return None, ["no summary or chunk index"]
-    got = _Collected(topics)
-    try:
-        for _schema, channel, message in reader.iter_messages(log_time_order=False):
-            got.total += 1
-            topic = channel.topic
-            if topic in topics:
-                got.encoding[topic] = channel.message_encoding
-                got.times[topic].append(message.log_time)
-                got.datas[topic].append(message.data)
-        stats = summary.statistics
-        if stats is not None and stats.message_count != got.total:
-            return None, [f"summary inconsistent (statistics count {stats.message_count} messages, "
-                          f"the chunks hold {got.total})"]
-        n_idx = len(summary.metadata_indexes)
-        if (stats.metadata_count == n_idx) if stats is not None else n_idx > 0:
-            for rec in reader.iter_metadata():
-                _add_metadata(got.metadata, rec.name, rec.metadata)
-        else:
-            fh.seek(0)
-            from mcap.records import Metadata
-            from mcap.stream_reader import StreamReader
+        return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    if chunk.compression == "lz4":
+        import lz4.frame
 
-            for rec in StreamReader(fh, emit_chunks=True).records:
-                if isinstance(rec, Metadata):
-                    _add_metadata(got.metadata, rec.name, rec.metadata)
-    except _BROKEN as exc:
-        return None, [f"indexed read failed ({type(exc).__name__}: {exc})"]
-    return got, notes
+        return lz4.frame.decompress(chunk.data)
+    if chunk.compression == "":
+        return chunk.data
+    raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
 
 
 def _add_metadata(out: dict[str, str], name: str, data: Mapping[str, str]) -> None:
@@ -102,130 +195,104 @@ def _add_metadata(out: dict[str, str], name: str, data: Mapping[str, str]) -> No
         out[f"{name}.{k}"] = str(data[k])
 
 
-def _read_sequential(fh: BinaryIO, topics: set[str], path: str) -> tuple[_Collected, str | None]:
-    """Record-by-record read; returns what was read and, if the file stops early, why."""
-    from mcap.records import Channel, Footer, Message, Metadata
+def _read_fast(fh: BinaryIO, acc: _Topics) -> list[str] | None:
+    """Indexed read (summary → chunk indexes → chunks in file order). Returns notes, or None
+    (with the reason appended to ``acc``'s caller notes) when the summary cannot be used."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import SeekingReader
+    from mcap.records import Chunk, Metadata
     from mcap.stream_reader import StreamReader
 
     fh.seek(0)
-    got = _Collected(topics)
-    channels: dict[int, str] = {}
-    finished = False
+    reader = SeekingReader(fh)
+    summary = reader.get_summary()
+    if summary is None or not summary.chunk_indexes:
+        raise _NoIndex("no summary or chunk index")
+    for ch in summary.channels.values():
+        acc.add_channel(ch.id, ch.topic, ch.message_encoding)
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        fh.seek(ci.chunk_start_offset)
+        head = fh.read(9)
+        if len(head) != 9 or head[0] != 0x06:
+            raise _NoIndex(f"chunk index points at byte {ci.chunk_start_offset}, which is no chunk")
+        acc.add_chunk(_decompress(Chunk.read(ReadDataStream(fh))))
+    stats = summary.statistics
+    if stats is not None and stats.message_count != acc.total:
+        raise _NoIndex(f"summary inconsistent (statistics count {stats.message_count} messages, "
+                       f"the chunks hold {acc.total})")
+    n_idx = len(summary.metadata_indexes)
+    if (stats.metadata_count == n_idx) if stats is not None else n_idx > 0:
+        for rec in reader.iter_metadata():
+            _add_metadata(acc.metadata, rec.name, rec.metadata)
+    else:  # metadata not indexed: a cheap pass that skips over chunks
+        fh.seek(0)
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, Metadata):
+                _add_metadata(acc.metadata, rec.name, rec.metadata)
+    return []
+
+
+class _NoIndex(Exception):
+    """The indexed read cannot be used; the message says why."""
+
+
+def _read_sequential(fh: BinaryIO, acc: _Topics, path: str) -> str | None:
+    """Record-by-record read. Returns None when the file ends properly, else why it stops."""
+    from mcap.records import Channel, Chunk, Footer, Message, Metadata
+    from mcap.stream_reader import StreamReader
+
+    fh.seek(0)
     try:
-        for rec in StreamReader(fh, skip_magic=False).records:
-            if isinstance(rec, Message):
-                got.total += 1
-                topic = channels.get(rec.channel_id)
-                if topic is None:
-                    raise LogError(f"message on unknown channel {rec.channel_id}", path)
-                if topic in topics:
-                    got.times[topic].append(rec.log_time)
-                    got.datas[topic].append(rec.data)
+        for rec in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                acc.add_chunk(_decompress(rec))
+            elif isinstance(rec, Message):
+                acc.add_message(rec.channel_id, rec.log_time, rec.data)
             elif isinstance(rec, Channel):
-                channels[rec.id] = rec.topic
-                if rec.topic in topics:
-                    got.encoding[rec.topic] = rec.message_encoding
+                acc.add_channel(rec.id, rec.topic, rec.message_encoding)
             elif isinstance(rec, Metadata):
-                _add_metadata(got.metadata, rec.name, rec.metadata)
+                _add_metadata(acc.metadata, rec.name, rec.metadata)
             elif isinstance(rec, Footer):
-                finished = True
+                return None
     except LogError:
         raise
     except _BROKEN as exc:
         reason = f"{type(exc).__name__}: {exc}".rstrip(": ")
-        if got.total == 0:
-            if fh.seek(0) == 0 and fh.read(8) != b"\x89MCAP0\r\n":
-                raise LogError("not an MCAP file (bad magic bytes)", path) from None
+        if acc.total == 0:
             raise LogError(f"unreadable MCAP: no message could be read ({reason})", path) from None
-        return got, reason
-    if not finished:
-        return got, "no footer"
-    return got, None
-
-
-def _decode(topic: str, fields: list[str], times: list[int], datas: list[bytes],
-            path: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Decode one topic's JSON payloads → sorted int64 log times (m,), per-field float arrays."""
-    lt = np.array(times, dtype=np.int64)
-    order = None
-    if lt.size > 1 and np.any(np.diff(lt) < 0):
-        order = np.argsort(lt, kind="stable")
-        lt = lt[order]
-    loads = json.loads
-    try:
-        objs = [loads(d) for d in datas]  # the hot path: one json.loads per message
-    except (ValueError, UnicodeDecodeError):
-        for i, d in enumerate(datas):
-            try:
-                loads(d)
-            except (ValueError, UnicodeDecodeError):
-                raise LogError(f"topic {topic}: message {i + 1} (log_time {times[i]} ns) is not "
-                               f"valid JSON", path) from None
-        raise
-    values: dict[str, np.ndarray] = {}
-    try:
-        table = np.array(list(map(itemgetter(*fields), objs)), dtype=float).reshape(len(objs), -1)
-        for j, f in enumerate(fields):
-            values[f] = table[:, j]
-    except (KeyError, TypeError, ValueError):
-        for f in fields:
-            col = [o.get(f) if isinstance(o, dict) else None for o in objs]
-            if all(v is None for v in col):
-                continue  # field absent on this topic: the signal is missing
-            try:
-                values[f] = np.array(col, dtype=float)
-            except (TypeError, ValueError):
-                for i, v in enumerate(col):
-                    if v is not None and not isinstance(v, int | float):
-                        raise LogError(f"topic {topic}, field {f}: message {i + 1} (log_time "
-                                       f"{times[i]} ns) has non-numeric value {v!r}", path) from None
-                raise
-    if order is not None:
-        values = {f: v[order] for f, v in values.items()}
-    dup = np.flatnonzero(np.diff(lt) == 0)
-    if dup.size:
-        raise LogError(f"topic {topic}: duplicated log_time {int(lt[dup[0]])} ns "
-                       f"(message {int(dup[0]) + 2} in time order); time must be strictly increasing",
-                       path)
-    return lt, values
+        return reason
+    return "no footer"
 
 
 def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: str) -> RawLog:
     """Read the mapped topics/fields of an MCAP log (``mcap_map``: canonical → (topic, field))."""
-    topics = {t for t, _ in mcap_map.values()}
+    by_topic: dict[str, list[tuple[str, str]]] = {}
+    for sig, (topic, fld) in mcap_map.items():
+        by_topic.setdefault(topic, []).append((sig, fld))
+    fields = {t: sorted({f for _, f in pairs}) for t, pairs in by_topic.items()}
     notes: list[str] = []
     warnings: list[str] = []
     try:
         fh = open(path, "rb")  # noqa: SIM115
     except OSError as exc:
         raise LogError(f"cannot open: {exc.strerror}", path) from None
+    stop = None
     with fh:
-        magic = fh.read(8)
-        if magic != b"\x89MCAP0\r\n":
+        if fh.read(8) != _MAGIC:
             raise LogError("not an MCAP file (bad magic bytes)", path)
-        fh.seek(0)
-        fast, why = _read_fast(fh, topics)
-        stop = None
-        if fast is not None:
-            got = fast
-            notes.extend(why)
-        else:
-            got, stop = _read_sequential(fh, topics, path)
-            notes.append(f"{'; '.join(why)}: read sequentially")
-    for topic, enc in got.encoding.items():
-        if enc != "json":
-            raise LogError(f"topic {topic} has message encoding {enc!r}; only 'json' is supported", path)
-    by_topic: dict[str, list[tuple[str, str]]] = {}
-    for sig, (topic, fld) in mcap_map.items():
-        by_topic.setdefault(topic, []).append((sig, fld))
-    decoded: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
-    for topic, pairs in sorted(by_topic.items()):
-        if not got.times[topic]:
-            continue
-        fields = sorted({f for _, f in pairs})
-        decoded[topic] = _decode(topic, fields, got.times[topic], got.datas[topic], path)
+        acc = _Topics(fields, path)
+        try:
+            _read_fast(fh, acc)
+        except LogError:
+            raise
+        except _BROKEN as exc:
+            why = str(exc) if isinstance(exc, _NoIndex) else f"indexed read failed ({type(exc).__name__})"
+            acc = _Topics(fields, path)
+            stop = _read_sequential(fh, acc, path)
+            notes.append(f"{why}: read sequentially")
+        decoded = acc.result()
     if not decoded:
-        raise LogError(f"no message on any mapped topic ({', '.join(sorted(topics))})", path)
+        raise LogError(f"no message on any mapped topic ({', '.join(sorted(fields))})", path)
     t0 = min(int(lt[0]) for lt, _ in decoded.values())
     sources = []
     for topic, (lt, vals) in decoded.items():
@@ -233,11 +300,11 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
         sources.append(RawSource(name=topic, time=(lt - t0) / 1e9, signals=sigs))
     if stop is not None:
         last = max(float(src.time[-1]) for src in sources)
-        warnings.append(f"MCAP truncated or damaged ({stop}): read {got.total} messages; "
+        warnings.append(f"MCAP truncated or damaged ({stop}): read {acc.total} messages; "
                         f"the last message read is at t = {last:.6f} s")
     expected = {sig: f"topic {t} field {f}" for sig, (t, f) in mcap_map.items()}
     return RawLog(path=path, sha256=sha256, format="mcap", sources=sources, expected=expected,
-                  notes=notes, warnings=warnings, metadata=got.metadata, start_ns=t0)
+                  notes=notes, warnings=warnings, metadata=acc.metadata, start_ns=t0)
 
 
 # ----------------------------------------------------------------------------------------------

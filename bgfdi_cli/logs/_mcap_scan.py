@@ -1,0 +1,91 @@
+"""Compiled scanning of MCAP chunk records (the reader's hot path).
+
+A decompressed chunk is a sequence of records ``opcode (u8) | length (u64 LE) | body``. Parsing
+each with mcap's record classes costs ~10 µs per message in Python; here one compiled pass finds
+the records, numpy gathers the message headers (channel id, log time), and the JSON payloads of one
+channel are joined into a single JSON array for one ``json.loads`` call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+OP_SCHEMA = 0x03
+OP_CHANNEL = 0x04
+OP_MESSAGE = 0x05
+#: Message record body: channel_id u16, sequence u32, log_time u64, publish_time u64, data.
+MESSAGE_HEADER = 22
+
+
+@njit(cache=True)
+def _scan(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:  # pragma: no cover - compiled
+    """Records of ``buf`` (uint8): opcodes, body starts and ends; and the end of the last whole record."""
+    n = buf.shape[0]
+    cap = n // 9 + 1
+    ops = np.empty(cap, np.uint8)
+    starts = np.empty(cap, np.int64)
+    ends = np.empty(cap, np.int64)
+    k = 0
+    pos = 0
+    while pos + 9 <= n:
+        length = 0
+        for b in range(8):
+            length |= np.int64(buf[pos + 1 + b]) << (8 * b)
+        end = pos + 9 + length
+        if length < 0 or end > n:
+            break
+        ops[k] = buf[pos]
+        starts[k] = pos + 9
+        ends[k] = end
+        k += 1
+        pos = end
+    return ops[:k], starts[:k], ends[:k], pos
+
+
+@njit(cache=True)
+def _join(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``[`` payload ``,`` payload … ``]`` as one uint8 array (payload i = buf[starts[i]:ends[i]])."""
+    m = starts.shape[0]
+    total = 2 + max(m - 1, 0)
+    for i in range(m):
+        total += ends[i] - starts[i]
+    out = np.empty(total, np.uint8)
+    out[0] = 91  # [
+    p = 1
+    for i in range(m):
+        if i:
+            out[p] = 44  # ,
+            p += 1
+        for j in range(starts[i], ends[i]):
+            out[p] = buf[j]
+            p += 1
+    out[p] = 93  # ]
+    return out
+
+
+def scan_records(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Scan a decompressed chunk (or any run of records).
+
+    Returns
+    -------
+    buf : ndarray, uint8, the bytes as an array (no copy)
+    ops, starts, ends : ndarray, one entry per whole record (opcode, body start, body end)
+    stop : int, offset after the last whole record (``len(data)`` unless cut short)
+    """
+    buf = np.frombuffer(data, dtype=np.uint8)
+    ops, starts, ends, stop = _scan(buf)
+    return buf, ops, starts, ends, int(stop)
+
+
+def message_headers(buf: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Channel ids (int64) and log times (int64 ns) of message records with body ``starts``."""
+    cid = buf[starts].astype(np.int64) | (buf[starts + 1].astype(np.int64) << 8)
+    idx = (starts + 6)[:, None] + np.arange(8)
+    log_time = np.ascontiguousarray(buf[idx]).view("<u8").reshape(-1).astype(np.int64)
+    return cid, log_time
+
+
+def join_payloads(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> bytes:
+    """The payloads of the given message bodies as one JSON array text."""
+    return _join(buf, starts + MESSAGE_HEADER, ends).tobytes()
