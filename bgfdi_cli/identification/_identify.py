@@ -169,9 +169,14 @@ def _stack(regs: Sequence[LiftRegressors], eq: int, j: int) -> tuple[np.ndarray,
 def _ls_chain(regs: Sequence[LiftRegressors], j: int) -> tuple[np.ndarray, np.ndarray, list]:
     """LS on all runs for wheel j → (Θ (8,), relative SE (8,), fits of eq1..eq3)."""
     corr = regs[0].corr_samples
-    fits = [least_squares(*_stack(regs, eq, j), corr) for eq in range(3)]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fits = [least_squares(*_stack(regs, eq, j), corr) for eq in range(3)]
+        return _rel_chain(fits)
+
+
+def _rel_chain(fits: list) -> tuple[np.ndarray, np.ndarray, list]:
+    """Θ, relative SE (the ratios' relative variances add in products, first order), fits."""
     theta = _chain_from_eqs(fits[0].theta, fits[1].theta, fits[2].theta)
-    # relative SE of the ratios; products add relative variances (first order)
     r1 = np.abs(fits[0].se / np.where(fits[0].theta != 0, fits[0].theta, np.inf))
     r2 = np.abs(fits[1].se / np.where(fits[1].theta != 0, fits[1].theta, np.inf))
     r3 = np.abs(fits[2].se / np.where(fits[2].theta != 0, fits[2].theta, np.inf))
@@ -302,7 +307,9 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
                 f"Fx = 0); pass road drives with --road", path)
     for j, w in enumerate(WHEELS):
         fit = least_squares(regs.psi[2][:, j, :], regs.y[2][:, j], regs.corr_samples)
-        ratio = fit.rms_residual / fit.rms_y if fit.rms_y > 0 else np.inf
+        if fit.rms_y == 0.0:  # no twist at all: left to the identifiability check
+            continue
+        ratio = fit.rms_residual / fit.rms_y
         if ratio > st.max_unexplained:
             raise IdentificationError(
                 f"wheel {w}: the wheel-side equation N·K·Δθ = Js·θ̈s + fs·θ̇s leaves "

@@ -17,7 +17,8 @@ First order (ARR1: x = i), the same algorithm on a first-order system:
 and d̂1 = L·LPF(z) [V].
 
 Gains (Levant's rule for a bound F on |d/J| or |d/L| [unit of x1/s²]): α = 1.1·F, λ = 1.5·√F.
-The kernels integrate with explicit Euler on ``substeps`` sub-steps per sample, inputs held.
+The kernels integrate with explicit Euler on ``substeps`` sub-steps per sample period, the
+measurement linearly interpolated between consecutive samples and the known input held.
 """
 
 from __future__ import annotations
@@ -33,15 +34,16 @@ def sto_gains(F: float) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def sto2_step(state: np.ndarray, x1: float, a: float, c: float, lam: float, alpha: float,
-              h: float, beta: float, substeps: int) -> np.ndarray:
-    """One sample of the second-order observer. state = [x̂1, x̂2, d̃] (d̃: low-passed injection
-    α·sign(e), unit of x1/s²); h sample period [s]; beta = h/τ low-pass coefficient."""
+def sto2_step(state: np.ndarray, x1_prev: float, x1: float, a: float, c: float, lam: float,
+              alpha: float, h: float, beta: float, substeps: int) -> np.ndarray:
+    """One sample period of the second-order observer, from the previous measurement ``x1_prev``
+    to ``x1`` (linearly interpolated over the sub-steps). state = [x̂1, x̂2, d̃] (d̃: low-passed
+    injection α·sign(e), unit of x1/s²); h sample period [s]; beta = h/τ low-pass coefficient."""
     x1h, x2h, d = state[0], state[1], state[2]
     hs = h / substeps
     inj_sum = 0.0
-    for _ in range(substeps):
-        e = x1 - x1h
+    for m in range(substeps):
+        e = x1_prev + (x1 - x1_prev) * (m + 1) / substeps - x1h
         s = 1.0 if e > 0 else (-1.0 if e < 0 else 0.0)
         inj = alpha * s
         x1h += hs * (x2h + lam * np.sqrt(abs(e)) * s)
@@ -62,19 +64,21 @@ def sto2_batch(x1: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float
     st = state0.copy()
     beta = h / tau
     for k in range(n):
-        st = sto2_step(st, x1[k], a[k], c, lam, alpha, h, beta, substeps)
+        st = sto2_step(st, x1[k - 1] if k > 0 else x1[0], x1[k], a[k], c, lam, alpha, h, beta,
+                       substeps)
         out[k] = st
     return out
 
 
 @njit(cache=True)
-def sto1_step(state: np.ndarray, x: float, a: float, c: float, lam: float, alpha: float,
-              h: float, beta: float, substeps: int) -> np.ndarray:
-    """One sample of the first-order observer. state = [x̂, z, z̃] (z̃ low-passed z)."""
+def sto1_step(state: np.ndarray, x_prev: float, x: float, a: float, c: float, lam: float,
+              alpha: float, h: float, beta: float, substeps: int) -> np.ndarray:
+    """One sample period of the first-order observer (measurement interpolated from ``x_prev``
+    to ``x``). state = [x̂, z, z̃] (z̃ low-passed z)."""
     xh, z, d = state[0], state[1], state[2]
     hs = h / substeps
-    for _ in range(substeps):
-        e = x - xh
+    for m in range(substeps):
+        e = x_prev + (x - x_prev) * (m + 1) / substeps - xh
         s = 1.0 if e > 0 else (-1.0 if e < 0 else 0.0)
         xh += hs * (a + c * xh + lam * np.sqrt(abs(e)) * s + z)
         z += hs * alpha * s
@@ -93,6 +97,6 @@ def sto1_batch(x: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float,
     st = state0.copy()
     beta = h / tau
     for k in range(n):
-        st = sto1_step(st, x[k], a[k], c, lam, alpha, h, beta, substeps)
+        st = sto1_step(st, x[k - 1] if k > 0 else x[0], x[k], a[k], c, lam, alpha, h, beta, substeps)
         out[k] = st
     return out

@@ -95,6 +95,7 @@ def lift_run(
     tau_u: float = 2e-3,
     input_hold: str = "smooth",
     speed: float | None = None,
+    load_torque: float = 0.0,
     path: str = "<synthetic lift run>",
 ) -> Log:
     """A synthetic lift calibration run of all four wheels as a :class:`Log`.
@@ -120,6 +121,9 @@ def lift_run(
         constant over each log sample period and logs the held value (no driver lag).
     speed : float, optional
         Logged constant vehicle speed [m/s] (to build a non-lift log for rejection tests).
+    load_torque : float
+        Amplitude [N·m] of a random step torque on the wheel (a wheel touching the ground or
+        braked: Fx ≠ 0), in ``input_hold="smooth"`` mode; 0 on a lift.
     """
     rate = cfg.sensors.rate if rate is None else rate
     dt = 1.0 / rate
@@ -150,8 +154,20 @@ def lift_run(
             M = np.zeros((7, 7))
             M[:6, :6], M[:6, 6] = A, B
             E = expm(M * h)
-            x = _zoh_run(np.ascontiguousarray(E[:6, :6]), np.ascontiguousarray(E[:6, 6]), ucmd,
-                         oversample)
+            Ad, Bd = np.ascontiguousarray(E[:6, :6]), np.ascontiguousarray(E[:6, 6])
+            if load_torque:
+                # second input: torque τ on the wheel, Js·dωs/dt = … − τ, exact ZOH by superposition
+                Bt = np.zeros(6)
+                Bt[4] = -1.0 / params[w].Js
+                M[:6, 6] = Bt
+                Et = expm(M * h)[:6, 6]
+                tau = excitation(rng, n * oversample, h, amplitude=load_torque, chirp_amplitude=0.0)
+                # fold τ into the scalar input: Bd·u + Bt·τ = Bd·(u + (Bt·τ)/Bd) is not scalar,
+                # so run the linear system twice and add the responses
+                x = _zoh_run(Ad, Bd, ucmd, oversample) + _zoh_run(Ad, np.ascontiguousarray(Et), tau,
+                                                                   oversample)
+            else:
+                x = _zoh_run(Ad, Bd, ucmd, oversample)
             cols["u"][:, j] = x[:, 5]
         cols["i"][:, j] = x[:, 0]
         cols["te"][:, j] = x[:, 1]

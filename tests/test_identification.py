@@ -1,0 +1,345 @@
+"""Identification (issue 4): filters, estimators, observers, bounds and the must-show accuracy.
+
+Oracle: :mod:`bgfdi_cli.identification.synthetic`, the exact zero-order-hold response of the
+linear lift model (DESIGN §5), sampled, quantized (16384 / 65536 counts/rev) and with the
+configured current and voltage noise — independent of the identification code and of the
+simulator. Also checked on the simulator's lift runs (:mod:`bgfdi_cli.simulation`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import CHAIN_KEYS, load_config
+from bgfdi_cli.errors import IdentificationError
+from bgfdi_cli.identification import (
+    IdentifySettings,
+    gaussian_kernels,
+    gradient_batch,
+    gradient_gain,
+    gradient_step,
+    identify,
+    least_squares,
+    rls_batch,
+    rls_step,
+    smooth_derivatives,
+    sto1_batch,
+    sto1_step,
+    sto2_batch,
+    sto2_step,
+    sto_gains,
+)
+from bgfdi_cli.identification.synthetic import lift_run
+
+CFG = load_config()
+#: must-show tolerances with least squares (relative)
+TOL = {"L": 0.02, "R": 0.02, "ke": 0.02, "Je": 0.05, "K": 0.05, "Js": 0.05, "fe": 0.20, "fs": 0.20}
+
+
+def perturbed(seed: int) -> dict:
+    """Each wheel's chain off the reference by a random ±10 % per parameter (seeded)."""
+    rng = np.random.default_rng(1000 + seed)
+    return {w: CFG.chain.from_array(CFG.chain.as_array() * (1 + rng.uniform(-0.1, 0.1, 8)))
+            for w in WHEELS}
+
+
+def rel_errors(res, true) -> dict[str, np.ndarray]:
+    """Relative error of each parameter, per wheel: key → shape (4,)."""
+    return {k: np.array([getattr(res.wheels[w].params, k) / getattr(true[w], k) - 1 for w in WHEELS])
+            for k in CHAIN_KEYS}
+
+
+# ----------------------------------------------------------------------------------------------
+# filters
+
+
+def test_kernels_have_exact_moments():
+    for s in (0.7, 2.5, 5.0):
+        w0, w1, w2 = gaussian_kernels(s)
+        n = np.arange(w0.size) - w0.size // 2
+        assert np.isclose(w0.sum(), 1.0, atol=1e-14)
+        assert abs(w1.sum()) < 1e-14 and np.isclose((n * w1).sum(), 1.0, atol=1e-13)
+        assert abs(w2.sum()) < 1e-12 and abs((n * w2).sum()) < 1e-12
+        assert np.isclose((n * n * w2).sum(), 2.0, atol=1e-12)
+
+
+def test_derivatives_exact_on_quadratic_with_large_offset():
+    # an unwrapped encoder angle of 1e5 rad: the derivatives must not see the offset
+    dt = 1e-3
+    t = np.arange(3000) * dt
+    x = 1e5 + 30.0 * t + 50.0 * t**2
+    f0, f1, f2 = smooth_derivatives(x, dt, 5e-3)
+    sl = slice(100, -100)
+    assert np.allclose(f1[sl], 30.0 + 100.0 * t[sl], rtol=0, atol=1e-6)
+    assert np.allclose(f2[sl], 100.0, rtol=0, atol=1e-4)
+
+
+def test_derivatives_consistent_on_sine():
+    dt, s, f = 1e-3, 5e-3, 7.0
+    t = np.arange(4000) * dt
+    w = 2 * np.pi * f
+    f0, f1, f2 = smooth_derivatives(np.sin(w * t), dt, s)
+    G = np.exp(-((w * s) ** 2) / 2)  # Gaussian gain at f
+    sl = slice(100, -100)
+    assert np.allclose(f0[sl], G * np.sin(w * t[sl]), atol=1e-9)
+    assert np.allclose(f1[sl], G * w * np.cos(w * t[sl]), atol=1e-6 * w)
+    assert np.allclose(f2[sl], -G * w * w * np.sin(w * t[sl]), atol=1e-5 * w * w)
+
+
+# ----------------------------------------------------------------------------------------------
+# estimators: step kernels vs batch drivers vs least squares
+
+
+@pytest.fixture(scope="module")
+def regression():
+    rng = np.random.default_rng(7)
+    n, p = 3000, 4
+    psi = rng.normal(size=(n, p)) * np.array([1.0, 10.0, 0.1, 1.0])
+    theta = np.array([1.5, -0.2, 30.0, 0.7])
+    y = psi @ theta + rng.normal(0, 0.01, n)
+    return psi, y, theta
+
+
+def test_rls_lambda_one_equals_least_squares(regression):
+    psi, y, _ = regression
+    ls = least_squares(psi, y)
+    traj, _ = rls_batch(psi, y, np.zeros(4), np.eye(4) * 1e8, 1.0)
+    assert np.allclose(traj[-1], ls.theta, rtol=1e-6, atol=0)
+
+
+def test_rls_step_equals_batch(regression):
+    psi, y, _ = regression
+    th, P = np.zeros(4), np.eye(4) * 1e3
+    for k in range(200):
+        th, P = rls_step(th, P, psi[k], y[k], 0.999)
+    traj, Pb = rls_batch(psi[:200], y[:200], np.zeros(4), np.eye(4) * 1e3, 0.999)
+    assert np.array_equal(traj[-1], th) and np.array_equal(Pb, P)
+
+
+def test_gradient_step_equals_batch_and_converges(regression):
+    psi, y, theta = regression
+    Lam = gradient_gain(psi, 100.0)
+    th = np.zeros(4)
+    for k in range(300):
+        th = gradient_step(th, psi[k], y[k], 1e-3, Lam)
+    assert np.array_equal(gradient_batch(psi[:300], y[:300], np.zeros(4), 1e-3, Lam, 1)[-1], th)
+    # Te = 0.01: time constant ≈ p/Te = 400 samples; 3000 samples ≈ 7.5 time constants
+    est = gradient_batch(psi, y, np.zeros(4), 1e-2, Lam, 1)[-1]
+    assert np.allclose(est, theta, rtol=2e-3)
+
+
+def test_least_squares_exact_and_standard_errors(regression):
+    psi, y, theta = regression
+    fit = least_squares(psi, y)
+    assert np.all(np.abs(fit.theta - theta) < 5 * fit.se)
+    exact = least_squares(psi, psi @ theta)
+    assert np.allclose(exact.theta, theta, rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# super-twisting observers on exact systems with a known unknown input
+
+
+def test_sto2_recovers_unknown_input_and_step_equals_batch():
+    dt, n = 1e-3, 6000
+    t = np.arange(n) * dt
+    d = 0.5 * np.sin(2 * np.pi * 0.5 * t) + 0.2  # unknown input, acceleration units
+    c = -2.0
+    a = 3.0 * np.cos(2 * np.pi * 1.3 * t)  # known input
+    # exact trajectory of x'' = a + c·x' + d, integrated finely (trapezoid on a 10× grid)
+    tf = np.arange(10 * n) * (dt / 10)
+    af = np.interp(tf, t, a + d)
+    v = np.zeros(tf.size)
+    x = np.zeros(tf.size)
+    h = dt / 10
+    for k in range(tf.size - 1):  # oracle integration, test only
+        v[k + 1] = (v[k] * (1 + 0.5 * h * c) + 0.5 * h * (af[k] + af[k + 1])) / (1 - 0.5 * h * c)
+        x[k + 1] = x[k] + 0.5 * h * (v[k] + v[k + 1])
+    x1 = x[::10]
+    lam, alpha = sto_gains(2.0)
+    st = sto2_batch(x1, a, c, lam, alpha, dt, 0.02, 8, np.zeros(3))
+    est = st[:, 2]
+    sl = slice(1000, None)
+    lag = 0.02  # first-order low-pass lag of a slow signal
+    d_lag = 0.5 * np.sin(2 * np.pi * 0.5 * (t - lag)) + 0.2
+    assert np.max(np.abs(est[sl] - d_lag[sl])) < 0.06  # 12 % of the amplitude 0.5
+    s = np.zeros(3)
+    for k in range(50):
+        s = sto2_step(s, x1[max(k - 1, 0)], x1[k], a[k], c, lam, alpha, dt, dt / 0.02, 8)
+    assert np.array_equal(s, sto2_batch(x1[:50], a[:50], c, lam, alpha, dt, 0.02, 8, np.zeros(3))[-1])
+
+
+def test_sto1_recovers_unknown_input():
+    dt, n = 1e-3, 5000
+    t = np.arange(n) * dt
+    d = 0.3 + 0.1 * np.sin(2 * np.pi * 0.3 * t)
+    c, a = -4.0, 2.0 * np.sin(2 * np.pi * 2.0 * t)
+    # exact: x' = a + c·x + d on a fine grid
+    h = dt / 10
+    tf = np.arange(10 * n) * h
+    g = np.interp(tf, t, a + d)
+    x = np.zeros(tf.size)
+    for k in range(tf.size - 1):  # oracle integration, test only
+        x[k + 1] = (x[k] * (1 + 0.5 * h * c) + 0.5 * h * (g[k] + g[k + 1])) / (1 - 0.5 * h * c)
+    lam, alpha = sto_gains(1.0)
+    st = sto1_batch(x[::10], a, c, lam, alpha, dt, 0.02, 8, np.zeros(3))
+    d_lag = 0.3 + 0.1 * np.sin(2 * np.pi * 0.3 * (t - 0.02))
+    assert np.max(np.abs(st[1000:, 2] - d_lag[1000:])) < 0.01
+    s = np.zeros(3)
+    for k in range(30):
+        s = sto1_step(s, x[10 * max(k - 1, 0)], x[10 * k], a[k], c, lam, alpha, dt, dt / 0.02, 8)
+    assert np.array_equal(s, st[29])
+
+
+# ----------------------------------------------------------------------------------------------
+# must show: accuracy
+
+
+def test_noise_free_least_squares_recovers_parameters_to_half_percent():
+    true = perturbed(0)
+    log = lift_run(CFG, true, duration=20.0, seed=11, noise=False, quantize=False)
+    res = identify([log], CFG, IdentifySettings(method="ls"))
+    err = rel_errors(res, true)
+    worst = max(float(np.max(np.abs(e))) for e in err.values())
+    assert worst < 0.005, err
+
+
+@pytest.fixture(scope="module")
+def noisy_runs():
+    """Three seeds, each wheel off the reference by up to ±10 %; two 20 s runs per seed."""
+    out = []
+    for seed in (1, 2, 3):
+        true = perturbed(seed)
+        logs = [lift_run(CFG, true, duration=20.0, seed=10 * seed + k, path=f"lift{seed}{k}.csv")
+                for k in range(2)]
+        out.append((true, logs))
+    return out
+
+
+@pytest.mark.parametrize("method,factor", [("ls", 1.0), ("rls", 2.0), ("gradient", 2.0)])
+def test_noisy_quantized_runs_within_tolerance(noisy_runs, method, factor):
+    for true, logs in noisy_runs:
+        res = identify(logs, CFG, IdentifySettings(method=method))
+        err = rel_errors(res, true)
+        for k in CHAIN_KEYS:
+            assert np.all(np.abs(err[k]) < factor * TOL[k]), (method, k, err[k])
+
+
+def test_zoh_voltage_logs_also_identified():
+    # a log that pairs the held voltage command with the state at the sample instant
+    true = perturbed(4)
+    log = lift_run(CFG, true, duration=20.0, seed=5, input_hold="zoh")
+    err = rel_errors(identify([log], CFG), true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+
+
+def test_simulator_lift_run_identified():
+    from bgfdi_cli.params import ParameterSet
+    from bgfdi_cli.simulation import measure, simulate
+
+    true = perturbed(5)
+    ps = ParameterSet.from_config(CFG)
+    for w in WHEELS:
+        ps = ps.with_wheel(w, dataclasses.replace(ps.wheels[w], params=true[w]))
+    log = measure(simulate(ps, "lift", duration=20.0, rate=1000.0, seed=3), CFG.sensors, seed=3, lift=True)
+    err = rel_errors(identify([log], CFG), true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+
+
+# ----------------------------------------------------------------------------------------------
+# bounds
+
+
+def test_structured_bounds_follow_max_minus_mean_rule_and_floor(noisy_runs):
+    true, logs = noisy_runs[0]
+    res = identify(logs, CFG, IdentifySettings(method="ls", windows=4))
+    for w in WHEELS:
+        r = res.wheels[w]
+        assert r.window_estimates.shape == (8, 8)  # 4 windows × 2 runs
+        for k, key in enumerate(CHAIN_KEYS):
+            col = r.window_estimates[:, k]
+            rule = np.max(np.abs(col - col.mean())) / getattr(r.params, key)
+            assert np.isclose(getattr(r.delta, key), max(rule, CFG.uncertainty.floor[key]))
+            # the true value lies within the bound around the estimate (estimates are this good)
+            assert abs(getattr(true[w], key) / getattr(r.params, key) - 1) <= getattr(r.delta, key)
+
+
+def test_healthy_calibration_data_inside_envelope(noisy_runs):
+    from bgfdi_cli.residuals import evaluate
+
+    _, logs = noisy_runs[1]
+    res = identify(logs, CFG)
+    ps = res.to_parameter_set(CFG, "1970-01-01T00:00:00Z")
+    for log in logs:
+        rs = evaluate(log, ps, None, CFG)
+        inside = (np.abs(rs.r) <= rs.a) | rs.masked | ~np.isfinite(rs.r)
+        assert inside.all()
+    w = ps.unstructured()
+    assert np.all(w[:, :2] > 0) and np.all(np.isfinite(w))
+    # w̄ is the larger of the observer and residual-engine candidates
+    for name in WHEELS:
+        r = res.wheels[name]
+        assert r.unstructured == tuple(max(a, b) for a, b in zip(r.w_observer, r.w_residual, strict=True))
+
+
+def test_road_drive_calibrates_radius_and_speed_uncertainty():
+    from bgfdi_cli.params import ParameterSet
+    from bgfdi_cli.residuals import evaluate
+    from bgfdi_cli.simulation import measure, simulate
+
+    rng = np.random.default_rng(9)
+    ps = ParameterSet.from_config(CFG)
+    rho_true = 0.28 * (1 + rng.uniform(-0.015, 0.015, 4))
+    for j, w in enumerate(WHEELS):
+        ps = ps.with_wheel(w, dataclasses.replace(ps.wheels[w], rho=float(rho_true[j])))
+    lift = measure(simulate(ps, "lift", duration=20.0, rate=1000.0, seed=1), CFG.sensors, seed=1, lift=True)
+    road = measure(simulate(ps, "road", duration=40.0, rate=1000.0, seed=2), CFG.sensors, seed=2, lift=False)
+    res = identify([lift], CFG, IdentifySettings(), [road])
+    rho = np.array([res.wheels[w].rho for w in WHEELS])
+    assert np.allclose(rho, rho_true, rtol=2e-4)
+    assert res.speed_uncertainty >= CFG.sensors.speed_uncertainty
+    out = res.to_parameter_set(CFG, "x")
+    assert np.allclose(out.rho(), rho)
+    assert np.all(out.rho_bound() >= 0.002)
+    rs = evaluate(road, out, None, CFG)
+    assert ((np.abs(rs.r) <= rs.a) | rs.masked | ~np.isfinite(rs.r)).all()
+
+
+# ----------------------------------------------------------------------------------------------
+# rejection
+
+
+def test_lift_log_with_speed_is_rejected():
+    log = lift_run(CFG, duration=10.0, seed=1, speed=1.5, path="moving.csv")
+    with pytest.raises(IdentificationError, match=r"moving\.csv: speed reaches 1\.50 m/s: not a lift run"):
+        identify([log], CFG)
+
+
+def test_loaded_wheel_is_rejected():
+    log = lift_run(CFG, duration=10.0, seed=1, load_torque=20.0, path="ground.csv")
+    with pytest.raises(IdentificationError, match=r"ground\.csv: wheel fl: .*the wheel is loaded"):
+        identify([log], CFG)
+
+
+def test_poor_excitation_names_parameter_and_wheel():
+    log = lift_run(CFG, duration=10.0, seed=1, path="flat.csv")
+    # wheel rr: motor not turning (a constant voltage, a blocked or disconnected motor)
+    n = log.n
+    u = log.voltage.copy()
+    rng = np.random.default_rng(0)
+    u[:, 3] = 12.0 + rng.normal(0, CFG.sensors.voltage_sigma, n)
+    i = log.current.copy()
+    i[:, 3] = rng.normal(0, CFG.sensors.current_sigma, n)
+    te = log.motor_angle.copy()
+    te[:, 3] = 0.0
+    ts = log.wheel_angle.copy()
+    ts[:, 3] = 0.0
+    bad = dataclasses.replace(log, voltage=u, current=i, motor_angle=te, wheel_angle=ts)
+    with pytest.raises(IdentificationError, match=r"flat\.csv: wheel rr: .*parameter \w+ is not identifiable"):
+        identify([bad], CFG)
