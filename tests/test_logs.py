@@ -76,6 +76,7 @@ MCAP_LAYOUTS = {
     "unchunked": dict(compression="none", use_chunking=False),
     "no-summary": dict(compression="zstd", use_summary_offsets=False, use_statistics=False,
                        repeat_channels=False, repeat_schemas=False, index_types=IndexType.NONE),
+    "channels-only-in-chunks": dict(compression="zstd", repeat_channels=False, repeat_schemas=False),
     "chunk-index-only": dict(compression="lz4", index_types=IndexType.CHUNK, use_statistics=False),
     "no-message-index": dict(compression="zstd", index_types=IndexType.CHUNK | IndexType.METADATA),
 }

@@ -124,6 +124,35 @@ def case_mcap_cdr(tmp_path):
     return p, ["/traction/fl", "'cdr'", "only 'json'"]
 
 
+def _mcap_with_payload(tmp_path, name: str, bad: bytes) -> Path:
+    """A valid 4-wheel MCAP whose /traction/rr message 31 carries ``bad``."""
+    p = tmp_path / name
+    with open(p, "wb") as fh:
+        w = Writer(fh, chunk_size=4000)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cids = [w.register_channel(f"/traction/{wh}", "json", sid) for wh in ("fl", "fr", "rl", "rr")]
+        for k in range(80):
+            for j, cid in enumerate(cids):
+                body = json.dumps({"voltage": 1.0, "current": 0.5, "motor_angle": k * 0.1,
+                                   "wheel_angle": k * 0.01}).encode()
+                w.add_message(cid, T0_NS + k * 1_000_000, bad if (j == 3 and k == 30) else body,
+                              T0_NS + k * 1_000_000)
+        w.finish()
+    return p
+
+
+def case_mcap_bad_json(tmp_path):
+    return _mcap_with_payload(tmp_path, "j.mcap", b'{"voltage": 1.0, "current": '), [
+        "/traction/rr", "not a valid JSON value", f"log_time {T0_NS + 30_000_000} ns"]
+
+
+def case_mcap_non_numeric(tmp_path):
+    bad = b'{"voltage": 1.0, "current": "high", "motor_angle": 3.0, "wheel_angle": 0.3}'
+    return _mcap_with_payload(tmp_path, "s.mcap", bad), [
+        "/traction/rr", "field current", "'high'", f"log_time {T0_NS + 30_000_000} ns"]
+
+
 def case_no_file(tmp_path):
     return tmp_path / "nowhere.csv", ["no such file"]
 
@@ -143,7 +172,7 @@ def case_corrupt_zst(tmp_path):
 CASES = {f.__name__[5:]: f for f in (
     case_missing, case_non_numeric, case_non_increasing, case_duplicated, case_too_few,
     case_mostly_missing, case_unknown_format, case_not_mcap, case_unreadable_mcap,
-    case_mcap_duplicate_time, case_mcap_cdr, case_no_file, case_empty_csv, case_corrupt_zst)}
+    case_mcap_duplicate_time, case_mcap_cdr, case_mcap_bad_json, case_mcap_non_numeric, case_no_file, case_empty_csv, case_corrupt_zst)}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -202,3 +231,10 @@ def test_vehicle_signal_empty_is_treated_as_absent(tmp_path):
     back = read_log(p)
     assert back.speed is None
     assert any("speed has no value" in w for w in back.provenance.warnings)
+
+
+def test_mcap_field_missing_in_some_messages_is_masked(tmp_path):
+    p = _mcap_with_payload(tmp_path, "m.mcap", b'{"voltage": 1.0, "motor_angle": 3.0, "wheel_angle": 0.3}')
+    back = read_log(p)
+    assert [(m.reason, round(m.start_s, 6)) for m in back.masked] == [("nan current_rr", 0.03)]
+    assert back.current[30, 3] == 0.5 and not back.valid[30] and back.valid.sum() == 79

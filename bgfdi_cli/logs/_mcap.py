@@ -152,8 +152,7 @@ class _Topics:
                 break
             pos, i = end + 1, i + 1
         at = f" (log_time {int(lt[min(i, lt.shape[0] - 1)])} ns)" if lt.shape[0] else ""
-        raise LogError(f"topic {topic}: message {i + 1} of a batch{at} is not a valid JSON value",
-                       self.path)
+        raise LogError(f"topic {topic}: a message{at} is not a valid JSON value", self.path)
 
     def result(self) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:
         """Per topic with messages: sorted int64 log times (m,), field → float array (m,)."""
