@@ -112,6 +112,6 @@ def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str
         from matplotlib.backends.backend_pdf import PdfPages
 
         with atomic_path(Path(path)) as tmp:
-            with PdfPages(tmp, keep_empty=False, metadata=_METADATA) as pdf:
+            with PdfPages(tmp, metadata=_METADATA) as pdf:
                 for make in [lambda: _summary(res)] + [lambda w=w: _wheel_page(res, w) for w in WHEELS]:
                     pdf.savefig(make())
