@@ -1,0 +1,335 @@
+"""Fault injection (DESIGN §6): replay difference, exact sensor faults, same-format output files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from decimal import Decimal
+
+import numpy as np
+import pytest
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import load_config
+from bgfdi_cli.errors import LogError, ScenarioError
+from bgfdi_cli.injection import inject_file, inject_log, plant_effect, plot_trajectories, trajectory_plot
+from bgfdi_cli.logs import read_log, write_log
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.scenario import parse_scenario
+from bgfdi_cli.simulation import initial_state_from_log, replay, rest_state, run_closed_loop
+from bgfdi_cli.simulation._drives import lift_excitation, speed_reference
+from bgfdi_cli.simulation._sensors import measure
+from bgfdi_cli.truth import read_truth
+
+CFG = load_config()
+PARAMS = ParameterSet.from_config(CFG)
+QM = 2 * math.pi / CFG.sensors.motor_counts_per_rev
+QW = 2 * math.pi / CFG.sensors.wheel_counts_per_rev
+
+
+@pytest.fixture(scope="module")
+def road_log():
+    """6 s of the cruise drive (accelerating to 3 m/s), 1 kHz, seeded sensors."""
+    t = np.arange(0, 6.0, 1e-3)
+    sim = run_closed_loop(PARAMS, t, speed_reference("cruise", t), rest_state())
+    return measure(sim, CFG.sensors, seed=11)
+
+
+@pytest.fixture(scope="module")
+def lift_log():
+    t = np.arange(0, 2.0, 1e-3)
+    u = lift_excitation(t, 3, supply_voltage=CFG.vehicle.supply_voltage)
+    sim = replay(PARAMS, t, u, rest_state(), lift=True)
+    return measure(sim, CFG.sensors, seed=4, lift=True)
+
+
+@pytest.fixture(scope="module")
+def files(road_log, tmp_path_factory):
+    d = tmp_path_factory.mktemp("logs")
+    out = {}
+    for ext in ("csv", "csv.gz", "mcap"):
+        p = d / f"healthy.{ext}"
+        write_log(road_log, p, vehicle_rate=50.0)
+        out[ext] = p
+    return out
+
+
+def _sc(*faults):
+    return parse_scenario({"name": "t", "fault": list(faults)}, "t.toml")
+
+
+def _same(a, b):
+    for k in ("time", "voltage", "current", "motor_angle", "wheel_angle"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+    assert set(a.vehicle) == set(b.vehicle)
+    for k in a.vehicle:
+        np.testing.assert_array_equal(a.vehicle[k], b.vehicle[k], err_msg=k)
+
+
+# ---------------------------------------------------------------------------------------------- in memory
+
+
+def test_parameter_fault_adds_replay_difference(road_log):
+    sc = _sc({"target": "R", "wheel": "rl", "start": 3.0, "value": 0.2})
+    faulty, eff = inject_log(road_log, PARAMS, sc)
+    # independent oracle: the two replays, run here
+    x0 = initial_state_from_log(road_log, PARAMS)
+    h = replay(PARAMS, road_log.time, road_log.voltage, x0, lift=False)
+    traj = type("T", (), {})()
+    traj.chain = np.zeros((road_log.n, 4, 8))
+    traj.chain[road_log.time >= 3.0, 2, 1] = 0.2
+    traj.rho = np.zeros((road_log.n, 4))
+    traj.Fx_ext = np.zeros((road_log.n, 4))
+    f = replay(PARAMS, road_log.time, road_log.voltage, x0, lift=False, trajectories=traj)
+    np.testing.assert_array_equal(faulty.current, road_log.current + (f.current - h.current))
+    np.testing.assert_array_equal(faulty.voltage, road_log.voltage)
+    np.testing.assert_array_equal(faulty.vehicle["speed"], road_log.vehicle["speed"] + (f.speed - h.speed))
+    np.testing.assert_array_equal(faulty.vehicle["x"], road_log.vehicle["x"] + (f.x - h.x))
+    # encoders move by whole counts and stay on the grid
+    dm = faulty.motor_angle - road_log.motor_angle
+    np.testing.assert_allclose(dm, np.round((f.motor_angle - h.motor_angle) / QM) * QM, rtol=0, atol=1e-9)
+    for arr, q in ((faulty.motor_angle, QM), (faulty.wheel_angle, QW)):
+        np.testing.assert_allclose(arr / q, np.round(arr / q), rtol=0, atol=1e-6)
+    # nothing changes before the onset; the faulty wheel's current rises after it (less resistance… more R, less i)
+    pre = road_log.time < 3.0
+    np.testing.assert_array_equal(faulty.current[pre], road_log.current[pre])
+    assert (faulty.current[~pre, 2] - road_log.current[~pre, 2]).mean() < -1.0
+    assert eff.any and not eff.lift
+
+
+@pytest.mark.parametrize(
+    "fault",
+    [
+        {"target": "R", "wheel": "rl", "start": 1.0, "value": 0.0},
+        {"target": "K", "wheel": "fl", "start": 10.0, "value": -5.0},
+        {"target": "Fx", "wheel": "fr", "profile": "ramp", "start": 1.0, "rate": 0.0},
+        {"target": "current", "wheel": "fr", "kind": "bias", "start": 1.0, "value": 0.0},
+        {"target": "speed", "kind": "gain", "start": 0.0, "gain": 1.0},
+        {"target": "motor_angle", "wheel": "rr", "kind": "dropout", "start": 7.0},
+    ],
+)
+def test_null_or_late_fault_leaves_log_unchanged(road_log, fault):
+    faulty, eff = inject_log(road_log, PARAMS, _sc(fault))
+    _same(faulty, road_log)
+    assert not eff.any
+
+
+def test_sensor_bias_is_exact_in_memory(road_log):
+    sc = _sc({"target": "current", "wheel": "fr", "kind": "bias", "start": 2.0, "value": 3.0})
+    faulty, eff = inject_log(road_log, PARAMS, sc)
+    on = road_log.time >= 2.0
+    np.testing.assert_array_equal(faulty.current[on, 1], road_log.current[on, 1] + 3.0)
+    np.testing.assert_array_equal(faulty.current[~on, 1], road_log.current[~on, 1])
+    assert eff.healthy is None  # a pure sensor fault needs no replay
+
+
+def test_lift_log_replays_on_the_lift(lift_log):
+    assert "speed" not in lift_log.vehicle
+    sc = _sc({"target": "fe", "wheel": "fl", "start": 1.0, "value": 2e-3})
+    faulty, eff = inject_log(lift_log, PARAMS, sc)
+    assert eff.lift and "speed" not in eff.deltas
+    assert np.any(faulty.motor_angle[:, 0] != lift_log.motor_angle[:, 0])
+    np.testing.assert_array_equal(faulty.current[:, 1:], lift_log.current[:, 1:])  # other chains free
+    with pytest.raises(ScenarioError, match=r"t.toml: fault\[1\].target: the log has no 'speed'"):
+        inject_log(lift_log, PARAMS, _sc({"target": "speed", "kind": "bias", "start": 0, "value": 1}))
+
+
+def test_non_physical_parameter_is_an_error(road_log):
+    with pytest.raises(ScenarioError, match="fault on R_rl: the faulty R reaches"):
+        inject_log(road_log, PARAMS, _sc({"target": "R", "wheel": "rl", "start": 1.0, "value": -0.5}))
+    with pytest.raises(ScenarioError, match="rho_fl"):
+        inject_log(road_log, PARAMS, _sc({"target": "rho", "wheel": "fl", "start": 1.0, "value": -0.3}))
+
+
+# ---------------------------------------------------------------------------------------------- files
+
+
+@pytest.mark.parametrize("ext", ["csv", "csv.gz", "mcap"])
+def test_zero_fault_file_has_identical_values(files, tmp_path, ext):
+    sc = _sc({"target": "R", "wheel": "rl", "start": 100.0, "value": 0.2},
+             {"target": "current", "wheel": "fl", "kind": "bias", "start": 1.0, "value": 0.0})
+    out = tmp_path / f"out.{ext}"
+    res = inject_file(files[ext], out, sc, PARAMS, CFG)
+    assert res.changed == 0
+    _same(read_log(out, CFG), read_log(files[ext], CFG))
+    if ext == "csv":
+        assert out.read_bytes() == files[ext].read_bytes()
+    truth = read_truth(out)
+    assert truth["faults"][0]["in_log"] is False and truth["faults"][1]["in_log"] is True
+
+
+def _cells(path, column):
+    lines = path.read_text().splitlines()
+    idx = lines[0].split(",").index(column)
+    return [ln.split(",")[idx] for ln in lines[1:]]
+
+
+def test_csv_bias_exact_and_other_cells_untouched(files, tmp_path):
+    sc = _sc({"target": "current", "wheel": "fr", "kind": "bias", "start": 2.0, "value": 3.0})
+    out = tmp_path / "bias.csv"
+    res = inject_file(files["csv"], out, sc, PARAMS, CFG)
+    src = files["csv"]
+    a_lines, b_lines = src.read_text().splitlines(), out.read_text().splitlines()
+    assert a_lines[0] == b_lines[0] and len(a_lines) == len(b_lines)
+    t = np.array([float(c) for c in _cells(src, "time")])
+    before, after = _cells(src, "current_fr"), _cells(out, "current_fr")
+    on = t >= 2.0
+    assert res.changed == int(on.sum())
+    for k in np.flatnonzero(on)[:: 97]:
+        assert Decimal(after[k]) - Decimal(before[k]) == Decimal(3)
+    assert [after[k] for k in np.flatnonzero(~on)] == [before[k] for k in np.flatnonzero(~on)]
+    # every other column keeps its exact text
+    for col in a_lines[0].split(","):
+        if col != "current_fr":
+            assert _cells(src, col) == _cells(out, col), col
+
+
+def test_csv_keeps_foreign_columns_and_order(road_log, tmp_path):
+    """A log with its own column names (signal map), extra text columns and another order."""
+    names = {f"current_{w}": f"I{w.upper()}" for w in WHEELS}
+    cols = ["stamp", "note"] + [f"voltage_{w}" for w in WHEELS] + list(names.values()) + \
+        [f"motor_angle_{w}" for w in WHEELS] + [f"wheel_angle_{w}" for w in WHEELS] + ["temp", "speed"]
+    n = 1500
+    rows = [",".join(cols)]
+    for k in range(n):
+        cells = [f"{100 + road_log.time[k]:.3f}", "ok" if k % 2 else "x y"]
+        cells += [f"{road_log.voltage[k, j]:.3f}" for j in range(4)]
+        cells += [f"{road_log.current[k, j]:.2f}" for j in range(4)]
+        cells += [f"{road_log.motor_angle[k, j]:.9f}" for j in range(4)]
+        cells += [f"{road_log.wheel_angle[k, j]:.9f}" for j in range(4)]
+        cells += ["21.5", f"{road_log.vehicle['speed'][k]:.4f}"]
+        rows.append(",".join(cells))
+    src = tmp_path / "foreign.csv"
+    src.write_text("\n".join(rows) + "\n")
+    smap = dict(CFG.signals.csv)
+    smap.update(names)
+    smap["time"] = "stamp"
+    for k in ("yaw_rate", "x", "y", "heading"):
+        smap.pop(k)
+    cfg = dataclasses.replace(CFG, signals=dataclasses.replace(CFG.signals, csv=smap))
+    sc = _sc({"target": "current", "wheel": "rl", "kind": "gain", "start": 0.5, "gain": 1.5},
+             {"target": "speed", "kind": "bias", "start": 1.0, "value": 0.25})
+    out = tmp_path / "foreign-out.csv"
+    inject_file(src, out, sc, PARAMS, cfg)
+    a, b = src.read_text().splitlines(), out.read_text().splitlines()
+    assert a[0] == b[0]
+    for col in ("stamp", "note", "temp", "IFL", "voltage_rl"):
+        assert _cells(src, col) == _cells(out, col)
+    i_old = np.array([float(c) for c in _cells(src, "IRL")])
+    i_new = np.array([float(c) for c in _cells(out, "IRL")])
+    t = np.arange(n) * 1e-3
+    on = t >= 0.5 - 1e-9
+    np.testing.assert_allclose(i_new[on], i_old[on] * 1.5, rtol=0, atol=0.5e-4)
+    np.testing.assert_array_equal(i_new[~on], i_old[~on])
+    s_new, s_old = (np.array([float(c) for c in _cells(p, "speed")]) for p in (out, src))
+    np.testing.assert_allclose(s_new - s_old, np.where(t >= 1.0 - 1e-9, 0.25, 0.0), rtol=0, atol=1e-12)
+
+
+def test_mcap_same_topics_schemas_and_times(files, tmp_path):
+    from mcap.reader import make_reader
+
+    sc = _sc({"target": "Fx", "wheel": "rr", "start": 3.0, "value": 200.0},
+             {"target": "current", "wheel": "fl", "kind": "bias", "start": 2.0, "value": 3.0},
+             {"target": "speed", "kind": "dropout", "start": 4.0, "end": 4.5})
+    out = tmp_path / "f.mcap"
+    inject_file(files["mcap"], out, sc, PARAMS, CFG, seed=3)
+
+    def dump(p):
+        with open(p, "rb") as fh:
+            r = make_reader(fh)
+            summ = r.get_summary()
+            schemas = sorted((s.name, s.encoding, s.data) for s in summ.schemas.values())
+            chans = sorted((c.topic, c.message_encoding, summ.schemas[c.schema_id].name)
+                           for c in summ.channels.values())
+            msgs = [(ch.topic, m.log_time, m.publish_time, json.loads(m.data))
+                    for _, ch, m in r.iter_messages(log_time_order=False)]
+            meta = {m.name: dict(m.metadata) for m in r.iter_metadata()}
+        return schemas, chans, msgs, meta
+
+    s0, c0, m0, meta0 = dump(files["mcap"])
+    s1, c1, m1, meta1 = dump(out)
+    assert s0 == s1 and c0 == c1
+    assert [(t, lt, pt) for t, lt, pt, _ in m0] == [(t, lt, pt) for t, lt, pt, _ in m1]
+    rec = json.loads(meta1["bgfdi.scenario"]["scenario"])
+    assert rec["name"] == "t" and len(rec["fault"]) == 3 and meta1["bgfdi.scenario"]["seed"] == "3"
+    t0 = min(lt for _, lt, _, _ in m0)
+    for (topic, lt, _, a), (_, _, _, b) in zip(m0, m1, strict=True):
+        t = (lt - t0) / 1e9
+        if topic == "/traction/fl":
+            if 2.0 <= t < 3.0:  # the bias alone (the Fx fault acts from 3 s): exact
+                assert b["current"] == a["current"] + 3.0
+                assert {k: v for k, v in b.items() if k != "current"} == \
+                    {k: v for k, v in a.items() if k != "current"}
+            elif t < 2.0:
+                assert b == a
+        if topic == "/vehicle/state":
+            if 4.0 <= t < 4.5:
+                assert b["speed"] is None
+            elif t < 3.0:
+                assert b == a
+    # the loader sees the dropout as missing speed
+    log = read_log(out, CFG)
+    assert not log.vehicle_valid["speed"][(log.time > 4.05) & (log.time < 4.45)].any()
+
+
+def test_file_outputs_are_deterministic(files, tmp_path):
+    sc = _sc({"target": "fe", "wheel": "rl", "profile": "ramp", "start": 2.0, "rate": 1e-3},
+             {"target": "yaw_rate", "kind": "noise", "start": 1.0, "sigma": 0.01})
+    for ext in ("csv.gz", "mcap"):
+        a, b = tmp_path / f"a.{ext}", tmp_path / f"b.{ext}"
+        inject_file(files[ext], a, sc, PARAMS, CFG, seed=5)
+        inject_file(files[ext], b, sc, PARAMS, CFG, seed=5)
+        assert a.read_bytes() == b.read_bytes()
+        assert (tmp_path / "a.truth.json").read_bytes() == (tmp_path / "b.truth.json").read_bytes()
+
+
+def test_file_errors(files, tmp_path):
+    sc = _sc({"target": "R", "wheel": "rl", "start": 1.0, "value": 0.1})
+    with pytest.raises(LogError, match="the output must have the input's format"):
+        inject_file(files["csv"], tmp_path / "x.mcap", sc, PARAMS, CFG)
+    with pytest.raises(LogError, match="overwrite the input"):
+        inject_file(files["csv"], files["csv"], sc, PARAMS, CFG)
+    with pytest.raises(LogError, match="no such file"):
+        inject_file(tmp_path / "missing.csv", tmp_path / "y.csv", sc, PARAMS, CFG)
+    assert not (tmp_path / "y.csv").exists()
+
+
+def test_truth_beside_output(files, tmp_path):
+    sc = _sc({"target": "R", "wheel": "rl", "profile": "ramp", "start": 1.0, "rate": 0.05, "max": 0.1})
+    res = inject_file(files["csv"], tmp_path / "r.csv", sc, PARAMS, CFG)
+    truth = read_truth(tmp_path / "r.csv")
+    assert truth == json.loads(json.dumps(res.truth_doc))
+    (f,) = truth["faults"]
+    assert f["name"] == "R_rl" and f["active"] == [[1.0, None]]
+    assert f["magnitude"] == {"time": [0.0, 1.0, 3.0, truth["log_span_s"][1]], "value": [0.0, 0.0, 0.1, 0.1]}
+    assert truth["source"]["sha256"] and truth["injection"]["replay"] == "road"
+
+
+# ---------------------------------------------------------------------------------------------- plots
+
+
+def test_trajectory_plot_deterministic(files, tmp_path):
+    sc = _sc({"target": "rho", "wheel": "rl", "start": 2.0, "value": -0.02})
+    res = inject_file(files["csv"], tmp_path / "p.csv", sc, PARAMS, CFG)
+    for ext in ("png", "pdf"):
+        a = trajectory_plot(res, PARAMS, tmp_path / f"a.{ext}")
+        b = trajectory_plot(res, PARAMS, tmp_path / f"b.{ext}")
+        assert a.read_bytes() == b.read_bytes() and a.stat().st_size > 1000
+    # the puncture bends the path towards the punctured side
+    eff = res.effect
+    assert not np.array_equal(eff.healthy.y, eff.faulty.y)
+    assert eff.faulty.heading[-1] != eff.healthy.heading[-1]
+
+
+def test_plot_accepts_arrays(tmp_path):
+    x = np.linspace(0, 10, 50)
+    p = plot_trajectories((x, 0 * x), (x, 0.01 * x**2), tmp_path / "t.svg", title="arrays")
+    assert p.read_text().startswith("<?xml")
+
+
+def test_plant_effect_without_fault_skips_replay(road_log):
+    eff = plant_effect(road_log, PARAMS, _sc())
+    assert eff.healthy is None and eff.deltas == {} and not eff.any
+    eff2 = plant_effect(road_log, PARAMS, _sc(), always_replay=True)
+    assert eff2.healthy is eff2.faulty and eff2.healthy.n == road_log.n
