@@ -407,3 +407,15 @@ def test_signals_left_out_of_the_map_use_canonical_names(tmp_path):
     for name in ("p.csv", "p.mcap"):
         write_log(log, tmp_path / name)
         assert_same_log(log, read_log(tmp_path / name, cfg))
+
+
+def test_csv_bom_crlf_quotes_and_blanks_in_header(tmp_path):
+    log = synthetic_log(n=80)
+    p = tmp_path / "w.csv"
+    write_log(log, p)
+    lines = p.read_text().split("\n")
+    head = lines[0].split(",")
+    head[0], head[3] = " time ", f'"{head[3]}"'
+    body = [ln.replace(",", ', ', 1) for ln in lines[1:]]  # a blank before the 2nd cell
+    p.write_bytes(b"\xef\xbb\xbf" + "\r\n".join([",".join(head), *body]).encode())
+    assert_same_log(log, read_log(p))

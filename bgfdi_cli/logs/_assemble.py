@@ -128,8 +128,8 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
                          f"{k1} at the end")
             t = t[keep]
     n = t.shape[0]
-    if n < proc.min_samples:
-        raise LogError(f"too few samples: {n} (at least {proc.min_samples} needed)", path)
+    if n < max(proc.min_samples, 2):
+        raise LogError(f"too few samples: {n} (at least {max(proc.min_samples, 2)} needed)", path)
     period = float(np.median(np.diff(t)))
     tol = 0.01 * period
 

@@ -61,8 +61,10 @@ def _locate_bad_cell(path: str, fmt: str, columns: list[str]) -> str:
     """Find the first non-numeric cell among ``columns`` (error path only)."""
     import pandas as pd
 
+    header = _header(path, fmt)
     with _open(path, fmt) as fh:
-        table = pacsv.read_csv(fh, convert_options=pacsv.ConvertOptions(
+        table = pacsv.read_csv(fh, read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+                               convert_options=pacsv.ConvertOptions(
             include_columns=columns, column_types={c: pa.string() for c in columns},
             strings_can_be_null=True))
     best: tuple[int, str, str] | None = None
@@ -96,7 +98,8 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         with _open(path, fmt) as fh:
             table = pacsv.read_csv(
                 fh,
-                read_options=pacsv.ReadOptions(block_size=1 << 22),
+                # the header as parsed above (BOM and blanks around names removed)
+                read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1),
                 convert_options=pacsv.ConvertOptions(
                     include_columns=columns,
                     column_types={c: pa.float64() for c in columns},
