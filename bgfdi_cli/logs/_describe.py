@@ -82,8 +82,11 @@ def format_description(d: dict[str, Any]) -> str:
         "  sources",
     ]
     for s in d["sources"]:
+        sigs = list(s["signals"])
+        if set(REQUIRED_SIGNALS) <= set(sigs):
+            sigs = ["the 16 per-wheel signals"] + [v for v in sigs if v not in REQUIRED_SIGNALS]
         lines.append(f"    {s['name']:<18} {s['n_samples']:>9} samples  {s['rate_hz']:>10g} Hz  "
-                     f"{', '.join(s['signals']) if s['signals'] else '(not used)'}")
+                     f"{', '.join(sigs) if sigs else '(not used)'}")
     vehicle_present = [v for v in d["signals"]["present"] if v in VEHICLE_SIGNALS]
     lines.append("  signals    all 16 required per-wheel signals; vehicle: "
                  + (", ".join(vehicle_present) if vehicle_present else "none"))
