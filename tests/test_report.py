@@ -15,6 +15,7 @@ from bgfdi_cli.report._downsample import (
     any_downsample,
     decimate_path,
     interleave,
+    max_downsample,
     minmax_downsample,
     runs,
 )
@@ -60,6 +61,7 @@ def test_downsampling_exact_per_bin_against_loop_oracle():
         np.testing.assert_array_equal(hi[b], want_hi)
         assert t_bin[b] == t[b * k]
     assert np.isnan(lo[:, 2, 1]).all()
+    np.testing.assert_array_equal(max_downsample(y, bins), hi)
     assert np.nanmax(hi[:, 0, 0]) == np.nanmax(y[:, 0, 0])
 
 

@@ -26,7 +26,7 @@ __all__ = ["DEFAULT_BINS", "any_downsample", "minmax_downsample", "report_pages"
 
 _METADATA = {"Creator": "bgfdi", "Producer": "bgfdi", "CreationDate": None, "ModDate": None}
 _RC = {
-    "pdf.compression": 6,
+    "pdf.compression": 1,  # zlib level: 3× faster than 6 for ~15 % more bytes
     "pdf.fonttype": 3,
     "svg.hashsalt": "bgfdi",
     "path.simplify": True,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 #: default number of bins (pixel columns) per axis.
-DEFAULT_BINS = 1500
+DEFAULT_BINS = 1200
 
 
 def _bins(n: int, n_bins: int) -> tuple[int, int]:
@@ -68,6 +68,16 @@ def minmax_downsample(time: np.ndarray, y: np.ndarray, n_bins: int = DEFAULT_BIN
         return t_bin, y.copy(), y.copy()
     # fmin/fmax ignore NaN (a bin of only NaN stays NaN) and cost the same as min/max
     return t_bin, _reduce_bins(y, k, m, np.fmin), _reduce_bins(y, k, m, np.fmax)
+
+
+def max_downsample(y: np.ndarray, n_bins: int = DEFAULT_BINS) -> np.ndarray:
+    """Per-bin maximum only (NaN ignored), shape (n, ...) → (m, ...), bins as :func:`minmax_downsample`."""
+    y = np.asarray(y, dtype=float)
+    n = y.shape[0]
+    if n == 0:
+        return y.copy()
+    k, m = _bins(n, n_bins)
+    return y.copy() if k == 1 else _reduce_bins(y, k, m, np.fmax)
 
 
 def any_downsample(mask: np.ndarray, n_bins: int = DEFAULT_BINS) -> np.ndarray:

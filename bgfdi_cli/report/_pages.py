@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli.isolation import FaultSignatureMatrix, build_fsm, split_fault
@@ -20,6 +21,7 @@ from bgfdi_cli.report._downsample import (
     any_downsample,
     decimate_path,
     interleave,
+    max_downsample,
     minmax_downsample,
     runs,
 )
@@ -58,7 +60,7 @@ def bin_diagnosis(diag: Diagnosis, n_bins: int = DEFAULT_BINS) -> Binned:
     """Downsample residuals, thresholds and mask of ``diag`` to at most ``n_bins`` columns."""
     t = diag.time
     t_bin, r_min, r_max = minmax_downsample(t, diag.residuals, n_bins)
-    _, _, a_max = minmax_downsample(t, diag.thresholds, n_bins)  # a ≥ 0: the envelope is ±a
+    a_max = max_downsample(diag.thresholds, n_bins)  # a ≥ 0: the envelope is ±a
     masked = any_downsample(diag.masked, n_bins)
     return Binned(t_bin, float(t[-1]) if t.size else 0.0, r_min, r_max, a_max, masked)
 
@@ -97,6 +99,14 @@ def truth_faults(ground_truth: Mapping[str, Any] | Sequence[Any] | None) -> list
             continue
         out.append((name, float(onset)))
     return sorted(out, key=lambda t: (t[1], t[0]))
+
+
+def _truth_in_log(diag: Diagnosis) -> list[tuple[str, float]]:
+    """Ground-truth onsets that fall inside the log's time span."""
+    t = diag.time
+    if t.size == 0:
+        return []
+    return [(n, s) for n, s in truth_faults(diag.ground_truth) if t[0] <= s <= t[-1]]
 
 
 def _fault_wheel(name: str) -> str | None:
@@ -201,7 +211,7 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
     r_min, r_max = b.r_min[:, :, w_idx], b.r_max[:, :, w_idx]
     a_max, m_bins = b.a_max[:, :, w_idx], b.masked[:, :, w_idx]
     unavailable = {u.residual: u.reason for u in diag.unavailable}
-    truth = [(n, s) for n, s in truth_faults(diag.ground_truth) if _fault_wheel(n) in (wheel, None)]
+    truth = [(n, s) for n, s in _truth_in_log(diag) if _fault_wheel(n) in (wheel, None)]
     axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25})
     for k, (ax, rk) in enumerate(zip(axes, RESIDUALS, strict=True)):
         name = f"{rk}_{wheel}"
@@ -213,30 +223,45 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
             ax.set_yticks([])
             continue
         env = a_max[:, k]
-        ax.fill_between(t_bin, -env, env, step="post", color=C_ENV, alpha=0.18, linewidth=0,
-                        label="envelope ±a")
-        ax.plot(t_bin, env, drawstyle="steps-post", color=C_ENV, linewidth=0.7)
-        ax.plot(t_bin, -env, drawstyle="steps-post", color=C_ENV, linewidth=0.7)
+        ax.fill_between(t_bin, -env, env, color=C_ENV, alpha=0.18, linewidth=0)
+        ax.plot(t_bin, env, color=C_ENV, linewidth=0.7)  # +a (max of a over each column)
+        ax.plot(t_bin, -env, color=C_ENV, linewidth=0.7)  # −a
         x, y = interleave(t_bin, r_min[:, k], r_max[:, k], t_end)
-        ax.plot(x, y, color=C_RES, linewidth=0.6, label=name)
+        ax.plot(x, y, color=C_RES, linewidth=0.6)
         alarms = [e for e in diag.alarms if e.wheel == wheel and e.residual == rk]
         if alarms:
             ax.broken_barh(_spans(alarms, t_end), (0, 1), transform=ax.get_xaxis_transform(),
-                           facecolor=C_ALARM, alpha=0.25, label="alarm")
+                           facecolor=C_ALARM, alpha=0.25)
         spans = _mask_spans(t_bin, t_end, m_bins[:, k])
         if spans:
             ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), facecolor="none",
-                           edgecolor=C_MASK, hatch="///", linewidth=0, label="masked")
+                           edgecolor=C_MASK, hatch="///", linewidth=0)
         for _fname, onset in truth:
             ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
-        ax.legend(loc="upper left", fontsize=7, frameon=False, ncol=4)
+        ax.yaxis.set_major_locator(MaxNLocator(5))
     for fname, onset in truth:
         axes[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
                          xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH)
     axes[-1].set_xlabel("time [s]")
+    axes[-1].xaxis.set_major_locator(MaxNLocator(8))
     if t.size:
         axes[-1].set_xlim(float(t[0]), t_end if t_end > t[0] else float(t[0]) + 1.0)
+    fig.legend(handles=_legend_handles(bool(truth)), loc="upper right", ncol=5, frameon=False,
+               fontsize=7, bbox_to_anchor=(0.9, 0.955))
     return fig
+
+
+def _legend_handles(truth: bool) -> list[Any]:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    h: list[Any] = [Line2D([], [], color=C_RES, linewidth=0.8, label="residual r (min/max per column)"),
+                    Patch(facecolor=C_ENV, alpha=0.35, edgecolor=C_ENV, label="envelope ±a"),
+                    Patch(facecolor=C_ALARM, alpha=0.25, label="alarm"),
+                    Patch(facecolor="none", edgecolor=C_MASK, hatch="///", label="masked")]
+    if truth:
+        h.append(Line2D([], [], color=C_TRUTH, linestyle="--", label="fault onset (truth)"))
+    return h
 
 
 # -- page 6: alarm timeline --------------------------------------------------------------------
@@ -265,7 +290,7 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
         if alarms:
             ax.broken_barh(_spans(alarms, t_end), (y - 0.35, 0.7), facecolor=C_ALARM, edgecolor=C_ALARM,
                            linewidth=0.5)
-    for fname, onset in truth_faults(diag.ground_truth):
+    for fname, onset in _truth_in_log(diag):
         ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
         ax.annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"), xytext=(2, 2),
                     textcoords="offset points", fontsize=7, color=C_TRUTH)
@@ -386,7 +411,7 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
             ts = np.array(sorted({a.start_s for a in diag.alarms}))
             idx = np.clip(np.searchsorted(t, ts), 0, t.size - 1)
             ax.plot(x[idx], y[idx], "x", color=C_ALARM, markersize=6, label="alarm raised")
-        for fname, onset in truth_faults(diag.ground_truth):
+        for fname, onset in _truth_in_log(diag):
             i = int(np.clip(np.searchsorted(t, onset), 0, t.size - 1))
             ax.plot(x[i], y[i], "D", color=C_TRUTH, markersize=5)
             ax.annotate(f"{fname} onset", (x[i], y[i]), xytext=(4, 4), textcoords="offset points",
