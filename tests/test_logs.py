@@ -419,3 +419,20 @@ def test_csv_bom_crlf_quotes_and_blanks_in_header(tmp_path):
     body = [ln.replace(",", ', ', 1) for ln in lines[1:]]  # a blank before the 2nd cell
     p.write_bytes(b"\xef\xbb\xbf" + "\r\n".join([",".join(head), *body]).encode())
     assert_same_log(log, read_log(p))
+
+
+def test_lost_messages_on_one_traction_topic_are_masked_not_interpolated(tmp_path):
+    n = 400
+    log = synthetic_log(n=n, seed=9)
+    ns = T0_NS + np.arange(n) * 1_000_000
+    topics = {f"/traction/{w}": (ns, traction_payloads(log, j)) for j, w in enumerate(WHEELS)}
+    keep = np.r_[0:100, 150:n]  # /traction/rr lost 50 messages
+    topics["/traction/rr"] = (ns[keep], [traction_payloads(log, 3)[k] for k in keep])
+    write_custom_mcap(tmp_path / "lost.mcap", topics)
+    back = read_log(tmp_path / "lost.mcap")
+    assert_array_equal(np.flatnonzero(~back.valid), np.arange(100, 150))
+    (m,) = back.masked
+    assert m.reason == "nan voltage_rr, current_rr, motor_angle_rr, wheel_angle_rr"
+    assert (m.start_s, m.end_s) == pytest.approx((0.100, 0.149))
+    assert_allclose(back.current[keep], log.current[keep], atol=1e-12)
+    assert any("fall in gaps of /traction/rr" in note for note in back.provenance.notes)

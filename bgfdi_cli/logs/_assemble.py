@@ -149,11 +149,20 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
         hold = (float(np.median(np.diff(src.time))) if src.time.shape[0] > 1 else tol) \
             if any(s in VEHICLE_SIGNALS for s in sigs) else 0.5 * period
         out = (t < src.time[0] - hold - tol) | (t > src.time[-1] + hold + tol)
+        # and no interpolation across the source's own gaps (e.g. lost /traction/rr messages)
+        in_gap = np.zeros(n, dtype=bool)
+        if src.time.shape[0] > 2:
+            ds = np.diff(src.time)
+            sgap = ds > proc.gap_periods * float(np.median(ds))
+            if sgap.any():
+                seg = np.clip(np.searchsorted(src.time, t, side="right") - 1, 0, ds.shape[0] - 1)
+                in_gap = sgap[seg] & (t > src.time[seg] + tol) & (t < src.time[seg + 1] - tol)
+                out |= in_gap
         for s in sigs:
             v = np.interp(t, src.time, src.signals[s])
             v[out] = np.nan
             values[s] = v
-        outside = int(np.count_nonzero(out))
+        outside = int(np.count_nonzero(out & ~in_gap))
         what = (f"{', '.join(sigs)} from {src.name} ({src.time.shape[0]} samples at "
                 f"{_rate(src.time):.4g} Hz) interpolated linearly onto {base.name}'s time base "
                 f"({_rate(t):.4g} Hz)")
@@ -162,6 +171,8 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
             what += f"; its timestamps differ from {base.name}'s (median offset {off * 1e3:.3g} ms)"
         if outside:
             what += f"; {outside} samples outside its span [{_fmt_t(src.time[0])}, {_fmt_t(src.time[-1])}]"
+        if in_gap.any():
+            what += f"; {int(np.count_nonzero(in_gap))} samples fall in gaps of {src.name}, not interpolated"
         notes.append(what)
 
     # ---- 3. NaN/inf runs
