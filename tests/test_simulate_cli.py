@@ -84,6 +84,7 @@ def test_csv_speed_profile_and_per_wheel_controller(tmp_path):
     (["--profile", "moon"], "unknown speed profile 'moon'"),
     (["--drive", "flying"], "Invalid value for '--drive'"),
     (["--duration", "-1"], "duration must be > 0"),
+    (["--rate", "20"], "rate must be ≥ 100 Hz"),
 ])
 def test_usage_errors_exit_2_without_output(tmp_path, args, needle):
     out = tmp_path / "x.csv"
@@ -102,6 +103,11 @@ def test_bad_scenario_and_profile_files_name_the_file(tmp_path):
     prof.write_text("time,speed\n0,0\n0,1\n", encoding="utf-8")
     r = CliRunner().invoke(main, ["simulate", "--profile", str(prof), "-o", str(tmp_path / "y.csv")])
     assert r.exit_code == 2 and "prof.csv" in r.output and "strictly increasing" in r.output
+    neg = tmp_path / "neg.toml"
+    neg.write_text('[[fault]]\ntarget = "R"\nwheel = "fr"\nprofile = "ramp"\nstart = 0.5\nrate = -1.0\n',
+                   encoding="utf-8")
+    r = CliRunner().invoke(main, ["simulate", "--duration", "1", "-s", str(neg), "-o", str(tmp_path / "n.csv")])
+    assert r.exit_code == 2 and "neg.toml" in r.output and "R_fr" in r.output and "not physical" in r.output
     # a vehicle-speed sensor fault needs the speed signal, which a lift run does not log
     sp = ROOT / "configs" / "scenarios" / "speed-bias.toml"
     r = CliRunner().invoke(main, ["simulate", "--drive", "lift", "--duration", "1", "-s", str(sp),

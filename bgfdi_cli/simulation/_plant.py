@@ -188,6 +188,8 @@ def run_closed_loop(params: ParameterSet, time: np.ndarray, v_ref: np.ndarray, x
     ``v_ref`` (n,) [m/s] is the set-point at each sample. Common mode (default): one voltage for all
     four motors, feedback on the vehicle speed. ``per_wheel``: each motor has its own PI on ρn·ωs.
     Voltages saturate at ± the supply voltage; the integrator stops while saturated.
+    The controller sees the true speeds (an ideal speed estimate): sensor noise and sensor faults
+    act on the log only (:func:`measure`), never on the drive.
     """
     mode = _kernel.PER_WHEEL_PI if per_wheel else _kernel.COMMON_PI
     return _run(params, time, x0, lift=False, mode=mode, voltage=None, v_ref=v_ref,

@@ -8,11 +8,12 @@ import numpy as np
 
 from bgfdi_cli import WHEELS, __version__
 from bgfdi_cli.config import CHAIN_KEYS
-from bgfdi_cli.errors import ConfigError
+from bgfdi_cli.errors import ConfigError, ScenarioError
 from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.simulation._drives import DRIVES, lift_excitation, speed_reference
 from bgfdi_cli.simulation._plant import (
     SimResult,
+    chain_matrix,
     replay,
     rest_state,
     run_closed_loop,
@@ -20,13 +21,38 @@ from bgfdi_cli.simulation._plant import (
 
 CONTROLLERS: tuple[str, ...] = ("common", "per-wheel")
 
+#: lowest sample rate [Hz]: the lift excitation reaches 40 Hz and the shaft mode is at ~21 Hz
+MIN_RATE = 100.0
+
+#: parameters that must stay > 0 (the frictions fe, fs may reach 0)
+_POSITIVE = ("L", "R", "ke", "Je", "K", "Js")
+
+
+def check_physical(params: ParameterSet, trajectories: Any, scenario: Any) -> None:
+    """Raise :class:`ScenarioError` when a fault drives a parameter out of its physical range
+    (L, R, ke, Je, K, Js ≤ 0; fe, fs < 0; ρ ≤ 0), naming the parameter, wheel and time."""
+    theta = chain_matrix(params)[None, :, :] + trajectories.chain
+    rho = params.rho()[None, :] + trajectories.rho
+    path = getattr(scenario, "path", None) or "<scenario>"
+    for q, key in enumerate(CHAIN_KEYS):
+        bad = theta[:, :, q] <= 0.0 if key in _POSITIVE else theta[:, :, q] < 0.0
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise ScenarioError(f"the faults make {key}_{WHEELS[j]} = {theta[k, j, q]:.6g} at sample {k}, "
+                                "which is not physical", path)
+    if np.any(rho <= 0.0):
+        k, j = np.argwhere(rho <= 0.0)[0]
+        raise ScenarioError(f"the faults make rho_{WHEELS[j]} = {rho[k, j]:.6g} m at sample {k}, "
+                            "which is not physical", path)
+
 
 def time_base(duration: float, rate: float) -> np.ndarray:
     """Sample times 0, 1/rate, …, duration [s], shape (round(duration·rate) + 1,)."""
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be > 0 s, got {duration!r}")
-    if not (np.isfinite(rate) and rate > 0):
-        raise ConfigError(f"rate must be > 0 Hz, got {rate!r}")
+    if not (np.isfinite(rate) and rate >= MIN_RATE):
+        raise ConfigError(f"rate must be ≥ {MIN_RATE:g} Hz (the lift excitation reaches 40 Hz, the "
+                          f"shaft mode is at ~21 Hz), got {rate!r}")
     n = int(round(duration * rate)) + 1
     return np.arange(n, dtype=float) / rate
 
@@ -59,6 +85,7 @@ def simulate(params: ParameterSet, drive: str, *, duration: float, rate: float, 
         from bgfdi_cli.scenario import plant_trajectories
 
         traj = plant_trajectories(scenario, t)
+        check_physical(params, traj, scenario)
     x0 = rest_state(params)
     if drive == "lift":
         u = lift_excitation(t, seed, supply_voltage=params.vehicle.supply_voltage)
