@@ -436,3 +436,23 @@ def test_lost_messages_on_one_traction_topic_are_masked_not_interpolated(tmp_pat
     assert (m.start_s, m.end_s) == pytest.approx((0.100, 0.149))
     assert_allclose(back.current[keep], log.current[keep], atol=1e-12)
     assert any("fall in gaps of /traction/rr" in note for note in back.provenance.notes)
+
+
+def test_missing_values_stay_missing_through_read_then_write(tmp_path):
+    cur = synthetic_log(n=200).current.copy()
+    cur[50:54, 1] = np.nan
+    speed = np.round(1.0 + np.arange(200) / 1000.0, 4)
+    speed[120:130] = np.nan
+    first = tmp_path / "a.csv"
+    write_log(synthetic_log(n=200, current=cur, vehicle={"speed": speed}), first)
+    a = read_log(first)
+    assert np.isfinite(a.current).all() and np.isfinite(a.speed).all()
+    for name in ("b.csv.gz", "b.mcap"):
+        write_log(a, tmp_path / name)
+        b = read_log(tmp_path / name)
+        assert b.masked == a.masked
+        assert_array_equal(b.valid, a.valid)
+        assert_array_equal(b.vehicle_valid["speed"], a.vehicle_valid["speed"])
+        assert_same_log(a, b)
+    write_log(a, tmp_path / "c.csv")
+    assert (tmp_path / "c.csv").read_bytes() == first.read_bytes()

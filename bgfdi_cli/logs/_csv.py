@@ -23,7 +23,7 @@ import pyarrow.csv as pacsv
 
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
-from bgfdi_cli.logs._formats import canonical_columns, decimals
+from bgfdi_cli.logs._formats import canonical_columns, decimals, signal_columns
 from bgfdi_cli.logs._types import Log
 
 _CODEC = {"csv": None, "csv.gz": "gzip", "csv.zst": "zstd"}
@@ -141,14 +141,9 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
 
 def format_csv(log: Log) -> bytes:
     """The canonical CSV text of a log (uncompressed), deterministic."""
-    vehicle = [v for v in log.vehicle]
-    names = canonical_columns(vehicle)
-    arrays = [log.time]
-    for stem in ("voltage", "current", "motor_angle", "wheel_angle"):
-        a = getattr(log, stem)
-        arrays.extend(a[:, j] for j in range(a.shape[1]))
-    arrays.extend(log.vehicle[v] for v in names[17:])
-    data = np.column_stack([np.asarray(a, dtype=float) for a in arrays])
+    cols = signal_columns(log)
+    names = canonical_columns(list(log.vehicle))
+    data = np.column_stack([np.asarray(log.time, dtype=float)] + [cols[c] for c in names[1:]])
     if not np.all(np.isfinite(log.time)):
         raise ValueError("time must be finite to be written")
     line = ",".join(f"%.{decimals(c)}f" for c in names)

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli.config import VEHICLE_SIGNALS, WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
+
+if TYPE_CHECKING:
+    from bgfdi_cli.logs._types import Log
 
 #: Recognised formats, longest suffix first.
 FORMATS: tuple[str, ...] = ("csv.gz", "csv.zst", "csv", "mcap")
@@ -60,3 +66,36 @@ def detect_format(path: str | os.PathLike[str]) -> str:
 def canonical_columns(vehicle: tuple[str, ...] | list[str]) -> list[str]:
     """CSV column order: time, the 16 per-wheel signals, then the present vehicle signals."""
     return ["time", *REQUIRED_SIGNALS, *(v for v in VEHICLE_SIGNALS if v in vehicle)]
+
+
+def signal_columns(log: Log) -> dict[str, np.ndarray]:
+    """Canonical signal → float array (n,), as a writer should write it.
+
+    Samples the loader filled (masked intervals ``"nan <signal>, ..."`` and ``vehicle_valid``
+    False) are NaN again, so that reading, then writing a log keeps its missing values missing.
+    """
+    out: dict[str, np.ndarray] = {}
+    for stem in WHEEL_SIGNALS:
+        a = np.asarray(getattr(log, stem), dtype=float)
+        for j, w in enumerate(WHEELS):
+            out[f"{stem}_{w}"] = a[:, j]
+    for v in VEHICLE_SIGNALS:
+        if v in log.vehicle:
+            out[v] = np.asarray(log.vehicle[v], dtype=float)
+    copied: set[str] = set()
+    t = log.time
+    for m in log.masked:
+        if not m.reason.startswith("nan "):
+            continue
+        i0 = int(np.searchsorted(t, m.start_s, side="left"))
+        i1 = int(np.searchsorted(t, m.end_s, side="right"))
+        for sig in m.reason[4:].split(", "):
+            if sig in out:
+                if sig not in copied:
+                    out[sig] = out[sig].copy()
+                    copied.add(sig)
+                out[sig][i0:i1] = np.nan
+    for v, ok in log.vehicle_valid.items():
+        if v in out:
+            out[v] = np.where(np.asarray(ok, dtype=bool), out[v], np.nan)
+    return out

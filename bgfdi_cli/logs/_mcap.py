@@ -25,7 +25,7 @@ from bgfdi_cli import WHEELS
 from bgfdi_cli.config import VEHICLE_SIGNALS, WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
-from bgfdi_cli.logs._formats import decimals
+from bgfdi_cli.logs._formats import decimals, signal_columns
 from bgfdi_cli.logs._mcap_scan import OP_CHANNEL, OP_MESSAGE, join_payloads, message_headers, scan_records
 from bgfdi_cli.logs._types import Log
 
@@ -344,15 +344,16 @@ def write_mcap(log: Log, tmp_path: str, *, metadata: Mapping[str, Mapping[str, s
     stamps = T0_NS + np.round(np.asarray(log.time, dtype=float) * 1e9).astype(np.int64)
     fields = list(WHEEL_SIGNALS)
     tdecs = [decimals(f"{s}_fl") for s in fields]
-    traction = [_payloads(fields, tdecs, np.column_stack([getattr(log, s)[:, j] for s in fields]))
-                for j in range(len(WHEELS))]
+    cols = signal_columns(log)
+    traction = [_payloads(fields, tdecs, np.column_stack([cols[f"{s}_{w}"] for s in fields]))
+                for w in WHEELS]
     vnames = [v for v in VEHICLE_SIGNALS if v in log.vehicle]
     vidx = np.arange(n)
     if vnames and vehicle_rate is not None and n > 1:
         step = max(1, int(round(1.0 / (log.dt * vehicle_rate))))
         vidx = vidx[::step]
     vpay = (_payloads(vnames, [decimals(v) for v in vnames],
-                      np.column_stack([np.asarray(log.vehicle[v], dtype=float)[vidx] for v in vnames]))
+                      np.column_stack([cols[v][vidx] for v in vnames]))
             if vnames else [])
     with open(tmp_path, "wb") as fh:
         w = Writer(fh, compression=comp, **writer_options)
