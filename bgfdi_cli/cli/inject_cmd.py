@@ -51,7 +51,6 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     from dataclasses import replace
 
     from bgfdi_cli.config import load_config
-    from bgfdi_cli.errors import ScenarioError
     from bgfdi_cli.injection import inject_file, trajectory_plot
     from bgfdi_cli.params import load_params
     from bgfdi_cli.scenario import Scenario, load_scenario, parse_fault_option
@@ -64,8 +63,6 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
         scenario = replace(scenario, faults=scenario.faults + extra)
     else:
         scenario = Scenario(name="+".join(f.name for f in extra), faults=extra, path="--fault")
-    if not scenario.faults:
-        raise ScenarioError("the scenario has no fault: nothing to inject", scenario_path or "--fault")
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     psrc = str(Path(params_path).name) if params_path else f"reference vehicle ({cfg.name})"

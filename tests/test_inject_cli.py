@@ -1,0 +1,120 @@
+"""`bgfdi inject`: scenario files and --fault, outputs, --diagnose exit codes, errors, help."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from bgfdi_cli.cli import main
+from bgfdi_cli.config import load_config
+from bgfdi_cli.logs import read_log, write_log
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.simulation import rest_state, run_closed_loop
+from bgfdi_cli.simulation._drives import speed_reference
+from bgfdi_cli.simulation._sensors import measure
+
+CFG = load_config()
+SCENARIO = """\
+name = "resistance-step-rl"
+[[fault]]
+target = "R"
+wheel = "rl"
+profile = "step"
+start = 4.0
+value = 0.3
+"""
+
+
+@pytest.fixture(scope="module")
+def healthy(tmp_path_factory):
+    p = ParameterSet.from_config(CFG)
+    t = np.arange(0, 8.0, 1e-3)
+    sim = run_closed_loop(p, t, speed_reference("cruise", t), rest_state())
+    path = tmp_path_factory.mktemp("cli") / "healthy.csv"
+    write_log(measure(sim, CFG.sensors, seed=2), path)
+    return path
+
+
+def _run(*args: str):
+    return CliRunner().invoke(main, ["inject", *args], catch_exceptions=False)
+
+
+def test_scenario_file_and_diagnose(healthy, tmp_path):
+    sc = tmp_path / "r.toml"
+    sc.write_text(SCENARIO)
+    out = tmp_path / "faulty.csv"
+    res = _run(str(healthy), "-s", str(sc), "-o", str(out), "--diagnose", str(tmp_path / "diag"), "--no-report")
+    assert res.exit_code == 1, res.output
+    assert "resistance-step-rl" in res.output and "R_rl" in res.output
+    truth = json.loads((tmp_path / "faulty.truth.json").read_text())
+    assert truth["scenario"] == "resistance-step-rl" and truth["faults"][0]["name"] == "R_rl"
+    summary = json.loads((tmp_path / "diag" / "summary.json").read_text())
+    assert summary["verdict"] == "fault"
+    assert {(a["residual"], a["wheel"]) for a in summary["alarms"]} == {("r1", "rl")}
+    assert all("R_rl" in a["candidates"] for a in summary["alarms"])
+    assert not (tmp_path / "diag" / "report.pdf").exists()
+    res = _run(str(healthy), "-s", str(sc), "-o", str(out), "--diagnose", str(tmp_path / "diag2"),
+               "--no-report", "--exit-zero")
+    assert res.exit_code == 0, res.output
+
+
+def test_fault_option_and_plot(healthy, tmp_path):
+    out = tmp_path / "bias.csv"
+    res = _run(str(healthy), "--fault", "current:fr:bias:start=2,value=3", "--fault",
+               "speed:drift:start=1,rate=0.01", "-o", str(out), "--trajectory-plot", str(tmp_path / "t.png"))
+    assert res.exit_code == 0, res.output
+    a, b = read_log(healthy), read_log(out)
+    on = a.time >= 2.0
+    np.testing.assert_allclose(b.current[on, 1] - a.current[on, 1], 3.0, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(b.current[~on, 1], a.current[~on, 1])
+    assert (tmp_path / "t.png").stat().st_size > 1000
+    names = [f["name"] for f in json.loads((tmp_path / "bias.truth.json").read_text())["faults"]]
+    assert names == ["current_fr", "speed"]
+
+
+def test_scenario_without_faults_copies_values(healthy, tmp_path):
+    sc = tmp_path / "normal.toml"
+    sc.write_text('name = "normal"\n')
+    out = tmp_path / "same.csv"
+    res = _run(str(healthy), "-s", str(sc), "-o", str(out))
+    assert res.exit_code == 0, res.output
+    assert out.read_bytes() == healthy.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--fault", "R:rx:start=1,value=1"], "--fault 'R:rx:start=1,value=1': unknown token 'rx'"),
+        (["--fault", "R:rl:start=1"], "fault.value: missing"),
+        (["--fault", "speed:fl:bias:start=1,value=1"], "fault.wheel: not allowed"),
+        ([], "give a scenario"),
+    ],
+)
+def test_usage_errors_exit_2(healthy, tmp_path, args, message):
+    res = _run(str(healthy), "-o", str(tmp_path / "x.csv"), *args)
+    assert res.exit_code == 2
+    assert message in res.output
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_bad_scenario_file_exit_2(healthy, tmp_path):
+    sc = tmp_path / "bad.toml"
+    sc.write_text('[[fault]]\ntarget = "R"\nwheel = "rx"\nstart = 1.0\nvalue = 0.1\n')
+    res = _run(str(healthy), "-s", str(sc), "-o", str(tmp_path / "x.csv"))
+    assert res.exit_code == 2
+    assert f"{sc}: fault[1].wheel: unknown wheel 'rx'" in res.output
+    good = tmp_path / "good.toml"
+    good.write_text(SCENARIO)
+    res = _run(str(tmp_path / "nope.csv"), "-s", str(good), "-o", str(tmp_path / "x.csv"))
+    assert res.exit_code == 2
+    assert "nope.csv: no such file" in res.output
+
+
+def test_help():
+    res = _run("--help")
+    assert res.exit_code == 0
+    for opt in ("--scenario", "--fault", "--params", "--diagnose", "--trajectory-plot", "--seed"):
+        assert opt in res.output
