@@ -456,3 +456,29 @@ def test_missing_values_stay_missing_through_read_then_write(tmp_path):
         assert_same_log(a, b)
     write_log(a, tmp_path / "c.csv")
     assert (tmp_path / "c.csv").read_bytes() == first.read_bytes()
+
+
+def test_damaged_chunk_in_the_middle_is_skipped_and_the_hole_masked(tmp_path):
+    log = synthetic_log(n=1500, seed=10)
+    p = tmp_path / "c.mcap"
+    write_mcap(log, str(p), metadata=None, vehicle_rate=None, compression="zstd", chunk_size=30_000)
+    from mcap.reader import make_reader
+
+    with open(p, "rb") as fh:
+        chunks = sorted(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) >= 4
+    victim = chunks[len(chunks) // 2]
+    raw = bytearray(p.read_bytes())
+    mid = victim.chunk_start_offset + victim.chunk_length // 2
+    raw[mid:mid + 64] = bytes(64)  # zeroed bytes inside the compressed data
+    (tmp_path / "bad.mcap").write_bytes(bytes(raw))
+    back = read_log(tmp_path / "bad.mcap")
+    lost = (back.time[-1] > 1.4) and any("damaged chunk skipped" in w for w in back.provenance.warnings)
+    assert lost, back.provenance.warnings
+    t_lo, t_hi = (victim.message_start_time - T0_NS) / 1e9, (victim.message_end_time - T0_NS) / 1e9
+    assert not np.any((back.time > t_lo + 1e-9) & (back.time < t_hi - 1e-9))
+    reasons = [m.reason for m in back.masked]
+    assert reasons.count("gap") == 1  # (edge samples may also lack one topic's message: "nan …")
+    assert all(r == "gap" or r.startswith("nan ") for r in reasons)
+    kept = np.round(back.time * 1000).astype(int)
+    assert_allclose(back.current, log.current[kept], atol=1e-12)

@@ -55,6 +55,7 @@ class _Topics:
         self.channels: dict[int, tuple[str, str]] = {}  # channel id → (topic, message encoding)
         self.total = 0  # messages of every topic
         self.metadata: dict[str, str] = {}
+        self.damaged: list[tuple[int, int, str]] = []  # skipped chunks: (start_ns, end_ns, why)
         # top-level messages (unchunked files): channel id → (log times, payloads)
         self._pending: dict[int, tuple[list[int], list[bytes]]] = {}
 
@@ -244,7 +245,13 @@ def _read_sequential(fh: BinaryIO, acc: _Topics, path: str) -> str | None:
     try:
         for rec in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
             if isinstance(rec, Chunk):
-                acc.add_chunk(_decompress(rec))
+                try:
+                    acc.add_chunk(_decompress(rec))
+                except LogError:
+                    raise
+                except _BROKEN as exc:  # one damaged chunk: skip it, keep reading
+                    acc.damaged.append((rec.message_start_time, rec.message_end_time,
+                                        f"{type(exc).__name__}: {exc}".rstrip(": ")))
             elif isinstance(rec, Message):
                 acc.add_message(rec.channel_id, rec.log_time, rec.data)
             elif isinstance(rec, Channel):
@@ -301,6 +308,9 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
         last = max(float(src.time[-1]) for src in sources)
         warnings.append(f"MCAP truncated or damaged ({stop}): read {acc.total} messages; "
                         f"the last message read is at t = {last:.6f} s")
+    for a, b, why in acc.damaged:
+        warnings.append(f"damaged chunk skipped ({why}): messages from t = {(a - t0) / 1e9:.6f} s "
+                        f"to {(b - t0) / 1e9:.6f} s lost")
     expected = {sig: f"topic {t} field {f}" for sig, (t, f) in mcap_map.items()}
     return RawLog(path=path, sha256=sha256, format="mcap", sources=sources, expected=expected,
                   notes=notes, warnings=warnings, metadata=acc.metadata, start_ns=t0)
