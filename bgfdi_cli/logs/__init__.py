@@ -102,6 +102,9 @@ def write_log(log: Log, path: str | os.PathLike[str], *,
     (decimated to ``vehicle_rate`` Hz when given), JSON encoding with jsonschema schemas,
     ``log_time = publish_time = T0_NS + round(time·1e9)``, ``metadata`` as metadata records,
     chunk ``compression`` ``"zstd"``, ``"lz4"`` or ``"none"``.
+
+    Samples the loader filled (``"nan …"`` masked intervals, ``vehicle_valid`` False) are written
+    as missing again, so that read → write keeps a log's missing values missing.
     """
     fmt = detect_format(path)
     with atomic_path(path) as tmp:
