@@ -34,6 +34,11 @@ class LSFit:
 def least_squares(psi: np.ndarray, y: np.ndarray, corr_samples: float = 1.0) -> LSFit:
     """Batch least squares ``θ = argmin |y − Ψθ|²`` on column-normalized regressors.
 
+    Solved from the normal equations of the RMS-normalized columns (one pass over the data; with
+    unit-RMS columns the Gram matrix's condition number is the square of the regressor's, well
+    within double precision for any identifiable run — runs that are not are rejected by the
+    caller on their standard errors).
+
     Parameters
     ----------
     psi : ndarray, shape (n, p); y : ndarray, shape (n,)
@@ -41,22 +46,29 @@ def least_squares(psi: np.ndarray, y: np.ndarray, corr_samples: float = 1.0) -> 
         Correlation length of the (filtered) equation error in samples; the standard errors are
         the white-noise ones times √corr_samples (filtered noise has fewer independent samples).
     """
-    scale = np.sqrt(np.mean(psi * psi, axis=0))
+    n, p = psi.shape
+    G = psi.T @ psi / n  # (p, p)
+    scale = np.sqrt(np.diag(G))
     scale = np.where(scale > 0, scale, 1.0)
-    A = psi / scale
-    theta_s, *_ = np.linalg.lstsq(A, y, rcond=None)
-    sv = np.linalg.svd(A, compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
-    res = y - A @ theta_s
-    n, p = A.shape
-    s2 = float(res @ res) / max(n - p, 1)
+    Gs = G / np.outer(scale, scale)
+    bs = (psi.T @ y) / n / scale
+    yy = float(y @ y) / n
+    ev = np.linalg.eigvalsh(Gs)
+    cond = float(np.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else np.inf
     try:
-        cov_s = np.linalg.inv(A.T @ A) * s2 * corr_samples
-        se_s = np.sqrt(np.clip(np.diag(cov_s), 0.0, None))
+        theta_s = np.linalg.solve(Gs, bs)
+        Ginv = np.linalg.inv(Gs)
     except np.linalg.LinAlgError:
+        theta_s, *_ = np.linalg.lstsq(Gs, bs, rcond=None)
+        Ginv = np.full((p, p), np.inf)
+    res = y - psi @ (theta_s / scale)
+    ss = float(res @ res)
+    s2 = ss / max(n - p, 1)
+    se_s = np.sqrt(np.clip(np.diag(Ginv), 0.0, None) * s2 * corr_samples / n)
+    if not np.isfinite(cond):
         se_s = np.full(p, np.inf)
     return LSFit(theta=theta_s / scale, se=se_s / scale, cond=cond,
-                 rms_residual=float(np.sqrt(np.mean(res * res))), rms_y=float(np.sqrt(np.mean(y * y))))
+                 rms_residual=float(np.sqrt(ss / n)), rms_y=float(np.sqrt(yy)))
 
 
 # ----------------------------------------------------------------------------------------------

@@ -230,10 +230,10 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
 
     dt = log.dt
     N = float(ps.vehicle.N)
-    i0, = smooth_derivatives(log.current, dt, sigma_s, (0,))
+    i0, i1 = smooth_derivatives(log.current, dt, sigma_s, (0, 1))
     u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
-    e0, e1 = smooth_derivatives(log.motor_angle, dt, sigma_s, (0, 1))
-    s0, s1 = smooth_derivatives(log.wheel_angle, dt, sigma_s, (0, 1))
+    e0, e1, e2 = smooth_derivatives(log.motor_angle, dt, sigma_s)
+    s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
     tw = e0 - N * s0
     rho_w = ps.rho() if rho is None else rho
     fx = np.zeros_like(tw)
@@ -242,6 +242,11 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
         vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
         fx = tire_force(s1, vw, rho_w, ps.vehicle.Fz, ps.tire)
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
+    # consistent-filter residuals of the nominal model (DESIGN §3), shape (n, 4) each
+    Ln, Rn, ken, Jen, fen, Kn, Jsn, fsn = (ps.nominal(k) for k in CHAIN_KEYS)
+    res_f = (u0 - Ln * i1 - Rn * i0 - ken * e1,
+             ken * i0 - Jen * e2 - fen * e1 - Kn * tw,
+             N * Kn * tw - Jsn * s2 - fsn * s1 - rho_w * fx)
     d = np.zeros((log.n, 3, 4))
     for j in range(4):
         L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
@@ -256,40 +261,21 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
             (log.wheel_angle[:, j], a3, -fs / Js, Js),
         )):
             # bound on the unknown input, from the consistent-filter residual (acceleration units)
-            r = _filtered_residual(k, j, log, ps, sigma_s, fx, dt)
+            r = res_f[k][:, j]
             F = 2.0 * float(np.max(np.abs(r[keep]))) / J if keep.any() else 1.0
             lam, alpha = sto_gains(F)
             x = np.ascontiguousarray(x - x[0])
             a = np.ascontiguousarray(a)
             if k == 0:
-                st = sto1_batch(x, a, c, lam, alpha, dt, tau_s, 8, np.array([0.0, 0.0, 0.0]))
+                st = sto1_batch(x, a, c, lam, alpha, dt, tau_s, 4, np.array([0.0, 0.0, 0.0]))
             else:
                 x2_0 = float(e1[0, j] if k == 1 else s1[0, j])
-                st = sto2_batch(x, a, c, lam, alpha, dt, tau_s, 8, np.array([0.0, x2_0, 0.0]))
+                st = sto2_batch(x, a, c, lam, alpha, dt, tau_s, 4, np.array([0.0, x2_0, 0.0]))
             ests.append(J * st[:, 2])
         d[:, :, j] = np.stack(ests, axis=1)
     # the observers start from rest: drop their transient (5 low-pass time constants) too
     keep = keep & (log.time - log.time[0] > 5 * tau_s)
     return d, keep
-
-
-def _filtered_residual(k: int, j: int, log: Log, ps: ParameterSet, sigma_s: float, fx: np.ndarray,
-                       dt: float) -> np.ndarray:
-    """Consistent-filter residual r_k of wheel j with the nominal parameters (DESIGN §3)."""
-    L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(key)[j]) for key in CHAIN_KEYS)
-    N = float(ps.vehicle.N)
-    if k == 0:
-        u0, = smooth_derivatives(log.voltage[:, j], dt, sigma_s, (0,))
-        i0, i1 = smooth_derivatives(log.current[:, j], dt, sigma_s, (0, 1))
-        e1, = smooth_derivatives(log.motor_angle[:, j], dt, sigma_s, (1,))
-        return u0 - L * i1 - R * i0 - ke * e1
-    e0, e1, e2 = smooth_derivatives(log.motor_angle[:, j], dt, sigma_s)
-    s0, s1, s2 = smooth_derivatives(log.wheel_angle[:, j], dt, sigma_s)
-    tw = e0 - N * s0
-    if k == 1:
-        i0, = smooth_derivatives(log.current[:, j], dt, sigma_s, (0,))
-        return ke * i0 - Je * e2 - fe * e1 - K * tw
-    return N * K * tw - Js * s2 - fs * s1 - float(ps.rho()[j]) * fx[:, j]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -442,10 +428,10 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     traces: dict[str, dict[str, Any]] = {}
     for j, w in enumerate(WHEELS):
         # per run: identifiability check
-        for r, log in zip(regs, lift_logs, strict=True):
-            th_run, rel_run, _ = _ls_chain([r], j)
-            _check_identifiable(log.provenance.path, w, th_run, rel_run)
         theta_ls, rel, fits = _ls_chain(regs, j)
+        for r, log in zip(regs, lift_logs, strict=True):
+            th_run, rel_run, _ = (theta_ls, rel, fits) if len(regs) == 1 else _ls_chain([r], j)
+            _check_identifiable(log.provenance.path, w, th_run, rel_run)
         trace: dict[str, Any] = {}
         # window estimates (paper: max − mean)
         wins = []
