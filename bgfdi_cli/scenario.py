@@ -517,12 +517,19 @@ def plant_trajectories(scenario: Scenario, t: np.ndarray) -> PlantTrajectories:
 
 
 def _hold_at_onset(y: np.ndarray, on: np.ndarray) -> np.ndarray:
-    """y held at its value at the first sample of each run of ``on`` (same shape as y, (n,))."""
+    """y held at its value at the onset of each run of ``on`` (shape (n,)).
+
+    The held value is the last logged (finite) sample at or before the run's first sample; samples
+    missing in the log (NaN: a slower stream's empty cells) stay missing.
+    """
     n = y.shape[0]
     idx = np.arange(n)
     first = on & ~np.concatenate(([False], on[:-1]))
     seg = np.maximum.accumulate(np.where(first, idx, 0))
-    return np.where(on, y[seg], y)
+    last_ok = np.maximum.accumulate(np.where(np.isfinite(y), idx, -1))
+    src = last_ok[seg]
+    held = np.where(src >= 0, y[np.maximum(src, 0)], np.nan)
+    return np.where(on & np.isfinite(y), held, y)
 
 
 def _apply_one(f: Fault, t: np.ndarray, y: np.ndarray, on: np.ndarray, rng_seed: tuple[int, int],

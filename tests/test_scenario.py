@@ -286,6 +286,14 @@ def test_intermittent_stuck_holds_each_onset():
     np.testing.assert_array_equal(out["speed"], [0, 10, 20, 20, 40, 50, 60, 60, 80, 90])
 
 
+def test_stuck_on_sparse_stream_holds_last_logged_value():
+    t = np.arange(10.0)
+    y = np.array([0, np.nan, 2, np.nan, np.nan, 5, np.nan, 7, np.nan, 9])
+    sc = _sc({"target": "speed", "kind": "stuck", "start": 3.0})
+    out = apply_sensor_faults(sc, t, {"speed": y}, seed=0, encoder_counts=ENC)["speed"]
+    np.testing.assert_array_equal(out, [0, np.nan, 2, np.nan, np.nan, 2, np.nan, 2, np.nan, 2])
+
+
 def test_encoder_faults_stay_on_count_grid():
     n = 500
     t = np.arange(n) * 0.01
