@@ -172,3 +172,31 @@ def test_shipped_sample_logs_match_their_checksums():
         assert sha256_file(folder / name) == digest, name
         total += (folder / name).stat().st_size
     assert total <= 15_000_000
+
+
+def test_params_file_and_one_off_fault(tmp_path):
+    """Per-wheel parameters come from a parameter file; --fault adds a one-off fault."""
+    from bgfdi_cli.params import WheelModel, load_params, write_params
+
+    ps = load_params(None)
+    m = ps.wheels["fr"]
+    ps = ps.with_wheel("fr", WheelModel(params=m.params.replace(R=0.5), delta=m.delta,
+                                        unstructured=m.unstructured))
+    pfile = tmp_path / "p.toml"
+    write_params(ps, pfile)
+    out = tmp_path / "lift.csv"
+    r = _run("--drive", "lift", "--duration", "4", "--rate", "200", "-p", str(pfile),
+             "--fault", "Fx:rr:step:start=2,value=40", "-o", str(out))
+    assert r.exit_code == 0, r.output
+    truth = json.loads((tmp_path / "lift.truth.json").read_text())
+    assert truth["true_parameters"]["fr"]["R"] == 0.5 and truth["true_parameters"]["fl"]["R"] == 0.32
+    assert truth["onsets_s"] == {"Fx_rr": 2.0} and truth["simulation"]["params_file"] == str(pfile)
+    ref = tmp_path / "ref.csv"
+    assert _run("--drive", "lift", "--duration", "4", "--rate", "200", "-o", str(ref)).exit_code == 0
+    a, b = read_log(out), read_log(ref)
+    assert not np.array_equal(a.current[:, 1], b.current[:, 1])  # R_fr differs from the start
+    np.testing.assert_array_equal(a.current[:, [0, 2]], b.current[:, [0, 2]])
+    before = a.time < 2.0
+    np.testing.assert_array_equal(a.wheel_angle[before, 3], b.wheel_angle[before, 3])
+    # a load on the free wheel slows it down
+    assert a.wheel_angle[-1, 3] < b.wheel_angle[-1, 3]

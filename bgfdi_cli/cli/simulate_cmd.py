@@ -30,6 +30,9 @@ _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
 @click.option("-s", "--scenario", "scenario_path", type=click.Path(dir_okay=False), default=None,
               help="Fault scenario TOML (configs/scenarios/); parameter faults change the plant, "
                    "sensor faults the measurements.")
+@click.option("--fault", "faults", multiple=True, metavar="SPEC",
+              help="One-off fault, repeatable (added to --scenario): TARGET[:WHEEL][:PROFILE|KIND]"
+                   "[:KEY=VALUE,...], e.g. 'R:rl:ramp:start=50,rate=0.0125,max=0.2'.")
 @params_option
 @config_option
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
@@ -37,7 +40,8 @@ _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
                    "it as <stem>.truth.json.")
 @click.pass_context
 def command(ctx: click.Context, drive: str, duration: float | None, rate: float | None, seed: int,
-            profile: str, controller: str, scenario_path: str | None, params_path: str | None,
+            profile: str, controller: str, scenario_path: str | None, faults: tuple[str, ...],
+            params_path: str | None,
             config_path: str | None, output: str) -> int:
     """Simulate the four traction chains and the vehicle, and write a log plus its ground truth.
 
@@ -46,6 +50,7 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
       bgfdi simulate --drive lift --duration 60 --rate 500 -o lift.csv.gz
       bgfdi simulate --profile calibration --duration 120 -o road.mcap
       bgfdi simulate -s configs/scenarios/resistance-ramp-rl.toml -o r_ramp.csv.gz
+      bgfdi simulate --fault Fx:fl:step:start=20,value=300 --duration 40 -o obstacle.mcap
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import detect_format
@@ -57,10 +62,17 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     scenario = None
-    if scenario_path is not None:
-        from bgfdi_cli.scenario import load_scenario
+    if scenario_path is not None or faults:
+        from dataclasses import replace
 
-        scenario = load_scenario(scenario_path)
+        from bgfdi_cli.scenario import Scenario, load_scenario, parse_fault_option
+
+        extra = tuple(parse_fault_option(f) for f in faults)
+        if scenario_path is not None:
+            scenario = load_scenario(scenario_path)
+            scenario = replace(scenario, faults=scenario.faults + extra)
+        else:
+            scenario = Scenario(name="+".join(f.name for f in extra), faults=extra, path="--fault")
     duration = _DEFAULT_DURATION[drive] if duration is None else duration
     rate = cfg.sensors.rate if rate is None else rate
     sim = simulate(params, drive, duration=duration, rate=rate, seed=seed, scenario=scenario,
@@ -69,6 +81,8 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     truth = truth_document(params, scenario, sim.time, drive=drive, seed=seed, rate=rate,
                            duration=duration, profile=profile, controller=controller,
                            config_name=cfg.name)
+    truth["simulation"]["scenario_file"] = scenario_path
+    truth["simulation"]["params_file"] = params_path
     log_path, truth_path = write_simulated(log, output, truth, vehicle_rate=cfg.sensors.speed_rate)
     settings = ctx.find_object(Settings)
     if settings is None or settings.verbosity >= 0:
