@@ -171,3 +171,15 @@ def test_healthy_log_without_truth(tmp_path):
     assert d.verdict == "healthy" and P.alarm_patterns(d) == []
     write_report(d, tmp_path / "r.pdf")
     assert _page_count((tmp_path / "r.pdf").read_bytes()) == 8
+
+
+def test_wheel_page_limits_ignore_masked_edges_but_keep_spikes():
+    d = synthetic_diagnosis(50_000, alarms=False, truth=False)
+    d.residuals[:100, 1, 0] = 1e4  # differentiator edge transient, inside the masked edge
+    d.residuals[30_000, 2, 0] = 7.5  # a one-sample spike in the valid part
+    fig = P.page_wheel(d, 0, P.bin_diagnosis(d, 1200))
+    ax_r1, ax_r2, ax_r3 = fig.axes[:3]
+    assert ax_r2.get_ylim()[1] < 5.0  # the masked 1e4 does not flatten r2
+    assert ax_r3.get_ylim()[1] >= 7.5  # the spike is inside the plot
+    lo, hi = ax_r1.get_ylim()
+    assert lo < -0.6 and hi > 0.6  # the ±a envelope is visible

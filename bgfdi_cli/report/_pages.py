@@ -238,17 +238,32 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
                            edgecolor=C_MASK, hatch="///", linewidth=0)
         for _fname, onset in truth:
             ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
+        ax.set_ylim(*_ylim(r_min[:, k], r_max[:, k], env, m_bins[:, k]))
         ax.yaxis.set_major_locator(MaxNLocator(5))
     for fname, onset in truth:
         axes[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
                          xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH)
     axes[-1].set_xlabel("time [s]")
-    axes[-1].xaxis.set_major_locator(MaxNLocator(8))
+    axes[-1].xaxis.set_major_locator(MaxNLocator(8, steps=[1, 2, 2.5, 5, 10]))
     if t.size:
         axes[-1].set_xlim(float(t[0]), t_end if t_end > t[0] else float(t[0]) + 1.0)
     fig.legend(handles=_legend_handles(bool(truth)), loc="upper right", ncol=5, frameon=False,
                fontsize=7, bbox_to_anchor=(0.9, 0.955))
     return fig
+
+
+def _ylim(lo: np.ndarray, hi: np.ndarray, env: np.ndarray, masked: np.ndarray) -> tuple[float, float]:
+    """y-limits from the columns without masked samples (edge transients of the differentiator
+    must not flatten the plot), covering the residual and ±a there, with a 5 % margin."""
+    keep = ~masked & ~np.isnan(lo)
+    if not keep.any():
+        keep = ~np.isnan(lo)
+    top = float(np.nanmax(np.concatenate([hi[keep], env[keep]])))
+    bot = float(np.nanmin(np.concatenate([lo[keep], -env[keep]])))
+    if not (math.isfinite(top) and math.isfinite(bot)):
+        top, bot = float(np.nanmax(hi[keep])), float(np.nanmin(lo[keep]))
+    span = top - bot if top > bot else max(abs(top), 1.0)
+    return bot - 0.05 * span, top + 0.05 * span
 
 
 def _legend_handles(truth: bool) -> list[Any]:
