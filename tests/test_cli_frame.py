@@ -77,6 +77,7 @@ def test_verbosity_sets_the_log_level(good_log, flags, level):
     res = CliRunner().invoke(main, [*flags, "inspect", str(good_log)])
     assert res.exit_code == 0
     assert logging.getLogger("bgfdi").level == level
+    assert ("samples (csv) read in" in res.stderr) == (level <= logging.INFO)
 
 
 def _boom(*args, **kwargs):

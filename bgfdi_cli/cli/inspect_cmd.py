@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 
 import click
 
@@ -30,7 +31,10 @@ def command(logs: tuple[str, ...], as_json: bool, config_path: str | None) -> in
     cfg = load_config(config_path)
     descriptions = []
     for path in logs:  # load all first: a bad log leaves no partial output on stdout
+        t0 = time.perf_counter()
         loaded = read_log(path, cfg)
+        log.info("%s: %d samples (%s) read in %.3f s", path, loaded.n, loaded.provenance.format,
+                 time.perf_counter() - t0)
         for w in loaded.provenance.warnings:
             log.warning("%s: %s", path, w)
         descriptions.append(describe_log(loaded))
