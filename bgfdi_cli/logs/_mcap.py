@@ -1,10 +1,14 @@
 """MCAP logs with JSON channels (DESIGN §1.2): reader with fallbacks, and the canonical writer.
 
-Reading takes the fast path first: the summary's chunk indexes, messages in file order
-(``log_time_order=False``), sorted afterwards with numpy. When the summary is missing, cannot be
-read, or disagrees with what the chunks hold, the file is read sequentially record by record; a
-file cut short (a logger that died) yields what was readable, with a warning naming the last
-good time. ``time`` is ``log_time`` relative to the first message of the mapped topics.
+Reading takes the fast path first: the summary's chunk indexes, chunks in file order (no
+time-ordering merge), records scanned by a compiled kernel (:mod:`._mcap_scan`), the payloads of
+one channel in a chunk decoded by a single ``json.loads`` of their JSON array, messages sorted
+afterwards with numpy. This replaces ``mcap.reader.iter_messages(log_time_order=False)``, whose
+per-record Python parsing cost ~3x more on a 100 s, 1 kHz log. When the summary is missing,
+cannot be read, or disagrees with what the chunks hold, the file is read sequentially (mcap's
+``StreamReader``); a damaged chunk is skipped with a warning; a file cut short (a logger that
+died) yields what was readable, with a warning naming the last good time. ``time`` is
+``log_time`` relative to the first message of the mapped topics.
 
 Writing: ``/traction/<w>`` at the log's rate and ``/vehicle/state`` (optionally decimated), JSON
 with jsonschema schemas, values with the CSV's fixed decimals, ``log_time = publish_time =
@@ -195,9 +199,12 @@ def _add_metadata(out: dict[str, str], name: str, data: Mapping[str, str]) -> No
         out[f"{name}.{k}"] = str(data[k])
 
 
-def _read_fast(fh: BinaryIO, acc: _Topics) -> list[str] | None:
-    """Indexed read (summary → chunk indexes → chunks in file order). Returns notes, or None
-    (with the reason appended to ``acc``'s caller notes) when the summary cannot be used."""
+def _read_fast(fh: BinaryIO, acc: _Topics) -> None:
+    """Indexed read (summary → chunk indexes → chunks in file order) into ``acc``.
+
+    Raises :class:`_NoIndex` (saying why) when the summary cannot be used, :class:`LogError` for
+    content errors, and anything else on damaged bytes; the caller then reads sequentially.
+    """
     from mcap.data_stream import ReadDataStream
     from mcap.reader import SeekingReader
     from mcap.records import Chunk, Metadata
@@ -229,7 +236,6 @@ def _read_fast(fh: BinaryIO, acc: _Topics) -> list[str] | None:
         for rec in StreamReader(fh, emit_chunks=True).records:
             if isinstance(rec, Metadata):
                 _add_metadata(acc.metadata, rec.name, rec.metadata)
-    return []
 
 
 class _NoIndex(Exception):
