@@ -183,3 +183,15 @@ def test_wheel_page_limits_ignore_masked_edges_but_keep_spikes():
     assert ax_r3.get_ylim()[1] >= 7.5  # the spike is inside the plot
     lo, hi = ax_r1.get_ylim()
     assert lo < -0.6 and hi > 0.6  # the ±a envelope is visible
+
+
+def test_truth_intervals():
+    doc = {"faults": [
+        {"name": "R_rl", "onset_s": 50.0, "active": [[50.0, None]]},
+        {"name": "Fx_fl", "onset_s": 10.0, "active": [[10.0, 12.0], [20.0, 22.5], "bad"]},
+        {"name": "speed", "onset_s": 30.0, "end_s": 40.0},  # no "active": onset to end
+        {"name": "K_fr", "onset_s": 5.0},  # still active at the end
+    ]}
+    assert P.truth_intervals(doc, 80.0) == [("K_fr", 5.0, 80.0), ("Fx_fl", 10.0, 12.0), ("Fx_fl", 20.0, 22.5),
+                                            ("speed", 30.0, 40.0), ("R_rl", 50.0, 80.0)]
+    assert P.truth_intervals(None, 1.0) == [] and P.truth_intervals({"faults": 3}, 1.0) == []

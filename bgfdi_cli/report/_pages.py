@@ -101,6 +101,40 @@ def truth_faults(ground_truth: Mapping[str, Any] | Sequence[Any] | None) -> list
     return sorted(out, key=lambda t: (t[1], t[0]))
 
 
+def truth_intervals(ground_truth: Mapping[str, Any] | Sequence[Any] | None, t_end: float
+                    ) -> list[tuple[str, float, float]]:
+    """(fault name, on [s], off [s]) of each interval in which a ground-truth fault is active.
+
+    From each fault's ``active`` list of ``[on_s, off_s]`` (``off_s`` null: to ``t_end``) when
+    present, else ``[onset_s, end_s or t_end]``. Malformed entries are skipped.
+    """
+    if ground_truth is None:
+        return []
+    items: Any = ground_truth.get("faults", []) if isinstance(ground_truth, Mapping) else ground_truth
+    if not isinstance(items, Sequence) or isinstance(items, str):
+        return []
+    named = dict(truth_faults(items))
+    out: list[tuple[str, float, float]] = []
+    for f in items:
+        if not isinstance(f, Mapping):
+            continue
+        one = truth_faults([f])
+        if not one:
+            continue
+        name = one[0][0]
+        ivs = f.get("active")
+        if not isinstance(ivs, Sequence) or isinstance(ivs, str):
+            end = f.get("end_s")
+            ivs = [[named[name], end]]
+        for iv in ivs:
+            if not isinstance(iv, Sequence) or len(iv) != 2 or not isinstance(iv[0], int | float):
+                continue
+            off = iv[1] if isinstance(iv[1], int | float) and not isinstance(iv[1], bool) else t_end
+            if math.isfinite(iv[0]) and math.isfinite(off) and off >= iv[0]:
+                out.append((name, float(iv[0]), float(off)))
+    return sorted(out, key=lambda x: (x[1], x[0], x[2]))
+
+
 def _truth_in_log(diag: Diagnosis) -> list[tuple[str, float]]:
     """Ground-truth onsets that fall inside the log's time span."""
     t = diag.time
@@ -303,21 +337,32 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
             ax.broken_barh(spans, (y - 0.4, 0.8), facecolor=C_MASK, alpha=0.35, edgecolor="none")
         alarms = [e for e in diag.alarms if e.wheel == w and e.residual == rk]
         if alarms:
+            pre = [(e.onset_s, max(e.start_s - e.onset_s, 0.0)) for e in alarms]  # persistence
+            ax.broken_barh(pre, (y - 0.35, 0.7), facecolor=C_ALARM, alpha=0.3, edgecolor="none")
             ax.broken_barh(_spans(alarms, t_end), (y - 0.35, 0.7), facecolor=C_ALARM, edgecolor=C_ALARM,
                            linewidth=0.5)
+    active = truth_intervals(diag.ground_truth, t_end)
+    if active:
+        ax.broken_barh([(a, e - a) for _, a, e in active], (len(names) - 0.4, 0.8), facecolor=C_TRUTH,
+                       alpha=0.6, edgecolor="none")
+        for name, a, _e in active:
+            ax.text(max(a, t0), len(names), f" {name}", va="center", fontsize=7)
     for fname, onset in _truth_in_log(diag):
         ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
         ax.annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"), xytext=(2, 2),
                     textcoords="offset points", fontsize=7, color=C_TRUTH)
-    ax.set_yticks(range(len(names)), names[::-1], fontsize=8)
-    ax.set_ylim(-0.7, len(names) - 0.3)
+    labels = names[::-1] + (["truth"] if active else [])
+    ax.set_yticks(range(len(labels)), labels, fontsize=8)
+    ax.set_ylim(-0.7, len(labels) - 0.3)
     ax.set_xlim(t0, t_end if t_end > t0 else t0 + 1.0)
     ax.set_xlabel("time [s]")
-    for b in range(1, len(WHEELS)):
-        ax.axhline(b * len(RESIDUALS) - 0.5, color="#cccccc", linewidth=0.6)
+    for j in range(1, len(WHEELS) + (1 if active else 0)):
+        ax.axhline(j * len(RESIDUALS) - 0.5, color="#cccccc", linewidth=0.6)
+    ax.set_axisbelow(True)
     ax.grid(axis="x", color="#eeeeee", linewidth=0.5)
-    fig.text(0.08, 0.03, "red: alarm (raised after persistence, until cleared after hold); grey: masked; "
-             "dashed green: fault onset (ground truth)", fontsize=8)
+    fig.text(0.08, 0.03, "red: alarm (light: from the excursion's onset until raised after persistence; "
+             "dark: raised until cleared after hold); grey: masked; green: fault active (ground truth)",
+             fontsize=8)
     return fig
 
 
