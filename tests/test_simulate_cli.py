@@ -200,3 +200,35 @@ def test_params_file_and_one_off_fault(tmp_path):
     np.testing.assert_array_equal(a.wheel_angle[before, 3], b.wheel_angle[before, 3])
     # a load on the free wheel slows it down
     assert a.wheel_angle[-1, 3] < b.wheel_angle[-1, 3]
+
+
+def test_shipped_sample_logs_show_what_their_readme_says(tmp_path):
+    """Golden files: identify on the two calibration logs, then every scenario log raises exactly
+    the alarms sample_logs/README.md promises (end to end through the CLI)."""
+    folder = ROOT / "sample_logs"
+    params = tmp_path / "params.toml"
+    r = CliRunner().invoke(main, ["-q", "identify", str(folder / "lift_calibration.csv.gz"),
+                                  "--road", str(folder / "road_calibration.csv.gz"), "-o", str(params)])
+    assert r.exit_code == 0, r.output
+    expected = {  # log → (exit code, {(wheel, residual)}, a candidate every alarm must name)
+        "road_calibration": (0, set(), None),
+        "normal": (0, set(), None),
+        "resistance_ramp_rl": (1, {("rl", "r1")}, "R_rl"),
+        "friction_ramp_rl": (1, {("rl", "r2")}, "fe_rl"),
+        "puncture_rl": (1, {("rl", "r3")}, "rho_rl"),
+        "current_bias_rl": (1, {("rl", "r1"), ("rl", "r2")}, "current_rl"),
+        "speed_bias": (1, {(w, "r3") for w in ("fl", "fr", "rl", "rr")}, "speed"),
+    }
+    logs = [str(folder / f"{name}.mcap") for name in expected]
+    out = tmp_path / "diag"
+    r = CliRunner().invoke(main, ["-q", "diagnose", *logs, "-p", str(params), "-o", str(out),
+                                  "--no-report", "--exit-zero"])
+    assert r.exit_code == 0, r.output
+    for name, (code, alarms, cand) in expected.items():
+        summary = json.loads((out / name / "summary.json").read_text())
+        got = {(a["wheel"], a["residual"]) for a in summary["alarms"]}
+        assert summary["verdict"] == ("fault" if code else "healthy"), name
+        assert got == alarms, name
+        for a in summary["alarms"]:
+            assert a["start_s"] >= 49.9, name  # nothing before the 50 s onset
+            assert cand in a["candidates"].split(";"), name
