@@ -23,14 +23,15 @@ import json, sys, time
 sys.path.insert(0, {tests!r})
 from test_report_synth import synthetic_diagnosis
 d = synthetic_diagnosis({n}, rate_hz=1000.0)
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
+import matplotlib.figure, matplotlib.backends.backend_pdf  # what write_report imports
 from bgfdi_cli.report import write_report
 t1 = time.perf_counter()
 write_report(d, {out!r})
-t2 = time.perf_counter()
+t2, c2 = time.perf_counter(), time.process_time()
 write_report(d, {out2!r})
 t3 = time.perf_counter()
-print(json.dumps({{"import": t1 - t0, "first": t2 - t0, "second": t3 - t2}}))
+print(json.dumps({{"import": t1 - t0, "first": t2 - t0, "first_cpu": c2 - c0, "second": t3 - t2}}))
 """
 
 
@@ -74,11 +75,12 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     return [
         ("report: pyarrow read of the 1M-row CSV [s]", read_s, "reference for the ratios (best of 3)"),
         ("report: 1M-row report incl. matplotlib import [s]", m["first"], "target < 1.5 s"),
+        ("report: same, CPU time of the process [s]", m["first_cpu"], "less sensitive to other load"),
         ("report: matplotlib + report import [s]", m["import"], "paid once per process"),
         ("report: 1M-row report, warm [s]", m["second"], "second report in the same process"),
         ("report: report / CSV read (cold)", m["first"] / read_s,
          "share of diagnose's 3x budget that the report takes"),
-        ("report: PDF size [MB]", size, "min/max downsampled to ≤ 1500 columns per plot"),
+        ("report: PDF size [MB]", size, "min/max downsampled to ≤ 1200 columns per plot"),
         ("report: byte-identical on rewrite (1 = yes)", float(same), "deterministic PDF bytes"),
     ]
 
