@@ -195,3 +195,19 @@ def test_truth_intervals():
     assert P.truth_intervals(doc, 80.0) == [("K_fr", 5.0, 80.0), ("Fx_fl", 10.0, 12.0), ("Fx_fl", 20.0, 22.5),
                                             ("speed", 30.0, 40.0), ("R_rl", 50.0, 80.0)]
     assert P.truth_intervals(None, 1.0) == [] and P.truth_intervals({"faults": 3}, 1.0) == []
+
+
+def test_degenerate_diagnoses_still_give_a_report(tmp_path):
+    import dataclasses
+
+    tiny = synthetic_diagnosis(1, alarms=False)
+    write_report(tiny, tmp_path / "tiny.pdf")
+    assert _page_count((tmp_path / "tiny.pdf").read_bytes()) == 8
+    d = synthetic_diagnosis(500)
+    nothing = dataclasses.replace(d, residuals=np.full_like(d.residuals, np.nan),
+                                  thresholds=np.full_like(d.thresholds, np.nan), alarms=(), fsm=None,
+                                  ground_truth={"faults": [{"name": "R_rl", "onset_s": 1e9}]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        write_report(nothing, tmp_path / "nothing.pdf")
+    assert _page_count((tmp_path / "nothing.pdf").read_bytes()) == 8
