@@ -333,3 +333,21 @@ def test_plant_effect_without_fault_skips_replay(road_log):
     assert eff.healthy is None and eff.deltas == {} and not eff.any
     eff2 = plant_effect(road_log, PARAMS, _sc(), always_replay=True)
     assert eff2.healthy is eff2.faulty and eff2.healthy.n == road_log.n
+
+
+@pytest.mark.parametrize("which", ["road", "lift"])
+def test_faulty_replay_from_onset_equals_full_replay(road_log, lift_log, which):
+    """The faulty run restarts from the healthy state at the onset: bit for bit a full run."""
+    log = road_log if which == "road" else lift_log
+    sc = _sc({"target": "K", "wheel": "fr", "profile": "ramp", "start": 1.0, "rate": -2.0, "max": -5.0},
+             {"target": "Fx", "wheel": "rl", "start": 1.5, "value": 100.0})
+    eff = plant_effect(log, PARAMS, sc)
+    from bgfdi_cli.scenario import plant_trajectories
+
+    x0 = initial_state_from_log(log, PARAMS)
+    full = replay(PARAMS, log.time, log.voltage, x0, lift=which == "lift",
+                  trajectories=plant_trajectories(sc, log.time))
+    for name in ("current", "motor_angle", "wheel_angle", "motor_speed", "wheel_speed", "Fx", "speed",
+                 "yaw_rate", "x", "y", "heading"):
+        np.testing.assert_array_equal(getattr(eff.faulty, name), getattr(full, name), err_msg=name)
+    np.testing.assert_array_equal(np.broadcast_to(eff.faulty.theta, full.theta.shape), full.theta)

@@ -24,6 +24,7 @@ from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.scenario import (
     ENCODER_SIGNALS,
     SENSOR_TARGETS,
+    PlantTrajectories,
     Scenario,
     apply_sensor_faults_column,
     plant_trajectories,
@@ -107,7 +108,7 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
         healthy = replay(params, t, log.voltage, x0, lift=lift)
     if not traj.any:
         return PlantEffect(time=t, deltas={}, healthy=healthy, faulty=healthy, lift=bool(lift))
-    faulty = replay(params, t, log.voltage, x0, lift=lift, trajectories=traj)
+    faulty = _faulty_replay(params, t, np.asarray(log.voltage, dtype=float), x0, lift, traj, healthy)
     deltas: dict[str, np.ndarray] = {}
     for stem in WHEEL_OUTPUTS:
         d = getattr(faulty, stem) - getattr(healthy, stem)
@@ -117,6 +118,36 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
         for name in VEHICLE_OUTPUTS:
             deltas[name] = getattr(faulty, name) - getattr(healthy, name)
     return PlantEffect(time=t, deltas=deltas, healthy=healthy, faulty=faulty, lift=bool(lift))
+
+
+_SIM_SERIES = ("voltage", "current", "motor_angle", "wheel_angle", "motor_speed", "wheel_speed", "Fx",
+               "speed", "yaw_rate", "x", "y", "heading")
+
+
+def _faulty_replay(params: ParameterSet, t: np.ndarray, voltage: np.ndarray, x0: np.ndarray, lift: bool,
+                   traj: PlantTrajectories, healthy: Any) -> Any:
+    """The faulty replay, integrated only from the first sample where a fault acts.
+
+    Before that sample the faulty plant is the healthy one, so its run restarts from the healthy
+    state there (replay is deterministic and memoryless in open loop: the stitched result equals
+    a full faulty replay bit for bit) and the healthy samples before it are reused.
+    """
+    from bgfdi_cli.simulation import replay
+
+    active = np.any(traj.chain != 0, axis=(1, 2)) | np.any(traj.rho != 0, axis=1) | np.any(traj.Fx_ext != 0, axis=1)
+    k0 = int(np.argmax(active))
+    if k0 == 0:
+        return replay(params, t, voltage, x0, lift=lift, trajectories=traj)
+    part_traj = PlantTrajectories(chain=traj.chain[k0:], rho=traj.rho[k0:], Fx_ext=traj.Fx_ext[k0:])
+    part = replay(params, t[k0:], voltage[k0:], healthy.state(k0), lift=lift, trajectories=part_traj)
+    changes: dict[str, Any] = {name: np.concatenate([getattr(healthy, name)[:k0], getattr(part, name)])
+                               for name in _SIM_SERIES}
+    for name in ("rho", "theta"):
+        h, p = getattr(healthy, name), getattr(part, name)
+        head = np.broadcast_to(h[:1], (k0, *h.shape[1:])) if h.shape[0] != t.shape[0] else h[:k0]
+        tail = np.broadcast_to(p[:1], (t.shape[0] - k0, *p.shape[1:])) if p.shape[0] != t.shape[0] - k0 else p
+        changes[name] = np.concatenate([head, tail])
+    return replace(part, time=t, substeps=healthy.substeps + part.substeps, **changes)
 
 
 def split_name(name: str) -> tuple[str, str | None]:
