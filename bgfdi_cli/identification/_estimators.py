@@ -31,13 +31,58 @@ class LSFit:
     rms_y: float
 
 
-def least_squares(psi: np.ndarray, y: np.ndarray, corr_samples: float = 1.0) -> LSFit:
-    """Batch least squares ``θ = argmin |y − Ψθ|²`` on column-normalized regressors.
+@dataclass(frozen=True)
+class LSStats:
+    """Sufficient statistics of a regression over some samples: G = ΨᵀΨ (p, p), b = Ψᵀy (p,),
+    yy = yᵀy, n samples. Statistics of disjoint sample sets add."""
 
-    Solved from the normal equations of the RMS-normalized columns (one pass over the data; with
-    unit-RMS columns the Gram matrix's condition number is the square of the regressor's, well
-    within double precision for any identifiable run — runs that are not are rejected by the
-    caller on their standard errors).
+    G: np.ndarray
+    b: np.ndarray
+    yy: float
+    n: int
+
+    def __add__(self, other: LSStats) -> LSStats:
+        return LSStats(self.G + other.G, self.b + other.b, self.yy + other.yy, self.n + other.n)
+
+
+def ls_stats(psi: np.ndarray, y: np.ndarray) -> LSStats:
+    """:class:`LSStats` of psi (n, p), y (n,)."""
+    return LSStats(psi.T @ psi, psi.T @ y, float(y @ y), int(psi.shape[0]))
+
+
+def least_squares_stats(st: LSStats, corr_samples: float = 1.0) -> LSFit:
+    """Batch least squares from sufficient statistics (normal equations of unit-RMS columns).
+
+    With unit-RMS columns the Gram matrix's condition number is the square of the regressor's,
+    well within double precision for any identifiable run (runs that are not are rejected by the
+    caller on their standard errors). The residual sum of squares is yᵀy − θᵀb.
+    """
+    n, p = st.n, st.b.shape[0]
+    G = st.G / n
+    scale = np.sqrt(np.diag(G))
+    scale = np.where(scale > 0, scale, 1.0)
+    Gs = G / np.outer(scale, scale)
+    bs = st.b / n / scale
+    yy = st.yy / n
+    ev = np.linalg.eigvalsh(Gs)
+    cond = float(np.sqrt(ev[-1] / ev[0])) if ev[0] > 1e-300 else np.inf
+    try:
+        theta_s = np.linalg.solve(Gs, bs)
+        Ginv = np.linalg.inv(Gs)
+    except np.linalg.LinAlgError:
+        theta_s, *_ = np.linalg.lstsq(Gs, bs, rcond=None)
+        Ginv = np.full((p, p), np.inf)
+    ms = max(yy - float(theta_s @ bs), 0.0)  # mean squared residual
+    s2 = ms * n / max(n - p, 1)
+    se_s = np.sqrt(np.clip(np.diag(Ginv), 0.0, None) * s2 * corr_samples / n)
+    if not np.isfinite(cond):
+        se_s = np.full(p, np.inf)
+    return LSFit(theta=theta_s / scale, se=se_s / scale, cond=cond,
+                 rms_residual=float(np.sqrt(ms)), rms_y=float(np.sqrt(yy)))
+
+
+def least_squares(psi: np.ndarray, y: np.ndarray, corr_samples: float = 1.0) -> LSFit:
+    """Batch least squares ``θ = argmin |y − Ψθ|²`` (see :func:`least_squares_stats`).
 
     Parameters
     ----------
@@ -46,33 +91,38 @@ def least_squares(psi: np.ndarray, y: np.ndarray, corr_samples: float = 1.0) -> 
         Correlation length of the (filtered) equation error in samples; the standard errors are
         the white-noise ones times √corr_samples (filtered noise has fewer independent samples).
     """
-    n, p = psi.shape
-    G = psi.T @ psi / n  # (p, p)
-    scale = np.sqrt(np.diag(G))
-    scale = np.where(scale > 0, scale, 1.0)
-    Gs = G / np.outer(scale, scale)
-    bs = (psi.T @ y) / n / scale
-    yy = float(y @ y) / n
-    ev = np.linalg.eigvalsh(Gs)
-    cond = float(np.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else np.inf
-    try:
-        theta_s = np.linalg.solve(Gs, bs)
-        Ginv = np.linalg.inv(Gs)
-    except np.linalg.LinAlgError:
-        theta_s, *_ = np.linalg.lstsq(Gs, bs, rcond=None)
-        Ginv = np.full((p, p), np.inf)
-    res = y - psi @ (theta_s / scale)
-    ss = float(res @ res)
-    s2 = ss / max(n - p, 1)
-    se_s = np.sqrt(np.clip(np.diag(Ginv), 0.0, None) * s2 * corr_samples / n)
-    if not np.isfinite(cond):
-        se_s = np.full(p, np.inf)
-    return LSFit(theta=theta_s / scale, se=se_s / scale, cond=cond,
-                 rms_residual=float(np.sqrt(ss / n)), rms_y=float(np.sqrt(yy)))
+    return least_squares_stats(ls_stats(psi, y), corr_samples)
 
 
 # ----------------------------------------------------------------------------------------------
 # recursive least squares with exponential forgetting
+
+
+@njit(cache=True)
+def _rls_update(theta: np.ndarray, P: np.ndarray, psi: np.ndarray, y: float, lam: float,
+                Pp: np.ndarray) -> None:
+    """In-place RLS update of theta (p,) and P (p, p); Pp (p,) is scratch."""
+    p = theta.shape[0]
+    den = lam
+    eps = y
+    for a in range(p):
+        acc = 0.0
+        for b in range(p):
+            acc += P[a, b] * psi[b]
+        Pp[a] = acc
+        den += psi[a] * acc
+        eps -= psi[a] * theta[a]
+    for a in range(p):
+        theta[a] += Pp[a] / den * eps
+    for a in range(p):
+        ka = Pp[a] / den
+        for b in range(p):
+            P[a, b] = (P[a, b] - ka * Pp[b]) / lam
+    for a in range(p):  # keep symmetric against round-off
+        for b in range(a + 1, p):
+            m = 0.5 * (P[a, b] + P[b, a])
+            P[a, b] = m
+            P[b, a] = m
 
 
 @njit(cache=True)
@@ -82,15 +132,12 @@ def rls_step(theta: np.ndarray, P: np.ndarray, psi: np.ndarray, y: float,
 
         ε = y − ψ·θ ;  k = P·ψᵀ / (λ + ψ·P·ψᵀ) ;  θ ← θ + k·ε ;  P ← (P − k·ψ·P) / λ
 
-    theta (p,), P (p, p) symmetric, psi (p,). Returns new (theta, P).
+    theta (p,), P (p, p) symmetric, psi (p,). Returns new (theta, P); the inputs are not changed.
     """
-    Pp = P @ psi
-    k = Pp / (lam + psi @ Pp)
-    eps = y - psi @ theta
-    theta_new = theta + k * eps
-    P_new = (P - np.outer(k, Pp)) / lam
-    P_new = 0.5 * (P_new + P_new.T)  # keep symmetric against round-off
-    return theta_new, P_new
+    th = theta.copy()
+    Pn = P.copy()
+    _rls_update(th, Pn, psi, y, lam, np.empty(theta.shape[0]))
+    return th, Pn
 
 
 @njit(cache=True)
@@ -101,14 +148,33 @@ def rls_batch(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, P0: np.ndarray
     out = np.empty((n, p))
     theta = theta0.copy()
     P = P0.copy()
+    Pp = np.empty(p)
     for k in range(n):
-        theta, P = rls_step(theta, P, psi[k], y[k], lam)
+        _rls_update(theta, P, psi[k], y[k], lam, Pp)
         out[k] = theta
     return out, P
 
 
 # ----------------------------------------------------------------------------------------------
 # normalized gradient, paper eq. (11)
+
+
+@njit(cache=True)
+def _gradient_update(theta: np.ndarray, psi: np.ndarray, y: float, Te: float, Lam: np.ndarray,
+                     Lp: np.ndarray) -> None:
+    p = theta.shape[0]
+    eps = y
+    den = 1.0
+    for a in range(p):
+        acc = 0.0
+        for b in range(p):
+            acc += Lam[a, b] * psi[b]
+        Lp[a] = acc
+        den += psi[a] * acc
+        eps -= psi[a] * theta[a]
+    g = Te * eps / den
+    for a in range(p):
+        theta[a] += g * Lp[a]
 
 
 @njit(cache=True)
@@ -119,10 +185,11 @@ def gradient_step(theta: np.ndarray, psi: np.ndarray, y: float, Te: float,
         ε_k = Υ_k − Ψ_k·Θ̂_{k−1} ;  Θ̂_k = Θ̂_{k−1} + Te·Λ·Ψ_kᵀ·ε_k / (1 + Ψ_k·Λ·Ψ_kᵀ)
 
     theta (p,), psi (p,), Te sample period [s], Lam (p, p) adaptation gain [1/s per unit ψ²].
+    Returns the new theta (the input is not changed).
     """
-    Lp = Lam @ psi
-    eps = y - psi @ theta
-    return theta + Te * Lp * eps / (1.0 + psi @ Lp)
+    th = theta.copy()
+    _gradient_update(th, psi, y, Te, Lam, np.empty(theta.shape[0]))
+    return th
 
 
 @njit(cache=True)
@@ -135,9 +202,10 @@ def gradient_batch(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float
     n, p = psi.shape
     out = np.empty((n, p))
     theta = theta0.copy()
+    Lp = np.empty(p)
     for _ in range(passes):
         for k in range(n):
-            theta = gradient_step(theta, psi[k], y[k], Te, Lam)
+            _gradient_update(theta, psi[k], y[k], Te, Lam, Lp)
             out[k] = theta
     return out
 

@@ -48,17 +48,21 @@ from bgfdi_cli import WHEELS, __version__
 from bgfdi_cli.config import CHAIN_KEYS, ChainParams, VehicleConfig
 from bgfdi_cli.errors import IdentificationError
 from bgfdi_cli.identification._estimators import (
+    LSStats,
     forgetting_factor,
     gradient_batch,
     gradient_gain,
-    least_squares,
+    least_squares_stats,
+    ls_stats,
     rls_batch,
 )
 from bgfdi_cli.identification._filters import edge, smooth_derivatives
 from bgfdi_cli.identification._observer import sto1_batch, sto2_batch, sto_gains
 from bgfdi_cli.identification._regressors import (
+    FilteredSignals,
     LiftRegressors,
     default_sigma,
+    filter_signals,
     kept_samples,
     lift_regressors,
 )
@@ -161,16 +165,17 @@ def _chain_from_eqs(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray) -> np.ndarra
 
 
 def _stack(regs: Sequence[LiftRegressors], eq: int, j: int) -> tuple[np.ndarray, np.ndarray]:
-    psi = np.concatenate([r.psi[eq][:, j, :] for r in regs])
-    y = np.concatenate([r.y[eq][:, j] for r in regs])
+    if len(regs) == 1:
+        return regs[0].psi[eq][j], regs[0].y[eq][j]
+    psi = np.concatenate([r.psi[eq][j] for r in regs])
+    y = np.concatenate([r.y[eq][j] for r in regs])
     return psi, y
 
 
-def _ls_chain(regs: Sequence[LiftRegressors], j: int) -> tuple[np.ndarray, np.ndarray, list]:
-    """LS on all runs for wheel j → (Θ (8,), relative SE (8,), fits of eq1..eq3)."""
-    corr = regs[0].corr_samples
+def _ls_chain(stats: Sequence[LSStats], corr: float) -> tuple[np.ndarray, np.ndarray, list]:
+    """LS of eq1..eq3 from their statistics → (Θ (8,), relative SE (8,), fits of eq1..eq3)."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        fits = [least_squares(*_stack(regs, eq, j), corr) for eq in range(3)]
+        fits = [least_squares_stats(stats[eq], corr) for eq in range(3)]
         return _rel_chain(fits)
 
 
@@ -218,7 +223,8 @@ def _windows(n_samples: int, dt: float, windows: int | None) -> int:
 
 
 def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
-                       rho: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                       rho: np.ndarray | None = None,
+                       filtered: FilteredSignals | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Super-twisting estimates of the unknown inputs d̂1 [V], d̂2, d̂3 [N·m] of every wheel.
 
     Returns (d̂ shape (n, 3, 4), keep mask shape (n,) of samples away from edges and gaps). The
@@ -230,10 +236,8 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
 
     dt = log.dt
     N = float(ps.vehicle.N)
-    i0, i1 = smooth_derivatives(log.current, dt, sigma_s, (0, 1))
-    u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
-    e0, e1, e2 = smooth_derivatives(log.motor_angle, dt, sigma_s)
-    s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
+    f = filtered if filtered is not None else filter_signals(log, sigma_s)
+    u0, i0, i1, e0, e1, e2, s0, s1, s2 = f.u0, f.i0, f.i1, f.e0, f.e1, f.e2, f.s0, f.s1, f.s2
     tw = e0 - N * s0
     rho_w = ps.rho() if rho is None else rho
     fx = np.zeros_like(tw)
@@ -292,7 +296,7 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
                 f"speed reaches {vmax:.2f} m/s: not a lift run (the wheels must be off the ground, "
                 f"Fx = 0); pass road drives with --road", path)
     for j, w in enumerate(WHEELS):
-        fit = least_squares(regs.psi[2][:, j, :], regs.y[2][:, j], regs.corr_samples)
+        fit = least_squares_stats(ls_stats(regs.psi[2][j], regs.y[2][j]), regs.corr_samples)
         if fit.rms_y == 0.0:  # no twist at all: left to the identifiability check
             continue
         ratio = fit.rms_residual / fit.rms_y
@@ -325,7 +329,7 @@ _WHY = {"L": "di/dt", "R": "current", "ke": "motor speed", "Je": "motor accelera
 
 
 def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: VehicleConfig,
-                 margin: float) -> tuple[np.ndarray, np.ndarray, float]:
+                 margin: float, filt: dict[int, FilteredSignals]) -> tuple[np.ndarray, np.ndarray, float]:
     """Per-wheel rolling radius ρw [m], its relative bound, and δv [m/s] from road drives.
 
     On cruise samples (|vw| > 1 m/s, |θ̇s| > 1 rad/s) the tire force is taken from the identified
@@ -349,8 +353,8 @@ def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: Veh
             raise IdentificationError("road drive without a speed signal: cannot calibrate the "
                                       "rolling radius nor the speed uncertainty", path)
         dt = log.dt
-        e0, = smooth_derivatives(log.motor_angle, dt, sigma_s, (0,))
-        s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
+        f = filt[id(log)]
+        e0, s0, s1, s2 = f.e0, f.s0, f.s1, f.s2
         vw = wheel_ground_speed(np.nan_to_num(log.speed), None if log.yaw_rate is None
                                 else np.nan_to_num(log.yaw_rate), ps.vehicle.track)
         vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
@@ -409,42 +413,49 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     dt = lift_logs[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
+    filt = {id(log): filter_signals(log, sigma) for log in (*lift_logs, *road_logs)
+            if abs(log.dt - dt) <= 1e-3 * dt}
     regs: list[LiftRegressors] = []
     for log in lift_logs:
         path = log.provenance.path
         if abs(log.dt - dt) > 1e-3 * dt:
             raise IdentificationError(f"sample period {log.dt:g} s differs from the first run's "
                                       f"{dt:g} s", path)
-        r = lift_regressors(log, N, sigma)
+        r = lift_regressors(log, N, sigma, filt[id(log)])
         if r.m < 20 * edge(dt, sigma):
             raise IdentificationError(f"only {r.m} usable samples after trimming the filter edges "
                                       "and gaps: the run is too short", path)
         _check_lift(log, r, st)
         regs.append(r)
+    for log in road_logs:
+        if id(log) not in filt:
+            raise IdentificationError(f"sample period {log.dt:g} s differs from the first lift "
+                                      f"run's {dt:g} s", log.provenance.path)
 
     floor = cfg.uncertainty.floor
     init = _init_ratios(cfg.chain)
+    corr = regs[0].corr_samples
     wheels: dict[str, WheelResult] = {}
     traces: dict[str, dict[str, Any]] = {}
     for j, w in enumerate(WHEELS):
-        # per run: identifiability check
-        theta_ls, rel, fits = _ls_chain(regs, j)
-        for r, log in zip(regs, lift_logs, strict=True):
-            th_run, rel_run, _ = (theta_ls, rel, fits) if len(regs) == 1 else _ls_chain([r], j)
-            _check_identifiable(log.provenance.path, w, th_run, rel_run)
-        trace: dict[str, Any] = {}
-        # window estimates (paper: max − mean)
-        wins = []
+        # sufficient statistics per window of every run; runs and the whole data are their sums
+        win_stats: list[list[list[LSStats]]] = []  # [run][window][eq]
         for r in regs:
             nw = _windows(r.m, dt, st.windows)
             bounds = np.linspace(0, r.m, nw + 1).astype(int)
-            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-                sub = LiftRegressors(time=r.time[a:b],
-                                     psi=tuple(p[a:b] for p in r.psi),  # type: ignore[arg-type]
-                                     y=tuple(y[a:b] for y in r.y),  # type: ignore[arg-type]
-                                     dt=r.dt, sigma_s=r.sigma_s, corr_samples=r.corr_samples)
-                wins.append(_ls_chain([sub], j)[0])
-        wins_a = np.array(wins)
+            win_stats.append([[ls_stats(r.psi[eq][j][a:b], r.y[eq][j][a:b]) for eq in range(3)]
+                              for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+        run_stats = [[sum((ws[eq] for ws in wr[1:]), wr[0][eq]) for eq in range(3)]
+                     for wr in win_stats]
+        all_stats = [sum((rs[eq] for rs in run_stats[1:]), run_stats[0][eq]) for eq in range(3)]
+        theta_ls, rel, fits = _ls_chain(all_stats, corr)
+        # per run: identifiability check
+        for rs, log in zip(run_stats, lift_logs, strict=True):
+            th_run, rel_run, _ = (theta_ls, rel, fits) if len(regs) == 1 else _ls_chain(rs, corr)
+            _check_identifiable(log.provenance.path, w, th_run, rel_run)
+        trace: dict[str, Any] = {}
+        # window estimates (paper: max − mean)
+        wins_a = np.array([_ls_chain(ws, corr)[0] for wr in win_stats for ws in wr])
         if st.method == "ls":
             theta = theta_ls
             spread_sets = [wins_a]
@@ -471,8 +482,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         # fits of the first run (for the report)
         r0 = regs[0]
         step = max(1, r0.m // 4000)
-        trace["fit"] = [(r0.time[::step], r0.y[eq][::step, j],
-                         (r0.psi[eq][:, j, :] @ fits[eq].theta)[::step]) for eq in range(3)]
+        trace["fit"] = [(r0.time[::step], r0.y[eq][j][::step],
+                         r0.psi[eq][j][::step] @ fits[eq].theta) for eq in range(3)]
         traces[w] = trace
         wheels[w] = WheelResult(
             params=ChainParams.from_array(theta), delta=ChainParams.from_array(delta),
@@ -483,7 +494,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     ps0 = _param_set(cfg, wheels)
     dv = None
     if road_logs:
-        rho, drho, dv = _road_radius(road_logs, ps0, sigma, cfg, st.margin)
+        rho, drho, dv = _road_radius(road_logs, ps0, sigma, cfg, st.margin, filt)
         wheels = {w: dataclasses.replace(wheels[w], rho=float(rho[j]), delta_rho=float(drho[j]))
                   for j, w in enumerate(WHEELS)}
         ps0 = _param_set(cfg, wheels, dv)
@@ -500,7 +511,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         ex = np.abs(rs.r) - rs.a_structured  # (n, 3, 4)
         ex = np.where(rs.masked | ~np.isfinite(ex), 0.0, ex)
         w_res = np.maximum(w_res, st.margin * np.clip(ex.max(axis=0), 0.0, None).T)
-        d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s)
+        d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
         dd = np.abs(d)
         if log.speed is not None:
             # road: the speed-measurement and radius part of ARR3 is the a3 structured term

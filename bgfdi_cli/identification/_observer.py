@@ -36,6 +36,15 @@ def sto_gains(F: float) -> tuple[float, float]:
 @njit(cache=True)
 def sto2_step(state: np.ndarray, x1_prev: float, x1: float, a: float, c: float, lam: float,
               alpha: float, h: float, beta: float, substeps: int) -> np.ndarray:
+    """:func:`_sto2_update` on a copy of ``state``; returns the new state."""
+    st = state.copy()
+    _sto2_update(st, x1_prev, x1, a, c, lam, alpha, h, beta, substeps)
+    return st
+
+
+@njit(cache=True)
+def _sto2_update(state: np.ndarray, x1_prev: float, x1: float, a: float, c: float, lam: float,
+                 alpha: float, h: float, beta: float, substeps: int) -> None:
     """One sample period of the second-order observer, from the previous measurement ``x1_prev``
     to ``x1`` (linearly interpolated over the sub-steps). state = [x̂1, x̂2, d̃] (d̃: low-passed
     injection α·sign(e), unit of x1/s²); h sample period [s]; beta = h/τ low-pass coefficient."""
@@ -50,9 +59,7 @@ def sto2_step(state: np.ndarray, x1_prev: float, x1: float, a: float, c: float, 
         x2h += hs * (a + c * x2h + inj)
         inj_sum += inj
     d += min(beta, 1.0) * (inj_sum / substeps - d)
-    out = np.empty(3)
-    out[0], out[1], out[2] = x1h, x2h, d
-    return out
+    state[0], state[1], state[2] = x1h, x2h, d
 
 
 @njit(cache=True)
@@ -64,8 +71,8 @@ def sto2_batch(x1: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float
     st = state0.copy()
     beta = h / tau
     for k in range(n):
-        st = sto2_step(st, x1[k - 1] if k > 0 else x1[0], x1[k], a[k], c, lam, alpha, h, beta,
-                       substeps)
+        _sto2_update(st, x1[k - 1] if k > 0 else x1[0], x1[k], a[k], c, lam, alpha, h, beta,
+                     substeps)
         out[k] = st
     return out
 
@@ -73,6 +80,15 @@ def sto2_batch(x1: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float
 @njit(cache=True)
 def sto1_step(state: np.ndarray, x_prev: float, x: float, a: float, c: float, lam: float,
               alpha: float, h: float, beta: float, substeps: int) -> np.ndarray:
+    """:func:`_sto1_update` on a copy of ``state``; returns the new state."""
+    st = state.copy()
+    _sto1_update(st, x_prev, x, a, c, lam, alpha, h, beta, substeps)
+    return st
+
+
+@njit(cache=True)
+def _sto1_update(state: np.ndarray, x_prev: float, x: float, a: float, c: float, lam: float,
+                 alpha: float, h: float, beta: float, substeps: int) -> None:
     """One sample period of the first-order observer (measurement interpolated from ``x_prev``
     to ``x``). state = [x̂, z, z̃] (z̃ low-passed z)."""
     xh, z, d = state[0], state[1], state[2]
@@ -83,9 +99,7 @@ def sto1_step(state: np.ndarray, x_prev: float, x: float, a: float, c: float, la
         xh += hs * (a + c * xh + lam * np.sqrt(abs(e)) * s + z)
         z += hs * alpha * s
     d += min(beta, 1.0) * (z - d)
-    out = np.empty(3)
-    out[0], out[1], out[2] = xh, z, d
-    return out
+    state[0], state[1], state[2] = xh, z, d
 
 
 @njit(cache=True)
@@ -97,6 +111,6 @@ def sto1_batch(x: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float,
     st = state0.copy()
     beta = h / tau
     for k in range(n):
-        st = sto1_step(st, x[k - 1] if k > 0 else x[0], x[k], a[k], c, lam, alpha, h, beta, substeps)
+        _sto1_update(st, x[k - 1] if k > 0 else x[0], x[k], a[k], c, lam, alpha, h, beta, substeps)
         out[k] = st
     return out

@@ -40,8 +40,8 @@ class LiftRegressors:
     Attributes
     ----------
     time : ndarray, shape (m,) — time of the kept samples [s]
-    psi : tuple of 3 ndarrays, shapes (m, 4, p_k) — regressors Ψ of eq1..eq3 per wheel
-    y : tuple of 3 ndarrays, shapes (m, 4) — left-hand sides Υ (V, A, rad)
+    psi : tuple of 3 ndarrays, shapes (4, m, p_k) — regressors Ψ of eq1..eq3, wheel-major
+    y : tuple of 3 ndarrays, shapes (4, m) — left-hand sides Υ (V, A, rad)
     dt : float — sample period [s]
     sigma_s : float — Gaussian filter standard deviation [s]
     corr_samples : float — correlation length of filtered noise [samples], 2√π·σ/dt
@@ -73,7 +73,35 @@ def kept_samples(valid: np.ndarray, margin: int) -> np.ndarray:
     return count[:n] == 0
 
 
-def lift_regressors(log: Log, N: float, sigma_s: float) -> LiftRegressors:
+@dataclass(frozen=True)
+class FilteredSignals:
+    """Gaussian-filtered signals of one log and their derivatives, each shape (n, 4):
+    u0 [V]; i0 [A], i1 [A/s]; e0, e1, e2 (θe [rad] and derivatives); s0, s1, s2 (θs)."""
+
+    u0: np.ndarray
+    i0: np.ndarray
+    i1: np.ndarray
+    e0: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    s0: np.ndarray
+    s1: np.ndarray
+    s2: np.ndarray
+    sigma_s: float
+
+
+def filter_signals(log: Log, sigma_s: float) -> FilteredSignals:
+    """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once."""
+    dt = log.dt
+    u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
+    i0, i1 = smooth_derivatives(log.current, dt, sigma_s, (0, 1))
+    e0, e1, e2 = smooth_derivatives(log.motor_angle, dt, sigma_s)
+    s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
+    return FilteredSignals(u0, i0, i1, e0, e1, e2, s0, s1, s2, sigma_s)
+
+
+def lift_regressors(log: Log, N: float, sigma_s: float,
+                    filtered: FilteredSignals | None = None) -> LiftRegressors:
     """Build the filtered regressions of eq1..eq3 for all wheels of one lift run.
 
     Parameters
@@ -81,22 +109,21 @@ def lift_regressors(log: Log, N: float, sigma_s: float) -> LiftRegressors:
     log : Log — signals shape (n, 4); samples with ``log.valid`` False are excluded with a margin
     N : float — gear ratio
     sigma_s : float — Gaussian filter standard deviation [s] (same for every term)
+    filtered : FilteredSignals, optional — ``filter_signals(log, sigma_s)`` if already computed
     """
     dt = log.dt
-    u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
-    i0, i1 = smooth_derivatives(log.current, dt, sigma_s, (0, 1))
-    e0, e1, e2 = smooth_derivatives(log.motor_angle, dt, sigma_s)
-    s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
+    f = filtered if filtered is not None else filter_signals(log, sigma_s)
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
-    d0 = e0 - N * s0  # Δθ_f = θe_f − N·θs_f
+    T = lambda x: np.ascontiguousarray(x[keep].T)  # noqa: E731  (m, 4) → (4, m)
+    d0 = T(f.e0 - N * f.s0)  # Δθ_f = θe_f − N·θs_f
     ones = np.ones_like(d0)
-    psi1 = np.stack([i1, i0, e1], axis=-1)[keep]
-    psi2 = np.stack([e2, e1, d0, ones], axis=-1)[keep]
-    psi3 = np.stack([s2, s1, ones], axis=-1)[keep]
+    psi1 = np.stack([T(f.i1), T(f.i0), T(f.e1)], axis=-1)
+    psi2 = np.stack([T(f.e2), T(f.e1), d0, ones], axis=-1)
+    psi3 = np.stack([T(f.s2), T(f.s1), ones], axis=-1)
     return LiftRegressors(
         time=log.time[keep],
         psi=(psi1, psi2, psi3),
-        y=(u0[keep], i0[keep], N * d0[keep]),
+        y=(T(f.u0), T(f.i0), N * d0),
         dt=dt,
         sigma_s=sigma_s,
         corr_samples=2.0 * np.sqrt(np.pi) * sigma_s / dt,
