@@ -211,3 +211,16 @@ def test_degenerate_diagnoses_still_give_a_report(tmp_path):
         warnings.simplefilter("error", RuntimeWarning)
         write_report(nothing, tmp_path / "nothing.pdf")
     assert _page_count((tmp_path / "nothing.pdf").read_bytes()) == 8
+
+
+def test_truth_outcomes():
+    import dataclasses
+
+    d = synthetic_diagnosis(2000)  # R_rl from 6 s; r1_rl raised at 6.2 s; r2_fl at 2 s
+    out = P.truth_outcomes(d)
+    assert out[0][0] == "R_rl" and out[0][2].startswith("isolated at 6.20 s (delay 0.20 s, r1_rl, among 3")
+    assert out[1] == ("(false alarms)", 6.0, "1 alarm(s) raised before the first onset")
+    wrong = dataclasses.replace(d, ground_truth={"faults": [{"name": "K_fr", "onset_s": 5.0}]})
+    assert P.truth_outcomes(wrong)[0][2] == "detected at 6.20 s by r1_rl, but not among the candidates"
+    late = dataclasses.replace(d, ground_truth={"faults": [{"name": "K_fr", "onset_s": 9.0}]})
+    assert P.truth_outcomes(late)[0][2] == "missed (no alarm after the onset)"

@@ -66,7 +66,7 @@ def _in_scope(fault: str, wheel: str | None) -> bool:
 @click.option("--json", "as_json", is_flag=True, help="Print a stable JSON document instead of text.")
 @click.option("--wheel", type=click.Choice([*WHEELS, "all"]), default=None,
               help="One wheel's faults × r1 r2 r3, or `all` for the 12-residual matrix "
-                   "(default: the per-wheel structure, faults named <target>_<w>).")
+                   "(default: the per-wheel structure, faults named <target>_<w>; with --available: all).")
 @click.option("--available", default=None, metavar="r1_fl,...",
               help="Comma-separated residuals that are available (the others are dropped, "
                    "e.g. all r3 when a log has no speed).")

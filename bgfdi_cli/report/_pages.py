@@ -135,6 +135,37 @@ def truth_intervals(ground_truth: Mapping[str, Any] | Sequence[Any] | None, t_en
     return sorted(out, key=lambda x: (x[1], x[0], x[2]))
 
 
+def truth_outcomes(diag: Diagnosis) -> list[tuple[str, float, str]]:
+    """For each ground-truth fault: (name, onset [s], what the diagnosis made of it, in words).
+
+    Detected: the first alarm raised at or after the onset; isolated: the first such alarm
+    whose candidates name the fault (with the delay from onset). Alarms raised before the first
+    onset are false alarms.
+    """
+    truth = truth_faults(diag.ground_truth)
+    out = []
+    for name, onset in truth:
+        after = sorted((a for a in diag.alarms if a.start_s >= onset), key=lambda a: a.start_s)
+        named = [a for a in after if name in a.candidates]
+        if named:
+            a = named[0]
+            text = (f"isolated at {_fmt(a.start_s, 2)} s (delay {_fmt(a.start_s - onset, 2)} s, "
+                    f"{a.residual}_{a.wheel}, among {len(a.candidates)} candidates)")
+        elif after:
+            a = after[0]
+            text = (f"detected at {_fmt(a.start_s, 2)} s by {a.residual}_{a.wheel}, "
+                    "but not among the candidates")
+        else:
+            text = "missed (no alarm after the onset)"
+        out.append((name, onset, text))
+    if truth:
+        first = min(t for _, t in truth)
+        early = sum(1 for a in diag.alarms if a.start_s < first)
+        if early:
+            out.append(("(false alarms)", first, f"{early} alarm(s) raised before the first onset"))
+    return out
+
+
 def _truth_in_log(diag: Diagnosis) -> list[tuple[str, float]]:
     """Ground-truth onsets that fall inside the log's time span."""
     t = diag.time
@@ -195,9 +226,8 @@ def page_summary(diag: Diagnosis) -> Figure:
     ]
     for note in (*prov.notes, *prov.warnings):
         lines.append(f"loader     {note}")
-    truth = truth_faults(diag.ground_truth)
-    if truth:
-        lines.append("truth      " + ", ".join(f"{n} from {_fmt(t, 2)} s" for n, t in truth))
+    for name, onset, outcome in truth_outcomes(diag):
+        lines.append(f"truth      {name} from {_fmt(onset, 2)} s: {outcome}")
     _text_block(fig, 0.04, 0.91, lines[:12])
 
     y0 = 0.91 - 0.022 * (min(len(lines), 12) + 1)
