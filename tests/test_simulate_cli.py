@@ -227,8 +227,8 @@ def test_shipped_sample_logs_show_what_their_readme_says(tmp_path):
     for name, (code, alarms, cand) in expected.items():
         summary = json.loads((out / name / "summary.json").read_text())
         got = {(a["wheel"], a["residual"]) for a in summary["alarms"]}
-        assert summary["verdict"] == ("fault" if code else "healthy"), name
-        assert got == alarms, name
+        assert summary["verdict"] == ("fault" if code else "healthy"), (name, summary["alarms"])
+        assert got == alarms, (name, sorted(got))
         for a in summary["alarms"]:
             assert a["start_s"] >= 49.9, name  # nothing before the 50 s onset
             assert cand in a["candidates"].split(";"), name
