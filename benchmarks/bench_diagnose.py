@@ -1,0 +1,84 @@
+"""Benchmark of `bgfdi diagnose` (report included) on a 1,000,000-row log, as a ratio to reading it.
+
+The log is a simulated 1000 s road drive at 1 kHz (``bgfdi simulate``-equivalent library calls:
+speed profile ``calibration``, reference vehicle, sensors as configured), written as CSV. Measured:
+
+* ``pyarrow.csv.read_csv`` of that CSV (best of 3, multithreaded as pyarrow is by default);
+* ``bgfdi diagnose LOG -o OUT`` in a fresh interpreter (imports, reading, residuals, alarms,
+  isolation, all five output files including report.pdf): wall time and peak resident memory.
+
+Targets (issue 5): diagnose ≤ 3× the pyarrow read, peak memory < 2 GiB.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+N_SECONDS = 1000.0
+RATE = 1000.0
+
+_CHILD = r"""
+import json, resource, sys, time
+t0 = time.perf_counter()
+from bgfdi_cli.cli import main
+code = main({args!r}, standalone_mode=False)
+t1 = time.perf_counter()
+print(json.dumps({{"code": code, "wall": t1 - t0,
+                   "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+"""
+
+
+def make_log(path: Path) -> None:
+    """A healthy 1,000,001-row road log (CSV) of the reference vehicle."""
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.logs import write_log
+    from bgfdi_cli.params import load_params
+    from bgfdi_cli.simulation import measure, simulate
+
+    cfg = load_config()
+    ps = load_params(None, cfg)
+    sim = simulate(ps, "road", duration=N_SECONDS, rate=RATE, seed=0, profile="calibration")
+    write_log(measure(sim, cfg.sensors, seed=0), path)
+
+
+def _pyarrow_read(path: Path) -> float:
+    import pyarrow.csv as pacsv
+
+    best = float("inf")
+    for _ in range(3):
+        a = time.perf_counter()
+        pacsv.read_csv(path)
+        best = min(best, time.perf_counter() - a)
+    return best
+
+
+def run(workdir: Path) -> list[tuple[str, float, str]]:
+    log = workdir / "long.csv"
+    make_log(log)
+    t_read = _pyarrow_read(log)
+    out = workdir / "out"
+    code = _CHILD.format(args=["-q", "diagnose", str(log), "-o", str(out)])
+    cp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    if cp.returncode != 0:
+        raise RuntimeError(f"bgfdi diagnose failed: {cp.stderr.strip()}")
+    res = json.loads(cp.stdout.strip().splitlines()[-1])
+    n_files = sum(1 for _ in out.iterdir())
+    return [
+        ("diagnose: pyarrow read_csv of the log [s]", t_read, "1,000,001 rows × 22 columns, best of 3"),
+        ("diagnose: bgfdi diagnose wall time [s]", res["wall"],
+         f"fresh process, report included, exit {res['code']}, {n_files} files written"),
+        ("diagnose: time ratio diagnose / pyarrow read", res["wall"] / t_read, "target ≤ 3"),
+        ("diagnose: peak resident memory [MiB]", res["maxrss_mib"], "target < 2048"),
+    ]
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
+        for row in run(Path(tmp)):
+            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}")
