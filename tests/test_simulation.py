@@ -129,7 +129,9 @@ def _energy_terms(s, params):
 
 @pytest.mark.parametrize("lift", [True, False])
 def test_power_balance(params, lift):
-    """∫u·i dt = ∫losses dt + ΔE, within 1 % of the input energy (trapezoid on a fine grid)."""
+    """∫u·i dt = ∫losses dt + ΔE, within 1 % of the input energy (trapezoid on a fine grid).
+
+    Measured: 3e-7 (lift) and 1e-7 (road) relative; asserted at 1e-4, well inside 1 %."""
     rate, T = 2000.0, 6.0
     t = np.arange(int(T * rate) + 1) / rate
     rng = np.random.default_rng(7)
@@ -143,7 +145,7 @@ def test_power_balance(params, lift):
     E, P = _energy_terms(s, params)
     e_loss = np.sum(dt * 0.5 * (P[:-1] + P[1:]))
     assert e_in > 100.0
-    assert abs(e_in - (e_loss + E[-1] - E[0])) < 0.01 * e_in
+    assert abs(e_in - (e_loss + E[-1] - E[0])) < 1e-4 * e_in
     if not lift:
         assert s.speed[-1] > 1.0 and abs(s.yaw_rate).max() > 1e-4
 
