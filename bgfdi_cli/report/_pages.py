@@ -434,12 +434,16 @@ def page_fsm(diag: Diagnosis) -> Figure:
     _text_block(fig, 0.04, 0.9, lines, font={"size": 8})
     groups = [g for g in fsm.isolability() if len(g) > 1]
     iso = ["Not isolable from each other (same signature):"]
-    iso += ["  " + " ".join(g) for g in groups if _fault_wheel(g[0]) in ("fl", None)]
-    iso += ["  (same groups on fr, rl, rr)", "", "Undetectable with the available residuals:"]
-    iso += ["  " + " ".join(fsm.undetectable())] if fsm.undetectable() else ["  none"]
+    same_everywhere = len(fsm.residuals) == len(WHEELS) * len(RESIDUALS)
+    iso += ["  " + " ".join(g) for g in groups
+            if not same_everywhere or _fault_wheel(g[0]) in ("fl", None)]
+    iso += ["  (same groups on fr, rl, rr)"] if same_everywhere else []
+    iso += ["", "Undetectable with the available residuals:"]
+    und = fsm.undetectable()
+    iso += ["  " + " ".join(und[i:i + 6]) for i in range(0, len(und), 6)] if und else ["  none"]
     _text_block(fig, 0.58, 0.9, iso, font={"size": 7.5})
 
-    rows = ["Alarm patterns and candidate faults"]
+    rows = ["Alarms grouped by their candidate faults"]
     pats = alarm_patterns(diag)
     for res, cands, count, first in pats:
         rows.append(f"  {' '.join(res):<30} {count:>4} episode{'s' if count > 1 else ' '} from "
