@@ -288,3 +288,34 @@ def test_lift_excitation_reaches_the_shaft_resonance(params):
     assert np.abs(s.current).max() < 40.0
     # speeds of both signs and a spread of levels (separates friction from inertia)
     assert s.motor_speed.min() < -20.0 and s.motor_speed.max() > 100.0
+
+
+@pytest.mark.parametrize("v0, volts, T", [
+    (5.0, (21.0, 20.0, 21.0, 20.0), 0.3),  # top speed
+    (0.3, (-5.0, -5.0, -4.0, -5.0), 0.8),  # reverse voltage: decelerates through standstill
+])
+def test_agrees_with_radau_at_speed_and_through_standstill(params, v0, volts, T):
+    rate = 200.0
+    t = np.arange(int(T * rate) + 1) / rate
+    u = np.tile(volts, (t.size, 1))
+    x0 = rest_state()
+    rho = params.rho()
+    for j in range(4):
+        x0[5 * j + 4] = v0 / rho[j]
+        x0[5 * j + 2] = params.vehicle.N * v0 / rho[j]
+    x0[20] = v0
+    f = _reference_rhs(params)
+    x = x0.copy()
+    ref = [x]
+    for k in range(t.size - 1):
+        sol = solve_ivp(f, (t[k], t[k + 1]), x, method="Radau", rtol=1e-9, atol=1e-11, args=(u[k],))
+        assert sol.success
+        x = sol.y[:, -1]
+        ref.append(x)
+    ref = np.array(ref)
+    s = replay(params, t, u, x0, lift=False)
+    got = np.array([s.state(k) for k in range(t.size)])
+    scale = np.maximum(np.abs(ref).max(axis=0), 1e-3)
+    assert np.max(np.abs(got - ref) / scale) < 1e-6
+    if v0 < 1.0:
+        assert s.speed.min() < 0.0 < s.speed[0]  # it did pass through standstill
