@@ -232,3 +232,21 @@ def test_shipped_sample_logs_show_what_their_readme_says(tmp_path):
         for a in summary["alarms"]:
             assert a["start_s"] >= 49.9, name  # nothing before the 50 s onset
             assert cand in a["candidates"].split(";"), name
+
+
+def test_help_examples_run(tmp_path):
+    """Every example in ``bgfdi simulate --help`` runs (shortened to 4 s, output into tmp_path)."""
+    import shlex
+
+    r = CliRunner().invoke(main, ["simulate", "--help"])
+    assert r.exit_code == 0
+    examples = [ln.strip() for ln in r.output.splitlines() if ln.strip().startswith("bgfdi simulate ")]
+    assert len(examples) >= 4
+    for k, ex in enumerate(examples):
+        args = shlex.split(ex)[2:]
+        i = args.index("-o")
+        args[i + 1] = str(tmp_path / f"{k}_{Path(args[i + 1]).name}")
+        args = [str(ROOT / a) if a.startswith("configs/") else a for a in args]
+        res = CliRunner().invoke(main, ["-q", "simulate", *args, "--duration", "4"], catch_exceptions=False)
+        assert res.exit_code == 0, (ex, res.output)
+        assert Path(args[i + 1]).exists()
