@@ -111,17 +111,17 @@ def case_mcap_duplicate_time(tmp_path):
     return p, ["/traction/rl", "duplicated log_time"]
 
 
-def case_mcap_cdr(tmp_path):
-    p = tmp_path / "cdr.mcap"
+def case_mcap_protobuf(tmp_path):
+    p = tmp_path / "pb.mcap"
     with open(p, "wb") as fh:
         w = Writer(fh)
         w.start()
-        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", b"")
-        cid = w.register_channel("/traction/fl", "cdr", sid)
+        sid = w.register_schema("bgfdi.Traction", "protobuf", b"")
+        cid = w.register_channel("/traction/fl", "protobuf", sid)
         for k in range(60):
             w.add_message(cid, T0_NS + k, b"\x00\x01\x00\x00", T0_NS + k)
         w.finish()
-    return p, ["/traction/fl", "'cdr'", "only 'json'"]
+    return p, ["/traction/fl", "'protobuf'", "only 'json' and 'cdr'"]
 
 
 def _mcap_with_payload(tmp_path, name: str, bad: bytes) -> Path:
@@ -172,7 +172,7 @@ def case_corrupt_zst(tmp_path):
 CASES = {f.__name__[5:]: f for f in (
     case_missing, case_non_numeric, case_non_increasing, case_duplicated, case_too_few,
     case_mostly_missing, case_unknown_format, case_not_mcap, case_unreadable_mcap,
-    case_mcap_duplicate_time, case_mcap_cdr, case_mcap_bad_json, case_mcap_non_numeric, case_no_file, case_empty_csv, case_corrupt_zst)}
+    case_mcap_duplicate_time, case_mcap_protobuf, case_mcap_bad_json, case_mcap_non_numeric, case_no_file, case_empty_csv, case_corrupt_zst)}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

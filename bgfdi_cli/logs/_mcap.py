@@ -29,8 +29,17 @@ from bgfdi_cli import WHEELS
 from bgfdi_cli.config import VEHICLE_SIGNALS, WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
+from bgfdi_cli.logs._cdr import CdrError, compile_path, get_path, make_decoder
 from bgfdi_cli.logs._formats import decimals, signal_columns
-from bgfdi_cli.logs._mcap_scan import OP_CHANNEL, OP_MESSAGE, join_payloads, message_headers, scan_records
+from bgfdi_cli.logs._mcap_scan import (
+    MESSAGE_HEADER,
+    OP_CHANNEL,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    join_payloads,
+    message_headers,
+    scan_records,
+)
 from bgfdi_cli.logs._types import Log
 
 #: log_time [ns since epoch] written for ``time == 0`` (2026-01-01T00:00:00Z): fixed, so that
@@ -57,29 +66,69 @@ class _Topics:
         self.values: dict[str, list[np.ndarray]] = {t: [] for t in fields}
         self.seen: dict[str, set[str]] = {t: set() for t in fields}
         self.channels: dict[int, tuple[str, str]] = {}  # channel id → (topic, message encoding)
+        self.schemas: dict[int, tuple[str, str, bytes]] = {}  # schema id → (name, encoding, data)
+        self._channel_schema: dict[int, int] = {}
+        self._decoders: dict[int, Any] = {}  # channel id → CDR decoder
+        self._paths = {t: [compile_path(f) for f in fs] for t, fs in fields.items()}
         self.total = 0  # messages of every topic
         self.metadata: dict[str, str] = {}
         self.damaged: list[tuple[int, int, str]] = []  # skipped chunks: (start_ns, end_ns, why)
         # top-level messages (unchunked files): channel id → (log times, payloads)
         self._pending: dict[int, tuple[list[int], list[bytes]]] = {}
 
-    def add_channel(self, cid: int, topic: str, encoding: str) -> None:
+    def add_schema(self, sid: int, name: str, encoding: str, data: bytes) -> None:
+        self.schemas[sid] = (name, encoding, data)
+
+    def add_channel(self, cid: int, topic: str, encoding: str, schema_id: int = 0) -> None:
         self.channels[cid] = (topic, encoding)
-        if topic in self.fields and encoding != "json":
-            raise LogError(f"topic {topic} has message encoding {encoding!r}; only 'json' is "
-                           f"supported", self.path)
+        self._channel_schema[cid] = schema_id
+        if topic in self.fields and encoding not in ("json", "cdr"):
+            raise LogError(f"topic {topic} has message encoding {encoding!r}; only 'json' and "
+                           f"'cdr' (ROS 2) are supported", self.path)
+
+    def _cdr_decoder(self, cid: int) -> Any:
+        dec = self._decoders.get(cid)
+        if dec is None:
+            topic = self.channels[cid][0]
+            name, enc, data = self.schemas.get(self._channel_schema[cid], ("", "", b""))
+            if enc != "ros2msg":
+                raise LogError(f"topic {topic}: CDR messages need a 'ros2msg' schema, found "
+                               f"{enc or 'none'!r}", self.path)
+            try:
+                dec = make_decoder(name, data.decode("utf-8"))
+            except (CdrError, UnicodeDecodeError) as exc:
+                raise LogError(f"topic {topic}: schema {name}: {exc}", self.path) from None
+            self._decoders[cid] = dec
+        return dec
+
+    def _decode_cdr(self, cid: int, lt: np.ndarray, payloads: list[bytes]) -> None:
+        dec = self._cdr_decoder(cid)
+        topic = self.channels[cid][0]
+        objs = []
+        for i, d in enumerate(payloads):  # per message: CDR has no batch form
+            try:
+                objs.append(dec(d))
+            except CdrError as exc:
+                raise LogError(f"topic {topic}: message at log_time {int(lt[i])} ns: {exc}",
+                               self.path) from None
+        self._extract(topic, lt, objs)
 
     def add_chunk(self, data: bytes) -> None:
         """All records of a decompressed chunk."""
         from mcap.data_stream import ReadDataStream
-        from mcap.records import Channel
+        from mcap.records import Channel, Schema
 
         buf, ops, starts, ends, stop = scan_records(data)
         if stop != len(data):
             raise ValueError(f"chunk records overrun the chunk at byte {stop}")
-        for i in np.flatnonzero(ops == OP_CHANNEL).tolist():
-            ch = Channel.read(ReadDataStream(io.BytesIO(data[starts[i]:ends[i]])))
-            self.add_channel(ch.id, ch.topic, ch.message_encoding)
+        for i in np.flatnonzero((ops == OP_CHANNEL) | (ops == OP_SCHEMA)).tolist():
+            stream = ReadDataStream(io.BytesIO(data[starts[i]:ends[i]]))
+            if ops[i] == OP_SCHEMA:
+                sc = Schema.read(stream)
+                self.add_schema(sc.id, sc.name, sc.encoding, sc.data)
+            else:
+                ch = Channel.read(stream)
+                self.add_channel(ch.id, ch.topic, ch.message_encoding, ch.schema_id)
         msg = ops == OP_MESSAGE
         ms, me = starts[msg], ends[msg]
         if ms.size == 0:
@@ -94,7 +143,11 @@ class _Topics:
             if topic not in self.fields:
                 continue
             sel = np.flatnonzero(cid == c) if len(ids) > 1 else slice(None)
-            self._decode(topic, lt[sel], join_payloads(buf, ms[sel], me[sel]))
+            if self.channels[c][1] == "cdr":
+                self._decode_cdr(c, lt[sel], [data[a + MESSAGE_HEADER:b] for a, b in
+                                              zip(ms[sel].tolist(), me[sel].tolist(), strict=True)])
+            else:
+                self._decode(topic, lt[sel], join_payloads(buf, ms[sel], me[sel]))
 
     def add_message(self, cid: int, log_time: int, data: bytes) -> None:
         """One top-level message record (files written without chunks)."""
@@ -110,28 +163,38 @@ class _Topics:
 
     def flush(self) -> None:
         for cid, (times, datas) in self._pending.items():
-            if times:
+            if times and self.channels[cid][1] == "cdr":
+                self._decode_cdr(cid, np.array(times, dtype=np.int64), datas)
+            elif times:
                 self._decode(self.channels[cid][0], np.array(times, dtype=np.int64),
                              b"[" + b",".join(datas) + b"]")
         self._pending = {}
 
     def _decode(self, topic: str, lt: np.ndarray, text: bytes) -> None:
         """Decode one batch: ``text`` is a JSON array of the batch's message payloads."""
-        fields = self.fields[topic]
         try:
             objs = json.loads(text)  # one call for the whole batch: the hot path
         except (ValueError, UnicodeDecodeError):
             objs = None
         if not isinstance(objs, list) or len(objs) != lt.shape[0]:
             self._bad_json(topic, lt, text)
+        self._extract(topic, lt, objs)
+
+    def _extract(self, topic: str, lt: np.ndarray, objs: list[Any]) -> None:
+        """Field values of decoded messages → one (m, k) float table for the batch."""
+        fields = self.fields[topic]
+        paths = self._paths[topic]
         try:
+            if any(p is not None for p in paths):
+                raise KeyError  # nested paths: the general form below
             table = np.array(list(map(itemgetter(*fields), objs)), dtype=float)
             table = table.reshape(len(objs), len(fields))
             self.seen[topic].update(fields)
         except (KeyError, TypeError, ValueError):
             table = np.full((len(objs), len(fields)), np.nan)
-            for j, f in enumerate(fields):
-                col = [o.get(f) if isinstance(o, dict) else None for o in objs]
+            for j, (f, path) in enumerate(zip(fields, paths, strict=True)):
+                col = ([o.get(f) if isinstance(o, dict) else None for o in objs] if path is None
+                       else [get_path(o, path) for o in objs])
                 if all(v is None for v in col):
                     continue
                 self.seen[topic].add(f)
@@ -215,8 +278,10 @@ def _read_fast(fh: BinaryIO, acc: _Topics) -> None:
     summary = reader.get_summary()
     if summary is None or not summary.chunk_indexes:
         raise _NoIndex("no summary or chunk index")
+    for sc in summary.schemas.values():
+        acc.add_schema(sc.id, sc.name, sc.encoding, sc.data)
     for ch in summary.channels.values():
-        acc.add_channel(ch.id, ch.topic, ch.message_encoding)
+        acc.add_channel(ch.id, ch.topic, ch.message_encoding, ch.schema_id)
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         fh.seek(ci.chunk_start_offset)
         head = fh.read(9)
@@ -244,7 +309,7 @@ class _NoIndex(Exception):
 
 def _read_sequential(fh: BinaryIO, acc: _Topics, path: str) -> str | None:
     """Record-by-record read. Returns None when the file ends properly, else why it stops."""
-    from mcap.records import Channel, Chunk, Footer, Message, Metadata
+    from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     fh.seek(0)
@@ -261,7 +326,9 @@ def _read_sequential(fh: BinaryIO, acc: _Topics, path: str) -> str | None:
             elif isinstance(rec, Message):
                 acc.add_message(rec.channel_id, rec.log_time, rec.data)
             elif isinstance(rec, Channel):
-                acc.add_channel(rec.id, rec.topic, rec.message_encoding)
+                acc.add_channel(rec.id, rec.topic, rec.message_encoding, rec.schema_id)
+            elif isinstance(rec, Schema):
+                acc.add_schema(rec.id, rec.name, rec.encoding, rec.data)
             elif isinstance(rec, Metadata):
                 _add_metadata(acc.metadata, rec.name, rec.metadata)
             elif isinstance(rec, Footer):
