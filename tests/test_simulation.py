@@ -319,3 +319,15 @@ def test_agrees_with_radau_at_speed_and_through_standstill(params, v0, volts, T)
     assert np.max(np.abs(got - ref) / scale) < 1e-6
     if v0 < 1.0:
         assert s.speed.min() < 0.0 < s.speed[0]  # it did pass through standstill
+
+
+def test_result_shapes_do_not_depend_on_faults(params):
+    t = np.arange(0, 101) / 200.0
+    u = np.full((t.size, 4), 6.0)
+    chain = np.zeros((t.size, 4, 8))
+    chain[50:, 1, 4] = 1e-3
+    for tr in (None, _traj(t.size, chain=chain)):
+        s = replay(params, t, u, rest_state(), lift=True, trajectories=tr)
+        assert s.rho.shape == (t.size, 4) and s.theta.shape == (t.size, 4, 8)
+        assert s.current.shape == (t.size, 4) and s.speed.shape == (t.size,)
+    np.testing.assert_allclose(s.theta[-1, 1], chain_matrix(params)[1] + chain[-1, 1])

@@ -52,8 +52,9 @@ class SimResult:
     motor_speed, wheel_speed : ndarray, shape (n, 4) — θ̇e, θ̇s [rad/s]
     Fx : ndarray, shape (n, 4) — tire–road force [N] (zero on the lift)
     speed, yaw_rate, x, y, heading : ndarray, shape (n,) — v [m/s], r [rad/s], pose [m, m, rad]
-    rho : ndarray, shape (n, 4) — true wheel radius [m] (nominal + fault)
-    theta : ndarray, shape (n, 4, 8) or (1, 4, 8) — true chain parameters Θ (nominal + fault)
+    rho : ndarray, shape (n, 4) — true wheel radius [m] (nominal + fault; read-only)
+    theta : ndarray, shape (n, 4, 8) — true chain parameters Θ (nominal + fault; read-only, a
+        broadcast view when there is no fault)
     lift : bool — wheels free (Fx = 0, vehicle still)
     v_ref : ndarray, shape (n,) or None — speed set-point of a road drive [m/s]
     substeps : int — total RK4 sub-steps taken (diagnostics)
@@ -153,8 +154,9 @@ def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, 
     return SimResult(
         time=t, voltage=U, current=X[:, 0:20:5], motor_angle=X[:, 1:20:5], motor_speed=X[:, 2:20:5],
         wheel_angle=X[:, 3:20:5], wheel_speed=X[:, 4:20:5], Fx=FX, speed=X[:, 20], yaw_rate=X[:, 21],
-        heading=X[:, 22], x=X[:, 23], y=X[:, 24], rho=rho_n[None, :] + d_rho,
-        theta=theta_n[None, :, :] + d_theta, lift=bool(lift),
+        heading=X[:, 22], x=X[:, 23], y=X[:, 24],
+        rho=np.broadcast_to(rho_n[None, :] + d_rho, (n, 4)),
+        theta=np.broadcast_to(theta_n[None, :, :] + d_theta, (n, 4, 8)), lift=bool(lift),
         v_ref=None if v_ref is None else vr, substeps=int(nsub),
     )
 
