@@ -482,3 +482,26 @@ def test_damaged_chunk_in_the_middle_is_skipped_and_the_hole_masked(tmp_path):
     assert all(r == "gap" or r.startswith("nan ") for r in reasons)
     kept = np.round(back.time * 1000).astype(int)
     assert_allclose(back.current, log.current[kept], atol=1e-12)
+
+
+def test_nested_json_fields_by_path(tmp_path):
+    import tomllib
+
+    from bgfdi_cli.config import DEFAULT_CONFIG, parse_config
+
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text())
+    doc["signals"]["mcap"]["speed"] = {"topic": "/odom", "field": "twist.linear.x"}
+    doc["signals"]["mcap"]["current_rr"] = {"topic": "/traction/rr", "field": "i[1]"}
+    cfg = parse_config(doc, "nested.toml")
+    log = synthetic_log(n=120, seed=12)
+    ns = T0_NS + np.arange(120) * 1_000_000
+    topics = {f"/traction/{w}": (ns, traction_payloads(log, j)) for j, w in enumerate(WHEELS)}
+    rr = traction_payloads(log, 3)
+    for p in rr:
+        p["i"] = [0.0, p.pop("current")]
+    topics["/traction/rr"] = (ns, rr)
+    topics["/odom"] = (ns, [{"twist": {"linear": {"x": s}}} for s in log.speed])
+    write_custom_mcap(tmp_path / "n.mcap", topics)
+    back = read_log(tmp_path / "n.mcap", cfg)
+    assert_allclose(back.speed, log.speed, atol=0)
+    assert_allclose(back.current, log.current, atol=0)
