@@ -224,3 +224,24 @@ def test_truth_outcomes():
     assert P.truth_outcomes(wrong)[0][2] == "detected at 6.20 s by r1_rl, but not among the candidates"
     late = dataclasses.replace(d, ground_truth={"faults": [{"name": "K_fr", "onset_s": 9.0}]})
     assert P.truth_outcomes(late)[0][2] == "missed (no alarm after the onset)"
+
+
+def test_identical_bytes_across_processes(tmp_path):
+    """Hash randomization (set/dict order of strings) must not reach the PDF."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys; sys.path.insert(0, sys.argv[2]);"
+            "from test_report_synth import synthetic_diagnosis;"
+            "from bgfdi_cli.report import write_report;"
+            "write_report(synthetic_diagnosis(2000), sys.argv[1])")
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"r{seed}.pdf"
+        env = {**os.environ, "PYTHONHASHSEED": seed, "MPLBACKEND": "Agg"}
+        subprocess.run([sys.executable, "-c", code, str(out), str(Path(__file__).parent)], check=True,
+                       env=env, cwd=tmp_path)
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
