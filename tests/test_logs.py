@@ -14,6 +14,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli.config import load_config
+from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs import read_log, write_log
 from bgfdi_cli.logs._csv import format_csv
 from bgfdi_cli.logs._mcap import T0_NS, write_mcap
@@ -380,8 +381,12 @@ def test_signal_map_renamed_columns_and_topics(tmp_path):
     csvp.write_text("\n".join(lines))
     back = read_log(csvp, cfg)
     assert_same_log(log, back)
-    with pytest.raises(Exception, match="current_rl"):
+    with pytest.raises(LogError, match=r"missing required signal: current_rl$"):
         read_log(csvp)  # default map: column current_rl is missing
+    cfg2 = load_config(cfgp)
+    csvp.write_text(csvp.read_text().replace("I_rl", "current_rl"))
+    with pytest.raises(LogError, match=r"missing required signal: current_rl \(column 'I_rl'\)$"):
+        read_log(csvp, cfg2)
     ns = T0_NS + np.arange(200) * 1_000_000
     topics = {f"/traction/{w}": (ns, traction_payloads(log, j)) for j, w in enumerate(WHEELS) if w != "rr"}
     topics["/drive/rear_right"] = (ns, traction_payloads(log, 3))

@@ -89,7 +89,7 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
     header = _header(path, fmt)
     present = {c for c in header if c}
     tcol = csv_map.get("time", "time")
-    expected = {k: f"column {v!r}" for k, v in csv_map.items()}
+    expected = {k: (k if v == k else f"column {v!r}") for k, v in csv_map.items()}
     if tcol not in present:
         raise LogError(f"no time column {tcol!r} in the header", path)
     wanted = {k: v for k, v in csv_map.items() if v in present}
