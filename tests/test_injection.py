@@ -351,3 +351,69 @@ def test_faulty_replay_from_onset_equals_full_replay(road_log, lift_log, which):
                  "yaw_rate", "x", "y", "heading"):
         np.testing.assert_array_equal(getattr(eff.faulty, name), getattr(full, name), err_msg=name)
     np.testing.assert_array_equal(np.broadcast_to(eff.faulty.theta, full.theta.shape), full.theta)
+
+
+def test_mcap_copies_foreign_records(road_log, tmp_path):
+    """Another logger's MCAP: lz4 chunks, extra topic, attachment, metadata, field order, sequences."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    src = tmp_path / "foreign.mcap"
+    n = 1200
+    t0 = 1_700_000_000_000_000_000
+    with open(src, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.LZ4, chunk_size=20_000)
+        w.start(profile="x-robot", library="other-logger 1.0")
+        sid = w.register_schema("Traction", "jsonschema", b'{"type":"object"}')
+        chans = {wh: w.register_channel(f"/traction/{wh}", "json", sid, {"unit": "SI"}) for wh in WHEELS}
+        vs = w.register_channel("/vehicle/state", "json", sid)
+        cam = w.register_channel("/camera/info", "json", 0)
+        w.add_attachment(t0, t0, "calib.bin", "application/octet-stream", b"\x00\x01\x02")
+        w.add_metadata("vehicle", {"id": "unseen-7"})
+        for k in range(n):
+            ts = t0 + k * 1_000_000
+            for j, wh in enumerate(WHEELS):
+                obj = {"wheel_angle": road_log.wheel_angle[k, j], "stamp": k, "voltage": road_log.voltage[k, j],
+                       "current": road_log.current[k, j], "motor_angle": road_log.motor_angle[k, j]}
+                w.add_message(chans[wh], ts, json.dumps(obj).encode(), ts + 7, sequence=k)
+            if k % 20 == 0:
+                w.add_message(vs, ts, json.dumps({"speed": road_log.vehicle["speed"][k]}).encode(), ts, k)
+                w.add_message(cam, ts, b'{"exposure":1}', ts, k)
+        w.finish()
+    sc = _sc({"target": "current", "wheel": "rr", "kind": "bias", "start": 0.5, "value": -2.0},
+             {"target": "speed", "kind": "stuck", "start": 0.8})
+    out = tmp_path / "foreign-out.mcap"
+    res = inject_file(src, out, sc, PARAMS, CFG)
+    assert res.changed > 0
+
+    def dump(p):
+        with open(p, "rb") as fh:
+            r = make_reader(fh, validate_crcs=True)
+            s = r.get_summary()
+            msgs = [(ch.topic, m.sequence, m.log_time, m.publish_time, m.data)
+                    for _, ch, m in r.iter_messages(log_time_order=False)]
+            atts = [(a.name, a.media_type, a.data) for a in r.iter_attachments()]
+            meta = [(m.name, dict(m.metadata)) for m in r.iter_metadata()]
+            chans = sorted((c.topic, dict(c.metadata)) for c in s.channels.values())
+            hdr = r.get_header()
+        return msgs, atts, meta, chans, (hdr.profile, s.statistics.message_count)
+
+    m0, a0, md0, c0, h0 = dump(src)
+    m1, a1, md1, c1, h1 = dump(out)
+    assert a0 == a1 and c0 == c1 and h0[0] == h1[0] == "x-robot" and h0[1] == h1[1]
+    assert md1[:-1] == md0 and md1[-1][0] == "bgfdi.scenario"
+    assert [x[:4] for x in m0] == [x[:4] for x in m1]
+    for (topic, _seq, lt, _, a), (_, _, _, _, b) in zip(m0, m1, strict=True):
+        t = (lt - t0) / 1e9
+        if topic == "/traction/rr" and t >= 0.5:
+            oa, ob = json.loads(a), json.loads(b)
+            assert list(oa) == list(ob) and ob["current"] == oa["current"] - 2.0
+            assert {k: v for k, v in ob.items() if k != "current"} == {k: v for k, v in oa.items() if k != "current"}
+        elif topic == "/vehicle/state" and t >= 0.8:
+            continue  # stuck: checked below
+        else:
+            assert a == b, (topic, t)
+    sp = [json.loads(b)["speed"] for topic, _, lt, _, b in m1 if topic == "/vehicle/state" and lt - t0 >= 800_000_000]
+    held = [json.loads(a)["speed"] for topic, _, lt, _, a in m0 if topic == "/vehicle/state"
+            and lt - t0 >= 800_000_000][0]
+    assert sp and set(sp) == {held}  # stuck at its value at the onset
