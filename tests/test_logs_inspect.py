@@ -33,6 +33,9 @@ def test_inspect_json_several_logs(tmp_path):
     assert da["unavailable"] == []
     assert any("yaw_rate" in n for n in da["accuracy_notes"])
     assert [s["name"] for s in db["sources"]] == [f"/traction/{w}" for w in WHEELS]
+    (src,) = da["sources"]
+    assert (src["start_s"], src["end_s"], src["max_step_s"]) == (0.0, 0.419, 0.021)
+    assert src["jitter_s"] == 0.0 and src["n_samples"] == 400
     assert db["unavailable"] == [{"residual": f"r3_{w}", "reason": "no vehicle speed in the log "
                                   "(needed for the tire force Fx)"} for w in WHEELS]
     assert db["metadata"] == {"run.driver": "x"}

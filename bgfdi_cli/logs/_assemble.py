@@ -81,6 +81,17 @@ def _rate(t: np.ndarray) -> float:
     return float(1.0 / np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
 
 
+def _source_info(src: RawSource, signals: tuple[str, ...]) -> SourceInfo:
+    t = src.time
+    d = np.diff(t)
+    med = float(np.median(d)) if d.size else 0.0
+    return SourceInfo(
+        name=src.name, n_samples=int(t.shape[0]), rate_hz=_rate(t), signals=signals,
+        start_s=float(t[0]), end_s=float(t[-1]), max_step_s=float(d.max()) if d.size else 0.0,
+        jitter_s=float(np.median(np.abs(d - med))) if d.size else 0.0,
+    )
+
+
 def _same_time(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
     return a.shape == b.shape and bool(np.all(np.abs(a - b) <= tol))
 
@@ -236,12 +247,9 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     def stack(stem: str) -> np.ndarray:
         return np.column_stack([values[f"{stem}_{w}"] for w in WHEELS])
 
-    sources = tuple(
-        SourceInfo(name=src.name, n_samples=int(src.time.shape[0]), rate_hz=_rate(src.time),
-                   signals=tuple(s for s in src.signals if owner[s] is src and
-                                 (s in REQUIRED_SIGNALS or s in vehicle)))
-        for src in raw.sources
-    )
+    sources = tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and
+                                            (s in REQUIRED_SIGNALS or s in vehicle)))
+                    for src in raw.sources)
     return Log(
         time=np.ascontiguousarray(t, dtype=float),
         voltage=stack("voltage"),

@@ -59,7 +59,8 @@ def describe_log(log: Log) -> dict[str, Any]:
         "duration_s": _r(log.duration),
         "rate_hz": _r(1.0 / log.dt, 3),
         "sources": [{"name": s.name, "n_samples": s.n_samples, "rate_hz": _r(s.rate_hz, 3),
-                     "signals": list(s.signals)} for s in p.sources],
+                     "start_s": _r(s.start_s), "end_s": _r(s.end_s), "max_step_s": _r(s.max_step_s),
+                     "jitter_s": _r(s.jitter_s, 9), "signals": list(s.signals)} for s in p.sources],
         "signals": {"present": present, "missing": missing},
         "unavailable": [{"residual": r, "reason": why} for r, why in unavailable_residuals(log)],
         "accuracy_notes": list(accuracy_notes(log)),
@@ -86,7 +87,9 @@ def format_description(d: dict[str, Any]) -> str:
         if set(REQUIRED_SIGNALS) <= set(sigs):
             sigs = ["the 16 per-wheel signals"] + [v for v in sigs if v not in REQUIRED_SIGNALS]
         lines.append(f"    {s['name']:<18} {s['n_samples']:>9} samples  {s['rate_hz']:>10g} Hz  "
-                     f"{', '.join(sigs) if sigs else '(not used)'}")
+                     f"{s['start_s']:g} … {s['end_s']:g} s  jitter {s['jitter_s'] * 1e6:.3g} µs  "
+                     f"longest step {s['max_step_s'] * 1e3:.3g} ms")
+        lines.append(f"    {'':<18} {', '.join(sigs) if sigs else '(not used)'}")
     vehicle_present = [v for v in d["signals"]["present"] if v in VEHICLE_SIGNALS]
     lines.append("  signals    all 16 required per-wheel signals; vehicle: "
                  + (", ".join(vehicle_present) if vehicle_present else "none"))

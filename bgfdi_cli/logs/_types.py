@@ -25,6 +25,10 @@ class SourceInfo:
     n_samples: int
     rate_hz: float  # median sample rate
     signals: tuple[str, ...]  # canonical signals it fed
+    start_s: float = 0.0  # first sample time [s], on the log's time axis
+    end_s: float = 0.0  # last sample time [s]
+    max_step_s: float = 0.0  # longest step between consecutive samples [s]
+    jitter_s: float = 0.0  # median |step − median step| [s]
 
 
 @dataclass(frozen=True)
