@@ -53,7 +53,10 @@ class Log:
     Attributes
     ----------
     time : ndarray, shape (n,)
-        Sample time [s], strictly increasing, relative to the log's first sample.
+        Sample time [s], strictly increasing: a CSV's time column as logged (usually starting at
+        0); for MCAP, ``log_time`` relative to the first message of the mapped topics (so 0 unless
+        a vehicle topic starts before the traction topics, or the time base was trimmed to the
+        traction topics' common span). ``provenance.start_ns`` is the MCAP epoch of ``time == 0``.
     voltage, current, motor_angle, wheel_angle : ndarray, shape (n, 4)
         Armature voltage [V], armature current [A], motor-shaft angle [rad], wheel angle [rad],
         columns in wheel order fl, fr, rl, rr.
