@@ -1,5 +1,6 @@
 """Identification benchmark: `bgfdi identify` on a 10-minute, 500 Hz lift log, as a ratio to the
-time pyarrow takes to read the same CSV (issue 4: at most 5×), and the accuracy it reaches."""
+time pyarrow takes to read the same CSV (issue 4: at most 5×), the accuracy it reaches, and what
+the regressor choice buys against plain Savitzky–Golay differentiation."""
 
 from __future__ import annotations
 
@@ -7,6 +8,37 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+
+def _best(fn, repeat: int) -> tuple[float, object]:
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def _savgol_ls(log, N: float, window: int) -> np.ndarray:
+    """Θ of wheel fl by the same three regressions with Savitzky–Golay (cubic) smoothing and
+    differentiation, as commonly done: smoothed signals and smoothed derivatives, not consistent."""
+    from scipy.signal import savgol_filter
+
+    dt = log.dt
+
+    def sg(x, d):
+        return savgol_filter(x, window, 3, deriv=d, delta=dt, axis=0)
+
+    m = slice(window, -window)
+    u, i, te, ts = log.voltage[:, 0], log.current[:, 0], log.motor_angle[:, 0], log.wheel_angle[:, 0]
+    tw = sg(te, 0) - N * sg(ts, 0)
+    A1 = np.stack([sg(i, 1), sg(i, 0), sg(te, 1)], axis=1)[m]
+    L, R, ke = np.linalg.lstsq(A1, sg(u, 0)[m], rcond=None)[0]
+    A2 = np.stack([sg(te, 2), sg(te, 1), tw, np.ones_like(tw)], axis=1)[m]
+    r2 = np.linalg.lstsq(A2, sg(i, 0)[m], rcond=None)[0] * ke
+    A3 = np.stack([sg(ts, 2), sg(ts, 1), np.ones_like(tw)], axis=1)[m]
+    r3 = np.linalg.lstsq(A3, N * tw[m], rcond=None)[0] * r2[2]
+    return np.array([L, R, ke, r2[0], r2[1], r2[2], r3[0], r3[1]])
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
@@ -29,24 +61,27 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     write_log(lift_run(cfg, true, duration=10.0, rate=500.0, seed=2), warm)
     identify([read_log(warm, cfg)], cfg)
 
-    t0 = time.perf_counter()
-    pacsv.read_csv(path)
-    t_arrow = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    log = read_log(path, cfg)
-    t_read = time.perf_counter() - t0
-    rows = [("identify: pyarrow CSV read [s]", t_arrow, "10 min, 500 Hz lift log")]
+    t_arrow, _ = _best(lambda: pacsv.read_csv(path), 3)
+    t_read, log = _best(lambda: read_log(path, cfg), 2)
+    rows = [("identify: pyarrow CSV read [s]", t_arrow, "10 min, 500 Hz lift log, best of 3")]
     for method in ("ls", "rls", "gradient"):
-        t0 = time.perf_counter()
-        res = identify([log], cfg, IdentifySettings(method=method))
-        t_id = time.perf_counter() - t0
+        t_id, res = _best(lambda m=method: identify([log], cfg, IdentifySettings(method=m)), 2)
         err = max(abs(getattr(res.wheels[w].params, k) / getattr(true[w], k) - 1)
                   for w in WHEELS for k in ("L", "R", "ke", "Je", "K", "Js"))
         err_f = max(abs(getattr(res.wheels[w].params, k) / getattr(true[w], k) - 1)
                     for w in WHEELS for k in ("fe", "fs"))
         rows.append((f"identify {method}: (read_log + identify) / pyarrow read", (t_read + t_id) / t_arrow,
-                     f"read_log {t_read:.2f} s + identify {t_id:.2f} s; target ≤ 5"))
+                     f"read_log {t_read:.2f} s + identify {t_id:.2f} s (best of 2); target ≤ 5"))
         rows.append((f"identify {method}: worst rel. error L,R,ke,Je,K,Js [%]", 100 * err,
                      f"fe, fs worst {100 * err_f:.2f} %"))
-    assert CHAIN_KEYS
+    # the regressor choice: plain Savitzky–Golay differentiation on a 1 kHz run, wheel fl
+    short = lift_run(cfg, true, duration=30.0, rate=1000.0, seed=3)
+    ref = true["fl"].as_array()
+    for window in (11, 31, 51):
+        e = _savgol_ls(short, cfg.vehicle.N, window) / ref - 1
+        worst = {k: 100 * e[i] for i, k in enumerate(CHAIN_KEYS) if k in ("Je", "K", "Js")}
+        rows.append((f"savgol {window}-sample derivatives: worst |error| Je,K,Js [%]",
+                     max(abs(v) for v in worst.values()),
+                     ", ".join(f"{k} {v:+.1f} %" for k, v in worst.items())
+                     + " (bgfdi's consistent Gaussian regressors: see the rows above)"))
     return rows

@@ -45,9 +45,31 @@ class LSStats:
         return LSStats(self.G + other.G, self.b + other.b, self.yy + other.yy, self.n + other.n)
 
 
+@njit(cache=True)
+def _gram(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """ΨᵀΨ, Ψᵀy, yᵀy in one single-threaded pass (no BLAS threads fighting for shared cores)."""
+    n, p = psi.shape
+    G = np.zeros((p, p))
+    b = np.zeros(p)
+    yy = 0.0
+    for k in range(n):
+        yk = y[k]
+        yy += yk * yk
+        for a in range(p):
+            pa = psi[k, a]
+            b[a] += pa * yk
+            for c in range(a, p):
+                G[a, c] += pa * psi[k, c]
+    for a in range(p):
+        for c in range(a):
+            G[a, c] = G[c, a]
+    return G, b, yy
+
+
 def ls_stats(psi: np.ndarray, y: np.ndarray) -> LSStats:
     """:class:`LSStats` of psi (n, p), y (n,)."""
-    return LSStats(psi.T @ psi, psi.T @ y, float(y @ y), int(psi.shape[0]))
+    G, b, yy = _gram(np.ascontiguousarray(psi, dtype=float), np.ascontiguousarray(y, dtype=float))
+    return LSStats(G, b, float(yy), int(psi.shape[0]))
 
 
 def least_squares_stats(st: LSStats, corr_samples: float = 1.0) -> LSFit:

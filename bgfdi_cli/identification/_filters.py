@@ -47,14 +47,14 @@ def gaussian_kernels(sigma_n: float, truncate: float = TRUNCATE) -> tuple[np.nda
 
 
 def smooth_derivatives(
-    x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2)
+    x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2), axis: int = 0
 ) -> tuple[np.ndarray, ...]:
     """Gaussian-filtered signal and its consistent first/second derivatives.
 
     Parameters
     ----------
     x : ndarray, shape (n,) or (n, m)
-        Uniformly sampled signal(s), time along axis 0.
+        Uniformly sampled signal(s), time along ``axis`` (default 0).
     dt : float
         Sample period [s].
     sigma_s : float
@@ -69,7 +69,7 @@ def smooth_derivatives(
     """
     x = np.asarray(x, dtype=float)
     ks = gaussian_kernels(sigma_s / dt)
-    return tuple(correlate1d(x, ks[k], axis=0, mode="nearest") / dt**k for k in orders)
+    return tuple(correlate1d(x, ks[k], axis=axis, mode="nearest") / dt**k for k in orders)
 
 
 def edge(dt: float, sigma_s: float, truncate: float = TRUNCATE) -> int:

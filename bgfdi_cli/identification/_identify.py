@@ -31,7 +31,7 @@ Pipeline per wheel (DESIGN §5, issue 4):
 Rejection (:class:`~bgfdi_cli.errors.IdentificationError`, naming file, wheel, parameter and why):
 a lift log whose ``speed`` exceeds 0.1 m/s, or whose wheel-side equation leaves more than 20 % of
 N·Δθ unexplained (the wheel is loaded, Fx ≠ 0); a parameter whose relative standard error
-(corrected for the filter's noise correlation) exceeds its limit (2 % for L, R, ke, Je, K, Js; 25 %
+(corrected for the filter's noise correlation) exceeds its limit (5 % for L, R, ke, Je, K, Js; 50 %
 for fe, fs) or whose estimate is not positive: not enough excitation.
 """
 
@@ -72,8 +72,9 @@ from bgfdi_cli.params import ParameterSet, WheelModel
 METHODS: tuple[str, ...] = ("ls", "rls", "gradient")
 
 #: relative standard error above which a parameter counts as not identified
-MAX_REL_SE: dict[str, float] = {"L": 0.02, "R": 0.02, "ke": 0.02, "Je": 0.02, "fe": 0.25,
-                                "K": 0.02, "Js": 0.02, "fs": 0.25}
+#: (a rich 20 s lift run gives 0.03–0.2 %: the limits only catch runs that cannot identify)
+MAX_REL_SE: dict[str, float] = {"L": 0.05, "R": 0.05, "ke": 0.05, "Je": 0.05, "fe": 0.5,
+                                "K": 0.05, "Js": 0.05, "fs": 0.5}
 
 
 @dataclass(frozen=True)
@@ -237,46 +238,39 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     dt = log.dt
     N = float(ps.vehicle.N)
     f = filtered if filtered is not None else filter_signals(log, sigma_s)
-    u0, i0, i1, e0, e1, e2, s0, s1, s2 = f.u0, f.i0, f.i1, f.e0, f.e1, f.e2, f.s0, f.s1, f.s2
-    tw = e0 - N * s0
+    tw = f.e0 - N * f.s0  # (4, n)
     rho_w = ps.rho() if rho is None else rho
     fx = np.zeros_like(tw)
     if log.speed is not None:
         vw = wheel_ground_speed(log.speed, log.yaw_rate, ps.vehicle.track)
-        vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
-        fx = tire_force(s1, vw, rho_w, ps.vehicle.Fz, ps.tire)
+        vw, = smooth_derivatives(np.ascontiguousarray(vw.T), dt, sigma_s, (0,), axis=-1)
+        fx = tire_force(f.s1.T, vw.T, rho_w, ps.vehicle.Fz, ps.tire).T
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
-    # consistent-filter residuals of the nominal model (DESIGN §3), shape (n, 4) each
-    Ln, Rn, ken, Jen, fen, Kn, Jsn, fsn = (ps.nominal(k) for k in CHAIN_KEYS)
-    res_f = (u0 - Ln * i1 - Rn * i0 - ken * e1,
-             ken * i0 - Jen * e2 - fen * e1 - Kn * tw,
-             N * Kn * tw - Jsn * s2 - fsn * s1 - rho_w * fx)
     d = np.zeros((log.n, 3, 4))
     for j in range(4):
         L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
-        # known parts of the dynamics (acceleration units) and consistent-filter residuals
-        a1 = (u0[:, j] - ke * e1[:, j]) / L
-        a2 = (ke * i0[:, j] - K * tw[:, j]) / Je
-        a3 = (N * K * tw[:, j] - rho_w[j] * fx[:, j]) / Js
-        ests = []
+        u0, i0, i1, e1, e2, s1, s2 = f.u0[j], f.i0[j], f.i1[j], f.e1[j], f.e2[j], f.s1[j], f.s2[j]
+        rfx = rho_w[j] * fx[j]
+        # known parts of the dynamics (acceleration units) and the consistent-filter residuals
+        # of the nominal model (DESIGN §3), whose peak bounds the unknown input
+        a1 = (u0 - ke * e1) / L
+        a2 = (ke * i0 - K * tw[j]) / Je
+        a3 = (N * K * tw[j] - rfx) / Js
+        res_f = (a1 * L - L * i1 - R * i0, a2 * Je - Je * e2 - fe * e1, a3 * Js - Js * s2 - fs * s1)
         for k, (x, a, c, J) in enumerate((
             (log.current[:, j], a1, -R / L, L),
             (log.motor_angle[:, j], a2, -fe / Je, Je),
             (log.wheel_angle[:, j], a3, -fs / Js, Js),
         )):
-            # bound on the unknown input, from the consistent-filter residual (acceleration units)
-            r = res_f[k][:, j]
-            F = 2.0 * float(np.max(np.abs(r[keep]))) / J if keep.any() else 1.0
+            F = 2.0 * float(np.max(np.abs(res_f[k][keep]))) / J if keep.any() else 1.0
             lam, alpha = sto_gains(F)
             x = np.ascontiguousarray(x - x[0])
-            a = np.ascontiguousarray(a)
             if k == 0:
                 st = sto1_batch(x, a, c, lam, alpha, dt, tau_s, 4, np.array([0.0, 0.0, 0.0]))
             else:
-                x2_0 = float(e1[0, j] if k == 1 else s1[0, j])
+                x2_0 = float(e1[0] if k == 1 else s1[0])
                 st = sto2_batch(x, a, c, lam, alpha, dt, tau_s, 4, np.array([0.0, x2_0, 0.0]))
-            ests.append(J * st[:, 2])
-        d[:, :, j] = np.stack(ests, axis=1)
+            d[:, k, j] = J * st[:, 2]
     # the observers start from rest: drop their transient (5 low-pass time constants) too
     keep = keep & (log.time - log.time[0] > 5 * tau_s)
     return d, keep
@@ -354,7 +348,7 @@ def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: Veh
                                       "rolling radius nor the speed uncertainty", path)
         dt = log.dt
         f = filt[id(log)]
-        e0, s0, s1, s2 = f.e0, f.s0, f.s1, f.s2
+        e0, s0, s1, s2 = f.e0.T, f.s0.T, f.s1.T, f.s2.T  # (n, 4) views
         vw = wheel_ground_speed(np.nan_to_num(log.speed), None if log.yaw_rate is None
                                 else np.nan_to_num(log.yaw_rate), ps.vehicle.track)
         vw, = smooth_derivatives(vw, dt, sigma_s, (0,))

@@ -75,7 +75,7 @@ def kept_samples(valid: np.ndarray, margin: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FilteredSignals:
-    """Gaussian-filtered signals of one log and their derivatives, each shape (n, 4):
+    """Gaussian-filtered signals of one log and their derivatives, each shape (4, n) (wheel-major):
     u0 [V]; i0 [A], i1 [A/s]; e0, e1, e2 (θe [rad] and derivatives); s0, s1, s2 (θs)."""
 
     u0: np.ndarray
@@ -93,10 +93,14 @@ class FilteredSignals:
 def filter_signals(log: Log, sigma_s: float) -> FilteredSignals:
     """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once."""
     dt = log.dt
-    u0, = smooth_derivatives(log.voltage, dt, sigma_s, (0,))
-    i0, i1 = smooth_derivatives(log.current, dt, sigma_s, (0, 1))
-    e0, e1, e2 = smooth_derivatives(log.motor_angle, dt, sigma_s)
-    s0, s1, s2 = smooth_derivatives(log.wheel_angle, dt, sigma_s)
+
+    def wm(x: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.asarray(x, dtype=float).T)
+
+    u0, = smooth_derivatives(wm(log.voltage), dt, sigma_s, (0,), axis=-1)
+    i0, i1 = smooth_derivatives(wm(log.current), dt, sigma_s, (0, 1), axis=-1)
+    e0, e1, e2 = smooth_derivatives(wm(log.motor_angle), dt, sigma_s, axis=-1)
+    s0, s1, s2 = smooth_derivatives(wm(log.wheel_angle), dt, sigma_s, axis=-1)
     return FilteredSignals(u0, i0, i1, e0, e1, e2, s0, s1, s2, sigma_s)
 
 
@@ -114,7 +118,7 @@ def lift_regressors(log: Log, N: float, sigma_s: float,
     dt = log.dt
     f = filtered if filtered is not None else filter_signals(log, sigma_s)
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
-    T = lambda x: np.ascontiguousarray(x[keep].T)  # noqa: E731  (m, 4) → (4, m)
+    T = lambda x: x[:, keep]  # noqa: E731  (4, n) → (4, m)
     d0 = T(f.e0 - N * f.s0)  # Δθ_f = θe_f − N·θs_f
     ones = np.ones_like(d0)
     psi1 = np.stack([T(f.i1), T(f.i0), T(f.e1)], axis=-1)
