@@ -32,6 +32,7 @@ _RC = {
     "path.simplify": True,
     "font.family": "DejaVu Sans",
     "axes.titlesize": 9,
+    "axes.titley": 1.0,  # fixed title position: no tight-bbox search per axes (costly)
     "axes.labelsize": 8,
     "xtick.labelsize": 7,
     "ytick.labelsize": 7,
