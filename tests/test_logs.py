@@ -510,3 +510,31 @@ def test_nested_json_fields_by_path(tmp_path):
     back = read_log(tmp_path / "n.mcap", cfg)
     assert_allclose(back.speed, log.speed, atol=0)
     assert_allclose(back.current, log.current, atol=0)
+
+
+def test_sparse_csv_column_is_a_slower_stream(tmp_path):
+    """A 50 Hz speed column in a 1 kHz CSV (empty cells between updates) is interpolated, not
+    masked; only its own gap (0.30 … 0.50 s without a value) is masked."""
+    n = 1000
+    t = np.arange(n) / 1000.0
+    speed = np.full(n, np.nan)
+    rows = np.arange(0, n, 20)
+    rows = rows[(rows < 300) | (rows > 500)]
+    speed[rows] = np.round(1.0 + 2.0 * t[rows], 4)
+    volt = synthetic_log(n=n).voltage.copy()
+    volt[:, 0] = np.nan  # voltage_fl logged at 100 Hz only
+    volt[0::10, 0] = np.round(3.0 * t[0::10], 3)
+    p = tmp_path / "sparse.csv"
+    write_log(synthetic_log(n=n, vehicle={"speed": speed}, voltage=volt), p)
+    text = p.read_text()
+    assert ",," in text or text.split("\n")[2].endswith(",")
+    back = read_log(p)
+    assert back.valid.all()
+    assert_allclose(back.voltage[:991, 0], 3.0 * t[:991], atol=1e-9)  # linear between 100 Hz samples
+    ok = back.vehicle_valid["speed"]
+    assert_array_equal(np.flatnonzero(~ok), np.flatnonzero((t > 0.28) & (t < 0.52)))
+    assert_allclose(back.speed[ok][:-19], (1.0 + 2.0 * t)[ok][:-19], atol=1e-9)
+    notes = " ".join(back.provenance.notes)
+    assert "speed: logged in only some rows (~50 Hz)" in notes
+    assert "voltage_fl: logged in only some rows (~100 Hz)" in notes
+    assert [m.reason for m in back.masked] == ["nan speed"]

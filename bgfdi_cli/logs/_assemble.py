@@ -77,6 +77,34 @@ def _fill(x: np.ndarray, bad: np.ndarray) -> np.ndarray:
     return out
 
 
+def _missing(t: np.ndarray, v: np.ndarray, period: float,
+             gap_periods: float) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """Missing values of one signal on the time base: (filled values, bad mask, sparse rate).
+
+    A *sparse* signal — finite only every k-th sample, as a 50 Hz speed column in a 1 kHz CSV —
+    is interpolated linearly between its own samples; only its gaps (longer than ``gap_periods``
+    of its own spacing) and the stretches beyond its first/last sample are bad. Otherwise every
+    NaN/inf sample is bad and filled by linear interpolation.
+    """
+    finite = np.isfinite(v)
+    nfin = int(np.count_nonzero(finite))
+    if nfin == v.shape[0]:
+        return v, np.zeros(v.shape[0], dtype=bool), None
+    if nfin < 2:
+        return v, ~finite, None
+    idx = np.flatnonzero(finite)
+    tf = t[idx]
+    spacing = float(np.median(np.diff(tf)))
+    if spacing <= 1.5 * period:
+        bad = ~finite
+        return _fill(v, bad), bad, None
+    filled = np.interp(t, tf, v[idx])
+    seg = np.clip(np.searchsorted(tf, t, side="right") - 1, 0, tf.shape[0] - 2)
+    in_gap = ((tf[seg + 1] - tf[seg]) > gap_periods * spacing) & (t > tf[seg]) & (t < tf[seg + 1])
+    beyond = (t < tf[0] - spacing) | (t > tf[-1] + spacing)
+    return filled, ~finite & (in_gap | beyond), 1.0 / spacing
+
+
 def _rate(t: np.ndarray) -> float:
     return float(1.0 / np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
 
@@ -189,16 +217,20 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     # ---- 3. NaN/inf runs
     valid = np.ones(n, dtype=bool)
     runs_by_span: dict[tuple[int, int], list[str]] = {}
+    sparse: dict[str, float] = {}
     for s in REQUIRED_SIGNALS:
-        bad = ~np.isfinite(values[s])
+        filled, bad, rate = _missing(t, values[s], period, proc.gap_periods)
         nbad = int(np.count_nonzero(bad))
+        if rate is not None:
+            sparse[s] = rate
         if nbad == 0:
+            values[s] = filled
             continue
         if nbad > proc.mostly_missing * n or nbad == n:
             raise LogError(
                 f"required signal {s} is missing (empty, NaN or inf) in {nbad} of {n} samples "
                 f"({100.0 * nbad / n:.0f} %, limit {100.0 * proc.mostly_missing:.0f} %)", path)
-        values[s] = _fill(values[s], bad)
+        values[s] = filled
         valid &= ~bad
         for span in _runs(bad):
             runs_by_span.setdefault(span, []).append(s)
@@ -207,20 +239,26 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     for s in VEHICLE_SIGNALS:
         if s not in values:
             continue
-        v = values[s]
-        bad = ~np.isfinite(v)
-        nbad = int(np.count_nonzero(bad))
-        if nbad == n:
+        if not np.isfinite(values[s]).any():
             warnings.append(f"{s} has no value in the log; treated as not logged")
             continue
+        v, bad, rate = _missing(t, values[s], period, proc.gap_periods)
+        if rate is not None:
+            sparse[s] = rate
+        nbad = int(np.count_nonzero(bad))
         if nbad:
             if nbad > proc.mostly_missing * n:
                 warnings.append(f"{s} is missing in {nbad} of {n} samples ({100.0 * nbad / n:.0f} %)")
-            v = _fill(v, bad)
             vehicle_valid[s] = ~bad
             for span in _runs(bad):
                 runs_by_span.setdefault(span, []).append(s)
         vehicle[s] = v
+    by_rate: dict[str, list[str]] = {}
+    for s, rate in sparse.items():
+        by_rate.setdefault(f"{rate:.4g}", []).append(s)
+    for rate, sigs in by_rate.items():
+        notes.append(f"{', '.join(sigs)}: logged in only some rows (~{rate} Hz); interpolated "
+                     f"linearly between the logged values")
     masked = [MaskedInterval(float(t[i0]), float(t[i1]), "nan " + ", ".join(sigs))
               for (i0, i1), sigs in runs_by_span.items()]
     if runs_by_span:
