@@ -17,6 +17,7 @@ import json
 import struct
 import zlib
 from collections.abc import Callable, Iterator, Mapping
+from operator import itemgetter
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -352,7 +353,12 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
         except (ValueError, UnicodeDecodeError):
             raise LogError(f"topic {topic}: a message is not valid JSON", src) from None
         fields = [f for _, f in by_topic[topic]]
-        old = np.array([[_num(o, f) for f in fields] for o in objs], dtype=float).reshape(len(objs), -1)
+        try:  # the common case: every message has every field, as a number
+            get = itemgetter(*fields)
+            old = np.array([get(o) if len(fields) > 1 else (get(o),) for o in objs], dtype=float)
+            old = old.reshape(len(objs), len(fields))
+        except (KeyError, TypeError, ValueError):
+            old = np.array([[_num(o, f) for f in fields] for o in objs], dtype=float).reshape(len(objs), -1)
         lt = np.asarray(times[topic], dtype=np.int64)
         t = (lt - t0) / 1e9
         new = old.copy()
