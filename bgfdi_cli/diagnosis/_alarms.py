@@ -53,6 +53,12 @@ def _timed(time: np.ndarray, mask: np.ndarray, duration: float) -> tuple[np.ndar
     return s[ok], k[ok]
 
 
+def _peak(mag: np.ndarray, a: np.ndarray, bad: np.ndarray) -> float:
+    """max |r|/a over the unmasked samples of an episode."""
+    ok = ~bad
+    return float(np.max(mag[ok] / np.maximum(a[ok], 1e-300))) if ok.any() else 0.0
+
+
 def episodes(
     time: np.ndarray, r: np.ndarray, a: np.ndarray, masked: np.ndarray, persistence_s: float, hold_s: float
 ) -> list[Episode]:
@@ -71,7 +77,6 @@ def episodes(
     if raises.size == 0:
         return []
     _, clears = _timed(time, in_, hold_s)
-    ratio = np.where(bad, 0.0, mag / np.maximum(a, 1e-300))
     result: list[Episode] = []
     pos = 0
     while pos < raises.size:
@@ -82,7 +87,7 @@ def episodes(
         result.append(Episode(
             onset=onset, start=start, end=end, onset_s=float(time[onset]), start_s=float(time[start]),
             end_s=None if end is None else float(time[end]),
-            peak_ratio=float(np.max(ratio[onset:stop + 1])),
+            peak_ratio=_peak(mag[onset:stop + 1], a[onset:stop + 1], bad[onset:stop + 1]),
         ))
         if end is None:
             break

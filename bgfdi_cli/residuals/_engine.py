@@ -60,7 +60,7 @@ from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.residuals._differentiators import Differentiator, default_filter_s
 from bgfdi_cli.residuals._masks import dilate, edge_mask, intervals
 from bgfdi_cli.residuals._structure import RESIDUALS
-from bgfdi_cli.residuals._tire import tire_force, wheel_ground_speed
+from bgfdi_cli.residuals._tire import torque_terms, wheel_ground_speed
 
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis._result import DiagnoseSettings
@@ -108,12 +108,17 @@ class ResidualSet:
 
 
 def _fill_nonfinite(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Replace non-finite samples by linear interpolation per column; return (x, bad rows (n,))."""
-    x = np.array(x, dtype=float, copy=True)
+    """Replace non-finite samples by linear interpolation per column; return (x, bad rows (n,)).
+
+    ``x`` itself is returned (no copy) when every sample is finite.
+    """
+    x = np.asarray(x, dtype=float)
     x2 = x.reshape(x.shape[0], -1)
     bad = ~np.isfinite(x2)
     if not bad.any():
         return x, np.zeros(x.shape[0], dtype=bool)
+    x = np.array(x, copy=True)
+    x2 = x.reshape(x.shape[0], -1)
     idx = np.arange(x2.shape[0])
     for j in np.flatnonzero(bad.any(axis=0)):
         good = ~bad[:, j]
@@ -176,33 +181,86 @@ def evaluate(
     d_rho = params.rho_bound()
     wbar = params.unstructured()  # (4, 3)
 
-    u, bad_u = _fill_nonfinite(log.voltage)
-    i, bad_i = _fill_nonfinite(log.current)
-    te, bad_te = _fill_nonfinite(log.motor_angle)
-    ts, bad_ts = _fill_nonfinite(log.wheel_angle)
-    invalid = ~np.asarray(log.valid, dtype=bool) | bad_u | bad_i | bad_te | bad_ts
-
-    r = np.full((n, 3, 4), np.nan)
-    a_s = np.full((n, 3, 4), np.nan)
+    r = np.empty((n, 3, 4))
+    a_s = np.empty((n, 3, 4))
     masked = np.zeros((n, 3, 4), dtype=bool)
     available = np.ones((3, 4), dtype=bool)
     reasons: dict[str, str] = {}
 
-    # --- ARR1 and ARR2 ------------------------------------------------------------------------
-    (u0,) = E.apply(u, (0,))
-    i0, i1 = E.apply(i, (0, 1))
-    (te1,) = E.apply(te, (1,))
-    r[:, 0, :] = u0 - Ln * i1 - Rn * i0 - ken * te1  # ARR1: u − L·di/dt − R·i − ke·θ̇e
-    a_s[:, 0, :] = np.abs(dL * Ln * i1) + np.abs(dR * Rn * i0) + np.abs(dke * ken * te1)
-    del u0, i0, i1, te1
-    (i0,) = F.apply(i, (0,))
-    te1, te2 = F.apply(te, (1, 2))
-    twist = te - N * ts  # Δθ = θe − N·θs [rad]
-    (tw0,) = F.apply(twist, (0,))
-    r[:, 1, :] = ken * i0 - Jen * te2 - fen * te1 - Kn * tw0  # ARR2: ke·i − Je·θ̈e − fe·θ̇e − K·Δθ
-    a_s[:, 1, :] = (np.abs(dke * ken * i0) + np.abs(dJe * Jen * te2) + np.abs(dfe * fen * te1)
-                    + np.abs(dK * Kn * tw0))
-    del i0, te1, te2
+    # --- vehicle-level signals (shared by the r3 of every wheel) ----------------------------
+    speed = log.speed
+    slow = None
+    v0 = yaw0 = None
+    if speed is None or not np.isfinite(np.asarray(speed, dtype=float)).any():
+        why = "no speed signal in the log" if speed is None else "speed signal has no finite sample"
+        available[2, :] = False
+        r[:, 2, :] = np.nan
+        a_s[:, 2, :] = np.nan
+        for w in WHEELS:
+            reasons[f"r3_{w}"] = why + " (r3 needs the vehicle speed for the tire force)"
+    else:
+        v_raw = np.asarray(speed, dtype=float)
+        v, bad_v = _fill_nonfinite(v_raw)
+        (v0,) = F.apply(v, (0,))
+        if log.yaw_rate is not None:
+            yaw, _bad_y = _fill_nonfinite(log.yaw_rate)
+            (yaw0,) = F.apply(yaw, (0,))
+        slow = dilate((np.abs(v_raw) < cfg.processing.min_speed) | bad_v, k3)
+        del v, v_raw
+
+    # --- per wheel (bounded memory: every array below is one wheel's column, vectorized over
+    #     all samples; c selects the wheel in the (n, 4) signals and the (4,) parameters) -------
+    invalid = ~np.asarray(log.valid, dtype=bool)
+    sat = np.zeros((n, 4), dtype=bool)
+    supply = float(params.vehicle.supply_voltage)
+    veh = params.vehicle
+    for w in range(4):
+        c = slice(w, w + 1)
+        u, bad_u = _fill_nonfinite(log.voltage[:, c])
+        i, bad_i = _fill_nonfinite(log.current[:, c])
+        te, bad_te = _fill_nonfinite(log.motor_angle[:, c])
+        ts, bad_ts = _fill_nonfinite(log.wheel_angle[:, c])
+        invalid |= bad_u | bad_i | bad_te | bad_ts
+        sat[:, w] = np.abs(u[:, 0]) >= (1.0 - cfg.processing.saturation_margin) * supply
+
+        # ARR1 (filter E)
+        (u0,) = E.apply(u, (0,))
+        i0, i1 = E.apply(i, (0, 1))
+        (te1,) = E.apply(te, (1,))
+        r[:, 0, c] = u0 - Ln[c] * i1 - Rn[c] * i0 - ken[c] * te1  # ARR1: u − L·di/dt − R·i − ke·θ̇e
+        a_s[:, 0, c] = np.abs(dL[c] * Ln[c] * i1) + np.abs(dR[c] * Rn[c] * i0) + np.abs(dke[c] * ken[c] * te1)
+        del u, u0, i0, i1, te1
+
+        # ARR2 (filter F)
+        (i0,) = F.apply(i, (0,))
+        te1, te2 = F.apply(te, (1, 2))
+        (tw0,) = F.apply(te - N * ts, (0,))  # F0·Δθ, Δθ = θe − N·θs [rad]
+        r[:, 1, c] = ken[c] * i0 - Jen[c] * te2 - fen[c] * te1 - Kn[c] * tw0  # ARR2: ke·i − Je·θ̈e − fe·θ̇e − K·Δθ
+        a_s[:, 1, c] = (np.abs(dke[c] * ken[c] * i0) + np.abs(dJe[c] * Jen[c] * te2)
+                        + np.abs(dfe[c] * fen[c] * te1) + np.abs(dK[c] * Kn[c] * tw0))
+        del i, i0, te, te1, te2
+
+        # ARR3 (G = F∘F on the linear terms; ρ·Fx sample by sample from F1·θs, F0·vw, then F0)
+        if v0 is not None:
+            vw = wheel_ground_speed(v0, yaw0, veh.track)[:, c]  # [m/s]
+            (omega,) = F.apply(ts, (1,))  # F1·θs [rad/s]
+            # ρn·Fx(ρn, vw) and the interval term D over {ρn(1 ± δ̄ρ)} × {vw ± δv} [N·m] (docstring)
+            rhoF, dev = torque_terms(omega, vw, rho_n[c], d_rho[c], float(params.speed_uncertainty), veh.Fz,
+                                     params.tire)
+            del omega, vw
+            (tw00,) = F.apply(tw0, (0,))  # G0·Δθ
+            (ts0,) = F.apply(ts, (0,))
+            ts1, ts2 = F.apply(ts0, (1, 2))  # G1·θs, G2·θs
+            del ts0
+            stacked = F.apply(np.concatenate([rhoF, np.abs(rhoF), dev], axis=1), (0,))[0]
+            rhoF0, absF0, dev0 = stacked[:, 0:1], np.abs(stacked[:, 1:2]), np.abs(stacked[:, 2:3])
+            del stacked, rhoF, dev
+            # ARR3: N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx
+            r[:, 2, c] = N * Kn[c] * tw00 - Jsn[c] * ts2 - fsn[c] * ts1 - rhoF0
+            a_s[:, 2, c] = (np.abs(N * dK[c] * Kn[c] * tw00) + np.abs(dJs[c] * Jsn[c] * ts2)
+                            + np.abs(dfs[c] * fsn[c] * ts1) + dev0 + params.delta_Fx * absF0)
+            del tw00, ts1, ts2, rhoF0, absF0, dev0
+        del ts, tw0
 
     edges1 = edge_mask(n, k1)
     edges2 = edge_mask(n, k2)
@@ -210,53 +268,10 @@ def evaluate(
     inv1 = dilate(invalid, k1)
     inv2 = dilate(invalid, k2)
     inv3 = dilate(invalid, k3)
-    supply = float(params.vehicle.supply_voltage)
-    sat = dilate(np.abs(u) >= (1.0 - cfg.processing.saturation_margin) * supply, k1)  # (n, 4)
+    sat = dilate(sat, k1)  # (n, 4)
     masked[:, 0, :] = (edges1 | inv1)[:, None] | sat
     masked[:, 1, :] = (edges2 | inv2)[:, None]
-
-    # --- ARR3 ---------------------------------------------------------------------------------
-    speed = log.speed
-    slow = None
-    if speed is None or not np.isfinite(np.asarray(speed, dtype=float)).any():
-        why = "no speed signal in the log" if speed is None else "speed signal has no finite sample"
-        available[2, :] = False
-        for w in WHEELS:
-            reasons[f"r3_{w}"] = why + " (r3 needs the vehicle speed for the tire force)"
-        masked[:, 2, :] = True
-    else:
-        v_raw = np.asarray(speed, dtype=float)
-        v, bad_v = _fill_nonfinite(v_raw)
-        (v0,) = F.apply(v, (0,))
-        yaw0 = None
-        if log.yaw_rate is not None:
-            yaw, _bad_y = _fill_nonfinite(log.yaw_rate)
-            (yaw0,) = F.apply(yaw, (0,))
-        veh = params.vehicle
-        vw = wheel_ground_speed(v0, yaw0, veh.track)  # (n, 4) [m/s]
-        (omega,) = F.apply(ts, (1,))  # F1·θs [rad/s]
-        Fz = veh.Fz
-        rhoF = rho_n * tire_force(omega, vw, rho_n, Fz, params.tire)  # ρn·Fx(ρn, vw) [N·m]
-        dev = np.zeros_like(rhoF)
-        dv = float(params.speed_uncertainty)
-        for sr in (-1.0, 1.0):
-            rc = rho_n * (1.0 + sr * d_rho)
-            for sv in (-1.0, 1.0):
-                np.maximum(dev, np.abs(rc * tire_force(omega, vw + sv * dv, rc, Fz, params.tire) - rhoF),
-                           out=dev)
-        del omega, vw
-        (tw00,) = F.apply(tw0, (0,))  # G0·Δθ
-        (ts0,) = F.apply(ts, (0,))
-        ts1, ts2 = F.apply(ts0, (1, 2))  # G1·θs, G2·θs
-        del ts0
-        stacked = F.apply(np.concatenate([rhoF, np.abs(rhoF), dev], axis=1), (0,))[0]
-        rhoF0, absF0, dev0 = stacked[:, :4], np.abs(stacked[:, 4:8]), np.abs(stacked[:, 8:])
-        del stacked, rhoF, dev
-        r[:, 2, :] = N * Kn * tw00 - Jsn * ts2 - fsn * ts1 - rhoF0  # ARR3: N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx
-        a_s[:, 2, :] = (np.abs(N * dK * Kn * tw00) + np.abs(dJs * Jsn * ts2) + np.abs(dfs * fsn * ts1)
-                        + dev0 + params.delta_Fx * absF0)
-        slow = dilate((np.abs(v_raw) < cfg.processing.min_speed) | bad_v, k3)
-        masked[:, 2, :] = (edges3 | inv3 | slow)[:, None]
+    masked[:, 2, :] = True if slow is None else (edges3 | inv3 | slow)[:, None]
 
     a = a_s + wbar.T[None, :, :]
 

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from bgfdi_cli.config import TireParams
 
@@ -47,3 +48,55 @@ def tire_force(
     rho : wheel radius [m], scalar or shape (4,); Fz : normal load per wheel [N].
     """
     return Fz * friction(slip(rho * omega, vw, tire.v_eps), tire)
+
+
+@njit(cache=True)
+def _mu1(lam: float, c1: float, c2: float, c3: float) -> float:
+    a = abs(lam)
+    m = c1 * (1.0 - np.exp(-c2 * a)) - c3 * a
+    return m if lam >= 0.0 else -m
+
+
+@njit(cache=True)
+def _torque_terms(omega, vw, rho, d_rho, dv, Fz, c1, c2, c3, v_eps):  # pragma: no cover - compiled
+    n, m = omega.shape
+    rhoF = np.empty((n, m))
+    dev = np.empty((n, m))
+    for t in range(n):
+        for j in range(m):
+            w = omega[t, j]
+            v = vw[t, j]
+            r = rho[j]
+            ro = r * w
+            lam = (ro - v) / max(abs(ro), abs(v), v_eps)
+            f = r * Fz * _mu1(lam, c1, c2, c3)
+            rhoF[t, j] = f
+            best = 0.0
+            for sr in (-1.0, 1.0):
+                rc = r * (1.0 + sr * d_rho[j])
+                roc = rc * w
+                for sv in (-1.0, 1.0):
+                    vc = v + sv * dv
+                    lc = (roc - vc) / max(abs(roc), abs(vc), v_eps)
+                    e = abs(rc * Fz * _mu1(lc, c1, c2, c3) - f)
+                    if e > best:
+                        best = e
+            dev[t, j] = best
+    return rhoF, dev
+
+
+def torque_terms(
+    omega: np.ndarray, vw: np.ndarray, rho: np.ndarray, d_rho: np.ndarray, dv: float, Fz: float,
+    tire: TireParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wheel torque of the tire force and its interval bound, sample by sample (compiled).
+
+    omega : θ̇s [rad/s], shape (n, 4); vw : ground speed at the wheel [m/s], shape (n, 4);
+    rho : ρn [m], shape (4,); d_rho : δ̄ρ, shape (4,); dv : δv [m/s]; Fz [N].
+
+    Returns ``ρn·Fx(ρn, vw)`` [N·m] and ``D = max over (ρ, v) ∈ {ρn(1 ± δ̄ρ)} × {vw ± δv} of
+    |ρ·Fx(ρ, v) − ρn·Fx(ρn, vw)|`` [N·m], each shape (n, 4).
+    """
+    return _torque_terms(np.ascontiguousarray(omega, dtype=float), np.ascontiguousarray(vw, dtype=float),
+                         np.ascontiguousarray(rho, dtype=float), np.ascontiguousarray(d_rho, dtype=float),
+                         float(dv), float(Fz), tire.c1, tire.c2, tire.c3, tire.v_eps)
