@@ -148,7 +148,7 @@ def test_no_file_left_on_error(tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("drawing failed")
 
-    monkeypatch.setattr(P, "page_timeline", boom)
+    monkeypatch.setattr(P, "page_wheel", boom)  # fails after the summary page was written
     with pytest.raises(RuntimeError):
         write_report(d, out)
     assert list(tmp_path.iterdir()) == []
@@ -237,11 +237,9 @@ def test_identical_bytes_across_processes(tmp_path):
             "from test_report_synth import synthetic_diagnosis;"
             "from bgfdi_cli.report import write_report;"
             "write_report(synthetic_diagnosis(2000), sys.argv[1])")
-    outs = []
-    for seed in ("1", "2"):
-        out = tmp_path / f"r{seed}.pdf"
-        env = {**os.environ, "PYTHONHASHSEED": seed, "MPLBACKEND": "Agg"}
-        subprocess.run([sys.executable, "-c", code, str(out), str(Path(__file__).parent)], check=True,
-                       env=env, cwd=tmp_path)
-        outs.append(out.read_bytes())
-    assert outs[0] == outs[1]
+    seed = "2" if os.environ.get("PYTHONHASHSEED") == "1" else "1"  # differs from this process's
+    env = {**os.environ, "PYTHONHASHSEED": seed}
+    subprocess.run([sys.executable, "-c", code, str(tmp_path / "child.pdf"), str(Path(__file__).parent)],
+                   check=True, env=env, cwd=tmp_path)
+    write_report(synthetic_diagnosis(2000), tmp_path / "here.pdf")
+    assert (tmp_path / "child.pdf").read_bytes() == (tmp_path / "here.pdf").read_bytes()
