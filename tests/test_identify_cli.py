@@ -85,3 +85,51 @@ def test_lift_log_with_speed_exit_2_no_output(tmp_path):
 def test_missing_file_exit_2(tmp_path):
     r = CliRunner().invoke(main, ["identify", str(tmp_path / "nope.csv"), "-o", str(tmp_path / "p.toml")])
     assert r.exit_code == 2 and "nope.csv" in r.output
+
+
+@pytest.fixture(scope="module")
+def simulated_vehicle(tmp_path_factory):
+    """Lift run and two healthy road drives of a vehicle whose wheels differ from the reference
+    (chain ±10 %, rolling radius ±1 %), from the simulator (bgfdi_cli.simulation)."""
+    import dataclasses
+
+    from bgfdi_cli.params import ParameterSet
+    from bgfdi_cli.simulation import measure, simulate
+
+    d = tmp_path_factory.mktemp("vehicle")
+    rng = np.random.default_rng(77)
+    ps = ParameterSet.from_config(CFG)
+    for w in WHEELS:
+        p = CFG.chain.from_array(CFG.chain.as_array() * (1 + rng.uniform(-0.1, 0.1, 8)))
+        ps = ps.with_wheel(w, dataclasses.replace(ps.wheels[w], params=p,
+                                                  rho=0.28 * (1 + rng.uniform(-0.01, 0.01))))
+    paths = {"lift": d / "lift.csv", "road1": d / "road1.csv", "road2": d / "road2.csv"}
+    write_log(measure(simulate(ps, "lift", duration=20.0, rate=1000.0, seed=1), CFG.sensors, seed=1,
+                      lift=True), paths["lift"])
+    for k, s in (("road1", 2), ("road2", 3)):
+        write_log(measure(simulate(ps, "road", duration=40.0, rate=1000.0, seed=s), CFG.sensors, seed=s,
+                          lift=False), paths[k])
+    return ps, {k: str(v) for k, v in paths.items()}
+
+
+def test_identify_with_road_then_diagnose_healthy_and_faulty(simulated_vehicle, tmp_path):
+    import json
+
+    true, p = simulated_vehicle
+    out = tmp_path / "p.toml"
+    r = run(["identify", p["lift"], "--road", p["road1"], "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    ps = load_params(out, CFG)
+    assert np.allclose(ps.rho(), true.rho(), rtol=3e-4)
+    assert [s["role"] for s in ps.meta["sources"]] == ["lift", "road"]
+    # another healthy drive of the same vehicle: no alarm
+    r = CliRunner().invoke(main, ["diagnose", p["road2"], "-p", str(out), "-o", str(tmp_path / "d")])
+    assert r.exit_code == 0, r.output
+    # a resistance ramp on rl is detected by r1 of rl, within 4 s of its start
+    r = CliRunner().invoke(main, ["inject", p["road2"], "--fault", "R:rl:ramp:start=15,rate=0.0125,max=0.2",
+                                  "-p", str(out), "-o", str(tmp_path / "f.csv"), "--diagnose",
+                                  str(tmp_path / "fd"), "--no-report"])
+    assert r.exit_code == 1, r.output
+    alarms = json.loads((tmp_path / "fd" / "summary.json").read_text())["alarms"]
+    first = min(alarms, key=lambda a: a["start_s"])
+    assert (first["wheel"], first["residual"]) == ("rl", "r1") and 15.0 < first["start_s"] < 19.0
