@@ -1,21 +1,26 @@
 """Acceptance sweep (issue 6): every catalogue fault, injected on every wheel of a healthy drive,
 lights exactly its column of the fault signature matrix when diagnosed.
 
-The healthy drive is 12 s of the cruise profile (0 → 4 m/s from 2 s to 8 s, then 4 m/s), simulated
-with seeded sensor noise and quantized encoders; faults start at 3 s, during the acceleration, so
-that inertia and stiffness faults (whose effect is Δθ·θ̈ or a change of the transmitted torque's
-twist) are excited. The parameters are the reference vehicle with a road-calibrated wheel radius
-(δ̄ρ = 0.2 %): with the configuration's default δ̄ρ = (ρn − ρmin)/ρn = 3.6 % the radius term of
-a3 alone is ≈ 180 N·m at cruise and r3 is blind to every wheel-side fault short of a puncture.
-Magnitudes are chosen to be clearly detectable, not realistic (e.g. Js × 240).
+Two healthy drives, both accelerating 0 → 4 m/s at 0.5 m/s² from 2 s (the cruise profile):
 
-Expected columns come from :func:`bgfdi_cli.isolation.build_fsm` (derived from the ARR structure),
-not from a table typed here.
+* ``shipped``: the first 12 s of ``sample_logs/normal.csv.gz`` (200 Hz), diagnosed with the
+  parameters identified from the shipped calibration logs (``lift_calibration`` and
+  ``road_calibration``: per-wheel radius known to δ̄ρ = 0.2 %);
+* ``simulated``: 12 s simulated here at 1 kHz (seeded noise, quantized encoders), diagnosed with
+  the reference vehicle and a road-calibrated radius bound δ̄ρ = 0.2 %. With the configuration's
+  default δ̄ρ = (ρn − ρmin)/ρn = 3.6 % the radius term of a3 alone is ≈ 180 N·m at cruise, and r3
+  is blind to every wheel-side fault short of a puncture.
+
+Faults start at 3 s, during the acceleration, so that inertia and stiffness faults (ΔJ·θ̈, or the
+twist of the transmitted torque) are excited. Magnitudes are chosen to be clearly detectable, not
+realistic (e.g. Js × 240). Expected columns come from :func:`bgfdi_cli.isolation.build_fsm`
+(derived from the ARR structure), not from a table typed here.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +30,7 @@ from bgfdi_cli.config import load_config
 from bgfdi_cli.diagnosis import diagnose
 from bgfdi_cli.injection import inject_log, plant_effect
 from bgfdi_cli.isolation import build_fsm
+from bgfdi_cli.logs import read_log
 from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.scenario import parse_scenario
 from bgfdi_cli.simulation import initial_state_from_log, replay, rest_state, run_closed_loop
@@ -32,8 +38,9 @@ from bgfdi_cli.simulation._drives import speed_reference
 from bgfdi_cli.simulation._sensors import measure
 
 CFG = load_config()
-PARAMS = dataclasses.replace(ParameterSet.from_config(CFG), delta_rho=0.002)
 START = 3.0
+DURATION = 12.0
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 #: target → fault fields (additive SI change; sensors with their kind).
 CATALOGUE = {
@@ -67,13 +74,41 @@ VARIANTS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def drive():
-    t = np.arange(0, 12.0, 1e-3)
-    sim = run_closed_loop(PARAMS, t, speed_reference("cruise", t), rest_state())
-    log = measure(sim, CFG.sensors, seed=1)
-    healthy = replay(PARAMS, log.time, log.voltage, initial_state_from_log(log, PARAMS), lift=False)
-    return log, healthy
+def _head(log, t_end: float):
+    """The log's samples before ``t_end`` (every per-sample array and mapping cut alike)."""
+    m = int(np.searchsorted(log.time, t_end))
+    changes = {}
+    for f in dataclasses.fields(log):
+        v = getattr(log, f.name)
+        if isinstance(v, np.ndarray) and v.shape[:1] == (log.n,):
+            changes[f.name] = v[:m]
+        elif f.name in ("vehicle", "vehicle_valid"):
+            changes[f.name] = {k: a[:m] for k, a in v.items()}
+    changes["masked"] = tuple(iv for iv in log.masked if iv.start_s < log.time[m - 1])
+    return dataclasses.replace(log, **changes)
+
+
+def _shipped():
+    from bgfdi_cli.identification import identify
+
+    res = identify([read_log(SAMPLES / "lift_calibration.csv.gz", CFG)], CFG,
+                   road_logs=[read_log(SAMPLES / "road_calibration.csv.gz", CFG)])
+    params = res.to_parameter_set(CFG, "2026-01-01T00:00:00Z")
+    return _head(read_log(SAMPLES / "normal.csv.gz", CFG), DURATION), params
+
+
+def _simulated():
+    params = dataclasses.replace(ParameterSet.from_config(CFG), delta_rho=0.002)
+    t = np.arange(0, DURATION, 1e-3)
+    sim = run_closed_loop(params, t, speed_reference("cruise", t), rest_state())
+    return measure(sim, CFG.sensors, seed=1), params
+
+
+@pytest.fixture(scope="module", params=["shipped", "simulated"])
+def drive(request):
+    log, params = _shipped() if request.param == "shipped" else _simulated()
+    healthy = replay(params, log.time, log.voltage, initial_state_from_log(log, params), lift=False)
+    return log, params, healthy
 
 
 @pytest.fixture(scope="module")
@@ -81,36 +116,34 @@ def fsm():
     return build_fsm()
 
 
-def _pattern(log, healthy, fault: dict) -> tuple[set[str], str]:
+def _pattern(drive, fault: dict) -> tuple[set[str], str]:
+    log, params, healthy = drive
     sc = parse_scenario({"name": "sweep", "fault": [{"start": START, **fault}]})
-    eff = plant_effect(log, PARAMS, sc, healthy=healthy)
-    faulty, _ = inject_log(log, PARAMS, sc, effect=eff)
-    d = diagnose(faulty, PARAMS, None, CFG)
+    eff = plant_effect(log, params, sc, healthy=healthy)
+    faulty, _ = inject_log(log, params, sc, effect=eff)
+    d = diagnose(faulty, params, None, CFG)
     return {f"{a.residual}_{a.wheel}" for a in d.alarms}, sc.faults[0].name
 
 
 def test_healthy_drive_raises_no_alarm(drive):
-    log, _ = drive
-    assert diagnose(log, PARAMS, None, CFG).alarms == ()
+    log, params, _ = drive
+    assert diagnose(log, params, None, CFG).alarms == ()
 
 
 @pytest.mark.parametrize("wheel", WHEELS)
 @pytest.mark.parametrize("target", list(CATALOGUE))
 def test_wheel_fault_lights_exactly_its_column(drive, fsm, target, wheel):
-    log, healthy = drive
-    got, name = _pattern(log, healthy, {"target": target, "wheel": wheel, **CATALOGUE[target]})
+    got, name = _pattern(drive, {"target": target, "wheel": wheel, **CATALOGUE[target]})
     assert got == set(fsm.signature(name)), name
 
 
 @pytest.mark.parametrize("target", list(VEHICLE_CATALOGUE))
 def test_vehicle_sensor_fault_lights_r3_of_every_wheel(drive, fsm, target):
-    log, healthy = drive
-    got, name = _pattern(log, healthy, {"target": target, **VEHICLE_CATALOGUE[target]})
+    got, name = _pattern(drive, {"target": target, **VEHICLE_CATALOGUE[target]})
     assert got == set(fsm.signature(name)) == {f"r3_{w}" for w in WHEELS}
 
 
 @pytest.mark.parametrize("fault", VARIANTS, ids=lambda f: f"{f['target']}-{f.get('kind', f.get('profile', 'step'))}")
 def test_kinds_and_profiles_light_their_column(drive, fsm, fault):
-    log, healthy = drive
-    got, name = _pattern(log, healthy, fault)
+    got, name = _pattern(drive, fault)
     assert got == set(fsm.signature(name)), name
