@@ -118,3 +118,41 @@ def test_help():
     assert res.exit_code == 0
     for opt in ("--scenario", "--fault", "--params", "--diagnose", "--trajectory-plot", "--seed"):
         assert opt in res.output
+
+
+def test_unseen_vehicle_via_config(tmp_path):
+    """Another vehicle (heavier, other gear, radius, encoders, chain), a 500 Hz log: inject and
+    diagnose with its configuration; encoder outputs stay on *its* count grid."""
+    import tomllib
+
+    import tomli_w
+
+    from bgfdi_cli.config import DEFAULT_CONFIG
+
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text(encoding="utf-8"))
+    doc["name"] = "unseen"
+    doc["vehicle"].update(N=12.0, rho=0.31, rho_min=0.30, mass=520.0, track=1.1, Iz=240.0)
+    doc["chain"].update(L=0.05, R=0.21, ke=0.085, Je=3e-3, K=35.0, Js=0.4)
+    doc["sensors"].update(rate=500.0, motor_counts_per_rev=4096, wheel_counts_per_rev=20000)
+    cfg_path = tmp_path / "unseen.toml"
+    cfg_path.write_text(tomli_w.dumps(doc), encoding="utf-8")
+    cfg = load_config(cfg_path)
+    params = ParameterSet.from_config(cfg)
+    t = np.arange(0, 8.0, 1 / 500)
+    sim = run_closed_loop(params, t, speed_reference("cruise", t), rest_state())
+    src = tmp_path / "unseen.csv"
+    write_log(measure(sim, cfg.sensors, seed=9), src)
+    out = tmp_path / "unseen-R.csv"
+    res = _run(str(src), "--config", str(cfg_path), "--fault", "R:fr:step:start=4,value=0.25",
+               "-o", str(out), "--diagnose", str(tmp_path / "d"), "--no-report")
+    assert res.exit_code == 1, res.output
+    summary = json.loads((tmp_path / "d" / "summary.json").read_text())
+    assert {(a["residual"], a["wheel"]) for a in summary["alarms"]} == {("r1", "fr")}
+    a, b = read_log(src, cfg), read_log(out, cfg)
+    for stem, counts in (("motor_angle", 4096), ("wheel_angle", 20000)):
+        q = 2 * np.pi / counts
+        moved = (getattr(b, stem) - getattr(a, stem)) / q
+        assert np.abs(moved[:, 1]).max() >= 1  # the faulty wheel moved by whole counts …
+        np.testing.assert_allclose(moved, np.round(moved), rtol=0, atol=1.01e-7 / q)  # (7-decimal cells)
+        c = getattr(b, stem) / q  # … and stays on the grid
+        np.testing.assert_allclose(c, np.round(c), rtol=0, atol=1.01e-7 / q)
