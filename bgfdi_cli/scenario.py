@@ -690,7 +690,8 @@ def ground_truth(scenario: Scenario, t: np.ndarray) -> dict[str, Any]:
     The magnitude (as :meth:`Fault.magnitude`) is given as breakpoints ``time``, ``value``: linear
     interpolation between consecutive points reproduces it exactly (a jump is two points at the
     same time). ``active`` lists the intervals ``[on_s, off_s]`` inside the log (``off_s`` null
-    while still active at the log's end). JSON-able, deterministic.
+    while still active at the log's end); ``onsets_s`` maps each fault name to its onset [s].
+    JSON-able, deterministic.
     """
     t = np.asarray(t, dtype=float)
     t0, t1 = float(t[0]), float(t[-1])
@@ -720,8 +721,11 @@ def ground_truth(scenario: Scenario, t: np.ndarray) -> dict[str, Any]:
             "magnitude": {"time": [p[0] for p in pts], "value": [p[1] for p in pts]},
         }
         faults.append(entry)
+    onsets: dict[str, float] = {}
+    for f in scenario.faults:
+        onsets[f.name] = min(onsets.get(f.name, math.inf), f.start)
     return {"scenario": scenario.name, "description": scenario.description,
-            "log_span_s": [t0, t1], "faults": faults}
+            "log_span_s": [t0, t1], "faults": faults, "onsets_s": onsets}
 
 
 _UNITS: Mapping[str, str] = {

@@ -303,7 +303,8 @@ def test_truth_beside_output(files, tmp_path):
     (f,) = truth["faults"]
     assert f["name"] == "R_rl" and f["active"] == [[1.0, None]]
     assert f["magnitude"] == {"time": [0.0, 1.0, 3.0, truth["log_span_s"][1]], "value": [0.0, 0.0, 0.1, 0.1]}
-    assert truth["source"]["sha256"] and truth["injection"]["replay"] == "road"
+    assert truth["source"] == "injected" and truth["onsets_s"] == {"R_rl": 1.0}
+    assert truth["injection"]["source_sha256"] and truth["injection"]["replay"] == "road"
 
 
 # ---------------------------------------------------------------------------------------------- plots

@@ -112,9 +112,10 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
 
             changed = rewrite_csv(src_s, str(tmp), src_fmt, dst_fmt, cfg.signals.csv, transform)
     doc = ground_truth(scenario, log.time)
-    doc["source"] = {"log": Path(src_s).name, "sha256": log.provenance.sha256}
-    doc["injection"] = {"seed": int(seed), "params": psrc, "replay": "lift" if effect.lift else "road",
-                        "bgfdi_version": __version__}
+    doc["source"] = "injected"
+    doc["injection"] = {"source_log": Path(src_s).name, "source_sha256": log.provenance.sha256,
+                        "seed": int(seed), "params": psrc, "replay": "lift" if effect.lift else "road",
+                        "tool": f"bgfdi {__version__}"}
     truth = write_truth(dst_p, doc)
     return InjectionResult(output=dst_p, truth=truth, changed=changed, log=log, effect=effect,
                            scenario=scenario, truth_doc=doc)
