@@ -343,3 +343,31 @@ def test_poor_excitation_names_parameter_and_wheel():
     bad = dataclasses.replace(log, voltage=u, current=i, motor_angle=te, wheel_angle=ts)
     with pytest.raises(IdentificationError, match=r"flat\.csv: wheel rr: .*parameter \w+ is not identifiable"):
         identify([bad], CFG)
+
+
+def test_one_motor_per_run_calibration():
+    # a calibration protocol that excites one motor per run: each run identifies one wheel only
+    true = perturbed(6)
+    logs = [lift_run(CFG, true, duration=12.0, seed=20 + j, excited=(w,), path=f"only_{w}.csv")
+            for j, w in enumerate(WHEELS)]
+    res = identify(logs, CFG)
+    err = rel_errors(res, true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+    assert len(res.notes) == 12  # each run left out for the three wheels it does not excite
+    assert all("run left out for wheel" in n for n in res.notes)
+    assert any(n.startswith("only_fl.csv: wheel fr: parameter") for n in res.notes)
+    # with only the fl run, wheel fr cannot be identified: the error names run, wheel, parameter
+    with pytest.raises(IdentificationError, match=r"only_fl\.csv: wheel fr: parameter L is not identifiable"):
+        identify(logs[:1], CFG)
+
+
+def test_sensor_offsets_and_pretwist_do_not_bias():
+    # constant current/voltage sensor offsets and an encoder zero offset (pre-twisted shaft)
+    true = perturbed(7)
+    log = lift_run(CFG, true, duration=20.0, seed=8)
+    off = dataclasses.replace(log, current=log.current + 0.3, voltage=log.voltage - 0.2,
+                              motor_angle=log.motor_angle + 0.01)
+    err = rel_errors(identify([off], CFG), true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k] / 2), (k, err[k])

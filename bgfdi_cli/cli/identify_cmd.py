@@ -64,6 +64,8 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     settings = IdentifySettings(method=method, sigma_s=None if filter_ms is None else filter_ms * 1e-3,
                                 windows=windows, margin=margin)
     res = identify(lifts, cfg, settings, roads)
+    for note in res.notes:
+        log.warning("%s", note)
     ps = res.to_parameter_set(cfg, created_utc())
     if report_path is not None:
         write_identify_report(res, report_path)

@@ -44,6 +44,11 @@ class LSStats:
     def __add__(self, other: LSStats) -> LSStats:
         return LSStats(self.G + other.G, self.b + other.b, self.yy + other.yy, self.n + other.n)
 
+    @staticmethod
+    def zero(like: LSStats) -> LSStats:
+        """Statistics of no samples, shaped like ``like``."""
+        return LSStats(np.zeros_like(like.G), np.zeros_like(like.b), 0.0, 0)
+
 
 @njit(cache=True)
 def _gram(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

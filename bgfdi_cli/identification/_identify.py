@@ -30,7 +30,8 @@ Pipeline per wheel (DESIGN §5, issue 4):
 
 Rejection (:class:`~bgfdi_cli.errors.IdentificationError`, naming file, wheel, parameter and why):
 a lift log whose ``speed`` exceeds 0.1 m/s, or whose wheel-side equation leaves more than 20 % of
-N·Δθ unexplained (the wheel is loaded, Fx ≠ 0); a parameter whose relative standard error
+N·Δθ unexplained on a wheel whose motor turns (RMS speed > 1 rad/s: the wheel is loaded, Fx ≠ 0);
+a wheel that no run identifies: in each run, some parameter's relative standard error
 (corrected for the filter's noise correlation) exceeds its limit (5 % for L, R, ke, Je, K, Js; 50 %
 for fe, fs) or whose estimate is not positive: not enough excitation.
 """
@@ -130,6 +131,7 @@ class IdentificationResult:
     speed_uncertainty: float | None
     settings: IdentifySettings
     traces: dict[str, dict[str, Any]] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()  # runs left out for a wheel, and why
 
     def to_parameter_set(self, cfg: VehicleConfig, created_utc: str) -> ParameterSet:
         """The parameter file contents (DESIGN §5)."""
@@ -146,6 +148,8 @@ class IdentificationResult:
             "created_utc": created_utc,
             "sources": [{"role": role, "path": p, "sha256": h} for role, p, h in self.sources],
         }
+        if self.notes:
+            meta["notes"] = list(self.notes)
         return dataclasses.replace(
             base, wheels=wheels, meta=meta,
             speed_uncertainty=(self.speed_uncertainty if self.speed_uncertainty is not None
@@ -193,7 +197,7 @@ def _rel_chain(fits: list) -> tuple[np.ndarray, np.ndarray, list]:
 
 
 def _init_ratios(p: ChainParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return (np.array([p.L, p.R, p.ke]), np.array([p.Je / p.ke, p.fe / p.ke, p.K / p.ke, 0.0]),
+    return (np.array([p.L, p.R, p.ke, 0.0]), np.array([p.Je / p.ke, p.fe / p.ke, p.K / p.ke, 0.0]),
             np.array([p.Js / p.K, p.fs / p.K, 0.0]))
 
 
@@ -290,8 +294,10 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
                 f"speed reaches {vmax:.2f} m/s: not a lift run (the wheels must be off the ground, "
                 f"Fx = 0); pass road drives with --road", path)
     for j, w in enumerate(WHEELS):
+        if not _excited(regs, j):  # a motor at rest: nothing to check (nor to identify)
+            continue
         fit = least_squares_stats(ls_stats(regs.psi[2][j], regs.y[2][j]), regs.corr_samples)
-        if fit.rms_y == 0.0:  # no twist at all: left to the identifiability check
+        if fit.rms_y == 0.0:
             continue
         ratio = fit.rms_residual / fit.rms_y
         if ratio > st.max_unexplained:
@@ -301,17 +307,23 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
                 f"(on the ground or braked, Fx ≠ 0), not free on a lift", path)
 
 
-def _check_identifiable(path: str, w: str, theta: np.ndarray, rel: np.ndarray) -> None:
+def _excited(regs: LiftRegressors, j: int) -> bool:
+    """Whether wheel j's motor turns in this run: RMS filtered motor speed above 1 rad/s."""
+    e1 = regs.psi[0][j][:, 2]
+    return bool(np.sqrt(np.mean(e1 * e1)) > 1.0)
+
+
+def _identifiability_problem(w: str, theta: np.ndarray, rel: np.ndarray) -> str | None:
+    """Why wheel ``w``'s run cannot identify a parameter, or None."""
     for k, key in enumerate(CHAIN_KEYS):
         if not np.isfinite(theta[k]) or theta[k] <= 0:
-            raise IdentificationError(
-                f"wheel {w}: parameter {key} is not identifiable (estimate {theta[k]:.3g} ≤ 0): "
-                f"not enough excitation", path)
+            return (f"wheel {w}: parameter {key} is not identifiable (estimate {theta[k]:.3g} ≤ 0): "
+                    f"not enough excitation of {_WHY[key]}")
         if not np.isfinite(rel[k]) or rel[k] > MAX_REL_SE[key]:
-            raise IdentificationError(
-                f"wheel {w}: parameter {key} is not identifiable: relative standard error "
-                f"{100 * rel[k]:.1f} % > {100 * MAX_REL_SE[key]:.0f} % (not enough excitation of "
-                f"{_WHY[key]})", path)
+            return (f"wheel {w}: parameter {key} is not identifiable: relative standard error "
+                    f"{100 * rel[k]:.1f} % > {100 * MAX_REL_SE[key]:.0f} % (not enough excitation "
+                    f"of {_WHY[key]})")
+    return None
 
 
 _WHY = {"L": "di/dt", "R": "current", "ke": "motor speed", "Je": "motor acceleration",
@@ -397,7 +409,9 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
 
     Raises
     ------
-    IdentificationError — see the module doc.
+    IdentificationError — see the module doc. A run that does not identify some wheel (e.g. a
+    calibration that excites one motor per run) is left out for that wheel only, with a note in
+    ``result.notes``; the error is raised when no run identifies a wheel.
     """
     st = settings or IdentifySettings()
     if st.method not in METHODS:
@@ -431,22 +445,39 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     corr = regs[0].corr_samples
     wheels: dict[str, WheelResult] = {}
     traces: dict[str, dict[str, Any]] = {}
+    notes: list[str] = []
     for j, w in enumerate(WHEELS):
         # sufficient statistics per window of every run; runs and the whole data are their sums
-        win_stats: list[list[list[LSStats]]] = []  # [run][window][eq]
+        win_all: list[list[list[LSStats]]] = []  # [run][window][eq]
         for r in regs:
             nw = _windows(r.m, dt, st.windows)
             bounds = np.linspace(0, r.m, nw + 1).astype(int)
-            win_stats.append([[ls_stats(r.psi[eq][j][a:b], r.y[eq][j][a:b]) for eq in range(3)]
-                              for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
-        run_stats = [[sum((ws[eq] for ws in wr[1:]), wr[0][eq]) for eq in range(3)]
-                     for wr in win_stats]
-        all_stats = [sum((rs[eq] for rs in run_stats[1:]), run_stats[0][eq]) for eq in range(3)]
+            win_all.append([[ls_stats(r.psi[eq][j][a:b], r.y[eq][j][a:b]) for eq in range(3)]
+                            for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+        # runs that identify this wheel; the others are left out for it, with a note
+        use: list[int] = []
+        problems: list[tuple[str, str]] = []
+        for ri, (wr, log) in enumerate(zip(win_all, lift_logs, strict=True)):
+            rs = [sum((ws[eq] for ws in wr[1:]), wr[0][eq]) for eq in range(3)]
+            th_run, rel_run, _ = _ls_chain(rs, corr)
+            why = _identifiability_problem(w, th_run, rel_run)
+            if why is None:
+                use.append(ri)
+            else:
+                problems.append((log.provenance.path, why))
+        if not use:
+            path, why = problems[0]
+            raise IdentificationError(why + ("" if len(problems) == 1 else
+                                             f" (and in the {len(problems) - 1} other run(s))"), path)
+        for path, why in problems:
+            notes.append(f"{path}: {why}: run left out for wheel {w}")
+        win_stats = [win_all[ri] for ri in use]
+        regs_w = [regs[ri] for ri in use]
+        all_stats = [sum((ws[eq] for wr in win_stats for ws in wr), LSStats.zero(win_stats[0][0][eq]))
+                     for eq in range(3)]
         theta_ls, rel, fits = _ls_chain(all_stats, corr)
-        # per run: identifiability check
-        for rs, log in zip(run_stats, lift_logs, strict=True):
-            th_run, rel_run, _ = (theta_ls, rel, fits) if len(regs) == 1 else _ls_chain(rs, corr)
-            _check_identifiable(log.provenance.path, w, th_run, rel_run)
+        if (why := _identifiability_problem(w, theta_ls, rel)) is not None:  # cannot happen
+            raise IdentificationError(why, lift_logs[use[0]].provenance.path)
         trace: dict[str, Any] = {}
         # window estimates (paper: max − mean)
         wins_a = np.array([_ls_chain(ws, corr)[0] for wr in win_stats for ws in wr])
@@ -456,7 +487,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         else:
             trajs = []
             for eq in range(3):
-                psi, y = _stack(regs, eq, j)
+                psi, y = _stack(regs_w, eq, j)
                 trajs.append(_recursive_eq(psi, y, init[eq], st.method, dt, st))
             # physical trajectories with the final ke and K (the ratios converge individually)
             phys = _chain_from_eqs(trajs[0], trajs[1], trajs[2])
@@ -464,8 +495,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             phys[:, 3:6] = trajs[1][:, :3] * ke_f
             phys[:, 6:8] = trajs[2][:, :2] * K_f
             theta = phys[-1]
-            offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs[:-1]])
-            tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs, offsets, strict=True)])
+            offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs_w[:-1]])
+            tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs_w, offsets, strict=True)])
             step = max(1, phys.shape[0] // 4000)
             trace["trajectory"] = (tt[::step], phys[::step])
             spread_sets = [wins_a, phys[phys.shape[0] // 2:]]
@@ -473,8 +504,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         for k, key in enumerate(CHAIN_KEYS):
             dev = max(float(np.max(np.abs(s[:, k] - s[:, k].mean()))) for s in spread_sets)
             delta[k] = max(dev / abs(theta[k]), floor[key])
-        # fits of the first run (for the report)
-        r0 = regs[0]
+        # fits of the first run used (for the report)
+        r0 = regs_w[0]
         step = max(1, r0.m // 4000)
         trace["fit"] = [(r0.time[::step], r0.y[eq][j][::step],
                          r0.psi[eq][j][::step] @ fits[eq].theta) for eq in range(3)]
@@ -526,7 +557,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     sources = tuple(("lift", log.provenance.path, log.provenance.sha256) for log in lift_logs) + \
         tuple(("road", log.provenance.path, log.provenance.sha256) for log in road_logs)
     return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
-                                speed_uncertainty=dv, settings=st, traces=traces)
+                                speed_uncertainty=dv, settings=st, traces=traces,
+                                notes=tuple(notes))
 
 
 def _param_set(cfg: VehicleConfig, wheels: dict[str, WheelResult], dv: float | None = None,

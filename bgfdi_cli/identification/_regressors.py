@@ -3,14 +3,15 @@
 Every term of one equation sees the same Gaussian filter ``g`` (its derivatives for derivative
 terms, :mod:`._filters`), so each equation holds exactly for the filtered signals (subscript f):
 
-    eq1   u_f        = L·i'_f + R·i_f + ke·θ̇e_f                       Θ1 = [L, R, ke]
+    eq1   u_f        = L·i'_f + R·i_f + ke·θ̇e_f + c1                  Θ1 = [L, R, ke], c1
     eq2   i_f        = (Je/ke)·θ̈e_f + (fe/ke)·θ̇e_f + (K/ke)·Δθ_f + c2  Θ2 = [Je, fe, K]/ke, c2
     eq3   N·Δθ_f     = (Js/K)·θ̈s_f + (fs/K)·θ̇s_f + c3                  Θ3 = [Js, fs]/K, c3
 
 (eq2 is ``ke·i = Je·θ̈e + fe·θ̇e + K·Δθ`` divided by ke, eq3 is ``N·K·Δθ = Js·θ̈s + fs·θ̇s``
 divided by K, Δθ = θe − N·θs.) The chain is solved in sequence: ke from eq1 scales eq2, K from eq2
-scales eq3. The intercepts c2, c3 absorb a current-sensor offset and a twist offset of the encoder
-zeros (an unknown pre-twist of the shaft at power-on); they are nuisance parameters.
+scales eq3. The intercepts c1, c2, c3 absorb voltage- and current-sensor offsets and a twist
+offset of the encoder zeros (an unknown pre-twist of the shaft at power-on); they are nuisance
+parameters.
 Keeping the noisy current on the left of eq2 and the fine wheel encoder on the right of eq3 keeps
 errors-in-variables small: only quantization noise of θe (through θ̈e_f) and current noise in
 eq1 (through i'_f) are in regressors; their bias is measured in the tests (< 0.1 % at σ = 5 ms).
@@ -27,7 +28,7 @@ from bgfdi_cli.logs._types import Log
 
 #: parameter names of each regression's columns (ratio parameterization, see module doc)
 EQ_COLUMNS: tuple[tuple[str, ...], ...] = (
-    ("L", "R", "ke"),
+    ("L", "R", "ke", "c1"),
     ("Je/ke", "fe/ke", "K/ke", "c2"),
     ("Js/K", "fs/K", "c3"),
 )
@@ -121,7 +122,7 @@ def lift_regressors(log: Log, N: float, sigma_s: float,
     T = lambda x: x[:, keep]  # noqa: E731  (4, n) → (4, m)
     d0 = T(f.e0 - N * f.s0)  # Δθ_f = θe_f − N·θs_f
     ones = np.ones_like(d0)
-    psi1 = np.stack([T(f.i1), T(f.i0), T(f.e1)], axis=-1)
+    psi1 = np.stack([T(f.i1), T(f.i0), T(f.e1), ones], axis=-1)
     psi2 = np.stack([T(f.e2), T(f.e1), d0, ones], axis=-1)
     psi3 = np.stack([T(f.s2), T(f.s1), ones], axis=-1)
     return LiftRegressors(

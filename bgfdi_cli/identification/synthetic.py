@@ -96,6 +96,7 @@ def lift_run(
     input_hold: str = "smooth",
     speed: float | None = None,
     load_torque: float = 0.0,
+    excited: tuple[str, ...] | None = None,
     path: str = "<synthetic lift run>",
 ) -> Log:
     """A synthetic lift calibration run of all four wheels as a :class:`Log`.
@@ -124,6 +125,8 @@ def lift_run(
     load_torque : float
         Amplitude [N·m] of a random step torque on the wheel (a wheel touching the ground or
         braked: Fx ≠ 0), in ``input_hold="smooth"`` mode; 0 on a lift.
+    excited : tuple of wheel names, optional
+        Wheels whose motor is excited (default all); the others get 0 V and stay at rest.
     """
     rate = cfg.sensors.rate if rate is None else rate
     dt = 1.0 / rate
@@ -136,6 +139,8 @@ def lift_run(
     cols = {k: np.empty((n, 4)) for k in ("u", "i", "te", "ts")}
     for j, w in enumerate(WHEELS):
         ucmd = excitation(rng, n * oversample, h)
+        if excited is not None and w not in excited:
+            ucmd = np.zeros_like(ucmd)
         A, B = chain_matrices(params[w], N, tau_u)
         if input_hold == "zoh":
             # the command itself is the armature voltage, held over each log period; the log
