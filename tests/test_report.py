@@ -243,3 +243,36 @@ def test_identical_bytes_across_processes(tmp_path):
                    check=True, env=env, cwd=tmp_path)
     write_report(synthetic_diagnosis(2000), tmp_path / "here.pdf")
     assert (tmp_path / "child.pdf").read_bytes() == (tmp_path / "here.pdf").read_bytes()
+
+
+def test_merge_spans_against_loop_oracle():
+    assert P.merge_spans(np.array([5.0, 0.0, 1.0]), np.array([6.0, 2.0, 1.5]), 0.0) == [(0.0, 2.0), (5.0, 1.0)]
+    assert P.merge_spans(np.array([0.0, 2.5]), np.array([2.0, 3.0]), 0.5) == [(0.0, 3.0)]
+    assert P.merge_spans(np.empty(0), np.empty(0), 1.0) == []
+    rng = np.random.default_rng(11)
+    s = rng.uniform(0, 100, 500)
+    e = s + rng.exponential(0.3, 500)
+    gap = 0.05
+    want = []  # oracle: sorted sweep in plain Python
+    for a, b in sorted(zip(s.tolist(), e.tolist(), strict=True)):
+        if want and a <= want[-1][1] + gap:
+            want[-1][1] = max(want[-1][1], b)
+        else:
+            want.append([a, b])
+    got = P.merge_spans(s, e, gap)
+    assert len(got) == len(want)
+    np.testing.assert_allclose([g[0] for g in got], [w[0] for w in want], rtol=0, atol=0)
+    np.testing.assert_allclose([g[0] + g[1] for g in got], [w[1] for w in want], rtol=0, atol=1e-12)
+
+
+def test_many_short_alarms_draw_as_few_rectangles():
+    import dataclasses
+
+    from bgfdi_cli.diagnosis._result import AlarmEpisode
+
+    d = synthetic_diagnosis(20_000)
+    eps = tuple(AlarmEpisode("rl", "r1", float(s) + 0.2, float(s) + 0.25, float(s), 1.5, ("R_rl",))
+                for s in np.arange(0.0, 99.0, 0.01))  # 9900 episodes, 0.01 s apart, 0.05 s long
+    fig = P.page_wheel(dataclasses.replace(d, alarms=eps), 2, P.bin_diagnosis(d, 1200))
+    sizes = [len(c.get_paths()) for c in fig.axes[0].collections]
+    assert sizes and max(sizes) <= 3  # merged at pixel resolution, not 9900 rectangles

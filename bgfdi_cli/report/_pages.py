@@ -186,8 +186,40 @@ def _fsm_of(diag: Diagnosis) -> FaultSignatureMatrix:
     return diag.fsm if isinstance(diag.fsm, FaultSignatureMatrix) else build_fsm()
 
 
-def _spans(alarms: Sequence[AlarmEpisode], t_end: float) -> list[tuple[float, float]]:
-    return [(a.start_s, max((a.end_s if a.end_s is not None else t_end) - a.start_s, 0.0)) for a in alarms]
+def merge_spans(start: np.ndarray, end: np.ndarray, gap: float) -> list[tuple[float, float]]:
+    """(start, width) of the union of intervals [start, end], merging those closer than ``gap``.
+
+    At pixel resolution thousands of short alarm episodes become a few rectangles (vectorized).
+    """
+    start = np.asarray(start, dtype=float)
+    end = np.maximum(np.asarray(end, dtype=float), start)
+    if start.size == 0:
+        return []
+    order = np.argsort(start, kind="stable")
+    s, e = start[order], end[order]
+    reach = np.maximum.accumulate(e)  # furthest end so far
+    new = np.concatenate([[True], s[1:] > reach[:-1] + gap])
+    first = np.flatnonzero(new)
+    s_out = s[first]
+    e_out = np.maximum.reduceat(e, first)
+    return [(float(a), float(b - a)) for a, b in zip(s_out, e_out, strict=True)]
+
+
+def _spans(alarms: Sequence[AlarmEpisode], t_end: float, gap: float = 0.0,
+           *, from_onset: bool = False) -> list[tuple[float, float]]:
+    """Alarm rectangles: [start_s, end_s] (or [onset_s, start_s] with ``from_onset``), merged."""
+    if from_onset:
+        lo = np.array([a.onset_s for a in alarms], dtype=float)
+        hi = np.array([a.start_s for a in alarms], dtype=float)
+    else:
+        lo = np.array([a.start_s for a in alarms], dtype=float)
+        hi = np.array([t_end if a.end_s is None else a.end_s for a in alarms], dtype=float)
+    return merge_spans(lo, hi, gap)
+
+
+def _pixel(b: Binned, t0: float) -> float:
+    """Time width of one plot column [s]."""
+    return (b.t_end - t0) / max(len(b.t_bin), 1)
 
 
 def _mask_spans(t_bin: np.ndarray, t_end: float, mask_bins: np.ndarray) -> list[tuple[float, float]]:
@@ -294,7 +326,8 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
         ax.plot(x, y, color=C_RES, linewidth=0.6)
         alarms = [e for e in diag.alarms if e.wheel == wheel and e.residual == rk]
         if alarms:
-            ax.broken_barh(_spans(alarms, t_end), (0, 1), transform=ax.get_xaxis_transform(),
+            ax.broken_barh(_spans(alarms, t_end, _pixel(b, float(t[0]))), (0, 1),
+                           transform=ax.get_xaxis_transform(),
                            facecolor=C_ALARM, alpha=0.25)
         spans = _mask_spans(t_bin, t_end, m_bins[:, k])
         if spans:
@@ -367,9 +400,10 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
             ax.broken_barh(spans, (y - 0.4, 0.8), facecolor=C_MASK, alpha=0.35, edgecolor="none")
         alarms = [e for e in diag.alarms if e.wheel == w and e.residual == rk]
         if alarms:
-            pre = [(e.onset_s, max(e.start_s - e.onset_s, 0.0)) for e in alarms]  # persistence
+            px = _pixel(b, t0)
+            pre = _spans(alarms, t_end, px, from_onset=True)  # persistence: onset → raised
             ax.broken_barh(pre, (y - 0.35, 0.7), facecolor=C_ALARM, alpha=0.3, edgecolor="none")
-            ax.broken_barh(_spans(alarms, t_end), (y - 0.35, 0.7), facecolor=C_ALARM, edgecolor=C_ALARM,
+            ax.broken_barh(_spans(alarms, t_end, px), (y - 0.35, 0.7), facecolor=C_ALARM, edgecolor=C_ALARM,
                            linewidth=0.5)
     active = truth_intervals(diag.ground_truth, t_end)
     if active:
@@ -502,9 +536,13 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
         ax.plot(px, py, color=C_RES, linewidth=1.0, label=how)
         ax.plot(px[:1], py[:1], "o", color="k", markersize=4, label="start")
         if diag.alarms and t.size:
-            ts = np.array(sorted({a.start_s for a in diag.alarms}))
+            first: dict[str, float] = {}
+            for a in diag.alarms:  # first raise of each residual
+                key = f"{a.residual}_{a.wheel}"
+                first[key] = min(first.get(key, math.inf), a.start_s)
+            ts = np.array(sorted(first.values()))
             idx = np.clip(np.searchsorted(t, ts), 0, t.size - 1)
-            ax.plot(x[idx], y[idx], "x", color=C_ALARM, markersize=6, label="alarm raised")
+            ax.plot(x[idx], y[idx], "x", color=C_ALARM, markersize=6, label="first alarm of a residual")
         for fname, onset in _truth_in_log(diag):
             i = int(np.clip(np.searchsorted(t, onset), 0, t.size - 1))
             ax.plot(x[i], y[i], "D", color=C_TRUTH, markersize=5)
