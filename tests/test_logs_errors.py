@@ -169,10 +169,17 @@ def case_corrupt_zst(tmp_path):
     return p, ["cannot read csv.zst"]
 
 
+def case_short_row(tmp_path):
+    p, lines = _csv(tmp_path)
+    lines[10] = ",".join(lines[10].split(",")[:5])
+    p.write_text("\n".join(lines))
+    return p, ["line 11: 5 cells, but the header has 19"]
+
+
 CASES = {f.__name__[5:]: f for f in (
     case_missing, case_non_numeric, case_non_increasing, case_duplicated, case_too_few,
     case_mostly_missing, case_unknown_format, case_not_mcap, case_unreadable_mcap,
-    case_mcap_duplicate_time, case_mcap_protobuf, case_mcap_bad_json, case_mcap_non_numeric, case_no_file, case_empty_csv, case_corrupt_zst)}
+    case_mcap_duplicate_time, case_mcap_protobuf, case_mcap_bad_json, case_mcap_non_numeric, case_no_file, case_empty_csv, case_corrupt_zst, case_short_row)}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -238,3 +245,14 @@ def test_mcap_field_missing_in_some_messages_is_masked(tmp_path):
     back = read_log(p)
     assert [(m.reason, round(m.start_s, 6)) for m in back.masked] == [("nan current_rr", 0.03)]
     assert back.current[30, 3] == 0.5 and not back.valid[30] and back.valid.sum() == 79
+
+
+def test_csv_cut_short_in_the_last_line_yields_the_rest(tmp_path):
+    p, lines = _csv(tmp_path, n=120)
+    text = "\n".join(lines).rstrip("\n")
+    p.write_text(text[: text.rfind(",", 0, len(text) - 30)])  # last line loses its last cells
+    back = read_log(p)
+    assert back.n == 119
+    (w,) = back.provenance.warnings
+    assert w.startswith("the last line (line 121) has ") and "dropped" in w
+

@@ -84,6 +84,30 @@ def _locate_bad_cell(path: str, fmt: str, columns: list[str]) -> str:
 _NULLS = ["", "nan", "-nan", "na", "n/a", "null", "none", "#n/a", "-1.#ind", "1.#qnan"]
 
 
+def _read_table(path: str, fmt: str, header: list[str], columns: list[str], bad_rows: list,
+                *, threads: bool) -> pa.Table:
+    """The mapped columns as float64; rows with a wrong cell count are skipped into ``bad_rows``."""
+
+    def skip(row: object) -> str:
+        bad_rows.append(row)
+        return "skip"
+
+    with _open(path, fmt) as fh:
+        return pacsv.read_csv(
+            fh,
+            # the header as parsed by _header (BOM and blanks around names removed)
+            read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1,
+                                           use_threads=threads),
+            parse_options=pacsv.ParseOptions(invalid_row_handler=skip),
+            convert_options=pacsv.ConvertOptions(
+                include_columns=columns,
+                column_types={c: pa.float64() for c in columns},
+                null_values=_NULLS + ["NaN", "NA", "N/A", "NULL", "None", "-NaN"],
+                strings_can_be_null=False,
+            ),
+        )
+
+
 def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -> RawLog:
     """Read the mapped columns of a CSV log (``csv_map``: canonical → column)."""
     header = _header(path, fmt)
@@ -94,19 +118,21 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         raise LogError(f"no time column {tcol!r} in the header", path)
     wanted = {k: v for k, v in csv_map.items() if v in present}
     columns = sorted(set(wanted.values()))
+    warnings: list[str] = []
     try:
-        with _open(path, fmt) as fh:
-            table = pacsv.read_csv(
-                fh,
-                # the header as parsed above (BOM and blanks around names removed)
-                read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1),
-                convert_options=pacsv.ConvertOptions(
-                    include_columns=columns,
-                    column_types={c: pa.float64() for c in columns},
-                    null_values=_NULLS + ["NaN", "NA", "N/A", "NULL", "None", "-NaN"],
-                    strings_can_be_null=False,
-                ),
-            )
+        bad_rows: list = []
+        table = _read_table(path, fmt, header, columns, bad_rows, threads=True)
+        if bad_rows:  # rows with a wrong number of cells: read again, single-threaded, for line numbers
+            bad_rows = []
+            table = _read_table(path, fmt, header, columns, bad_rows, threads=False)
+            b = bad_rows[0]
+            last = table.num_rows + len(bad_rows) + 1
+            if len(bad_rows) == 1 and b.number == last and b.actual_columns < b.expected_columns:
+                warnings.append(f"the last line (line {b.number}) has {b.actual_columns} of "
+                                f"{b.expected_columns} cells: dropped (file cut short?)")
+            else:
+                raise LogError(f"line {b.number}: {b.actual_columns} cells, but the header has "
+                               f"{b.expected_columns}", path)
     except pa.ArrowInvalid as exc:
         msg = str(exc)
         if "conversion error" in msg:
@@ -132,7 +158,8 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
             f"(time must be strictly increasing)", path)
     signals = {k: np.asarray(cols[v], dtype=float) for k, v in wanted.items() if k != "time"}
     return RawLog(path=path, sha256=sha256, format=fmt,
-                  sources=[RawSource(name="csv", time=t, signals=signals)], expected=expected)
+                  sources=[RawSource(name="csv", time=t, signals=signals)], expected=expected,
+                  warnings=warnings)
 
 
 # ----------------------------------------------------------------------------------------------
