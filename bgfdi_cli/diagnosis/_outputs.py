@@ -161,7 +161,9 @@ def residual_table(d: Diagnosis) -> pa.Table:
 
 
 def _write_parquet(table: pa.Table, path: Path) -> None:
-    pq.write_table(table, str(path), compression="zstd", write_statistics=True)
+    # no dictionary encoding: residual floats are all distinct (it would be tried and dropped, at
+    # 3× the write time and a larger file)
+    pq.write_table(table, str(path), compression="zstd", use_dictionary=False, write_statistics=True)
 
 
 def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool = True) -> list[Path]:

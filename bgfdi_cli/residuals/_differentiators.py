@@ -79,7 +79,11 @@ def _gaussian(x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...])
     out = []
     for k in orders:
         y = convolve1d(xc, h[k], axis=0, mode="nearest")
-        out.append(y + x0 if k == 0 else y / dt**k)
+        if k == 0:
+            y += x0
+        else:
+            y *= 1.0 / dt**k
+        out.append(y)
     return tuple(out)
 
 

@@ -214,6 +214,7 @@ def evaluate(
     sat = np.zeros((n, 4), dtype=bool)
     supply = float(params.vehicle.supply_voltage)
     veh = params.vehicle
+    vw_all = None if v0 is None else wheel_ground_speed(v0, yaw0, veh.track)  # (n, 4) [m/s]
     for w in range(4):
         c = slice(w, w + 1)
         u, bad_u = _fill_nonfinite(log.voltage[:, c])
@@ -241,8 +242,8 @@ def evaluate(
         del i, i0, te, te1, te2
 
         # ARR3 (G = F∘F on the linear terms; ρ·Fx sample by sample from F1·θs, F0·vw, then F0)
-        if v0 is not None:
-            vw = wheel_ground_speed(v0, yaw0, veh.track)[:, c]  # [m/s]
+        if vw_all is not None:
+            vw = vw_all[:, c]  # ground speed at the wheel [m/s]
             (omega,) = F.apply(ts, (1,))  # F1·θs [rad/s]
             # ρn·Fx(ρn, vw) and the interval term D over {ρn(1 ± δ̄ρ)} × {vw ± δv} [N·m] (docstring)
             rhoF, dev = torque_terms(omega, vw, rho_n[c], d_rho[c], float(params.speed_uncertainty), veh.Fz,
