@@ -302,6 +302,16 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
     fig = Figure(figsize=PAGE_SIZE)
     fig.suptitle(f"Wheel {wheel}: residuals inside their adaptive envelopes ±a", fontsize=13,
                  weight="bold", x=0.04, ha="left")
+    mine = [a for a in diag.alarms if a.wheel == wheel]
+    if mine:
+        n_ep = {rk: sum(1 for a in mine if a.residual == rk) for rk in RESIDUALS}
+        firsts = [min((a for a in mine if a.residual == rk), key=lambda a: a.start_s)
+                  for rk in RESIDUALS if n_ep[rk]]
+        note = "   ".join(f"{a.residual}: {n_ep[a.residual]} alarm(s), first at {_fmt(a.start_s, 2)} s → "
+                           f"{' '.join(a.candidates) or '—'}" for a in firsts)
+    else:
+        note = "no alarm on this wheel"
+    fig.text(0.04, 0.925, note, fontsize=7.5, color=C_ALARM if mine else "k")
     t = diag.time
     t_end, t_bin = b.t_end, b.t_bin
     r_min, r_max = b.r_min[:, :, w_idx], b.r_max[:, :, w_idx]
