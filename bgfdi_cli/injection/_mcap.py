@@ -6,9 +6,9 @@ zstd/lz4). The first decodes the mapped fields of the mapped topics (JSON messag
 attachments, metadata — re-encoding only the messages whose mapped fields change (compact JSON,
 other fields and their order kept; a missing value is ``null``), and adds a ``bgfdi.scenario``
 metadata record. Unchanged messages keep their exact bytes (and sequence numbers, log and publish
-times). The output is a standard indexed MCAP: zstd chunks of about 1 MiB with message indexes,
-and a summary (schemas, channels, statistics, chunk/attachment/metadata indexes, summary offsets).
-Bytes depend only on the inputs.
+times). The output is a standard MCAP with the input's chunk compression (zstd, lz4 or none) in
+chunks of about 1 MiB, message indexes when the input has them, and a summary (schemas, channels,
+statistics, chunk/attachment/metadata indexes, summary offsets). Bytes depend only on the inputs.
 """
 
 from __future__ import annotations
@@ -94,6 +94,44 @@ def _decompress(kind: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {kind!r}")
 
 
+def _compress(kind: str, data: bytes) -> bytes:
+    if kind == "":
+        return data
+    if kind == "zstd":
+        import zstandard
+
+        return zstandard.ZstdCompressor(level=3).compress(data)
+    if kind == "lz4":
+        import lz4.frame
+
+        return lz4.frame.compress(data)
+    raise ValueError(f"unsupported chunk compression {kind!r}")
+
+
+def _layout(data: bytes) -> tuple[str, str, bool]:
+    """The input's header profile, first chunk compression, and whether it has message indexes."""
+    top = memoryview(data)
+    profile, compression, indexed = "", "zstd", False
+    seen_chunk = False
+    for op, s, _e in _records(top, 8, len(data)):
+        if op == OP_HEADER:
+            profile = _Cursor(top, s).str()
+        elif op == OP_CHUNK and not seen_chunk:
+            c = _Cursor(top, s)
+            c.p += 28
+            compression = c.str()
+            seen_chunk = True
+        elif op == OP_MESSAGE_INDEX:
+            indexed = True
+        elif op in (OP_DATA_END, OP_FOOTER):
+            break
+        if seen_chunk and indexed:
+            break
+    if not seen_chunk:  # unchunked input: write indexed zstd chunks
+        indexed = True
+    return profile, compression, indexed
+
+
 def _records(buf: memoryview, start: int, stop: int) -> Iterator[tuple[int, int, int]]:
     """(opcode, body start, body end) of the records in buf[start:stop]."""
     p = start
@@ -153,8 +191,11 @@ def _record(op: int, body: bytes) -> bytes:
 class _Writer:
     """A minimal indexed MCAP writer (zstd chunks, message indexes, full summary)."""
 
-    def __init__(self, fh: BinaryIO, profile: str, library: str) -> None:
+    def __init__(self, fh: BinaryIO, profile: str, library: str, *, compression: str = "zstd",
+                 message_indexes: bool = True) -> None:
         self.fh = fh
+        self.compression = compression
+        self.message_indexes = message_indexes
         self.pos = 0
         self.schemas: dict[int, bytes] = {}  # id → Schema record
         self.channels: dict[int, bytes] = {}  # id → Channel record
@@ -199,30 +240,28 @@ class _Writer:
     def flush(self) -> None:
         if not self.chunk:
             return
-        import zstandard
-
         raw = bytes(self.chunk)
-        comp = zstandard.ZstdCompressor(level=3).compress(raw)
+        comp = _compress(self.compression, raw)
         t0 = min(self.chunk_t) if self.chunk_t else 0
         t1 = max(self.chunk_t) if self.chunk_t else 0
         if self.chunk_t:
             self.t_min = t0 if self.t_min is None else min(self.t_min, t0)
             self.t_max = t1 if self.t_max is None else max(self.t_max, t1)
         body = (_U64.pack(t0) + _U64.pack(t1) + _U64.pack(len(raw)) + _U32.pack(zlib.crc32(raw))
-                + _str("zstd") + _U64.pack(len(comp)) + comp)
+                + _str(self.compression) + _U64.pack(len(comp)) + comp)
         start = self.pos
         self._write(_record(OP_CHUNK, body))
         chunk_len = self.pos - start
         idx_start = self.pos
         offsets = {}
-        for cid in sorted(self.chunk_index):
+        for cid in sorted(self.chunk_index) if self.message_indexes else ():
             entries = b"".join(_U64.pack(t) + _U64.pack(o) for t, o in self.chunk_index[cid])
             offsets[cid] = self.pos
             self._write(_record(OP_MESSAGE_INDEX, _U16.pack(cid) + _U32.pack(len(entries)) + entries))
         offs = b"".join(_U16.pack(c) + _U64.pack(o) for c, o in offsets.items())
         self.chunk_indexes.append(_record(OP_CHUNK_INDEX, _U64.pack(t0) + _U64.pack(t1) + _U64.pack(start)
                                           + _U64.pack(chunk_len) + _U32.pack(len(offs)) + offs
-                                          + _U64.pack(self.pos - idx_start) + _str("zstd")
+                                          + _U64.pack(self.pos - idx_start) + _str(self.compression)
                                           + _U64.pack(len(comp)) + _U64.pack(len(raw))))
         self.chunk = bytearray()
         self.chunk_index = {}
@@ -372,14 +411,9 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
     # pass 2: copy, re-encoding changed messages
     count = {t: 0 for t in by_topic}
     n_changed = 0
-    profile = ""
-    top = memoryview(data)
-    for op, s, _e in _records(top, 8, len(data)):
-        if op == OP_HEADER:
-            profile = _Cursor(top, s).str()
-        break
+    profile, compression, indexed = _layout(data)
     with open(dst, "wb") as fh:
-        w = _Writer(fh, profile, library)
+        w = _Writer(fh, profile, library, compression=compression, message_indexes=indexed)
         for op, buf, s, e in _data_records(data):
             if op == OP_MESSAGE:
                 cid, seq, lt, pt = unpack_msg(buf, s)
