@@ -13,6 +13,7 @@ import pytest
 from click.testing import CliRunner
 from conftest import synthetic_log
 from mcap.writer import Writer
+from numpy.testing import assert_allclose
 
 from bgfdi_cli.cli import main
 from bgfdi_cli.errors import LogError
@@ -256,3 +257,17 @@ def test_csv_cut_short_in_the_last_line_yields_the_rest(tmp_path):
     (w,) = back.provenance.warnings
     assert w.startswith("the last line (line 121) has ") and "dropped" in w
 
+
+
+@pytest.mark.parametrize("suffix", [".csv.gz", ".csv.zst"])
+def test_compressed_csv_cut_short_yields_the_complete_rows(tmp_path, suffix):
+    log = synthetic_log(n=3000, seed=13)
+    p = tmp_path / f"cut{suffix}"
+    write_log(log, p)
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 2])
+    back = read_log(p)
+    assert 500 < back.n < 3000
+    assert_allclose(back.current, log.current[: back.n], atol=1e-12)
+    (w,) = back.provenance.warnings
+    assert w.startswith("compressed stream cut short") and f"the {back.n} complete rows" in w

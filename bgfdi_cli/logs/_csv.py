@@ -29,7 +29,10 @@ from bgfdi_cli.logs._types import Log
 _CODEC = {"csv": None, "csv.gz": "gzip", "csv.zst": "zstd"}
 
 
-def _open(path: str, fmt: str) -> pa.NativeFile:
+def _open(path: str | bytes, fmt: str) -> pa.NativeFile:
+    """A stream of the CSV text: ``path`` a file (decompressed per ``fmt``) or salvaged bytes."""
+    if isinstance(path, bytes):
+        return pa.BufferReader(path)
     raw = pa.OSFile(path, "rb")
     codec = _CODEC[fmt]
     return raw if codec is None else pa.CompressedInputStream(raw, codec)
@@ -57,7 +60,22 @@ def _header(path: str, fmt: str) -> list[str]:
     return [c.strip() for c in next(csv.reader([text]))]
 
 
-def _locate_bad_cell(path: str, fmt: str, columns: list[str]) -> str:
+def _salvage(path: str, fmt: str) -> bytes:
+    """The readable part of a cut-short .csv.gz / .csv.zst, up to its last complete line."""
+    with open(path, "rb") as fh:  # noqa: PTH123
+        data = fh.read()
+    if fmt == "csv.gz":
+        import zlib
+
+        out = zlib.decompressobj(wbits=31).decompress(data)
+    else:
+        import zstandard
+
+        out = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    return out[: out.rfind(b"\n") + 1]
+
+
+def _locate_bad_cell(path: str | bytes, fmt: str, columns: list[str]) -> str:
     """Find the first non-numeric cell among ``columns`` (error path only)."""
     import pandas as pd
 
@@ -84,7 +102,7 @@ def _locate_bad_cell(path: str, fmt: str, columns: list[str]) -> str:
 _NULLS = ["", "nan", "-nan", "na", "n/a", "null", "none", "#n/a", "-1.#ind", "1.#qnan"]
 
 
-def _read_table(path: str, fmt: str, header: list[str], columns: list[str], bad_rows: list,
+def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[str], bad_rows: list,
                 *, threads: bool) -> pa.Table:
     """The mapped columns as float64; rows with a wrong cell count are skipped into ``bad_rows``."""
 
@@ -119,12 +137,23 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
     wanted = {k: v for k, v in csv_map.items() if v in present}
     columns = sorted(set(wanted.values()))
     warnings: list[str] = []
+    src: str | bytes = path
+    sfmt = fmt
     try:
         bad_rows: list = []
-        table = _read_table(path, fmt, header, columns, bad_rows, threads=True)
+        try:
+            table = _read_table(src, sfmt, header, columns, bad_rows, threads=True)
+        except (OSError, pa.ArrowException) as exc:
+            if fmt == "csv" or "runcated" not in str(exc):
+                raise
+            src, sfmt = _salvage(path, fmt), "csv"  # a logger that died: keep what was written
+            bad_rows = []
+            table = _read_table(src, sfmt, header, columns, bad_rows, threads=True)
+            warnings.append(f"compressed stream cut short ({exc}): read the {table.num_rows} complete "
+                            f"rows before the cut")
         if bad_rows:  # rows with a wrong number of cells: read again, single-threaded, for line numbers
             bad_rows = []
-            table = _read_table(path, fmt, header, columns, bad_rows, threads=False)
+            table = _read_table(src, sfmt, header, columns, bad_rows, threads=False)
             b = bad_rows[0]
             last = table.num_rows + len(bad_rows) + 1
             if len(bad_rows) == 1 and b.number == last and b.actual_columns < b.expected_columns:
@@ -136,7 +165,7 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
     except pa.ArrowInvalid as exc:
         msg = str(exc)
         if "conversion error" in msg:
-            raise LogError(_locate_bad_cell(path, fmt, columns), path) from None
+            raise LogError(_locate_bad_cell(src, sfmt, columns), path) from None
         raise LogError(f"cannot parse CSV: {msg}", path) from None
     except (OSError, pa.ArrowException) as exc:
         raise LogError(f"cannot read {fmt} file: {exc}", path) from None
