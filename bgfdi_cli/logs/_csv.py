@@ -82,6 +82,7 @@ def _locate_bad_cell(path: str | bytes, fmt: str, columns: list[str]) -> str:
     header = _header(path, fmt)
     with _open(path, fmt) as fh:
         table = pacsv.read_csv(fh, read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+                               parse_options=pacsv.ParseOptions(invalid_row_handler=lambda r: "skip"),
                                convert_options=pacsv.ConvertOptions(
             include_columns=columns, column_types={c: pa.string() for c in columns},
             strings_can_be_null=True))
