@@ -533,9 +533,12 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     w_res = np.zeros((4, 3))
     for li, log in enumerate(all_logs):
         rs = evaluate(log, ps_zero, None, cfg)
-        ex = np.abs(rs.r) - rs.a_structured  # (n, 3, 4)
-        ex = np.where(rs.masked | ~np.isfinite(ex), 0.0, ex)
-        w_res = np.maximum(w_res, st.margin * np.clip(ex.max(axis=0), 0.0, None).T)
+        ex = np.abs(rs.r)  # (n, 3, 4): excess of |r| over the structured envelope
+        ex -= rs.a_structured
+        ex[rs.masked] = -np.inf
+        peak = np.fmax.reduce(ex, axis=0)  # NaN (unavailable) ignored
+        w_res = np.maximum(w_res, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
+        del ex
         d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
         dd = np.abs(d)
         if log.speed is not None:
@@ -544,7 +547,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             a3 = np.nan_to_num(rs.a_structured[:, 2, :])
             dd[:, 2, :] = np.where(rs.masked[:, 2, :], 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
         if keep.any():
-            w_obs = np.maximum(w_obs, st.margin * dd[keep].max(axis=0).T)
+            dd[~keep] = 0.0
+            w_obs = np.maximum(w_obs, st.margin * dd.max(axis=0).T)
         if li == 0:
             stp = max(1, log.n // 4000)
             for j, w in enumerate(WHEELS):

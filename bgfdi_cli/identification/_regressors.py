@@ -119,7 +119,13 @@ def lift_regressors(log: Log, N: float, sigma_s: float,
     dt = log.dt
     f = filtered if filtered is not None else filter_signals(log, sigma_s)
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
-    T = lambda x: x[:, keep]  # noqa: E731  (4, n) → (4, m)
+    idx = np.flatnonzero(keep)
+    sel: slice | np.ndarray = (slice(idx[0], idx[-1] + 1) if idx.size and idx[-1] - idx[0] + 1 == idx.size
+                               else keep)  # a view when the kept samples are contiguous
+
+    def T(x: np.ndarray) -> np.ndarray:  # (4, n) → (4, m)
+        return x[:, sel]
+
     d0 = T(f.e0 - N * f.s0)  # Δθ_f = θe_f − N·θs_f
     ones = np.ones_like(d0)
     psi1 = np.stack([T(f.i1), T(f.i0), T(f.e1), ones], axis=-1)
