@@ -39,6 +39,7 @@ def test_default_compact_table():
     assert "not isolable: L_<w> R_<w> voltage_<w>" in res.output
     assert "isolable:     motor_angle_<w>" in res.output
     assert "Undetectable: none" in res.output
+    assert "Detectable: 16 of 16 faults; isolable: 1" in res.output
 
 
 def test_one_wheel_with_unavailable_r3():
@@ -48,6 +49,7 @@ def test_one_wheel_with_unavailable_r3():
     assert rows["K_rr"] == "0 1 -" and rows["motor_angle_rr"] == "1 1 -"
     assert "not isolable: ke_rr current_rr motor_angle_rr" in res.output
     assert "Undetectable: Js_rr fs_rr rho_rr Fx_rr speed yaw_rate" in res.output
+    assert "Detectable: 10 of 16 faults; isolable: 0" in res.output
 
 
 def test_all_wheels_matrix():

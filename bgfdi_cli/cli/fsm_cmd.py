@@ -116,5 +116,8 @@ def command(as_json: bool, wheel: str | None, available: str | None) -> None:
     lines.append("Isolability (faults sharing a signature cannot be told apart):")
     for g in groups:
         lines.append(("  isolable:     " if len(g) == 1 else "  not isolable: ") + " ".join(g))
+    n_det = sum(len(g) for g in groups)
+    lines.append(f"Detectable: {n_det} of {n_det + len(undetectable)} faults; "
+                 f"isolable: {sum(1 for g in groups if len(g) == 1)}")
     lines.append("Undetectable: " + (" ".join(undetectable) if undetectable else "none"))
     click.echo("\n".join(lines))
