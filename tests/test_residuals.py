@@ -106,11 +106,15 @@ def test_other_differentiators_track_a_sine(name):
     F = Differentiator(name, dt, 5e-3)
     y0, y1, y2 = F.apply(x)
     sl = slice(max(F.support, 100), -max(F.support, 100))
-    # savgol: zero-phase, small attenuation; super-twisting: causal, converges after its settle time
-    tol = (0.01, 0.05, 0.05) if name == "savgol" else (0.01, 0.05, 0.25)
-    assert np.max(np.abs(y0[sl] - x[sl])) < tol[0] * 3.0
-    assert np.max(np.abs(y1[sl] - 3.0 * w * np.cos(w * t[sl]))) < tol[1] * 3.0 * w
-    assert np.max(np.abs(y2[sl] + 3.0 * w**2 * np.sin(w * t[sl]))) < tol[2] * 3.0 * w**2
+    # savgol: zero-phase, small attenuation. super-twisting: causal, after its settling time; its
+    # pre-filter (two lags of σ/2) delays every signal by ~σ at low frequency — the same for all terms
+    lag = F.lag_s
+    assert (lag == 0.0) == (name == "savgol") and lag < F.filter_s
+    tol = (0.01, 0.05, 0.05) if name == "savgol" else (0.01, 0.02, 0.12)
+    ts = t[sl] - lag
+    assert np.max(np.abs(y0[sl] - 3.0 * np.sin(w * ts))) < tol[0] * 3.0
+    assert np.max(np.abs(y1[sl] - 3.0 * w * np.cos(w * ts))) < tol[1] * 3.0 * w
+    assert np.max(np.abs(y2[sl] + 3.0 * w**2 * np.sin(w * ts))) < tol[2] * 3.0 * w**2
 
 
 def test_invalid_samples_and_edges_are_masked_with_the_filter_support(road):

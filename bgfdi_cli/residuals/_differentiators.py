@@ -13,11 +13,13 @@ terms share one filter (and one lag):
   noise-free model data is then far from zero. With it, it is zero to rounding.
 * ``savgol``: Savitzky–Golay (scipy.signal.savgol_filter, polynomial order 3) with deriv=0/1/2, the
   same window (2·⌈3σ/dt⌉+1 samples) for all terms; zero-phase, consistent only up to the fit error.
-* ``super-twisting``: Levant's second-order robust exact differentiator (causal, sliding-mode;
-  Levant 2003), a compiled kernel. Every signal goes through the same differentiator, with a
-  Lipschitz constant L scaled to that signal (a robust bound of its third derivative), so the
-  convergence behaviour, and hence the lag, is the same up to the signal's shape; it is not exactly
-  consistent and its thresholds need w̄ identified with it.
+* ``super-twisting``: causal. Every signal goes through the same cascade: a linear pre-filter
+  (two first-order lags of time constant σ/2: one common lag for all terms, no quantization steps
+  or white noise left for the sliding mode to chatter on), then Levant's second-order robust exact
+  differentiator (Levant 2003, compiled kernel) with a Lipschitz constant L scaled to that signal
+  (a robust bound of its third derivative), so its own small lag is alike across signals. It is
+  not exactly consistent: on noisy data its residuals are several times those of ``gaussian``, so
+  w̄ must be identified with it (``bgfdi identify`` uses the Gaussian); meant for on-line use.
 
 Default time scale (``default_filter_s``): σ = 5 ms at 1 kHz with a 16384 counts/rev motor encoder.
 Quantization noise (step q, rate 1/dt) through g'' has standard deviation ∝ q·√dt/σ^2.5, so σ is
@@ -34,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 from scipy.ndimage import convolve1d
-from scipy.signal import savgol_filter
+from scipy.signal import lfilter, savgol_filter
 
 DIFFERENTIATORS: tuple[str, ...] = ("gaussian", "savgol", "super-twisting")
 
@@ -158,6 +160,16 @@ class Differentiator:
             return self.window // 2
         return int(math.ceil(max(40.0 * self.filter_s, 0.25) / self.dt))
 
+    @property
+    def lag_s(self) -> float:
+        """Low-frequency delay common to every output [s]: 0 for the zero-phase filters; for the
+        super-twisting option the group delay of its causal pre-filter, 2·a/(1 − a)·dt with
+        a = exp(−2·dt/σ) (≈ σ − dt), plus the differentiator's own small, signal-dependent lag."""
+        if self.name != "super-twisting":
+            return 0.0
+        a = math.exp(-2.0 * self.dt / self.filter_s)
+        return 2.0 * a / (1.0 - a) * self.dt
+
     def apply(self, x: np.ndarray, orders: tuple[int, ...] = (0, 1, 2)) -> tuple[np.ndarray, ...]:
         """Filtered signal and derivatives ``d^k x/dt^k`` for k in ``orders`` (k ≤ 2).
 
@@ -173,6 +185,13 @@ class Differentiator:
                 savgol_filter(x, w, 3, deriv=k, delta=self.dt, axis=0, mode="interp") for k in orders
             )
         x2 = x.reshape(x.shape[0], -1)
+        x0 = x2[:1].copy()
+        # causal pre-filter, the same for every signal: two first-order lags of time constant σ/2
+        # (unit DC gain, started at rest on the first sample), so that the sliding-mode
+        # differentiator sees neither quantization steps nor white noise; its lag (σ at low
+        # frequency) is common to every term of a residual.
+        a = math.exp(-2.0 * self.dt / self.filter_s)
+        x2 = lfilter([1.0 - a], [1.0, -a], lfilter([1.0 - a], [1.0, -a], x2 - x0, axis=0), axis=0)
         # L: a robust bound of |x'''|, from the Gaussian third derivative at the same time scale.
         (d2,) = _gaussian(x2, self.dt, self.filter_s, (2,))
         d3 = np.gradient(d2, self.dt, axis=0)
@@ -180,4 +199,5 @@ class Differentiator:
         d3 = d3[e:-e] if d3.shape[0] > 4 * e else d3
         lip = 2.0 * np.quantile(np.abs(d3), 0.999, axis=0) + 1e-9
         z = _levant2(np.ascontiguousarray(x2), float(self.dt), np.ascontiguousarray(lip))
+        z[0] += x0
         return tuple(z[k].reshape(x.shape) for k in orders)
