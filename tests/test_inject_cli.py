@@ -156,3 +156,49 @@ def test_unseen_vehicle_via_config(tmp_path):
         np.testing.assert_allclose(moved, np.round(moved), rtol=0, atol=1.01e-7 / q)  # (7-decimal cells)
         c = getattr(b, stem) / q  # … and stays on the grid
         np.testing.assert_allclose(c, np.round(c), rtol=0, atol=1.01e-7 / q)
+
+
+def test_failure_after_writing_leaves_no_output(tmp_path):
+    """A lift log has no trajectory: exit 2, and the faulty log and truth are removed again."""
+    from bgfdi_cli.simulation import replay
+    from bgfdi_cli.simulation._drives import lift_excitation
+
+    p = ParameterSet.from_config(CFG)
+    t = np.arange(0, 1.0, 1e-3)
+    sim = replay(p, t, lift_excitation(t, 1, supply_voltage=24.0), rest_state(), lift=True)
+    src = tmp_path / "lift.csv"
+    write_log(measure(sim, CFG.sensors, seed=1, lift=True), src)
+    out = tmp_path / "lift-R.csv"
+    res = _run(str(src), "--fault", "R:fl:start=0.5,value=0.1", "-o", str(out), "--trajectory-plot",
+               str(tmp_path / "t.pdf"))
+    assert res.exit_code == 2 and "lift run" in res.output
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["lift.csv"]
+    res = _run(str(src), "--fault", "R:fl:start=0.5,value=0.1", "-o", str(out), "--trajectory-plot",
+               str(tmp_path / "t.jpg"))
+    assert res.exit_code == 2 and ".pdf, .png or .svg" in res.output
+    assert not out.exists()
+
+
+def test_help_examples_run(healthy, tmp_path, monkeypatch):
+    """The examples of `bgfdi inject --help` work (on a short healthy log standing in for run.*)."""
+    import shlex
+    from pathlib import Path
+
+    from bgfdi_cli.cli.inject_cmd import _EPILOG
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "configs").symlink_to(repo / "configs")
+    lines = [ln.strip() for ln in _EPILOG.splitlines() if ln.strip().startswith("bgfdi inject")]
+    assert len(lines) == 3
+    for ln in lines:
+        args = shlex.split(ln)[2:]
+        src = args[0]
+        fmt = src.split(".", 1)[1]
+        log = read_log(healthy)
+        write_log(log, tmp_path / src, vehicle_rate=50.0 if fmt == "mcap" else None)
+        args = [a.replace("start=50", "start=5").replace("start=10", "start=3") for a in args]
+        res = CliRunner().invoke(main, ["inject", *args, "--exit-zero"], catch_exceptions=False)
+        assert res.exit_code == 0, (ln, res.output)
+        out = args[args.index("-o") + 1]
+        assert (tmp_path / out).exists()

@@ -11,16 +11,33 @@ vehicle's path healthy and faulty.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
 from bgfdi_cli.cli._common import config_option, params_option
+from bgfdi_cli.errors import BgfdiError
+
+_EPILOG = """\b
+Fault specs (--fault) and scenario [[fault]] tables share one set of fields:
+  TARGET  L R ke Je fe K Js fs rho (parameter, additive SI change), Fx (load force, N),
+          voltage current motor_angle wheel_angle (per-wheel sensors), speed yaw_rate (vehicle)
+  WHEEL   fl fr rl rr (not for speed, yaw_rate)
+  PROFILE step (value) | ramp (rate [/s], optional max) | intermittent (value, period [s], duty)
+  KIND    sensors only: bias (value) | drift (rate, max) | gain (gain) | stuck | noise (sigma) | dropout
+  start [s] (required), end [s] (optional)
+\b
+Examples:
+  bgfdi inject run.mcap -s configs/scenarios/resistance-ramp-rl.toml -o run-R.mcap
+  bgfdi inject run.csv.gz --fault 'current:fr:bias:start=10,value=3' -o run-bias.csv.gz --diagnose out/
+  bgfdi inject run.csv --fault 'rho:rl:step:start=50,value=-0.02' -o punct.csv --trajectory-plot traj.pdf
+"""
 
 _FAULT_HELP = ("One-off fault, repeatable: TARGET[:WHEEL][:PROFILE|KIND][:KEY=VALUE,...], e.g. "
                "'R:rl:ramp:start=50,rate=0.0125,max=0.2' or 'current:fr:bias:start=10,value=3'.")
 
 
-@click.command("inject")
+@click.command("inject", epilog=_EPILOG)
 @click.argument("log", type=click.Path(dir_okay=False))
 @click.option("-s", "--scenario", "scenario_path", type=click.Path(dir_okay=False), default=None,
               help="Scenario TOML ([[fault]] tables; configs/scenarios/*.toml).")
@@ -51,7 +68,7 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     from dataclasses import replace
 
     from bgfdi_cli.config import load_config
-    from bgfdi_cli.injection import inject_file, trajectory_plot
+    from bgfdi_cli.injection import inject_file
     from bgfdi_cli.params import load_params
     from bgfdi_cli.scenario import Scenario, load_scenario, parse_fault_option
 
@@ -66,13 +83,28 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     psrc = str(Path(params_path).name) if params_path else f"reference vehicle ({cfg.name})"
+    if plot_path is not None and Path(plot_path).suffix.lower() not in (".pdf", ".png", ".svg"):
+        raise click.BadParameter("must end in .pdf, .png or .svg", param_hint="--trajectory-plot")
     res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
+    try:
+        return _after(ctx, res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report, exit_zero)
+    except BgfdiError:  # no partial output: the faulty log and its truth go too
+        for p in (res.output, res.truth):
+            p.unlink(missing_ok=True)
+        raise
+
+
+def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenario_name: str, plot_path: str | None,
+           diagnose_dir: str | None, no_report: bool, exit_zero: bool) -> int:
+    """Report, plot and diagnose an injection that has been written."""
     quiet = ctx.find_root().params.get("quiet", False)
     if not quiet:
         active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
-        click.echo(f"{log}: {scenario.name} → {res.output} ({res.changed} values changed; "
+        click.echo(f"{log}: {scenario_name} → {res.output} ({res.changed} values changed; "
                    f"faults in the log: {', '.join(active) or 'none'}; truth {res.truth})")
     if plot_path is not None:
+        from bgfdi_cli.injection import trajectory_plot
+
         trajectory_plot(res, params, plot_path)
     if diagnose_dir is None:
         return 0
