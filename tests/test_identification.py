@@ -371,3 +371,24 @@ def test_sensor_offsets_and_pretwist_do_not_bias():
     err = rel_errors(identify([off], CFG), true)
     for k in CHAIN_KEYS:
         assert np.all(np.abs(err[k]) < TOL[k] / 2), (k, err[k])
+
+
+def test_gaps_and_nan_runs_are_skipped():
+    # a 0.5 s stretch of garbage (NaN current, a jump in the wheel angle) marked invalid, as the
+    # loader does for gaps: the estimate is as good as without it
+    true = perturbed(8)
+    log = lift_run(CFG, true, duration=20.0, seed=9)
+    cur, ts, valid = log.current.copy(), log.wheel_angle.copy(), log.valid.copy()
+    bad = slice(8000, 8500)
+    cur[bad, 1] = np.nan
+    ts[bad, :] += 5.0
+    valid[bad] = False
+    gap = dataclasses.replace(log, current=cur, wheel_angle=ts, valid=valid)
+    res = identify([gap], CFG)
+    err = rel_errors(res, true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+    w_gap = res.to_parameter_set(CFG, "x").unstructured()
+    w_clean = identify([log], CFG).to_parameter_set(CFG, "x").unstructured()
+    assert np.all(np.isfinite(w_gap))
+    assert np.all(w_gap <= 1.2 * w_clean)  # the observers restart after the gap

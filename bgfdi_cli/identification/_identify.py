@@ -250,6 +250,9 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
         vw, = smooth_derivatives(np.ascontiguousarray(vw.T), dt, sigma_s, (0,), axis=-1)
         fx = tire_force(f.s1.T, vw.T, rho_w, ps.vehicle.Fz, ps.tire).T
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
+    # contiguous stretches of kept samples [b0, b1)
+    edges_ = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
+    segments = [(int(b0), int(b1)) for b0, b1 in zip(edges_[::2], edges_[1::2], strict=True)]
     d = np.zeros((log.n, 3, 4))
     for j in range(4):
         L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
@@ -268,15 +271,20 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
         )):
             F = 2.0 * float(np.max(np.abs(res_f[k][keep]))) / J if keep.any() else 1.0
             lam, alpha = sto_gains(F)
-            x = np.ascontiguousarray(x - x[0])
-            if k == 0:
-                st = sto1_batch(x, a, c, lam, alpha, dt, tau_s, 4, np.array([0.0, 0.0, 0.0]))
-            else:
-                x2_0 = float(e1[0] if k == 1 else s1[0])
-                st = sto2_batch(x, a, c, lam, alpha, dt, tau_s, 4, np.array([0.0, x2_0, 0.0]))
-            d[:, k, j] = J * st[:, 2]
-    # the observers start from rest: drop their transient (5 low-pass time constants) too
-    keep = keep & (log.time - log.time[0] > 5 * tau_s)
+            for b0, b1 in segments:  # the observer restarts after every gap
+                as_ = np.ascontiguousarray(a[b0:b1])
+                if k == 0:  # x = i enters the known dynamics (c·x̂): keep it absolute
+                    xs = np.ascontiguousarray(x[b0:b1])
+                    st = sto1_batch(xs, as_, c, lam, alpha, dt, tau_s, 4, np.array([xs[0], 0.0, 0.0]))
+                else:  # angles: only their rate enters, so shift them to 0 (precision)
+                    xs = np.ascontiguousarray(x[b0:b1] - x[b0])
+                    x2_0 = float(e1[b0] if k == 1 else s1[b0])
+                    st = sto2_batch(xs, as_, c, lam, alpha, dt, tau_s, 4, np.array([0.0, x2_0, 0.0]))
+                d[b0:b1, k, j] = J * st[:, 2]
+    # the observers start at each segment's first sample: drop their transient (5 time constants)
+    settle = int(np.ceil(5 * tau_s / dt))
+    for b0, b1 in segments:
+        keep[b0:min(b0 + settle, b1)] = False
     return d, keep
 
 
@@ -418,6 +426,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         raise IdentificationError(f"unknown method {st.method!r} (one of {', '.join(METHODS)})")
     if not lift_logs:
         raise IdentificationError("no lift run given")
+    lift_logs = [_sanitize(log) for log in lift_logs]
+    road_logs = [_sanitize(log) for log in road_logs]
     dt = lift_logs[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
@@ -563,6 +573,27 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
                                 speed_uncertainty=dv, settings=st, traces=traces,
                                 notes=tuple(notes))
+
+
+def _sanitize(log: Log) -> Log:
+    """The log with non-finite samples of the chain signals filled by linear interpolation and
+    marked invalid (so filters and observers never see NaN; kept-sample masks skip them)."""
+    arrays = {k: np.asarray(getattr(log, k), dtype=float)
+              for k in ("voltage", "current", "motor_angle", "wheel_angle")}
+    bad = np.zeros(log.n, dtype=bool)
+    for x in arrays.values():
+        bad |= ~np.isfinite(x).all(axis=1)
+    if not bad.any():
+        return log
+    idx = np.arange(log.n)
+    filled = {}
+    for k, x in arrays.items():
+        x = x.copy()
+        for j in range(x.shape[1]):
+            ok = np.isfinite(x[:, j])
+            x[:, j] = np.interp(idx, idx[ok], x[ok, j]) if ok.any() else 0.0
+        filled[k] = x
+    return dataclasses.replace(log, **filled, valid=np.asarray(log.valid, dtype=bool) & ~bad)
 
 
 def _param_set(cfg: VehicleConfig, wheels: dict[str, WheelResult], dv: float | None = None,
