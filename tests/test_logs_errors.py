@@ -271,3 +271,32 @@ def test_compressed_csv_cut_short_yields_the_complete_rows(tmp_path, suffix):
     assert_allclose(back.current, log.current[: back.n], atol=1e-12)
     (w,) = back.provenance.warnings
     assert w.startswith("compressed stream cut short") and f"the {back.n} complete rows" in w
+
+
+@pytest.mark.parametrize("suffix", [".mcap", ".csv", ".csv.gz", ".csv.zst"])
+def test_corrupted_bytes_never_escape_as_anything_but_log_error(tmp_path, suffix):
+    """Seeded byte flips, cuts and overwrites: each read returns a Log or raises LogError."""
+    rng = np.random.default_rng(14)
+    p = tmp_path / f"base{suffix}"
+    write_log(synthetic_log(n=150), p)
+    base = p.read_bytes()
+    outcomes = set()
+    for it in range(24):
+        b = bytearray(base)
+        if it % 3 == 0:
+            for _ in range(int(rng.integers(1, 6))):
+                b[int(rng.integers(0, len(b)))] = int(rng.integers(0, 256))
+        elif it % 3 == 1:
+            b = b[: int(rng.integers(0, len(b)))]
+        else:
+            i = int(rng.integers(0, len(b)))
+            b[i:i + 40] = rng.integers(0, 256, 40).astype(np.uint8).tobytes()
+        q = tmp_path / f"x{it}{suffix}"
+        q.write_bytes(bytes(b))
+        try:
+            read_log(q)
+            outcomes.add("ok")
+        except LogError as exc:
+            assert str(exc).startswith(f"{q}: ")
+            outcomes.add("error")
+    assert "error" in outcomes

@@ -38,7 +38,7 @@ def _open(path: str | bytes, fmt: str) -> pa.NativeFile:
     return raw if codec is None else pa.CompressedInputStream(raw, codec)
 
 
-def _header(path: str, fmt: str) -> list[str]:
+def _header(path: str | bytes, fmt: str) -> list[str]:
     """The header row's column names."""
     buf = b""
     try:
@@ -49,7 +49,12 @@ def _header(path: str, fmt: str) -> list[str]:
                     break
                 buf += block
     except (OSError, pa.ArrowException) as exc:
-        raise LogError(f"cannot read {fmt} file: {exc}", path) from None
+        if not (isinstance(path, str) and fmt != "csv" and "runcated" in str(exc)):
+            raise LogError(f"cannot read {fmt} file: {exc}", path) from None
+        buf = _salvage(path, fmt)  # cut short within the first block: the header may be there
+        if not buf:
+            raise LogError(f"cannot read {fmt} file: {exc}, before its first complete line",
+                           path) from None
     line = buf.split(b"\n", 1)[0].rstrip(b"\r")
     if not line.strip():
         raise LogError("empty file: no header row", path)
@@ -81,7 +86,8 @@ def _locate_bad_cell(path: str | bytes, fmt: str, columns: list[str]) -> str:
 
     header = _header(path, fmt)
     with _open(path, fmt) as fh:
-        table = pacsv.read_csv(fh, read_options=pacsv.ReadOptions(column_names=header, skip_rows=1),
+        table = pacsv.read_csv(fh, read_options=pacsv.ReadOptions(column_names=header, skip_rows=1,
+                                                                  encoding="latin-1"),
                                parse_options=pacsv.ParseOptions(invalid_row_handler=lambda r: "skip"),
                                convert_options=pacsv.ConvertOptions(
             include_columns=columns, column_types={c: pa.string() for c in columns},
@@ -115,8 +121,10 @@ def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[st
         return pacsv.read_csv(
             fh,
             # the header as parsed by _header (BOM and blanks around names removed)
+            # latin-1: any byte decodes, so garbage in a numeric cell is a conversion error that
+            # names its cell, never a decoding failure (the names come from _header, in UTF-8)
             read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1,
-                                           use_threads=threads),
+                                           use_threads=threads, encoding="latin-1"),
             parse_options=pacsv.ParseOptions(invalid_row_handler=skip),
             convert_options=pacsv.ConvertOptions(
                 include_columns=columns,
@@ -166,7 +174,11 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
     except pa.ArrowInvalid as exc:
         msg = str(exc)
         if "conversion error" in msg:
-            raise LogError(_locate_bad_cell(src, sfmt, columns), path) from None
+            try:
+                where = _locate_bad_cell(src, sfmt, columns)
+            except (OSError, pa.ArrowException, ValueError):
+                where = f"a cell is not a number ({msg})"
+            raise LogError(where, path) from None
         raise LogError(f"cannot parse CSV: {msg}", path) from None
     except (OSError, pa.ArrowException) as exc:
         raise LogError(f"cannot read {fmt} file: {exc}", path) from None
