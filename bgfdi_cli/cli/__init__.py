@@ -124,7 +124,7 @@ def main(ctx: click.Context, quiet: bool, verbose: int, debug: bool) -> None:
                                          logging.INFO if verbose == 1 else logging.WARNING)
     logger = logging.getLogger("bgfdi")
     logger.handlers.clear()
-    handler = logging.StreamHandler(click.get_text_stream("stderr"))
+    handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(_Formatter())
     logger.addHandler(handler)
     logger.setLevel(level)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterable, Iterator
 from typing import TypeVar
 
@@ -38,5 +39,5 @@ def progress(items: Iterable[T], label: str, length: int | None = None) -> Itera
     if settings is None or not settings.progress:
         yield from items
         return
-    with click.progressbar(items, label=label, length=length, file=click.get_text_stream("stderr")) as bar:
+    with click.progressbar(items, label=label, length=length, file=sys.stderr) as bar:
         yield from bar
