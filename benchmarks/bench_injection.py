@@ -1,12 +1,25 @@
 """Injection benchmark: `bgfdi inject` on a 2-minute, 1 kHz road log (CSV and MCAP), as ratios to the
-time pyarrow takes to read the same CSV, with the replay cost and the sweep's per-fault cost."""
+time pyarrow takes to read the same CSV and to `read_log` of the same file; and the replay's cost.
+
+Timings are the best of a few runs (the machine is shared), after a warm-up run.
+"""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+
+def _best(fn: Callable[[], object], repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
@@ -33,26 +46,19 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
         {"target": "R", "wheel": "rl", "profile": "ramp", "start": 50.0, "rate": 0.0125, "max": 0.25}]})
     sensor = parse_scenario({"name": "bias", "fault": [
         {"target": "current", "wheel": "rl", "kind": "bias", "start": 50.0, "value": 5.0}]})
-    # warm-up (numba caches, imports)
-    inject_file(paths["csv"], workdir / "warm.csv", plant, params, cfg)
+    inject_file(paths["csv"], workdir / "warm.csv", plant, params, cfg)  # numba caches, imports
 
-    t0 = time.perf_counter()
-    pacsv.read_csv(paths["csv"])
-    t_arrow = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t_arrow = _best(lambda: pacsv.read_csv(paths["csv"]), 3)
     rl = read_log(paths["csv"], cfg)
-    t_read = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    plant_effect(rl, params, plant)
-    t_replay = time.perf_counter() - t0
-    rows = [("inject: pyarrow CSV read [s]", t_arrow, "2 min, 1 kHz road log, 22 columns"),
-            ("inject: healthy+faulty replay / pyarrow read", t_replay / t_arrow,
-             f"{t_replay:.2f} s for 2 × 120 000 samples")]
+    t_replay = _best(lambda: plant_effect(rl, params, plant), 2)
+    rows = [("inject: pyarrow CSV read [s]", t_arrow, "2 min, 1 kHz road log, 22 columns, 120 000 rows"),
+            ("inject: healthy + faulty replay / pyarrow read", t_replay / t_arrow,
+             f"{t_replay:.2f} s; the faulty run starts at the onset (50 s)")]
     for ext in ("csv", "mcap"):
-        for label, sc in (("parameter fault", plant), ("sensor fault", sensor)):
-            t0 = time.perf_counter()
-            res = inject_file(paths[ext], workdir / f"out.{ext}", sc, params, cfg)
-            dt = time.perf_counter() - t0
+        t_read = _best(lambda e=ext: read_log(paths[e], cfg), 2)
+        for label, sc in (("sensor fault", sensor), ("parameter fault", plant)):
+            out = workdir / f"out.{ext}"
+            dt = _best(lambda e=ext, s=sc, o=out: inject_file(paths[e], o, s, params, cfg), 2)
             rows.append((f"inject {ext}, {label}: total / pyarrow read", dt / t_arrow,
-                         f"{dt:.2f} s ({res.changed} values changed; read_log alone {t_read / t_arrow:.1f}×)"))
+                         f"{dt:.2f} s = {dt / t_read:.1f} × read_log of the same file ({t_read:.2f} s)"))
     return rows
