@@ -15,8 +15,12 @@ Pipeline per wheel (DESIGN §5, issue 4):
    ``δ̄ = max(|θ̂_w − mean_w θ̂_w|) / θn``, never below ``[uncertainty.floor]`` of the configuration.
 4. **Unstructured bounds**: a super-twisting observer per ARR (:mod:`._observer`) with the
    identified nominal model estimates the lumped unknown input d̂k; gains from the bound
-   F = 2·max|rk|/J (rk the consistent-filter residual of the identified model, J = L, Je, Js), the
-   estimate is the 20 ms low-pass of the injection. ``w̄k = margin·max|d̂k|`` (margin 1.5) over the
+   F = 2·max|rk|/J, rk the consistent-filter residual of the identified model, J = L, Je, Js (for
+   the first-order ARR1 observer, whose z integrates the injection, F bounds |ḋ1/L| only when the
+   unknown input varies slower than |d1|/s: a larger gain there only adds chattering); the
+   estimate is the 20 ms low-pass of the injection; the observers restart (initialized from the
+   filtered signals) on every stretch between gaps and their first 0.5 s + 5τ (reaching time and
+   low-pass settling) are dropped. ``w̄k = margin·max|d̂k|`` (margin 1.5) over the
    lift runs and road drives (on road drives, for ARR3, max(|d̂3| − a3,structured)+ outside the
    residual engine's standstill mask: the speed and radius part is a3's interval term); and never less than ``margin·max(|rk| − ak,structured)+`` of the
    residual engine (:func:`bgfdi_cli.residuals.evaluate`, default differentiator) over the same
@@ -269,6 +273,7 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
             (log.motor_angle[:, j], a2, -fe / Je, Je),
             (log.wheel_angle[:, j], a3, -fs / Js, Js),
         )):
+            # bound F for the gains (α = 1.1·F, λ = 1.5·√F), from the peak of the residual
             F = 2.0 * float(np.max(np.abs(res_f[k][keep]))) / J if keep.any() else 1.0
             lam, alpha = sto_gains(F)
             for b0, b1 in segments:  # the observer restarts after every gap
@@ -281,8 +286,10 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
                     x2_0 = float(e1[b0] if k == 1 else s1[b0])
                     st = sto2_batch(xs, as_, c, lam, alpha, dt, tau_s, 4, np.array([0.0, x2_0, 0.0]))
                 d[b0:b1, k, j] = J * st[:, 2]
-    # the observers start at each segment's first sample: drop their transient (5 time constants)
-    settle = int(np.ceil(5 * tau_s / dt))
+    # the observers start at each segment's first sample: drop their transient. The injection
+    # reaches the unknown input within (max|d|/J)/α ≤ 1/2.2 s (α = 1.1·F, F = 2·max|d|/J), then
+    # the low-pass settles in 5τ
+    settle = int(np.ceil((0.5 + 5 * tau_s) / dt))
     for b0, b1 in segments:
         keep[b0:min(b0 + settle, b1)] = False
     return d, keep
