@@ -375,3 +375,24 @@ def test_ground_truth_fault_after_log_end():
     (entry,) = gt["faults"]
     assert entry["in_log"] is False and entry["active"] == []
     assert entry["magnitude"]["value"] == [0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    ("fault", "null"),
+    [
+        ({"target": "R", "wheel": "fl", "start": 1, "value": 0.0}, True),
+        ({"target": "R", "wheel": "fl", "start": 1, "value": 1e-9}, False),
+        ({"target": "R", "wheel": "fl", "profile": "ramp", "start": 1, "rate": 0.0}, True),
+        ({"target": "R", "wheel": "fl", "profile": "ramp", "start": 1, "rate": 1.0, "max": 0.0}, True),
+        ({"target": "speed", "kind": "gain", "start": 1, "gain": 1.0}, True),
+        ({"target": "speed", "kind": "noise", "start": 1, "sigma": 0.0}, True),
+        ({"target": "speed", "kind": "stuck", "start": 1}, False),
+        ({"target": "speed", "kind": "dropout", "start": 1}, False),
+    ],
+)
+def test_is_null(fault, null):
+    f = _sc(fault).faults[0]
+    assert f.is_null() is null
+    t = np.linspace(0, 5, 51)
+    if null:
+        assert not np.any(f.magnitude(t))
