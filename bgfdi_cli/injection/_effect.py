@@ -200,9 +200,16 @@ def inject_log(log: Any, params: ParameterSet, scenario: Scenario, *, seed: int 
     """Inject ``scenario`` into a loaded :class:`~bgfdi_cli.logs.Log`: (faulty Log, plant effect).
 
     Every signal is on the log's one time base. ``encoder_counts`` defaults to the reference
-    vehicle's encoders (16384 / 65536 counts per rev).
+    vehicle's encoders (``[sensors]`` of the reference configuration). Dropout samples are NaN in
+    the returned log (``valid`` is not updated): write it and read it back to have them masked as
+    the loader does.
     """
-    counts = dict(encoder_counts or {"motor_angle": 16384, "wheel_angle": 65536})
+    if encoder_counts is None:
+        from bgfdi_cli.config import load_config
+
+        sensors = load_config().sensors
+        encoder_counts = {"motor_angle": sensors.motor_counts_per_rev, "wheel_angle": sensors.wheel_counts_per_rev}
+    counts = dict(encoder_counts)
     if effect is None:
         effect = plant_effect(log, params, scenario)
     for k, f in enumerate(scenario.faults, start=1):
