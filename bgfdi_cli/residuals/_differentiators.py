@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.ndimage import convolve1d
 from scipy.signal import lfilter, savgol_filter
 
 DIFFERENTIATORS: tuple[str, ...] = ("gaussian", "savgol", "super-twisting")
@@ -74,22 +73,46 @@ def gaussian_kernels(sigma_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return h0, h1, h2
 
 
+@njit(cache=True, nogil=True)
+def _conv_sym(x: np.ndarray, h: np.ndarray, sign: float, scale: float, offset: float) -> np.ndarray:
+    """``y[t] = scale·(h[0]·x[t] + Σ_{k=1..R} h[k]·(x[t − k] + sign·x[t + k])) + offset``.
+
+    A symmetric (sign = +1) or antisymmetric (sign = −1, h[0] = 0) kernel of half-width R given for
+    k = 0..R, i.e. ``Σ_k h[k]·x[t − k]`` over k = −R..R; x is held at its end values beyond the
+    edges (as ``convolve1d(mode="nearest")``). x : shape (n,). Releases the GIL.
+    """
+    n = x.shape[0]
+    R = h.shape[0] - 1
+    y = np.empty(n)
+    for t in range(n):
+        acc = h[0] * x[t]
+        if t >= R and t < n - R:
+            for k in range(1, R + 1):
+                acc += h[k] * (x[t - k] + sign * x[t + k])
+        else:
+            for k in range(1, R + 1):
+                acc += h[k] * (x[max(t - k, 0)] + sign * x[min(t + k, n - 1)])
+        y[t] = scale * acc + offset
+    return y
+
+
 def _gaussian(x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...]) -> tuple[np.ndarray, ...]:
     h = gaussian_kernels(sigma_s / dt)
-    x0 = x[:1]
-    xc = x - x0  # remove the offset (unwrapped angles) before filtering, for rounding
-    out = []
-    for k in orders:
-        y = convolve1d(xc, h[k], axis=0, mode="nearest")
-        if k == 0:
-            y += x0
-        else:
-            y *= 1.0 / dt**k
-        out.append(y)
-    return tuple(out)
+    R = h[0].size // 2
+    half = [hk[R:].copy() for hk in h]
+    x2 = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+    outs = [np.empty(x2.shape) for _ in orders]
+    for j in range(x2.shape[1]):
+        col = np.ascontiguousarray(x2[:, j])
+        x0 = float(col[0])
+        col = col - x0  # remove the offset (unwrapped angles) before filtering, for rounding
+        for o, k in enumerate(orders):
+            outs[o][:, j] = _conv_sym(col, half[k], -1.0 if k == 1 else 1.0, 1.0 / dt**k,
+                                      x0 if k == 0 else 0.0)
+    return tuple(y.reshape(x.shape) for y in outs)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _levant2(f: np.ndarray, dt: float, lip: np.ndarray) -> np.ndarray:
     """Levant's 2nd-order robust exact differentiator, explicit Euler (Levant 2003).
 

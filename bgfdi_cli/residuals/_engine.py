@@ -46,7 +46,9 @@ r3 is unavailable on every wheel (NaN, reason given), never zero.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -181,9 +183,11 @@ def evaluate(
     d_rho = params.rho_bound()
     wbar = params.unstructured()  # (4, 3)
 
-    r = np.empty((n, 3, 4))
-    a_s = np.empty((n, 3, 4))
-    masked = np.zeros((n, 3, 4), dtype=bool)
+    # shape (n, 3, 4), stored residual-major (each r[:, k, w] is contiguous: the engine writes, and
+    # the alarm logic, the writers and the report read, one column at a time)
+    r = np.empty((3, 4, n)).transpose(2, 0, 1)
+    a_s = np.empty((3, 4, n)).transpose(2, 0, 1)
+    masked = np.zeros((3, 4, n), dtype=bool).transpose(2, 0, 1)
     available = np.ones((3, 4), dtype=bool)
     reasons: dict[str, str] = {}
 
@@ -210,19 +214,19 @@ def evaluate(
 
     # --- per wheel (bounded memory: every array below is one wheel's column, vectorized over
     #     all samples; c selects the wheel in the (n, 4) signals and the (4,) parameters) -------
-    invalid = ~np.asarray(log.valid, dtype=bool)
-    sat = np.zeros((n, 4), dtype=bool)
     supply = float(params.vehicle.supply_voltage)
     veh = params.vehicle
     vw_all = None if v0 is None else wheel_ground_speed(v0, yaw0, veh.track)  # (n, 4) [m/s]
-    for w in range(4):
+
+    def wheel(w: int) -> tuple[np.ndarray, np.ndarray]:
+        """Fill r, a_s of wheel w (its own columns); return its non-finite rows and saturation."""
         c = slice(w, w + 1)
         u, bad_u = _fill_nonfinite(log.voltage[:, c])
         i, bad_i = _fill_nonfinite(log.current[:, c])
         te, bad_te = _fill_nonfinite(log.motor_angle[:, c])
         ts, bad_ts = _fill_nonfinite(log.wheel_angle[:, c])
-        invalid |= bad_u | bad_i | bad_te | bad_ts
-        sat[:, w] = np.abs(u[:, 0]) >= (1.0 - cfg.processing.saturation_margin) * supply
+        bad = bad_u | bad_i | bad_te | bad_ts
+        sat_w = np.abs(u[:, 0]) >= (1.0 - cfg.processing.saturation_margin) * supply
 
         # ARR1 (filter E)
         (u0,) = E.apply(u, (0,))
@@ -262,6 +266,20 @@ def evaluate(
                             + np.abs(dfs[c] * fsn[c] * ts1) + dev0 + params.delta_Fx * absF0)
             del tw00, ts1, ts2, rhoF0, absF0, dev0
         del ts, tw0
+        return bad, sat_w
+
+    # the four wheels are independent: run them on threads (the compiled filters release the GIL);
+    # each writes only its own columns, so the result does not depend on the scheduling
+    workers = max(1, min(4, os.cpu_count() or 1))
+    if workers > 1 and n > 20000:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            per_wheel = list(pool.map(wheel, range(4)))
+    else:
+        per_wheel = [wheel(w) for w in range(4)]
+    invalid = ~np.asarray(log.valid, dtype=bool)
+    for bad, _ in per_wheel:
+        invalid |= bad
+    sat = np.stack([sw for _, sw in per_wheel], axis=1)  # (n, 4)
 
     edges1 = edge_mask(n, k1)
     edges2 = edge_mask(n, k2)
@@ -274,7 +292,8 @@ def evaluate(
     masked[:, 1, :] = (edges2 | inv2)[:, None]
     masked[:, 2, :] = True if slow is None else (edges3 | inv3 | slow)[:, None]
 
-    a = a_s + wbar.T[None, :, :]
+    a = np.empty_like(a_s)  # same layout
+    np.add(a_s, wbar.T[None, :, :], out=a)
 
     # --- mask intervals -------------------------------------------------------------------
     time = np.asarray(log.time, dtype=float)

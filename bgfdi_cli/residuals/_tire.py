@@ -50,14 +50,14 @@ def tire_force(
     return Fz * friction(slip(rho * omega, vw, tire.v_eps), tire)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _mu1(lam: float, c1: float, c2: float, c3: float) -> float:
     a = abs(lam)
     m = c1 * (1.0 - np.exp(-c2 * a)) - c3 * a
     return m if lam >= 0.0 else -m
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _torque_terms(omega, vw, rho, d_rho, dv, Fz, c1, c2, c3, v_eps):  # pragma: no cover - compiled
     n, m = omega.shape
     rhoF = np.empty((n, m))
