@@ -81,7 +81,7 @@ def simulate_chains(
     ws0 = np.full(4, speed(0.0) / rho_)
     x0 = np.concatenate([np.full(4, 5.0), np.zeros(4), N * ws0, np.zeros(4), ws0])
     t = np.arange(int(round(duration * rate)) + 1) / rate
-    sol = solve_ivp(rhs, (0, t[-1]), x0, method="Radau", t_eval=t, rtol=1e-10, atol=1e-10)
+    sol = solve_ivp(rhs, (0, t[-1]), x0, method="Radau", t_eval=t, rtol=1e-9, atol=1e-9)
     assert sol.success, sol.message
     i, te, we, ts, ws = sol.y.reshape(5, 4, -1).transpose(0, 2, 1)
     u = np.stack([volt(tt) for tt in t])
