@@ -392,3 +392,14 @@ def test_gaps_and_nan_runs_are_skipped():
     w_clean = identify([log], CFG).to_parameter_set(CFG, "x").unstructured()
     assert np.all(np.isfinite(w_gap))
     assert np.all(w_gap <= 1.2 * w_clean)  # the observers restart after the gap
+
+
+def test_jittered_time_base_is_resampled():
+    # sample instants jitter by up to ±0.2 ms on a 1 ms period (true times logged): treated as
+    # uniform, the angles would carry errors of θ̇·δt (tens of counts) and eq3 would not fit
+    true = perturbed(9)
+    log = lift_run(CFG, true, duration=20.0, seed=4, oversample=10, jitter=2)
+    assert np.std(np.diff(log.time)) > 1e-4
+    err = rel_errors(identify([log], CFG), true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])

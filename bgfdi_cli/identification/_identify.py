@@ -433,8 +433,11 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         raise IdentificationError(f"unknown method {st.method!r} (one of {', '.join(METHODS)})")
     if not lift_logs:
         raise IdentificationError("no lift run given")
-    lift_logs = [_sanitize(log) for log in lift_logs]
-    road_logs = [_sanitize(log) for log in road_logs]
+    # the residual engine sees the logs as diagnose will; the identification a uniform time base
+    lift_raw = [_sanitize(log) for log in lift_logs]
+    road_raw = [_sanitize(log) for log in road_logs]
+    lift_logs = [_uniform(log) for log in lift_raw]
+    road_logs = [_uniform(log) for log in road_raw]
     dt = lift_logs[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
@@ -545,11 +548,12 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     from bgfdi_cli.residuals import evaluate
 
     all_logs = list(lift_logs) + list(road_logs)
+    raw_logs = list(lift_raw) + list(road_raw)
     ps_zero = _param_set(cfg, wheels, dv, w=np.zeros((4, 3)))
     w_obs = np.zeros((4, 3))
     w_res = np.zeros((4, 3))
-    for li, log in enumerate(all_logs):
-        rs = evaluate(log, ps_zero, None, cfg)
+    for li, (log, raw) in enumerate(zip(all_logs, raw_logs, strict=True)):
+        rs = evaluate(raw, ps_zero, None, cfg)
         ex = np.abs(rs.r)  # (n, 3, 4): excess of |r| over the structured envelope
         ex -= rs.a_structured
         ex[rs.masked] = -np.inf
@@ -562,7 +566,12 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             # road: the speed-measurement and radius part of ARR3 is the a3 structured term
             # (interval over ρ ± δ̄ρ, v ± δv): w̄3 bounds what is left, outside standstill
             a3 = np.nan_to_num(rs.a_structured[:, 2, :])
-            dd[:, 2, :] = np.where(rs.masked[:, 2, :], 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
+            m3 = rs.masked[:, 2, :]
+            if raw is not log:  # resampled: bring the engine's a3 and mask onto the uniform grid
+                a3 = np.stack([np.interp(log.time, raw.time, a3[:, j]) for j in range(4)], axis=1)
+                near = np.clip(np.searchsorted(raw.time, log.time), 0, raw.n - 1)
+                m3 = m3[near] | m3[np.maximum(near - 1, 0)]
+            dd[:, 2, :] = np.where(m3, 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
         if keep.any():
             dd[~keep] = 0.0
             w_obs = np.maximum(w_obs, st.margin * dd.max(axis=0).T)
@@ -601,6 +610,37 @@ def _sanitize(log: Log) -> Log:
             x[:, j] = np.interp(idx, idx[ok], x[ok, j]) if ok.any() else 0.0
         filled[k] = x
     return dataclasses.replace(log, **filled, valid=np.asarray(log.valid, dtype=bool) & ~bad)
+
+
+def _uniform(log: Log) -> Log:
+    """The log on a uniform time base t0 + k·dt (dt the median period) when its time stamps jitter
+    by more than 1 % of dt; otherwise the log itself.
+
+    The filters assume uniform sampling: treating jittered stamps as uniform turns the jitter into
+    an error of θ̇·δt in every angle (±0.1 ms at 200 rad/s is 0.02 rad, ~50 encoder counts).
+    Every signal is interpolated linearly at the same instants, the same linear operation on all
+    terms of each equation; a resampled sample is valid when both samples around it are.
+    """
+    t = np.asarray(log.time, dtype=float)
+    dt = log.dt
+    if log.n < 3 or np.max(np.abs(np.diff(t) - dt)) <= 0.01 * dt:
+        return log
+    m = int(np.floor((t[-1] - t[0]) / dt)) + 1
+    tu = t[0] + np.arange(m) * dt
+    hi = np.clip(np.searchsorted(t, tu, side="left"), 1, log.n - 1)
+    valid = np.asarray(log.valid, dtype=bool)
+    vu = valid[hi] & valid[hi - 1]
+
+    def interp(x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            return np.interp(tu, t, x)
+        return np.stack([np.interp(tu, t, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+    return dataclasses.replace(
+        log, time=tu, voltage=interp(log.voltage), current=interp(log.current),
+        motor_angle=interp(log.motor_angle), wheel_angle=interp(log.wheel_angle),
+        vehicle={k: interp(v) for k, v in log.vehicle.items()}, valid=vu)
 
 
 def _param_set(cfg: VehicleConfig, wheels: dict[str, WheelResult], dv: float | None = None,

@@ -97,6 +97,7 @@ def lift_run(
     speed: float | None = None,
     load_torque: float = 0.0,
     excited: tuple[str, ...] | None = None,
+    jitter: int = 0,
     path: str = "<synthetic lift run>",
 ) -> Log:
     """A synthetic lift calibration run of all four wheels as a :class:`Log`.
@@ -127,12 +128,21 @@ def lift_run(
         braked: Fx ≠ 0), in ``input_hold="smooth"`` mode; 0 on a lift.
     excited : tuple of wheel names, optional
         Wheels whose motor is excited (default all); the others get 0 V and stay at rest.
+    jitter : int
+        Sample-time jitter: each sample is taken up to ±``jitter`` fine steps (dt/oversample) off
+        its nominal time, and its true time is logged (a non-uniform time base).
     """
     rate = cfg.sensors.rate if rate is None else rate
     dt = 1.0 / rate
     n = int(round(duration * rate))
     h = dt / oversample
     rng = np.random.default_rng(seed)
+    pick = np.arange(n) * oversample  # fine-grid index of each log sample
+    if jitter:
+        if not 2 * jitter < oversample:
+            raise ValueError("jitter must be below oversample/2 fine steps (time stays increasing)")
+        pick = np.clip(pick + rng.integers(-jitter, jitter + 1, n), 0, n * oversample - 1)
+    every = 1 if jitter else oversample
     params = params or {w: cfg.chain for w in WHEELS}
     N = cfg.vehicle.N
     s = cfg.sensors
@@ -169,10 +179,11 @@ def lift_run(
                 tau = excitation(rng, n * oversample, h, amplitude=load_torque, chirp_amplitude=0.0)
                 # fold τ into the scalar input: Bd·u + Bt·τ = Bd·(u + (Bt·τ)/Bd) is not scalar,
                 # so run the linear system twice and add the responses
-                x = _zoh_run(Ad, Bd, ucmd, oversample) + _zoh_run(Ad, np.ascontiguousarray(Et), tau,
-                                                                   oversample)
+                x = _zoh_run(Ad, Bd, ucmd, every) + _zoh_run(Ad, np.ascontiguousarray(Et), tau, every)
             else:
-                x = _zoh_run(Ad, Bd, ucmd, oversample)
+                x = _zoh_run(Ad, Bd, ucmd, every)
+            if jitter:
+                x = x[pick]
             cols["u"][:, j] = x[:, 5]
         cols["i"][:, j] = x[:, 0]
         cols["te"][:, j] = x[:, 1]
@@ -187,7 +198,7 @@ def lift_run(
         cols["i"] = cols["i"] + rng.normal(0.0, s.current_sigma, (n, 4))
     vehicle = {} if speed is None else {"speed": np.full(n, float(speed))}
     return Log(
-        time=np.arange(n) * dt,
+        time=pick * h if jitter else np.arange(n) * dt,
         voltage=cols["u"],
         current=cols["i"],
         motor_angle=cols["te"],
