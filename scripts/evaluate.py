@@ -143,9 +143,10 @@ def scale_scenario(doc: dict[str, Any], factors: dict[str, float], vehicle: str)
         for key in ("value", "rate", "max"):
             if key in fault:
                 fault[key] = float(f"{fault[key] * k:.6g}")
-    out["description"] = (f"{doc.get('description', '')} [magnitudes scaled to {vehicle}: "
-                          + ", ".join(f"{f['target']} ×{factors[f['target']]:.4g}" for f in out.get("fault", []))
-                          + "]")
+    if out.get("fault"):
+        out["description"] = (f"{doc.get('description', '')} [magnitudes scaled to {vehicle}: "
+                              + ", ".join(f"{f['target']} ×{factors[f['target']]:.4g}" for f in out["fault"])
+                              + "]")
     return out
 
 
@@ -463,6 +464,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     accs: list[dict[str, Any]] = []
     t0 = time.time()
+    git_start = git_state()
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         try:
             r, a = run_seed(seed, cfg_path, out, scen, rate, args.spread, args.keep_logs, args.cli)
@@ -478,9 +480,10 @@ def main(argv: list[str] | None = None) -> int:
     summ.update({"config": cfg.name, "config_file": None if cfg_path is None else str(cfg_path),
                  "rate_hz": rate, "spread": args.spread, "first_seed": args.first_seed,
                  "scenario_files": {k: str(v) for k, v in scen.items()}, "identification": accs,
-                 "wall_s": round(time.time() - t0, 1), "git": git_state()})
+                 "wall_s": round(time.time() - t0, 1), "git_start": git_start, "git_end": git_state()})
     text = render(rows, summ, f"bgfdi evaluation: vehicle {cfg.name}, {rate:g} Hz, parameters ±"
-                              f"{100 * args.spread:g} %, seeds {args.first_seed}…{args.first_seed + args.seeds - 1}")
+                              f"{100 * args.spread:g} %, seeds {args.first_seed}…{args.first_seed + args.seeds - 1}"
+                              f" (checkout {git_start} → {summ['git_end']})")
     (out / "summary.txt").write_text(text, encoding="utf-8")
     (out / "summary.json").write_text(json.dumps(summ, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     buf = io.StringIO()
