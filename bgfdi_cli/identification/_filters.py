@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import correlate1d
 
-#: kernel half-width in standard deviations
+#: kernel half-width in standard deviations (at 4σ the second-derivative kernel departs from the
+#: exact derivative of the smoothing kernel by 3e−4 at 7 Hz, at 5σ by < 1e−4)
 TRUNCATE = 5.0
 
 

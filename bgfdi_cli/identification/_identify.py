@@ -245,8 +245,8 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
 
     dt = log.dt
     N = float(ps.vehicle.N)
-    f = filtered if filtered is not None else filter_signals(log, sigma_s)
-    tw = f.e0 - N * f.s0  # (4, n)
+    f = filtered if filtered is not None else filter_signals(log, sigma_s, N)
+    tw = f.tw0  # (4, n)
     rho_w = ps.rho() if rho is None else rho
     fx = np.zeros_like(tw)
     if log.speed is not None:
@@ -375,11 +375,11 @@ def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: Veh
                                       "rolling radius nor the speed uncertainty", path)
         dt = log.dt
         f = filt[id(log)]
-        e0, s0, s1, s2 = f.e0.T, f.s0.T, f.s1.T, f.s2.T  # (n, 4) views
+        tw0, s1, s2 = f.tw0.T, f.s1.T, f.s2.T  # (n, 4) views
         vw = wheel_ground_speed(np.nan_to_num(log.speed), None if log.yaw_rate is None
                                 else np.nan_to_num(log.yaw_rate), ps.vehicle.track)
         vw, = smooth_derivatives(vw, dt, sigma_s, (0,))
-        rho_fx = N * K * (e0 - N * s0) - Js * s2 - fs * s1  # ρ·Fx [N·m], ARR3 with Fx unknown
+        rho_fx = N * K * tw0 - Js * s2 - fs * s1  # ρ·Fx [N·m], ARR3 with Fx unknown
         lam = rho_fx / ps.rho() / stiff
         keep = kept_samples(np.asarray(log.valid, dtype=bool) & np.isfinite(log.speed),
                             edge(dt, sigma_s))
@@ -441,7 +441,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     dt = lift_logs[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
-    filt = {id(log): filter_signals(log, sigma) for log in (*lift_logs, *road_logs)
+    filt = {id(log): filter_signals(log, sigma, N) for log in (*lift_logs, *road_logs)
             if abs(log.dt - dt) <= 1e-3 * dt}
     regs: list[LiftRegressors] = []
     for log in lift_logs:

@@ -77,22 +77,22 @@ def kept_samples(valid: np.ndarray, margin: int) -> np.ndarray:
 @dataclass(frozen=True)
 class FilteredSignals:
     """Gaussian-filtered signals of one log and their derivatives, each shape (4, n) (wheel-major):
-    u0 [V]; i0 [A], i1 [A/s]; e0, e1, e2 (θe [rad] and derivatives); s0, s1, s2 (θs)."""
+    u0 [V]; i0 [A], i1 [A/s]; e1, e2 (θ̇e, θ̈e); s1, s2 (θ̇s, θ̈s); tw0 the filtered twist
+    Δθ = θe − N·θs [rad] (filtered as one signal: cheaper, and no cancellation of large angles)."""
 
     u0: np.ndarray
     i0: np.ndarray
     i1: np.ndarray
-    e0: np.ndarray
     e1: np.ndarray
     e2: np.ndarray
-    s0: np.ndarray
     s1: np.ndarray
     s2: np.ndarray
+    tw0: np.ndarray
     sigma_s: float
 
 
-def filter_signals(log: Log, sigma_s: float) -> FilteredSignals:
-    """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once."""
+def filter_signals(log: Log, sigma_s: float, N: float) -> FilteredSignals:
+    """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once; N gear ratio."""
     dt = log.dt
 
     def wm(x: np.ndarray) -> np.ndarray:
@@ -100,9 +100,11 @@ def filter_signals(log: Log, sigma_s: float) -> FilteredSignals:
 
     u0, = smooth_derivatives(wm(log.voltage), dt, sigma_s, (0,), axis=-1)
     i0, i1 = smooth_derivatives(wm(log.current), dt, sigma_s, (0, 1), axis=-1)
-    e0, e1, e2 = smooth_derivatives(wm(log.motor_angle), dt, sigma_s, axis=-1)
-    s0, s1, s2 = smooth_derivatives(wm(log.wheel_angle), dt, sigma_s, axis=-1)
-    return FilteredSignals(u0, i0, i1, e0, e1, e2, s0, s1, s2, sigma_s)
+    te, ts = wm(log.motor_angle), wm(log.wheel_angle)
+    e1, e2 = smooth_derivatives(te, dt, sigma_s, (1, 2), axis=-1)
+    s1, s2 = smooth_derivatives(ts, dt, sigma_s, (1, 2), axis=-1)
+    tw0, = smooth_derivatives(te - N * ts, dt, sigma_s, (0,), axis=-1)
+    return FilteredSignals(u0, i0, i1, e1, e2, s1, s2, tw0, sigma_s)
 
 
 def lift_regressors(log: Log, N: float, sigma_s: float,
@@ -117,7 +119,7 @@ def lift_regressors(log: Log, N: float, sigma_s: float,
     filtered : FilteredSignals, optional — ``filter_signals(log, sigma_s)`` if already computed
     """
     dt = log.dt
-    f = filtered if filtered is not None else filter_signals(log, sigma_s)
+    f = filtered if filtered is not None else filter_signals(log, sigma_s, N)
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
     idx = np.flatnonzero(keep)
     sel: slice | np.ndarray = (slice(idx[0], idx[-1] + 1) if idx.size and idx[-1] - idx[0] + 1 == idx.size
@@ -126,7 +128,7 @@ def lift_regressors(log: Log, N: float, sigma_s: float,
     def T(x: np.ndarray) -> np.ndarray:  # (4, n) → (4, m)
         return x[:, sel]
 
-    d0 = T(f.e0 - N * f.s0)  # Δθ_f = θe_f − N·θs_f
+    d0 = T(f.tw0)  # Δθ_f = g * (θe − N·θs)
     ones = np.ones_like(d0)
     psi1 = np.stack([T(f.i1), T(f.i0), T(f.e1), ones], axis=-1)
     psi2 = np.stack([T(f.e2), T(f.e1), d0, ones], axis=-1)
