@@ -12,7 +12,8 @@ log = logging.getLogger("bgfdi")
 
 
 @click.command("identify")
-@click.argument("lift_logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("lift_logs", nargs=-1, required=True, type=click.Path(dir_okay=False),
+                metavar="LIFT_LOG...")
 @click.option("--road", "road_logs", multiple=True, type=click.Path(dir_okay=False),
               help="Healthy road calibration drive (repeatable): rolling radius per wheel, speed "
                    "uncertainty and the unstructured bounds of ARR3 with Fx ≠ 0.")
@@ -38,10 +39,13 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     wheel, relative structured bounds δ̄ (max − mean of the estimates over windows and runs,
     never below the configuration's floors) and unstructured bounds w̄1..w̄3 (super-twisting
     observer per ARR, with a margin). With --road, also the per-wheel rolling radius and the speed
-    uncertainty δv. ``[meta] created_utc`` comes from SOURCE_DATE_EPOCH when set.
+    uncertainty δv. The file's created_utc comes from SOURCE_DATE_EPOCH when set (byte-identical
+    output for identical inputs), otherwise from the clock.
 
-    Exit 0 on success, 2 when a log is unreadable or cannot identify a parameter (the message names
-    the file, wheel, parameter and why).
+    A run that does not excite some wheel (one motor per run) is left out for that wheel, with a
+    warning. Exit 0 on success, 2 when a log is unreadable, is not a lift run (speed, a loaded
+    wheel) or no run can identify a parameter (the message names the file, wheel, parameter and
+    why).
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError

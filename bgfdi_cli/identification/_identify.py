@@ -33,7 +33,7 @@ Pipeline per wheel (DESIGN §5, issue 4):
    drive; without ``--road`` δ̄ρ = (ρ − ρmin)/ρ of the configuration.
 
 Rejection (:class:`~bgfdi_cli.errors.IdentificationError`, naming file, wheel, parameter and why):
-a lift log whose ``speed`` exceeds 0.1 m/s, or whose wheel-side equation leaves more than 20 % of
+a lift log whose ``speed`` exceeds 0.1 m/s (99th percentile), or whose wheel-side equation leaves more than 20 % of
 N·Δθ unexplained on a wheel whose motor turns (RMS speed > 1 rad/s: the wheel is loaded, Fx ≠ 0);
 a wheel that no run identifies: in each run, some parameter's relative standard error
 (corrected for the filter's noise correlation) exceeds its limit (5 % for L, R, ke, Je, K, Js; 50 %
@@ -303,7 +303,8 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
     path = log.provenance.path
     v = log.speed
     if v is not None:
-        vmax = float(np.nanmax(np.abs(v))) if np.isfinite(v).any() else 0.0
+        # 99th percentile: a lone speed spike (GNSS glitch) does not make a run a road drive
+        vmax = float(np.nanpercentile(np.abs(v), 99)) if np.isfinite(v).any() else 0.0
         if vmax > st.max_lift_speed:
             raise IdentificationError(
                 f"speed reaches {vmax:.2f} m/s: not a lift run (the wheels must be off the ground, "
