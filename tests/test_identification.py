@@ -405,3 +405,20 @@ def test_jittered_time_base_is_resampled():
     err = rel_errors(identify([log], CFG), true)
     for k in CHAIN_KEYS:
         assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+
+
+def test_rest_at_start_does_not_blow_up_structured_bounds():
+    # 10 s at rest then 20 s of excitation: the rest windows identify nothing and are left out
+    true = perturbed(10)
+    log = lift_run(CFG, true, duration=30.0, seed=12, rest_s=10.0)
+    res = identify([log], CFG)
+    err = rel_errors(res, true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+        assert np.all(res_bound(res, k) <= 3 * CFG.uncertainty.floor[k]), (k, res_bound(res, k))
+    assert sum("windows without enough excitation" in n for n in res.notes) == 4
+
+
+def res_bound(res, key: str) -> np.ndarray:
+    """δ̄ of ``key`` per wheel, shape (4,)."""
+    return np.array([getattr(res.wheels[w].delta, key) for w in WHEELS])

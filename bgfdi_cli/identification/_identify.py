@@ -10,8 +10,10 @@ Pipeline per wheel (DESIGN §5, issue 4):
    from the configured chain and run through the runs in order; their final value is the estimate.
 3. **Structured bounds** (paper §V.A): the additive uncertainty of a parameter is the difference
    between its maximum and its mean estimate. Estimates are taken on windows (each run cut into
-   ``windows`` pieces, default one per 5 s, 2 to 8) of every run, and, for the recursive methods,
-   also along the converged second half of the recursive trajectory:
+   ``windows`` pieces, default one per 5 s, 2 to 8) of every run — windows that cannot identify
+   the wheel (rest, too little excitation: standard errors over 3× the run limits) are left out,
+   with a note — and, for the recursive methods, also along the converged second half of the
+   recursive trajectory:
    ``δ̄ = max(|θ̂_w − mean_w θ̂_w|) / θn``, never below ``[uncertainty.floor]`` of the configuration.
 4. **Unstructured bounds**: a super-twisting observer per ARR (:mod:`._observer`) with the
    identified nominal model estimates the lumped unknown input d̂k; gains from the bound
@@ -75,6 +77,8 @@ from bgfdi_cli.logs._types import Log
 from bgfdi_cli.params import ParameterSet, WheelModel
 
 METHODS: tuple[str, ...] = ("ls", "rls", "gradient")
+#: windows are a few seconds of a run: their identifiability limits are this much wider
+WINDOW_SLACK = 3.0
 
 #: relative standard error above which a parameter counts as not identified
 #: (a rich 20 s lift run gives 0.03–0.2 %: the limits only catch runs that cannot identify)
@@ -329,15 +333,17 @@ def _excited(regs: LiftRegressors, j: int) -> bool:
     return bool(np.sqrt(np.mean(e1 * e1)) > 1.0)
 
 
-def _identifiability_problem(w: str, theta: np.ndarray, rel: np.ndarray) -> str | None:
-    """Why wheel ``w``'s run cannot identify a parameter, or None."""
+def _identifiability_problem(w: str, theta: np.ndarray, rel: np.ndarray,
+                             slack: float = 1.0) -> str | None:
+    """Why wheel ``w``'s run cannot identify a parameter (limits × ``slack``), or None."""
     for k, key in enumerate(CHAIN_KEYS):
         if not np.isfinite(theta[k]) or theta[k] <= 0:
             return (f"wheel {w}: parameter {key} is not identifiable (estimate {theta[k]:.3g} ≤ 0): "
                     f"not enough excitation of {_WHY[key]}")
-        if not np.isfinite(rel[k]) or rel[k] > MAX_REL_SE[key]:
+        limit = slack * MAX_REL_SE[key]
+        if not np.isfinite(rel[k]) or rel[k] > limit:
             return (f"wheel {w}: parameter {key} is not identifiable: relative standard error "
-                    f"{100 * rel[k]:.1f} % > {100 * MAX_REL_SE[key]:.0f} % (not enough excitation "
+                    f"{100 * rel[k]:.1f} % > {100 * limit:.0f} % (not enough excitation "
                     f"of {_WHY[key]})")
     return None
 
@@ -501,7 +507,22 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             raise IdentificationError(why, lift_logs[use[0]].provenance.path)
         trace: dict[str, Any] = {}
         # window estimates (paper: max − mean)
-        wins_a = np.array([_ls_chain(ws, corr)[0] for wr in win_stats for ws in wr])
+        wins, skipped = [], 0
+        for wr in win_stats:
+            for ws in wr:
+                th_w, rel_w, _ = _ls_chain(ws, corr)
+                # a window of rest (or too little excitation) says nothing about the spread
+                if _identifiability_problem(w, th_w, rel_w, slack=WINDOW_SLACK) is None:
+                    wins.append(th_w)
+                else:
+                    skipped += 1
+        if skipped:
+            notes.append(f"wheel {w}: {skipped} of {skipped + len(wins)} windows without enough "
+                         "excitation left out of the structured bounds")
+        if len(wins) < 2:  # fall back to the runs' estimates, or the floors alone
+            wins = [_ls_chain([sum((ws[eq] for ws in wr[1:]), wr[0][eq]) for eq in range(3)], corr)[0]
+                    for wr in win_stats] if len(win_stats) >= 2 else [theta_ls]
+        wins_a = np.array(wins)
         if st.method == "ls":
             theta = theta_ls
             spread_sets = [wins_a]

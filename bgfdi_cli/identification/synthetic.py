@@ -98,6 +98,7 @@ def lift_run(
     load_torque: float = 0.0,
     excited: tuple[str, ...] | None = None,
     jitter: int = 0,
+    rest_s: float = 0.0,
     path: str = "<synthetic lift run>",
 ) -> Log:
     """A synthetic lift calibration run of all four wheels as a :class:`Log`.
@@ -131,6 +132,8 @@ def lift_run(
     jitter : int
         Sample-time jitter: each sample is taken up to ±``jitter`` fine steps (dt/oversample) off
         its nominal time, and its true time is logged (a non-uniform time base).
+    rest_s : float
+        The motors get 0 V for the first ``rest_s`` seconds (a run that starts at rest).
     """
     rate = cfg.sensors.rate if rate is None else rate
     dt = 1.0 / rate
@@ -151,6 +154,7 @@ def lift_run(
         ucmd = excitation(rng, n * oversample, h)
         if excited is not None and w not in excited:
             ucmd = np.zeros_like(ucmd)
+        ucmd[: int(round(rest_s / h))] = 0.0
         A, B = chain_matrices(params[w], N, tau_u)
         if input_hold == "zoh":
             # the command itself is the armature voltage, held over each log period; the log
