@@ -41,9 +41,9 @@ def _summary(res: IdentificationResult):
         r = res.wheels[w]
         lines.append(f"wheel {w}")
         lines.append("  " + "  ".join(f"{k}={getattr(r.params, k):.4g}" for k in CHAIN_KEYS))
-        lines.append("  δ̄ %  " + "  ".join(f"{k}={100 * getattr(r.delta, k):.2f}" for k in CHAIN_KEYS))
-        lines.append("  se % " + "  ".join(f"{k}={100 * getattr(r.rel_se, k):.3f}" for k in CHAIN_KEYS))
-        lines.append("  w̄ = " + ", ".join(f"{x:.4g}" for x in r.unstructured)
+        lines.append("  delta % " + "  ".join(f"{k}={100 * getattr(r.delta, k):.2f}" for k in CHAIN_KEYS))
+        lines.append("  s.e. %  " + "  ".join(f"{k}={100 * getattr(r.rel_se, k):.3f}" for k in CHAIN_KEYS))
+        lines.append("  w1..w3 = " + ", ".join(f"{x:.4g}" for x in r.unstructured)
                      + "   (observer " + ", ".join(f"{x:.3g}" for x in r.w_observer)
                      + "; residual engine " + ", ".join(f"{x:.3g}" for x in r.w_residual) + ")")
         if r.rho is not None:
@@ -51,6 +51,11 @@ def _summary(res: IdentificationResult):
         lines.append("")
     if res.speed_uncertainty is not None:
         lines.append(f"speed uncertainty δv = {res.speed_uncertainty:.4f} m/s (road calibration)")
+    if res.notes:
+        import textwrap
+
+        lines += ["", "notes:"] + [ln for n in res.notes for ln in textwrap.wrap(n, 110, initial_indent="- ",
+                                                                                 subsequent_indent="  ")]
     ax.text(0, 1, "\n".join(lines), va="top", ha="left", family="DejaVu Sans Mono", fontsize=6.5)
     return fig
 
