@@ -14,7 +14,15 @@ offset of the encoder zeros (an unknown pre-twist of the shaft at power-on); the
 parameters.
 Keeping the noisy current on the left of eq2 and the fine wheel encoder on the right of eq3 keeps
 errors-in-variables small: only quantization noise of θe (through θ̈e_f) and current noise in
-eq1 (through i'_f) are in regressors; their bias is measured in the tests (< 0.1 % at σ = 5 ms).
+eq1 (through i'_f) are in regressors.
+
+Measured (exact synthetic lift runs, :mod:`.synthetic`; 2 × 30 s at 1 kHz, each wheel ±10 % off the
+reference; 16384/65536 counts/rev, σ_i = σ_u = 0.05): noise-free, every parameter within 0.01 %
+at σ = 1–10 ms; with noise and quantization at σ = 5 ms, L, R, ke, Je, K, Js within 0.1 % and
+fe, fs within 0.3 % (σ = 1 ms: Je −20 %, K +12 %, fs +13 %, the θ̈e quantization noise; σ = 2 ms:
+under 1 %). The same regressions with Savitzky–Golay smoothing/derivatives (cubic, 31 / 51
+samples at 1 kHz, not consistent with each other) give Je, K, Js −12 / −25 %; scipy's
+``gaussian_filter1d(order=2)`` kernel (not moment-exact) gives Je −99.9 % on unwrapped angles.
 """
 
 from __future__ import annotations
