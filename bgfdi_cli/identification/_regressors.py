@@ -21,7 +21,7 @@ reference; 16384/65536 counts/rev, σ_i = σ_u = 0.05): noise-free, every parame
 at σ = 1–10 ms; with noise and quantization at σ = 5 ms, L, R, ke, Je, K, Js within 0.1 % and
 fe, fs within 0.3 % (σ = 1 ms: Je −20 %, K +12 %, fs +13 %, the θ̈e quantization noise; σ = 2 ms:
 under 1 %). The same regressions with Savitzky–Golay smoothing/derivatives (cubic, 31 / 51
-samples at 1 kHz, not consistent with each other) give Je, K, Js −12 / −25 %; scipy's
+samples at 1 kHz, not consistent with each other) give Je +13 / +27 %, K and Js −12 / −25 %; scipy's
 ``gaussian_filter1d(order=2)`` kernel (not moment-exact) gives Je −99.9 % on unwrapped angles.
 """
 
