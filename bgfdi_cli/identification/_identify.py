@@ -254,7 +254,10 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     rho_w = ps.rho() if rho is None else rho
     fx = np.zeros_like(tw)
     if log.speed is not None:
-        vw = wheel_ground_speed(log.speed, log.yaw_rate, ps.vehicle.track)
+        # non-finite speed (outside the vehicle topic's span) counts as 0 here: the residual
+        # engine masks those samples of r3, and so does the w̄3 computation
+        vw = wheel_ground_speed(np.nan_to_num(log.speed), None if log.yaw_rate is None
+                                else np.nan_to_num(log.yaw_rate), ps.vehicle.track)
         vw, = smooth_derivatives(np.ascontiguousarray(vw.T), dt, sigma_s, (0,), axis=-1)
         fx = tire_force(f.s1.T, vw.T, rho_w, ps.vehicle.Fz, ps.tire).T
     keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
