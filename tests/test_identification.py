@@ -302,7 +302,11 @@ def test_road_drive_calibrates_radius_and_speed_uncertainty():
         ps = ps.with_wheel(w, dataclasses.replace(ps.wheels[w], rho=float(rho_true[j])))
     lift = measure(simulate(ps, "lift", duration=20.0, rate=1000.0, seed=1), CFG.sensors, seed=1, lift=True)
     road = measure(simulate(ps, "road", duration=40.0, rate=1000.0, seed=2), CFG.sensors, seed=2, lift=False)
+    speed = road.speed.copy()
+    speed[:2000] = np.nan  # the vehicle topic starts 2 s late
+    road = dataclasses.replace(road, vehicle={**road.vehicle, "speed": speed})
     res = identify([lift], CFG, IdentifySettings(), [road])
+    assert np.all(np.isfinite(res.to_parameter_set(CFG, "x").unstructured()))
     rho = np.array([res.wheels[w].rho for w in WHEELS])
     assert np.allclose(rho, rho_true, rtol=2e-4)
     assert res.speed_uncertainty >= CFG.sensors.speed_uncertainty
