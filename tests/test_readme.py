@@ -1,0 +1,598 @@
+"""The README's examples run, and its claims about the CLI hold (STYLE: "a test runs every
+command's --help and the README's examples").
+
+Every shell example of README.md that starts with ``bgfdi `` (indented or fenced code blocks,
+``\\`` continuations joined, ``# comments`` dropped, globs expanded as a shell would) is run for
+real with ``python -m bgfdi_cli`` in a copy of ``sample_logs/`` and ``configs/`` under a temporary
+directory, so every relative output path lands there and nothing is written into the checkout.
+Each one must exit with the documented code — 0, or 1 for a diagnosis (``diagnose``, ``inject
+--diagnose``) of a log whose ground truth holds a fault — and write the documented files.
+
+Examples that use a file written by an earlier example (``-p params.toml``) run it first; each
+example runs at most once per test process (module-level cache), so under pytest-xdist a worker
+repeats only the examples it needs.
+
+The cheap claims are checked against the code itself: the commands listed under "Commands", the
+global options, every option the README names (with its choices and defaults where it states
+them), the exit-code table against ``bgfdi_cli/cli``, the parameter-file and scenario-file
+formats, the fault signature matrix, the repository layout and ``make demo``'s description
+against ``scripts/demo.py``.
+"""
+
+from __future__ import annotations
+
+import ast
+import gzip
+import importlib
+import json
+import logging
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tomllib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import click
+import pytest
+from click.testing import CliRunner
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.cli import COMMANDS
+from bgfdi_cli.cli import main as bgfdi_main
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+README_TEXT = README.read_text(encoding="utf-8")
+#: shipped inputs the examples may read; copied into the example directory
+SHIPPED = ("sample_logs", "configs")
+#: files ``bgfdi diagnose`` writes per log (README table), report.pdf unless --no-report
+DIAGNOSE_FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json")
+#: 2,000 s is 1970-01-01T00:33:20Z: the parameter file must carry exactly this created_utc
+SOURCE_DATE_EPOCH = "2000"
+LOG_SUFFIXES = (".csv.gz", ".csv.zst", ".csv", ".mcap")
+
+
+# ----------------------------------------------------------------------------------------------
+# parsing the README
+
+
+@dataclass(frozen=True)
+class Example:
+    """One ``bgfdi ...`` command line of the README."""
+
+    line: int  # 1-based line of README.md where it starts
+    text: str  # as written (continuations joined)
+    argv: tuple[str, ...]  # shlex-split, without the leading "bgfdi"; globs not yet expanded
+
+    @property
+    def id(self) -> str:
+        return f"L{self.line}-{' '.join(self.argv[:1])}"
+
+
+def code_lines(text: str) -> Iterator[tuple[int, str]]:
+    """(line number, content) of every line inside a fenced or an indented (4-space) code block."""
+    in_fence = False
+    prev_blank = True
+    in_indented = False
+    for no, raw in enumerate(text.splitlines(), start=1):
+        if raw.lstrip().startswith("```"):
+            in_fence = not in_fence
+            in_indented = False
+            prev_blank = False
+            continue
+        if in_fence:
+            yield no, raw
+            continue
+        blank = not raw.strip()
+        if raw.startswith("    ") and (in_indented or prev_blank):
+            in_indented = True
+            yield no, raw[4:]
+        elif not blank:
+            in_indented = False
+        prev_blank = blank
+
+
+def readme_examples(text: str = README_TEXT) -> list[Example]:
+    """Every shell example starting with ``bgfdi `` (``$ `` prompts stripped, ``\\`` joined)."""
+    out: list[Example] = []
+    pending: tuple[int, str] | None = None
+    for no, content in code_lines(text):
+        s = content.strip()
+        if pending is not None:
+            start, acc = pending
+            acc = acc + " " + s
+        elif s.removeprefix("$ ").startswith("bgfdi "):
+            start, acc = no, s.removeprefix("$ ")
+        else:
+            continue
+        if acc.endswith("\\"):
+            pending = (start, acc[:-1].rstrip())
+            continue
+        pending = None
+        argv = shlex.split(acc, comments=True)
+        assert argv[0] == "bgfdi"
+        out.append(Example(start, acc, tuple(argv[1:])))
+    assert pending is None, "README: a continued example line at the end of a code block"
+    return out
+
+
+EXAMPLES = readme_examples()
+
+
+def sections(text: str = README_TEXT, level: str = "###") -> dict[str, str]:
+    """Heading text → body of every heading of this level."""
+    parts = re.split(rf"^{level} (.+)$", text, flags=re.M)
+    return {parts[i].strip(): parts[i + 1] for i in range(1, len(parts) - 1, 2)}
+
+
+def command(name: str) -> click.Command:
+    return importlib.import_module(f"bgfdi_cli.cli.{COMMANDS[name]}").command
+
+
+def option(cmd: click.Command, opt: str) -> click.Parameter:
+    for p in cmd.params:
+        if opt in p.opts or opt in p.secondary_opts:
+            return p
+    raise AssertionError(f"README names {opt}, which `bgfdi {cmd.name}` does not have")
+
+
+@dataclass
+class Parsed:
+    """An example's arguments, parsed with the command's own click option table."""
+
+    positionals: list[str] = field(default_factory=list)
+    options: dict[str, Any] = field(default_factory=dict)  # param name → value | list | True
+
+
+def parse_args(cmd: click.Command, argv: list[str]) -> Parsed:
+    """Split argv into the command's options and positionals (no type conversion)."""
+    res = Parsed()
+    it = iter(argv)
+    for tok in it:
+        if tok.startswith("-") and len(tok) > 1:
+            name, eq, val = tok.partition("=")
+            p = option(cmd, name)
+            assert isinstance(p, click.Option)
+            if p.is_flag:
+                res.options[p.name] = True
+                continue
+            value = val if eq else next(it)
+            if p.multiple:
+                res.options.setdefault(p.name, []).append(value)
+            else:
+                res.options[p.name] = value
+        else:
+            res.positionals.append(tok)
+    return res
+
+
+def log_stem(path: str) -> str:
+    name = Path(path).name
+    for suf in LOG_SUFFIXES:
+        if name.endswith(suf):
+            return name[: -len(suf)]
+    return Path(path).stem
+
+
+def truth_of(log: Path) -> dict[str, Any]:
+    """The ground truth beside a log (every log a diagnosis example reads must have one)."""
+    p = log.with_name(log_stem(str(log)) + ".truth.json")
+    assert p.is_file(), f"{log.name}: no ground truth beside it to say whether it is faulty"
+    return json.loads(p.read_text(encoding="utf-8"))
+
+
+# ----------------------------------------------------------------------------------------------
+# running the examples
+
+
+@dataclass
+class Run:
+    example: Example
+    argv: list[str]  # globs expanded
+    parsed: Parsed
+    proc: subprocess.CompletedProcess[str]
+    cwd: Path
+
+
+_RUNS: dict[Example, Run] = {}
+
+
+def _expand(arg: str, cwd: Path) -> list[str]:
+    if not any(c in arg for c in "*?["):
+        return [arg]
+    hits = sorted(str(p.relative_to(cwd)) for p in cwd.glob(arg))
+    assert hits, f"README glob {arg} matches no shipped file"
+    return hits
+
+
+def _outputs(ex: Example) -> set[str]:
+    """Relative paths an example writes (as spelled in its arguments)."""
+    p = parse_args(command(ex.argv[0]), list(ex.argv[1:]))
+    keys = ("output", "out_dir", "out_path", "report_path", "diagnose_dir", "plot_path")
+    return {os.path.normpath(p.options[k]) for k in keys if k in p.options}
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A directory with copies of the shipped inputs, where every example runs."""
+    d = tmp_path_factory.mktemp("readme")
+    for name in SHIPPED:
+        shutil.copytree(ROOT / name, d / name)
+    return d
+
+
+def run_example(ex: Example, cwd: Path) -> Run:
+    """Run one example (after the earlier examples that write a file it uses), once."""
+    if ex in _RUNS and _RUNS[ex].cwd == cwd:
+        return _RUNS[ex]
+    needs = {os.path.normpath(a) for a in ex.argv[1:]} - _outputs(ex)
+    for dep in EXAMPLES[: EXAMPLES.index(ex)]:
+        if _outputs(dep) & needs:
+            run_example(dep, cwd)
+    argv = [a for tok in ex.argv for a in _expand(tok, cwd)]
+    parsed = parse_args(command(argv[0]), argv[1:])
+    for out in _outputs(ex):
+        assert not Path(out).is_absolute() and not out.startswith(".."), (
+            f"README example writes outside the working directory: {out}")
+    env = dict(os.environ, SOURCE_DATE_EPOCH=SOURCE_DATE_EPOCH)
+    proc = subprocess.run([sys.executable, "-m", "bgfdi_cli", *argv], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+    _RUNS[ex] = run = Run(ex, argv, parsed, proc, cwd)
+    return run
+
+
+def expected_exit(run: Run) -> int:
+    """The README's exit code for this example: 1 when a diagnosis meets a fault, else 0."""
+    cmd, o = run.argv[0], run.parsed.options
+    if o.get("exit_zero"):
+        return 0
+    if cmd == "diagnose":
+        faulty = [bool(truth_of(run.cwd / log).get("faults")) for log in run.parsed.positionals]
+        return int(any(faulty))
+    if cmd == "inject" and "diagnose_dir" in o:
+        if "scenario_path" in o:
+            sc = tomllib.loads((run.cwd / o["scenario_path"]).read_text(encoding="utf-8"))
+            if sc.get("fault"):
+                return 1
+        return int(bool(o.get("faults")))
+    return 0
+
+
+def expected_files(run: Run) -> list[Path]:
+    """The files the README says this example writes."""
+    cmd, o, cwd = run.argv[0], run.parsed.options, run.cwd
+    files: list[Path] = []
+
+    def diagnosis(d: Path) -> None:
+        names = DIAGNOSE_FILES if o.get("no_report") else (*DIAGNOSE_FILES, "report.pdf")
+        files.extend(d / n for n in names)
+
+    if cmd == "identify":
+        files.append(cwd / o["output"])
+        if "report_path" in o:
+            files.append(cwd / o["report_path"])
+    elif cmd == "diagnose":
+        logs = run.parsed.positionals
+        out = cwd / o["out_dir"]
+        for log in logs:  # one sub-folder per log when several are given
+            diagnosis(out if len(logs) == 1 else out / log_stem(log))
+    elif cmd in ("inject", "simulate"):
+        out = cwd / o["out_path" if cmd == "inject" else "output"]
+        files += [out, out.with_name(log_stem(str(out)) + ".truth.json")]
+        if "diagnose_dir" in o:
+            diagnosis(cwd / o["diagnose_dir"])
+        if "plot_path" in o:
+            files.append(cwd / o["plot_path"])
+    return files
+
+
+def test_readme_has_examples_of_every_command() -> None:
+    assert {ex.argv[0] for ex in EXAMPLES} == set(COMMANDS)
+    assert len(EXAMPLES) >= len(COMMANDS)
+
+
+@pytest.mark.parametrize("ex", EXAMPLES, ids=[e.id for e in EXAMPLES])
+def test_readme_example_runs(ex: Example, workdir: Path) -> None:
+    run = run_example(ex, workdir)
+    want = expected_exit(run)
+    assert run.proc.returncode == want, (
+        f"README line {ex.line}: `bgfdi {ex.text}` exited {run.proc.returncode}, the README says "
+        f"{want}\n{run.proc.stderr[-2000:]}")
+    missing = [str(p.relative_to(workdir)) for p in expected_files(run) if not p.is_file()]
+    assert not missing, f"README line {ex.line}: `bgfdi {ex.text}` did not write {missing}"
+    if run.argv[0] in ("inspect", "fsm"):
+        assert run.proc.stdout.strip(), f"`bgfdi {ex.text}` printed nothing"
+    if run.argv[0] == "diagnose" and "exit_zero" in run.parsed.options:
+        # --exit-zero must have had something to hide: an alarm in at least one faulty log
+        out = workdir / run.parsed.options["out_dir"]
+        verdicts = [json.loads(p.read_text(encoding="utf-8"))["verdict"]
+                    for p in sorted(out.rglob("summary.json"))]
+        assert "fault" in verdicts
+
+
+def _run_of(cmd: str, workdir: Path, pred: Any = lambda r: True) -> Run:
+    for ex in EXAMPLES:
+        if ex.argv[0] == cmd:
+            run = run_example(ex, workdir)
+            if pred(run):
+                assert run.proc.returncode in (0, 1), run.proc.stderr[-2000:]
+                return run
+    pytest.fail(f"README has no suitable `bgfdi {cmd}` example")
+
+
+# ----------------------------------------------------------------------------------------------
+# the outputs look as the README says
+
+
+def _fenced(text: str, first: str) -> str:
+    """The body of the fenced block whose first line starts with ``first``."""
+    for m in re.finditer(r"^```\w*\n(.*?)^```", text, flags=re.M | re.S):
+        if m.group(1).startswith(first):
+            return m.group(1)
+    raise AssertionError(f"README: no fenced block starting with {first!r}")
+
+
+def test_parameter_file_format(workdir: Path) -> None:
+    """The identify example's file has the README's sections and keys; created_utc from SDE."""
+    run = _run_of("identify", workdir)
+    doc = tomllib.loads((workdir / run.parsed.options["output"]).read_text(encoding="utf-8"))
+    block = _fenced(README_TEXT, "[meta]")
+    documented = dict(re.findall(r"^\[([\w.]+)\]\s*#\s*(.*)$", block, flags=re.M))
+    chain = {"L", "R", "ke", "Je", "fe", "K", "Js", "fs"}
+    # section → keys its README comment names, which the file must hold (exactly, for wheels)
+    expect: dict[str, tuple[set[str], bool]] = {
+        "meta": ({"method", "created_utc"}, False),
+        "vehicle": ({"N", "rho", "rho_min", "mass", "track"}, False),
+        "vehicle.delta": ({"Fx", "rho", "speed_uncertainty"}, False),
+        "wheel.rl": (chain | {"rho"}, True),  # rho because the example has a road drive
+        "wheel.rl.delta": (chain | {"rho"}, True),
+        "wheel.rl.unstructured": ({"w1", "w2", "w3"}, True),
+    }
+    assert list(documented) == list(expect)
+    for section, (keys, exact) in expect.items():
+        words = set(re.findall(r"\w+", documented[section]))
+        if section != "wheel.rl.delta":  # "same keys (+ rho)"
+            assert keys <= words, f"README [{section}] comment does not name {keys - words}"
+        for w in WHEELS if ".rl" in section else (None,):
+            name = section.replace(".rl", f".{w}") if w else section
+            node: Any = doc
+            for part in name.split("."):
+                assert part in node, f"parameter file lacks [{name}] (README: [{section}])"
+                node = node[part]
+            have = {k for k, v in node.items() if not isinstance(v, dict | list)}
+            assert (have == keys) if exact else (keys <= have), (name, have, keys)
+    assert "same keys (+ rho)" in documented["wheel.rl.delta"]
+    assert all({"path", "sha256"} <= set(src) for src in doc["meta"]["sources"])
+    assert doc["meta"]["version"] and doc["meta"]["tool"] == "bgfdi"
+    assert doc["meta"]["created_utc"] == "1970-01-01T00:33:20Z"  # SOURCE_DATE_EPOCH=2000
+
+
+def test_diagnose_outputs_as_documented(workdir: Path) -> None:
+    run = _run_of("diagnose", workdir, lambda r: len(r.parsed.positionals) == 1)
+    out = workdir / run.parsed.options["out_dir"]
+    table = sections()["`bgfdi diagnose` — residuals, alarms, isolation, report"]
+    cols = re.search(r"one row per alarm episode: `([^`]+)`", table).group(1)
+    header = (out / "alarms.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert header == cols.replace(" ", "")
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["verdict"] in ("healthy", "fault")
+    assert {"verdict", "alarms", "unavailable", "masked"} <= set(summary)
+    assert summary["verdict"] == "fault" and summary["alarms"]
+    for a in summary["alarms"]:  # candidates ;-separated fault names of the alarm's wheel
+        assert all(c.endswith("_" + a["wheel"]) or c in ("speed", "yaw_rate")
+                   for c in a["candidates"].split(";"))
+    import pyarrow.parquet as pq
+
+    names = pq.read_schema(out / "residuals.parquet").names
+    want = {"time", *(f"{x}{k}_{w}" for x in "ra" for k in (1, 2, 3) for w in WHEELS)}
+    assert want <= set(names)
+    # "units and provenance in the schema metadata"
+    meta = json.loads(pq.read_schema(out / "residuals.parquet").metadata[b"bgfdi"])
+    assert meta["units"]["r1"] == "V" and meta["units"]["time"] == "s"
+    assert {"log", "params", "tool"} <= set(meta)
+    assert pq.read_schema(out / "alarms.parquet").names == cols.replace(" ", "").split(",")
+
+
+def test_inject_keeps_format_and_records_scenario(workdir: Path) -> None:
+    csv_run = _run_of("inject", workdir, lambda r: r.parsed.options["out_path"].endswith(".csv.gz"))
+    src, dst = (workdir / csv_run.parsed.positionals[0]), (workdir / csv_run.parsed.options["out_path"])
+    with gzip.open(src, "rt") as a, gzip.open(dst, "rt") as b:
+        assert a.readline() == b.readline()  # the same CSV columns
+    mcap_run = _run_of("inject", workdir, lambda r: r.parsed.options["out_path"].endswith(".mcap"))
+    from mcap.reader import make_reader
+
+    with open(workdir / mcap_run.parsed.options["out_path"], "rb") as f:
+        meta = [m.metadata for m in make_reader(f).iter_metadata() if m.name == "bgfdi.scenario"]
+    sc = tomllib.loads((workdir / mcap_run.parsed.options["scenario_path"]).read_text(encoding="utf-8"))
+    assert any(m.get("name") == sc["name"] for m in meta), meta
+
+
+# ----------------------------------------------------------------------------------------------
+# --help and the README's claims about the CLI
+
+
+def test_every_command_help() -> None:
+    """``bgfdi --help`` (the real entry point) lists the README's commands; each --help works."""
+    top = subprocess.run([sys.executable, "-m", "bgfdi_cli", "--help"], capture_output=True,
+                         text=True, timeout=120)
+    assert top.returncode == 0, top.stderr
+    listed = set(re.findall(r"^  (\w+)  ", top.stdout.split("Commands:")[1], flags=re.M))
+    documented = set()
+    for head in sections():
+        documented |= set(re.findall(r"`bgfdi (\w+)`", head))
+    assert listed == set(COMMANDS) == documented
+    runner = CliRunner()
+    logger = logging.getLogger("bgfdi")  # the group installs a handler on the runner's stderr
+    saved = logger.handlers[:], logger.level, logger.propagate
+    try:
+        _check_helps(runner)
+    finally:
+        logger.handlers[:], logger.level, logger.propagate = saved[0], saved[1], saved[2]
+
+
+def _check_helps(runner: CliRunner) -> None:
+    for name in sorted(COMMANDS):
+        res = runner.invoke(bgfdi_main, [name, "--help"], catch_exceptions=False)
+        assert res.exit_code == 0, res.output
+        assert res.output.startswith("Usage:") and f" {name} " in res.output.splitlines()[0]
+        for p in command(name).params:
+            if isinstance(p, click.Option):
+                assert p.opts[-1] in res.output, f"`bgfdi {name} --help` does not show {p.opts}"
+
+
+def test_global_options() -> None:
+    line = re.search(r"Global options: (.*)\.$", README_TEXT, flags=re.M).group(1)
+    opts = {o for span in re.findall(r"`([^`]+)`", line) for o in span.split("/")}
+    have = {o for p in bgfdi_main.params for o in p.opts}
+    assert opts and opts <= have
+    assert have - opts <= {"-h", "--help"}
+
+
+_OPT = re.compile(r"(?<![\w-])(--?[A-Za-z][\w-]*)")
+
+
+def test_options_named_in_the_readme_exist() -> None:
+    """Every option a command's section names exists there, with the stated choices/defaults."""
+    checked = 0
+    for head, body in sections().items():
+        names = re.findall(r"`bgfdi (\w+)`", head)
+        if not names:
+            continue
+        cmds = [command(n) for n in names]
+        # code: each example's options were parsed with its own command's table when it ran;
+        # here the prose and the example lines alike must name options of the section's commands
+        for span in re.findall(r"`([^`]+)`", body) + [ex.text for ex in EXAMPLES if ex.argv[0] in names]:
+            for opt in _OPT.findall(span):
+                assert any(opt in p.opts for c in cmds for p in c.params), (
+                    f"README section {head!r} names {opt}, which {names} lack")
+                checked += 1
+            m = re.fullmatch(r"(--[\w-]+) ([\w-]+(?:\|[\w-]+)+)", span)
+            if m:  # `--method ls|rls|gradient`
+                p = next(p for c in cmds for p in c.params if m.group(1) in p.opts)
+                assert isinstance(p.type, click.Choice)
+                assert set(m.group(2).split("|")) == set(p.type.choices)
+                checked += 1
+        for opt, val in re.findall(r"`(--[\w-]+)` \(([\d.]+) s\)", body):  # `--persistence` (0.2 s)
+            p = next(p for c in cmds for p in c.params if opt in p.opts)
+            assert p.default == pytest.approx(float(val))
+            checked += 1
+    assert checked >= 20
+
+
+def test_command_option_pairs_anywhere() -> None:
+    """`diagnose -p`, `bgfdi inject --diagnose`, `--config` (every command that reads a log)."""
+    pairs = re.findall(r"`(?:bgfdi )?(\w+) ((?:--?[\w-]+ ?)+)`", README_TEXT)
+    pairs = [(c, o) for c, o in pairs if c in COMMANDS]
+    assert len(pairs) >= 4
+    for cmd, opts in pairs:
+        for o in opts.split():
+            option(command(cmd), o)
+    assert "`--config my_vehicle.toml`" in README_TEXT
+    for name in COMMANDS:
+        if name != "fsm":
+            option(command(name), "--config")
+
+
+def test_exit_code_table_matches_the_cli() -> None:
+    table = sections()["Exit codes"]
+    codes = {int(c) for c in re.findall(r"^\| (\d+) \|", table, flags=re.M)}
+    used: set[int] = set()
+    for src in sorted((ROOT / "bgfdi_cli" / "cli").glob("*.py")):
+        for node in ast.walk(ast.parse(src.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                    and node.func.attr == "exit" and node.args
+                    and isinstance(node.args[0], ast.Constant)):
+                used.add(node.args[0].value)
+            if isinstance(node, ast.Return) and isinstance(node.value, ast.Constant) \
+                    and isinstance(node.value.value, int) and not isinstance(node.value.value, bool):
+                used.add(node.value.value)
+    # 1 is the alarm code computed by diagnose/inject (a variable, not a literal)
+    assert used | {1} == codes, f"README exit codes {sorted(codes)}, the CLI uses {sorted(used | {1})}"
+    top = re.search(r"Exit codes: (.*?)\.", " ".join((bgfdi_main.help or "").split())).group(1)
+    assert {int(c) for c in re.findall(r"\b(\d+) [a-z]", top)} == codes - {130}
+
+
+def test_scenario_file_block_is_a_shipped_scenario(tmp_path: Path) -> None:
+    from bgfdi_cli import scenario as sc
+
+    block = _fenced(README_TEXT, "name =")
+    p = tmp_path / "readme.toml"
+    p.write_text(block, encoding="utf-8")
+    doc = sc.load_scenario(p)
+    shipped = sc.load_scenario(ROOT / "configs" / "scenarios" / f"{doc.name}.toml")
+    assert doc.faults == shipped.faults
+    targets = re.search(r'^target = .*#(.*)$', block, flags=re.M).group(1)
+    assert targets.replace("|", " ").split() == [
+        *sc.PARAMETER_TARGETS, *sc.FORCE_TARGETS, *sc.SENSOR_TARGETS]
+    profiles = re.search(r'^profile = .*#(.*)$', block, flags=re.M).group(1)
+    assert profiles.replace("|", " ").split() == list(sc.PROFILES)
+    kinds = re.search(r"Sensor faults add `kind = (.*)`", README_TEXT).group(1)
+    assert [k.strip(' "') for k in kinds.split("|")] == list(sc.SENSOR_KINDS)
+    inject = sections()["`bgfdi inject` — what would this fault look like on my vehicle?"]
+    listed = re.search(r"Sensor faults \(([^)]*)\)", inject).group(1)
+    assert re.findall(r"`(\w+)`", listed) == list(sc.SENSOR_KINDS)
+
+
+def test_fault_signature_prose_matches_the_fsm() -> None:
+    from bgfdi_cli.isolation import build_fsm, split_fault
+
+    fsm = build_fsm()
+    para = re.search(r"Fault signature matrix \(derived from the ARRs; `bgfdi fsm`\): (.*?)\n\n",
+                     README_TEXT, flags=re.S).group(1)
+    said: dict[str, set[str]] = {}
+    for part in para.replace("\n", " ").split(";"):
+        lhs, _, rhs = part.partition("→")
+        residuals = set(re.findall(r"r[123]", rhs))
+        for target in re.findall(r"`([^`]+)`", lhs):
+            for t in target.split(","):
+                said[t.strip()] = residuals
+    for target, residuals in said.items():
+        if target in ("speed", "yaw_rate"):  # "r3 of every wheel"
+            assert set(fsm.signature(target)) == {f"{r}_{w}" for r in residuals for w in WHEELS}
+        else:
+            for w in WHEELS:
+                assert set(fsm.signature(f"{target}_{w}")) == {f"{r}_{w}" for r in residuals}, target
+    every = {split_fault(f)[0] for f in fsm.faults}
+    assert every == set(said), "the README's FSM paragraph must name every fault target"
+
+
+def test_repository_layout_and_entry_point() -> None:
+    layout = sections(level="##")["Repository layout"]
+    paths = re.findall(r"^\| `([^`]+)` \|", layout, flags=re.M)
+    assert len(paths) >= 10
+    for p in paths:
+        assert (ROOT / p).exists(), f"README layout names {p}, which does not exist"
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["scripts"]
+    mod, _, attr = scripts["bgfdi"].partition(":")
+    assert getattr(importlib.import_module(mod), attr) is bgfdi_main
+    assert "`.venv/bin/bgfdi`" in README_TEXT
+
+
+def test_make_targets_and_demo_description() -> None:
+    """The Quick start's make targets exist; `make demo`'s description matches scripts/demo.py."""
+    makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
+    quick = sections(level="##")["Quick start"]
+    for target in re.findall(r"`make ([\w-]+)`", quick):
+        assert re.search(rf"^{target}:", makefile, flags=re.M), f"Makefile has no `{target}` target"
+    assert "scripts/demo.py" in makefile
+    demo_src = (ROOT / "scripts" / "demo.py").read_text(encoding="utf-8")
+    tree = ast.parse(demo_src)
+    head = next(ast.literal_eval(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                and any(isinstance(t, ast.Name) and t.id == "head" for t in n.targets))
+    para = re.search(r"`make demo` creates.*?\n\n", quick, flags=re.S).group(0).replace("\n", " ")
+    cols = re.search(r"prints one table \(([^)]*)\)", para).group(1).split(", ")
+    assert len(cols) == len(head) and all(h.startswith(c) for c, h in zip(cols, head, strict=True)), (
+        f"README demo table {cols} vs scripts/demo.py {head}")
+    # the steps it names: identify on the calibration logs, diagnose into out/demo/<scenario>/,
+    # the what-if injections into out/demo/what-if/<scenario>/
+    assert re.search(r'OUT = ROOT / "out" / "demo"', demo_src) and "out/demo/<scenario>/" in para
+    assert '"what-if"' in demo_src and "out/demo/what-if/<scenario>/" in para
+    for step in ("identify", "diagnose", "inject", "--trajectory-plot", "--diagnose"):
+        assert f'"{step}"' in demo_src
+    assert 'LOGS.glob("lift*.csv.gz")' in demo_src and "road_calibration" in demo_src
