@@ -265,6 +265,7 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     edges_ = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
     segments = [(int(b0), int(b1)) for b0, b1 in zip(edges_[::2], edges_[1::2], strict=True)]
     d = np.zeros((log.n, 3, 4))
+    tasks: list[tuple] = []
     for j in range(4):
         L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
         u0, i0, i1, e1, e2, s1, s2 = f.u0[j], f.i0[j], f.i1[j], f.e1[j], f.e2[j], f.s1[j], f.s2[j]
@@ -287,12 +288,15 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
                 as_ = np.ascontiguousarray(a[b0:b1])
                 if k == 0:  # x = i enters the known dynamics (c·x̂): keep it absolute
                     xs = np.ascontiguousarray(x[b0:b1])
-                    st = sto1_batch(xs, as_, c, lam, alpha, dt, tau_s, 4, np.array([xs[0], 0.0, 0.0]))
+                    args = (sto1_batch, xs, as_, c, lam, alpha, np.array([xs[0], 0.0, 0.0]))
                 else:  # angles: only their rate enters, so shift them to 0 (precision)
                     xs = np.ascontiguousarray(x[b0:b1] - x[b0])
                     x2_0 = float(e1[b0] if k == 1 else s1[b0])
-                    st = sto2_batch(xs, as_, c, lam, alpha, dt, tau_s, 4, np.array([0.0, x2_0, 0.0]))
-                d[b0:b1, k, j] = J * st[:, 2]
+                    args = (sto2_batch, xs, as_, c, lam, alpha, np.array([0.0, x2_0, 0.0]))
+                tasks.append((b0, b1, k, j, J, args))
+
+    for b0, b1, k, j, J, (kernel, xs, as_, c, lam, alpha, st0) in tasks:
+        d[b0:b1, k, j] = J * kernel(xs, as_, c, lam, alpha, dt, tau_s, 4, st0)[:, 2]
     # the observers start at each segment's first sample: drop their transient. The injection
     # reaches the unknown input within (max|d|/J)/α ≤ 1/2.2 s (α = 1.1·F, F = 2·max|d|/J), then
     # the low-pass settles in 5τ

@@ -62,7 +62,7 @@ def _sto2_update(state: np.ndarray, x1_prev: float, x1: float, a: float, c: floa
     state[0], state[1], state[2] = x1h, x2h, d
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def sto2_batch(x1: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float, h: float,
                tau: float, substeps: int, state0: np.ndarray) -> np.ndarray:
     """Second-order observer over a run: x1, a shape (n,). Returns states, shape (n, 3)."""
@@ -102,7 +102,7 @@ def _sto1_update(state: np.ndarray, x_prev: float, x: float, a: float, c: float,
     state[0], state[1], state[2] = xh, z, d
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def sto1_batch(x: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float, h: float,
                tau: float, substeps: int, state0: np.ndarray) -> np.ndarray:
     """First-order observer over a run: x, a shape (n,). Returns states, shape (n, 3)."""
