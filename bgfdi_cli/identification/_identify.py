@@ -16,17 +16,18 @@ Pipeline per wheel (DESIGN §5, issue 4):
    recursive trajectory:
    ``δ̄ = max(|θ̂_w − mean_w θ̂_w|) / θn``, never below ``[uncertainty.floor]`` of the configuration.
 4. **Unstructured bounds**: a super-twisting observer per ARR (:mod:`._observer`) with the
-   identified nominal model estimates the lumped unknown input d̂k; gains from the bound
-   F = 2·max|rk|/J, rk the consistent-filter residual of the identified model, J = L, Je, Js (for
-   the first-order ARR1 observer, whose z integrates the injection, F bounds |ḋ1/L| only when the
-   unknown input varies slower than |d1|/s: a larger gain there only adds chattering); the
-   estimate is the 20 ms low-pass of the injection; the observers restart (initialized from the
-   filtered signals) on every stretch between gaps and their first 0.5 s + 5τ (reaching time and
-   low-pass settling) are dropped. ``w̄k = margin·max|d̂k|`` (margin 1.5) over the
-   lift runs and road drives (on road drives, for ARR3, max(|d̂3| − a3,structured)+ outside the
-   residual engine's standstill mask: the speed and radius part is a3's interval term); and never less than ``margin·max(|rk| − ak,structured)+`` of the
-   residual engine (:func:`bgfdi_cli.residuals.evaluate`, default differentiator) over the same
-   data, so that the calibration data, diagnosed with the written parameters, lie in the envelope.
+   identified nominal model estimates the lumped unknown input d̂k. Gains α = 1.1·F, λ = 1.5·√F
+   from the bound F = 2·max|rk|/J on the unknown input (rk the consistent-filter residual of the
+   identified model, J = L, Je, Js); the estimate is the 20 ms low-pass of the injection. The
+   observers restart (initialized from the filtered signals) on every stretch between gaps and
+   their first 0.5 s + 5τ (reaching time and low-pass settling) are dropped.
+   ``w̄k = margin·max|d̂k|`` (margin 1.5) over the lift runs and road drives (on road drives, for
+   ARR3, max(|d̂3| − a3,structured)+ outside the residual engine's standstill mask: the speed and
+   radius part is a3's interval term), and never less than ``margin·max(|rk| − ak,structured)+``
+   of the residual engine (:func:`bgfdi_cli.residuals.evaluate`, default differentiator) over the
+   same data, so that the calibration data, diagnosed with the written parameters, lie inside
+   the envelope. Logs whose time stamps jitter are resampled onto a uniform grid for
+   identification (:func:`_uniform`); the residual engine sees them as ``diagnose`` will.
 5. **Road drives** (``--road``): per-wheel rolling radius ρw from small-slip cruise, corrected for
    the slip the identified wheel torque needs (see :func:`_road_radius`), its bound
    δ̄ρw = margin·max deviation of the medians of up to 8 pieces of the data (floor 0.2 %), and the
@@ -35,8 +36,8 @@ Pipeline per wheel (DESIGN §5, issue 4):
    drive; without ``--road`` δ̄ρ = (ρ − ρmin)/ρ of the configuration.
 
 Rejection (:class:`~bgfdi_cli.errors.IdentificationError`, naming file, wheel, parameter and why):
-a lift log whose ``speed`` exceeds 0.1 m/s (99th percentile), or whose wheel-side equation leaves more than 20 % of
-N·Δθ unexplained on a wheel whose motor turns (RMS speed > 1 rad/s: the wheel is loaded, Fx ≠ 0);
+a lift log whose ``speed`` exceeds 0.1 m/s (99th percentile), or whose wheel-side equation leaves
+more than 20 % of N·Δθ unexplained on a wheel whose motor turns (RMS speed > 1 rad/s: the wheel is loaded, Fx ≠ 0);
 a wheel that no run identifies: in each run, some parameter's relative standard error
 (corrected for the filter's noise correlation) exceeds its limit (5 % for L, R, ke, Je, K, Js; 50 %
 for fe, fs) or whose estimate is not positive: not enough excitation.
