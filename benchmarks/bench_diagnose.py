@@ -21,14 +21,16 @@ from pathlib import Path
 N_SECONDS = 1000.0
 RATE = 1000.0
 
+# Peak memory is the child's VmHWM (/proc/self/status): getrusage's ru_maxrss survives execve on
+# Linux, so it would report the forked copy of this (large, simulating) parent instead.
 _CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 t0 = time.perf_counter()
 from bgfdi_cli.cli import main
 code = main({args!r}, standalone_mode=False)
 t1 = time.perf_counter()
-print(json.dumps({{"code": code, "wall": t1 - t0,
-                   "maxrss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0].split()[1]
+print(json.dumps({{"code": code, "wall": t1 - t0, "maxrss_mib": int(hwm) / 1024}}))
 """
 
 

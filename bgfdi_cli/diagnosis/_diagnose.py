@@ -101,5 +101,5 @@ def diagnose(
         fsm=fsm,
         ground_truth=ground_truth,
         extras={"filter_s": rs.filter_s, "differentiator": rs.differentiator, "support": rs.support,
-                "a_structured": rs.a_structured},
+                "time_scales": rs.time_scales},
     )
