@@ -426,3 +426,18 @@ def test_rest_at_start_does_not_blow_up_structured_bounds():
 def res_bound(res, key: str) -> np.ndarray:
     """δ̄ of ``key`` per wheel, shape (4,)."""
     return np.array([getattr(res.wheels[w].delta, key) for w in WHEELS])
+
+
+@pytest.mark.parametrize("method,factor", [("ls", 1.0), ("rls", 2.0), ("gradient", 2.0)])
+def test_vehicle_far_from_the_configuration(method, factor):
+    # an unseen vehicle: gear 15, a stiffer shaft (33 Hz resonance), every parameter 2–7× off the
+    # configured chain the recursive estimators start from
+    from bgfdi_cli.config import ChainParams
+
+    cfg = dataclasses.replace(CFG, vehicle=dataclasses.replace(CFG.vehicle, N=15.0))
+    p = ChainParams(L=0.01, R=0.1, ke=0.05, Je=5e-3, fe=3e-3, K=100.0, Js=1.0, fs=0.2)
+    true = {w: p for w in WHEELS}
+    logs = [lift_run(cfg, true, duration=20.0, seed=s) for s in (1, 2)]
+    err = rel_errors(identify(logs, cfg, IdentifySettings(method=method)), true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < factor * TOL[k]), (method, k, err[k])
