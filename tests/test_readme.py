@@ -297,35 +297,6 @@ def test_readme_has_examples_of_every_command() -> None:
     assert len(EXAMPLES) >= len(COMMANDS)
 
 
-@pytest.mark.parametrize("ex", EXAMPLES, ids=[e.id for e in EXAMPLES])
-def test_readme_example_runs(ex: Example, workdir: Path) -> None:
-    run = run_example(ex, workdir)
-    want = expected_exit(run)
-    assert run.proc.returncode == want, (
-        f"README line {ex.line}: `bgfdi {ex.text}` exited {run.proc.returncode}, the README says "
-        f"{want}\n{run.proc.stderr[-2000:]}")
-    missing = [str(p.relative_to(workdir)) for p in expected_files(run) if not p.is_file()]
-    assert not missing, f"README line {ex.line}: `bgfdi {ex.text}` did not write {missing}"
-    if run.argv[0] in ("inspect", "fsm"):
-        assert run.proc.stdout.strip(), f"`bgfdi {ex.text}` printed nothing"
-    if run.argv[0] == "diagnose" and "exit_zero" in run.parsed.options:
-        # --exit-zero must have had something to hide: an alarm in at least one faulty log
-        out = workdir / run.parsed.options["out_dir"]
-        verdicts = [json.loads(p.read_text(encoding="utf-8"))["verdict"]
-                    for p in sorted(out.rglob("summary.json"))]
-        assert "fault" in verdicts
-
-
-def _run_of(cmd: str, workdir: Path, pred: Any = lambda r: True) -> Run:
-    for ex in EXAMPLES:
-        if ex.argv[0] == cmd:
-            run = run_example(ex, workdir)
-            if pred(run):
-                assert run.proc.returncode in (0, 1), run.proc.stderr[-2000:]
-                return run
-    pytest.fail(f"README has no suitable `bgfdi {cmd}` example")
-
-
 # ----------------------------------------------------------------------------------------------
 # the outputs look as the README says
 
@@ -338,10 +309,9 @@ def _fenced(text: str, first: str) -> str:
     raise AssertionError(f"README: no fenced block starting with {first!r}")
 
 
-def test_parameter_file_format(workdir: Path) -> None:
+def check_parameter_file(run: Run) -> None:
     """The identify example's file has the README's sections and keys; created_utc from SDE."""
-    run = _run_of("identify", workdir)
-    doc = tomllib.loads((workdir / run.parsed.options["output"]).read_text(encoding="utf-8"))
+    doc = tomllib.loads((run.cwd / run.parsed.options["output"]).read_text(encoding="utf-8"))
     block = _fenced(README_TEXT, "[meta]")
     documented = dict(re.findall(r"^\[([\w.]+)\]\s*#\s*(.*)$", block, flags=re.M))
     chain = {"L", "R", "ke", "Je", "fe", "K", "Js", "fs"}
@@ -373,9 +343,9 @@ def test_parameter_file_format(workdir: Path) -> None:
     assert doc["meta"]["created_utc"] == "1970-01-01T00:33:20Z"  # SOURCE_DATE_EPOCH=2000
 
 
-def test_diagnose_outputs_as_documented(workdir: Path) -> None:
-    run = _run_of("diagnose", workdir, lambda r: len(r.parsed.positionals) == 1)
-    out = workdir / run.parsed.options["out_dir"]
+def check_diagnosis(run: Run) -> None:
+    """alarms.csv/.parquet columns, summary.json keys, residuals.parquet columns and metadata."""
+    out = run.cwd / run.parsed.options["out_dir"]
     table = sections()["`bgfdi diagnose` — residuals, alarms, isolation, report"]
     cols = re.search(r"one row per alarm episode: `([^`]+)`", table).group(1)
     header = (out / "alarms.csv").read_text(encoding="utf-8").splitlines()[0]
@@ -383,7 +353,9 @@ def test_diagnose_outputs_as_documented(workdir: Path) -> None:
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["verdict"] in ("healthy", "fault")
     assert {"verdict", "alarms", "unavailable", "masked"} <= set(summary)
-    assert summary["verdict"] == "fault" and summary["alarms"]
+    faulty = bool(truth_of(run.cwd / run.parsed.positionals[0]).get("faults"))
+    assert summary["verdict"] == ("fault" if faulty else "healthy")
+    assert bool(summary["alarms"]) == faulty
     for a in summary["alarms"]:  # candidates ;-separated fault names of the alarm's wheel
         assert all(c.endswith("_" + a["wheel"]) or c in ("speed", "yaw_rate")
                    for c in a["candidates"].split(";"))
@@ -399,18 +371,77 @@ def test_diagnose_outputs_as_documented(workdir: Path) -> None:
     assert pq.read_schema(out / "alarms.parquet").names == cols.replace(" ", "").split(",")
 
 
-def test_inject_keeps_format_and_records_scenario(workdir: Path) -> None:
-    csv_run = _run_of("inject", workdir, lambda r: r.parsed.options["out_path"].endswith(".csv.gz"))
-    src, dst = (workdir / csv_run.parsed.positionals[0]), (workdir / csv_run.parsed.options["out_path"])
+def check_inject_csv(run: Run) -> None:
+    """The output keeps the input's format: the same CSV columns."""
+    src, dst = run.cwd / run.parsed.positionals[0], run.cwd / run.parsed.options["out_path"]
     with gzip.open(src, "rt") as a, gzip.open(dst, "rt") as b:
-        assert a.readline() == b.readline()  # the same CSV columns
-    mcap_run = _run_of("inject", workdir, lambda r: r.parsed.options["out_path"].endswith(".mcap"))
+        assert a.readline() == b.readline()
+
+
+def check_inject_mcap(run: Run) -> None:
+    """The scenario is recorded in the MCAP metadata."""
     from mcap.reader import make_reader
 
-    with open(workdir / mcap_run.parsed.options["out_path"], "rb") as f:
+    with open(run.cwd / run.parsed.options["out_path"], "rb") as f:
         meta = [m.metadata for m in make_reader(f).iter_metadata() if m.name == "bgfdi.scenario"]
-    sc = tomllib.loads((workdir / mcap_run.parsed.options["scenario_path"]).read_text(encoding="utf-8"))
+    sc = tomllib.loads((run.cwd / run.parsed.options["scenario_path"]).read_text(encoding="utf-8"))
     assert any(m.get("name") == sc["name"] for m in meta), meta
+
+
+def check_exit_zero_hid_an_alarm(run: Run) -> None:
+    """--exit-zero had something to hide: a fault verdict in at least one log."""
+    out = run.cwd / run.parsed.options["out_dir"]
+    verdicts = [json.loads(p.read_text(encoding="utf-8"))["verdict"]
+                for p in sorted(out.rglob("summary.json"))]
+    assert "fault" in verdicts, verdicts
+
+
+def check_prints(run: Run) -> None:
+    assert run.proc.stdout.strip(), "printed nothing"
+
+
+def _opt(run: Run | Example, name: str) -> Any:
+    if isinstance(run, Example):
+        return parse_args(command(run.argv[0]), list(run.argv[1:])).options.get(name)
+    return run.parsed.options.get(name)
+
+
+#: content checks of the README's claims about an example's output: (applies to?, check)
+CHECKS: dict[str, tuple[Any, Any]] = {
+    "parameter file": (lambda e: e.argv[0] == "identify", check_parameter_file),
+    "diagnosis files": (lambda e: e.argv[0] == "diagnose" and "*" not in " ".join(e.argv)
+                        and len(parse_args(command("diagnose"), list(e.argv[1:])).positionals) == 1,
+                        check_diagnosis),
+    "--exit-zero": (lambda e: e.argv[0] == "diagnose" and _opt(e, "exit_zero"), check_exit_zero_hid_an_alarm),
+    "inject CSV": (lambda e: e.argv[0] == "inject" and str(_opt(e, "out_path")).endswith(".csv.gz"),
+                   check_inject_csv),
+    "inject MCAP": (lambda e: e.argv[0] == "inject" and str(_opt(e, "out_path")).endswith(".mcap")
+                    and _opt(e, "scenario_path"), check_inject_mcap),
+    "prints": (lambda e: e.argv[0] in ("inspect", "fsm"), check_prints),
+}
+
+
+def test_every_content_check_has_an_example() -> None:
+    for name, (applies, _) in CHECKS.items():
+        assert any(applies(ex) for ex in EXAMPLES), f"no README example for the {name} check"
+
+
+@pytest.mark.parametrize("ex", EXAMPLES, ids=[e.id for e in EXAMPLES])
+def test_readme_example_runs(ex: Example, workdir: Path) -> None:
+    """The example exits as documented, writes the documented files, and they look as said."""
+    run = run_example(ex, workdir)
+    want = expected_exit(run)
+    assert run.proc.returncode == want, (
+        f"README line {ex.line}: `bgfdi {ex.text}` exited {run.proc.returncode}, the README says "
+        f"{want}\n{run.proc.stderr[-2000:]}")
+    missing = [str(p.relative_to(workdir)) for p in expected_files(run) if not p.is_file()]
+    assert not missing, f"README line {ex.line}: `bgfdi {ex.text}` did not write {missing}"
+    for name, (applies, check) in CHECKS.items():
+        if applies(ex):
+            try:
+                check(run)
+            except AssertionError as exc:
+                raise AssertionError(f"README line {ex.line}, {name}: {exc}") from exc
 
 
 # ----------------------------------------------------------------------------------------------
@@ -596,3 +627,31 @@ def test_make_targets_and_demo_description() -> None:
     for step in ("identify", "diagnose", "inject", "--trajectory-plot", "--diagnose"):
         assert f'"{step}"' in demo_src
     assert 'LOGS.glob("lift*.csv.gz")' in demo_src and "road_calibration" in demo_src
+
+
+def test_signal_names_csv_header_and_mcap_topics() -> None:
+    """The "Signals" names are the shipped CSV header; the MCAP topics and fields are as said."""
+    formats = sections(level="##")["File formats"]
+    para = re.search(r"\*\*Signals\*\*(.*?)\n\n", formats, flags=re.S).group(1)
+    names: list[str] = []
+    for n in re.findall(r"`([\w<>]+)`", para):
+        names += [n.replace("<w>", w) for w in WHEELS] if "<w>" in n else [n]
+    with gzip.open(ROOT / "sample_logs" / "normal.csv.gz", "rt", encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    assert sorted(header) == sorted(names)
+    mcap_para = re.search(r"\*\*MCAP\*\*(.*?)\n\n", formats, flags=re.S).group(1).replace("\n", " ")
+    m = re.search(r"Topics `/traction/<w>` with fields `([^`]+)`, and `/vehicle/state` with `([^`]+)`",
+                  mcap_para)
+    want = {f"/traction/{w}": set(m.group(1).split(", ")) for w in WHEELS}
+    want["/vehicle/state"] = set(m.group(2).split(", "))
+    from mcap.reader import make_reader
+
+    seen: dict[str, set[str]] = {}
+    with open(ROOT / "sample_logs" / "normal.mcap", "rb") as f:
+        for schema, channel, msg in make_reader(f).iter_messages():
+            if channel.topic not in seen:
+                assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+                seen[channel.topic] = set(json.loads(msg.data))
+            if len(seen) == len(want):
+                break
+    assert seen == want
