@@ -157,6 +157,20 @@ def test_saturation_masks_r1_only_and_standstill_masks_r3(road):
     assert {"saturation", "standstill", "edge"} <= reasons
 
 
+def test_filled_in_speed_samples_mask_r3(road):
+    import dataclasses
+
+    t, u, i, te, ts, sp, yr = road
+    log = make_log(*road)
+    vv = np.ones(len(t), bool)
+    vv[3000:3040] = False  # e.g. lost /vehicle/state messages, interpolated by the loader
+    rs = evaluate(dataclasses.replace(log, vehicle_valid={"speed": vv}), PS, None, CFG)
+    k3 = 2 * rs.support
+    assert rs.masked[3000 - k3:3040 + k3, 2, :].all() and not rs.masked[3000 - k3 - 1, 2, 0]
+    assert not rs.masked[3000:3040, :2, :].any()
+    assert any(why == "invalid speed" and nm == "r3_rl" for nm, _s, _e, why in rs.mask_intervals)
+
+
 def test_bad_filter_is_a_log_error(road):
     log = make_log(*road)
     with pytest.raises(LogError, match="half a sample period"):

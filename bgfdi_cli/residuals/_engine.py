@@ -40,7 +40,9 @@ Masks (samples excluded from the alarm logic, reported as intervals):
 ``edge`` (the filter support at both ends of the log), ``invalid data`` (``log.valid`` false or a
 non-finite sample, widened by the filter support), ``saturation`` (r1 only — r2 and r3 do not
 contain u: |u| ≥ (1 − saturation_margin)·supply, widened), ``standstill`` (r3: |speed| below
-``processing.min_speed`` or non-finite, where the slip is ill-defined, widened). Without ``speed``
+``processing.min_speed`` or non-finite, where the slip is ill-defined, widened), ``invalid speed``
+(r3: samples of ``speed`` or ``yaw_rate`` the loader filled in, ``log.vehicle_valid`` false,
+widened). Without ``speed``
 r3 is unavailable on every wheel (NaN, reason given), never zero.
 """
 
@@ -195,6 +197,7 @@ def evaluate(
     speed = log.speed
     slow = None
     v0 = yaw0 = None
+    vinv = None
     if speed is None or not np.isfinite(np.asarray(speed, dtype=float)).any():
         why = "no speed signal in the log" if speed is None else "speed signal has no finite sample"
         available[2, :] = False
@@ -210,6 +213,13 @@ def evaluate(
             yaw, _bad_y = _fill_nonfinite(log.yaw_rate)
             (yaw0,) = F.apply(yaw, (0,))
         slow = dilate((np.abs(v_raw) < cfg.processing.min_speed) | bad_v, k3)
+        # samples the loader filled in (a lost /vehicle/state message, a NaN run) are not data
+        vv = getattr(log, "vehicle_valid", None) or {}
+        vbad = np.zeros(n, dtype=bool)
+        for sig in ("speed", "yaw_rate"):
+            if sig in vv and (sig == "speed" or log.yaw_rate is not None):
+                vbad |= ~np.asarray(vv[sig], dtype=bool)
+        vinv = dilate(vbad, k3) if vbad.any() else None
         del v, v_raw
 
     # --- per wheel (bounded memory: every array below is one wheel's column, vectorized over
@@ -290,7 +300,13 @@ def evaluate(
     sat = dilate(sat, k1)  # (n, 4)
     masked[:, 0, :] = (edges1 | inv1)[:, None] | sat
     masked[:, 1, :] = (edges2 | inv2)[:, None]
-    masked[:, 2, :] = True if slow is None else (edges3 | inv3 | slow)[:, None]
+    if slow is None:
+        masked[:, 2, :] = True
+    else:
+        m3 = edges3 | inv3 | slow
+        if vinv is not None:
+            m3 = m3 | vinv
+        masked[:, 2, :] = m3[:, None]
 
     a = np.empty_like(a_s)  # same layout
     np.add(a_s, wbar.T[None, :, :], out=a)
@@ -299,7 +315,8 @@ def evaluate(
     time = np.asarray(log.time, dtype=float)
     out: list[tuple[str, float, float, str]] = []
     shared = {0: [("edge", edges1), ("invalid data", inv1)], 1: [("edge", edges2), ("invalid data", inv2)],
-              2: [("edge", edges3), ("invalid data", inv3)] + ([("standstill", slow)] if slow is not None else [])}
+              2: [("edge", edges3), ("invalid data", inv3)] + ([("standstill", slow)] if slow is not None else [])
+              + ([("invalid speed", vinv)] if vinv is not None else [])}
     for k in range(3):
         for w in range(4):
             if not available[k, w]:
