@@ -165,3 +165,26 @@ def test_cli_real_process(files, tmp_path):
     assert cp.returncode == 1, cp.stderr
     assert "r1_rl" in cp.stdout and "R_rl" in cp.stdout
     assert Path(out / "alarms.csv").exists()
+
+
+@pytest.mark.parametrize("diff", ["savgol", "super-twisting"])
+def test_cli_other_differentiators_and_filter(files, tmp_path, diff):
+    out = tmp_path / diff
+    r = _run(["diagnose", str(files / "healthy.csv"), "-p", str(files / "params.toml"), "-o", str(out),
+              "--no-report", "--differentiator", diff, "--filter", "0.008", "--exit-zero"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["settings"]["differentiator"] == diff and s["settings"]["filter_s"] == 0.008
+    t = pq.read_table(out / "residuals.parquet")
+    assert np.isfinite(t.column("r2_fl").to_numpy()).all()
+
+
+def test_jobs_do_not_change_the_bytes(files, tmp_path):
+    logs = [str(files / "healthy.csv"), str(files / "faulty.csv.gz")]
+    p = str(files / "params.toml")
+    for j in ("1", "2"):
+        r = _run(["diagnose", *logs, "-p", p, "-o", str(tmp_path / j), "--no-report", "--jobs", j])
+        assert r.exit_code == 1
+    for stem in ("healthy", "faulty"):
+        for f in ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json"):
+            assert (tmp_path / "1" / stem / f).read_bytes() == (tmp_path / "2" / stem / f).read_bytes()
