@@ -341,6 +341,11 @@ def check_parameter_file(run: Run) -> None:
     assert all({"path", "sha256"} <= set(src) for src in doc["meta"]["sources"])
     assert doc["meta"]["version"] and doc["meta"]["tool"] == "bgfdi"
     assert doc["meta"]["created_utc"] == "1970-01-01T00:33:20Z"  # SOURCE_DATE_EPOCH=2000
+    # "δ̄ρ comes from `rho`/`rho_min` (3.6 % for the reference vehicle)"
+    pct = float(re.search(r"comes from `rho`/`rho_min` \(([\d.]+) %", README_TEXT).group(1))
+    v = doc["vehicle"]
+    assert 1 - v["rho_min"] / v["rho"] == pytest.approx(pct / 100, abs=5e-4)
+    assert doc["vehicle"]["delta"]["rho"] == pytest.approx(1 - v["rho_min"] / v["rho"])
 
 
 def check_diagnosis(run: Run) -> None:
@@ -514,6 +519,9 @@ def test_options_named_in_the_readme_exist() -> None:
             assert p.default == pytest.approx(float(val))
             checked += 1
     assert checked >= 20
+    # simulate: "a speed controller (one common voltage by default)"
+    assert "(one common voltage by default)" in README_TEXT
+    assert option(command("simulate"), "--controller").default == "common"
 
 
 def test_command_option_pairs_anywhere() -> None:
