@@ -79,20 +79,35 @@ def _conv_sym(x: np.ndarray, h: np.ndarray, sign: float, scale: float, offset: f
 
     A symmetric (sign = +1) or antisymmetric (sign = −1, h[0] = 0) kernel of half-width R given for
     k = 0..R, i.e. ``Σ_k h[k]·x[t − k]`` over k = −R..R; x is held at its end values beyond the
-    edges (as ``convolve1d(mode="nearest")``). x : shape (n,). Releases the GIL.
+    edges (as ``convolve1d(mode="nearest")``). x : shape (n,). Blocks of 2048 samples keep the
+    accumulator in cache and let the inner loop vectorize; the summation order (k = 0, 1, …, R) is
+    the same for every sample. Releases the GIL.
     """
     n = x.shape[0]
     R = h.shape[0] - 1
+    B = 2048
     y = np.empty(n)
-    for t in range(n):
-        acc = h[0] * x[t]
-        if t >= R and t < n - R:
+    acc = np.empty(B)
+    for b0 in range(0, n, B):
+        b1 = min(b0 + B, n)
+        m = b1 - b0
+        for t in range(m):
+            acc[t] = h[0] * x[b0 + t]
+        if b0 >= R and b1 <= n - R:
             for k in range(1, R + 1):
-                acc += h[k] * (x[t - k] + sign * x[t + k])
+                hk = h[k]
+                lo = x[b0 - k:b1 - k]
+                hi = x[b0 + k:b1 + k]
+                for t in range(m):
+                    acc[t] += hk * (lo[t] + sign * hi[t])
         else:
             for k in range(1, R + 1):
-                acc += h[k] * (x[max(t - k, 0)] + sign * x[min(t + k, n - 1)])
-        y[t] = scale * acc + offset
+                hk = h[k]
+                for t in range(m):
+                    tt = b0 + t
+                    acc[t] += hk * (x[max(tt - k, 0)] + sign * x[min(tt + k, n - 1)])
+        for t in range(m):
+            y[b0 + t] = scale * acc[t] + offset
     return y
 
 
