@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.signal import lfilter, savgol_filter
 
 DIFFERENTIATORS: tuple[str, ...] = ("gaussian", "savgol", "super-twisting")
 
@@ -217,6 +216,8 @@ class Differentiator:
         x = np.asarray(x, dtype=float)
         if self.name == "gaussian":
             return _gaussian(x, self.dt, self.filter_s, orders)
+        from scipy.signal import lfilter, savgol_filter  # lazy: scipy.signal costs ~1 s to import
+
         if self.name == "savgol":
             w = min(self.window, x.shape[0] - (1 - x.shape[0] % 2))
             return tuple(
