@@ -272,27 +272,44 @@ def test_structured_bounds_follow_max_minus_mean_rule_and_floor(noisy_runs):
             assert abs(getattr(true[w], key) / getattr(r.params, key) - 1) <= getattr(r.delta, key)
 
 
-def test_healthy_calibration_data_inside_envelope(noisy_runs):
+def test_healthy_calibration_data_raise_no_alarm(noisy_runs):
+    from bgfdi_cli.diagnosis import diagnose
     from bgfdi_cli.residuals import evaluate
 
     _, logs = noisy_runs[1]
     res = identify(logs, CFG)
     ps = res.to_parameter_set(CFG, "1970-01-01T00:00:00Z")
     for log in logs:
-        rs = evaluate(log, ps, None, CFG)
-        inside = (np.abs(rs.r) <= rs.a) | rs.masked | ~np.isfinite(rs.r)
-        assert inside.all()
+        assert diagnose(log, ps, None, CFG).alarms == ()
     w = ps.unstructured()
     assert np.all(w[:, :2] > 0) and np.all(np.isfinite(w))
     # w̄ is the larger of the observer and residual-engine candidates
     for name in WHEELS:
         r = res.wheels[name]
         assert r.unstructured == tuple(max(a, b) for a, b in zip(r.w_observer, r.w_residual, strict=True))
+    # sized for no persistence, the envelope holds on every sample
+    res0 = identify(logs, CFG, IdentifySettings(persistence_s=0.0))
+    ps0 = res0.to_parameter_set(CFG, "x")
+    assert np.all(ps0.unstructured() >= w)
+    for log in logs:
+        rs = evaluate(log, ps0, None, CFG)
+        assert ((np.abs(rs.r) <= rs.a) | rs.masked | ~np.isfinite(rs.r)).all()
+
+
+def test_sustained_peak_against_brute_force():
+    from bgfdi_cli.identification import sustained_peak
+
+    rng = np.random.default_rng(3)
+    for window in (1, 2, 5, 8):
+        x = rng.normal(size=(60, 3))
+        x[rng.random((60, 3)) < 0.1] = -np.inf
+        ref = [max(x[k:k + window, c].min() for k in range(60 - window + 1)) for c in range(3)]
+        assert np.array_equal(sustained_peak(x, window), np.array(ref))
 
 
 def test_road_drive_calibrates_radius_and_speed_uncertainty():
+    from bgfdi_cli.diagnosis import diagnose
     from bgfdi_cli.params import ParameterSet
-    from bgfdi_cli.residuals import evaluate
     from bgfdi_cli.simulation import measure, simulate
 
     rng = np.random.default_rng(9)
@@ -313,8 +330,7 @@ def test_road_drive_calibrates_radius_and_speed_uncertainty():
     out = res.to_parameter_set(CFG, "x")
     assert np.allclose(out.rho(), rho)
     assert np.all(out.rho_bound() >= 0.002)
-    rs = evaluate(road, out, None, CFG)
-    assert ((np.abs(rs.r) <= rs.a) | rs.masked | ~np.isfinite(rs.r)).all()
+    assert diagnose(road, out, None, CFG).alarms == ()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -390,12 +406,13 @@ def test_gaps_and_nan_runs_are_skipped():
     ts[bad, :] += 5.0
     valid[bad] = False
     gap = dataclasses.replace(log, current=cur, wheel_angle=ts, valid=valid)
-    res = identify([gap], CFG)
+    plain_max = IdentifySettings(persistence_s=0.0)  # w̄ from the plain peak: restarts show
+    res = identify([gap], CFG, plain_max)
     err = rel_errors(res, true)
     for k in CHAIN_KEYS:
         assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
     w_gap = res.to_parameter_set(CFG, "x").unstructured()
-    w_clean = identify([log], CFG).to_parameter_set(CFG, "x").unstructured()
+    w_clean = identify([log], CFG, plain_max).to_parameter_set(CFG, "x").unstructured()
     assert np.all(np.isfinite(w_gap))
     assert np.all(w_gap <= 1.2 * w_clean)  # the observers restart after the gap
 

@@ -30,10 +30,14 @@ log = logging.getLogger("bgfdi")
               help="Windows per run for the structured bounds (default: one per 5 s, 2 to 8).")
 @click.option("--margin", type=float, default=1.5, show_default=True,
               help="Safety factor on the unstructured bounds w̄, the radius bound and δv.")
+@click.option("--persistence", type=float, default=None,
+              help="Alarm persistence [s] the unstructured bounds are sized for: excursions shorter "
+                   "than this on the calibration data do not widen w̄ (default: diagnose's, 0.2 s; "
+                   "0: the plain maximum).")
 @config_option
 def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str, method: str,
             report_path: str | None, filter_ms: float | None, windows: int | None, margin: float,
-            config_path: str | None) -> int:
+            persistence: float | None, config_path: str | None) -> int:
     """Identify each wheel's traction chain from LIFT_LOG calibration runs (vehicle raised, wheels
     free, motors excited) and write the parameter file: nominal L, R, ke, Je, fe, K, Js, fs per
     wheel, relative structured bounds δ̄ (max − mean of the estimates over windows and runs,
@@ -59,6 +63,8 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
         raise BgfdiError(f"--margin must be ≥ 1, got {margin}")
     if windows is not None and windows < 2:
         raise BgfdiError(f"--windows must be ≥ 2, got {windows}")
+    if persistence is not None and not persistence >= 0:
+        raise BgfdiError(f"--persistence must be ≥ 0 s, got {persistence}")
     cfg = load_config(config_path)
     lifts = [read_log(p, cfg) for p in progress(lift_logs, "reading lift runs")]
     roads = [read_log(p, cfg) for p in progress(road_logs, "reading road drives")]
@@ -66,7 +72,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
         for w in lg.provenance.warnings:
             log.warning("%s: %s", lg.provenance.path, w)
     settings = IdentifySettings(method=method, sigma_s=None if filter_ms is None else filter_ms * 1e-3,
-                                windows=windows, margin=margin)
+                                windows=windows, margin=margin, persistence_s=persistence)
     res = identify(lifts, cfg, settings, roads)
     for note in res.notes:
         log.warning("%s", note)

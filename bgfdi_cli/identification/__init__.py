@@ -37,6 +37,7 @@ from bgfdi_cli.identification._identify import (
     WheelResult,
     identify,
     observer_estimates,
+    sustained_peak,
 )
 from bgfdi_cli.identification._observer import sto1_batch, sto1_step, sto2_batch, sto2_step, sto_gains
 from bgfdi_cli.identification._regressors import EQ_COLUMNS, LiftRegressors, default_sigma, lift_regressors
@@ -85,5 +86,6 @@ __all__ = [
     "sto2_batch",
     "sto2_step",
     "sto_gains",
+    "sustained_peak",
     "write_identify_report",
 ]

@@ -25,8 +25,13 @@ Pipeline per wheel (DESIGN §5, issue 4):
    ARR3, max(|d̂3| − a3,structured)+ outside the residual engine's standstill mask: the speed and
    radius part is a3's interval term), and never less than ``margin·max(|rk| − ak,structured)+``
    of the residual engine (:func:`bgfdi_cli.residuals.evaluate`, default differentiator) over the
-   same data, so that the calibration data, diagnosed with the written parameters, lie inside
-   the envelope. Logs whose time stamps jitter are resampled onto a uniform grid for
+   same data, so that the calibration data, diagnosed with the written parameters, raise no
+   alarm. "max" is the *sustained* peak (:func:`sustained_peak`): the largest level held for the
+   alarm persistence time (``persistence_s``, default that of ``diagnose``, 0.2 s; 0 gives the
+   plain maximum). Excursions shorter than the persistence raise no alarm by design, and without
+   this the lift excitation's voltage steps (a 10 V step, logged as a held sample, is a
+   half-sample timing error the differentiator spreads into a 20 ms spike of ~0.2 V in r1 and
+   d̂1) would set w̄1 — and blind r1 on the road, where the voltage has no such steps. Logs whose time stamps jitter are resampled onto a uniform grid for
    identification (:func:`_uniform`); the residual engine sees them as ``diagnose`` will.
 5. **Road drives** (``--road``): per-wheel rolling radius ρw from small-slip cruise, corrected for
    the slip the identified wheel torque needs (see :func:`_road_radius`), its bound
@@ -100,6 +105,7 @@ class IdentifySettings:
     sto_tau_s: float = 0.02
     max_lift_speed: float = 0.1  # m/s
     max_unexplained: float = 0.2  # eq3 relative RMS residual on the lift
+    persistence_s: float | None = None  # alarm persistence the w̄ are sized for; None: diagnose's default
 
 
 @dataclass(frozen=True)
@@ -141,6 +147,7 @@ class IdentificationResult:
     settings: IdentifySettings
     traces: dict[str, dict[str, Any]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()  # runs left out for a wheel, and why
+    persistence_s: float = 0.2  # the alarm persistence the w̄ were sized for [s]
 
     def to_parameter_set(self, cfg: VehicleConfig, created_utc: str) -> ParameterSet:
         """The parameter file contents (DESIGN §5)."""
@@ -153,6 +160,7 @@ class IdentificationResult:
             "method": self.method,
             "filter_sigma_s": float(self.sigma_s),
             "margin": float(self.settings.margin),
+            "persistence_s": float(self.persistence_s),
             "config": cfg.name,
             "created_utc": created_utc,
             "sources": [{"role": role, "path": p, "sha256": h} for role, p, h in self.sources],
@@ -271,12 +279,17 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
         L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
         u0, i0, i1, e1, e2, s1, s2 = f.u0[j], f.i0[j], f.i1[j], f.e1[j], f.e2[j], f.s1[j], f.s2[j]
         rfx = rho_w[j] * fx[j]
-        # known parts of the dynamics (acceleration units) and the consistent-filter residuals
-        # of the nominal model (DESIGN §3), whose peak bounds the unknown input
-        a1 = (u0 - ke * e1) / L
-        a2 = (ke * i0 - K * tw[j]) / Je
-        a3 = (N * K * tw[j] - rfx) / Js
-        res_f = (a1 * L - L * i1 - R * i0, a2 * Je - Je * e2 - fe * e1, a3 * Js - Js * s2 - fs * s1)
+        # consistent-filter residuals of the nominal model (DESIGN §3): their peak bounds the
+        # unknown input
+        res_f = (u0 - ke * e1 - L * i1 - R * i0, ke * i0 - K * tw[j] - Je * e2 - fe * e1,
+                 N * K * tw[j] - rfx - Js * s2 - fs * s1)
+        # known parts of the dynamics (acceleration units) from the raw measurements, as a causal
+        # observer sees them (a filtered voltage would lead the current's response to a voltage
+        # step by the filter's half-width); only the motor speed, which has no steps, is filtered
+        tw_raw = log.motor_angle[:, j] - N * log.wheel_angle[:, j]
+        a1 = (log.voltage[:, j] - ke * e1) / L
+        a2 = (ke * log.current[:, j] - K * tw_raw) / Je
+        a3 = (N * K * tw_raw - rfx) / Js
         for k, (x, a, c, J) in enumerate((
             (log.current[:, j], a1, -R / L, L),
             (log.motor_angle[:, j], a2, -fe / Je, Je),
@@ -579,6 +592,12 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
 
     all_logs = list(lift_logs) + list(road_logs)
     raw_logs = list(lift_raw) + list(road_raw)
+    if st.persistence_s is not None:
+        persistence = float(st.persistence_s)
+    else:
+        from bgfdi_cli.diagnosis import DiagnoseSettings
+
+        persistence = float(DiagnoseSettings().persistence_s)
     ps_zero = _param_set(cfg, wheels, dv, w=np.zeros((4, 3)))
     w_obs = np.zeros((4, 3))
     w_res = np.zeros((4, 3))
@@ -586,8 +605,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         rs = evaluate(raw, ps_zero, None, cfg)
         ex = np.abs(rs.r)  # (n, 3, 4): excess of |r| over the structured envelope
         ex -= rs.a_structured
-        ex[rs.masked] = -np.inf
-        peak = np.fmax.reduce(ex, axis=0)  # NaN (unavailable) ignored
+        ex[rs.masked | ~np.isfinite(ex)] = -np.inf  # masked or unavailable: never alarms
+        peak = sustained_peak(ex, _window(raw, persistence))
         w_res = np.maximum(w_res, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
         del ex
         d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
@@ -603,8 +622,9 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                 m3 = m3[near] | m3[np.maximum(near - 1, 0)]
             dd[:, 2, :] = np.where(m3, 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
         if keep.any():
-            dd[~keep] = 0.0
-            w_obs = np.maximum(w_obs, st.margin * dd.max(axis=0).T)
+            dd[~keep] = -np.inf
+            peak = sustained_peak(dd, _window(log, persistence))
+            w_obs = np.maximum(w_obs, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
         if li == 0:
             stp = max(1, log.n // 4000)
             for j, w in enumerate(WHEELS):
@@ -618,7 +638,33 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         tuple(("road", log.provenance.path, log.provenance.sha256) for log in road_logs)
     return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
                                 speed_uncertainty=dv, settings=st, traces=traces,
-                                notes=tuple(notes))
+                                notes=tuple(notes), persistence_s=persistence)
+
+
+def sustained_peak(x: np.ndarray, window: int) -> np.ndarray:
+    """The largest level x stays above for ``window`` consecutive samples: max over k of
+    min(x[k : k + window]) along axis 0; shape ``x.shape[1:]``. ``-inf`` samples (masked) break
+    a stretch; ``window = 1`` is the plain maximum.
+
+    An alarm needs the residual outside its envelope for the persistence time (DESIGN §3): an
+    unstructured bound w̄ at least the sustained peak of the excess over the structured envelope
+    raises no alarm on that data, while excursions shorter than the persistence (the voltage
+    steps of a lift excitation, seen through the differentiator) do not inflate w̄.
+    """
+    from scipy.ndimage import minimum_filter1d
+
+    if window <= 1:
+        return np.max(x, axis=0)
+    # centred windows; those reaching past either end see −inf: every full window is counted once
+    lo = minimum_filter1d(x, size=window, axis=0, mode="constant", cval=-np.inf)
+    return np.max(lo, axis=0)
+
+
+def _window(log: Log, persistence_s: float) -> int:
+    """Samples spanning ``persistence_s`` (an alarm needs t[k] − t[s] ≥ persistence: k − s + 1)."""
+    if persistence_s <= 0:
+        return 1
+    return int(np.ceil(persistence_s / log.dt - 1e-9)) + 1
 
 
 def _sanitize(log: Log) -> Log:
