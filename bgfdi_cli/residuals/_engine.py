@@ -42,8 +42,12 @@ non-finite sample, widened by the filter support), ``saturation`` (r1 only — r
 contain u: |u| ≥ (1 − saturation_margin)·supply, widened), ``standstill`` (r3: |speed| below
 ``processing.min_speed`` or non-finite, where the slip is ill-defined, widened), ``invalid speed``
 (r3: samples of ``speed`` or ``yaw_rate`` the loader filled in, ``log.vehicle_valid`` false,
-widened). Without ``speed``
-r3 is unavailable on every wheel (NaN, reason given), never zero.
+widened). Without ``speed`` r3 is unavailable on every wheel (NaN, reason given), never zero.
+
+Zero-phase filters (the default) see a step σ·√2·5 before it happens: the onset of an excursion
+may be reported up to ~5σ before the fault (25 ms at 1 kHz). Each wheel's columns are computed
+independently (on threads; the compiled filters release the GIL), so memory stays bounded by one
+wheel's temporaries and results do not depend on the scheduling.
 """
 
 from __future__ import annotations
