@@ -7,7 +7,7 @@ terms share one filter (and one lag):
   sampled on ±5σ, zero-phase and consistent (d/dt(g*x) = g'*x up to the kernel's sampling error,
   ~1e-10). The sampled kernels are moment-corrected so that they are exact on polynomials of degree
   ≤ 2 (Σh0 = 1; Σh1 = 0, Σk·h1 = −1; Σh2 = 0, Σk²·h2 = 2). Without that correction (as in
-  ``scipy.ndimage.gaussian_filter1d(order=k)`` and :func:`bgfdi_cli.derivatives.gaussian_derivatives`,
+  ``scipy.ndimage.gaussian_filter1d(order=k)``,
   truncated at 4σ) the second-derivative kernel does not sum to zero, and an unwrapped encoder angle
   of a few hundred rad picks up an error of thousands of rad/s²; a linear ARR evaluated on
   noise-free model data is then far from zero. With it, it is zero to rounding.
