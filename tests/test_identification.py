@@ -263,13 +263,37 @@ def test_structured_bounds_follow_max_minus_mean_rule_and_floor(noisy_runs):
     res = identify(logs, CFG, IdentifySettings(method="ls", windows=4))
     for w in WHEELS:
         r = res.wheels[w]
-        assert r.window_estimates.shape == (8, 8)  # 4 windows × 2 runs
+        assert r.window_estimates.shape == (8, 8)  # 4 windows × 2 runs, all excited
         for k, key in enumerate(CHAIN_KEYS):
-            col = r.window_estimates[:, k]
-            rule = np.max(np.abs(col - col.mean())) / getattr(r.params, key)
-            assert np.isclose(getattr(r.delta, key), max(rule, CFG.uncertainty.floor[key]))
+            floor = CFG.uncertainty.floor[key]
+            ok = r.window_rel_se[:, k] <= 0.5 * floor  # windows resolving the parameter
+            col = r.window_estimates[ok, k]
+            nominal = getattr(r.params, key)
+            rule = (np.max(np.abs(col - col.mean())) if ok.sum() >= 2
+                    else 3 * getattr(r.rel_se, key) * nominal) / nominal
+            assert np.isclose(getattr(r.delta, key), max(rule, floor))
             # the true value lies within the bound around the estimate (estimates are this good)
-            assert abs(getattr(true[w], key) / getattr(r.params, key) - 1) <= getattr(r.delta, key)
+            assert abs(getattr(true[w], key) / nominal - 1) <= getattr(r.delta, key)
+
+
+def test_structured_bounds_ignore_windows_that_do_not_resolve_a_parameter():
+    from bgfdi_cli.identification import structured_bounds
+
+    theta = np.ones(8)
+    rel = np.full(8, 0.001)
+    floor = np.full(8, 0.01)
+    wins = np.ones((4, 8))
+    wins[:, 0] = [1.002, 0.998, 1.0, 1.3]  # the last window is noisy for parameter 0 ...
+    wrel = np.full((4, 8), 0.001)
+    wrel[3, 0] = 0.2  # ... and says so
+    d = structured_bounds(theta, rel, wins, wrel, None, floor)
+    assert np.isclose(d[0], 0.01)  # max − mean of the three resolving windows (0.002) → floor
+    wrel[:, 1] = 0.2  # no window resolves parameter 1: three standard errors of the estimate
+    rel[1] = 0.05
+    assert np.isclose(structured_bounds(theta, rel, wins, wrel, None, floor)[1], 0.15)
+    traj = np.ones((10, 8))
+    traj[0, 2] = 1.5  # a recursive trajectory's spread counts too
+    assert np.isclose(structured_bounds(theta, rel, wins, wrel, traj, floor)[2], 0.45)
 
 
 def test_healthy_calibration_data_raise_no_alarm(noisy_runs):

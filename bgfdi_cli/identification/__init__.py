@@ -37,6 +37,7 @@ from bgfdi_cli.identification._identify import (
     WheelResult,
     identify,
     observer_estimates,
+    structured_bounds,
     sustained_peak,
 )
 from bgfdi_cli.identification._observer import sto1_batch, sto1_step, sto2_batch, sto2_step, sto_gains
@@ -86,6 +87,7 @@ __all__ = [
     "sto2_batch",
     "sto2_step",
     "sto_gains",
+    "structured_bounds",
     "sustained_peak",
     "write_identify_report",
 ]

@@ -12,8 +12,10 @@ Pipeline per wheel (DESIGN §5, issue 4):
    between its maximum and its mean estimate. Estimates are taken on windows (each run cut into
    ``windows`` pieces, default one per 5 s, 2 to 8) of every run — windows that cannot identify
    the wheel (rest, too little excitation: standard errors over 3× the run limits) are left out,
-   with a note — and, for the recursive methods, also along the converged second half of the
-   recursive trajectory:
+   with a note, and a parameter's spread uses only the windows that resolve it (standard error
+   ≤ half its floor; else three standard errors of the whole estimate), see
+   :func:`structured_bounds` — and, for the recursive methods, also along the converged second
+   half of the recursive trajectory:
    ``δ̄ = max(|θ̂_w − mean_w θ̂_w|) / θn``, never below ``[uncertainty.floor]`` of the configuration.
 4. **Unstructured bounds**: a super-twisting observer per ARR (:mod:`._observer`) with the
    identified nominal model estimates the lumped unknown input d̂k. Gains α = 1.1·F, λ = 1.5·√F
@@ -113,7 +115,8 @@ class WheelResult:
     """Identification of one wheel.
 
     params : nominal Θ;  delta : relative bounds δ̄;  rel_se : relative standard errors (LS)
-    window_estimates : ndarray (n_windows, 8) — the window estimates behind δ̄
+    window_estimates, window_rel_se : ndarray (n_windows, 8) — the window estimates behind δ̄ and
+        their relative standard errors
     unstructured : (w̄1 [V], w̄2 [N·m], w̄3 [N·m])
     w_observer, w_residual : the two candidates behind w̄ (observer, residual engine)
     rho, delta_rho : road-calibrated rolling radius [m] and its relative bound (None: no road)
@@ -123,6 +126,7 @@ class WheelResult:
     delta: ChainParams
     rel_se: ChainParams
     window_estimates: np.ndarray
+    window_rel_se: np.ndarray
     unstructured: tuple[float, float, float]
     w_observer: tuple[float, float, float]
     w_residual: tuple[float, float, float]
@@ -528,25 +532,24 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             raise IdentificationError(why, lift_logs[use[0]].provenance.path)
         trace: dict[str, Any] = {}
         # window estimates (paper: max − mean)
-        wins, skipped = [], 0
+        wins, wins_rel, skipped = [], [], 0
         for wr in win_stats:
             for ws in wr:
                 th_w, rel_w, _ = _ls_chain(ws, corr)
                 # a window of rest (or too little excitation) says nothing about the spread
                 if _identifiability_problem(w, th_w, rel_w, slack=WINDOW_SLACK) is None:
                     wins.append(th_w)
+                    wins_rel.append(rel_w)
                 else:
                     skipped += 1
         if skipped:
             notes.append(f"wheel {w}: {skipped} of {skipped + len(wins)} windows without enough "
                          "excitation left out of the structured bounds")
-        if len(wins) < 2:  # fall back to the runs' estimates, or the floors alone
-            wins = [_ls_chain([sum((ws[eq] for ws in wr[1:]), wr[0][eq]) for eq in range(3)], corr)[0]
-                    for wr in win_stats] if len(win_stats) >= 2 else [theta_ls]
-        wins_a = np.array(wins)
+        wins_a = np.array(wins).reshape(-1, 8)
+        wins_rel_a = np.array(wins_rel).reshape(-1, 8)
         if st.method == "ls":
             theta = theta_ls
-            spread_sets = [wins_a]
+            traj_half = None
         else:
             trajs = []
             for eq in range(3):
@@ -562,11 +565,9 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs_w, offsets, strict=True)])
             step = max(1, phys.shape[0] // 4000)
             trace["trajectory"] = (tt[::step], phys[::step])
-            spread_sets = [wins_a, phys[phys.shape[0] // 2:]]
-        delta = np.empty(8)
-        for k, key in enumerate(CHAIN_KEYS):
-            dev = max(float(np.max(np.abs(s[:, k] - s[:, k].mean()))) for s in spread_sets)
-            delta[k] = max(dev / abs(theta[k]), floor[key])
+            traj_half = phys[phys.shape[0] // 2:]
+        delta = structured_bounds(theta, rel, wins_a, wins_rel_a, traj_half,
+                                  np.array([floor[k] for k in CHAIN_KEYS]))
         # fits of the first run used (for the report)
         r0 = regs_w[0]
         step = max(1, r0.m // 4000)
@@ -575,7 +576,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         traces[w] = trace
         wheels[w] = WheelResult(
             params=ChainParams.from_array(theta), delta=ChainParams.from_array(delta),
-            rel_se=ChainParams.from_array(rel), window_estimates=wins_a,
+            rel_se=ChainParams.from_array(rel), window_estimates=wins_a, window_rel_se=wins_rel_a,
             unstructured=(0.0, 0.0, 0.0), w_observer=(0.0, 0.0, 0.0), w_residual=(0.0, 0.0, 0.0))
 
     # road: rolling radius and speed uncertainty
@@ -665,6 +666,39 @@ def _window(log: Log, persistence_s: float) -> int:
     if persistence_s <= 0:
         return 1
     return int(np.ceil(persistence_s / log.dt - 1e-9)) + 1
+
+
+#: a window takes part in a parameter's spread when its standard error is below this fraction of
+#: the parameter's floor: its own estimation noise then adds at most about the floor to max − mean
+RESOLVE = 0.5
+
+
+def structured_bounds(theta: np.ndarray, rel: np.ndarray, windows: np.ndarray, windows_rel: np.ndarray,
+                      trajectory: np.ndarray | None, floor: np.ndarray) -> np.ndarray:
+    """Relative structured bounds δ̄ (8,), the paper's rule: (max − mean)/θn of the estimates.
+
+    theta, rel : the estimate Θ (8,) and its relative standard errors; windows, windows_rel :
+    window estimates and their relative standard errors (m, 8); trajectory : the converged part
+    of a recursive estimate (k, 8) or None; floor : configured floors (8,).
+
+    Per parameter, only windows that resolve it (relative SE ≤ RESOLVE·floor) enter max − mean:
+    a short, weakly excited window's own estimation noise is not parameter uncertainty. With fewer
+    than two such windows the spread is taken as three standard errors of the whole estimate.
+    ``δ̄ = max(|θ̂_w − mean θ̂_w|, |θ̂_traj − mean θ̂_traj|) / θn``, never below the floor.
+    """
+    delta = np.empty(8)
+    for k in range(8):
+        ok = windows_rel[:, k] <= RESOLVE * floor[k]
+        if ok.sum() >= 2:
+            col = windows[ok, k]
+            dev = float(np.max(np.abs(col - col.mean())))
+        else:
+            dev = 3.0 * float(rel[k]) * abs(float(theta[k]))
+        if trajectory is not None:
+            col = trajectory[:, k]
+            dev = max(dev, float(np.max(np.abs(col - col.mean()))))
+        delta[k] = max(dev / abs(float(theta[k])), float(floor[k]))
+    return delta
 
 
 def _sanitize(log: Log) -> Log:
