@@ -482,3 +482,18 @@ def test_vehicle_far_from_the_configuration(method, factor):
     err = rel_errors(identify(logs, cfg, IdentifySettings(method=method)), true)
     for k in CHAIN_KEYS:
         assert np.all(np.abs(err[k]) < factor * TOL[k]), (method, k, err[k])
+
+
+def test_gap_in_the_time_base_is_not_interpolated_over():
+    # 1 s of samples missing (a logger stall) in a jittered log: no resampled sample inside the
+    # hole counts as valid, so the estimates stay as good
+    true = perturbed(11)
+    log = lift_run(CFG, true, duration=20.0, seed=6, oversample=10, jitter=1)
+    keep = np.ones(log.n, dtype=bool)
+    keep[9000:10000] = False
+    holed = dataclasses.replace(
+        log, time=log.time[keep], voltage=log.voltage[keep], current=log.current[keep],
+        motor_angle=log.motor_angle[keep], wheel_angle=log.wheel_angle[keep], valid=log.valid[keep])
+    err = rel_errors(identify([holed], CFG), true)
+    for k in CHAIN_KEYS:
+        assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])

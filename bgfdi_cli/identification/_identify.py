@@ -729,7 +729,8 @@ def _uniform(log: Log) -> Log:
     The filters assume uniform sampling: treating jittered stamps as uniform turns the jitter into
     an error of θ̇·δt in every angle (±0.1 ms at 200 rad/s is 0.02 rad, ~50 encoder counts).
     Every signal is interpolated linearly at the same instants, the same linear operation on all
-    terms of each equation; a resampled sample is valid when both samples around it are.
+    terms of each equation; a resampled sample is valid when both samples around it are and are
+    not separated by a gap (more than two periods).
     """
     t = np.asarray(log.time, dtype=float)
     dt = log.dt
@@ -739,7 +740,8 @@ def _uniform(log: Log) -> Log:
     tu = t[0] + np.arange(m) * dt
     hi = np.clip(np.searchsorted(t, tu, side="left"), 1, log.n - 1)
     valid = np.asarray(log.valid, dtype=bool)
-    vu = valid[hi] & valid[hi - 1]
+    # valid when both neighbours are, and they are not across a gap (a step over 2 periods)
+    vu = valid[hi] & valid[hi - 1] & (t[hi] - t[hi - 1] <= 2.0 * dt)
 
     def interp(x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
