@@ -307,10 +307,14 @@ def test_healthy_calibration_data_raise_no_alarm(noisy_runs):
         assert diagnose(log, ps, None, CFG).alarms == ()
     w = ps.unstructured()
     assert np.all(w[:, :2] > 0) and np.all(np.isfinite(w))
-    # w̄ is the larger of the observer and residual-engine candidates
+    # w̄ is the largest of the observer, residual-engine and encoder-resolution candidates
     for name in WHEELS:
         r = res.wheels[name]
-        assert r.unstructured == tuple(max(a, b) for a, b in zip(r.w_observer, r.w_residual, strict=True))
+        assert r.unstructured == tuple(max(a, b, c) for a, b, c in
+                                       zip(r.w_observer, r.w_residual, r.w_quantization, strict=True))
+        # the encoder floor: K·(qe + N·qs) in ARR2, N times that in ARR3
+        q = 2 * np.pi / CFG.sensors.motor_counts_per_rev + 10.0 * 2 * np.pi / CFG.sensors.wheel_counts_per_rev
+        assert np.allclose(r.w_quantization, (0.0, r.params.K * q, 10.0 * r.params.K * q))
     # sized for no persistence, the envelope holds on every sample
     res0 = identify(logs, CFG, IdentifySettings(persistence_s=0.0))
     ps0 = res0.to_parameter_set(CFG, "x")

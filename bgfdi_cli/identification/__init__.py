@@ -37,6 +37,7 @@ from bgfdi_cli.identification._identify import (
     WheelResult,
     identify,
     observer_estimates,
+    quantization_bounds,
     structured_bounds,
     sustained_peak,
 )
@@ -79,6 +80,7 @@ __all__ = [
     "least_squares",
     "lift_regressors",
     "observer_estimates",
+    "quantization_bounds",
     "rls_batch",
     "rls_step",
     "smooth_derivatives",

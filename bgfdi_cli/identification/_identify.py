@@ -30,7 +30,9 @@ Pipeline per wheel (DESIGN §5, issue 4):
    same data, so that the calibration data, diagnosed with the written parameters, raise no
    alarm. "max" is the *sustained* peak (:func:`sustained_peak`): the largest level held for the
    alarm persistence time (``persistence_s``, default that of ``diagnose``, 0.2 s; 0 gives the
-   plain maximum). Excursions shorter than the persistence raise no alarm by design, and without
+   plain maximum); and never below the encoder-resolution floor (:func:`quantization_bounds`:
+   K·(qe + N·qs) for ARR2, N times that for ARR3). Excursions shorter than the persistence raise
+   no alarm by design, and without
    this the lift excitation's voltage steps (a 10 V step, logged as a held sample, is a
    half-sample timing error the differentiator spreads into a 20 ms spike of ~0.2 V in r1 and
    d̂1) would set w̄1 — and blind r1 on the road, where the voltage has no such steps. Logs whose time stamps jitter are resampled onto a uniform grid for
@@ -118,7 +120,8 @@ class WheelResult:
     window_estimates, window_rel_se : ndarray (n_windows, 8) — the window estimates behind δ̄ and
         their relative standard errors
     unstructured : (w̄1 [V], w̄2 [N·m], w̄3 [N·m])
-    w_observer, w_residual : the two candidates behind w̄ (observer, residual engine)
+    w_observer, w_residual, w_quantization : the candidates behind w̄ (observer, residual engine,
+        encoder resolution)
     rho, delta_rho : road-calibrated rolling radius [m] and its relative bound (None: no road)
     """
 
@@ -130,6 +133,7 @@ class WheelResult:
     unstructured: tuple[float, float, float]
     w_observer: tuple[float, float, float]
     w_residual: tuple[float, float, float]
+    w_quantization: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rho: float | None = None
     delta_rho: float | None = None
 
@@ -630,16 +634,38 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             stp = max(1, log.n // 4000)
             for j, w in enumerate(WHEELS):
                 traces[w]["observer"] = (log.time[keep][::stp], d[keep][::stp, :, j])
-    wbar = np.maximum(w_obs, w_res)
+    w_q = quantization_bounds(ps0, cfg)
+    wbar = np.maximum(np.maximum(w_obs, w_res), w_q)
     wheels = {w: dataclasses.replace(wheels[w], unstructured=tuple(float(x) for x in wbar[j]),
                                      w_observer=tuple(float(x) for x in w_obs[j]),
-                                     w_residual=tuple(float(x) for x in w_res[j]))
+                                     w_residual=tuple(float(x) for x in w_res[j]),
+                                     w_quantization=tuple(float(x) for x in w_q[j]))
               for j, w in enumerate(WHEELS)}
     sources = tuple(("lift", log.provenance.path, log.provenance.sha256) for log in lift_logs) + \
         tuple(("road", log.provenance.path, log.provenance.sha256) for log in road_logs)
     return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
                                 speed_uncertainty=dv, settings=st, traces=traces,
                                 notes=tuple(notes), persistence_s=persistence)
+
+
+def quantization_bounds(ps: ParameterSet, cfg: VehicleConfig) -> np.ndarray:
+    """Encoder-resolution floor of w̄, shape (4, 3) [V, N·m, N·m].
+
+    The twist Δθ = θe − N·θs is the difference of two quantized angles, so its error spans up to
+    qe + N·qs (q = 2π/counts per rev). Where the angles change slowly against the sample rate (a
+    steady cruise) that error is slow too — a drifting sawtooth no differentiator filters out —
+    and it enters ARR2 as K·Δθ and ARR3 as N·K·Δθ: w̄2 ≥ K·(qe + N·qs), w̄3 ≥ N·K·(qe + N·qs).
+    (Lift runs, whose speeds keep changing, do not show it; road cruise does.) ARR1 sees the
+    angles only differentiated: no floor.
+    """
+    N = float(ps.vehicle.N)
+    qe = 2 * np.pi / cfg.sensors.motor_counts_per_rev
+    qs = 2 * np.pi / cfg.sensors.wheel_counts_per_rev
+    K = ps.nominal("K")
+    out = np.zeros((4, 3))
+    out[:, 1] = K * (qe + N * qs)
+    out[:, 2] = N * K * (qe + N * qs)
+    return out
 
 
 def sustained_peak(x: np.ndarray, window: int) -> np.ndarray:

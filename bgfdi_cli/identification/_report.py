@@ -45,7 +45,8 @@ def _summary(res: IdentificationResult):
         lines.append("  s.e. %  " + "  ".join(f"{k}={100 * getattr(r.rel_se, k):.3f}" for k in CHAIN_KEYS))
         lines.append("  w1..w3 = " + ", ".join(f"{x:.4g}" for x in r.unstructured)
                      + "   (observer " + ", ".join(f"{x:.3g}" for x in r.w_observer)
-                     + "; residual engine " + ", ".join(f"{x:.3g}" for x in r.w_residual) + ")")
+                     + "; residual engine " + ", ".join(f"{x:.3g}" for x in r.w_residual)
+                     + "; encoders " + ", ".join(f"{x:.3g}" for x in r.w_quantization) + ")")
         if r.rho is not None:
             lines.append(f"  ρ = {r.rho:.5f} m, δ̄ρ = {100 * (r.delta_rho or 0):.2f} %")
         lines.append("")
