@@ -142,15 +142,6 @@ def test_unseen_vehicle_puncture_raises_r3_within_3s(unseen: Pipeline) -> None:
     assert res["delay_s"] <= 3.0
 
 
-UNSEEN_CURRENT_BIAS = (
-    "identification since 902782c (eq1 intercept c1) reports dke_rl = 2.4 % from the window scatter "
-    "(true ke error 0.1 %); a1_rl = dke*ke*we 0.47 V + w1 0.25 V = 0.73 V at 4 m/s, while the 5.56 A "
-    "bias moves r1_rl by Rn*b = 0.48 V only: r1 stays inside, r2_rl alone alarms and the candidates "
-    "are Je_rl;fe_rl instead of current_rl. With the pre-902782c bounds (dke 0.5 %, a1 0.37 V) the same "
-    "log raises r1_rl and r2_rl, candidates current_rl;ke_rl.")
-
-
-@pytest.mark.xfail(strict=True, reason=UNSEEN_CURRENT_BIAS)
 def test_unseen_vehicle_current_bias_raises_r1_and_r2(unseen: Pipeline) -> None:
     res = unseen.run("current-bias-rl")
     assert res["pass"], _explain(res)
