@@ -11,6 +11,7 @@ Exit code: 3 if any log hit an internal error, else 2 if any log could not be re
 from __future__ import annotations
 
 import json
+import threading
 import traceback
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -36,21 +37,52 @@ def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
     return dirs
 
 
+def _warm_up(report: bool) -> None:
+    """Import (and load the compiled kernels of) what diagnosing needs, off the main thread.
+
+    Meant to run while the log is read: pyarrow's CSV reader releases the GIL, so numba's start-up
+    (~0.7 s of CPU: import, then its target registries on the first call of a cached kernel) and
+    matplotlib's import overlap the read instead of following it. Only imports and calls on tiny
+    arrays: no state that affects any result. Errors are left for the real call to report.
+    """
+    try:
+        import numpy as np
+
+        from bgfdi_cli.residuals._differentiators import _conv_sym
+        from bgfdi_cli.residuals._tire import _torque_terms
+
+        x = np.zeros(8)
+        _conv_sym(x, np.ones(2), 1.0, 1.0, 0.0)
+        z = np.zeros((2, 1))
+        _torque_terms(z, z, np.ones(1), np.zeros(1), 0.1, 1.0, 1.0, 1.0, 0.0, 0.1)
+        if report:
+            import matplotlib.backends.backend_pdf  # noqa: F401
+            import matplotlib.figure  # noqa: F401
+
+            import bgfdi_cli.report._pages  # noqa: F401
+    except Exception:  # noqa: BLE001, S110 - a failed warm-up only costs time
+        pass
+
+
 def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
             settings: Any, report: bool) -> dict[str, Any]:
     """Read, diagnose and write one log; never raises (errors are returned in the result)."""
     from bgfdi_cli.config import load_config
-    from bgfdi_cli.diagnosis import diagnose, write_outputs
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.params import load_params
     from bgfdi_cli.truth import read_truth
 
     res: dict[str, Any] = {"log": log_path, "out": out, "verdict": None, "error": None, "internal": False}
+    warm = threading.Thread(target=_warm_up, args=(report,), daemon=True)
+    warm.start()
     try:
         cfg = load_config(config_path)
         params = load_params(params_path, cfg)
         log = read_log(log_path, cfg)
+        warm.join()
+        from bgfdi_cli.diagnosis import diagnose, write_outputs
+
         d = diagnose(log, params, settings, cfg, ground_truth=read_truth(log_path))
         write_outputs(d, out, report=report)
     except BgfdiError as exc:

@@ -2,19 +2,61 @@
 
 Public face: :func:`diagnose` → :class:`Diagnosis`; :func:`write_outputs`; the alarm logic
 :func:`episodes`; the result types.
+
+Names are imported on first use (PEP 562): the result types are light, while :func:`diagnose`
+pulls in the residual engine (numba) and the writers pyarrow.parquet, so a caller that needs only
+:class:`DiagnoseSettings` does not pay for them (``bgfdi diagnose`` loads numba on a thread while
+the log is read).
 """
 
-from bgfdi_cli.diagnosis._alarms import Episode, episodes
-from bgfdi_cli.diagnosis._diagnose import assign_candidates, diagnose
-from bgfdi_cli.diagnosis._outputs import (
-    ALARM_COLUMNS,
-    OUTPUT_FILES,
-    alarm_rows,
-    residual_table,
-    summary,
-    write_outputs,
-)
-from bgfdi_cli.diagnosis._result import AlarmEpisode, DiagnoseSettings, Diagnosis, Unavailable
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+_WHERE = {
+    "Episode": "_alarms",
+    "episodes": "_alarms",
+    "assign_candidates": "_diagnose",
+    "diagnose": "_diagnose",
+    "ALARM_COLUMNS": "_outputs",
+    "OUTPUT_FILES": "_outputs",
+    "alarm_rows": "_outputs",
+    "residual_table": "_outputs",
+    "summary": "_outputs",
+    "write_outputs": "_outputs",
+    "AlarmEpisode": "_result",
+    "DiagnoseSettings": "_result",
+    "Diagnosis": "_result",
+    "Unavailable": "_result",
+}
+
+if TYPE_CHECKING:
+    from bgfdi_cli.diagnosis._alarms import Episode, episodes
+    from bgfdi_cli.diagnosis._diagnose import assign_candidates, diagnose
+    from bgfdi_cli.diagnosis._outputs import (
+        ALARM_COLUMNS,
+        OUTPUT_FILES,
+        alarm_rows,
+        residual_table,
+        summary,
+        write_outputs,
+    )
+    from bgfdi_cli.diagnosis._result import AlarmEpisode, DiagnoseSettings, Diagnosis, Unavailable
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "ALARM_COLUMNS",

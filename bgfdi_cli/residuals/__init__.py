@@ -1,12 +1,48 @@
 """Residual engine (DESIGN §3): ARR residuals r1..r3 per wheel with adaptive thresholds a1..a3.
 
 Public face: :func:`evaluate` → :class:`ResidualSet`; the differentiators; the tire model.
+
+Names are imported on first use (PEP 562), so that the structure tables and the mask helpers do
+not pull in numba (the differentiators and the tire model are compiled kernels).
 """
 
-from bgfdi_cli.residuals._differentiators import DIFFERENTIATORS, Differentiator, default_filter_s
-from bgfdi_cli.residuals._engine import ResidualSet, evaluate
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from bgfdi_cli.residuals._structure import ARR_PARAMETERS, ARR_SIGNALS, RESIDUALS, VEHICLE_LEVEL_SIGNALS
-from bgfdi_cli.residuals._tire import friction, slip, tire_force, wheel_ground_speed
+
+_WHERE = {
+    "DIFFERENTIATORS": "_differentiators",
+    "Differentiator": "_differentiators",
+    "default_filter_s": "_differentiators",
+    "ResidualSet": "_engine",
+    "evaluate": "_engine",
+    "friction": "_tire",
+    "slip": "_tire",
+    "tire_force": "_tire",
+    "wheel_ground_speed": "_tire",
+}
+
+if TYPE_CHECKING:
+    from bgfdi_cli.residuals._differentiators import DIFFERENTIATORS, Differentiator, default_filter_s
+    from bgfdi_cli.residuals._engine import ResidualSet, evaluate
+    from bgfdi_cli.residuals._tire import friction, slip, tire_force, wheel_ground_speed
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "ARR_PARAMETERS",
