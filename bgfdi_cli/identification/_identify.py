@@ -683,8 +683,10 @@ def sustained_peak(x: np.ndarray, window: int) -> np.ndarray:
     if window <= 1:
         return np.max(x, axis=0)
     # centred windows; those reaching past either end see −inf: every full window is counted once
-    lo = minimum_filter1d(x, size=window, axis=0, mode="constant", cval=-np.inf)
-    return np.max(lo, axis=0)
+    # (filtered along a contiguous time axis: twice as fast as along a strided one)
+    xt = np.ascontiguousarray(np.moveaxis(x, 0, -1))
+    lo = minimum_filter1d(xt, size=window, axis=-1, mode="constant", cval=-np.inf)
+    return np.max(lo, axis=-1)
 
 
 def _window(log: Log, persistence_s: float) -> int:
