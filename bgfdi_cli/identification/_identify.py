@@ -304,7 +304,7 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
             (log.wheel_angle[:, j], a3, -fs / Js, Js),
         )):
             # bound F for the gains (α = 1.1·F, λ = 1.5·√F), from the peak of the residual
-            F = 2.0 * float(np.max(np.abs(res_f[k][keep]))) / J if keep.any() else 1.0
+            F = 2.0 * float(np.max(np.abs(res_f[k]), where=keep, initial=0.0)) / J if keep.any() else 1.0
             lam, alpha = sto_gains(F)
             for b0, b1 in segments:  # the observer restarts after every gap
                 as_ = np.ascontiguousarray(a[b0:b1])
