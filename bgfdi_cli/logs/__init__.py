@@ -75,18 +75,32 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     smap = signal_map if signal_map is not None else cfg.signals
     if not Path(p).is_file():
         raise LogError("no such file" if not Path(p).exists() else "not a file", p)
-    try:
-        digest = sha256_file(p)
-    except OSError as exc:
-        raise LogError(f"cannot read: {exc.strerror}", p) from None
-    if fmt == "mcap":
-        from bgfdi_cli.logs._mcap import read_mcap_raw
+    # the digest is computed on a thread while the file is parsed (hashlib and pyarrow's reader
+    # release the GIL); a file that cannot be read is reported as before, ahead of parse errors
+    from concurrent.futures import ThreadPoolExecutor
 
-        raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, digest)
-    else:
-        from bgfdi_cli.logs._csv import read_csv_raw
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        hashing = pool.submit(sha256_file, p)
 
-        raw = read_csv_raw(p, fmt, {**default_csv_map(), **smap.csv}, digest)
+        def digest() -> str:
+            try:
+                return hashing.result()
+            except OSError as exc:
+                raise LogError(f"cannot read: {exc.strerror}", p) from None
+
+        try:
+            if fmt == "mcap":
+                from bgfdi_cli.logs._mcap import read_mcap_raw
+
+                raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, "")
+            else:
+                from bgfdi_cli.logs._csv import read_csv_raw
+
+                raw = read_csv_raw(p, fmt, {**default_csv_map(), **smap.csv}, "")
+        except BaseException:
+            digest()  # an unreadable file: that error first
+            raise
+        raw.sha256 = digest()
     return assemble(raw, cfg.processing)
 
 

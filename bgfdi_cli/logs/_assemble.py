@@ -283,7 +283,17 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
 
     def stack(stem: str) -> np.ndarray:
-        return np.column_stack([values[f"{stem}_{w}"] for w in WHEELS])
+        cols = [values[f"{stem}_{w}"] for w in WHEELS]
+        block = cols[0].base
+        # a reader that delivered the four wheels as the columns of one (n, 4) array, untouched
+        # here (no trimming, nothing filled in): that array is the result, without a copy
+        if (isinstance(block, np.ndarray) and block.dtype == np.float64 and block.flags.c_contiguous
+                and block.shape == (n, len(WHEELS))
+                and all(c.base is block and c.shape == (n,) and c.strides == block[:, j].strides
+                        and c.__array_interface__["data"][0] == block[:, j].__array_interface__["data"][0]
+                        for j, c in enumerate(cols))):
+            return block
+        return np.column_stack(cols)
 
     sources = tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and
                                             (s in REQUIRED_SIGNALS or s in vehicle)))

@@ -21,6 +21,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._formats import canonical_columns, decimals, signal_columns
@@ -109,11 +111,20 @@ def _locate_bad_cell(path: str | bytes, fmt: str, columns: list[str]) -> str:
 _NULLS = ["", "nan", "-nan", "na", "n/a", "null", "none", "#n/a", "-1.#ind", "1.#qnan"]
 
 
-def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[str], bad_rows: list,
+def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[str], bad_rows: list | None,
                 *, threads: bool) -> pa.Table:
-    """The mapped columns as float64; rows with a wrong cell count are skipped into ``bad_rows``."""
+    """The mapped columns as float64; rows with a wrong cell count are skipped into ``bad_rows``.
+
+    ``bad_rows`` None is the fast path for well-formed files: UTF-8 (no transcoding pass; pyarrow
+    checks UTF-8 only in string columns and every mapped column is float64) and no row handler, so
+    any problem is an exception and the caller reads again the careful way. Otherwise latin-1: any
+    byte decodes, so garbage in a numeric cell is a conversion error that names its cell, and a
+    row with a wrong cell count reaches the handler, never a decoding failure (the names come
+    from _header, in UTF-8).
+    """
 
     def skip(row: object) -> str:
+        assert bad_rows is not None
         bad_rows.append(row)
         return "skip"
 
@@ -121,11 +132,10 @@ def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[st
         return pacsv.read_csv(
             fh,
             # the header as parsed by _header (BOM and blanks around names removed)
-            # latin-1: any byte decodes, so garbage in a numeric cell is a conversion error that
-            # names its cell, never a decoding failure (the names come from _header, in UTF-8)
             read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1,
-                                           use_threads=threads, encoding="latin-1"),
-            parse_options=pacsv.ParseOptions(invalid_row_handler=skip),
+                                           use_threads=threads,
+                                           encoding="utf8" if bad_rows is None else "latin-1"),
+            parse_options=pacsv.ParseOptions(invalid_row_handler=None if bad_rows is None else skip),
             convert_options=pacsv.ConvertOptions(
                 include_columns=columns,
                 column_types={c: pa.float64() for c in columns},
@@ -135,17 +145,42 @@ def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[st
         )
 
 
-def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -> RawLog:
-    """Read the mapped columns of a CSV log (``csv_map``: canonical → column)."""
-    header = _header(path, fmt)
-    present = {c for c in header if c}
-    tcol = csv_map.get("time", "time")
-    expected = {k: (k if v == k else f"column {v!r}") for k, v in csv_map.items()}
-    if tcol not in present:
-        raise LogError(f"no time column {tcol!r} in the header", path)
-    wanted = {k: v for k, v in csv_map.items() if v in present}
-    columns = sorted(set(wanted.values()))
-    warnings: list[str] = []
+def _read_fast(path: str, fmt: str, header: list[str], columns: list[str]) -> pa.Table | None:
+    """The table of a well-formed file (:func:`_read_table` fast path), or None on any problem."""
+    try:
+        return _read_table(path, fmt, header, columns, None, threads=True)
+    except Exception:  # noqa: BLE001 - every problem is diagnosed by the careful read
+        return None
+
+
+def _column_values(col: pa.ChunkedArray, n: int, out: np.ndarray | None = None) -> np.ndarray:
+    """A float64 column as a numpy array (n,), nulls as NaN, copied chunk by chunk into ``out``.
+
+    Straight from the Arrow buffers: ``ChunkedArray.to_numpy`` would concatenate first (one more
+    copy) and import pandas (~0.3 s).
+    """
+    if out is None:
+        out = np.empty(n)
+    i = 0
+    for ch in col.chunks:
+        m = len(ch)
+        if m == 0:
+            continue
+        off = ch.offset
+        validity, data = ch.buffers()[:2]
+        vals = np.frombuffer(data, dtype=np.float64, count=off + m)[off:]
+        out[i:i + m] = vals
+        if ch.null_count:
+            bits = np.unpackbits(np.frombuffer(validity, dtype=np.uint8), count=off + m, bitorder="little")
+            out[i:i + m][bits[off:] == 0] = np.nan
+        i += m
+    return out
+
+
+def _read_careful(path: str, fmt: str, header: list[str], columns: list[str],
+                  warnings: list[str]) -> pa.Table:
+    """The table of any file: salvages a cut-short compressed stream, drops a cut-short last line
+    (each with a warning), and turns every other problem into a LogError that says where."""
     src: str | bytes = path
     sfmt = fmt
     try:
@@ -182,8 +217,25 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         raise LogError(f"cannot parse CSV: {msg}", path) from None
     except (OSError, pa.ArrowException) as exc:
         raise LogError(f"cannot read {fmt} file: {exc}", path) from None
-    cols = {c: table.column(c).to_numpy() for c in columns}
-    t = np.asarray(cols[tcol], dtype=float)
+    return table
+
+
+def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -> RawLog:
+    """Read the mapped columns of a CSV log (``csv_map``: canonical → column)."""
+    header = _header(path, fmt)
+    present = {c for c in header if c}
+    tcol = csv_map.get("time", "time")
+    expected = {k: (k if v == k else f"column {v!r}") for k, v in csv_map.items()}
+    if tcol not in present:
+        raise LogError(f"no time column {tcol!r} in the header", path)
+    wanted = {k: v for k, v in csv_map.items() if v in present}
+    columns = sorted(set(wanted.values()))
+    warnings: list[str] = []
+    table = _read_fast(path, fmt, header, columns)
+    if table is None:
+        table = _read_careful(path, fmt, header, columns, warnings)
+    n_rows = table.num_rows
+    t = _column_values(table.column(tcol), n_rows)
     if t.shape[0] == 0:
         raise LogError("no data rows", path)
     bad_t = np.flatnonzero(~np.isfinite(t))
@@ -198,7 +250,23 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         raise LogError(
             f"row {r + 1} (line {r + 2}), column {tcol}: time {float(t[r])!r} {kind} {float(t[r - 1])!r} "
             f"(time must be strictly increasing)", path)
-    signals = {k: np.asarray(cols[v], dtype=float) for k, v in wanted.items() if k != "time"}
+    # per-wheel signals straight into (n, 4) arrays (in wheel order), handed on as column views:
+    # the loader keeps such a block as the Log's array when nothing had to be filled in
+    signals: dict[str, np.ndarray] = {}
+    blocks: dict[str, np.ndarray] = {}
+    for k, v in wanted.items():
+        if k == "time":
+            continue
+        stem, _, w = k.rpartition("_")
+        if stem in WHEEL_SIGNALS and w in WHEELS:
+            if stem not in blocks:
+                blocks[stem] = np.empty((n_rows, len(WHEELS)))
+            col = blocks[stem][:, WHEELS.index(w)]
+            _column_values(table.column(v), n_rows, out=col)
+            signals[k] = col
+        else:
+            signals[k] = _column_values(table.column(v), n_rows)
+    del table
     return RawLog(path=path, sha256=sha256, format=fmt,
                   sources=[RawSource(name="csv", time=t, signals=signals)], expected=expected,
                   warnings=warnings)
