@@ -3,12 +3,36 @@
 from __future__ import annotations
 
 import logging
+import threading
 
 import click
 
 from bgfdi_cli.cli._common import config_option, progress
 
 log = logging.getLogger("bgfdi")
+
+
+def _warm_up(method: str) -> None:
+    """Import, and load the compiled kernels of, what identifying needs, off the main thread while
+    the logs are read (pyarrow's reader releases the GIL, so numba's start-up overlaps the read).
+    Only imports and calls on tiny arrays; errors are left for the real call to report."""
+    try:
+        import numpy as np
+
+        import bgfdi_cli.residuals  # noqa: F401
+        from bgfdi_cli.identification._estimators import _gram, gradient_batch, rls_batch
+        from bgfdi_cli.identification._observer import sto1_batch, sto2_batch
+
+        psi, y, th = np.ones((2, 2)), np.ones(2), np.zeros(2)
+        _gram(psi, y)
+        sto1_batch(y, y, -1.0, 1.0, 1.0, 1e-3, 1e-2, 1, np.zeros(3))
+        sto2_batch(y, y, -1.0, 1.0, 1.0, 1e-3, 1e-2, 1, np.zeros(3))
+        if method == "rls":
+            rls_batch(psi, y, th, np.eye(2), 1.0)
+        elif method == "gradient":
+            gradient_batch(psi, y, th, 1e-3, np.eye(2), 1)
+    except Exception:  # noqa: BLE001, S110 - a failed warm-up only costs time
+        pass
 
 
 @click.command("identify")
@@ -65,9 +89,12 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
         raise BgfdiError(f"--windows must be ≥ 2, got {windows}")
     if persistence is not None and not persistence >= 0:
         raise BgfdiError(f"--persistence must be ≥ 0 s, got {persistence}")
+    warm = threading.Thread(target=_warm_up, args=(method,), daemon=True)
+    warm.start()
     cfg = load_config(config_path)
     lifts = [read_log(p, cfg) for p in progress(lift_logs, "reading lift runs")]
     roads = [read_log(p, cfg) for p in progress(road_logs, "reading road drives")]
+    warm.join()
     for lg in lifts + roads:
         for w in lg.provenance.warnings:
             log.warning("%s: %s", lg.provenance.path, w)
