@@ -21,6 +21,7 @@ import logging
 import os
 import shutil
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -177,16 +178,24 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".bgfdi-", dir=out))
     try:
-        write_alarms_csv(d, tmp / "alarms.csv")
-        _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
-        _write_parquet(residual_table(d), tmp / "residuals.parquet")
-        (tmp / "summary.json").write_text(
-            json.dumps(summary(d), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n",
-            encoding="utf-8")
-        if report:
-            from bgfdi_cli.report import write_report
+        def tables() -> None:
+            _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
+            _write_parquet(residual_table(d), tmp / "residuals.parquet")
 
-            write_report(d, tmp / "report.pdf")
+        # the parquet files on a thread while the report is drawn: pyarrow's writer (zstd)
+        # releases the GIL, matplotlib holds it; every file is written on its own, so the bytes
+        # do not depend on the scheduling
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            parquet = pool.submit(tables)
+            write_alarms_csv(d, tmp / "alarms.csv")
+            (tmp / "summary.json").write_text(
+                json.dumps(summary(d), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n",
+                encoding="utf-8")
+            if report:
+                from bgfdi_cli.report import write_report
+
+                write_report(d, tmp / "report.pdf")
+            parquet.result()
         written = []
         for f in OUTPUT_FILES:
             if (tmp / f).exists():
