@@ -12,6 +12,7 @@ from bgfdi_cli.config import VehicleConfig, load_config
 from bgfdi_cli.diagnosis._alarms import episodes
 from bgfdi_cli.diagnosis._result import AlarmEpisode, DiagnoseSettings, Diagnosis, Unavailable
 from bgfdi_cli.logs import Log
+from bgfdi_cli.logs._uniform import uniform_time_base
 from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.residuals import RESIDUALS, evaluate
 
@@ -72,6 +73,7 @@ def diagnose(
     cfg = cfg if cfg is not None else load_config()
     settings = settings if settings is not None else DiagnoseSettings()
     _check_settings(settings, log.provenance.path)
+    log = uniform_time_base(log)  # the differentiators assume uniform sampling
     rs = evaluate(log, params, settings, cfg)
     time = rs.time
     raw: list[AlarmEpisode] = []

@@ -36,7 +36,7 @@ Pipeline per wheel (DESIGN §5, issue 4):
    this the lift excitation's voltage steps (a 10 V step, logged as a held sample, is a
    half-sample timing error the differentiator spreads into a 20 ms spike of ~0.2 V in r1 and
    d̂1) would set w̄1 — and blind r1 on the road, where the voltage has no such steps. Logs whose time stamps jitter are resampled onto a uniform grid for
-   identification (:func:`_uniform`); the residual engine sees them as ``diagnose`` will.
+   identification (:func:`bgfdi_cli.logs._uniform.uniform_time_base`, shared with ``diagnose``); the residual engine sees them as ``diagnose`` will.
 5. **Road drives** (``--road``): per-wheel rolling radius ρw from small-slip cruise, corrected for
    the slip the identified wheel torque needs (see :func:`_road_radius`), its bound
    δ̄ρw = margin·max deviation of the medians of up to 8 pieces of the data (floor 0.2 %), and the
@@ -84,6 +84,7 @@ from bgfdi_cli.identification._regressors import (
     lift_regressors,
 )
 from bgfdi_cli.logs._types import Log
+from bgfdi_cli.logs._uniform import uniform_time_base
 from bgfdi_cli.params import ParameterSet, WheelModel
 
 METHODS: tuple[str, ...] = ("ls", "rls", "gradient")
@@ -472,8 +473,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     # the residual engine sees the logs as diagnose will; the identification a uniform time base
     lift_raw = [_sanitize(log) for log in lift_logs]
     road_raw = [_sanitize(log) for log in road_logs]
-    lift_logs = [_uniform(log) for log in lift_raw]
-    road_logs = [_uniform(log) for log in road_raw]
+    lift_logs = [uniform_time_base(log) for log in lift_raw]
+    road_logs = [uniform_time_base(log) for log in road_raw]
     dt = lift_logs[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
@@ -748,39 +749,6 @@ def _sanitize(log: Log) -> Log:
             x[:, j] = np.interp(idx, idx[ok], x[ok, j]) if ok.any() else 0.0
         filled[k] = x
     return dataclasses.replace(log, **filled, valid=np.asarray(log.valid, dtype=bool) & ~bad)
-
-
-def _uniform(log: Log) -> Log:
-    """The log on a uniform time base t0 + k·dt (dt the median period) when its time stamps jitter
-    by more than 1 % of dt; otherwise the log itself.
-
-    The filters assume uniform sampling: treating jittered stamps as uniform turns the jitter into
-    an error of θ̇·δt in every angle (±0.1 ms at 200 rad/s is 0.02 rad, ~50 encoder counts).
-    Every signal is interpolated linearly at the same instants, the same linear operation on all
-    terms of each equation; a resampled sample is valid when both samples around it are and are
-    not separated by a gap (more than two periods).
-    """
-    t = np.asarray(log.time, dtype=float)
-    dt = log.dt
-    if log.n < 3 or np.max(np.abs(np.diff(t) - dt)) <= 0.01 * dt:
-        return log
-    m = int(np.floor((t[-1] - t[0]) / dt)) + 1
-    tu = t[0] + np.arange(m) * dt
-    hi = np.clip(np.searchsorted(t, tu, side="left"), 1, log.n - 1)
-    valid = np.asarray(log.valid, dtype=bool)
-    # valid when both neighbours are, and they are not across a gap (a step over 2 periods)
-    vu = valid[hi] & valid[hi - 1] & (t[hi] - t[hi - 1] <= 2.0 * dt)
-
-    def interp(x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        if x.ndim == 1:
-            return np.interp(tu, t, x)
-        return np.stack([np.interp(tu, t, x[:, j]) for j in range(x.shape[1])], axis=1)
-
-    return dataclasses.replace(
-        log, time=tu, voltage=interp(log.voltage), current=interp(log.current),
-        motor_angle=interp(log.motor_angle), wheel_angle=interp(log.wheel_angle),
-        vehicle={k: interp(v) for k, v in log.vehicle.items()}, valid=vu)
 
 
 def _param_set(cfg: VehicleConfig, wheels: dict[str, WheelResult], dv: float | None = None,

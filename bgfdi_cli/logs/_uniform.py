@@ -1,0 +1,63 @@
+"""Uniform time base: the residual and identification filters assume uniform sampling."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from bgfdi_cli.logs._types import Log
+
+#: time stamps jittering by more than this fraction of the median period are resampled.
+JITTER_TOLERANCE = 0.01
+
+
+def uniform_time_base(log: Log) -> Log:
+    """The log on a uniform time base t0 + k·dt (dt the median period) when its time stamps jitter
+    by more than 1 % of dt; otherwise the log itself.
+
+    Treating jittered stamps as uniform turns the jitter into an error of θ̇·δt in every angle
+    (±0.1 ms at 200 rad/s is 0.02 rad, ~50 encoder counts), which the differentiators then amplify.
+    Every signal is interpolated linearly at the same instants — the same linear operation on all
+    terms of each ARR — and a resampled sample is valid when both samples around it are valid and
+    are not separated by a gap (a step over two periods). The resampling is recorded in the
+    provenance notes.
+    """
+    t = np.asarray(log.time, dtype=float)
+    if log.n < 3:
+        return log
+    dt = log.dt
+    jitter = float(np.max(np.abs(np.diff(t) - dt)))
+    if jitter <= JITTER_TOLERANCE * dt:
+        return log
+    m = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+    tu = t[0] + np.arange(m) * dt
+    hi = np.clip(np.searchsorted(t, tu, side="left"), 1, log.n - 1)
+    valid = np.asarray(log.valid, dtype=bool)
+    vu = valid[hi] & valid[hi - 1] & (t[hi] - t[hi - 1] <= 2.0 * dt)
+
+    def interp(x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x)
+        if x.dtype == bool:
+            return x[hi] & x[hi - 1]
+        if x.ndim == 1:
+            return np.interp(tu, t, x.astype(float))
+        return np.stack([np.interp(tu, t, x[:, j].astype(float)) for j in range(x.shape[1])], axis=1)
+
+    changes: dict[str, object] = {
+        "time": tu,
+        "voltage": interp(log.voltage),
+        "current": interp(log.current),
+        "motor_angle": interp(log.motor_angle),
+        "wheel_angle": interp(log.wheel_angle),
+        "vehicle": {k: interp(v) for k, v in log.vehicle.items()},
+        "valid": vu,
+    }
+    vv = getattr(log, "vehicle_valid", None)
+    if vv:
+        changes["vehicle_valid"] = {k: interp(v) for k, v in vv.items()}
+    note = (f"time stamps jitter by up to {jitter * 1e3:.3g} ms ({jitter / dt:.1%} of the "
+            f"{dt * 1e3:.4g} ms period): resampled linearly onto a uniform {1 / dt:.6g} Hz grid "
+            f"({m} samples)")
+    changes["provenance"] = dataclasses.replace(log.provenance, notes=(*log.provenance.notes, note))
+    return dataclasses.replace(log, **changes)
