@@ -26,6 +26,22 @@ def _check_settings(settings: DiagnoseSettings, path: str) -> None:
             raise BgfdiError(f"{name.removesuffix('_s')} must be a finite time ≥ 0 s, got {v!r}")
 
 
+def _check_calibration(settings: DiagnoseSettings, params: ParameterSet, path: str) -> None:
+    """Warn when the diagnosis is run with settings the unstructured bounds were not sized for."""
+    import logging
+
+    log = logging.getLogger("bgfdi")
+    calibrated = params.meta.get("persistence_s")
+    if isinstance(calibrated, int | float) and settings.persistence_s < float(calibrated):
+        log.warning(f"{path}: persistence {settings.persistence_s:g} s is below the "
+                    f"{float(calibrated):g} s the parameter file's w̄ were identified for: healthy "
+                    "data may alarm")
+    if "method" in params.meta and settings.differentiator != "gaussian":
+        log.warning(f"{path}: the parameter file's w̄ were identified with the gaussian "
+                    f"differentiator; with {settings.differentiator} healthy data may alarm "
+                    "(identify with the same differentiator or widen the bounds)")
+
+
 def assign_candidates(alarms: list[AlarmEpisode], fsm: Any) -> list[AlarmEpisode]:
     """Name the candidate faults of each episode (DESIGN §4).
 
@@ -73,6 +89,7 @@ def diagnose(
     cfg = cfg if cfg is not None else load_config()
     settings = settings if settings is not None else DiagnoseSettings()
     _check_settings(settings, log.provenance.path)
+    _check_calibration(settings, params, log.provenance.path)
     log = uniform_time_base(log)  # the differentiators assume uniform sampling
     rs = evaluate(log, params, settings, cfg)
     time = rs.time
