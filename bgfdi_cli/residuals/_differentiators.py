@@ -110,20 +110,90 @@ def _conv_sym(x: np.ndarray, h: np.ndarray, sign: float, scale: float, offset: f
     return y
 
 
+@njit(cache=True, nogil=True)
+def _conv_sym2(x: np.ndarray, ha: np.ndarray, hb: np.ndarray, sign_a: float, sign_b: float,
+               scale_a: float, scale_b: float, offset_a: float, offset_b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Two kernels of the same half-width on one signal in one pass: bit-identical to two calls
+    of :func:`_conv_sym` (the same operations in the same order for each output; ``lo + sign·hi``
+    is ``lo + hi`` or ``lo − hi`` exactly for sign = ±1), with the loads of x shared."""
+    n = x.shape[0]
+    R = ha.shape[0] - 1
+    B = 2048
+    ya = np.empty(n)
+    yb = np.empty(n)
+    acc_a = np.empty(B)
+    acc_b = np.empty(B)
+    for b0 in range(0, n, B):
+        b1 = min(b0 + B, n)
+        m = b1 - b0
+        for t in range(m):
+            acc_a[t] = ha[0] * x[b0 + t]
+            acc_b[t] = hb[0] * x[b0 + t]
+        if b0 >= R and b1 <= n - R:
+            for k in range(1, R + 1):
+                hka = ha[k]
+                hkb = hb[k]
+                lo = x[b0 - k:b1 - k]
+                hi = x[b0 + k:b1 + k]
+                if sign_a > 0.0 and sign_b > 0.0:
+                    for t in range(m):
+                        s = lo[t] + hi[t]
+                        acc_a[t] += hka * s
+                        acc_b[t] += hkb * s
+                elif sign_a > 0.0:
+                    for t in range(m):
+                        acc_a[t] += hka * (lo[t] + hi[t])
+                        acc_b[t] += hkb * (lo[t] - hi[t])
+                elif sign_b > 0.0:
+                    for t in range(m):
+                        acc_a[t] += hka * (lo[t] - hi[t])
+                        acc_b[t] += hkb * (lo[t] + hi[t])
+                else:
+                    for t in range(m):
+                        d = lo[t] - hi[t]
+                        acc_a[t] += hka * d
+                        acc_b[t] += hkb * d
+        else:
+            for k in range(1, R + 1):
+                hka = ha[k]
+                hkb = hb[k]
+                for t in range(m):
+                    tt = b0 + t
+                    lo1 = x[max(tt - k, 0)]
+                    hi1 = x[min(tt + k, n - 1)]
+                    acc_a[t] += hka * (lo1 + sign_a * hi1)
+                    acc_b[t] += hkb * (lo1 + sign_b * hi1)
+        for t in range(m):
+            ya[b0 + t] = scale_a * acc_a[t] + offset_a
+            yb[b0 + t] = scale_b * acc_b[t] + offset_b
+    return ya, yb
+
+
 def _gaussian(x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...]) -> tuple[np.ndarray, ...]:
     h = gaussian_kernels(sigma_s / dt)
     R = h[0].size // 2
     half = [hk[R:].copy() for hk in h]
     x2 = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
-    outs = [np.empty(x2.shape) for _ in orders]
+    sign = [1.0, -1.0, 1.0]
+    cols: list[list[np.ndarray]] = [[] for _ in orders]
     for j in range(x2.shape[1]):
         col = np.ascontiguousarray(x2[:, j])
         x0 = float(col[0])
-        col = col - x0  # remove the offset (unwrapped angles) before filtering, for rounding
-        for o, k in enumerate(orders):
-            outs[o][:, j] = _conv_sym(col, half[k], -1.0 if k == 1 else 1.0, 1.0 / dt**k,
-                                      x0 if k == 0 else 0.0)
-    return tuple(y.reshape(x.shape) for y in outs)
+        if x0 != 0.0 or math.copysign(1.0, x0) < 0.0:  # x − (+0.0) is x, bit for bit
+            col = col - x0  # remove the offset (unwrapped angles) before filtering, for rounding
+        # orders in pairs through the fused kernel (one pass over x for two outputs)
+        for o in range(0, len(orders) - 1, 2):
+            ka, kb = orders[o], orders[o + 1]
+            ya, yb = _conv_sym2(col, half[ka], half[kb], sign[ka], sign[kb], 1.0 / dt**ka, 1.0 / dt**kb,
+                                x0 if ka == 0 else 0.0, x0 if kb == 0 else 0.0)
+            cols[o].append(ya)
+            cols[o + 1].append(yb)
+        if len(orders) % 2:
+            k = orders[-1]
+            cols[-1].append(_conv_sym(col, half[k], sign[k], 1.0 / dt**k, x0 if k == 0 else 0.0))
+    if x2.shape[1] == 1:  # one column: the kernel's output is the result (no copy)
+        return tuple(c[0].reshape(x.shape) for c in cols)
+    return tuple(np.stack(c, axis=1).reshape(x.shape) for c in cols)
 
 
 @njit(cache=True, nogil=True)
