@@ -59,6 +59,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numba import njit
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli.config import VehicleConfig, load_config
@@ -132,6 +133,37 @@ def _fill_nonfinite(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         good = ~bad[:, j]
         x2[:, j] = np.interp(idx, idx[good], x2[good, j]) if good.any() else 0.0
     return x, bad.any(axis=1)
+
+
+_NONE = np.empty(0)
+
+
+@njit(cache=True, nogil=True)
+def _combine(r: np.ndarray, a: np.ndarray, x0: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
+             dev: np.ndarray, absf: np.ndarray, c0: float, c1: float, c2: float, c3: float,
+             d0: float, d1: float, d2: float, d3: float, dfx: float, with_x0: bool, with_x3: bool) -> None:
+    """One residual and its structured threshold, fused (no temporaries), in place, shape (n,):
+
+        r = c0·x0 − c1·x1 − c2·x2 − c3·x3
+        a = [|d0·x0| +] |d1·x1| + |d2·x2| [+ |d3·x3|] [+ |dev| + dfx·|absf|]
+
+    the bracketed terms when ``with_x0`` / ``with_x3`` / ``dev`` is not empty. Left to right, as
+    the numpy expressions it replaces, so the result is the same to the bit. Releases the GIL.
+    """
+    n = r.shape[0]
+    extra = dev.shape[0] > 0
+    for t in range(n):
+        r[t] = c0 * x0[t] - c1 * x1[t] - c2 * x2[t] - c3 * x3[t]
+        if with_x0:
+            s = abs(d0 * x0[t]) + abs(d1 * x1[t])
+        else:
+            s = abs(d1 * x1[t])
+        s = s + abs(d2 * x2[t])
+        if with_x3:
+            s = s + abs(d3 * x3[t])
+        if extra:
+            s = s + abs(dev[t]) + dfx * abs(absf[t])
+        a[t] = s
 
 
 def _settings_values(settings: Any) -> tuple[str, float | None]:
@@ -246,17 +278,21 @@ def evaluate(
         (u0,) = E.apply(u, (0,))
         i0, i1 = E.apply(i, (0, 1))
         (te1,) = E.apply(te, (1,))
-        r[:, 0, c] = u0 - Ln[c] * i1 - Rn[c] * i0 - ken[c] * te1  # ARR1: u − L·di/dt − R·i − ke·θ̇e
-        a_s[:, 0, c] = np.abs(dL[c] * Ln[c] * i1) + np.abs(dR[c] * Rn[c] * i0) + np.abs(dke[c] * ken[c] * te1)
+        # ARR1: r1 = u − L·di/dt − R·i − ke·θ̇e,  a1 = |δ̄L·L·di/dt| + |δ̄R·R·i| + |δ̄ke·ke·θ̇e|
+        _combine(r[:, 0, w], a_s[:, 0, w], u0[:, 0], i1[:, 0], i0[:, 0], te1[:, 0], _NONE, _NONE,
+                 1.0, float(Ln[w]), float(Rn[w]), float(ken[w]),
+                 0.0, float(dL[w] * Ln[w]), float(dR[w] * Rn[w]), float(dke[w] * ken[w]), 0.0, False, True)
         del u, u0, i0, i1, te1
 
         # ARR2 (filter F)
         (i0,) = F.apply(i, (0,))
         te1, te2 = F.apply(te, (1, 2))
         (tw0,) = F.apply(te - N * ts, (0,))  # F0·Δθ, Δθ = θe − N·θs [rad]
-        r[:, 1, c] = ken[c] * i0 - Jen[c] * te2 - fen[c] * te1 - Kn[c] * tw0  # ARR2: ke·i − Je·θ̈e − fe·θ̇e − K·Δθ
-        a_s[:, 1, c] = (np.abs(dke[c] * ken[c] * i0) + np.abs(dJe[c] * Jen[c] * te2)
-                        + np.abs(dfe[c] * fen[c] * te1) + np.abs(dK[c] * Kn[c] * tw0))
+        # ARR2: r2 = ke·i − Je·θ̈e − fe·θ̇e − K·Δθ,  a2 = |δ̄ke·ke·i| + |δ̄Je·Je·θ̈e| + |δ̄fe·fe·θ̇e| + |δ̄K·K·Δθ|
+        _combine(r[:, 1, w], a_s[:, 1, w], i0[:, 0], te2[:, 0], te1[:, 0], tw0[:, 0], _NONE, _NONE,
+                 float(ken[w]), float(Jen[w]), float(fen[w]), float(Kn[w]),
+                 float(dke[w] * ken[w]), float(dJe[w] * Jen[w]), float(dfe[w] * fen[w]), float(dK[w] * Kn[w]),
+                 0.0, True, True)
         del i, i0, te, te1, te2
 
         # ARR3 (G = F∘F on the linear terms; ρ·Fx sample by sample from F1·θs, F0·vw, then F0)
@@ -271,13 +307,16 @@ def evaluate(
             (ts0,) = F.apply(ts, (0,))
             ts1, ts2 = F.apply(ts0, (1, 2))  # G1·θs, G2·θs
             del ts0
-            stacked = F.apply(np.concatenate([rhoF, np.abs(rhoF), dev], axis=1), (0,))[0]
-            rhoF0, absF0, dev0 = stacked[:, 0:1], np.abs(stacked[:, 1:2]), np.abs(stacked[:, 2:3])
-            del stacked, rhoF, dev
-            # ARR3: N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx
-            r[:, 2, c] = N * Kn[c] * tw00 - Jsn[c] * ts2 - fsn[c] * ts1 - rhoF0
-            a_s[:, 2, c] = (np.abs(N * dK[c] * Kn[c] * tw00) + np.abs(dJs[c] * Jsn[c] * ts2)
-                            + np.abs(dfs[c] * fsn[c] * ts1) + dev0 + params.delta_Fx * absF0)
+            (rhoF0,) = F.apply(rhoF, (0,))
+            (absF0,) = F.apply(np.abs(rhoF), (0,))
+            (dev0,) = F.apply(dev, (0,))
+            del rhoF, dev
+            # ARR3: r3 = N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx,
+            #       a3 = |N·δ̄K·K·Δθ| + |δ̄Js·Js·θ̈s| + |δ̄fs·fs·θ̇s| + |F0·D| + δ̄Fx·|F0·|ρ·Fx||
+            _combine(r[:, 2, w], a_s[:, 2, w], tw00[:, 0], ts2[:, 0], ts1[:, 0], rhoF0[:, 0], dev0[:, 0],
+                     absF0[:, 0], float(N * Kn[w]), float(Jsn[w]), float(fsn[w]), 1.0,
+                     float(N * dK[w] * Kn[w]), float(dJs[w] * Jsn[w]), float(dfs[w] * fsn[w]), 0.0,
+                     float(params.delta_Fx), True, False)
             del tw00, ts1, ts2, rhoF0, absF0, dev0
         del ts, tw0
         return bad, sat_w
