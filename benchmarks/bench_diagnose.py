@@ -24,13 +24,14 @@ RATE = 1000.0
 # Peak memory is the child's VmHWM (/proc/self/status): getrusage's ru_maxrss survives execve on
 # Linux, so it would report the forked copy of this (large, simulating) parent instead.
 _CHILD = r"""
-import json, sys, time
+import json, os, sys, time
 t0 = time.perf_counter()
 from bgfdi_cli.cli import main
 code = main({args!r}, standalone_mode=False)
 t1 = time.perf_counter()
+cpu = sum(os.times()[:2])
 hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0].split()[1]
-print(json.dumps({{"code": code, "wall": t1 - t0, "maxrss_mib": int(hwm) / 1024}}))
+print(json.dumps({{"code": code, "wall": t1 - t0, "cpu": cpu, "maxrss_mib": int(hwm) / 1024}}))
 """
 
 
@@ -58,29 +59,51 @@ def _pyarrow_read(path: Path) -> float:
     return best
 
 
-def run(workdir: Path) -> list[tuple[str, float, str]]:
-    log = workdir / "long.csv"
-    make_log(log)
-    t_read = _pyarrow_read(log)
-    out = workdir / "out"
+def _diagnose_once(log: Path, out: Path) -> dict:
     code = _CHILD.format(args=["-q", "diagnose", str(log), "-o", str(out)])
     cp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     if cp.returncode != 0:
         raise RuntimeError(f"bgfdi diagnose failed: {cp.stderr.strip()}")
-    res = json.loads(cp.stdout.strip().splitlines()[-1])
+    return json.loads(cp.stdout.strip().splitlines()[-1])
+
+
+def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[str, float, str]]:
+    """Measure; ``log`` reuses an existing CSV (else one is simulated into ``workdir``).
+
+    With ``repeat`` > 1, pyarrow read and diagnose alternate and the best of each is kept (the
+    machine is shared: interleaving keeps both under the same load).
+    """
+    if log is None:
+        log = workdir / "long.csv"
+        make_log(log)
+    out = workdir / "out"
+    t_read = float("inf")
+    best: dict | None = None
+    for _ in range(max(1, repeat)):
+        t_read = min(t_read, _pyarrow_read(log))
+        res = _diagnose_once(log, out)
+        if best is None or res["wall"] < best["wall"]:
+            best = res
+    assert best is not None
     n_files = sum(1 for _ in out.iterdir())
     return [
         ("diagnose: pyarrow read_csv of the log [s]", t_read, "1,000,001 rows × 22 columns, best of 3"),
-        ("diagnose: bgfdi diagnose wall time [s]", res["wall"],
-         f"fresh process, report included, exit {res['code']}, {n_files} files written"),
-        ("diagnose: time ratio diagnose / pyarrow read", res["wall"] / t_read, "target ≤ 3"),
-        ("diagnose: peak resident memory [MiB]", res["maxrss_mib"], "target < 2048"),
+        ("diagnose: bgfdi diagnose wall time [s]", best["wall"],
+         f"fresh process, report included, exit {best['code']}, {n_files} files written"),
+        ("diagnose: bgfdi diagnose CPU time (user + sys) [s]", best["cpu"], "all threads"),
+        ("diagnose: time ratio diagnose / pyarrow read", best["wall"] / t_read, "target ≤ 3"),
+        ("diagnose: peak resident memory [MiB]", best["maxrss_mib"], "target < 2048"),
     ]
 
 
 if __name__ == "__main__":
+    import argparse
     import tempfile
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--log", type=Path, default=None, help="existing CSV log to reuse (default: simulate one)")
+    ap.add_argument("--repeat", type=int, default=1, help="alternate read and diagnose N times, keep the best")
+    a = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
-        for row in run(Path(tmp)):
+        for row in run(Path(tmp), a.log, a.repeat):
             print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}")
