@@ -58,9 +58,9 @@ def plot_trajectories(healthy: Any, faulty: Any, path: str | os.PathLike[str], *
 
         raise BgfdiError("trajectory plot must be a .pdf, .png or .svg file", out)
     with matplotlib.rc_context(_RC):
-        fig = Figure(figsize=(6.0, 5.0))
+        fig = Figure(figsize=(6.0, 7.5))
         FigureCanvasAgg(fig)
-        ax = fig.add_subplot(1, 1, 1)
+        ax = fig.add_subplot(2, 1, 1)
         if logged is not None:
             ax.plot(*_thin(*_xy(logged)), color="0.7", lw=0.8, label="logged")
         ax.plot(*_thin(*_xy(healthy)), color="tab:blue", lw=1.4, label="healthy (model)")
@@ -76,6 +76,21 @@ def plot_trajectories(healthy: Any, faulty: Any, path: str | os.PathLike[str], *
         ax.grid(True, lw=0.3)
         ax.legend(loc="best")
         ax.set_title(title or "vehicle trajectory, healthy and faulty")
+        # The deviation at a readable scale: over a few hundred metres a fault moves the vehicle
+        # by metres, invisible on equal axes.
+        fx, fy = _xy(faulty)
+        ax2 = fig.add_subplot(2, 1, 2)
+        if hx.size and fx.shape == hx.shape:
+            dx, dy = fx - hx, fy - hy
+            ax2.plot(*_thin(hx, np.hypot(dx, dy)), color="tab:red", lw=1.2,
+                     label="|faulty − healthy| position")
+            ax2.plot(*_thin(hx, dy), color="tab:purple", lw=1.0, ls=":", label="lateral Δy")
+            if onset is not None:
+                ax2.axvline(onset[0], color="k", lw=0.8, ls="--", label="fault onset")
+            ax2.legend(loc="best")
+        ax2.set_xlabel("x of the healthy path [m]")
+        ax2.set_ylabel("deviation [m]")
+        ax2.grid(True, lw=0.3)
         fig.tight_layout()
         meta: dict[str, Any] = (_METADATA_PDF if fmt == "pdf" else
                                 {"Software": None} if fmt == "png" else {"Date": None, "Creator": "bgfdi"})
