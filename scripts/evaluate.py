@@ -33,6 +33,9 @@ For each seed ``s`` (0 … N−1):
    ================== ======================================= ===================================
 
    and every faulty run: no alarm before the onset, the injected fault among the candidates.
+   For an ``R`` fault the row also carries its detectability bound: ΔR·|i| by onset + 20 s at the
+   pre-onset current of that motor against the pre-onset a1 (r1 = −ΔR·i cannot leave an envelope
+   larger than that, whatever the detector does).
 
 With ``--config`` other than the reference vehicle, the scenario magnitudes are scaled to that
 vehicle (:func:`scale_scenario`) and the scaled scenario files written into ``OUT/scenarios/``.
@@ -230,20 +233,43 @@ def simulate_like_cli(params: Path, config: Path | None, drive: str, duration: f
     write_simulated(log, output, truth, vehicle_rate=cfg.sensors.speed_rate)
 
 
-def diagnose_lib(log_path: Path, ident: Path, config: Path | None) -> dict[str, Any]:
-    """What ``bgfdi diagnose LOG -p ident.toml`` finds, computed in this process."""
+def diagnose_lib(log_path: Path, ident: Path, config: Path | None,
+                 before: float | None = None) -> dict[str, Any]:
+    """What ``bgfdi diagnose LOG -p ident.toml`` finds, computed in this process. With ``before``
+    [s], also ``pre``: the mean |current| [A] (4,) and mean envelopes a1..a3 (3, 4) over the 5 s
+    before that time (the operating point a fault starting then meets)."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.diagnosis import diagnose
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.params import load_params
 
     cfg = load_config(config)
-    d = diagnose(read_log(log_path, cfg), load_params(ident, cfg), None, cfg)
-    return {"verdict": d.verdict,
-            "alarms": [{"residual": f"{a.residual}_{a.wheel}", "start_s": float(a.start_s),
-                        "end_s": None if a.end_s is None else float(a.end_s),
-                        "peak_ratio": float(a.peak_ratio), "candidates": list(a.candidates)}
-                       for a in d.alarms]}
+    log = read_log(log_path, cfg)
+    d = diagnose(log, load_params(ident, cfg), None, cfg)
+    out: dict[str, Any] = {
+        "verdict": d.verdict,
+        "alarms": [{"residual": f"{a.residual}_{a.wheel}", "start_s": float(a.start_s),
+                    "end_s": None if a.end_s is None else float(a.end_s),
+                    "peak_ratio": float(a.peak_ratio), "candidates": list(a.candidates)}
+                   for a in d.alarms]}
+    if before is not None:
+        m = (log.time >= before - 5.0) & (log.time < before)
+        out["pre"] = {"current_A": np.abs(log.current[m]).mean(axis=0).tolist(),
+                      "a": np.nanmean(d.thresholds[m], axis=0).tolist()}
+    return out
+
+
+def resistance_detectability(fault: Any, pre: dict[str, Any], within_s: float) -> tuple[float, float]:
+    """Upper bound of the R-fault signature on r1 by ``onset + within_s``, ΔR·|i| [V] at the
+    pre-onset current (r1 = −ΔR·i; the current of the faulty motor only falls as R rises), and the
+    pre-onset envelope a1 of that wheel [V]."""
+    from bgfdi_cli import WHEELS
+
+    j = WHEELS.index(fault.wheel)
+    dr = abs(fault.rate) * within_s if fault.profile == "ramp" else abs(fault.value)
+    if fault.profile == "ramp" and fault.max is not None:
+        dr = min(dr, abs(fault.max))
+    return dr * pre["current_A"][j], pre["a"][0][j]
 
 
 def diagnose_cli(log_path: Path, ident: Path, config: Path | None, out: Path) -> dict[str, Any]:
@@ -300,6 +326,7 @@ def run_seed(seed: int, cfg_path: Path | None, out: Path, scen: dict[str, Path],
     """Everything for one seed → (scored rows, identification accuracy)."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.params import load_params, write_params
+    from bgfdi_cli.scenario import load_scenario
     from bgfdi_cli.truth import read_truth
 
     cfg = load_config(cfg_path)
@@ -341,7 +368,7 @@ def run_seed(seed: int, cfg_path: Path | None, out: Path, scen: dict[str, Path],
         faults = truth.get("faults") or []
         onset = min((f["onset_s"] for f in faults), default=None)
         fault = faults[0]["name"] if faults else None
-        diag = diagnose_lib(log, ident, cfg_path)
+        diag = diagnose_lib(log, ident, cfg_path, before=onset)
         dargs = ["diagnose", str(log), "-p", str(ident), "-o", str(sdir / "diag" / name)]
         commands.append("bgfdi " + shlex.join(dargs + (["--config", str(cfg_path)] if cfg_path else [])))
         if cli or name in ("normal", "resistance-ramp-rl"):
@@ -353,6 +380,13 @@ def run_seed(seed: int, cfg_path: Path | None, out: Path, scen: dict[str, Path],
         row = score(name, diag, onset, fault)
         row["seed"] = seed
         row["peak_ratio"] = {a["residual"]: round(a["peak_ratio"], 2) for a in diag["alarms"]}
+        row["r1_bound"] = None
+        sc_faults = load_scenario(scen[name]).faults
+        if sc_faults and sc_faults[0].target == "R" and "pre" in diag:
+            bound, a1 = resistance_detectability(sc_faults[0], diag["pre"], EXPECT[name]["within_s"] or 20.0)
+            row["r1_bound"] = {"dR_i_V": round(bound, 3), "a1_V": round(a1, 3)}
+            if not row["pass"]:
+                row["why"] += f" (ΔR·|i| ≤ {bound:.2f} V vs a1 {a1:.2f} V)"
         rows.append(row)
         if not keep_logs and name != "normal":
             log.unlink()
@@ -383,6 +417,7 @@ def summarise(rows: list[dict[str, Any]], accs: list[dict[str, Any]], n_seeds: i
         fails: dict[str, int] = {}
         for r in rs:
             for w in filter(None, r["why"].split("; ")):
+                w = w.split(" (")[0]  # without the per-run numbers
                 fails[w] = fails.get(w, 0) + 1
         out["scenarios"][name] = {
             "runs": len(rs),
@@ -488,7 +523,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "summary.json").write_text(json.dumps(summ, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     buf = io.StringIO()
     fields = ["seed", "scenario", "verdict", "alarmed", "delay_s", "first_alarm_s", "pre_onset", "candidates",
-              "names_fault", "peak_ratio", "pass", "why"]
+              "names_fault", "peak_ratio", "r1_bound", "pass", "why"]
     wr = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
     wr.writeheader()
     for r in rows:

@@ -209,3 +209,12 @@ def test_score_exact_cases() -> None:
     assert healthy["pass"] and healthy["names_fault"] is None
     false_alarm = ev.score("normal", _diag(("r3_fr", 12.0, "speed")), None, None)
     assert not false_alarm["pass"] and false_alarm["why"] == "extra r3_fr"
+
+
+def test_resistance_detectability_bound() -> None:
+    ramp = load_scenario(ROOT / "configs" / "scenarios" / "resistance-ramp-rl.toml").faults[0]
+    pre = {"current_A": [1.0, 2.0, 4.0, 8.0], "a": [[0.1, 0.2, 0.3, 0.4], [0.0] * 4, [0.0] * 4]}
+    bound, a1 = ev.resistance_detectability(ramp, pre, 20.0)  # 0.0125 Ω/s × 20 s = 0.25 Ω (cap)
+    assert bound == pytest.approx(0.25 * 4.0) and a1 == 0.3
+    bound, _ = ev.resistance_detectability(ramp, pre, 8.0)  # paper: ΔR = 0.1 Ω at 58 s
+    assert bound == pytest.approx(0.1 * 4.0)
