@@ -37,6 +37,26 @@ def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
     return dirs
 
 
+def _no_hugepage_advice() -> None:
+    """Stop numpy from asking for transparent huge pages for its large arrays (process-wide).
+
+    With THP in ``madvise`` mode, every first touch of a freshly mapped 2 MiB region can stall in
+    the kernel's direct compaction: on a 10⁶-row log that is ~0.5 s of system time in the
+    residual engine alone (measured: 0.75 → 0.27 s), for no gain in user time. Results do not
+    depend on it. A numpy without the switch: nothing happens.
+    """
+    try:
+        from numpy._core import multiarray
+    except ImportError:  # numpy < 2
+        try:
+            from numpy.core import multiarray
+        except ImportError:
+            return
+    setter = getattr(multiarray, "_set_madvise_hugepage", None)
+    if setter is not None:
+        setter(False)
+
+
 def _warm_up(report: bool) -> None:
     """Import (and load the compiled kernels of) what diagnosing needs, off the main thread.
 
@@ -48,11 +68,16 @@ def _warm_up(report: bool) -> None:
     try:
         import numpy as np
 
-        from bgfdi_cli.residuals._differentiators import _conv_sym
+        from bgfdi_cli.residuals._differentiators import _conv_sym, _conv_sym2
+        from bgfdi_cli.residuals._engine import _NONE, _combine
         from bgfdi_cli.residuals._tire import _torque_terms
 
         x = np.zeros(8)
-        _conv_sym(x, np.ones(2), 1.0, 1.0, 0.0)
+        h = np.ones(2)
+        _conv_sym(x, h, 1.0, 1.0, 0.0)
+        _conv_sym2(x, h, h, 1.0, -1.0, 1.0, 1.0, 0.0, 0.0)
+        _combine(np.zeros(8), np.zeros(8), x, x, x, x, _NONE, _NONE, 1.0, 1.0, 1.0, 1.0,
+                 0.0, 1.0, 1.0, 1.0, 0.0, False, True)
         z = np.zeros((2, 1))
         _torque_terms(z, z, np.ones(1), np.zeros(1), 0.1, 1.0, 1.0, 1.0, 0.0, 0.1)
         if report:
@@ -146,6 +171,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     from bgfdi_cli.diagnosis import DiagnoseSettings
     from bgfdi_cli.params import load_params
 
+    _no_hugepage_advice()
     cfg = load_config(config_path)  # validate once: a bad config or parameter file is exit 2 at once
     load_params(params_path, cfg)
     settings = DiagnoseSettings(persistence_s=persistence, hold_s=hold, differentiator=differentiator,
