@@ -76,7 +76,7 @@ def _warm_up(report: bool) -> None:
         h = np.ones(2)
         _conv_sym(x, h, 1.0, 1.0, 0.0)
         _conv_sym2(x, h, h, 1.0, -1.0, 1.0, 1.0, 0.0, 0.0)
-        _combine(np.zeros(8), np.zeros(8), x, x, x, x, _NONE, _NONE, 1.0, 1.0, 1.0, 1.0,
+        _combine(np.zeros(8), np.zeros(8), np.zeros(8), 0.0, x, x, x, x, _NONE, _NONE, 1.0, 1.0, 1.0, 1.0,
                  0.0, 1.0, 1.0, 1.0, 0.0, False, True)
         z = np.zeros((2, 1))
         _torque_terms(z, z, np.ones(1), np.zeros(1), 0.1, 1.0, 1.0, 1.0, 0.0, 0.1)

@@ -139,13 +139,15 @@ _NONE = np.empty(0)
 
 
 @njit(cache=True, nogil=True)
-def _combine(r: np.ndarray, a: np.ndarray, x0: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray,
-             dev: np.ndarray, absf: np.ndarray, c0: float, c1: float, c2: float, c3: float,
-             d0: float, d1: float, d2: float, d3: float, dfx: float, with_x0: bool, with_x3: bool) -> None:
+def _combine(r: np.ndarray, a: np.ndarray, a_full: np.ndarray, wbar: float, x0: np.ndarray, x1: np.ndarray,
+             x2: np.ndarray, x3: np.ndarray, dev: np.ndarray, absf: np.ndarray, c0: float, c1: float, c2: float,
+             c3: float, d0: float, d1: float, d2: float, d3: float, dfx: float, with_x0: bool,
+             with_x3: bool) -> None:
     """One residual and its structured threshold, fused (no temporaries), in place, shape (n,):
 
         r = c0·x0 − c1·x1 − c2·x2 − c3·x3
         a = [|d0·x0| +] |d1·x1| + |d2·x2| [+ |d3·x3|] [+ |dev| + dfx·|absf|]
+        a_full = a + wbar
 
     the bracketed terms when ``with_x0`` / ``with_x3`` / ``dev`` is not empty. Left to right, as
     the numpy expressions it replaces, so the result is the same to the bit. Releases the GIL.
@@ -164,6 +166,7 @@ def _combine(r: np.ndarray, a: np.ndarray, x0: np.ndarray, x1: np.ndarray, x2: n
         if extra:
             s = s + abs(dev[t]) + dfx * abs(absf[t])
         a[t] = s
+        a_full[t] = s + wbar
 
 
 def _settings_values(settings: Any) -> tuple[str, float | None]:
@@ -225,6 +228,7 @@ def evaluate(
     # the alarm logic, the writers and the report read, one column at a time)
     r = np.empty((3, 4, n)).transpose(2, 0, 1)
     a_s = np.empty((3, 4, n)).transpose(2, 0, 1)
+    a = np.empty((3, 4, n)).transpose(2, 0, 1)  # a_s + w̄, written by the same passes
     masked = np.zeros((3, 4, n), dtype=bool).transpose(2, 0, 1)
     available = np.ones((3, 4), dtype=bool)
     reasons: dict[str, str] = {}
@@ -239,6 +243,7 @@ def evaluate(
         available[2, :] = False
         r[:, 2, :] = np.nan
         a_s[:, 2, :] = np.nan
+        a[:, 2, :] = np.nan
         for w in WHEELS:
             reasons[f"r3_{w}"] = why + " (r3 needs the vehicle speed for the tire force)"
     else:
@@ -279,7 +284,7 @@ def evaluate(
         i0, i1 = E.apply(i, (0, 1))
         (te1,) = E.apply(te, (1,))
         # ARR1: r1 = u − L·di/dt − R·i − ke·θ̇e,  a1 = |δ̄L·L·di/dt| + |δ̄R·R·i| + |δ̄ke·ke·θ̇e|
-        _combine(r[:, 0, w], a_s[:, 0, w], u0[:, 0], i1[:, 0], i0[:, 0], te1[:, 0], _NONE, _NONE,
+        _combine(r[:, 0, w], a_s[:, 0, w], a[:, 0, w], float(wbar[w, 0]), u0[:, 0], i1[:, 0], i0[:, 0], te1[:, 0], _NONE, _NONE,
                  1.0, float(Ln[w]), float(Rn[w]), float(ken[w]),
                  0.0, float(dL[w] * Ln[w]), float(dR[w] * Rn[w]), float(dke[w] * ken[w]), 0.0, False, True)
         del u, u0, i0, i1, te1
@@ -289,7 +294,7 @@ def evaluate(
         te1, te2 = F.apply(te, (1, 2))
         (tw0,) = F.apply(te - N * ts, (0,))  # F0·Δθ, Δθ = θe − N·θs [rad]
         # ARR2: r2 = ke·i − Je·θ̈e − fe·θ̇e − K·Δθ,  a2 = |δ̄ke·ke·i| + |δ̄Je·Je·θ̈e| + |δ̄fe·fe·θ̇e| + |δ̄K·K·Δθ|
-        _combine(r[:, 1, w], a_s[:, 1, w], i0[:, 0], te2[:, 0], te1[:, 0], tw0[:, 0], _NONE, _NONE,
+        _combine(r[:, 1, w], a_s[:, 1, w], a[:, 1, w], float(wbar[w, 1]), i0[:, 0], te2[:, 0], te1[:, 0], tw0[:, 0], _NONE, _NONE,
                  float(ken[w]), float(Jen[w]), float(fen[w]), float(Kn[w]),
                  float(dke[w] * ken[w]), float(dJe[w] * Jen[w]), float(dfe[w] * fen[w]), float(dK[w] * Kn[w]),
                  0.0, True, True)
@@ -313,7 +318,7 @@ def evaluate(
             del rhoF, dev
             # ARR3: r3 = N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx,
             #       a3 = |N·δ̄K·K·Δθ| + |δ̄Js·Js·θ̈s| + |δ̄fs·fs·θ̇s| + |F0·D| + δ̄Fx·|F0·|ρ·Fx||
-            _combine(r[:, 2, w], a_s[:, 2, w], tw00[:, 0], ts2[:, 0], ts1[:, 0], rhoF0[:, 0], dev0[:, 0],
+            _combine(r[:, 2, w], a_s[:, 2, w], a[:, 2, w], float(wbar[w, 2]), tw00[:, 0], ts2[:, 0], ts1[:, 0], rhoF0[:, 0], dev0[:, 0],
                      absF0[:, 0], float(N * Kn[w]), float(Jsn[w]), float(fsn[w]), 1.0,
                      float(N * dK[w] * Kn[w]), float(dJs[w] * Jsn[w]), float(dfs[w] * fsn[w]), 0.0,
                      float(params.delta_Fx), True, False)
@@ -351,8 +356,6 @@ def evaluate(
             m3 = m3 | vinv
         masked[:, 2, :] = m3[:, None]
 
-    a = np.empty_like(a_s)  # same layout
-    np.add(a_s, wbar.T[None, :, :], out=a)
 
     # --- mask intervals -------------------------------------------------------------------
     time = np.asarray(log.time, dtype=float)
