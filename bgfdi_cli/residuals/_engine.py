@@ -363,16 +363,18 @@ def evaluate(
     shared = {0: [("edge", edges1), ("invalid data", inv1)], 1: [("edge", edges2), ("invalid data", inv2)],
               2: [("edge", edges3), ("invalid data", inv3)] + ([("standstill", slow)] if slow is not None else [])
               + ([("invalid speed", vinv)] if vinv is not None else [])}
+    shared_iv = {k: [(reason, intervals(time, m)) for reason, m in v] if available[k].any() else []
+                 for k, v in shared.items()}
     for k in range(3):
         for w in range(4):
             if not available[k, w]:
                 continue
             nm = f"{RESIDUALS[k]}_{WHEELS[w]}"
-            reason_masks = list(shared[k])
+            reason_ivs = list(shared_iv[k])  # the same masks on every wheel: their runs once
             if k == 0:
-                reason_masks.append(("saturation", sat[:, w]))
-            for reason, m in reason_masks:
-                out.extend((nm, s, e, reason) for s, e in intervals(time, m))
+                reason_ivs.append(("saturation", intervals(time, sat[:, w])))
+            for reason, ivs in reason_ivs:
+                out.extend((nm, s, e, reason) for s, e in ivs)
     out.sort(key=lambda t: (t[0], t[1], t[3]))
     return ResidualSet(
         time=time, r=r, a_structured=a_s, a=a, masked=masked, available=available, reasons=reasons,
