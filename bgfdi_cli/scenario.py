@@ -58,9 +58,11 @@ One-off faults on the command line (``--fault``), see :func:`parse_fault_option`
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -411,6 +413,18 @@ def load_scenario(path: str | Path, *, extra_keys: tuple[str, ...] = ()) -> Scen
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"not valid TOML: {exc}", p) from None
     return parse_scenario(doc, str(p), extra_keys=extra_keys)
+
+
+def scenario_from_options(path: str | os.PathLike[str] | None, fault_specs: Sequence[str]) -> Scenario | None:
+    """The scenario of a command line: ``-s FILE`` plus any ``--fault SPEC`` (appended), a
+    scenario of the ``--fault`` faults alone, or None when neither is given."""
+    extra = tuple(parse_fault_option(f) for f in fault_specs)
+    if path is not None:
+        scenario = load_scenario(path)
+        return dataclasses.replace(scenario, faults=scenario.faults + extra)
+    if not extra:
+        return None
+    return Scenario(name="+".join(f.name for f in extra), faults=extra, path="--fault")
 
 
 def parse_fault_option(text: str) -> Fault:

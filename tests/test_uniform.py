@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from conftest import synthetic_log
 
 from bgfdi_cli.config import load_config
 from bgfdi_cli.diagnosis import diagnose
@@ -12,8 +13,6 @@ from bgfdi_cli.logs._uniform import uniform_time_base
 from bgfdi_cli.params import load_params
 from bgfdi_cli.residuals import evaluate
 from bgfdi_cli.simulation import measure, simulate
-
-from conftest import synthetic_log
 
 
 def test_uniform_log_is_returned_unchanged():

@@ -65,21 +65,15 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     the faulty log and its ground truth (<stem>.truth.json). Exit 0, or 1 when --diagnose raises
     an alarm; 2 on a usage or input error.
     """
-    from dataclasses import replace
 
     from bgfdi_cli.config import load_config
     from bgfdi_cli.injection import inject_file
     from bgfdi_cli.params import load_params
-    from bgfdi_cli.scenario import Scenario, load_scenario, parse_fault_option
+    from bgfdi_cli.scenario import scenario_from_options
 
-    if scenario_path is None and not faults:
+    scenario = scenario_from_options(scenario_path, faults)
+    if scenario is None:
         raise click.UsageError("give a scenario (-s scenario.toml) or at least one --fault")
-    extra = tuple(parse_fault_option(f) for f in faults)
-    if scenario_path is not None:
-        scenario = load_scenario(scenario_path)
-        scenario = replace(scenario, faults=scenario.faults + extra)
-    else:
-        scenario = Scenario(name="+".join(f.name for f in extra), faults=extra, path="--fault")
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     psrc = str(Path(params_path).name) if params_path else f"reference vehicle ({cfg.name})"

@@ -61,18 +61,9 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     detect_format(output)  # fail early on an unknown suffix
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
-    scenario = None
-    if scenario_path is not None or faults:
-        from dataclasses import replace
+    from bgfdi_cli.scenario import scenario_from_options
 
-        from bgfdi_cli.scenario import Scenario, load_scenario, parse_fault_option
-
-        extra = tuple(parse_fault_option(f) for f in faults)
-        if scenario_path is not None:
-            scenario = load_scenario(scenario_path)
-            scenario = replace(scenario, faults=scenario.faults + extra)
-        else:
-            scenario = Scenario(name="+".join(f.name for f in extra), faults=extra, path="--fault")
+    scenario = scenario_from_options(scenario_path, faults)
     duration = _DEFAULT_DURATION[drive] if duration is None else duration
     rate = cfg.sensors.rate if rate is None else rate
     sim = simulate(params, drive, duration=duration, rate=rate, seed=seed, scenario=scenario,

@@ -21,6 +21,7 @@ import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 
 from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._csv import compress_csv
 
 _CODEC = {"csv": None, "csv.gz": "gzip", "csv.zst": "zstd"}
 _NULLS = {"", "nan", "-nan", "na", "n/a", "null", "none", "#n/a"}
@@ -127,16 +128,7 @@ def rewrite_csv(src: str, dst: str, src_fmt: str, dst_fmt: str, csv_map: Mapping
         cols[idx] = pa.chunked_array([pa.array(text.tolist(), type=pa.string())])
         changed += int(where.size)
     body = _write_body(pa.table(cols, names=[f"c{i}" for i in range(len(cols))]))
-    out = header_line + b"\n" + body
-    if dst_fmt == "csv.gz":
-        buf = io.BytesIO()
-        with gzip.GzipFile(filename="", mode="wb", fileobj=buf, mtime=0, compresslevel=6) as gz:
-            gz.write(out)
-        out = buf.getvalue()
-    elif dst_fmt == "csv.zst":
-        import zstandard
-
-        out = zstandard.ZstdCompressor(level=9).compress(out)
+    out = compress_csv(header_line + b"\n" + body, dst_fmt)
     Path(dst).write_bytes(out)
     return changed
 

@@ -290,17 +290,22 @@ def format_csv(log: Log) -> bytes:
     return (",".join(names) + "\n" + body + "\n").encode("ascii")
 
 
-def write_csv(log: Log, tmp_path: str, fmt: str) -> None:
-    """Write the canonical CSV (``fmt``: csv, csv.gz, csv.zst) to ``tmp_path``."""
-    data = format_csv(log)
+def compress_csv(data: bytes, fmt: str) -> bytes:
+    """CSV bytes compressed for ``fmt`` (csv, csv.gz, csv.zst), deterministically (gzip mtime 0)."""
     if fmt == "csv.gz":
         out = io.BytesIO()
         with gzip.GzipFile(filename="", mode="wb", fileobj=out, mtime=0, compresslevel=6) as gz:
             gz.write(data)
-        data = out.getvalue()
-    elif fmt == "csv.zst":
+        return out.getvalue()
+    if fmt == "csv.zst":
         import zstandard
 
-        data = zstandard.ZstdCompressor(level=9).compress(data)
+        return zstandard.ZstdCompressor(level=9).compress(data)
+    return data
+
+
+def write_csv(log: Log, tmp_path: str, fmt: str) -> None:
+    """Write the canonical CSV (``fmt``: csv, csv.gz, csv.zst) to ``tmp_path``."""
+    data = compress_csv(format_csv(log), fmt)
     with open(tmp_path, "wb") as fh:
         fh.write(data)
