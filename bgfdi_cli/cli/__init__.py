@@ -3,7 +3,8 @@
 Commands live one per module in this package and are loaded lazily (so ``bgfdi --help`` does not
 pay for numba). Errors are mapped deliberately:
 
-* :class:`~bgfdi_cli.errors.BgfdiError` and click usage errors → exit 2, one line on stderr;
+* :class:`~bgfdi_cli.errors.BgfdiError`, click usage errors and file-system refusals (``OSError``:
+  not a directory, permission denied, disk full) → exit 2, one line on stderr;
 * anything unexpected → exit 3, a short message (traceback only with ``--debug``).
 """
 
@@ -70,6 +71,10 @@ class BgfdiGroup(click.Group):
             ctx.exit(2)
         except (click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort):
             raise
+        except OSError as exc:  # the file system refused: not a directory, permission, disk full
+            where = exc.filename if exc.filename is not None else "output"
+            click.echo(f"bgfdi: error: {where}: {exc.strerror or exc}", err=True)
+            ctx.exit(2)
         except KeyboardInterrupt:
             click.echo("bgfdi: interrupted", err=True)
             ctx.exit(130)

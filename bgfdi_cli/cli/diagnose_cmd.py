@@ -28,12 +28,16 @@ def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
 
     if len(logs) == 1:
         return [Path(out_dir)]
-    seen: dict[str, int] = {}
+    taken: set[str] = set()
     dirs = []
     for p in logs:
         stem = log_stem(p)
-        seen[stem] = seen.get(stem, 0) + 1
-        dirs.append(Path(out_dir) / (stem if seen[stem] == 1 else f"{stem}-{seen[stem]}"))
+        name, k = stem, 1
+        while name in taken:  # a repeated stem gets -2, -3 …, never a name another log has
+            k += 1
+            name = f"{stem}-{k}"
+        taken.add(name)
+        dirs.append(Path(out_dir) / name)
     return dirs
 
 
@@ -105,6 +109,7 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
         cfg = load_config(config_path)
         params = load_params(params_path, cfg)
         log = read_log(log_path, cfg)
+        res["warnings"] = [f"{log_path}: {w}" for w in log.provenance.warnings]
         warm.join()
         from bgfdi_cli.diagnosis import diagnose, write_outputs
 
@@ -112,6 +117,9 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
         write_outputs(d, out, report=report)
     except BgfdiError as exc:
         res["error"] = str(exc)
+        return res
+    except OSError as exc:  # the file system refused (not a directory, permissions, disk full)
+        res["error"] = f"{exc.filename or out}: cannot write the outputs: {exc.strerror or exc}"
         return res
     except Exception as exc:  # a bug: keep going with the other logs, report it
         res["error"] = f"{type(exc).__name__}: {exc}"
@@ -190,6 +198,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
 
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
+        for warning in res.get("warnings", ()):
+            click.echo(f"bgfdi: warning: {warning}", err=True)
         if res["error"] is not None:
             if res["internal"]:
                 if settings_obj.debug and res.get("traceback"):
