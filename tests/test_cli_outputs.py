@@ -61,3 +61,14 @@ def test_truncated_log_warns_on_stderr(tmp_path):
     r = CliRunner().invoke(main, ["diagnose", str(cut), "-o", str(tmp_path / "o"), "--no-report"])
     assert r.exit_code == 0, r.output
     assert "bgfdi: warning:" in r.stderr and "cut short" in r.stderr
+
+
+def test_inject_warns_when_no_fault_changes_the_log(tmp_path):
+    out = tmp_path / "late.csv.gz"
+    r = CliRunner().invoke(main, ["inject", str(SAMPLES / "normal.csv.gz"),
+                                  "--fault", "R:rl:step:start=5000,value=0.1", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "no fault is active inside the log's time span" in r.stderr
+    import gzip
+
+    assert gzip.decompress(out.read_bytes()) == gzip.decompress((SAMPLES / "normal.csv.gz").read_bytes())

@@ -92,8 +92,15 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
            diagnose_dir: str | None, no_report: bool, exit_zero: bool) -> int:
     """Report, plot and diagnose an injection that has been written."""
     quiet = ctx.find_root().params.get("quiet", False)
+    active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
+    if not active or res.changed == 0:
+        import logging
+
+        logging.getLogger("bgfdi").warning(
+            f"{log}: no fault of {scenario_name} changes the log ({res.changed} values changed; "
+            + ("no fault is active inside the log's time span)" if not active else
+               "the faults active in the log have no effect on its signals, e.g. a tire fault on a lift run)"))
     if not quiet:
-        active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
         click.echo(f"{log}: {scenario_name} → {res.output} ({res.changed} values changed; "
                    f"faults in the log: {', '.join(active) or 'none'}; truth {res.truth})")
     if plot_path is not None:
