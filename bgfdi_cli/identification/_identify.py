@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from bgfdi_cli import WHEELS, __version__
 from bgfdi_cli.config import CHAIN_KEYS, ChainParams, VehicleConfig
@@ -679,15 +680,55 @@ def sustained_peak(x: np.ndarray, window: int) -> np.ndarray:
     raises no alarm on that data, while excursions shorter than the persistence (the voltage
     steps of a lift excitation, seen through the differentiator) do not inflate w̄.
     """
-    from scipy.ndimage import minimum_filter1d
-
     if window <= 1:
         return np.max(x, axis=0)
-    # centred windows; those reaching past either end see −inf: every full window is counted once
-    # (filtered along a contiguous time axis: twice as fast as along a strided one)
-    xt = np.ascontiguousarray(np.moveaxis(x, 0, -1))
-    lo = minimum_filter1d(xt, size=window, axis=-1, mode="constant", cval=-np.inf)
-    return np.max(lo, axis=-1)
+    xc = np.ascontiguousarray(x, dtype=float).reshape(x.shape[0], -1)
+    if np.isnan(xc).any():  # NaN ordering: as scipy's running minimum has it
+        from scipy.ndimage import minimum_filter1d
+
+        # centred windows; those reaching past either end see −inf: every full window counted once
+        xt = np.ascontiguousarray(np.moveaxis(x, 0, -1))
+        lo = minimum_filter1d(xt, size=window, axis=-1, mode="constant", cval=-np.inf)
+        return np.max(lo, axis=-1)
+    return _max_of_running_min(xc, int(window)).reshape(x.shape[1:])
+
+
+@njit(cache=True, nogil=True)
+def _max_of_running_min(x: np.ndarray, w: int) -> np.ndarray:
+    """max over k ≤ n − w of min(x[k : k + w]) per column of x (n, C) (−inf when n < w), in one
+    pass along time (van Herk / Gil–Werman: blocks of w samples; a window is the suffix minimum of
+    its first sample's block and the prefix minimum of the next block)."""
+    n, C = x.shape
+    out = np.full(C, -np.inf)
+    if n < w:
+        return out
+    suf = np.empty((w, C))  # suffix minima of the current block
+    pre = np.empty(C)  # prefix minimum of the next block
+    for s in range(0, n - w + 1, w):
+        e = min(s + w, n)  # block [s, e)
+        for c in range(C):
+            suf[e - 1 - s, c] = x[e - 1, c]
+        for k in range(e - 2, s - 1, -1):
+            for c in range(C):
+                v = x[k, c]
+                u = suf[k + 1 - s, c]
+                suf[k - s, c] = v if v < u else u
+        # window [s, s + w) is the whole block
+        for c in range(C):
+            v = suf[0, c]
+            if v > out[c]:
+                out[c] = v
+        for k in range(s + 1, min(e, n - w + 1)):
+            r = k + w - 1  # in the next block
+            for c in range(C):
+                v = x[r, c]
+                if r == s + w or v < pre[c]:
+                    pre[c] = v
+                u = suf[k - s, c]
+                m = u if u < pre[c] else pre[c]
+                if m > out[c]:
+                    out[c] = m
+    return out
 
 
 def _window(log: Log, persistence_s: float) -> int:
