@@ -1,19 +1,24 @@
 """Rewrite an MCAP log with changed values: same topics, schemas, channels, message order and times.
 
-Two passes over the data section (records parsed with :mod:`struct`, chunks decompressed with
-zstd/lz4). The first decodes the mapped fields of the mapped topics (JSON message encoding, one
-``json.loads`` per topic); the second writes every record in order — schemas, channels, messages,
-attachments, metadata — re-encoding only the messages whose mapped fields change (compact JSON,
-other fields and their order kept; a missing value is ``null``), and adds a ``bgfdi.scenario``
-metadata record. Unchanged messages keep their exact bytes (and sequence numbers, log and publish
-times). The output is a standard MCAP with the input's chunk compression (zstd, lz4 or none) in
-chunks of about 1 MiB, message indexes when the input has them, and a summary (schemas, channels,
+Two passes over the data section. Chunks are decompressed (zstd/lz4) and their records located
+by the reader's compiled scanner (:mod:`bgfdi_cli.logs._mcap_scan`); top-level records are
+parsed with :mod:`struct`. The first pass decodes the mapped fields of the mapped topics (JSON
+message encoding, one ``json.loads`` of a joined array per topic and chunk) and decides, per
+topic and vectorized, which messages change. The second writes every record in order —
+schemas, channels, messages, attachments, metadata — copying runs of unchanged records as raw
+bytes (no JSON work, no per-message numpy call) and re-encoding only the changed messages (their
+payloads decoded by one ``json.loads`` per topic and chunk; compact JSON, other fields and their
+order kept; a missing value is ``null``), and adds a ``bgfdi.scenario`` metadata record.
+Unchanged messages keep their exact bytes (and sequence numbers, log and publish times). The
+output is a standard MCAP with the input's chunk compression (zstd, lz4 or none) in chunks of
+about 1 MiB, message indexes when the input has them, and a summary (schemas, channels,
 statistics, chunk/attachment/metadata indexes, summary offsets). Bytes depend only on the inputs.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import struct
 import zlib
 from collections.abc import Callable, Iterator, Mapping
@@ -24,6 +29,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._mcap_scan import MESSAGE_HEADER, join_payloads, message_headers, scan_records
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
@@ -146,30 +152,6 @@ def _records(buf: memoryview, start: int, stop: int) -> Iterator[tuple[int, int,
         p = e
 
 
-def _data_records(data: bytes) -> Iterator[tuple[int, memoryview, int, int]]:
-    """Every data-section record in file order, chunks expanded: (opcode, buffer, start, end)."""
-    if data[:8] != MAGIC:
-        raise ValueError("not an MCAP file (bad magic bytes)")
-    top = memoryview(data)
-    for op, s, e in _records(top, 8, len(data)):
-        if op in (OP_DATA_END, OP_FOOTER):
-            return
-        if op == OP_CHUNK:
-            c = _Cursor(top, s)
-            c.u64()
-            c.u64()
-            usize = c.u64()
-            c.u32()
-            kind = c.str()
-            n = c.u64()
-            inner = _decompress(kind, bytes(top[c.p:c.p + n]), usize)
-            mv = memoryview(inner)
-            for op2, s2, e2 in _records(mv, 0, len(inner)):
-                yield op2, mv, s2, e2
-        else:
-            yield op, top, s, e
-
-
 # ----------------------------------------------------------------------------------------------
 # writing
 
@@ -189,7 +171,12 @@ def _record(op: int, body: bytes) -> bytes:
 
 
 class _Writer:
-    """A minimal indexed MCAP writer (zstd chunks, message indexes, full summary)."""
+    """A minimal indexed MCAP writer (chunks, message indexes, full summary).
+
+    Records reach the open chunk in blocks (:meth:`block`): bytes holding whole records, with
+    the offsets, channel ids and log times of the message records among them; the chunk is closed
+    after the first message that brings it to :data:`CHUNK_SIZE` bytes or more.
+    """
 
     def __init__(self, fh: BinaryIO, profile: str, library: str, *, compression: str = "zstd",
                  message_indexes: bool = True) -> None:
@@ -200,8 +187,9 @@ class _Writer:
         self.schemas: dict[int, bytes] = {}  # id → Schema record
         self.channels: dict[int, bytes] = {}  # id → Channel record
         self.chunk = bytearray()
-        self.chunk_index: dict[int, list[tuple[int, int]]] = {}
-        self.chunk_t: list[int] = []
+        self._cid: list[np.ndarray] = []  # open chunk: channel ids, log times, offsets of messages
+        self._lt: list[np.ndarray] = []
+        self._off: list[np.ndarray] = []
         self.chunk_indexes: list[bytes] = []
         self.attachment_indexes: list[bytes] = []
         self.metadata_indexes: list[bytes] = []
@@ -216,37 +204,42 @@ class _Writer:
         self.fh.write(b)
         self.pos += len(b)
 
-    def schema(self, sid: int, body: bytes) -> None:
-        if sid not in self.schemas:
-            rec = _record(OP_SCHEMA, body)
-            self.schemas[sid] = rec
-            self.chunk += rec
-
-    def channel(self, cid: int, body: bytes) -> None:
-        if cid not in self.channels:
-            rec = _record(OP_CHANNEL, body)
-            self.channels[cid] = rec
-            self.chunk += rec
-
-    def message(self, cid: int, seq: int, log_time: int, pub_time: int, data: bytes) -> None:
-        self.chunk_index.setdefault(cid, []).append((log_time, len(self.chunk)))
-        self.chunk += _REC.pack(OP_MESSAGE, 22 + len(data)) + _MSG.pack(cid, seq, log_time, pub_time) + data
-        self.chunk_t.append(log_time)
-        self.counts[cid] = self.counts.get(cid, 0) + 1
-        self.n_messages += 1
-        if len(self.chunk) >= CHUNK_SIZE:
+    def block(self, data: bytes | memoryview, m_start: np.ndarray, m_end: np.ndarray, cid: np.ndarray,
+              lt: np.ndarray) -> None:
+        """Append whole records ``data``; message records at ``data[m_start[i]:m_end[i]]`` (sorted)."""
+        cut, mi, n = 0, 0, m_end.shape[0]
+        while True:
+            need = CHUNK_SIZE - len(self.chunk)
+            j = max(int(np.searchsorted(m_end, cut + need, side="left")), mi)
+            last = j >= n
+            hi = len(data) if last else int(m_end[j])
+            sel = slice(mi, n if last else j + 1)
+            self._cid.append(cid[sel])
+            self._lt.append(lt[sel])
+            self._off.append(m_start[sel] - cut + len(self.chunk))
+            self.chunk += data[cut:hi]
+            if last:
+                return
             self.flush()
+            cut, mi = hi, j + 1
 
     def flush(self) -> None:
         if not self.chunk:
             return
         raw = bytes(self.chunk)
         comp = _compress(self.compression, raw)
-        t0 = min(self.chunk_t) if self.chunk_t else 0
-        t1 = max(self.chunk_t) if self.chunk_t else 0
-        if self.chunk_t:
+        cids = np.concatenate(self._cid) if self._cid else np.zeros(0, np.int64)
+        lts = np.concatenate(self._lt).astype(np.uint64) if self._lt else np.zeros(0, np.uint64)
+        offs = np.concatenate(self._off).astype(np.uint64) if self._off else np.zeros(0, np.uint64)
+        t0 = int(lts.min()) if lts.size else 0
+        t1 = int(lts.max()) if lts.size else 0
+        if lts.size:
             self.t_min = t0 if self.t_min is None else min(self.t_min, t0)
             self.t_max = t1 if self.t_max is None else max(self.t_max, t1)
+            ids, cnt = np.unique(cids, return_counts=True)
+            for c, k in zip(ids.tolist(), cnt.tolist(), strict=True):
+                self.counts[c] = self.counts.get(c, 0) + k
+            self.n_messages += int(lts.size)
         body = (_U64.pack(t0) + _U64.pack(t1) + _U64.pack(len(raw)) + _U32.pack(zlib.crc32(raw))
                 + _str(self.compression) + _U64.pack(len(comp)) + comp)
         start = self.pos
@@ -254,18 +247,21 @@ class _Writer:
         chunk_len = self.pos - start
         idx_start = self.pos
         offsets = {}
-        for cid in sorted(self.chunk_index) if self.message_indexes else ():
-            entries = b"".join(_U64.pack(t) + _U64.pack(o) for t, o in self.chunk_index[cid])
+        for cid in np.unique(cids).tolist() if self.message_indexes else ():
+            sel = cids == cid
+            pairs = np.empty((int(sel.sum()), 2), dtype="<u8")
+            pairs[:, 0] = lts[sel]
+            pairs[:, 1] = offs[sel]
+            entries = pairs.tobytes()
             offsets[cid] = self.pos
             self._write(_record(OP_MESSAGE_INDEX, _U16.pack(cid) + _U32.pack(len(entries)) + entries))
-        offs = b"".join(_U16.pack(c) + _U64.pack(o) for c, o in offsets.items())
+        offs_b = b"".join(_U16.pack(c) + _U64.pack(o) for c, o in offsets.items())
         self.chunk_indexes.append(_record(OP_CHUNK_INDEX, _U64.pack(t0) + _U64.pack(t1) + _U64.pack(start)
-                                          + _U64.pack(chunk_len) + _U32.pack(len(offs)) + offs
+                                          + _U64.pack(chunk_len) + _U32.pack(len(offs_b)) + offs_b
                                           + _U64.pack(self.pos - idx_start) + _str(self.compression)
                                           + _U64.pack(len(comp)) + _U64.pack(len(raw))))
         self.chunk = bytearray()
-        self.chunk_index = {}
-        self.chunk_t = []
+        self._cid, self._lt, self._off = [], [], []
 
     def attachment(self, body: bytes) -> None:
         self.flush()
@@ -353,53 +349,164 @@ def rewrite_mcap(src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], st
         raise LogError(f"cannot rewrite this MCAP ({type(exc).__name__}: {exc}); is it damaged?", src) from None
 
 
+class _Segment:
+    """A run of data-section records: a decompressed chunk, or top-level records between chunks."""
+
+    __slots__ = ("chunk", "ops", "starts", "ends")
+
+    def __init__(self, chunk: tuple[int, int, str, int] | None, ops: np.ndarray, starts: np.ndarray,
+                 ends: np.ndarray) -> None:
+        self.chunk = chunk  # (compressed start, compressed end, compression, size) or None
+        self.ops, self.starts, self.ends = ops, starts, ends
+
+    def records(self, data: bytes) -> tuple[bytes, np.ndarray, np.ndarray, np.ndarray]:
+        """(buffer, opcodes, body starts, body ends); a chunk is decompressed and scanned."""
+        if self.chunk is None:
+            return data, self.ops, self.starts, self.ends
+        a, b, kind, size = self.chunk
+        inner = _decompress(kind, data[a:b], size)
+        _, ops, starts, ends, stop = scan_records(inner)
+        if stop != len(inner):
+            raise ValueError(f"chunk records overrun the chunk at byte {stop}")
+        return inner, ops, starts, ends
+
+
+def _segments(data: bytes) -> list[_Segment]:
+    """The data section of ``data`` as segments, in file order."""
+    if data[:8] != MAGIC:
+        raise ValueError("not an MCAP file (bad magic bytes)")
+    top = memoryview(data)
+    out: list[_Segment] = []
+    run: list[tuple[int, int, int]] = []
+
+    def close_run() -> None:
+        if run:
+            arr = np.array(run, dtype=np.int64).reshape(-1, 3)
+            out.append(_Segment(None, arr[:, 0].astype(np.uint8), arr[:, 1].copy(), arr[:, 2].copy()))
+            run.clear()
+
+    for op, s, e in _records(top, 8, len(data)):
+        if op in (OP_DATA_END, OP_FOOTER):
+            break
+        if op == OP_CHUNK:
+            close_run()
+            c = _Cursor(top, s)
+            c.u64()
+            c.u64()
+            usize = c.u64()
+            c.u32()
+            kind = c.str()
+            n = c.u64()
+            if c.p + n > e:
+                raise ValueError("record field overruns its record")
+            out.append(_Segment((c.p, c.p + n, kind, usize), _EMPTY_U8, _EMPTY_I64, _EMPTY_I64))
+        else:
+            run.append((op, s, e))
+    close_run()
+    return out
+
+
+_EMPTY_U8 = np.zeros(0, np.uint8)
+_EMPTY_I64 = np.zeros(0, np.int64)
+
+
+def _fields_table(objs: list[Any], fields: list[str]) -> np.ndarray | None:
+    """(m, k) float values of ``fields`` in ``objs`` by the fast path; None when it does not apply."""
+    try:  # the common case: every message has every field, as a number
+        get = itemgetter(*fields)
+        old = np.array([get(o) if len(fields) > 1 else (get(o),) for o in objs], dtype=float)
+        return old.reshape(len(objs), len(fields))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _loads(text: bytes, m: int, topic: str, src: str) -> list[Any]:
+    try:
+        objs = json.loads(text)
+    except (ValueError, UnicodeDecodeError):
+        objs = None
+    if not isinstance(objs, list) or len(objs) != m:
+        raise LogError(f"topic {topic}: a message is not valid JSON", src)
+    return objs
+
+
 def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], start_ns: int | None,
              transform: Callable[[str, np.ndarray, np.ndarray], np.ndarray],
              metadata: Mapping[str, Mapping[str, str]], library: str) -> int:
     by_topic: dict[str, list[tuple[str, str]]] = {}
     for sig, (topic, fld) in mcap_map.items():
         by_topic.setdefault(topic, []).append((sig, fld))
-    # pass 1: the mapped fields of the mapped topics
+    topics = list(by_topic)
+    fields = {t: [f for _, f in by_topic[t]] for t in topics}
+    segments = _segments(data)
+    # pass 1: the mapped fields of the mapped topics, one json.loads per topic and segment
     chan_topic: dict[int, str] = {}
-    times: dict[str, list[int]] = {t: [] for t in by_topic}
-    payloads: dict[str, list[bytes]] = {t: [] for t in by_topic}
-    unpack_msg = _MSG.unpack_from
-    for op, buf, s, e in _data_records(data):
-        if op == OP_CHANNEL:
-            c = _Cursor(buf, s)
+    tix = np.full(1 << 16, -1, dtype=np.int64)  # channel id → index in topics (-1: not mapped)
+    times: dict[str, list[np.ndarray]] = {t: [] for t in topics}
+    tables: dict[str, list[np.ndarray | None]] = {t: [] for t in topics}
+    fallback: set[str] = set()
+
+    def channels(buf: bytes, ops: np.ndarray, starts: np.ndarray) -> None:
+        mv = memoryview(buf)
+        for i in np.flatnonzero(ops == OP_CHANNEL).tolist():
+            c = _Cursor(mv, int(starts[i]))
             cid = c.u16()
             c.u16()
             topic, enc = c.str(), c.str()
             chan_topic[cid] = topic
+            tix[cid] = topics.index(topic) if topic in by_topic else -1
             if topic in by_topic and enc != "json":
                 raise LogError(f"topic {topic} has message encoding {enc!r}; inject rewrites only "
                                "'json' topics", src)
-        elif op == OP_MESSAGE:
-            cid, _, lt, _ = unpack_msg(buf, s)
-            topic = chan_topic.get(cid)
-            if topic in by_topic:
-                times[topic].append(lt)
-                payloads[topic].append(bytes(buf[s + 22:e]))
-    present = [t for t in by_topic if times[t]]
+
+    def mapped(buf: bytes, ops: np.ndarray, starts: np.ndarray, ends: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Message records: positions in the segment, body starts/ends, channel ids, log times."""
+        pos = np.flatnonzero(ops == OP_MESSAGE)
+        ms, me = starts[pos], ends[pos]
+        if np.any(me - ms < MESSAGE_HEADER):
+            raise ValueError("message record shorter than its header")
+        cid, lt = message_headers(np.frombuffer(buf, dtype=np.uint8), ms)
+        return pos, ms, me, cid, lt
+
+    for seg in segments:
+        buf, ops, starts, ends = seg.records(data)
+        channels(buf, ops, starts)
+        _, ms, me, cid, lt = mapped(buf, ops, starts, ends)
+        ti = tix[cid]
+        arr = np.frombuffer(buf, dtype=np.uint8)
+        for k in np.unique(ti[ti >= 0]).tolist():
+            topic = topics[k]
+            sel = np.flatnonzero(ti == k)
+            times[topic].append(lt[sel])
+            objs = _loads(join_payloads(arr, ms[sel], me[sel]), sel.size, topic, src)
+            table = None if topic in fallback else _fields_table(objs, fields[topic])
+            if table is None:
+                fallback.add(topic)
+            tables[topic].append(table if table is not None else
+                                 np.array([[_num(o, f) for f in fields[topic]] for o in objs],
+                                          dtype=float).reshape(len(objs), -1))
+    present = [t for t in topics if times[t]]
     if not present:
         raise LogError(f"no message on any mapped topic ({', '.join(sorted(by_topic))})", src)
-    t0 = start_ns if start_ns is not None else min(min(times[t]) for t in present)
+    for topic in fallback & set(present):  # one message off the fast path: all of the topic by _num
+        tables[topic] = []
+        for seg in segments:
+            buf, ops, starts, ends = seg.records(data)
+            _, ms, me, cid, _lt = mapped(buf, ops, starts, ends)
+            sel = np.flatnonzero(tix[cid] == topics.index(topic))
+            if sel.size:
+                objs = _loads(join_payloads(np.frombuffer(buf, dtype=np.uint8), ms[sel], me[sel]),
+                              sel.size, topic, src)
+                tables[topic].append(np.array([[_num(o, f) for f in fields[topic]] for o in objs],
+                                              dtype=float).reshape(len(objs), -1))
+    lts = {t: np.concatenate(times[t]) for t in present}
+    t0 = start_ns if start_ns is not None else min(int(lts[t].min()) for t in present)
     new_vals: dict[str, np.ndarray] = {}
     changed: dict[str, np.ndarray] = {}
     for topic in present:
-        try:
-            objs = json.loads(b"[" + b",".join(payloads[topic]) + b"]")
-        except (ValueError, UnicodeDecodeError):
-            raise LogError(f"topic {topic}: a message is not valid JSON", src) from None
-        fields = [f for _, f in by_topic[topic]]
-        try:  # the common case: every message has every field, as a number
-            get = itemgetter(*fields)
-            old = np.array([get(o) if len(fields) > 1 else (get(o),) for o in objs], dtype=float)
-            old = old.reshape(len(objs), len(fields))
-        except (KeyError, TypeError, ValueError):
-            old = np.array([[_num(o, f) for f in fields] for o in objs], dtype=float).reshape(len(objs), -1)
-        lt = np.asarray(times[topic], dtype=np.int64)
-        t = (lt - t0) / 1e9
+        old = np.concatenate(tables[topic])
+        t = (lts[topic] - t0) / 1e9
         new = old.copy()
         for c, (sig, _) in enumerate(by_topic[topic]):
             new[:, c] = np.asarray(transform(sig, t, old[:, c]), dtype=float)
@@ -407,45 +514,116 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
         if diff.any():
             new_vals[topic] = new
             changed[topic] = diff
-    del payloads
-    # pass 2: copy, re-encoding changed messages
-    count = {t: 0 for t in by_topic}
+    del tables, times, lts
+    row_changed = {t: changed[t].any(axis=1) for t in changed}
+    # pass 2: copy records as raw bytes, re-encoding only the changed messages
+    count = dict.fromkeys(topics, 0)
     n_changed = 0
     profile, compression, indexed = _layout(data)
+    keep_op = np.zeros(256, dtype=bool)
+    keep_op[[OP_MESSAGE, OP_SCHEMA, OP_CHANNEL]] = True
     with open(dst, "wb") as fh:
         w = _Writer(fh, profile, library, compression=compression, message_indexes=indexed)
-        for op, buf, s, e in _data_records(data):
-            if op == OP_MESSAGE:
-                cid, seq, lt, pt = unpack_msg(buf, s)
-                payload = buf[s + 22:e]
-                topic = chan_topic.get(cid)
-                if topic in count:
-                    k = count[topic]
-                    count[topic] += 1
-                    if topic in changed and changed[topic][k].any():
-                        obj = json.loads(bytes(payload))
-                        row = changed[topic][k]
-                        for c, (_, fld) in enumerate(by_topic[topic]):
-                            if row[c]:
-                                v = float(new_vals[topic][k, c])
-                                obj[fld] = v if np.isfinite(v) else None
-                        payload = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
-                        n_changed += 1
-                w.message(cid, seq, lt, pt, bytes(payload))
-            elif op == OP_SCHEMA:
-                w.schema(_U16.unpack_from(buf, s)[0], bytes(buf[s:e]))
-            elif op == OP_CHANNEL:
-                w.channel(_U16.unpack_from(buf, s)[0], bytes(buf[s:e]))
-            elif op == OP_ATTACHMENT:
-                w.attachment(bytes(buf[s:e]))
-            elif op == OP_METADATA:
-                c = _Cursor(buf, s)
-                w.metadata(c.str(), c.strmap())
+        for seg in segments:
+            buf, ops, starts, ends = seg.records(data)
+            mv = memoryview(buf)
+            arr = np.frombuffer(buf, dtype=np.uint8)
+            pos, ms, me, cid, lt = mapped(buf, ops, starts, ends)
+            ti = tix[cid]
+            # the new payloads of the changed messages: record position → new record bytes
+            repl: dict[int, bytes] = {}
+            for k in np.unique(ti[ti >= 0]).tolist():
+                topic = topics[k]
+                sel = np.flatnonzero(ti == k)
+                base = count[topic]
+                count[topic] += sel.size
+                if topic not in changed:
+                    continue
+                rows = np.flatnonzero(row_changed[topic][base:base + sel.size])
+                if rows.size == 0:
+                    continue
+                which = sel[rows]
+                objs = _loads(join_payloads(arr, ms[which], me[which]), which.size, topic, src)
+                flds = fields[topic]
+                vals = new_vals[topic][base + rows].tolist()
+                flags = changed[topic][base + rows].tolist()
+                for obj, v, f, p, s in zip(objs, vals, flags, pos[which].tolist(), ms[which].tolist(),
+                                           strict=True):
+                    for c, fld in enumerate(flds):
+                        if f[c]:
+                            obj[fld] = v[c] if math.isfinite(v[c]) else None
+                    payload = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+                    repl[p] = _REC.pack(OP_MESSAGE, MESSAGE_HEADER + len(payload)) + mv[s:s + MESSAGE_HEADER] \
+                        + payload
+                n_changed += len(rows)
+            # the records this segment contributes, in order: chunk records, breaks
+            cuts = np.flatnonzero((ops == OP_ATTACHMENT) | (ops == OP_METADATA)).tolist()
+            lo = 0
+            for hi in [*cuts, ops.shape[0]]:
+                if hi > lo:
+                    _emit(w, mv, ops, starts, ends, lo, hi, keep_op, repl)
+                if hi < ops.shape[0]:
+                    s, e = int(starts[hi]), int(ends[hi])
+                    if ops[hi] == OP_ATTACHMENT:
+                        w.attachment(bytes(mv[s:e]))
+                    else:
+                        c = _Cursor(mv, s)
+                        w.metadata(c.str(), c.strmap())
+                lo = hi + 1
         for name in sorted(metadata):
             md = metadata[name]
             w.metadata(name, {str(k): str(md[k]) for k in md})
         w.finish()
     return n_changed
+
+
+def _emit(w: _Writer, mv: memoryview, ops: np.ndarray, starts: np.ndarray, ends: np.ndarray, lo: int, hi: int,
+          keep_op: np.ndarray, repl: Mapping[int, bytes]) -> None:
+    """Append records ``lo:hi`` of a segment to the writer's chunks (raw bytes unless replaced).
+
+    Messages, and schemas/channels not written before, are kept; other records are dropped.
+    """
+    o = ops[lo:hi]
+    keep = keep_op[o]
+    for i in np.flatnonzero((o == OP_SCHEMA) | (o == OP_CHANNEL)).tolist():
+        s, e = int(starts[lo + i]), int(ends[lo + i])
+        sid = _U16.unpack_from(mv, s)[0]
+        table = w.schemas if o[i] == OP_SCHEMA else w.channels
+        if sid in table:
+            keep[i] = False
+        else:
+            table[sid] = _record(int(o[i]), bytes(mv[s:e]))
+    rs = starts[lo:hi] - 9  # whole records: header then body
+    re_ = ends[lo:hi]
+    special = np.flatnonzero(~keep).tolist()
+    special += [p - lo for p in repl if lo <= p < hi]
+    special.sort()
+    lens = np.where(keep, re_ - rs, 0)
+    pieces: list[bytes | memoryview] = []
+    prev = int(rs[0]) if hi > lo else 0
+    for i in special:
+        a = int(rs[i])
+        if a > prev:
+            pieces.append(mv[prev:a])
+        if keep[i]:
+            new = repl[lo + i]
+            pieces.append(new)
+            lens[i] = len(new)
+        prev = int(re_[i])
+    if hi > lo and int(re_[-1]) > prev:
+        pieces.append(mv[prev:int(re_[-1])])
+    ends_out = np.cumsum(lens)
+    msg = np.flatnonzero(o == OP_MESSAGE)
+    if not pieces:
+        return
+    block = pieces[0] if len(pieces) == 1 else b"".join(pieces)
+    m_end = ends_out[msg]
+    m_start = m_end - lens[msg]
+    cid = np.frombuffer(mv, dtype=np.uint8)
+    s_body = starts[lo:hi][msg]
+    cids = cid[s_body].astype(np.int64) | (cid[s_body + 1].astype(np.int64) << 8)
+    _, lt = message_headers(cid, s_body)
+    w.block(block, m_start, m_end, cids, lt)
 
 
 def _num(obj: Any, field: str) -> float:
