@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -75,7 +76,7 @@ from bgfdi_cli.identification._estimators import (
     rls_batch,
 )
 from bgfdi_cli.identification._filters import edge, smooth_derivatives
-from bgfdi_cli.identification._observer import sto1_batch, sto2_batch, sto_gains
+from bgfdi_cli.identification._observer import _sto1_update, _sto2_update, sto_gains
 from bgfdi_cli.identification._regressors import (
     FilteredSignals,
     LiftRegressors,
@@ -283,44 +284,30 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     # contiguous stretches of kept samples [b0, b1)
     edges_ = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
     segments = [(int(b0), int(b1)) for b0, b1 in zip(edges_[::2], edges_[1::2], strict=True)]
+    seg = np.array(segments, dtype=np.int64).reshape(-1, 2)
     d = np.zeros((log.n, 3, 4))
-    tasks: list[tuple] = []
-    for j in range(4):
-        L, R, ke, Je, fe, K, Js, fs = (float(ps.nominal(k)[j]) for k in CHAIN_KEYS)
-        u0, i0, i1, e1, e2, s1, s2 = f.u0[j], f.i0[j], f.i1[j], f.e1[j], f.e2[j], f.s1[j], f.s2[j]
-        rfx = rho_w[j] * fx[j]
-        # consistent-filter residuals of the nominal model (DESIGN §3): their peak bounds the
-        # unknown input
-        res_f = (u0 - ke * e1 - L * i1 - R * i0, ke * i0 - K * tw[j] - Je * e2 - fe * e1,
-                 N * K * tw[j] - rfx - Js * s2 - fs * s1)
-        # known parts of the dynamics (acceleration units) from the raw measurements, as a causal
-        # observer sees them (a filtered voltage would lead the current's response to a voltage
-        # step by the filter's half-width); only the motor speed, which has no steps, is filtered
-        tw_raw = log.motor_angle[:, j] - N * log.wheel_angle[:, j]
-        a1 = (log.voltage[:, j] - ke * e1) / L
-        a2 = (ke * log.current[:, j] - K * tw_raw) / Je
-        a3 = (N * K * tw_raw - rfx) / Js
-        for k, (x, a, c, J) in enumerate((
-            (log.current[:, j], a1, -R / L, L),
-            (log.motor_angle[:, j], a2, -fe / Je, Je),
-            (log.wheel_angle[:, j], a3, -fs / Js, Js),
-        )):
-            # bound F for the gains (α = 1.1·F, λ = 1.5·√F), from the peak of the residual
-            F = 2.0 * float(np.max(np.abs(res_f[k]), where=keep, initial=0.0)) / J if keep.any() else 1.0
-            lam, alpha = sto_gains(F)
-            for b0, b1 in segments:  # the observer restarts after every gap
-                as_ = np.ascontiguousarray(a[b0:b1])
-                if k == 0:  # x = i enters the known dynamics (c·x̂): keep it absolute
-                    xs = np.ascontiguousarray(x[b0:b1])
-                    args = (sto1_batch, xs, as_, c, lam, alpha, np.array([xs[0], 0.0, 0.0]))
-                else:  # angles: only their rate enters, so shift them to 0 (precision)
-                    xs = np.ascontiguousarray(x[b0:b1] - x[b0])
-                    x2_0 = float(e1[b0] if k == 1 else s1[b0])
-                    args = (sto2_batch, xs, as_, c, lam, alpha, np.array([0.0, x2_0, 0.0]))
-                tasks.append((b0, b1, k, j, J, args))
+    sig = tuple(np.asarray(x, dtype=float) for x in (log.voltage, log.current, log.motor_angle,
+                                                     log.wheel_angle))
+    any_keep = bool(keep.any())
 
-    for b0, b1, k, j, J, (kernel, xs, as_, c, lam, alpha, st0) in tasks:
-        d[b0:b1, k, j] = J * kernel(xs, as_, c, lam, alpha, dt, tau_s, 4, st0)[:, 2]
+    def wheel(j: int) -> None:
+        p = np.array([float(ps.nominal(k)[j]) for k in CHAIN_KEYS])
+        L, R, ke, Je, fe, K, Js, fs = p
+        rfx = np.ascontiguousarray(rho_w[j] * fx[j])
+        # peaks of the consistent-filter residuals of the nominal model (DESIGN §3): they bound
+        # the unknown input
+        peaks = _residual_peaks(f.u0[j], f.i0[j], f.i1[j], f.e1[j], f.e2[j], f.s1[j], f.s2[j],
+                                tw[j], rfx, keep, p, N)
+        gains = np.zeros((3, 2))
+        for k, J in enumerate((L, Je, Js)):
+            # bound F for the gains (α = 1.1·F, λ = 1.5·√F), from the peak of the residual
+            F = 2.0 * float(peaks[k]) / J if any_keep else 1.0
+            gains[k] = sto_gains(F)
+        _wheel_observers(*sig, j, f.e1[j], f.s1[j], rfx, seg, p, N, gains, dt, tau_s, 4, d)
+
+    # the wheels' observers release the GIL: two at a time
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(wheel, range(4)))
     # the observers start at each segment's first sample: drop their transient. The injection
     # reaches the unknown input within (max|d|/J)/α ≤ 1/2.2 s (α = 1.1·F, F = 2·max|d|/J), then
     # the low-pass settles in 5τ
@@ -328,6 +315,73 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     for b0, b1 in segments:
         keep[b0:min(b0 + settle, b1)] = False
     return d, keep
+
+
+@njit(cache=True, nogil=True)
+def _residual_peaks(u0: np.ndarray, i0: np.ndarray, i1: np.ndarray, e1: np.ndarray,
+                    e2: np.ndarray, s1: np.ndarray, s2: np.ndarray, tw: np.ndarray,
+                    rfx: np.ndarray, keep: np.ndarray, p: np.ndarray, N: float) -> np.ndarray:
+    """max over kept samples of |r1|, |r2|, |r3|, the nominal-model residuals of the filtered
+    signals (shape (3,); 0 without kept samples, NaN if one is NaN), p = CHAIN_KEYS values:
+
+        r1 = u − ke·θ̇e − L·i' − R·i,  r2 = ke·i − K·Δθ − Je·θ̈e − fe·θ̇e,
+        r3 = N·K·Δθ − ρ·Fx − Js·θ̈s − fs·θ̇s"""
+    L, R, ke, Je, fe, K, Js, fs = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    NK = N * K
+    out = np.zeros(3)
+    for k in range(u0.shape[0]):
+        if not keep[k]:
+            continue
+        r = (abs(u0[k] - ke * e1[k] - L * i1[k] - R * i0[k]),
+             abs(ke * i0[k] - K * tw[k] - Je * e2[k] - fe * e1[k]),
+             abs(NK * tw[k] - rfx[k] - Js * s2[k] - fs * s1[k]))
+        for m in range(3):
+            v = r[m]
+            if v > out[m] or v != v:  # NaN sticks, as in np.max
+                out[m] = v
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarray, j: int,
+                     e1: np.ndarray, s1: np.ndarray, rfx: np.ndarray, seg: np.ndarray,
+                     p: np.ndarray, N: float, gains: np.ndarray, h: float, tau: float,
+                     substeps: int, d: np.ndarray) -> None:
+    """The three observers of wheel ``j`` over every segment [seg[q, 0], seg[q, 1]) of kept
+    samples (restarting at each), writing d̂ into d[:, :, j] (d shape (n, 3, 4)). u, i, te, ts
+    raw signals (n, 4); e1, s1 filtered speeds, rfx = ρ·Fx (n,); gains[k] = (λ, α) of ARR k+1.
+
+    Known inputs from the raw measurements (Δθ = θe − N·θs): a1 = (u − ke·θ̇e_f)/L,
+    a2 = (ke·i − K·Δθ)/Je, a3 = (N·K·Δθ − ρ·Fx)/Js. The motor current is tracked absolute, the
+    angles shifted to 0 at each segment's start (only their rate enters)."""
+    L, R, ke, Je, fe, K, Js, fs = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    NK = N * K
+    beta = h / tau
+    c1, c2, c3 = -R / L, -fe / Je, -fs / Js
+    st1 = np.empty(3)
+    st2 = np.empty(3)
+    st3 = np.empty(3)
+    for q in range(seg.shape[0]):
+        b0, b1 = seg[q, 0], seg[q, 1]
+        st1[0], st1[1], st1[2] = i[b0, j], 0.0, 0.0
+        st2[0], st2[1], st2[2] = 0.0, e1[b0], 0.0
+        st3[0], st3[1], st3[2] = 0.0, s1[b0], 0.0
+        te0, ts0 = te[b0, j], ts[b0, j]
+        for k in range(b0, b1):
+            kp = k - 1 if k > b0 else b0
+            tw_raw = te[k, j] - N * ts[k, j]
+            a1 = (u[k, j] - ke * e1[k]) / L
+            a2 = (ke * i[k, j] - K * tw_raw) / Je
+            a3 = (NK * tw_raw - rfx[k]) / Js
+            _sto1_update(st1, i[kp, j], i[k, j], a1, c1, gains[0, 0], gains[0, 1], h, beta,
+                         substeps)
+            _sto2_update(st2, te[kp, j] - te0, te[k, j] - te0, a2, c2, gains[1, 0], gains[1, 1],
+                         h, beta, substeps)
+            _sto2_update(st3, ts[kp, j] - ts0, ts[k, j] - ts0, a3, c3, gains[2, 0], gains[2, 1],
+                         h, beta, substeps)
+            d[k, 0, j] = L * st1[2]
+            d[k, 1, j] = Je * st2[2]
+            d[k, 2, j] = Js * st3[2]
 
 
 # ----------------------------------------------------------------------------------------------
