@@ -51,9 +51,65 @@ class LSStats:
 
 
 @njit(cache=True)
+def _gram4(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`_gram` for p = 4 with the sums in registers (same order of additions)."""
+    g00 = g01 = g02 = g03 = g11 = g12 = g13 = g22 = g23 = g33 = 0.0
+    b0 = b1 = b2 = b3 = 0.0
+    yy = 0.0
+    for k in range(psi.shape[0]):
+        yk = y[k]
+        p0, p1, p2, p3 = psi[k, 0], psi[k, 1], psi[k, 2], psi[k, 3]
+        yy += yk * yk
+        b0 += p0 * yk
+        b1 += p1 * yk
+        b2 += p2 * yk
+        b3 += p3 * yk
+        g00 += p0 * p0
+        g01 += p0 * p1
+        g02 += p0 * p2
+        g03 += p0 * p3
+        g11 += p1 * p1
+        g12 += p1 * p2
+        g13 += p1 * p3
+        g22 += p2 * p2
+        g23 += p2 * p3
+        g33 += p3 * p3
+    G = np.array([[g00, g01, g02, g03], [g01, g11, g12, g13], [g02, g12, g22, g23],
+                  [g03, g13, g23, g33]])
+    return G, np.array([b0, b1, b2, b3]), yy
+
+
+@njit(cache=True)
+def _gram3(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`_gram` for p = 3 with the sums in registers (same order of additions)."""
+    g00 = g01 = g02 = g11 = g12 = g22 = 0.0
+    b0 = b1 = b2 = 0.0
+    yy = 0.0
+    for k in range(psi.shape[0]):
+        yk = y[k]
+        p0, p1, p2 = psi[k, 0], psi[k, 1], psi[k, 2]
+        yy += yk * yk
+        b0 += p0 * yk
+        b1 += p1 * yk
+        b2 += p2 * yk
+        g00 += p0 * p0
+        g01 += p0 * p1
+        g02 += p0 * p2
+        g11 += p1 * p1
+        g12 += p1 * p2
+        g22 += p2 * p2
+    G = np.array([[g00, g01, g02], [g01, g11, g12], [g02, g12, g22]])
+    return G, np.array([b0, b1, b2]), yy
+
+
+@njit(cache=True)
 def _gram(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """ΨᵀΨ, Ψᵀy, yᵀy in one single-threaded pass (no BLAS threads fighting for shared cores)."""
     n, p = psi.shape
+    if p == 4:
+        return _gram4(psi, y)
+    if p == 3:
+        return _gram3(psi, y)
     G = np.zeros((p, p))
     b = np.zeros(p)
     yy = 0.0
