@@ -410,6 +410,17 @@ _EMPTY_U8 = np.zeros(0, np.uint8)
 _EMPTY_I64 = np.zeros(0, np.int64)
 
 
+def _compact_dumps() -> Callable[[Any], str]:
+    """``json.dumps(o, separators=(",", ":"), allow_nan=False)`` with its encoder built once."""
+    enc = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
+    make = getattr(json.encoder, "c_make_encoder", None)
+    if make is None:
+        return enc.encode
+    # the C encoder json.dumps would build for each call (JSONEncoder.iterencode, one-shot form)
+    c_enc = make({}, enc.default, json.encoder.encode_basestring_ascii, None, ":", ",", False, False, False)
+    return lambda o: "".join(c_enc(o, 0))
+
+
 def _fields_table(objs: list[Any], fields: list[str]) -> np.ndarray | None:
     """(m, k) float values of ``fields`` in ``objs`` by the fast path; None when it does not apply."""
     try:  # the common case: every message has every field, as a number
@@ -520,6 +531,7 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
     count = dict.fromkeys(topics, 0)
     n_changed = 0
     profile, compression, indexed = _layout(data)
+    dumps = _compact_dumps()
     keep_op = np.zeros(256, dtype=bool)
     keep_op[[OP_MESSAGE, OP_SCHEMA, OP_CHANNEL]] = True
     with open(dst, "wb") as fh:
@@ -552,7 +564,7 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
                     for c, fld in enumerate(flds):
                         if f[c]:
                             obj[fld] = v[c] if math.isfinite(v[c]) else None
-                    payload = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+                    payload = dumps(obj).encode()
                     repl[p] = _REC.pack(OP_MESSAGE, MESSAGE_HEADER + len(payload)) + mv[s:s + MESSAGE_HEADER] \
                         + payload
                 n_changed += len(rows)
