@@ -21,6 +21,7 @@ exact, whatever the angle's magnitude).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, uintp
 from scipy.ndimage import correlate1d
 
 #: kernel half-width in standard deviations (at 4σ the second-derivative kernel departs from the
@@ -70,8 +71,77 @@ def smooth_derivatives(
     """
     x = np.asarray(x, dtype=float)
     ks = gaussian_kernels(sigma_s / dt)
+    if x.ndim and axis in (-1, x.ndim - 1) and x.flags.c_contiguous and x.shape[-1]:
+        # time along contiguous rows: every order from one compiled pass over the data
+        rows = x.reshape(-1, x.shape[-1])
+        w = np.array([ks[k] for k in orders])
+        out = np.empty((len(orders), *rows.shape))
+        _correlate_rows(rows, w, np.array([k % 2 for k in orders], dtype=np.int64),
+                        np.array([dt**k for k in orders]), out)
+        return tuple(o.reshape(x.shape) for o in out)
     return tuple(correlate1d(x, ks[k], axis=axis, mode="nearest") / dt**k for k in orders)
 
+
+@njit(cache=True, nogil=True)
+def _correlate_rows(x: np.ndarray, w: np.ndarray, odd: np.ndarray, scale: np.ndarray,
+                    out: np.ndarray) -> None:
+    """out[o, r, i] = Σ_n w[o, M + n]·x[r, i + n] / scale[o], |n| ≤ M, along each row of x (R, n)
+    with the end samples repeated (``mode="nearest"``), for symmetric (odd[o] = 0) and
+    antisymmetric (odd[o] = 1) kernels w (O, 2M+1); the terms in the order of
+    ``scipy.ndimage.correlate1d`` (w₀·x[i], then (x[i−n] ± x[i+n])·w₋ₙ for n = M … 1), so the
+    results are identical to it."""
+    R, n = x.shape
+    M = (w.shape[1] - 1) // 2
+    for o in range(w.shape[0]):
+        odd_o = odd[o] != 0
+        wo = w[o]
+        sc = scale[o]
+        for r in range(R):
+            xr = x[r]
+            orow = out[o, r]
+            for i in range(n):
+                if i >= M and i + M < n:
+                    continue
+                acc = xr[i] * wo[M]
+                for m in range(M, 0, -1):
+                    lo = xr[max(i - m, 0)]
+                    hi = xr[min(i + m, n - 1)]
+                    acc += ((lo - hi) if odd_o else (lo + hi)) * wo[M - m]
+                orow[i] = acc / sc
+            # interior: four outputs at a time (independent sums, each in the order above;
+            # unsigned indices: no negative-index wraparound test in the inner loop)
+            c = wo[M]
+            i = M
+            while i + 3 < n - M:
+                a0 = xr[uintp(i)] * c
+                a1 = xr[uintp(i + 1)] * c
+                a2 = xr[uintp(i + 2)] * c
+                a3 = xr[uintp(i + 3)] * c
+                for m in range(M, 0, -1):
+                    wm = wo[uintp(M - m)]
+                    lo = uintp(i - m)
+                    hi = uintp(i + m)
+                    if odd_o:
+                        a0 += (xr[lo] - xr[hi]) * wm
+                        a1 += (xr[lo + uintp(1)] - xr[hi + uintp(1)]) * wm
+                        a2 += (xr[lo + uintp(2)] - xr[hi + uintp(2)]) * wm
+                        a3 += (xr[lo + uintp(3)] - xr[hi + uintp(3)]) * wm
+                    else:
+                        a0 += (xr[lo] + xr[hi]) * wm
+                        a1 += (xr[lo + uintp(1)] + xr[hi + uintp(1)]) * wm
+                        a2 += (xr[lo + uintp(2)] + xr[hi + uintp(2)]) * wm
+                        a3 += (xr[lo + uintp(3)] + xr[hi + uintp(3)]) * wm
+                orow[uintp(i)] = a0 / sc
+                orow[uintp(i + 1)] = a1 / sc
+                orow[uintp(i + 2)] = a2 / sc
+                orow[uintp(i + 3)] = a3 / sc
+                i += 4
+            while i < n - M:
+                acc = xr[i] * c
+                for m in range(M, 0, -1):
+                    acc += ((xr[i - m] - xr[i + m]) if odd_o else (xr[i - m] + xr[i + m])) * wo[M - m]
+                orow[i] = acc / sc
+                i += 1
 
 def edge(dt: float, sigma_s: float, truncate: float = TRUNCATE) -> int:
     """Samples at each end (and around a masked sample) affected by the kernel's support."""
