@@ -45,11 +45,13 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     import pyarrow.csv as pacsv
 
     from bgfdi_cli import WHEELS
+    from bgfdi_cli._memory import no_hugepage_advice
     from bgfdi_cli.config import CHAIN_KEYS, load_config
     from bgfdi_cli.identification import IdentifySettings, identify
     from bgfdi_cli.identification.synthetic import lift_run
     from bgfdi_cli.logs import read_log, write_log
 
+    no_hugepage_advice()  # as the `bgfdi` command does for its process
     cfg = load_config()
     rng = np.random.default_rng(2024)
     true = {w: cfg.chain.from_array(cfg.chain.as_array() * (1 + rng.uniform(-0.1, 0.1, 8)))

@@ -41,26 +41,6 @@ def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
     return dirs
 
 
-def _no_hugepage_advice() -> None:
-    """Stop numpy from asking for transparent huge pages for its large arrays (process-wide).
-
-    With THP in ``madvise`` mode, every first touch of a freshly mapped 2 MiB region can stall in
-    the kernel's direct compaction: on a 10⁶-row log that is ~0.5 s of system time in the
-    residual engine alone (measured: 0.75 → 0.27 s), for no gain in user time. Results do not
-    depend on it. A numpy without the switch: nothing happens.
-    """
-    try:
-        from numpy._core import multiarray
-    except ImportError:  # numpy < 2
-        try:
-            from numpy.core import multiarray
-        except ImportError:
-            return
-    setter = getattr(multiarray, "_set_madvise_hugepage", None)
-    if setter is not None:
-        setter(False)
-
-
 def _warm_up(report: bool) -> None:
     """Import (and load the compiled kernels of) what diagnosing needs, off the main thread.
 
@@ -179,7 +159,6 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     from bgfdi_cli.diagnosis import DiagnoseSettings
     from bgfdi_cli.params import load_params
 
-    _no_hugepage_advice()
     cfg = load_config(config_path)  # validate once: a bad config or parameter file is exit 2 at once
     load_params(params_path, cfg)
     settings = DiagnoseSettings(persistence_s=persistence, hold_s=hold, differentiator=differentiator,
