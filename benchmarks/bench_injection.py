@@ -6,20 +6,10 @@ Timings are the best of a few runs (the machine is shared), after a warm-up run.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-
-
-def _best(fn: Callable[[], object], repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+from _timing import best_of
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
@@ -48,17 +38,17 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
         {"target": "current", "wheel": "rl", "kind": "bias", "start": 50.0, "value": 5.0}]})
     inject_file(paths["csv"], workdir / "warm.csv", plant, params, cfg)  # numba caches, imports
 
-    t_arrow = _best(lambda: pacsv.read_csv(paths["csv"]), 3)
+    t_arrow = best_of(lambda: pacsv.read_csv(paths["csv"]), 3)
     rl = read_log(paths["csv"], cfg)
-    t_replay = _best(lambda: plant_effect(rl, params, plant), 2)
+    t_replay = best_of(lambda: plant_effect(rl, params, plant), 2)
     rows = [("inject: pyarrow CSV read [s]", t_arrow, "2 min, 1 kHz road log, 22 columns, 120 000 rows"),
             ("inject: healthy + faulty replay / pyarrow read", t_replay / t_arrow,
              f"{t_replay:.2f} s; the faulty run starts at the onset (50 s)")]
     for ext in ("csv", "mcap"):
-        t_read = _best(lambda e=ext: read_log(paths[e], cfg), 2)
+        t_read = best_of(lambda e=ext: read_log(paths[e], cfg), 2)
         for label, sc in (("sensor fault", sensor), ("parameter fault", plant)):
             out = workdir / f"out.{ext}"
-            dt = _best(lambda e=ext, s=sc, o=out: inject_file(paths[e], o, s, params, cfg), 2)
+            dt = best_of(lambda e=ext, s=sc, o=out: inject_file(paths[e], o, s, params, cfg), 2)
             rows.append((f"inject {ext}, {label}: total / pyarrow read", dt / t_arrow,
                          f"{dt:.2f} s = {dt / t_read:.1f} × read_log of the same file ({t_read:.2f} s)"))
     return rows

@@ -8,9 +8,9 @@ not pull in numba (the differentiators and the tire model are compiled kernels).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from bgfdi_cli._lazy import lazy_attributes
 from bgfdi_cli.residuals._structure import ARR_PARAMETERS, ARR_SIGNALS, RESIDUALS, VEHICLE_LEVEL_SIGNALS
 
 _WHERE = {
@@ -31,17 +31,7 @@ if TYPE_CHECKING:
     from bgfdi_cli.residuals._tire import friction, slip, tire_force, wheel_ground_speed
 
 
-def __getattr__(name: str) -> Any:
-    mod = _WHERE.get(name)
-    if mod is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_WHERE))
+__getattr__, __dir__ = lazy_attributes(__name__, _WHERE, globals())
 
 
 __all__ = [
