@@ -15,8 +15,9 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from _timing import best_of
 
 N_SECONDS = 1000.0
 RATE = 1000.0
@@ -51,12 +52,7 @@ def make_log(path: Path) -> None:
 def _pyarrow_read(path: Path) -> float:
     import pyarrow.csv as pacsv
 
-    best = float("inf")
-    for _ in range(3):
-        a = time.perf_counter()
-        pacsv.read_csv(path)
-        best = min(best, time.perf_counter() - a)
-    return best
+    return best_of(lambda: pacsv.read_csv(path), 3)
 
 
 def _diagnose_once(log: Path, out: Path) -> dict:

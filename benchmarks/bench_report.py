@@ -11,8 +11,9 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from _timing import best_of
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -53,12 +54,7 @@ def _csv_read_time(workdir: Path, n: int) -> float:
     cols["speed"] = np.round(2.0 + 0.0 * t, 4)
     cols["yaw_rate"] = np.zeros(n)
     pacsv.write_csv(pa.table(cols), path)
-    best = float("inf")
-    for _ in range(3):
-        a = time.perf_counter()
-        pacsv.read_csv(path)
-        best = min(best, time.perf_counter() - a)
-    return best
+    return best_of(lambda: pacsv.read_csv(path), 3)
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
