@@ -9,7 +9,6 @@ name the key and the file.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -297,14 +296,6 @@ def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfi
 def load_config(path: str | Path | None = None) -> VehicleConfig:
     """Load and validate a vehicle configuration; ``None`` loads the reference vehicle."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("no such file", p) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror}", p) from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML: {exc}", p) from None
-    return parse_config(doc, str(p))
+    from bgfdi_cli._files import read_toml
+
+    return parse_config(read_toml(p, ConfigError), str(p))

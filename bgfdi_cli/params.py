@@ -15,7 +15,6 @@ Layout (TOML)::
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -26,6 +25,7 @@ import tomli_w
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli._atomic import atomic_open
+from bgfdi_cli._files import read_toml
 from bgfdi_cli.config import (
     CHAIN_KEYS,
     ChainParams,
@@ -216,14 +216,7 @@ def load_params(path: str | Path | None, cfg: VehicleConfig | None = None) -> Pa
     if path is None:
         return ParameterSet.from_config(cfg)
     p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParamsError("no such file", p) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParamsError(f"cannot read: {exc}", p) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParamsError(f"not valid TOML: {exc}", p) from None
+    doc = read_toml(p, ParamsError)
     return parse_params(doc, cfg, str(p))
 
 

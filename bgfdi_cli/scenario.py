@@ -61,7 +61,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -401,18 +400,9 @@ def parse_scenario(doc: Mapping[str, Any], path: str = "<scenario>", *,
 
 def load_scenario(path: str | Path, *, extra_keys: tuple[str, ...] = ()) -> Scenario:
     """Read and validate a scenario TOML file."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError("no such file", p) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"cannot read: {exc}", p) from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"not valid TOML: {exc}", p) from None
-    return parse_scenario(doc, str(p), extra_keys=extra_keys)
+    from bgfdi_cli._files import read_toml
+
+    return parse_scenario(read_toml(path, ScenarioError), str(Path(path)), extra_keys=extra_keys)
 
 
 def scenario_from_options(path: str | os.PathLike[str] | None, fault_specs: Sequence[str]) -> Scenario | None:

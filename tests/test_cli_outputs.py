@@ -72,3 +72,11 @@ def test_inject_warns_when_no_fault_changes_the_log(tmp_path):
     import gzip
 
     assert gzip.decompress(out.read_bytes()) == gzip.decompress((SAMPLES / "normal.csv.gz").read_bytes())
+
+
+def test_binary_config_is_an_input_error(tmp_path):
+    cfgfile = tmp_path / "bin.toml"
+    cfgfile.write_bytes(b"\xff\xfe\x00bad")
+    r = CliRunner().invoke(main, ["inspect", "--config", str(cfgfile), str(SAMPLES / "normal.csv.gz")])
+    assert r.exit_code == 2, r.output
+    assert "bin.toml: cannot read: not UTF-8 text" in r.stderr

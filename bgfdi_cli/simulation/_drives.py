@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bgfdi_cli._files import read_text
 from bgfdi_cli.errors import ConfigError
 
 #: Named road profiles: breakpoints (time [s], speed [m/s]), linear in between, last value held.
@@ -53,12 +54,7 @@ def profile_names() -> tuple[str, ...]:
 def load_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read a speed profile CSV (header ``time,speed``; s, m/s), time strictly increasing."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("no such profile file", p) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read profile: {exc}", p) from None
+    text = read_text(p, ConfigError, "profile file")
     rows = list(csv.reader(text.splitlines()))
     if not rows or [c.strip() for c in rows[0][:2]] != ["time", "speed"]:
         raise ConfigError("speed profile must have the header 'time,speed'", p)
