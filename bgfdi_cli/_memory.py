@@ -22,3 +22,19 @@ def no_hugepage_advice() -> None:
     setter = getattr(multiarray, "_set_madvise_hugepage", None)
     if setter is not None:
         setter(False)
+
+
+def arrow_system_pool() -> None:
+    """Have pyarrow allocate with the C library's malloc instead of its bundled mimalloc.
+
+    Measured on a 1,000,001-row, 22-column CSV in a fresh process: the first ``read_csv`` took
+    3.1 s (4.7 s of system time: mimalloc's fresh arenas fault page by page) against 0.51 s with
+    the system pool; later reads in the same process are alike (~0.45 s). bgfdi processes are
+    short-lived and read one big file first, so the first read is what counts. Only takes effect
+    before pyarrow is imported; a pool chosen by the user (``ARROW_DEFAULT_MEMORY_POOL``) is kept.
+    """
+    import os
+    import sys
+
+    if "pyarrow" not in sys.modules:
+        os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
