@@ -72,18 +72,17 @@ from bgfdi_cli.identification._estimators import (
     gradient_batch,
     gradient_gain,
     least_squares_stats,
-    ls_stats,
     rls_batch,
 )
 from bgfdi_cli.identification._filters import edge, smooth_derivatives
 from bgfdi_cli.identification._observer import _sto1_update, _sto2_update, sto_gains
 from bgfdi_cli.identification._regressors import (
     FilteredSignals,
-    LiftRegressors,
+    LiftRun,
     default_sigma,
     filter_signals,
     kept_samples,
-    lift_regressors,
+    lift_run_stats,
 )
 from bgfdi_cli.logs._types import Log
 from bgfdi_cli.logs._uniform import uniform_time_base
@@ -197,11 +196,11 @@ def _chain_from_eqs(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray) -> np.ndarra
                      t3[..., 0] * K, t3[..., 1] * K], axis=-1)
 
 
-def _stack(regs: Sequence[LiftRegressors], eq: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+def _stack(regs: Sequence[LiftRun], eq: int, j: int) -> tuple[np.ndarray, np.ndarray]:
     if len(regs) == 1:
-        return regs[0].psi[eq][j], regs[0].y[eq][j]
-    psi = np.concatenate([r.psi[eq][j] for r in regs])
-    y = np.concatenate([r.y[eq][j] for r in regs])
+        return regs[0].psi(eq, j), regs[0].lhs(eq, j)
+    psi = np.concatenate([r.psi(eq, j) for r in regs])
+    y = np.concatenate([r.lhs(eq, j) for r in regs])
     return psi, y
 
 
@@ -388,7 +387,7 @@ def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarra
 # checks
 
 
-def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
+def _check_lift(log: Log, regs: LiftRun, st: IdentifySettings) -> None:
     path = log.provenance.path
     v = log.speed
     if v is not None:
@@ -401,7 +400,7 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
     for j, w in enumerate(WHEELS):
         if not _excited(regs, j):  # a motor at rest: nothing to check (nor to identify)
             continue
-        fit = least_squares_stats(ls_stats(regs.psi[2][j], regs.y[2][j]), regs.corr_samples)
+        fit = least_squares_stats(regs.eq3[j], regs.corr_samples)
         if fit.rms_y == 0.0:
             continue
         ratio = fit.rms_residual / fit.rms_y
@@ -412,9 +411,9 @@ def _check_lift(log: Log, regs: LiftRegressors, st: IdentifySettings) -> None:
                 f"(on the ground or braked, Fx ≠ 0), not free on a lift", path)
 
 
-def _excited(regs: LiftRegressors, j: int) -> bool:
+def _excited(regs: LiftRun, j: int) -> bool:
     """Whether wheel j's motor turns in this run: RMS filtered motor speed above 1 rad/s."""
-    e1 = regs.psi[0][j][:, 2]
+    e1 = regs.column(0, 2, j)
     return bool(np.sqrt(np.mean(e1 * e1)) > 1.0)
 
 
@@ -535,13 +534,13 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     N = cfg.vehicle.N
     filt = {id(log): filter_signals(log, sigma, N) for log in (*lift_logs, *road_logs)
             if abs(log.dt - dt) <= 1e-3 * dt}
-    regs: list[LiftRegressors] = []
+    regs: list[LiftRun] = []
     for log in lift_logs:
         path = log.provenance.path
         if abs(log.dt - dt) > 1e-3 * dt:
             raise IdentificationError(f"sample period {log.dt:g} s differs from the first run's "
                                       f"{dt:g} s", path)
-        r = lift_regressors(log, N, sigma, filt[id(log)])
+        r = lift_run_stats(log, N, sigma, filt[id(log)], lambda m: _windows(m, dt, st.windows))
         if r.m < 20 * edge(dt, sigma):
             raise IdentificationError(f"only {r.m} usable samples after trimming the filter edges "
                                       "and gaps: the run is too short", path)
@@ -560,12 +559,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     notes: list[str] = []
     for j, w in enumerate(WHEELS):
         # sufficient statistics per window of every run; runs and the whole data are their sums
-        win_all: list[list[list[LSStats]]] = []  # [run][window][eq]
-        for r in regs:
-            nw = _windows(r.m, dt, st.windows)
-            bounds = np.linspace(0, r.m, nw + 1).astype(int)
-            win_all.append([[ls_stats(r.psi[eq][j][a:b], r.y[eq][j][a:b]) for eq in range(3)]
-                            for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+        win_all = [r.windows[j] for r in regs]  # [run][window][eq]
         # runs that identify this wheel; the others are left out for it, with a note
         use: list[int] = []
         problems: list[tuple[str, str]] = []
@@ -631,8 +625,9 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         # fits of the first run used (for the report)
         r0 = regs_w[0]
         step = max(1, r0.m // 4000)
-        trace["fit"] = [(r0.time[::step], r0.y[eq][j][::step],
-                         r0.psi[eq][j][::step] @ fits[eq].theta) for eq in range(3)]
+        rows = slice(None, None, step)
+        trace["fit"] = [(r0.time[rows], r0.lhs(eq, j)[rows], r0.psi(eq, j, rows) @ fits[eq].theta)
+                        for eq in range(3)]
         traces[w] = trace
         wheels[w] = WheelResult(
             params=ChainParams.from_array(theta), delta=ChainParams.from_array(delta),

@@ -27,10 +27,13 @@ samples at 1 kHz, not consistent with each other) give Je +13 / +27 %, K and Js 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from bgfdi_cli.identification._estimators import LSStats
 from bgfdi_cli.identification._filters import edge, smooth_derivatives
 from bgfdi_cli.logs._types import Log
 
@@ -158,3 +161,201 @@ def default_sigma(dt: float) -> float:
     quantization noise of θ̈e by (σ/1 ms)^2.5 ≈ 56 against 1 ms.
     """
     return max(5e-3, 2.5 * dt)
+
+
+@njit(cache=True, nogil=True)
+def _window_grams(u0: np.ndarray, i0: np.ndarray, i1: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+                  s1: np.ndarray, s2: np.ndarray, tw: np.ndarray, N: float, idx: np.ndarray,
+                  bounds: np.ndarray, G: np.ndarray, b: np.ndarray, yy: np.ndarray) -> None:
+    """ΨᵀΨ, Ψᵀy, yᵀy of eq1..eq3 of one wheel over the windows [bounds[w], bounds[w+1]) of the
+    kept samples idx, straight from the filtered columns (no stacked Ψ): G (nw + 1, 3, 4, 4),
+    b (nw + 1, 3, 4), yy (nw + 1, 3); row nw holds eq3 over all kept samples in one sum (the
+    wheel-side check). Every sum in the order of :func:`~._estimators._gram4` /
+    :func:`~._estimators._gram3` on the stacked Ψ of :func:`lift_regressors` over the same
+    samples, so the statistics are bit for bit theirs (the intercept column is exactly 1)."""
+    nw = bounds.shape[0] - 1
+    f00 = f01 = f11 = fb0 = fb1 = fb2 = fyy = f02 = f12 = f22 = 0.0
+    for w in range(nw):
+        # eq1: [i', i, θ̇e, 1] → u;  eq2: [θ̈e, θ̇e, Δθ, 1] → i;  eq3: [θ̈s, θ̇s, 1] → N·Δθ
+        a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
+        ab0 = ab1 = ab2 = ab3 = ayy = 0.0
+        c00 = c01 = c02 = c03 = c11 = c12 = c13 = c22 = c23 = c33 = 0.0
+        cb0 = cb1 = cb2 = cb3 = cyy = 0.0
+        d00 = d01 = d02 = d11 = d12 = d22 = 0.0
+        db0 = db1 = db2 = dyy = 0.0
+        for q in range(bounds[w], bounds[w + 1]):
+            k = idx[q]
+            one = 1.0
+            # eq1
+            yk = u0[k]
+            p0, p1, p2 = i1[k], i0[k], e1[k]
+            ayy += yk * yk
+            ab0 += p0 * yk
+            ab1 += p1 * yk
+            ab2 += p2 * yk
+            ab3 += one * yk
+            a00 += p0 * p0
+            a01 += p0 * p1
+            a02 += p0 * p2
+            a03 += p0 * one
+            a11 += p1 * p1
+            a12 += p1 * p2
+            a13 += p1 * one
+            a22 += p2 * p2
+            a23 += p2 * one
+            a33 += one * one
+            # eq2
+            yk = i0[k]
+            t = tw[k]
+            p0, p1, p2 = e2[k], e1[k], t
+            cyy += yk * yk
+            cb0 += p0 * yk
+            cb1 += p1 * yk
+            cb2 += p2 * yk
+            cb3 += one * yk
+            c00 += p0 * p0
+            c01 += p0 * p1
+            c02 += p0 * p2
+            c03 += p0 * one
+            c11 += p1 * p1
+            c12 += p1 * p2
+            c13 += p1 * one
+            c22 += p2 * p2
+            c23 += p2 * one
+            c33 += one * one
+            # eq3 (window and whole run)
+            yk = N * t
+            p0, p1 = s2[k], s1[k]
+            dyy += yk * yk
+            db0 += p0 * yk
+            db1 += p1 * yk
+            db2 += one * yk
+            d00 += p0 * p0
+            d01 += p0 * p1
+            d02 += p0 * one
+            d11 += p1 * p1
+            d12 += p1 * one
+            d22 += one * one
+            fyy += yk * yk
+            fb0 += p0 * yk
+            fb1 += p1 * yk
+            fb2 += one * yk
+            f00 += p0 * p0
+            f01 += p0 * p1
+            f02 += p0 * one
+            f11 += p1 * p1
+            f12 += p1 * one
+            f22 += one * one
+        _put4(G[w, 0], b[w, 0], a00, a01, a02, a03, a11, a12, a13, a22, a23, a33, ab0, ab1, ab2, ab3)
+        _put4(G[w, 1], b[w, 1], c00, c01, c02, c03, c11, c12, c13, c22, c23, c33, cb0, cb1, cb2, cb3)
+        _put3(G[w, 2], b[w, 2], d00, d01, d02, d11, d12, d22, db0, db1, db2)
+        yy[w, 0], yy[w, 1], yy[w, 2] = ayy, cyy, dyy
+    _put3(G[nw, 2], b[nw, 2], f00, f01, f02, f11, f12, f22, fb0, fb1, fb2)
+    yy[nw, 2] = fyy
+
+
+@njit(cache=True, nogil=True)
+def _put4(G: np.ndarray, b: np.ndarray, g00: float, g01: float, g02: float, g03: float, g11: float,
+          g12: float, g13: float, g22: float, g23: float, g33: float, b0: float, b1: float,
+          b2: float, b3: float) -> None:
+    G[0, 0], G[0, 1], G[0, 2], G[0, 3] = g00, g01, g02, g03
+    G[1, 0], G[1, 1], G[1, 2], G[1, 3] = g01, g11, g12, g13
+    G[2, 0], G[2, 1], G[2, 2], G[2, 3] = g02, g12, g22, g23
+    G[3, 0], G[3, 1], G[3, 2], G[3, 3] = g03, g13, g23, g33
+    b[0], b[1], b[2], b[3] = b0, b1, b2, b3
+
+
+@njit(cache=True, nogil=True)
+def _put3(G: np.ndarray, b: np.ndarray, g00: float, g01: float, g02: float, g11: float,
+          g12: float, g22: float, b0: float, b1: float, b2: float) -> None:
+    G[0, 0], G[0, 1], G[0, 2] = g00, g01, g02
+    G[1, 0], G[1, 1], G[1, 2] = g01, g11, g12
+    G[2, 0], G[2, 1], G[2, 2] = g02, g12, g22
+    b[0], b[1], b[2] = b0, b1, b2
+
+
+@dataclass(frozen=True)
+class LiftRun:
+    """What :func:`~._identify.identify` needs of one lift run, without the stacked Ψ of
+    :class:`LiftRegressors`: the filtered signals, the kept samples and, per wheel, the
+    sufficient statistics of eq1..eq3 over each window (``windows[j][w][eq]``, :class:`LSStats`)
+    and of eq3 over the whole run (``eq3[j]``).
+
+    ``column(eq, c, j)`` / ``lhs(eq, j)`` give a column of Ψ / Υ of wheel j over the kept samples
+    (the values :func:`lift_regressors` stacks)."""
+
+    time: np.ndarray
+    f: FilteredSignals
+    sel: slice | np.ndarray
+    N: float
+    dt: float
+    sigma_s: float
+    corr_samples: float
+    windows: tuple[tuple[tuple[LSStats, LSStats, LSStats], ...], ...]
+    eq3: tuple[LSStats, ...]
+
+    @property
+    def m(self) -> int:
+        """Number of kept samples."""
+        return int(self.time.shape[0])
+
+    def column(self, eq: int, c: int, j: int) -> np.ndarray:
+        """Column c of Ψ of eq (0-based) for wheel j, shape (m,) (a view when possible)."""
+        f = self.f
+        src = ((f.i1, f.i0, f.e1), (f.e2, f.e1, f.tw0), (f.s2, f.s1))[eq]
+        if c == len(src):
+            return np.ones(self.m)
+        return src[c][j, self.sel]
+
+    def lhs(self, eq: int, j: int) -> np.ndarray:
+        """Υ of eq for wheel j, shape (m,)."""
+        f = self.f
+        if eq == 2:
+            return self.N * f.tw0[j, self.sel]
+        return (f.u0, f.i0)[eq][j, self.sel]
+
+    def psi(self, eq: int, j: int, rows: slice | None = None) -> np.ndarray:
+        """Ψ of eq for wheel j, shape (m, p) (rows: a slice of the kept samples)."""
+        rs = slice(None) if rows is None else rows
+        p = len(EQ_COLUMNS[eq])
+        return np.stack([self.column(eq, c, j)[rs] for c in range(p)], axis=-1)
+
+
+def lift_run_stats(log: Log, N: float, sigma_s: float, filtered: FilteredSignals,
+                   n_windows: Callable[[int], int]) -> LiftRun:
+    """:class:`LiftRun` of one lift run: kept samples as :func:`lift_regressors` keeps them, the
+    window statistics (``n_windows(m)`` equal windows of the m kept samples, bounds
+    ``linspace(0, m, nw + 1)``) from one compiled pass per wheel, the wheels on two threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    dt = log.dt
+    f = filtered
+    keep = kept_samples(np.asarray(log.valid, dtype=bool), edge(dt, sigma_s))
+    idx = np.flatnonzero(keep)
+    contiguous = bool(idx.size and idx[-1] - idx[0] + 1 == idx.size)
+    sel: slice | np.ndarray = slice(idx[0], idx[-1] + 1) if contiguous else keep
+    m = int(idx.size)
+    nw = n_windows(m)
+    bounds = np.linspace(0, m, nw + 1).astype(np.int64)
+    G = np.zeros((4, nw + 1, 3, 4, 4))
+    b = np.zeros((4, nw + 1, 3, 4))
+    yy = np.zeros((4, nw + 1, 3))
+
+    def wheel(j: int) -> None:
+        _window_grams(f.u0[j], f.i0[j], f.i1[j], f.e1[j], f.e2[j], f.s1[j], f.s2[j], f.tw0[j],
+                      float(N), idx, bounds, G[j], b[j], yy[j])
+
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(wheel, range(4)))
+    sizes = np.diff(bounds)
+    P = (4, 4, 3)
+
+    def stats(j: int, w: int, eq: int, n: int) -> LSStats:
+        p = P[eq]
+        return LSStats(G[j, w, eq, :p, :p].copy(), b[j, w, eq, :p].copy(), float(yy[j, w, eq]), n)
+
+    windows = tuple(tuple(tuple(stats(j, w, eq, int(sizes[w])) for eq in range(3)) for w in range(nw))
+                    for j in range(4))
+    eq3 = tuple(stats(j, nw, 2, m) for j in range(4))
+    return LiftRun(time=log.time[keep], f=f, sel=sel, N=float(N), dt=dt, sigma_s=sigma_s,
+                   corr_samples=2.0 * np.sqrt(np.pi) * sigma_s / dt, windows=windows, eq3=eq3)
