@@ -72,33 +72,64 @@ def gaussian_kernels(sigma_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return h0, h1, h2
 
 
-@njit(cache=True, nogil=True)
+# Convolution kernels. The interior of the signal goes in blocks of B samples (the accumulator stays
+# in L1 cache) with the kernel taps taken four at a time (one load and store of the accumulator per
+# four taps; the inner loop over samples vectorizes); every output sample sums its taps in the same
+# order k = 0, 1, …, R. ``contract`` lets LLVM fuse each multiply-add (FMA where the CPU has it:
+# ~1.5× faster, rounding at the last bit may differ from separate operations; results are the same
+# for the same machine and inputs).
+_B = 1024
+_FM = {"contract"}
+
+
+@njit(cache=True, nogil=True, fastmath=_FM)
 def _conv_sym(x: np.ndarray, h: np.ndarray, sign: float, scale: float, offset: float) -> np.ndarray:
     """``y[t] = scale·(h[0]·x[t] + Σ_{k=1..R} h[k]·(x[t − k] + sign·x[t + k])) + offset``.
 
     A symmetric (sign = +1) or antisymmetric (sign = −1, h[0] = 0) kernel of half-width R given for
     k = 0..R, i.e. ``Σ_k h[k]·x[t − k]`` over k = −R..R; x is held at its end values beyond the
-    edges (as ``convolve1d(mode="nearest")``). x : shape (n,). Blocks of 2048 samples keep the
-    accumulator in cache and let the inner loop vectorize; the summation order (k = 0, 1, …, R) is
-    the same for every sample. Releases the GIL.
+    edges (as ``convolve1d(mode="nearest")``). x : shape (n,). Releases the GIL.
     """
     n = x.shape[0]
     R = h.shape[0] - 1
-    B = 2048
     y = np.empty(n)
-    acc = np.empty(B)
-    for b0 in range(0, n, B):
-        b1 = min(b0 + B, n)
+    acc = np.empty(_B)
+    for b0 in range(0, n, _B):
+        b1 = min(b0 + _B, n)
         m = b1 - b0
         for t in range(m):
             acc[t] = h[0] * x[b0 + t]
         if b0 >= R and b1 <= n - R:
-            for k in range(1, R + 1):
+            k = 1
+            while k + 3 <= R:
+                h1 = h[k]
+                h2 = h[k + 1]
+                h3 = h[k + 2]
+                h4 = h[k + 3]
+                # views (not x[b0 + t − k]): unsigned offsets, so the loop vectorizes
+                l1 = x[b0 - k:b1 - k]
+                u1 = x[b0 + k:b1 + k]
+                l2 = x[b0 - k - 1:b1 - k - 1]
+                u2 = x[b0 + k + 1:b1 + k + 1]
+                l3 = x[b0 - k - 2:b1 - k - 2]
+                u3 = x[b0 + k + 2:b1 + k + 2]
+                l4 = x[b0 - k - 3:b1 - k - 3]
+                u4 = x[b0 + k + 3:b1 + k + 3]
+                for t in range(m):
+                    s = acc[t]
+                    s = s + h1 * (l1[t] + sign * u1[t])
+                    s = s + h2 * (l2[t] + sign * u2[t])
+                    s = s + h3 * (l3[t] + sign * u3[t])
+                    s = s + h4 * (l4[t] + sign * u4[t])
+                    acc[t] = s
+                k += 4
+            while k <= R:
                 hk = h[k]
                 lo = x[b0 - k:b1 - k]
                 hi = x[b0 + k:b1 + k]
                 for t in range(m):
                     acc[t] += hk * (lo[t] + sign * hi[t])
+                k += 1
         else:
             for k in range(1, R + 1):
                 hk = h[k]
@@ -110,49 +141,59 @@ def _conv_sym(x: np.ndarray, h: np.ndarray, sign: float, scale: float, offset: f
     return y
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=_FM)
 def _conv_sym2(x: np.ndarray, ha: np.ndarray, hb: np.ndarray, sign_a: float, sign_b: float,
                scale_a: float, scale_b: float, offset_a: float, offset_b: float) -> tuple[np.ndarray, np.ndarray]:
-    """Two kernels of the same half-width on one signal in one pass: bit-identical to two calls
-    of :func:`_conv_sym` (the same operations in the same order for each output; ``lo + sign·hi``
-    is ``lo + hi`` or ``lo − hi`` exactly for sign = ±1), with the loads of x shared."""
+    """Two kernels of the same half-width on one signal in one pass: the same operations in the
+    same order for each output as :func:`_conv_sym`, with the loads of x shared."""
     n = x.shape[0]
     R = ha.shape[0] - 1
-    B = 2048
     ya = np.empty(n)
     yb = np.empty(n)
-    acc_a = np.empty(B)
-    acc_b = np.empty(B)
-    for b0 in range(0, n, B):
-        b1 = min(b0 + B, n)
+    acc_a = np.empty(_B)
+    acc_b = np.empty(_B)
+    for b0 in range(0, n, _B):
+        b1 = min(b0 + _B, n)
         m = b1 - b0
         for t in range(m):
             acc_a[t] = ha[0] * x[b0 + t]
             acc_b[t] = hb[0] * x[b0 + t]
         if b0 >= R and b1 <= n - R:
-            for k in range(1, R + 1):
-                hka = ha[k]
-                hkb = hb[k]
-                lo = x[b0 - k:b1 - k]
-                hi = x[b0 + k:b1 + k]
-                if sign_a > 0.0 and sign_b > 0.0:
-                    for t in range(m):
-                        s = lo[t] + hi[t]
-                        acc_a[t] += hka * s
-                        acc_b[t] += hkb * s
-                elif sign_a > 0.0:
-                    for t in range(m):
-                        acc_a[t] += hka * (lo[t] + hi[t])
-                        acc_b[t] += hkb * (lo[t] - hi[t])
-                elif sign_b > 0.0:
-                    for t in range(m):
-                        acc_a[t] += hka * (lo[t] - hi[t])
-                        acc_b[t] += hkb * (lo[t] + hi[t])
-                else:
-                    for t in range(m):
-                        d = lo[t] - hi[t]
-                        acc_a[t] += hka * d
-                        acc_b[t] += hkb * d
+            k = 1
+            while k + 1 <= R:
+                a1 = ha[k]
+                a2 = ha[k + 1]
+                c1 = hb[k]
+                c2 = hb[k + 1]
+                l1 = x[b0 - k:b1 - k]
+                u1 = x[b0 + k:b1 + k]
+                l2 = x[b0 - k - 1:b1 - k - 1]
+                u2 = x[b0 + k + 1:b1 + k + 1]
+                for t in range(m):
+                    lo1 = l1[t]
+                    hi1 = u1[t]
+                    lo2 = l2[t]
+                    hi2 = u2[t]
+                    sa = acc_a[t]
+                    sb = acc_b[t]
+                    sa = sa + a1 * (lo1 + sign_a * hi1)
+                    sb = sb + c1 * (lo1 + sign_b * hi1)
+                    sa = sa + a2 * (lo2 + sign_a * hi2)
+                    sb = sb + c2 * (lo2 + sign_b * hi2)
+                    acc_a[t] = sa
+                    acc_b[t] = sb
+                k += 2
+            while k <= R:
+                a1 = ha[k]
+                c1 = hb[k]
+                l1 = x[b0 - k:b1 - k]
+                u1 = x[b0 + k:b1 + k]
+                for t in range(m):
+                    lo1 = l1[t]
+                    hi1 = u1[t]
+                    acc_a[t] += a1 * (lo1 + sign_a * hi1)
+                    acc_b[t] += c1 * (lo1 + sign_b * hi1)
+                k += 1
         else:
             for k in range(1, R + 1):
                 hka = ha[k]

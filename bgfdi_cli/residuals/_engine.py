@@ -272,19 +272,20 @@ def evaluate(
     def wheel(w: int) -> tuple[np.ndarray, np.ndarray]:
         """Fill r, a_s of wheel w (its own columns); return its non-finite rows and saturation."""
         c = slice(w, w + 1)
-        u, bad_u = _fill_nonfinite(log.voltage[:, c])
-        i, bad_i = _fill_nonfinite(log.current[:, c])
-        te, bad_te = _fill_nonfinite(log.motor_angle[:, c])
-        ts, bad_ts = _fill_nonfinite(log.wheel_angle[:, c])
+        # this wheel's signals as contiguous 1-D arrays, made once (every filter reads them as is)
+        u, bad_u = _fill_nonfinite(np.ascontiguousarray(log.voltage[:, w]))
+        i, bad_i = _fill_nonfinite(np.ascontiguousarray(log.current[:, w]))
+        te, bad_te = _fill_nonfinite(np.ascontiguousarray(log.motor_angle[:, w]))
+        ts, bad_ts = _fill_nonfinite(np.ascontiguousarray(log.wheel_angle[:, w]))
         bad = bad_u | bad_i | bad_te | bad_ts
-        sat_w = np.abs(u[:, 0]) >= (1.0 - cfg.processing.saturation_margin) * supply
+        sat_w = np.abs(u) >= (1.0 - cfg.processing.saturation_margin) * supply
 
         # ARR1 (filter E)
         (u0,) = E.apply(u, (0,))
         i0, i1 = E.apply(i, (0, 1))
         (te1,) = E.apply(te, (1,))
         # ARR1: r1 = u − L·di/dt − R·i − ke·θ̇e,  a1 = |δ̄L·L·di/dt| + |δ̄R·R·i| + |δ̄ke·ke·θ̇e|
-        _combine(r[:, 0, w], a_s[:, 0, w], a[:, 0, w], float(wbar[w, 0]), u0[:, 0], i1[:, 0], i0[:, 0], te1[:, 0], _NONE, _NONE,
+        _combine(r[:, 0, w], a_s[:, 0, w], a[:, 0, w], float(wbar[w, 0]), u0, i1, i0, te1, _NONE, _NONE,
                  1.0, float(Ln[w]), float(Rn[w]), float(ken[w]),
                  0.0, float(dL[w] * Ln[w]), float(dR[w] * Rn[w]), float(dke[w] * ken[w]), 0.0, False, True)
         del u, u0, i0, i1, te1
@@ -294,7 +295,7 @@ def evaluate(
         te1, te2 = F.apply(te, (1, 2))
         (tw0,) = F.apply(te - N * ts, (0,))  # F0·Δθ, Δθ = θe − N·θs [rad]
         # ARR2: r2 = ke·i − Je·θ̈e − fe·θ̇e − K·Δθ,  a2 = |δ̄ke·ke·i| + |δ̄Je·Je·θ̈e| + |δ̄fe·fe·θ̇e| + |δ̄K·K·Δθ|
-        _combine(r[:, 1, w], a_s[:, 1, w], a[:, 1, w], float(wbar[w, 1]), i0[:, 0], te2[:, 0], te1[:, 0], tw0[:, 0], _NONE, _NONE,
+        _combine(r[:, 1, w], a_s[:, 1, w], a[:, 1, w], float(wbar[w, 1]), i0, te2, te1, tw0, _NONE, _NONE,
                  float(ken[w]), float(Jen[w]), float(fen[w]), float(Kn[w]),
                  float(dke[w] * ken[w]), float(dJe[w] * Jen[w]), float(dfe[w] * fen[w]), float(dK[w] * Kn[w]),
                  0.0, True, True)
@@ -305,8 +306,10 @@ def evaluate(
             vw = vw_all[:, c]  # ground speed at the wheel [m/s]
             (omega,) = F.apply(ts, (1,))  # F1·θs [rad/s]
             # ρn·Fx(ρn, vw) and the interval term D over {ρn(1 ± δ̄ρ)} × {vw ± δv} [N·m] (docstring)
-            rhoF, dev = torque_terms(omega, vw, rho_n[c], d_rho[c], float(params.speed_uncertainty), veh.Fz,
+            rhoF, dev = torque_terms(omega[:, None], vw, rho_n[c], d_rho[c], float(params.speed_uncertainty), veh.Fz,
                                      params.tire)
+            rhoF = rhoF[:, 0]  # (n, 1) C-contiguous → (n,) contiguous view
+            dev = dev[:, 0]
             del omega, vw
             (tw00,) = F.apply(tw0, (0,))  # G0·Δθ
             (ts0,) = F.apply(ts, (0,))
@@ -318,8 +321,8 @@ def evaluate(
             del rhoF, dev
             # ARR3: r3 = N·K·Δθ − Js·θ̈s − fs·θ̇s − ρ·Fx,
             #       a3 = |N·δ̄K·K·Δθ| + |δ̄Js·Js·θ̈s| + |δ̄fs·fs·θ̇s| + |F0·D| + δ̄Fx·|F0·|ρ·Fx||
-            _combine(r[:, 2, w], a_s[:, 2, w], a[:, 2, w], float(wbar[w, 2]), tw00[:, 0], ts2[:, 0], ts1[:, 0], rhoF0[:, 0], dev0[:, 0],
-                     absF0[:, 0], float(N * Kn[w]), float(Jsn[w]), float(fsn[w]), 1.0,
+            _combine(r[:, 2, w], a_s[:, 2, w], a[:, 2, w], float(wbar[w, 2]), tw00, ts2, ts1, rhoF0, dev0,
+                     absF0, float(N * Kn[w]), float(Jsn[w]), float(fsn[w]), 1.0,
                      float(N * dK[w] * Kn[w]), float(dJs[w] * Jsn[w]), float(dfs[w] * fsn[w]), 0.0,
                      float(params.delta_Fx), True, False)
             del tw00, ts1, ts2, rhoF0, absF0, dev0
