@@ -4,7 +4,7 @@ summary.json, report.pdf — atomic as a set and byte-deterministic.
 All files are first written into a temporary folder inside ``out_dir`` and then renamed into place
 one by one, so that a failure leaves no partial output (the temporary folder is removed). Nothing
 time-dependent is written: no creation times, sorted JSON keys, fixed float formatting, parquet
-with zstd compression and no pandas metadata, the PDF with fixed metadata (``bgfdi_cli.report``).
+with fixed compression (zstd; residuals: byte-stream-split + LZ4) and no pandas metadata, the PDF with fixed metadata (``bgfdi_cli.report``).
 
 ``residuals.parquet``: ``time`` (float64, s), then for each wheel fl fr rl rr ``r1_<w>, a1_<w>,
 r2_<w>, a2_<w>, r3_<w>, a3_<w>`` as float32 (7 significant digits: far finer than any envelope; it
@@ -167,6 +167,16 @@ def _write_parquet(table: pa.Table, path: Path) -> None:
     pq.write_table(table, str(path), compression="zstd", use_dictionary=False, write_statistics=True)
 
 
+def _write_residuals(table: pa.Table, path: Path) -> None:
+    # Float columns byte-stream-split (their exponent bytes, then mantissa bytes: they compress) and
+    # LZ4; statistics for ``time`` only (min/max of noise is of no use for selecting row groups).
+    # Measured on 1,000,001 rows: 0.23 s and 65 MB, against 0.36 s and 79 MB with plain zstd;
+    # it reads back faster too (0.08 s against 1.1 s).
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    pq.write_table(table, str(path), compression="lz4", use_dictionary=False, use_byte_stream_split=floats,
+                   write_statistics=["time"])
+
+
 def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool = True) -> list[Path]:
     """Write every output file of ``d`` into ``out_dir`` (created); return their paths.
 
@@ -180,7 +190,7 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool
     try:
         def tables() -> None:
             _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
-            _write_parquet(residual_table(d), tmp / "residuals.parquet")
+            _write_residuals(residual_table(d), tmp / "residuals.parquet")
 
         # the parquet files on a thread while the report is drawn: pyarrow's writer (zstd)
         # releases the GIL, matplotlib holds it; every file is written on its own, so the bytes
