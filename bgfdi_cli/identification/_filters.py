@@ -21,12 +21,14 @@ exact, whatever the angle's magnitude).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, uintp
+from numba import njit
 from scipy.ndimage import correlate1d
 
 #: kernel half-width in standard deviations (at 4σ the second-derivative kernel departs from the
 #: exact derivative of the smoothing kernel by 3e−4 at 7 Hz, at 5σ by < 1e−4)
 TRUNCATE = 5.0
+#: outputs per block of the compiled correlation
+BLOCK = 256
 
 
 def gaussian_kernels(sigma_n: float, truncate: float = TRUNCATE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -92,6 +94,7 @@ def _correlate_rows(x: np.ndarray, w: np.ndarray, odd: np.ndarray, scale: np.nda
     results are identical to it."""
     R, n = x.shape
     M = (w.shape[1] - 1) // 2
+    acc = np.empty(BLOCK)
     for o in range(w.shape[0]):
         odd_o = odd[o] != 0
         wo = w[o]
@@ -102,46 +105,34 @@ def _correlate_rows(x: np.ndarray, w: np.ndarray, odd: np.ndarray, scale: np.nda
             for i in range(n):
                 if i >= M and i + M < n:
                     continue
-                acc = xr[i] * wo[M]
+                a = xr[i] * wo[M]
                 for m in range(M, 0, -1):
-                    lo = xr[max(i - m, 0)]
-                    hi = xr[min(i + m, n - 1)]
-                    acc += ((lo - hi) if odd_o else (lo + hi)) * wo[M - m]
-                orow[i] = acc / sc
-            # interior: four outputs at a time (independent sums, each in the order above;
-            # unsigned indices: no negative-index wraparound test in the inner loop)
+                    lo_ = xr[max(i - m, 0)]
+                    hi_ = xr[min(i + m, n - 1)]
+                    a += ((lo_ - hi_) if odd_o else (lo_ + hi_)) * wo[M - m]
+                orow[i] = a / sc
+            # interior: blocks of consecutive outputs, each output's sum in the order above
+            # (the loop over a block is elementwise: it vectorizes)
             c = wo[M]
-            i = M
-            while i + 3 < n - M:
-                a0 = xr[uintp(i)] * c
-                a1 = xr[uintp(i + 1)] * c
-                a2 = xr[uintp(i + 2)] * c
-                a3 = xr[uintp(i + 3)] * c
+            i0 = M
+            while i0 < n - M:
+                nb = min(BLOCK, n - M - i0)
+                for t in range(nb):
+                    acc[t] = xr[i0 + t] * c
                 for m in range(M, 0, -1):
-                    wm = wo[uintp(M - m)]
-                    lo = uintp(i - m)
-                    hi = uintp(i + m)
+                    wm = wo[M - m]
+                    lo = xr[i0 - m:i0 - m + nb]
+                    hi = xr[i0 + m:i0 + m + nb]
                     if odd_o:
-                        a0 += (xr[lo] - xr[hi]) * wm
-                        a1 += (xr[lo + uintp(1)] - xr[hi + uintp(1)]) * wm
-                        a2 += (xr[lo + uintp(2)] - xr[hi + uintp(2)]) * wm
-                        a3 += (xr[lo + uintp(3)] - xr[hi + uintp(3)]) * wm
+                        for t in range(nb):
+                            acc[t] += (lo[t] - hi[t]) * wm
                     else:
-                        a0 += (xr[lo] + xr[hi]) * wm
-                        a1 += (xr[lo + uintp(1)] + xr[hi + uintp(1)]) * wm
-                        a2 += (xr[lo + uintp(2)] + xr[hi + uintp(2)]) * wm
-                        a3 += (xr[lo + uintp(3)] + xr[hi + uintp(3)]) * wm
-                orow[uintp(i)] = a0 / sc
-                orow[uintp(i + 1)] = a1 / sc
-                orow[uintp(i + 2)] = a2 / sc
-                orow[uintp(i + 3)] = a3 / sc
-                i += 4
-            while i < n - M:
-                acc = xr[i] * c
-                for m in range(M, 0, -1):
-                    acc += ((xr[i - m] - xr[i + m]) if odd_o else (xr[i - m] + xr[i + m])) * wo[M - m]
-                orow[i] = acc / sc
-                i += 1
+                        for t in range(nb):
+                            acc[t] += (lo[t] + hi[t]) * wm
+                for t in range(nb):
+                    orow[i0 + t] = acc[t] / sc
+                i0 += nb
+
 
 def edge(dt: float, sigma_s: float, truncate: float = TRUNCATE) -> int:
     """Samples at each end (and around a masked sample) affected by the kernel's support."""

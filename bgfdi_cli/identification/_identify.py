@@ -75,7 +75,7 @@ from bgfdi_cli.identification._estimators import (
     rls_batch,
 )
 from bgfdi_cli.identification._filters import edge, smooth_derivatives
-from bgfdi_cli.identification._observer import _sto1_update, _sto2_update, sto_gains
+from bgfdi_cli.identification._observer import sto_gains
 from bgfdi_cli.identification._regressors import (
     FilteredSignals,
     LiftRun,
@@ -284,7 +284,7 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     edges_ = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
     segments = [(int(b0), int(b1)) for b0, b1 in zip(edges_[::2], edges_[1::2], strict=True)]
     seg = np.array(segments, dtype=np.int64).reshape(-1, 2)
-    d = np.zeros((log.n, 3, 4))
+    d = np.zeros((3, 4, log.n)).transpose(2, 0, 1)  # each wheel's columns contiguous
     sig = tuple(np.asarray(x, dtype=float) for x in (log.voltage, log.current, log.motor_angle,
                                                      log.wheel_angle))
     any_keep = bool(keep.any())
@@ -356,15 +356,19 @@ def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarra
     L, R, ke, Je, fe, K, Js, fs = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
     NK = N * K
     beta = h / tau
+    bl = min(beta, 1.0)
     c1, c2, c3 = -R / L, -fe / Je, -fs / Js
-    st1 = np.empty(3)
-    st2 = np.empty(3)
-    st3 = np.empty(3)
+    lam1, al1 = gains[0, 0], gains[0, 1]
+    lam2, al2 = gains[1, 0], gains[1, 1]
+    lam3, al3 = gains[2, 0], gains[2, 1]
+    hs = h / substeps
+    # the three observers of _sto1_update / _sto2_update (state in registers), their sub-steps
+    # interleaved so that the three dependency chains overlap; every operation as there
     for q in range(seg.shape[0]):
         b0, b1 = seg[q, 0], seg[q, 1]
-        st1[0], st1[1], st1[2] = i[b0, j], 0.0, 0.0
-        st2[0], st2[1], st2[2] = 0.0, e1[b0], 0.0
-        st3[0], st3[1], st3[2] = 0.0, s1[b0], 0.0
+        xh, z, d1 = i[b0, j], 0.0, 0.0
+        y1, y2, d2 = 0.0, e1[b0], 0.0
+        w1, w2, d3 = 0.0, s1[b0], 0.0
         te0, ts0 = te[b0, j], ts[b0, j]
         for k in range(b0, b1):
             kp = k - 1 if k > b0 else b0
@@ -372,15 +376,34 @@ def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarra
             a1 = (u[k, j] - ke * e1[k]) / L
             a2 = (ke * i[k, j] - K * tw_raw) / Je
             a3 = (NK * tw_raw - rfx[k]) / Js
-            _sto1_update(st1, i[kp, j], i[k, j], a1, c1, gains[0, 0], gains[0, 1], h, beta,
-                         substeps)
-            _sto2_update(st2, te[kp, j] - te0, te[k, j] - te0, a2, c2, gains[1, 0], gains[1, 1],
-                         h, beta, substeps)
-            _sto2_update(st3, ts[kp, j] - ts0, ts[k, j] - ts0, a3, c3, gains[2, 0], gains[2, 1],
-                         h, beta, substeps)
-            d[k, 0, j] = L * st1[2]
-            d[k, 1, j] = Je * st2[2]
-            d[k, 2, j] = Js * st3[2]
+            xp, xk = i[kp, j], i[k, j]
+            ep, ek = te[kp, j] - te0, te[k, j] - te0
+            sp, sk = ts[kp, j] - ts0, ts[k, j] - ts0
+            inj2 = 0.0
+            inj3 = 0.0
+            for m in range(substeps):
+                ea = xp + (xk - xp) * (m + 1) / substeps - xh
+                eb = ep + (ek - ep) * (m + 1) / substeps - y1
+                ec = sp + (sk - sp) * (m + 1) / substeps - w1
+                sa = 1.0 if ea > 0 else (-1.0 if ea < 0 else 0.0)
+                sb = 1.0 if eb > 0 else (-1.0 if eb < 0 else 0.0)
+                sc = 1.0 if ec > 0 else (-1.0 if ec < 0 else 0.0)
+                xh += hs * (a1 + c1 * xh + lam1 * np.sqrt(abs(ea)) * sa + z)
+                z += hs * al1 * sa
+                ib = al2 * sb
+                y1 += hs * (y2 + lam2 * np.sqrt(abs(eb)) * sb)
+                y2 += hs * (a2 + c2 * y2 + ib)
+                inj2 += ib
+                ic = al3 * sc
+                w1 += hs * (w2 + lam3 * np.sqrt(abs(ec)) * sc)
+                w2 += hs * (a3 + c3 * w2 + ic)
+                inj3 += ic
+            d1 += bl * (z - d1)
+            d2 += bl * (inj2 / substeps - d2)
+            d3 += bl * (inj3 / substeps - d3)
+            d[k, 0, j] = L * d1
+            d[k, 1, j] = Je * d2
+            d[k, 2, j] = Js * d3
 
 
 # ----------------------------------------------------------------------------------------------
@@ -659,14 +682,11 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     w_res = np.zeros((4, 3))
     for li, (log, raw) in enumerate(zip(all_logs, raw_logs, strict=True)):
         rs = evaluate(raw, ps_zero, None, cfg)
-        ex = np.abs(rs.r)  # (n, 3, 4): excess of |r| over the structured envelope
-        ex -= rs.a_structured
-        ex[rs.masked | ~np.isfinite(ex)] = -np.inf  # masked or unavailable: never alarms
-        peak = sustained_peak(ex, _window(raw, persistence))
+        # sustained peak of the excess |r| − a_structured (masked or unavailable: never alarms)
+        peak = _excess_peak(rs.r, rs.a_structured, rs.masked, _window(raw, persistence))
         w_res = np.maximum(w_res, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
-        del ex
         d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
-        dd = np.abs(d)
+        a3 = m3 = None
         if log.speed is not None:
             # road: the speed-measurement and radius part of ARR3 is the a3 structured term
             # (interval over ρ ± δ̄ρ, v ± δv): w̄3 bounds what is left, outside standstill
@@ -676,15 +696,14 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                 a3 = np.stack([np.interp(log.time, raw.time, a3[:, j]) for j in range(4)], axis=1)
                 near = np.clip(np.searchsorted(raw.time, log.time), 0, raw.n - 1)
                 m3 = m3[near] | m3[np.maximum(near - 1, 0)]
-            dd[:, 2, :] = np.where(m3, 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
         if keep.any():
-            dd[~keep] = -np.inf
-            peak = sustained_peak(dd, _window(log, persistence))
+            peak = _observer_peak(d, keep, a3, m3, _window(log, persistence))
             w_obs = np.maximum(w_obs, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
         if li == 0:
             stp = max(1, log.n // 4000)
+            kept = np.flatnonzero(keep)[::stp]
             for j, w in enumerate(WHEELS):
-                traces[w]["observer"] = (log.time[keep][::stp], d[keep][::stp, :, j])
+                traces[w]["observer"] = (log.time[kept], d[kept, :, j])
     w_q = quantization_bounds(ps0, cfg)
     wbar = np.maximum(np.maximum(w_obs, w_res), w_q)
     wheels = {w: dataclasses.replace(wheels[w], unstructured=tuple(float(x) for x in wbar[j]),
@@ -777,6 +796,113 @@ def _max_of_running_min(x: np.ndarray, w: int) -> np.ndarray:
                 m = u if u < pre[c] else pre[c]
                 if m > out[c]:
                     out[c] = m
+    return out
+
+
+def _excess_peak(r: np.ndarray, a_s: np.ndarray, masked: np.ndarray, window: int) -> np.ndarray:
+    """:func:`sustained_peak` of |r| − a_s (shape (3, 4)), masked or non-finite samples −inf;
+    r, a_s, masked shape (n, 3, 4), any layout; no full-size temporaries, the twelve columns
+    on two threads."""
+    out = np.empty((3, 4))
+    cols = np.array([(k, j) for k in range(3) for j in range(4)], dtype=np.int64)
+    w = max(int(window), 1)
+    with ThreadPoolExecutor(2) as pool:
+        list(pool.map(lambda h: _excess_peak_kernel(r, a_s, masked, w, cols[h::2], out), range(2)))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _excess_peak_kernel(r: np.ndarray, a_s: np.ndarray, masked: np.ndarray, w: int,
+                        cols: np.ndarray, out: np.ndarray) -> None:
+    n = r.shape[0]
+    buf = np.empty(n)
+    for c in range(cols.shape[0]):
+        k, j = cols[c, 0], cols[c, 1]
+        for q in range(n):
+            v = abs(r[q, k, j]) - a_s[q, k, j]
+            if masked[q, k, j] or not np.isfinite(v):
+                v = -np.inf
+            buf[q] = v
+        out[k, j] = _max_run_min_1d(buf, w)
+
+
+def _observer_peak(d: np.ndarray, keep: np.ndarray, a3: np.ndarray | None, m3: np.ndarray | None,
+                   window: int) -> np.ndarray:
+    """:func:`sustained_peak` (shape (3, 4)) of |d̂| (n, 3, 4) over the kept samples; on a road
+    drive (a3, m3 (n, 4) given) of (|d̂3| − a3)+ outside the mask m3 (there 0). Columns on two
+    threads."""
+    out = np.empty((3, 4))
+    road = a3 is not None and m3 is not None
+    a3_ = np.asarray(a3, dtype=float) if road else np.zeros((1, 4))
+    m3_ = np.asarray(m3, dtype=np.bool_) if road else np.zeros((1, 4), dtype=np.bool_)
+    cols = np.array([(k, j) for k in range(3) for j in range(4)], dtype=np.int64)
+    w = max(int(window), 1)
+    with ThreadPoolExecutor(2) as pool:
+        nan = list(pool.map(lambda h: _observer_peak_kernel(d, keep, road, a3_, m3_, w, cols[h::2], out),
+                            range(2)))
+    if any(nan):
+        # a NaN estimate: NaN ordering as sustained_peak has it
+        dd = np.abs(d)
+        if road:
+            dd[:, 2, :] = np.where(m3_, 0.0, np.clip(dd[:, 2, :] - a3_, 0.0, None))
+        dd[~keep] = -np.inf
+        return sustained_peak(dd, window)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _observer_peak_kernel(d: np.ndarray, keep: np.ndarray, road: bool, a3: np.ndarray,
+                          m3: np.ndarray, w: int, cols: np.ndarray, out: np.ndarray) -> bool:
+    """The peaks of :func:`_observer_peak` of columns cols (c, 2) into out; True (out not valid)
+    when a kept value is NaN."""
+    n = d.shape[0]
+    buf = np.empty(n)
+    for c in range(cols.shape[0]):
+        k, j = cols[c, 0], cols[c, 1]
+        for q in range(n):
+            v = abs(d[q, k, j])
+            if road and k == 2:
+                if m3[q, j]:
+                    v = 0.0
+                else:
+                    v -= a3[q, j]
+                    if not v > 0.0 and v == v:  # np.clip(v, 0, None), NaN kept
+                        v = 0.0
+            if not keep[q]:
+                v = -np.inf
+            elif v != v:
+                return True
+            buf[q] = v
+        out[k, j] = _max_run_min_1d(buf, w)
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _max_run_min_1d(x: np.ndarray, w: int) -> float:
+    """:func:`_max_of_running_min` of one column x (n,) (no NaN)."""
+    n = x.shape[0]
+    out = -np.inf
+    if n < w:
+        return out
+    suf = np.empty(w)
+    for s in range(0, n - w + 1, w):
+        e = min(s + w, n)
+        suf[e - 1 - s] = x[e - 1]
+        for k in range(e - 2, s - 1, -1):
+            v = x[k]
+            u = suf[k + 1 - s]
+            suf[k - s] = v if v < u else u
+        if suf[0] > out:
+            out = suf[0]
+        pre = np.inf
+        for k in range(s + 1, min(e, n - w + 1)):
+            v = x[k + w - 1]
+            if v < pre:
+                pre = v
+            u = suf[k - s]
+            m = u if u < pre else pre
+            if m > out:
+                out = m
     return out
 
 

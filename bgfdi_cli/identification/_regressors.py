@@ -104,17 +104,28 @@ class FilteredSignals:
 
 def filter_signals(log: Log, sigma_s: float, N: float) -> FilteredSignals:
     """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once; N gear ratio."""
+    from concurrent.futures import ThreadPoolExecutor
+
     dt = log.dt
 
     def wm(x: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(np.asarray(x, dtype=float).T)
 
-    u0, = smooth_derivatives(wm(log.voltage), dt, sigma_s, (0,), axis=-1)
-    i0, i1 = smooth_derivatives(wm(log.current), dt, sigma_s, (0, 1), axis=-1)
-    te, ts = wm(log.motor_angle), wm(log.wheel_angle)
-    e1, e2 = smooth_derivatives(te, dt, sigma_s, (1, 2), axis=-1)
-    s1, s2 = smooth_derivatives(ts, dt, sigma_s, (1, 2), axis=-1)
-    tw0, = smooth_derivatives(te - N * ts, dt, sigma_s, (0,), axis=-1)
+    def run(jobs: tuple[tuple[str, tuple[int, ...]], ...]) -> list[tuple[np.ndarray, ...]]:
+        out = []
+        for name, orders in jobs:
+            if name == "twist":  # Δθ elementwise as (θe − N·θs) of the wheel-major copies
+                x = wm(log.motor_angle) - N * wm(log.wheel_angle)
+            else:
+                x = wm(getattr(log, name))
+            out.append(smooth_derivatives(x, dt, sigma_s, orders, axis=-1))
+        return out
+
+    # the compiled filters release the GIL: two threads of about equal work
+    with ThreadPoolExecutor(2) as pool:
+        fa = pool.submit(run, (("current", (0, 1)), ("voltage", (0,)), ("twist", (0,))))
+        fb = pool.submit(run, (("motor_angle", (1, 2)), ("wheel_angle", (1, 2))))
+        ((i0, i1), (u0,), (tw0,)), ((e1, e2), (s1, s2)) = fa.result(), fb.result()
     return FilteredSignals(u0, i0, i1, e1, e2, s1, s2, tw0, sigma_s)
 
 
