@@ -119,39 +119,71 @@ def write_alarms_csv(d: Diagnosis, path: Path) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+# Arrow arrays straight from numpy buffers: ``pa.array`` (of a list or of an ndarray) imports
+# pandas on its first call when pandas is installed (pyarrow's pandas shim), ~0.3 s of CPU under
+# the GIL in every diagnose process; ``Array.from_buffers`` does not.
+def _validity(valid: np.ndarray | None) -> pa.Buffer | None:
+    if valid is None or bool(np.all(valid)):
+        return None
+    return pa.py_buffer(np.packbits(np.asarray(valid, dtype=bool), bitorder="little"))
+
+
+def _numeric(values: np.ndarray, typ: pa.DataType, valid: np.ndarray | None = None) -> pa.Array:
+    """A float32/float64 Arrow array of ``values`` (cast to ``typ``), nulls where not ``valid``."""
+    arr = np.ascontiguousarray(values, dtype=np.float32 if typ == pa.float32() else np.float64)
+    return pa.Array.from_buffers(typ, arr.size, [_validity(valid), pa.py_buffer(arr)])
+
+
+def _bools(values: np.ndarray) -> pa.Array:
+    v = np.asarray(values, dtype=bool)
+    return pa.Array.from_buffers(pa.bool_(), v.size, [None, pa.py_buffer(np.packbits(v, bitorder="little"))])
+
+
+def _strings(values: list[str]) -> pa.Array:
+    data = [v.encode("utf-8") for v in values]
+    offsets = np.zeros(len(data) + 1, dtype=np.int32)
+    np.cumsum([len(b) for b in data], out=offsets[1:])
+    return pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
+
+
+def _optional(values: list[float | None]) -> pa.Array:
+    valid = np.array([v is not None for v in values], dtype=bool)
+    return _numeric(np.array([np.nan if v is None else v for v in values], dtype=float), pa.float64(), valid)
+
+
 def _alarm_table(d: Diagnosis) -> pa.Table:
     rows = alarm_rows(d.alarms)
     cols = {
-        "wheel": pa.array([r["wheel"] for r in rows], pa.string()),
-        "residual": pa.array([r["residual"] for r in rows], pa.string()),
-        "onset_s": pa.array([a.onset_s for a in d.alarms], pa.float64()),
-        "start_s": pa.array([a.start_s for a in d.alarms], pa.float64()),
-        "end_s": pa.array([a.end_s for a in d.alarms], pa.float64()),
-        "peak_ratio": pa.array([a.peak_ratio for a in d.alarms], pa.float64()),
-        "candidates": pa.array([r["candidates"] for r in rows], pa.string()),
+        "wheel": _strings([r["wheel"] for r in rows]),
+        "residual": _strings([r["residual"] for r in rows]),
+        "onset_s": _optional([a.onset_s for a in d.alarms]),
+        "start_s": _optional([a.start_s for a in d.alarms]),
+        "end_s": _optional([a.end_s for a in d.alarms]),
+        "peak_ratio": _optional([a.peak_ratio for a in d.alarms]),
+        "candidates": _strings([r["candidates"] for r in rows]),
     }
     meta = {"bgfdi": json.dumps(provenance(d), sort_keys=True, ensure_ascii=False)}
-    return pa.table(cols).replace_schema_metadata(meta)
+    return pa.Table.from_arrays(list(cols.values()), names=list(cols)).replace_schema_metadata(meta)
 
 
 def residual_table(d: Diagnosis) -> pa.Table:
     """The ``residuals.parquet`` table (see module docstring)."""
     n = d.log.n
     names: list[str] = ["time"]
-    arrays: list[pa.Array] = [pa.array(np.asarray(d.time, dtype=np.float64))]
+    arrays: list[pa.Array] = [_numeric(d.time, pa.float64())]
     avail = np.isfinite(d.residuals).any(axis=0)  # (3, 4)
     for w, wn in enumerate(WHEELS):
         for k, rk in enumerate(RESIDUALS):
             for sym, arr in ((rk, d.residuals), (f"a{rk[1:]}", d.thresholds)):
                 names.append(f"{sym}_{wn}")
                 if avail[k, w]:
-                    arrays.append(pa.array(arr[:, k, w].astype(np.float32)))
+                    arrays.append(_numeric(arr[:, k, w], pa.float32()))
                 else:
                     arrays.append(pa.nulls(n, pa.float32()))
     for w, wn in enumerate(WHEELS):
         for k, rk in enumerate(RESIDUALS):
             names.append(f"masked_{rk}_{wn}")
-            arrays.append(pa.array(np.asarray(d.masked[:, k, w], dtype=bool)))
+            arrays.append(_bools(d.masked[:, k, w]))
     meta = provenance(d)
     meta["units"] = UNITS
     meta["unavailable"] = {u.residual: u.reason for u in d.unavailable}
