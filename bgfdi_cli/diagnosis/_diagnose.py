@@ -91,7 +91,7 @@ def diagnose(
     _check_settings(settings, log.provenance.path)
     _check_calibration(settings, params, log.provenance.path)
     log = uniform_time_base(log)  # the differentiators assume uniform sampling
-    rs = evaluate(log, params, settings, cfg)
+    rs = evaluate(log, params, settings, cfg, structured=False)  # the alarm logic needs a only
     time = rs.time
     raw: list[AlarmEpisode] = []
     for k in range(3):

@@ -86,7 +86,8 @@ class ResidualSet:
     ----------
     time : ndarray, shape (n,) — sample time [s]
     r : ndarray, shape (n, 3, 4) — r1, r2, r3 per wheel fl fr rl rr [V, N·m, N·m]; NaN if unavailable
-    a_structured : ndarray, shape (n, 3, 4) — every term of a except w̄ (≥ 0), same units
+    a_structured : ndarray, shape (n, 3, 4) — every term of a except w̄ (≥ 0), same units; None
+        when ``evaluate`` was asked not to keep it (``structured=False``)
     a : ndarray, shape (n, 3, 4) — a_structured + w̄, the envelope half-width
     masked : ndarray, shape (n, 3, 4), bool — excluded from alarm logic (True where unavailable)
     available : ndarray, shape (3, 4), bool
@@ -100,7 +101,7 @@ class ResidualSet:
 
     time: np.ndarray
     r: np.ndarray
-    a_structured: np.ndarray
+    a_structured: np.ndarray | None
     a: np.ndarray
     masked: np.ndarray
     available: np.ndarray
@@ -182,6 +183,8 @@ def evaluate(
     params: ParameterSet,
     settings: DiagnoseSettings | None = None,
     cfg: VehicleConfig | None = None,
+    *,
+    structured: bool = True,
 ) -> ResidualSet:
     """Residuals r1..r3 and thresholds a1..a3 of every wheel over the whole log (vectorized).
 
@@ -192,6 +195,8 @@ def evaluate(
     settings : DiagnoseSettings, optional — differentiator and its time scale (``filter_s`` None:
         :func:`default_filter_s` from the sample period and the motor encoder resolution)
     cfg : VehicleConfig, optional — processing limits (min_speed, saturation margin) and sensors
+    structured : bool — keep ``a_structured`` (a without w̄; identification needs it). False saves
+        one (n, 3, 4) array: the passes then write a_structured + w̄ straight into ``a``
 
     Returns
     -------
@@ -227,8 +232,9 @@ def evaluate(
     # shape (n, 3, 4), stored residual-major (each r[:, k, w] is contiguous: the engine writes, and
     # the alarm logic, the writers and the report read, one column at a time)
     r = np.empty((3, 4, n)).transpose(2, 0, 1)
-    a_s = np.empty((3, 4, n)).transpose(2, 0, 1)
     a = np.empty((3, 4, n)).transpose(2, 0, 1)  # a_s + w̄, written by the same passes
+    # without a_structured the passes write it into a first, then a_s + w̄ over it (the same sample)
+    a_s = np.empty((3, 4, n)).transpose(2, 0, 1) if structured else a
     masked = np.zeros((3, 4, n), dtype=bool).transpose(2, 0, 1)
     available = np.ones((3, 4), dtype=bool)
     reasons: dict[str, str] = {}
@@ -380,7 +386,7 @@ def evaluate(
                 out.extend((nm, s, e, reason) for s, e in ivs)
     out.sort(key=lambda t: (t[0], t[1], t[3]))
     return ResidualSet(
-        time=time, r=r, a_structured=a_s, a=a, masked=masked, available=available, reasons=reasons,
+        time=time, r=r, a_structured=a_s if structured else None, a=a, masked=masked, available=available, reasons=reasons,
         mask_intervals=tuple(out), differentiator=F.name, filter_s=sigma, support=k2,
         time_scales=(E.filter_s, F.filter_s, F.filter_s),
     )
