@@ -1,8 +1,11 @@
 """Rewrite an MCAP log with changed values: same topics, schemas, channels, message order and times.
 
-Two passes over the data section. Chunks are decompressed (zstd/lz4) and their records located
-by the reader's compiled scanner (:mod:`bgfdi_cli.logs._mcap_scan`); top-level records are
-parsed with :mod:`struct`. The first pass decodes the mapped fields of the mapped topics (JSON
+Two passes over the data section, each reading the input in bounded memory: windows of
+:data:`WINDOW` bytes of top-level records (a larger record is read on its own), one chunk
+decompressed at a time, the output written chunk by chunk as it fills. Top-level records and the
+records of each decompressed (zstd/lz4) chunk are located by the reader's compiled scanner
+(:mod:`bgfdi_cli.logs._mcap_scan`). What is held for the whole log are the mapped fields' values
+(floats), the mapped messages' log times and the summary's indexes. The first pass decodes the mapped fields of the mapped topics (JSON
 message encoding, one ``json.loads`` of a joined array per topic and chunk) and decides, per
 topic and vectorized, which messages change. The second writes every record in order —
 schemas, channels, messages, attachments, metadata — copying runs of unchanged records as raw
@@ -19,11 +22,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import zlib
 from collections.abc import Callable, Iterator, Mapping
 from operator import itemgetter
-from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
@@ -36,6 +39,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 CHUNK_SIZE = 1 << 20
+#: Bytes of top-level records read from the input at a time.
+WINDOW = 4 << 20
 
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _REC = struct.Struct("<BQ")
@@ -112,44 +117,6 @@ def _compress(kind: str, data: bytes) -> bytes:
 
         return lz4.frame.compress(data)
     raise ValueError(f"unsupported chunk compression {kind!r}")
-
-
-def _layout(data: bytes) -> tuple[str, str, bool]:
-    """The input's header profile, first chunk compression, and whether it has message indexes."""
-    top = memoryview(data)
-    profile, compression, indexed = "", "zstd", False
-    seen_chunk = False
-    for op, s, _e in _records(top, 8, len(data)):
-        if op == OP_HEADER:
-            profile = _Cursor(top, s).str()
-        elif op == OP_CHUNK and not seen_chunk:
-            c = _Cursor(top, s)
-            c.p += 28
-            compression = c.str()
-            seen_chunk = True
-        elif op == OP_MESSAGE_INDEX:
-            indexed = True
-        elif op in (OP_DATA_END, OP_FOOTER):
-            break
-        if seen_chunk and indexed:
-            break
-    if not seen_chunk:  # unchunked input: write indexed zstd chunks
-        indexed = True
-    return profile, compression, indexed
-
-
-def _records(buf: memoryview, start: int, stop: int) -> Iterator[tuple[int, int, int]]:
-    """(opcode, body start, body end) of the records in buf[start:stop]."""
-    p = start
-    unpack = _REC.unpack_from
-    while p + 9 <= stop:
-        op, n = unpack(buf, p)
-        s = p + 9
-        e = s + n
-        if e > stop:
-            raise ValueError(f"record at byte {p} overruns the data")
-        yield op, s, e
-        p = e
 
 
 # ----------------------------------------------------------------------------------------------
@@ -334,11 +301,12 @@ def rewrite_mcap(src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], st
     Returns the number of re-encoded messages.
     """
     try:
-        data = Path(src).read_bytes()
+        fh = open(src, "rb")  # noqa: SIM115 - closed below
     except OSError as exc:
         raise LogError(f"cannot open: {exc.strerror}", src) from None
     try:
-        return _rewrite(data, src, dst, mcap_map, start_ns, transform, metadata, library)
+        with fh:
+            return _rewrite(_Source(fh), src, dst, mcap_map, start_ns, transform, metadata, library)
     except (ValueError, struct.error, UnicodeDecodeError, RuntimeError) as exc:
         if isinstance(exc, LogError):
             raise
@@ -349,61 +317,115 @@ def rewrite_mcap(src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], st
         raise LogError(f"cannot rewrite this MCAP ({type(exc).__name__}: {exc}); is it damaged?", src) from None
 
 
+class _Source:
+    """The input file, read at offsets."""
+
+    __slots__ = ("fh", "size")
+
+    def __init__(self, fh: BinaryIO) -> None:
+        self.fh = fh
+        self.size = os.fstat(fh.fileno()).st_size
+
+    def read(self, pos: int, n: int) -> bytes:
+        self.fh.seek(pos)
+        return self.fh.read(n)
+
+
+class _Layout:
+    """The input's header profile, first chunk compression, and whether it has message indexes."""
+
+    __slots__ = ("profile", "compression", "indexed", "seen_chunk")
+
+    def __init__(self) -> None:
+        self.profile, self.compression, self.indexed, self.seen_chunk = "", "zstd", False, False
+
+    @property
+    def done(self) -> bool:
+        return self.seen_chunk and self.indexed
+
+    def top(self, mv: memoryview, ops: np.ndarray, starts: np.ndarray) -> None:
+        """Top-level records, in file order."""
+        for i in np.flatnonzero((ops == OP_HEADER) | (ops == OP_MESSAGE_INDEX)).tolist():
+            if self.done:
+                return
+            if ops[i] == OP_HEADER:
+                self.profile = _Cursor(mv, int(starts[i])).str()
+            else:
+                self.indexed = True
+
+    def result(self) -> tuple[str, str, bool]:
+        # unchunked input: write indexed zstd chunks
+        return self.profile, self.compression, self.indexed or not self.seen_chunk
+
+
 class _Segment:
-    """A run of data-section records: a decompressed chunk, or top-level records between chunks."""
+    """A run of data-section records: a chunk, or top-level records between chunks.
 
-    __slots__ = ("chunk", "ops", "starts", "ends")
+    ``buf`` is the chunk's compressed data, or the window of the file holding the records.
+    """
 
-    def __init__(self, chunk: tuple[int, int, str, int] | None, ops: np.ndarray, starts: np.ndarray,
-                 ends: np.ndarray) -> None:
-        self.chunk = chunk  # (compressed start, compressed end, compression, size) or None
+    __slots__ = ("buf", "kind", "size", "ops", "starts", "ends")
+
+    def __init__(self, buf: bytes | memoryview, kind: str | None, size: int, ops: np.ndarray,
+                 starts: np.ndarray, ends: np.ndarray) -> None:
+        self.buf, self.kind, self.size = buf, kind, size  # kind: compression of a chunk, None otherwise
         self.ops, self.starts, self.ends = ops, starts, ends
 
-    def records(self, data: bytes) -> tuple[bytes, np.ndarray, np.ndarray, np.ndarray]:
+    def records(self) -> tuple[bytes | memoryview, np.ndarray, np.ndarray, np.ndarray]:
         """(buffer, opcodes, body starts, body ends); a chunk is decompressed and scanned."""
-        if self.chunk is None:
-            return data, self.ops, self.starts, self.ends
-        a, b, kind, size = self.chunk
-        inner = _decompress(kind, data[a:b], size)
+        if self.kind is None:
+            return self.buf, self.ops, self.starts, self.ends
+        inner = _decompress(self.kind, self.buf, self.size)
         _, ops, starts, ends, stop = scan_records(inner)
         if stop != len(inner):
             raise ValueError(f"chunk records overrun the chunk at byte {stop}")
         return inner, ops, starts, ends
 
 
-def _segments(data: bytes) -> list[_Segment]:
-    """The data section of ``data`` as segments, in file order."""
-    if data[:8] != MAGIC:
+def _segments(src: _Source, layout: _Layout | None = None) -> Iterator[_Segment]:
+    """The data section of the input as segments, in file order, read a window at a time.
+
+    Each segment's buffer is valid until the next is taken. ``layout`` is filled on the way.
+    """
+    if src.read(0, 8) != MAGIC:
         raise ValueError("not an MCAP file (bad magic bytes)")
-    top = memoryview(data)
-    out: list[_Segment] = []
-    run: list[tuple[int, int, int]] = []
-
-    def close_run() -> None:
-        if run:
-            arr = np.array(run, dtype=np.int64).reshape(-1, 3)
-            out.append(_Segment(None, arr[:, 0].astype(np.uint8), arr[:, 1].copy(), arr[:, 2].copy()))
-            run.clear()
-
-    for op, s, e in _records(top, 8, len(data)):
-        if op in (OP_DATA_END, OP_FOOTER):
-            break
-        if op == OP_CHUNK:
-            close_run()
-            c = _Cursor(top, s)
+    p = 8
+    while True:
+        win = src.read(p, WINDOW)
+        if len(win) < 9:
+            return
+        _, ops, starts, ends, stop = scan_records(win)
+        if ops.shape[0] == 0:  # a record longer than the window, or one that overruns the file
+            op, n = _REC.unpack_from(win, 0)
+            if n > src.size - p - 9:
+                raise ValueError(f"record at byte {p} overruns the data")
+            win = src.read(p, 9 + n)
+            ops, starts, ends, stop = np.array([op], np.uint8), np.array([9]), np.array([9 + n]), 9 + n
+        mv = memoryview(win)
+        lo, k = 0, ops.shape[0]
+        for i in [*np.flatnonzero((ops == OP_CHUNK) | (ops == OP_DATA_END) | (ops == OP_FOOTER)).tolist(), k]:
+            if i > lo:
+                if layout is not None:
+                    layout.top(mv, ops[lo:i], starts[lo:i])
+                yield _Segment(win, None, 0, ops[lo:i], starts[lo:i], ends[lo:i])
+            if i == k:
+                break
+            if ops[i] != OP_CHUNK:
+                return
+            c = _Cursor(mv, int(starts[i]))
             c.u64()
             c.u64()
             usize = c.u64()
             c.u32()
             kind = c.str()
             n = c.u64()
-            if c.p + n > e:
+            if c.p + n > int(ends[i]):
                 raise ValueError("record field overruns its record")
-            out.append(_Segment((c.p, c.p + n, kind, usize), _EMPTY_U8, _EMPTY_I64, _EMPTY_I64))
-        else:
-            run.append((op, s, e))
-    close_run()
-    return out
+            if layout is not None and not layout.seen_chunk:
+                layout.compression, layout.seen_chunk = kind, True
+            yield _Segment(mv[c.p:c.p + n], kind, usize, _EMPTY_U8, _EMPTY_I64, _EMPTY_I64)
+            lo = i + 1
+        p += stop
 
 
 _EMPTY_U8 = np.zeros(0, np.uint8)
@@ -441,7 +463,7 @@ def _loads(text: bytes, m: int, topic: str, src: str) -> list[Any]:
     return objs
 
 
-def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], start_ns: int | None,
+def _rewrite(source: _Source, src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], start_ns: int | None,
              transform: Callable[[str, np.ndarray, np.ndarray], np.ndarray],
              metadata: Mapping[str, Mapping[str, str]], library: str) -> int:
     by_topic: dict[str, list[tuple[str, str]]] = {}
@@ -449,7 +471,7 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
         by_topic.setdefault(topic, []).append((sig, fld))
     topics = list(by_topic)
     fields = {t: [f for _, f in by_topic[t]] for t in topics}
-    segments = _segments(data)
+    layout = _Layout()
     # pass 1: the mapped fields of the mapped topics, one json.loads per topic and segment
     chan_topic: dict[int, str] = {}
     tix = np.full(1 << 16, -1, dtype=np.int64)  # channel id → index in topics (-1: not mapped)
@@ -457,7 +479,7 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
     tables: dict[str, list[np.ndarray | None]] = {t: [] for t in topics}
     fallback: set[str] = set()
 
-    def channels(buf: bytes, ops: np.ndarray, starts: np.ndarray) -> None:
+    def channels(buf: bytes | memoryview, ops: np.ndarray, starts: np.ndarray) -> None:
         mv = memoryview(buf)
         for i in np.flatnonzero(ops == OP_CHANNEL).tolist():
             c = _Cursor(mv, int(starts[i]))
@@ -470,7 +492,7 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
                 raise LogError(f"topic {topic} has message encoding {enc!r}; inject rewrites only "
                                "'json' topics", src)
 
-    def mapped(buf: bytes, ops: np.ndarray, starts: np.ndarray, ends: np.ndarray
+    def mapped(buf: bytes | memoryview, ops: np.ndarray, starts: np.ndarray, ends: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Message records: positions in the segment, body starts/ends, channel ids, log times."""
         pos = np.flatnonzero(ops == OP_MESSAGE)
@@ -480,8 +502,8 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
         cid, lt = message_headers(np.frombuffer(buf, dtype=np.uint8), ms)
         return pos, ms, me, cid, lt
 
-    for seg in segments:
-        buf, ops, starts, ends = seg.records(data)
+    for seg in _segments(source, layout):
+        buf, ops, starts, ends = seg.records()
         channels(buf, ops, starts)
         _, ms, me, cid, lt = mapped(buf, ops, starts, ends)
         ti = tix[cid]
@@ -502,8 +524,8 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
         raise LogError(f"no message on any mapped topic ({', '.join(sorted(by_topic))})", src)
     for topic in fallback & set(present):  # one message off the fast path: all of the topic by _num
         tables[topic] = []
-        for seg in segments:
-            buf, ops, starts, ends = seg.records(data)
+        for seg in _segments(source):
+            buf, ops, starts, ends = seg.records()
             _, ms, me, cid, _lt = mapped(buf, ops, starts, ends)
             sel = np.flatnonzero(tix[cid] == topics.index(topic))
             if sel.size:
@@ -515,9 +537,9 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
     t0 = start_ns if start_ns is not None else min(int(lts[t].min()) for t in present)
     new_vals: dict[str, np.ndarray] = {}
     changed: dict[str, np.ndarray] = {}
-    for topic in present:
-        old = np.concatenate(tables[topic])
-        t = (lts[topic] - t0) / 1e9
+    for topic in present:  # whole-log arrays of one topic at a time
+        old = np.concatenate(tables.pop(topic))
+        t = (lts.pop(topic) - t0) / 1e9
         new = old.copy()
         for c, (sig, _) in enumerate(by_topic[topic]):
             new[:, c] = np.asarray(transform(sig, t, old[:, c]), dtype=float)
@@ -525,19 +547,20 @@ def _rewrite(data: bytes, src: str, dst: str, mcap_map: Mapping[str, tuple[str, 
         if diff.any():
             new_vals[topic] = new
             changed[topic] = diff
+        del old, new, t
     del tables, times, lts
     row_changed = {t: changed[t].any(axis=1) for t in changed}
     # pass 2: copy records as raw bytes, re-encoding only the changed messages
     count = dict.fromkeys(topics, 0)
     n_changed = 0
-    profile, compression, indexed = _layout(data)
+    profile, compression, indexed = layout.result()
     dumps = _compact_dumps()
     keep_op = np.zeros(256, dtype=bool)
     keep_op[[OP_MESSAGE, OP_SCHEMA, OP_CHANNEL]] = True
     with open(dst, "wb") as fh:
         w = _Writer(fh, profile, library, compression=compression, message_indexes=indexed)
-        for seg in segments:
-            buf, ops, starts, ends = seg.records(data)
+        for seg in _segments(source):
+            buf, ops, starts, ends = seg.records()
             mv = memoryview(buf)
             arr = np.frombuffer(buf, dtype=np.uint8)
             pos, ms, me, cid, lt = mapped(buf, ops, starts, ends)
