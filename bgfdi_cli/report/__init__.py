@@ -74,7 +74,8 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
         path_xy = P.trajectory(diagnosis)
         binned = P.bin_diagnosis(diagnosis, n_bins)
         figures = [lambda: P.page_summary(diagnosis)]
-        figures += [lambda i=i: P.page_wheel(diagnosis, i, binned) for i in range(4)]
+        wheels = P.WheelCanvas()  # one figure for the four wheel pages (axes and ticks made once)
+        figures += [lambda i=i: P.page_wheel(diagnosis, i, binned, wheels) for i in range(4)]
         figures += [lambda: P.page_timeline(diagnosis, binned), lambda: P.page_fsm(diagnosis)]
         if path_xy is not None or "speed" in diagnosis.log.vehicle:
             figures.append(lambda: P.page_trajectory(diagnosis, path_xy, n_bins))

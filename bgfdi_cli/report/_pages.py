@@ -296,12 +296,51 @@ def page_summary(diag: Diagnosis) -> Figure:
 
 
 # -- pages 2–5: per wheel ----------------------------------------------------------------------
-def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
-    """r1, r2, r3 of one wheel inside their ±a envelopes (paper Figs. 8–13), alarms shaded."""
+class WheelCanvas:
+    """One Figure with the three residual axes, drawn again for each wheel page.
+
+    Building a page's figure, axes and ticks costs more than drawing its data (each tick is a
+    few artists), so the four wheel pages share one: the fixed parts (axes, labels, titles,
+    locators, legends) are made once, and :func:`page_wheel` removes the data artists of the
+    previous wheel before drawing the next one. A page drawn on a used canvas is the same as one
+    drawn on a fresh canvas.
+    """
+
+    def __init__(self) -> None:
+        fig = Figure(figsize=PAGE_SIZE)
+        self.fig = fig
+        self.title = fig.suptitle("", fontsize=13, weight="bold", x=0.04, ha="left")
+        self.note = fig.text(0.04, 0.925, "", fontsize=7.5)
+        self.axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25})
+        for ax, rk in zip(self.axes, RESIDUALS, strict=True):
+            ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
+            ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
+        self.axes[-1].set_xlabel("time [s]")
+        self.axes[-1].xaxis.set_major_locator(MaxNLocator(8, steps=[1, 2, 2.5, 5, 10]))
+        # one legend with and one without the fault-onset entry; the page shows one of them
+        self.legends = {truth: fig.legend(handles=_legend_handles(truth), loc="upper right", ncol=5,
+                                          frameon=False, fontsize=7, bbox_to_anchor=(0.9, 0.955))
+                        for truth in (False, True)}
+        self.drawn: list[Any] = []  # the data artists of the current page
+
+    def clear(self) -> None:
+        """Remove the previous page's data artists."""
+        for artist in self.drawn:
+            artist.remove()
+        self.drawn.clear()
+
+
+def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | None = None) -> Figure:
+    """r1, r2, r3 of one wheel inside their ±a envelopes (paper Figs. 8–13), alarms shaded.
+
+    ``canvas``: a :class:`WheelCanvas` to draw on (its previous page is cleared); a new one
+    when None. Returns the canvas's Figure.
+    """
     wheel = WHEELS[w_idx]
-    fig = Figure(figsize=PAGE_SIZE)
-    fig.suptitle(f"Wheel {wheel}: residuals inside their adaptive envelopes ±a", fontsize=13,
-                 weight="bold", x=0.04, ha="left")
+    cv = WheelCanvas() if canvas is None else canvas
+    cv.clear()
+    fig, axes, drawn = cv.fig, cv.axes, cv.drawn
+    cv.title.set_text(f"Wheel {wheel}: residuals inside their adaptive envelopes ±a")
     mine = [a for a in diag.alarms if a.wheel == wheel]
     if mine:
         n_ep = {rk: sum(1 for a in mine if a.residual == rk) for rk in RESIDUALS}
@@ -311,51 +350,49 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned) -> Figure:
                            f"{' '.join(a.candidates) or '—'}" for a in firsts)
     else:
         note = "no alarm on this wheel"
-    fig.text(0.04, 0.925, note, fontsize=7.5, color=C_ALARM if mine else "k")
+    cv.note.set_text(note)
+    cv.note.set_color(C_ALARM if mine else "k")
     t = diag.time
     t_end, t_bin = b.t_end, b.t_bin
     r_min, r_max = b.r_min[:, :, w_idx], b.r_max[:, :, w_idx]
     a_max, m_bins = b.a_max[:, :, w_idx], b.masked[:, :, w_idx]
     unavailable = {u.residual: u.reason for u in diag.unavailable}
     truth = [(n, s) for n, s in _truth_in_log(diag) if _fault_wheel(n) in (wheel, None)]
-    axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25})
     for k, (ax, rk) in enumerate(zip(axes, RESIDUALS, strict=True)):
         name = f"{rk}_{wheel}"
-        ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
-        ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
         if t.size == 0 or np.isnan(r_min[:, k]).all():
-            ax.text(0.5, 0.5, f"{name} unavailable: {unavailable.get(name, 'not computed')}",
-                    transform=ax.transAxes, ha="center", va="center", color=C_MASK)
+            drawn.append(ax.text(0.5, 0.5, f"{name} unavailable: {unavailable.get(name, 'not computed')}",
+                                 transform=ax.transAxes, ha="center", va="center", color=C_MASK))
             ax.set_yticks([])
+            ax.set_ylim(0.0, 1.0)
             continue
         env = a_max[:, k]
-        ax.fill_between(t_bin, -env, env, color=C_ENV, alpha=0.18, linewidth=0)
-        ax.plot(t_bin, env, color=C_ENV, linewidth=0.7)  # +a (max of a over each column)
-        ax.plot(t_bin, -env, color=C_ENV, linewidth=0.7)  # −a
+        drawn.append(ax.fill_between(t_bin, -env, env, color=C_ENV, alpha=0.18, linewidth=0))
+        drawn += ax.plot(t_bin, env, color=C_ENV, linewidth=0.7)  # +a (max of a over each column)
+        drawn += ax.plot(t_bin, -env, color=C_ENV, linewidth=0.7)  # −a
         x, y = interleave(t_bin, r_min[:, k], r_max[:, k], t_end)
-        ax.plot(x, y, color=C_RES, linewidth=0.6)
+        drawn += ax.plot(x, y, color=C_RES, linewidth=0.6)
         alarms = [e for e in diag.alarms if e.wheel == wheel and e.residual == rk]
         if alarms:
-            ax.broken_barh(_spans(alarms, t_end, _pixel(b, float(t[0]))), (0, 1),
-                           transform=ax.get_xaxis_transform(),
-                           facecolor=C_ALARM, alpha=0.25)
+            drawn.append(ax.broken_barh(_spans(alarms, t_end, _pixel(b, float(t[0]))), (0, 1),
+                                        transform=ax.get_xaxis_transform(), facecolor=C_ALARM, alpha=0.25))
         spans = _mask_spans(t_bin, t_end, m_bins[:, k])
         if spans:
-            ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), facecolor="none",
-                           edgecolor=C_MASK, hatch="///", linewidth=0)
+            drawn.append(ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), facecolor="none",
+                                        edgecolor=C_MASK, hatch="///", linewidth=0))
         for _fname, onset in truth:
-            ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
+            drawn.append(ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0))
         ax.set_ylim(*_ylim(r_min[:, k], r_max[:, k], env, m_bins[:, k]))
         ax.yaxis.set_major_locator(MaxNLocator(5))
     for fname, onset in truth:
-        axes[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
-                         xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH)
-    axes[-1].set_xlabel("time [s]")
-    axes[-1].xaxis.set_major_locator(MaxNLocator(8, steps=[1, 2, 2.5, 5, 10]))
+        drawn.append(axes[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
+                                      xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH))
     if t.size:
         axes[-1].set_xlim(float(t[0]), t_end if t_end > t[0] else float(t[0]) + 1.0)
-    fig.legend(handles=_legend_handles(bool(truth)), loc="upper right", ncol=5, frameon=False,
-               fontsize=7, bbox_to_anchor=(0.9, 0.955))
+    else:
+        axes[-1].set_xlim(0.0, 1.0)
+    for with_truth, legend in cv.legends.items():
+        legend.set_visible(with_truth == bool(truth))
     return fig
 
 
