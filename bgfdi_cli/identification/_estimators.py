@@ -293,6 +293,205 @@ def gradient_batch(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float
     return out
 
 
+# ----------------------------------------------------------------------------------------------
+# the same recursions unrolled for the identification's p = 3 and 4 (state in registers)
+
+
+@njit(cache=True, nogil=True)
+def _rls4_cols(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, c3: np.ndarray, s: np.ndarray, y: np.ndarray, theta0: np.ndarray, P0: np.ndarray,
+               lam: float, out: np.ndarray) -> None:
+    """:func:`rls_batch` for p = 4 on the columns c0..c3 (m,) of Ψ divided by s (p,),
+    the state in registers; every operation as in :func:`_rls_update` (P kept symmetric
+    there, so its upper triangle is all the state). Trajectory into out (m, 4)."""
+    t0, t1, t2, t3 = theta0[0], theta0[1], theta0[2], theta0[3]
+    P00 = P0[0, 0]
+    P01 = P0[0, 1]
+    P02 = P0[0, 2]
+    P03 = P0[0, 3]
+    P11 = P0[1, 1]
+    P12 = P0[1, 2]
+    P13 = P0[1, 3]
+    P22 = P0[2, 2]
+    P23 = P0[2, 3]
+    P33 = P0[3, 3]
+    s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
+    for k in range(y.shape[0]):
+        x0 = c0[k] / s0
+        x1 = c1[k] / s1
+        x2 = c2[k] / s2
+        x3 = c3[k] / s3
+        den = lam
+        eps = y[k]
+        q0 = 0.0 + P00 * x0 + P01 * x1 + P02 * x2 + P03 * x3
+        den += x0 * q0
+        eps -= x0 * t0
+        q1 = 0.0 + P01 * x0 + P11 * x1 + P12 * x2 + P13 * x3
+        den += x1 * q1
+        eps -= x1 * t1
+        q2 = 0.0 + P02 * x0 + P12 * x1 + P22 * x2 + P23 * x3
+        den += x2 * q2
+        eps -= x2 * t2
+        q3 = 0.0 + P03 * x0 + P13 * x1 + P23 * x2 + P33 * x3
+        den += x3 * q3
+        eps -= x3 * t3
+        t0 += q0 / den * eps
+        t1 += q1 / den * eps
+        t2 += q2 / den * eps
+        t3 += q3 / den * eps
+        k0 = q0 / den
+        k1 = q1 / den
+        k2 = q2 / den
+        k3 = q3 / den
+        P00 = (P00 - k0 * q0) / lam
+        P01 = 0.5 * ((P01 - k0 * q1) / lam + (P01 - k1 * q0) / lam)
+        P02 = 0.5 * ((P02 - k0 * q2) / lam + (P02 - k2 * q0) / lam)
+        P03 = 0.5 * ((P03 - k0 * q3) / lam + (P03 - k3 * q0) / lam)
+        P11 = (P11 - k1 * q1) / lam
+        P12 = 0.5 * ((P12 - k1 * q2) / lam + (P12 - k2 * q1) / lam)
+        P13 = 0.5 * ((P13 - k1 * q3) / lam + (P13 - k3 * q1) / lam)
+        P22 = (P22 - k2 * q2) / lam
+        P23 = 0.5 * ((P23 - k2 * q3) / lam + (P23 - k3 * q2) / lam)
+        P33 = (P33 - k3 * q3) / lam
+        out[k, 0] = t0
+        out[k, 1] = t1
+        out[k, 2] = t2
+        out[k, 3] = t3
+
+@njit(cache=True, nogil=True)
+def _rls3_cols(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, s: np.ndarray, y: np.ndarray, theta0: np.ndarray, P0: np.ndarray,
+               lam: float, out: np.ndarray) -> None:
+    """:func:`rls_batch` for p = 3 on the columns c0..c2 (m,) of Ψ divided by s (p,),
+    the state in registers; every operation as in :func:`_rls_update` (P kept symmetric
+    there, so its upper triangle is all the state). Trajectory into out (m, 3)."""
+    t0, t1, t2 = theta0[0], theta0[1], theta0[2]
+    P00 = P0[0, 0]
+    P01 = P0[0, 1]
+    P02 = P0[0, 2]
+    P11 = P0[1, 1]
+    P12 = P0[1, 2]
+    P22 = P0[2, 2]
+    s0, s1, s2 = s[0], s[1], s[2]
+    for k in range(y.shape[0]):
+        x0 = c0[k] / s0
+        x1 = c1[k] / s1
+        x2 = c2[k] / s2
+        den = lam
+        eps = y[k]
+        q0 = 0.0 + P00 * x0 + P01 * x1 + P02 * x2
+        den += x0 * q0
+        eps -= x0 * t0
+        q1 = 0.0 + P01 * x0 + P11 * x1 + P12 * x2
+        den += x1 * q1
+        eps -= x1 * t1
+        q2 = 0.0 + P02 * x0 + P12 * x1 + P22 * x2
+        den += x2 * q2
+        eps -= x2 * t2
+        t0 += q0 / den * eps
+        t1 += q1 / den * eps
+        t2 += q2 / den * eps
+        k0 = q0 / den
+        k1 = q1 / den
+        k2 = q2 / den
+        P00 = (P00 - k0 * q0) / lam
+        P01 = 0.5 * ((P01 - k0 * q1) / lam + (P01 - k1 * q0) / lam)
+        P02 = 0.5 * ((P02 - k0 * q2) / lam + (P02 - k2 * q0) / lam)
+        P11 = (P11 - k1 * q1) / lam
+        P12 = 0.5 * ((P12 - k1 * q2) / lam + (P12 - k2 * q1) / lam)
+        P22 = (P22 - k2 * q2) / lam
+        out[k, 0] = t0
+        out[k, 1] = t1
+        out[k, 2] = t2
+
+@njit(cache=True, nogil=True)
+def _gradient4(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float, Lam: np.ndarray,
+               out: np.ndarray) -> None:
+    """:func:`gradient_batch` (one pass) for p = 4, the state in registers; every operation as
+    in :func:`_gradient_update`. Trajectory into out (n, 4)."""
+    t0, t1, t2, t3 = theta0[0], theta0[1], theta0[2], theta0[3]
+    L00, L01, L02, L03 = Lam[0, 0], Lam[0, 1], Lam[0, 2], Lam[0, 3]
+    L10, L11, L12, L13 = Lam[1, 0], Lam[1, 1], Lam[1, 2], Lam[1, 3]
+    L20, L21, L22, L23 = Lam[2, 0], Lam[2, 1], Lam[2, 2], Lam[2, 3]
+    L30, L31, L32, L33 = Lam[3, 0], Lam[3, 1], Lam[3, 2], Lam[3, 3]
+    for k in range(y.shape[0]):
+        x0, x1, x2, x3 = psi[k, 0], psi[k, 1], psi[k, 2], psi[k, 3]
+        eps = y[k]
+        den = 1.0
+        q0 = 0.0 + L00 * x0 + L01 * x1 + L02 * x2 + L03 * x3
+        den += x0 * q0
+        eps -= x0 * t0
+        q1 = 0.0 + L10 * x0 + L11 * x1 + L12 * x2 + L13 * x3
+        den += x1 * q1
+        eps -= x1 * t1
+        q2 = 0.0 + L20 * x0 + L21 * x1 + L22 * x2 + L23 * x3
+        den += x2 * q2
+        eps -= x2 * t2
+        q3 = 0.0 + L30 * x0 + L31 * x1 + L32 * x2 + L33 * x3
+        den += x3 * q3
+        eps -= x3 * t3
+        g = Te * eps / den
+        t0 += g * q0
+        t1 += g * q1
+        t2 += g * q2
+        t3 += g * q3
+        out[k, 0] = t0
+        out[k, 1] = t1
+        out[k, 2] = t2
+        out[k, 3] = t3
+
+@njit(cache=True, nogil=True)
+def _gradient3(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float, Lam: np.ndarray,
+               out: np.ndarray) -> None:
+    """:func:`gradient_batch` (one pass) for p = 3, the state in registers; every operation as
+    in :func:`_gradient_update`. Trajectory into out (n, 3)."""
+    t0, t1, t2 = theta0[0], theta0[1], theta0[2]
+    L00, L01, L02 = Lam[0, 0], Lam[0, 1], Lam[0, 2]
+    L10, L11, L12 = Lam[1, 0], Lam[1, 1], Lam[1, 2]
+    L20, L21, L22 = Lam[2, 0], Lam[2, 1], Lam[2, 2]
+    for k in range(y.shape[0]):
+        x0, x1, x2 = psi[k, 0], psi[k, 1], psi[k, 2]
+        eps = y[k]
+        den = 1.0
+        q0 = 0.0 + L00 * x0 + L01 * x1 + L02 * x2
+        den += x0 * q0
+        eps -= x0 * t0
+        q1 = 0.0 + L10 * x0 + L11 * x1 + L12 * x2
+        den += x1 * q1
+        eps -= x1 * t1
+        q2 = 0.0 + L20 * x0 + L21 * x1 + L22 * x2
+        den += x2 * q2
+        eps -= x2 * t2
+        g = Te * eps / den
+        t0 += g * q0
+        t1 += g * q1
+        t2 += g * q2
+        out[k, 0] = t0
+        out[k, 1] = t1
+        out[k, 2] = t2
+
+
+
+@njit(cache=True, nogil=True)
+def _scaled_columns(cols: tuple, s: np.ndarray, out: np.ndarray) -> None:
+    """out[k, a] = cols[a][k] / s[a] (the column-normalized Ψ, as ``psi / s``)."""
+    for a in range(len(cols)):
+        c = cols[a]
+        sa = s[a]
+        for k in range(out.shape[0]):
+            out[k, a] = c[k] / sa
+
+
+@njit(cache=True, nogil=True)
+def _mean_squares(cols: tuple, out: np.ndarray) -> None:
+    """out[a] = mean of cols[a]² summed in sample order (as ``np.mean(psi * psi, axis=0)`` of the
+    stacked Ψ (m, p): numpy reduces the rows of a C-ordered array one after the other)."""
+    for a in range(len(cols)):
+        c = cols[a]
+        acc = 0.0
+        for k in range(c.shape[0]):
+            acc += c[k] * c[k]
+        out[a] = acc / c.shape[0]
+
+
 def forgetting_factor(dt: float, memory_s: float) -> float:
     """λ = exp(−dt/T): RLS forgetting with memory time constant T [s]."""
     return float(np.exp(-dt / memory_s))

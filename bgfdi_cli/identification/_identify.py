@@ -68,6 +68,12 @@ from bgfdi_cli.config import CHAIN_KEYS, ChainParams, VehicleConfig
 from bgfdi_cli.errors import IdentificationError
 from bgfdi_cli.identification._estimators import (
     LSStats,
+    _gradient3,
+    _gradient4,
+    _mean_squares,
+    _rls3_cols,
+    _rls4_cols,
+    _scaled_columns,
     forgetting_factor,
     gradient_batch,
     gradient_gain,
@@ -77,6 +83,7 @@ from bgfdi_cli.identification._estimators import (
 from bgfdi_cli.identification._filters import edge, smooth_derivatives
 from bgfdi_cli.identification._observer import sto_gains
 from bgfdi_cli.identification._regressors import (
+    EQ_COLUMNS,
     FilteredSignals,
     LiftRun,
     default_sigma,
@@ -196,12 +203,15 @@ def _chain_from_eqs(t1: np.ndarray, t2: np.ndarray, t3: np.ndarray) -> np.ndarra
                      t3[..., 0] * K, t3[..., 1] * K], axis=-1)
 
 
-def _stack(regs: Sequence[LiftRun], eq: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+def _columns(regs: Sequence[LiftRun], eq: int, j: int) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """The columns of Ψ (contiguous, (m,) each) and Υ of eq for wheel j over the runs, in order."""
+    p = len(EQ_COLUMNS[eq])
     if len(regs) == 1:
-        return regs[0].psi(eq, j), regs[0].lhs(eq, j)
-    psi = np.concatenate([r.psi(eq, j) for r in regs])
-    y = np.concatenate([r.lhs(eq, j) for r in regs])
-    return psi, y
+        r = regs[0]
+        return (tuple(np.ascontiguousarray(r.column(eq, c, j)) for c in range(p)),
+                np.ascontiguousarray(r.lhs(eq, j)))
+    cols = tuple(np.concatenate([r.column(eq, c, j) for r in regs]) for c in range(p))
+    return cols, np.concatenate([r.lhs(eq, j) for r in regs])
 
 
 def _ls_chain(stats: Sequence[LSStats], corr: float) -> tuple[np.ndarray, np.ndarray, list]:
@@ -228,20 +238,42 @@ def _init_ratios(p: ChainParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array([p.Js / p.K, p.fs / p.K, 0.0]))
 
 
-def _recursive_eq(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, method: str, dt: float,
-                  st: IdentifySettings) -> np.ndarray:
-    """Trajectory (n, p) of the recursive estimator on one equation (columns RMS-normalized)."""
-    scale = np.sqrt(np.mean(psi * psi, axis=0))
+def _recursive_eq_cols(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np.ndarray, method: str,
+                       dt: float, st: IdentifySettings) -> tuple[np.ndarray, np.ndarray]:
+    """The recursive estimator on one equation, columns c of Ψ RMS-normalized (c / s): returns
+    (trajectory (n, p) in normalized coordinates, s (p,)); trajectory / s is the estimate.
+
+    The same operations as :func:`rls_batch` / :func:`gradient_batch` on ``psi / s`` with
+    ``s = sqrt(mean(psi², axis=0))`` of the stacked Ψ (bit for bit), without stacking it for RLS."""
+    p = len(cols)
+    ms = np.empty(p)
+    _mean_squares(cols, ms)
+    scale = np.sqrt(ms)
     scale = np.where(scale > 0, scale, 1.0)
-    A = np.ascontiguousarray(psi / scale)
     th0 = theta0 * scale
+    out = np.empty((y.shape[0], p))
     if method == "rls":
-        P0 = np.eye(A.shape[1]) * 1e3 * np.mean(y * y)
-        traj, _ = rls_batch(A, np.ascontiguousarray(y), th0, P0, forgetting_factor(dt, st.rls_memory_s))
+        P0 = np.eye(p) * 1e3 * np.mean(y * y)
+        lam = forgetting_factor(dt, st.rls_memory_s)
+        if p == 4:
+            _rls4_cols(cols[0], cols[1], cols[2], cols[3], scale, y, th0, P0, lam, out)
+        elif p == 3:
+            _rls3_cols(cols[0], cols[1], cols[2], scale, y, th0, P0, lam, out)
+        else:
+            A = np.empty((y.shape[0], p))
+            _scaled_columns(cols, scale, A)
+            out, _ = rls_batch(A, y, th0, P0, lam)
     else:
+        A = np.empty((y.shape[0], p))
+        _scaled_columns(cols, scale, A)
         Lam = gradient_gain(A, st.gradient_gamma)
-        traj = gradient_batch(A, np.ascontiguousarray(y), th0, dt, Lam, 1)
-    return traj / scale
+        if p == 4:
+            _gradient4(A, y, th0, dt, Lam, out)
+        elif p == 3:
+            _gradient3(A, y, th0, dt, Lam, out)
+        else:
+            out = gradient_batch(A, y, th0, dt, Lam, 1)
+    return out, scale
 
 
 def _windows(n_samples: int, dt: float, windows: int | None) -> int:
@@ -580,6 +612,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     wheels: dict[str, WheelResult] = {}
     traces: dict[str, dict[str, Any]] = {}
     notes: list[str] = []
+    found: dict[str, tuple] = {}  # per wheel: runs used, LS estimate, rel. SE, fits, windows
     for j, w in enumerate(WHEELS):
         # sufficient statistics per window of every run; runs and the whole data are their sums
         win_all = [r.windows[j] for r in regs]  # [run][window][eq]
@@ -607,7 +640,6 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         theta_ls, rel, fits = _ls_chain(all_stats, corr)
         if (why := _identifiability_problem(w, theta_ls, rel)) is not None:  # cannot happen
             raise IdentificationError(why, lift_logs[use[0]].provenance.path)
-        trace: dict[str, Any] = {}
         # window estimates (paper: max − mean)
         wins, wins_rel, skipped = [], [], 0
         for wr in win_stats:
@@ -624,25 +656,45 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                          "excitation left out of the structured bounds")
         wins_a = np.array(wins).reshape(-1, 8)
         wins_rel_a = np.array(wins_rel).reshape(-1, 8)
+        found[w] = (regs_w, theta_ls, rel, fits, wins_a, wins_rel_a)
+    # the recursive estimators: the 12 equations (4 wheels × 3) on two threads
+    rec: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+    if st.method != "ls":
+        tasks = [(j, eq) for j in range(4) for eq in range(3)]
+
+        def recursive(task: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+            j, eq = task
+            cols, y = _columns(found[WHEELS[j]][0], eq, j)
+            return _recursive_eq_cols(cols, y, init[eq], st.method, dt, st)
+
+        with ThreadPoolExecutor(2) as pool:
+            rec = dict(zip(tasks, pool.map(recursive, tasks), strict=True))
+    for j, w in enumerate(WHEELS):
+        regs_w, theta_ls, rel, fits, wins_a, wins_rel_a = found[w]
+        trace: dict[str, Any] = {}
         if st.method == "ls":
             theta = theta_ls
             traj_half = None
         else:
-            trajs = []
-            for eq in range(3):
-                psi, y = _stack(regs_w, eq, j)
-                trajs.append(_recursive_eq(psi, y, init[eq], st.method, dt, st))
-            # physical trajectories with the final ke and K (the ratios converge individually)
-            phys = _chain_from_eqs(trajs[0], trajs[1], trajs[2])
-            ke_f, K_f = phys[-1, 2], phys[-1, 5]
-            phys[:, 3:6] = trajs[1][:, :3] * ke_f
-            phys[:, 6:8] = trajs[2][:, :2] * K_f
-            theta = phys[-1]
+            (T1, S1), (T2, S2), (T3, S3) = (rec[(j, eq)] for eq in range(3))
+            n_tr = T1.shape[0]
+            # physical trajectories with the final ke and K (the ratios converge individually):
+            # [L, R, ke, (Je, fe, K)/ke · ke_f, (Js, fs)/K · K_f], only for the rows needed
+            ke_f = T1[-1, 2] / S1[2]
+            K_f = T2[-1, 2] / S2[2] * ke_f
+
+            def phys(rows: slice, T1: np.ndarray = T1, T2: np.ndarray = T2, T3: np.ndarray = T3,
+                     S1: np.ndarray = S1, S2: np.ndarray = S2, S3: np.ndarray = S3,
+                     ke_f: float = ke_f, K_f: float = K_f) -> np.ndarray:
+                return np.concatenate([(T1[rows] / S1)[:, :3], (T2[rows] / S2)[:, :3] * ke_f,
+                                       (T3[rows] / S3)[:, :2] * K_f], axis=1)
+
+            theta = phys(slice(n_tr - 1, n_tr))[0]
             offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs_w[:-1]])
             tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs_w, offsets, strict=True)])
-            step = max(1, phys.shape[0] // 4000)
-            trace["trajectory"] = (tt[::step], phys[::step])
-            traj_half = phys[phys.shape[0] // 2:]
+            step = max(1, n_tr // 4000)
+            trace["trajectory"] = (tt[::step], phys(slice(None, None, step)))
+            traj_half = phys(slice(n_tr // 2, None))
         delta = structured_bounds(theta, rel, wins_a, wins_rel_a, traj_half,
                                   np.array([floor[k] for k in CHAIN_KEYS]))
         # fits of the first run used (for the report)
