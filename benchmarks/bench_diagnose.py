@@ -8,6 +8,11 @@ speed profile ``calibration``, reference vehicle, sensors as configured), writte
   isolation, all five output files including report.pdf): wall time and peak resident memory.
 
 Targets (issue 5): diagnose ≤ 3× the pyarrow read, peak memory < 2 GiB.
+
+Also reported, to tell start-up from throughput: the same diagnose on the log's first 10,001
+rows (interpreter, imports, numba's start-up, matplotlib, a report of 8 pages — paid once per
+process whatever the log's length), and the marginal ratio (diagnose of 1M rows − diagnose of 10k
+rows) / (pyarrow read of 1M rows − pyarrow read of 10k rows): what each further row costs.
 """
 
 from __future__ import annotations
@@ -63,6 +68,13 @@ def _diagnose_once(log: Path, out: Path) -> dict:
     return json.loads(cp.stdout.strip().splitlines()[-1])
 
 
+def _head(src: Path, dst: Path, rows: int) -> None:
+    """The header and the first ``rows`` data rows of a CSV."""
+    with open(src, "rb") as fi, open(dst, "wb") as fo:
+        for _ in range(rows + 1):
+            fo.write(fi.readline())
+
+
 def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[str, float, str]]:
     """Measure; ``log`` reuses an existing CSV (else one is simulated into ``workdir``).
 
@@ -72,16 +84,24 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[s
     if log is None:
         log = workdir / "long.csv"
         make_log(log)
-    out = workdir / "out"
-    t_read = float("inf")
+    short = workdir / "short.csv"
+    _head(log, short, 10_000)
+    t_read = t_read_short = float("inf")
     best: dict | None = None
-    for _ in range(max(1, repeat)):
+    best_short: dict | None = None
+    for k in range(max(1, repeat)):
         t_read = min(t_read, _pyarrow_read(log))
+        t_read_short = min(t_read_short, _pyarrow_read(short))
+        out = workdir / f"out{k}"  # a fresh folder, as a CI job has
         res = _diagnose_once(log, out)
         if best is None or res["wall"] < best["wall"]:
             best = res
-    assert best is not None
+        res = _diagnose_once(short, workdir / f"short{k}")
+        if best_short is None or res["wall"] < best_short["wall"]:
+            best_short = res
+    assert best is not None and best_short is not None
     n_files = sum(1 for _ in out.iterdir())
+    marginal = (best["wall"] - best_short["wall"]) / (t_read - t_read_short)
     return [
         ("diagnose: pyarrow read_csv of the log [s]", t_read, "1,000,001 rows × 22 columns, best of 3"),
         ("diagnose: bgfdi diagnose wall time [s]", best["wall"],
@@ -89,6 +109,10 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[s
         ("diagnose: bgfdi diagnose CPU time (user + sys) [s]", best["cpu"], "all threads"),
         ("diagnose: time ratio diagnose / pyarrow read", best["wall"] / t_read, "target ≤ 3"),
         ("diagnose: peak resident memory [MiB]", best["maxrss_mib"], "target < 2048"),
+        ("diagnose: start-up, same on its first 10,001 rows [s]", best_short["wall"],
+         f"CPU {best_short['cpu']:.2f} s: paid once per process, whatever the length"),
+        ("diagnose: marginal ratio per row (1M − 10k) / read", marginal,
+         "what each further row costs, relative to pyarrow reading it"),
     ]
 
 
