@@ -3,15 +3,18 @@
 A 1,000,000-sample residual drawn on ~1500 pixel columns becomes, per column (bin of ``k``
 consecutive samples), its minimum and maximum; drawn as an interleaved min/max polyline, every
 local extremum (a one-sample spike included) is on screen. Vectorized: the samples are reshaped
-to ``(n_bins, k)`` and reduced along the second axis; no per-sample Python loop.
+to ``(n_bins, k)`` and each bin reduced pairwise (elementwise halves); no per-sample Python loop.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 #: default number of bins (pixel columns) per axis.
 DEFAULT_BINS = 1200
+_CHUNK_BYTES = 1 << 21  # bins reduced together in _reduce_bins
 
 
 def _bins(n: int, n_bins: int) -> tuple[int, int]:
@@ -21,15 +24,35 @@ def _bins(n: int, n_bins: int) -> tuple[int, int]:
 
 
 def _reduce_bins(y: np.ndarray, k: int, m: int, ufunc: np.ufunc) -> np.ndarray:
-    """``ufunc.reduce`` over bins of ``k`` consecutive rows: full bins as a reshaped view (no copy
-    for contiguous input), the last partial bin on its own. Shape (m, *y.shape[1:])."""
+    """``ufunc.reduce`` over bins of ``k`` consecutive rows, shape (m, *y.shape[1:]); the last
+    bin may be shorter.
+
+    ``ufunc`` is associative and commutative (fmin, fmax, logical_or), so each bin is reduced
+    as a pairwise tree: half of its rows against the other half, elementwise, until one row is
+    left. Each step is one long vectorized operation, where ``ufunc.reduce(axis=1)`` over
+    (bins, k, 12) would run one short inner loop per row (3× slower on 1M × 12). The full bins
+    go by chunks of ~2 MB, so the halves stay in cache.
+    """
     n = y.shape[0]
+    tail_shape = y.shape[1:]
+    c = math.prod(tail_shape)
+    flat = y.reshape(n, c)
+    out = np.empty((m, c), dtype=ufunc(flat[:1], flat[:1]).dtype)
     m_full = n // k
-    head = ufunc.reduce(y[: m_full * k].reshape(m_full, k, *y.shape[1:]), axis=1)
-    if m_full == m:
-        return head
-    tail = ufunc.reduce(y[m_full * k:], axis=0)[None]
-    return np.concatenate([head, tail], axis=0)
+    step = max(1, _CHUNK_BYTES // max(1, k * c * flat.itemsize))
+    for b0 in range(0, m_full, step):
+        b1 = min(m_full, b0 + step)
+        a = flat[b0 * k:b1 * k].reshape(b1 - b0, k, c)
+        while a.shape[1] > 1:
+            h = a.shape[1] // 2
+            r = ufunc(a[:, :h], a[:, h:2 * h])
+            if a.shape[1] % 2:  # the odd row folds into the first
+                ufunc(r[:, 0], a[:, 2 * h], out=r[:, 0])
+            a = r
+        out[b0:b1] = a[:, 0]
+    if m_full < m:
+        out[m_full] = ufunc.reduce(flat[m_full * k:], axis=0)
+    return out.reshape(m, *tail_shape)
 
 
 def minmax_downsample(time: np.ndarray, y: np.ndarray, n_bins: int = DEFAULT_BINS
