@@ -686,8 +686,15 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             def phys(rows: slice, T1: np.ndarray = T1, T2: np.ndarray = T2, T3: np.ndarray = T3,
                      S1: np.ndarray = S1, S2: np.ndarray = S2, S3: np.ndarray = S3,
                      ke_f: float = ke_f, K_f: float = K_f) -> np.ndarray:
-                return np.concatenate([(T1[rows] / S1)[:, :3], (T2[rows] / S2)[:, :3] * ke_f,
-                                       (T3[rows] / S3)[:, :2] * K_f], axis=1)
+                # column-major: structured_bounds reduces it column by column
+                h = len(range(*rows.indices(T1.shape[0])))
+                out = np.empty((h, 8), order="F")
+                for c in range(3):
+                    out[:, c] = T1[rows, c] / S1[c]
+                    out[:, 3 + c] = T2[rows, c] / S2[c] * ke_f
+                for c in range(2):
+                    out[:, 6 + c] = T3[rows, c] / S3[c] * K_f
+                return out
 
             theta = phys(slice(n_tr - 1, n_tr))[0]
             offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs_w[:-1]])
@@ -1003,6 +1010,8 @@ def _sanitize(log: Log) -> Log:
     marked invalid (so filters and observers never see NaN; kept-sample masks skip them)."""
     arrays = {k: np.asarray(getattr(log, k), dtype=float)
               for k in ("voltage", "current", "motor_angle", "wheel_angle")}
+    if _all_finite(*arrays.values()):
+        return log
     bad = np.zeros(log.n, dtype=bool)
     for x in arrays.values():
         bad |= ~np.isfinite(x).all(axis=1)
@@ -1017,6 +1026,20 @@ def _sanitize(log: Log) -> Log:
             x[:, j] = np.interp(idx, idx[ok], x[ok, j]) if ok.any() else 0.0
         filled[k] = x
     return dataclasses.replace(log, **filled, valid=np.asarray(log.valid, dtype=bool) & ~bad)
+
+
+def _all_finite(*xs: np.ndarray) -> bool:
+    """Whether every sample of the signals (n, 4) is finite (one pass each, no temporaries)."""
+    return all(_finite_2d(x) for x in xs)
+
+
+@njit(cache=True, nogil=True)
+def _finite_2d(x: np.ndarray) -> bool:
+    for k in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if not np.isfinite(x[k, j]):
+                return False
+    return True
 
 
 def _param_set(cfg: VehicleConfig, wheels: dict[str, WheelResult], dv: float | None = None,
