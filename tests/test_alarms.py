@@ -134,3 +134,24 @@ def test_diagnose_raises_r1_of_the_faulty_wheel_and_names_it(ramp_log):
     assert 2.0 <= a.onset_s < 3.0 and a.start_s == pytest.approx(a.onset_s + 0.2, abs=2.1e-3)
     assert "R_rr" in a.candidates and "L_rr" in a.candidates
     assert all(c.endswith("_rr") for c in a.candidates)
+
+
+def test_runs_against_a_loop_oracle():
+    from bgfdi_cli.residuals._masks import runs
+
+    def oracle(m):
+        starts, ends = [], []
+        for i, v in enumerate(m):
+            if v and (i == 0 or not m[i - 1]):
+                starts.append(i)
+            if v and (i == len(m) - 1 or not m[i + 1]):
+                ends.append(i + 1)
+        return starts, ends
+
+    rng = np.random.default_rng(7)
+    cases = [np.zeros(0, bool), np.ones(1, bool), np.zeros(1, bool), np.ones(5, bool)]
+    cases += [rng.random(n) < p for n in (2, 3, 17, 400) for p in (0.05, 0.5, 0.95) for _ in range(5)]
+    for m in cases:
+        s, e = runs(m)
+        os_, oe = oracle(m.tolist())
+        assert s.tolist() == os_ and e.tolist() == oe

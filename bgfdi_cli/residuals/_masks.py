@@ -30,9 +30,17 @@ def edge_mask(n: int, k: int) -> np.ndarray:
 
 def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start indices and exclusive end indices of the True runs of a 1-D boolean array."""
-    b = np.asarray(mask, dtype=np.int8)
-    d = np.diff(np.concatenate(([0], b, [0])))
-    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    m = np.asarray(mask, dtype=bool)
+    if m.size == 0:
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    d = np.flatnonzero(m[1:] != m[:-1]) + 1  # first sample of each new value
+    up = m[d]
+    starts, ends = d[up], d[~up]
+    if m[0]:
+        starts = np.concatenate(([0], starts))
+    if m[-1]:
+        ends = np.concatenate((ends, [m.size]))
+    return starts, ends
 
 
 def intervals(time: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
