@@ -394,6 +394,9 @@ def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarra
     lam2, al2 = gains[1, 0], gains[1, 1]
     lam3, al3 = gains[2, 0], gains[2, 1]
     hs = h / substeps
+    # x / substeps is x · (1 / substeps) exactly when substeps is a power of 2 (no division)
+    pow2 = substeps > 0 and (substeps & (substeps - 1)) == 0
+    inv = 1.0 / substeps
     # the three observers of _sto1_update / _sto2_update (state in registers), their sub-steps
     # interleaved so that the three dependency chains overlap; every operation as there
     for q in range(seg.shape[0]):
@@ -414,9 +417,14 @@ def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarra
             inj2 = 0.0
             inj3 = 0.0
             for m in range(substeps):
-                ea = xp + (xk - xp) * (m + 1) / substeps - xh
-                eb = ep + (ek - ep) * (m + 1) / substeps - y1
-                ec = sp + (sk - sp) * (m + 1) / substeps - w1
+                if pow2:
+                    ea = xp + (xk - xp) * (m + 1) * inv - xh
+                    eb = ep + (ek - ep) * (m + 1) * inv - y1
+                    ec = sp + (sk - sp) * (m + 1) * inv - w1
+                else:
+                    ea = xp + (xk - xp) * (m + 1) / substeps - xh
+                    eb = ep + (ek - ep) * (m + 1) / substeps - y1
+                    ec = sp + (sk - sp) * (m + 1) / substeps - w1
                 sa = 1.0 if ea > 0 else (-1.0 if ea < 0 else 0.0)
                 sb = 1.0 if eb > 0 else (-1.0 if eb < 0 else 0.0)
                 sc = 1.0 if ec > 0 else (-1.0 if ec < 0 else 0.0)
@@ -431,8 +439,12 @@ def _wheel_observers(u: np.ndarray, i: np.ndarray, te: np.ndarray, ts: np.ndarra
                 w2 += hs * (a3 + c3 * w2 + ic)
                 inj3 += ic
             d1 += bl * (z - d1)
-            d2 += bl * (inj2 / substeps - d2)
-            d3 += bl * (inj3 / substeps - d3)
+            if pow2:
+                d2 += bl * (inj2 * inv - d2)
+                d3 += bl * (inj3 * inv - d3)
+            else:
+                d2 += bl * (inj2 / substeps - d2)
+                d3 += bl * (inj3 / substeps - d3)
             d[k, 0, j] = L * d1
             d[k, 1, j] = Je * d2
             d[k, 2, j] = Js * d3
