@@ -20,23 +20,48 @@ from typing import TYPE_CHECKING
 from bgfdi_cli.report._downsample import DEFAULT_BINS, any_downsample, minmax_downsample
 
 if TYPE_CHECKING:  # no import cycle with bgfdi_cli.diagnosis, which calls write_report
+    from collections.abc import Callable
+
+    from matplotlib.figure import Figure
+
     from bgfdi_cli.diagnosis._result import Diagnosis
 
 __all__ = ["DEFAULT_BINS", "any_downsample", "minmax_downsample", "report_pages", "write_report"]
 
 _METADATA = {"Creator": "bgfdi", "Producer": "bgfdi", "CreationDate": None, "ModDate": None}
+#: Text in the PDF core fonts (Helvetica, Courier: not embedded, drawn by the viewer) costs a
+#: fraction of embedded DejaVu glyphs (no glyph layout, no Type 3 font). A page with a character
+#: the core fonts lack (outside cp1252: e.g. θ, →, a non-Latin log path) is drawn again with
+#: the embedded DejaVu fonts (:data:`_RC_EMBEDDED`), so every label renders.
 _RC = {
     "pdf.compression": 1,  # zlib level: 3× faster than 6 for ~15 % more bytes
     "pdf.fonttype": 3,
+    "pdf.use14corefonts": True,
     "svg.hashsalt": "bgfdi",
     "path.simplify": True,
-    "font.family": "DejaVu Sans",
+    "font.family": "sans-serif",
+    "font.sans-serif": ["Helvetica", "DejaVu Sans"],  # core font first, its embedded stand-in next
+    "font.monospace": ["Courier", "DejaVu Sans Mono"],
+    # the core fonts' regular weight is "Medium" (500): asking for it finds them without a warning
+    "font.weight": "medium",
+    "axes.titleweight": "medium",
+    "axes.labelweight": "medium",
+    "figure.titleweight": "medium",
+    "figure.labelweight": "medium",
+    "axes.unicode_minus": False,  # U+2212 is not in cp1252: tick labels use the ASCII hyphen-minus
     "axes.titlesize": 9,
     "axes.titley": 1.0,  # fixed title position: no tight-bbox search per axes (costly)
     "axes.labelsize": 8,
     "xtick.labelsize": 7,
     "ytick.labelsize": 7,
     "legend.fontsize": 7,
+}
+#: the page is drawn again with these on top of :data:`_RC` when the core fonts lack a character
+_RC_EMBEDDED = {
+    "pdf.use14corefonts": False,
+    "axes.unicode_minus": True,
+    **{k: "normal" for k in ("font.weight", "axes.titleweight", "axes.labelweight", "figure.titleweight",
+                             "figure.labelweight")},
 }
 
 
@@ -73,14 +98,20 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
 
         path_xy = P.trajectory(diagnosis)
         binned = P.bin_diagnosis(diagnosis, n_bins)
-        figures = [lambda: P.page_summary(diagnosis)]
         wheels = P.WheelCanvas()  # one figure for the four wheel pages (axes and ticks made once)
-        figures += [lambda i=i: P.page_wheel(diagnosis, i, binned, wheels) for i in range(4)]
-        figures += [lambda: P.page_timeline(diagnosis, binned), lambda: P.page_fsm(diagnosis)]
+        # each page maker takes reuse=False to draw on a figure of its own (see _RC_EMBEDDED)
+        figures: list[Callable[[bool], Figure]] = [lambda reuse: P.page_summary(diagnosis)]
+        figures += [lambda reuse, i=i: P.page_wheel(diagnosis, i, binned, wheels if reuse else None)
+                    for i in range(4)]
+        figures += [lambda reuse: P.page_timeline(diagnosis, binned), lambda reuse: P.page_fsm(diagnosis)]
         if path_xy is not None or "speed" in diagnosis.log.vehicle:
-            figures.append(lambda: P.page_trajectory(diagnosis, path_xy, n_bins))
+            figures.append(lambda reuse: P.page_trajectory(diagnosis, path_xy, n_bins))
         with atomic_path(Path(path)) as tmp:
             with PdfPages(tmp, metadata=_METADATA) as pdf:
                 for make in figures:
-                    fig = make()
-                    pdf.savefig(fig)
+                    fig = make(True)
+                    if P.core_fonts_suffice(fig):
+                        pdf.savefig(fig)
+                        continue
+                    with matplotlib.rc_context(_RC_EMBEDDED):
+                        pdf.savefig(make(False))

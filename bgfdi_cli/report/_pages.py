@@ -6,9 +6,9 @@ Reads only the result objects of :mod:`bgfdi_cli.diagnosis._result` (and the log
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -31,12 +31,13 @@ if TYPE_CHECKING:  # no import cycle with bgfdi_cli.diagnosis
     from bgfdi_cli.diagnosis._result import AlarmEpisode, Diagnosis
 
 PAGE_SIZE = (11.69, 8.27)  # A4 landscape [in]
-MONO = {"family": "DejaVu Sans Mono", "size": 7.5}
+MONO = {"family": "monospace", "size": 7.5}  # Courier (core fonts), else DejaVu Sans Mono
 UNITS = {"r1": "V", "r2": "N·m", "r3": "N·m"}
 ARR_TITLES = {"r1": "r1 — electrical part (ARR1)", "r2": "r2 — motor mechanics (ARR2)",
               "r3": "r3 — wheel side (ARR3)"}
 C_RES, C_ENV, C_ALARM, C_MASK, C_TRUTH = "#1f4e9c", "#d98c1f", "#d62728", "#9a9a9a", "#2ca02c"
 MAX_TABLE_ROWS = 34
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,29 @@ def bin_diagnosis(diag: Diagnosis, n_bins: int = DEFAULT_BINS) -> Binned:
 
 
 # -- helpers ----------------------------------------------------------------------------------
+#: the encoding matplotlib writes strings of the PDF core fonts in (other characters become "?")
+CORE_ENCODING = "cp1252"
+
+
+def core_encodable(s: str) -> bool:
+    """True when the PDF core fonts (Helvetica, Courier) can show every character of ``s``."""
+    try:
+        s.encode(CORE_ENCODING)
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def core_fonts_suffice(fig: Figure) -> bool:
+    """True when every text of ``fig`` is :func:`core_encodable` (the page can use core fonts).
+
+    Tick labels are numbers and fixed ASCII names (``axes.unicode_minus`` off).
+    """
+    from matplotlib.text import Text
+
+    return not fig.findobj(lambda a: isinstance(a, Text) and not core_encodable(a.get_text()))
+
+
 def _fmt(v: float | None, nd: int = 3) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "—"
@@ -228,8 +252,37 @@ def _mask_spans(t_bin: np.ndarray, t_end: float, mask_bins: np.ndarray) -> list[
     return [(float(edges[a]), float(edges[b] - edges[a])) for a, b in zip(lo, hi, strict=True)]
 
 
+def _axes(make: Callable[[], _T]) -> _T:
+    """Axes made by ``make()`` with the font weight "normal", their offset and tick label texts
+    then given the page's weight.
+
+    A new axis's ScalarFormatter looks up a TrueType font with the current weight (a check for
+    cmr10); DejaVu has no "medium", the core fonts' regular weight (see ``bgfdi_cli.report._RC``),
+    and matplotlib would log a warning for it.
+    """
+    import matplotlib
+
+    weight = matplotlib.rcParams["font.weight"]
+    with matplotlib.rc_context({"font.weight": "normal"}):
+        made = make()
+    for ax in np.atleast_1d(made).ravel():
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.offsetText.set_fontweight(weight)
+            # ticks made so far (sharex made some); later ones copy the first one's label font
+            for tick in (*vars(axis).get("majorTicks", ()), *vars(axis).get("minorTicks", ())):
+                tick.label1.set_fontweight(weight)
+                tick.label2.set_fontweight(weight)
+    return made
+
+
 def _text_block(fig: Figure, x: float, y: float, lines: Sequence[str], **kw: Any) -> None:
-    fig.text(x, y, "\n".join(lines), va="top", ha="left", fontdict={**MONO, **kw.pop("font", {})}, **kw)
+    """Monospaced lines from (x, y) down, 1.2 em apart in either font: the line pitch is
+    linespacing × (ascent + descent), 1.0 em for DejaVu Sans Mono, 0.786 em for Courier."""
+    import matplotlib
+
+    spacing = 1.2 / 0.786 if matplotlib.rcParams["pdf.use14corefonts"] else 1.2
+    fig.text(x, y, "\n".join(lines), va="top", ha="left", linespacing=spacing,
+             fontdict={**MONO, **kw.pop("font", {})}, **kw)
 
 
 # -- page 1: summary ---------------------------------------------------------------------------
@@ -311,7 +364,7 @@ class WheelCanvas:
         self.fig = fig
         self.title = fig.suptitle("", fontsize=13, weight="bold", x=0.04, ha="left")
         self.note = fig.text(0.04, 0.925, "", fontsize=7.5)
-        self.axes = fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25})
+        self.axes = _axes(lambda: fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25}))
         for ax, rk in zip(self.axes, RESIDUALS, strict=True):
             ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
             ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
@@ -346,7 +399,7 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | Non
         n_ep = {rk: sum(1 for a in mine if a.residual == rk) for rk in RESIDUALS}
         firsts = [min((a for a in mine if a.residual == rk), key=lambda a: a.start_s)
                   for rk in RESIDUALS if n_ep[rk]]
-        note = "   ".join(f"{a.residual}: {n_ep[a.residual]} alarm(s), first at {_fmt(a.start_s, 2)} s → "
+        note = "   ".join(f"{a.residual}: {n_ep[a.residual]} alarm(s), first at {_fmt(a.start_s, 2)} s -> "
                            f"{' '.join(a.candidates) or '—'}" for a in firsts)
     else:
         note = "no alarm on this wheel"
@@ -428,7 +481,7 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
     """Alarm episodes of all twelve residuals on one time axis, masked spans grey."""
     fig = Figure(figsize=PAGE_SIZE)
     fig.suptitle("Alarm timeline of the twelve residuals", fontsize=13, weight="bold", x=0.04, ha="left")
-    ax = fig.add_axes((0.08, 0.1, 0.88, 0.8))
+    ax = _axes(lambda: fig.add_axes((0.08, 0.1, 0.88, 0.8)))
     t = diag.time
     t0 = float(t[0]) if t.size else 0.0
     t_end = b.t_end if t.size else 1.0
@@ -528,12 +581,12 @@ def page_fsm(diag: Diagnosis) -> Figure:
     pats = alarm_patterns(diag)
     for res, cands, count, first in pats:
         rows.append(f"  {' '.join(res):<30} {count:>4} episode{'s' if count > 1 else ' '} from "
-                    f"{_fmt(first, 2):>9} s → {' '.join(cands) or 'no fault explains it'}")
+                    f"{_fmt(first, 2):>9} s -> {' '.join(cands) or 'no fault explains it'}")
     if not pats:
         rows.append("  no alarm")
     rows += ["", "Alarm episodes (first ones) and their candidates"]
     for a in sorted(diag.alarms, key=lambda e: (e.start_s, e.wheel, e.residual))[:12]:
-        rows.append(f"  {a.residual}_{a.wheel:<4} from {_fmt(a.start_s, 2):>9} s → "
+        rows.append(f"  {a.residual}_{a.wheel:<4} from {_fmt(a.start_s, 2):>9} s -> "
                     f"{' '.join(a.candidates) or '—'}")
     _text_block(fig, 0.04, 0.36, rows, font={"size": 8})
     return fig
@@ -576,7 +629,7 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
     fig = Figure(figsize=PAGE_SIZE)
     fig.suptitle("Vehicle trajectory", fontsize=13, weight="bold", x=0.04, ha="left")
     t = diag.time
-    ax = fig.add_axes((0.06, 0.1, 0.5, 0.8))
+    ax = _axes(lambda: fig.add_axes((0.06, 0.1, 0.5, 0.8)))
     if path is not None:
         x, y, how = path
         px, py = decimate_path(x, y)
@@ -603,7 +656,7 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
         ax.set_axis_off()
         ax.text(0.5, 0.5, "no pose, and no heading or yaw rate to integrate", ha="center",
                 transform=ax.transAxes, color=C_MASK)
-    ax2 = fig.add_axes((0.64, 0.1, 0.32, 0.8))
+    ax2 = _axes(lambda: fig.add_axes((0.64, 0.1, 0.32, 0.8)))
     speed = diag.log.vehicle.get("speed")
     if speed is not None and t.size:
         tb, s_min, s_max = minmax_downsample(t, np.asarray(speed, float), n_bins)
