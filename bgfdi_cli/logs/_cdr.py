@@ -18,6 +18,8 @@ import struct
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 #: primitive type → (struct code, size)
 _PRIMS: dict[str, tuple[str, int]] = {
     "bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "octet": ("B", 1),
@@ -70,6 +72,46 @@ def parse_ros2msg(schema_name: str, text: str) -> dict[str, list[tuple[str, str,
 
 def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any]]:
     """A function decoding one CDR payload of ``schema_name`` into nested dicts and lists."""
+    return _build(schema_name, text, trace=False)
+
+
+class Leaf:
+    """Where a primitive value lies in a traced payload: byte ``offset`` and numpy ``dtype``.
+
+    ``dtype`` carries the payload's byte order (``"<f8"``, ``">i4"``, …); ``bool`` leaves have
+    dtype ``"u1"`` and ``is_bool`` set (any non-zero byte is True, as ``struct``'s ``?``).
+    """
+
+    __slots__ = ("dtype", "is_bool", "offset")
+
+    def __init__(self, offset: int, dtype: str, is_bool: bool) -> None:
+        self.offset = offset
+        self.dtype = dtype
+        self.is_bool = is_bool
+
+    def __repr__(self) -> str:
+        return f"Leaf({self.offset}, {self.dtype!r}{', bool' if self.is_bool else ''})"
+
+
+#: struct code → numpy type (no byte order)
+_NP = {"?": "u1", "B": "u1", "b": "i1", "h": "i2", "H": "u2", "i": "i4", "I": "u4",
+       "q": "i8", "Q": "u8", "f": "f4", "d": "f8"}
+
+
+def make_tracer(schema_name: str, text: str) -> Callable[[bytes], tuple[dict[str, Any], list[tuple[int, int]]]]:
+    """A function decoding one payload like :func:`make_decoder`, but recording where things are.
+
+    It returns the message with every primitive value replaced by a :class:`Leaf`, and the
+    *structural* byte ranges ``[(start, end), ...]`` of the payload: the CDR header, sequence
+    counts, string lengths and string bytes. A payload of the same length whose bytes equal the
+    template's in every structural range decodes to the same structure (same strings, counts and
+    offsets): only the values at the leaves differ. It raises :class:`CdrError` exactly when the
+    decoder does.
+    """
+    return _build(schema_name, text, trace=True)
+
+
+def _build(schema_name: str, text: str, trace: bool) -> Callable[[bytes], Any]:
     defs = parse_ros2msg(schema_name, text)
     root = _norm(schema_name)
 
@@ -82,7 +124,7 @@ def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any
                 return cand
         raise CdrError(f"schema {schema_name}: no definition of type {typ!r}")
 
-    def decode(data: bytes) -> dict[str, Any]:
+    def decode(data: bytes) -> Any:
         if len(data) < 4:
             raise CdrError("payload shorter than the CDR header")
         kind = data[1]
@@ -91,6 +133,7 @@ def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any
         end = "<" if kind == 1 else ">"
         buf = memoryview(data)[4:]
         pos = 0
+        spans: list[tuple[int, int]] = [(0, 4)]  # structural byte ranges (trace only)
 
         def align(n: int) -> None:
             nonlocal pos
@@ -103,9 +146,13 @@ def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any
             align(size)
             if count is None:
                 (v,) = struct.unpack_from(end + code, buf, pos)
+                if trace:
+                    v = Leaf(4 + pos, end + _NP[code], code == "?")
                 pos += size
                 return v
             vals = list(struct.unpack_from(f"{end}{count}{code}", buf, pos))
+            if trace:
+                vals = [Leaf(4 + pos + size * j, end + _NP[code], code == "?") for j in range(count)]
             pos += size * count
             return vals
 
@@ -113,6 +160,8 @@ def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any
             nonlocal pos
             align(4)
             (n,) = struct.unpack_from(end + "I", buf, pos)
+            if trace:
+                spans.append((4 + pos, 4 + min(pos + 4 + n, len(buf))))
             pos += 4
             s = bytes(buf[pos:pos + max(n - 1, 0)]).decode("utf-8", errors="replace")
             pos += n
@@ -122,6 +171,8 @@ def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any
             nonlocal pos
             align(4)
             (n,) = struct.unpack_from(end + "I", buf, pos)
+            if trace:
+                spans.append((4 + pos, 8 + pos))
             pos += 4
             return n
 
@@ -146,9 +197,10 @@ def make_decoder(schema_name: str, text: str) -> Callable[[bytes], dict[str, Any
             return {name: value(typ, pkg, array) for typ, name, array in defs[full]}
 
         try:
-            return message(root)
+            msg = message(root)
         except struct.error as exc:
             raise CdrError(f"payload too short for {schema_name} ({exc})") from None
+        return (msg, spans) if trace else msg
 
     return decode
 
@@ -189,3 +241,65 @@ def get_path(obj: Any, parts: list[tuple[str, str | None]]) -> Any:
                 return None
             obj = obj[j]
     return obj
+
+
+# ----------------------------------------------------------------------------------------------
+# batch extraction: payloads of one structure, numeric leaves read with numpy
+
+
+class Template:
+    """The structure of one traced payload, and where each mapped field's value lies in it.
+
+    ``positions`` are the structural byte offsets (int64) and ``expected`` their bytes in the
+    traced payload; ``leaves[j]`` is the :class:`Leaf` of field j, or None when field j is absent
+    from a message of this structure (:func:`get_path` gives None).
+    """
+
+    __slots__ = ("expected", "leaves", "length", "positions")
+
+    def __init__(self, length: int, positions: np.ndarray, expected: np.ndarray,
+                 leaves: list[Leaf | None]) -> None:
+        self.length = length
+        self.positions = positions
+        self.expected = expected
+        self.leaves = leaves
+
+
+def make_template(tracer: Callable[[bytes], tuple[dict[str, Any], list[tuple[int, int]]]],
+                  payload: bytes, fields: list[str],
+                  paths: list[list[tuple[str, str | None]] | None]) -> Template | None:
+    """Trace ``payload`` and resolve the fields (plain key or compiled path) on it.
+
+    None when some field resolves to something that is not a primitive number (a string, a list,
+    a message): such fields are left to the per-message path and its errors. Raises
+    :class:`CdrError` when the payload does not decode.
+    """
+    msg, spans = tracer(payload)
+    leaves: list[Leaf | None] = []
+    for f, path in zip(fields, paths, strict=True):
+        v = msg.get(f) if path is None else get_path(msg, path)
+        if v is not None and not isinstance(v, Leaf):
+            return None
+        leaves.append(v)
+    positions = np.concatenate([np.arange(a, b, dtype=np.int64) for a, b in spans])
+    expected = np.frombuffer(payload, dtype=np.uint8)[positions]
+    return Template(len(payload), positions, expected, leaves)
+
+
+def matching(rows: np.ndarray, tpl: Template) -> np.ndarray:
+    """Which payloads (rows of an (m, L) uint8 array, L = the template's length) share its structure."""
+    return (rows[:, tpl.positions] == tpl.expected).all(axis=1)
+
+
+def leaf_column(rows: np.ndarray, leaf: Leaf) -> np.ndarray:
+    """The value at ``leaf`` of every row of a C-contiguous (m, L) uint8 array, as float64.
+
+    The same numbers as the decoder's Python values through ``np.array(..., dtype=float)``:
+    integers and float32 converted exactly as numpy converts them, booleans 0.0 / 1.0.
+    """
+    m, length = rows.shape
+    raw = np.ndarray(shape=(m,), dtype=leaf.dtype, buffer=rows, offset=leaf.offset, strides=(length,))
+    if leaf.is_bool:
+        return (raw != 0).astype(np.float64)
+    with np.errstate(invalid="ignore"):  # a float32 signalling NaN is quieted, as struct does
+        return raw.astype(np.float64)

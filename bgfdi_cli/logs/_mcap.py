@@ -29,7 +29,17 @@ from bgfdi_cli import WHEELS
 from bgfdi_cli.config import VEHICLE_SIGNALS, WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
-from bgfdi_cli.logs._cdr import CdrError, compile_path, get_path, make_decoder
+from bgfdi_cli.logs._cdr import (
+    CdrError,
+    Template,
+    compile_path,
+    get_path,
+    leaf_column,
+    make_decoder,
+    make_template,
+    make_tracer,
+    matching,
+)
 from bgfdi_cli.logs._formats import decimals, signal_columns
 from bgfdi_cli.logs._mcap_scan import (
     MESSAGE_HEADER,
@@ -54,6 +64,11 @@ VEHICLE_SCHEMA = "bgfdi.VehicleState"
 #: several kinds; a damaged file may raise almost anything while being parsed).
 _BROKEN = (Exception,)
 _MAGIC = b"\x89MCAP0\r\n"
+#: CDR batches (and groups of equal-length payloads) smaller than this are decoded message by
+#: message; larger ones take the traced fast path (:meth:`_Topics._cdr_fast`).
+CDR_BATCH_MIN = 16
+#: structures kept per (channel, payload length), and new ones traced per group of a batch
+_CDR_TEMPLATES = 4
 
 
 class _Topics:
@@ -69,6 +84,8 @@ class _Topics:
         self.schemas: dict[int, tuple[str, str, bytes]] = {}  # schema id → (name, encoding, data)
         self._channel_schema: dict[int, int] = {}
         self._decoders: dict[int, Any] = {}  # channel id → CDR decoder
+        self._tracers: dict[int, Any] = {}  # channel id → CDR tracer (:func:`make_tracer`)
+        self._templates: dict[tuple[int, int], list[Template]] = {}  # (channel, length) → structures
         self._paths = {t: [compile_path(f) for f in fs] for t, fs in fields.items()}
         self.total = 0  # messages of every topic
         self.metadata: dict[str, str] = {}
@@ -95,23 +112,136 @@ class _Topics:
                 raise LogError(f"topic {topic}: CDR messages need a 'ros2msg' schema, found "
                                f"{enc or 'none'!r}", self.path)
             try:
-                dec = make_decoder(name, data.decode("utf-8"))
+                text = data.decode("utf-8")
+                dec = make_decoder(name, text)
             except (CdrError, UnicodeDecodeError) as exc:
                 raise LogError(f"topic {topic}: schema {name}: {exc}", self.path) from None
             self._decoders[cid] = dec
+            self._tracers[cid] = make_tracer(name, text)
         return dec
 
     def _decode_cdr(self, cid: int, lt: np.ndarray, payloads: list[bytes]) -> None:
+        """Decode one batch of a CDR channel: the same table as message-by-message decoding.
+
+        Payloads that share a traced structure (:meth:`_cdr_fast`) are read with numpy; the rest
+        are decoded one by one and go through :meth:`_extract`, with its errors. Fast-path
+        payloads cannot fail to decode, so the first failing payload in batch order is the one
+        reported, as when every payload is decoded.
+        """
         dec = self._cdr_decoder(cid)
         topic = self.channels[cid][0]
+        fast = self._cdr_fast(cid, topic, payloads) if len(payloads) >= CDR_BATCH_MIN else None
+        if fast is None:
+            rest = range(len(payloads))
+        else:
+            table, done, seen = fast
+            rest = np.flatnonzero(~done).tolist()
         objs = []
-        for i, d in enumerate(payloads):  # per message: CDR has no batch form
+        for i in rest:  # per message: CDR has no batch form
             try:
-                objs.append(dec(d))
+                objs.append(dec(payloads[i]))
             except CdrError as exc:
                 raise LogError(f"topic {topic}: message at log_time {int(lt[i])} ns: {exc}",
                                self.path) from None
-        self._extract(topic, lt, objs)
+        if fast is None:
+            self._extract(topic, lt, objs)
+            return
+        if objs:
+            sub = np.array(rest, dtype=np.int64)
+            self._extract(topic, lt[sub], objs)  # appends the rows' times and table: take them back
+            self.times[topic].pop()
+            table[sub] = self.values[topic].pop()
+        self.seen[topic].update(seen)
+        self.times[topic].append(lt)
+        self.values[topic].append(table)
+
+    def _cdr_fast(self, cid: int, topic: str,
+                  payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, set[str]] | None:
+        """The batch's field table for the payloads whose structure is traced.
+
+        Payloads are grouped by length; a group is stacked into an (m, L) uint8 array and each
+        payload whose structural bytes (CDR header, counts, strings) equal a template's takes
+        its mapped values from strided numpy views at the template's leaf offsets. Returns the
+        (m, k) table (NaN elsewhere), which rows it holds, and the fields it saw; None when a
+        field resolves to something that is not a number (the per-message path then decides).
+        """
+        m = len(payloads)
+        table = np.full((m, len(self.fields[topic])), np.nan)
+        done = np.zeros(m, dtype=bool)
+        seen: set[str] = set()
+        lengths = np.fromiter(map(len, payloads), dtype=np.int64, count=m)
+        if lengths.min() == lengths.max():
+            groups: list[tuple[int, np.ndarray | None]] = [(int(lengths[0]), None)]
+        else:
+            uniq, inv, counts = np.unique(lengths, return_inverse=True, return_counts=True)
+            groups = [(int(n), np.flatnonzero(inv == u)) for u, n in enumerate(uniq.tolist())
+                      if counts[u] >= CDR_BATCH_MIN]
+        for length, idx in groups:
+            if length < 4:
+                continue  # no CDR header: the per-message path says so
+            part = payloads if idx is None else [payloads[i] for i in idx.tolist()]
+            rows = np.frombuffer(b"".join(part), dtype=np.uint8).reshape(len(part), length)
+            left = self._cdr_group(cid, topic, part, rows, idx, table, seen)
+            if left is None:
+                return None
+            if idx is None:
+                done[~left] = True
+            else:
+                done[idx[~left]] = True
+        return table, done, seen
+
+    def _cdr_group(self, cid: int, topic: str, part: list[bytes], rows: np.ndarray,
+                   idx: np.ndarray | None, table: np.ndarray, seen: set[str]) -> np.ndarray | None:
+        """Fill ``table`` for the payloads of one length (``rows``; batch rows ``idx``, None = all).
+
+        Returns which payloads are left over (bool), or None when a field is not a number.
+        """
+        fields = self.fields[topic]
+        paths = self._paths[topic]
+        length = rows.shape[1]
+        left = np.ones(rows.shape[0], dtype=bool)
+        cached = self._templates.get((cid, length), [])
+        used: list[Template] = []
+
+        def apply(tpl: Template) -> None:
+            cand = None if left.all() else np.flatnonzero(left)
+            ok = matching(rows if cand is None else rows[cand], tpl)
+            ok = np.flatnonzero(ok) if cand is None else cand[ok]
+            if ok.size:
+                used.append(tpl)
+                self._fill(table, rows, ok, idx, tpl, fields, seen)
+                left[ok] = False
+
+        for tpl in cached:  # the structures of earlier batches first
+            if not left.any():
+                break
+            apply(tpl)
+        traced = 0
+        while left.any() and traced < _CDR_TEMPLATES:  # then new ones, from what is left
+            traced += 1
+            try:
+                tpl = make_template(self._tracers[cid], part[int(np.argmax(left))], fields, paths)
+            except CdrError:
+                break  # a payload that does not decode: the per-message path reports it
+            if tpl is None:
+                return None
+            apply(tpl)  # matches at least the payload it was traced from
+        kept = used + [t for t in cached if t not in used]
+        self._templates[(cid, length)] = kept[:_CDR_TEMPLATES]
+        return left
+
+    @staticmethod
+    def _fill(table: np.ndarray, rows: np.ndarray, ok: np.ndarray, idx: np.ndarray | None,
+              tpl: Template, fields: list[str], seen: set[str]) -> None:
+        """Field values of rows ``ok`` (of the group; batch rows ``idx[ok]``) into ``table``."""
+        whole = ok.size == rows.shape[0]
+        at = (slice(None) if idx is None else idx) if whole else (ok if idx is None else idx[ok])
+        for j, leaf in enumerate(tpl.leaves):
+            if leaf is None:
+                continue
+            col = leaf_column(rows, leaf)
+            table[at, j] = col if whole else col[ok]
+            seen.add(fields[j])
 
     def add_chunk(self, data: bytes) -> None:
         """All records of a decompressed chunk."""
