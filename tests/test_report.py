@@ -276,3 +276,125 @@ def test_many_short_alarms_draw_as_few_rectangles():
     fig = P.page_wheel(dataclasses.replace(d, alarms=eps), 2, P.bin_diagnosis(d, 1200))
     sizes = [len(c.get_paths()) for c in fig.axes[0].collections]
     assert sizes and max(sizes) <= 3  # merged at pixel resolution, not 9900 rectangles
+
+
+# -- fonts and the reused wheel figure ---------------------------------------------------------
+def _shown_strings(pdf: bytes) -> list[str]:
+    """The strings the pages show in the PDF core fonts (operands of Tj), decoded from cp1252."""
+    import zlib
+
+    content = b""
+    for raw in re.findall(rb"stream\r?\n(.*?)\r?\nendstream", pdf, re.S):
+        try:
+            content += zlib.decompress(raw)
+        except zlib.error:  # not a zlib stream
+            continue
+    shown = re.findall(rb"\(((?:[^()\\]|\\.)*)\)\s*Tj", content)
+    return [re.sub(rb"\\(.)", rb"\1", s).decode("cp1252") for s in shown]
+
+
+def _no_font_warnings(caplog, record) -> None:
+    assert [r.getMessage() for r in caplog.records if r.name.startswith("matplotlib")] == []
+    assert [str(w.message) for w in record] == []
+
+
+def test_core_fonts_show_every_label(tmp_path, caplog):
+    d = synthetic_diagnosis(3000)
+    out = tmp_path / "r.pdf"
+    with caplog.at_level("WARNING"), warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        write_report(d, out)
+    _no_font_warnings(caplog, record)
+    data = out.read_bytes()
+    assert b"/Type3" not in data and b"/FontFile" not in data  # nothing embedded
+    assert b"/BaseFont /Helvetica" in data and b"/BaseFont /Courier" in data
+    shown = _shown_strings(data)
+    for label in ("bgfdi — fault detection and isolation report", "r2 [N·m]", "envelope ±a",
+                  "r1 — electrical part (ARR1)", "Wheel rl: residuals inside their adaptive envelopes ±a",
+                  "Fault signature matrix and isolation", "R_rl onset", "time [s]"):
+        assert label in shown
+    assert not any("?" in s for s in shown)  # no character replaced (the report has no "?")
+    assert any(re.fullmatch(r"-\d+(\.\d+)?", s) for s in shown)  # negative tick labels, ASCII minus
+    assert any(s.startswith("  r1_rl   from ") and s.endswith("-> L_rl R_rl voltage_rl") for s in shown)
+
+
+def _summary_baselines(pdf: bytes) -> list[float]:
+    """y [pt] of the summary's first monospaced block (x = 0.04 page), core (``x y Td``) or
+    embedded (``1 0 -0 1 x y cm``) text."""
+    import zlib
+
+    first = zlib.decompress(re.findall(rb"stream\r?\n(.*?)\r?\nendstream", pdf, re.S)[0])
+    return [float(y) for y in re.findall(rb"\b33\.6672 ([\d.]+) (?:Td|cm)", first)]
+
+
+def test_text_blocks_keep_their_baselines_in_either_font(tmp_path):
+    import dataclasses
+
+    d = synthetic_diagnosis(3000)
+    write_report(d, tmp_path / "core.pdf")
+    core = _summary_baselines((tmp_path / "core.pdf").read_bytes())
+    odd = dataclasses.replace(d, log=dataclasses.replace(  # θ: the summary page is embedded
+        d.log, provenance=dataclasses.replace(d.log.provenance, path="θ.csv")))
+    write_report(odd, tmp_path / "embedded.pdf")
+    embedded = _summary_baselines((tmp_path / "embedded.pdf").read_bytes())
+    # title, the 8 lines of the first block (7.5 pt, 9 pt apart), "Alarms (2)", the alarm table
+    assert len(core) == 13 and len(embedded) == 13
+    np.testing.assert_allclose(core, embedded, atol=1e-3)  # the same layout in either font
+    np.testing.assert_allclose(-np.diff(core[1:9]), 1.2 * 7.5, atol=1e-3)
+    np.testing.assert_allclose(-np.diff(core[10:]), 1.2 * 7.5, atol=1e-3)
+    assert abs(core[1] - (0.91 * 8.27 * 72 - 0.86 * 7.5)) < 1e-3
+
+
+def test_page_with_a_character_outside_the_core_fonts_is_embedded(tmp_path, caplog):
+    import dataclasses
+
+    d = synthetic_diagnosis(3000)
+    path = "/data/θρ→run.csv"
+    d = dataclasses.replace(d, log=dataclasses.replace(
+        d.log, provenance=dataclasses.replace(d.log.provenance, path=path)))
+    out = tmp_path / "r.pdf"
+    with caplog.at_level("WARNING"), warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        write_report(d, out)
+    _no_font_warnings(caplog, record)
+    data = out.read_bytes()
+    assert _page_count(data) == 8
+    assert b"/Subtype /Type3" in data and b"DejaVuSansMono" in data  # the summary page, embedded
+    shown = _shown_strings(data)
+    assert not any("?" in s for s in shown) and not any("log" in s and "run.csv" in s for s in shown)
+    assert "Wheel fl: residuals inside their adaptive envelopes ±a" in shown  # other pages: core fonts
+    assert "bgfdi — fault detection and isolation report" not in shown  # drawn with DejaVu glyphs
+    assert P.core_encodable("±·—–…é") and not P.core_encodable(path) and not P.core_encodable("−")
+
+
+def _one_page_pdf(fig) -> bytes:
+    import io
+
+    import matplotlib
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from bgfdi_cli.report import _METADATA, _RC
+
+    buf = io.BytesIO()
+    with matplotlib.rc_context(_RC), PdfPages(buf, metadata=_METADATA) as pdf:
+        pdf.savefig(fig)
+    return buf.getvalue()
+
+
+def test_wheel_page_on_a_used_canvas_is_the_page_on_a_fresh_one():
+    import matplotlib
+
+    from bgfdi_cli.report import _RC
+
+    d = synthetic_diagnosis(5000)  # rl: an alarm and the R_rl onset
+    other = synthetic_diagnosis(3000, speed=False, truth=False, seed=4)  # r3 unavailable, no truth
+    with matplotlib.rc_context(_RC):
+        b, b_other = P.bin_diagnosis(d), P.bin_diagnosis(other)
+        fresh = _one_page_pdf(P.page_wheel(d, 2, b))
+        canvas = P.WheelCanvas()
+        pages = [_one_page_pdf(P.page_wheel(other, i, b_other, canvas)) for i in (0, 3)]
+        reused = _one_page_pdf(P.page_wheel(d, 2, b, canvas))
+        lone_other = _one_page_pdf(P.page_wheel(other, 3, b_other))
+    assert reused == fresh
+    assert pages[1] == lone_other and pages[0] != pages[1]
+    assert len(canvas.fig.axes) == 3 and sum(leg.get_visible() for leg in canvas.fig.legends) == 1

@@ -276,13 +276,14 @@ def _axes(make: Callable[[], _T]) -> _T:
 
 
 def _text_block(fig: Figure, x: float, y: float, lines: Sequence[str], **kw: Any) -> None:
-    """Monospaced lines from (x, y) down, 1.2 em apart in either font: the line pitch is
-    linespacing × (ascent + descent), 1.0 em for DejaVu Sans Mono, 0.786 em for Courier."""
-    import matplotlib
-
-    spacing = 1.2 / 0.786 if matplotlib.rcParams["pdf.use14corefonts"] else 1.2
-    fig.text(x, y, "\n".join(lines), va="top", ha="left", linespacing=spacing,
-             fontdict={**MONO, **kw.pop("font", {})}, **kw)
+    """Monospaced lines, the first one's top at (x, y), one text per line on baselines 1.2 em
+    apart: the same baselines in Courier (core fonts, 0.786 em high) as in DejaVu Sans Mono
+    (0.76 em ascent plus half its 0.2 em line gap above the first baseline, 1.2 em pitch)."""
+    font = {**MONO, **kw.pop("font", {})}
+    em = font["size"] / (72.0 * fig.get_figheight())  # one em as a fraction of the page height
+    for i, line in enumerate(lines):
+        if line:
+            fig.text(x, y - (0.86 + 1.2 * i) * em, line, va="baseline", ha="left", fontdict=font, **kw)
 
 
 # -- page 1: summary ---------------------------------------------------------------------------
