@@ -302,7 +302,7 @@ def _rls4_cols(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, c3: np.ndarray, s
                lam: float, out: np.ndarray) -> None:
     """:func:`rls_batch` for p = 4 on the columns c0..c3 (m,) of Ψ divided by s (p,),
     the state in registers; every operation as in :func:`_rls_update` (P kept symmetric
-    there, so its upper triangle is all the state). Trajectory into out (m, 4)."""
+    there, so its upper triangle is all the state). Trajectory into out (4, m)."""
     t0, t1, t2, t3 = theta0[0], theta0[1], theta0[2], theta0[3]
     P00 = P0[0, 0]
     P01 = P0[0, 1]
@@ -352,17 +352,17 @@ def _rls4_cols(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, c3: np.ndarray, s
         P22 = (P22 - k2 * q2) / lam
         P23 = 0.5 * ((P23 - k2 * q3) / lam + (P23 - k3 * q2) / lam)
         P33 = (P33 - k3 * q3) / lam
-        out[k, 0] = t0
-        out[k, 1] = t1
-        out[k, 2] = t2
-        out[k, 3] = t3
+        out[0, k] = t0
+        out[1, k] = t1
+        out[2, k] = t2
+        out[3, k] = t3
 
 @njit(cache=True, nogil=True)
 def _rls3_cols(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, s: np.ndarray, y: np.ndarray, theta0: np.ndarray, P0: np.ndarray,
                lam: float, out: np.ndarray) -> None:
     """:func:`rls_batch` for p = 3 on the columns c0..c2 (m,) of Ψ divided by s (p,),
     the state in registers; every operation as in :func:`_rls_update` (P kept symmetric
-    there, so its upper triangle is all the state). Trajectory into out (m, 3)."""
+    there, so its upper triangle is all the state). Trajectory into out (3, m)."""
     t0, t1, t2 = theta0[0], theta0[1], theta0[2]
     P00 = P0[0, 0]
     P01 = P0[0, 1]
@@ -398,15 +398,15 @@ def _rls3_cols(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, s: np.ndarray, y:
         P11 = (P11 - k1 * q1) / lam
         P12 = 0.5 * ((P12 - k1 * q2) / lam + (P12 - k2 * q1) / lam)
         P22 = (P22 - k2 * q2) / lam
-        out[k, 0] = t0
-        out[k, 1] = t1
-        out[k, 2] = t2
+        out[0, k] = t0
+        out[1, k] = t1
+        out[2, k] = t2
 
 @njit(cache=True, nogil=True)
 def _gradient4(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float, Lam: np.ndarray,
                out: np.ndarray) -> None:
     """:func:`gradient_batch` (one pass) for p = 4, the state in registers; every operation as
-    in :func:`_gradient_update`. Trajectory into out (n, 4)."""
+    in :func:`_gradient_update`. Trajectory into out (4, n)."""
     t0, t1, t2, t3 = theta0[0], theta0[1], theta0[2], theta0[3]
     L00, L01, L02, L03 = Lam[0, 0], Lam[0, 1], Lam[0, 2], Lam[0, 3]
     L10, L11, L12, L13 = Lam[1, 0], Lam[1, 1], Lam[1, 2], Lam[1, 3]
@@ -433,16 +433,16 @@ def _gradient4(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float, La
         t1 += g * q1
         t2 += g * q2
         t3 += g * q3
-        out[k, 0] = t0
-        out[k, 1] = t1
-        out[k, 2] = t2
-        out[k, 3] = t3
+        out[0, k] = t0
+        out[1, k] = t1
+        out[2, k] = t2
+        out[3, k] = t3
 
 @njit(cache=True, nogil=True)
 def _gradient3(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float, Lam: np.ndarray,
                out: np.ndarray) -> None:
     """:func:`gradient_batch` (one pass) for p = 3, the state in registers; every operation as
-    in :func:`_gradient_update`. Trajectory into out (n, 3)."""
+    in :func:`_gradient_update`. Trajectory into out (3, n)."""
     t0, t1, t2 = theta0[0], theta0[1], theta0[2]
     L00, L01, L02 = Lam[0, 0], Lam[0, 1], Lam[0, 2]
     L10, L11, L12 = Lam[1, 0], Lam[1, 1], Lam[1, 2]
@@ -464,9 +464,9 @@ def _gradient3(psi: np.ndarray, y: np.ndarray, theta0: np.ndarray, Te: float, La
         t0 += g * q0
         t1 += g * q1
         t2 += g * q2
-        out[k, 0] = t0
-        out[k, 1] = t1
-        out[k, 2] = t2
+        out[0, k] = t0
+        out[1, k] = t1
+        out[2, k] = t2
 
 
 

@@ -241,7 +241,7 @@ def _init_ratios(p: ChainParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _recursive_eq_cols(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np.ndarray, method: str,
                        dt: float, st: IdentifySettings) -> tuple[np.ndarray, np.ndarray]:
     """The recursive estimator on one equation, columns c of Ψ RMS-normalized (c / s): returns
-    (trajectory (n, p) in normalized coordinates, s (p,)); trajectory / s is the estimate.
+    (trajectory (p, n) in normalized coordinates, s (p,)); trajectory / s[:, None] is the estimate.
 
     The same operations as :func:`rls_batch` / :func:`gradient_batch` on ``psi / s`` with
     ``s = sqrt(mean(psi², axis=0))`` of the stacked Ψ (bit for bit), without stacking it for RLS."""
@@ -251,7 +251,7 @@ def _recursive_eq_cols(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np.n
     scale = np.sqrt(ms)
     scale = np.where(scale > 0, scale, 1.0)
     th0 = theta0 * scale
-    out = np.empty((y.shape[0], p))
+    out = np.empty((p, y.shape[0]))  # parameter-major: the callers read it by parameter
     if method == "rls":
         P0 = np.eye(p) * 1e3 * np.mean(y * y)
         lam = forgetting_factor(dt, st.rls_memory_s)
@@ -262,7 +262,7 @@ def _recursive_eq_cols(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np.n
         else:
             A = np.empty((y.shape[0], p))
             _scaled_columns(cols, scale, A)
-            out, _ = rls_batch(A, y, th0, P0, lam)
+            out = rls_batch(A, y, th0, P0, lam)[0].T
     else:
         A = np.empty((y.shape[0], p))
         _scaled_columns(cols, scale, A)
@@ -272,7 +272,7 @@ def _recursive_eq_cols(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np.n
         elif p == 3:
             _gradient3(A, y, th0, dt, Lam, out)
         else:
-            out = gradient_batch(A, y, th0, dt, Lam, 1)
+            out = gradient_batch(A, y, th0, dt, Lam, 1).T
     return out, scale
 
 
@@ -689,23 +689,23 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             traj_half = None
         else:
             (T1, S1), (T2, S2), (T3, S3) = (rec[(j, eq)] for eq in range(3))
-            n_tr = T1.shape[0]
+            n_tr = T1.shape[1]
             # physical trajectories with the final ke and K (the ratios converge individually):
             # [L, R, ke, (Je, fe, K)/ke · ke_f, (Js, fs)/K · K_f], only for the rows needed
-            ke_f = T1[-1, 2] / S1[2]
-            K_f = T2[-1, 2] / S2[2] * ke_f
+            ke_f = T1[2, -1] / S1[2]
+            K_f = T2[2, -1] / S2[2] * ke_f
 
             def phys(rows: slice, T1: np.ndarray = T1, T2: np.ndarray = T2, T3: np.ndarray = T3,
                      S1: np.ndarray = S1, S2: np.ndarray = S2, S3: np.ndarray = S3,
                      ke_f: float = ke_f, K_f: float = K_f) -> np.ndarray:
                 # column-major: structured_bounds reduces it column by column
-                h = len(range(*rows.indices(T1.shape[0])))
+                h = len(range(*rows.indices(T1.shape[1])))
                 out = np.empty((h, 8), order="F")
                 for c in range(3):
-                    out[:, c] = T1[rows, c] / S1[c]
-                    out[:, 3 + c] = T2[rows, c] / S2[c] * ke_f
+                    np.divide(T1[c, rows], S1[c], out=out[:, c])
+                    np.multiply(np.divide(T2[c, rows], S2[c], out=out[:, 3 + c]), ke_f, out=out[:, 3 + c])
                 for c in range(2):
-                    out[:, 6 + c] = T3[rows, c] / S3[c] * K_f
+                    np.multiply(np.divide(T3[c, rows], S3[c], out=out[:, 6 + c]), K_f, out=out[:, 6 + c])
                 return out
 
             theta = phys(slice(n_tr - 1, n_tr))[0]
