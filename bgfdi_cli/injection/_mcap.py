@@ -40,7 +40,7 @@ OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x0
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 CHUNK_SIZE = 1 << 20
 #: Bytes of top-level records read from the input at a time.
-WINDOW = 4 << 20
+WINDOW = 2 << 20
 
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _REC = struct.Struct("<BQ")
@@ -105,7 +105,7 @@ def _decompress(kind: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {kind!r}")
 
 
-def _compress(kind: str, data: bytes) -> bytes:
+def _compress(kind: str, data: bytes | bytearray) -> bytes | bytearray:
     if kind == "":
         return data
     if kind == "zstd":
@@ -167,7 +167,7 @@ class _Writer:
         self._write(MAGIC)
         self._write(_record(OP_HEADER, _str(profile) + _str(library)))
 
-    def _write(self, b: bytes) -> None:
+    def _write(self, b: bytes | bytearray | memoryview) -> None:
         self.fh.write(b)
         self.pos += len(b)
 
@@ -175,6 +175,7 @@ class _Writer:
               lt: np.ndarray) -> None:
         """Append whole records ``data``; message records at ``data[m_start[i]:m_end[i]]`` (sorted)."""
         cut, mi, n = 0, 0, m_end.shape[0]
+        data = memoryview(data)
         while True:
             need = CHUNK_SIZE - len(self.chunk)
             j = max(int(np.searchsorted(m_end, cut + need, side="left")), mi)
@@ -193,7 +194,7 @@ class _Writer:
     def flush(self) -> None:
         if not self.chunk:
             return
-        raw = bytes(self.chunk)
+        raw = self.chunk
         comp = _compress(self.compression, raw)
         cids = np.concatenate(self._cid) if self._cid else np.zeros(0, np.int64)
         lts = np.concatenate(self._lt).astype(np.uint64) if self._lt else np.zeros(0, np.uint64)
@@ -207,10 +208,11 @@ class _Writer:
             for c, k in zip(ids.tolist(), cnt.tolist(), strict=True):
                 self.counts[c] = self.counts.get(c, 0) + k
             self.n_messages += int(lts.size)
-        body = (_U64.pack(t0) + _U64.pack(t1) + _U64.pack(len(raw)) + _U32.pack(zlib.crc32(raw))
-                + _str(self.compression) + _U64.pack(len(comp)) + comp)
+        head = (_U64.pack(t0) + _U64.pack(t1) + _U64.pack(len(raw)) + _U32.pack(zlib.crc32(raw))
+                + _str(self.compression) + _U64.pack(len(comp)))
         start = self.pos
-        self._write(_record(OP_CHUNK, body))
+        self._write(_REC.pack(OP_CHUNK, len(head) + len(comp)) + head)  # the chunk record, not joined
+        self._write(comp)
         chunk_len = self.pos - start
         idx_start = self.pos
         offsets = {}
@@ -230,14 +232,15 @@ class _Writer:
         self.chunk = bytearray()
         self._cid, self._lt, self._off = [], [], []
 
-    def attachment(self, body: bytes) -> None:
+    def attachment(self, body: bytes | memoryview) -> None:
         self.flush()
         c = _Cursor(memoryview(body))
         log_time, create_time = c.u64(), c.u64()
         name, media = c.str(), c.str()
         size = c.u64()
         start = self.pos
-        self._write(_record(OP_ATTACHMENT, body))
+        self._write(_REC.pack(OP_ATTACHMENT, len(body)))
+        self._write(body)
         self.attachment_indexes.append(_record(
             OP_ATTACHMENT_INDEX, _U64.pack(start) + _U64.pack(self.pos - start) + _U64.pack(log_time)
             + _U64.pack(create_time) + _U64.pack(size) + _str(name) + _str(media)))
@@ -330,6 +333,17 @@ class _Source:
         self.fh.seek(pos)
         return self.fh.read(n)
 
+    def read_into(self, pos: int, buf: memoryview) -> int:
+        """Fill ``buf`` from ``pos`` (less only at the end of the file); the number of bytes read."""
+        self.fh.seek(pos)
+        got = 0
+        while got < len(buf):
+            k = self.fh.readinto(buf[got:])
+            if not k:
+                break
+            got += k
+        return got
+
 
 class _Layout:
     """The input's header profile, first chunk compression, and whether it has message indexes."""
@@ -376,25 +390,33 @@ class _Segment:
         if self.kind is None:
             return self.buf, self.ops, self.starts, self.ends
         inner = _decompress(self.kind, self.buf, self.size)
-        _, ops, starts, ends, stop = scan_records(inner)
+        ops, starts, ends, stop = _scan(inner)
         if stop != len(inner):
             raise ValueError(f"chunk records overrun the chunk at byte {stop}")
         return inner, ops, starts, ends
 
 
+def _scan(buf: bytes | memoryview) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """:func:`scan_records` with its results in arrays of their own size (not views of larger ones)."""
+    _, ops, starts, ends, stop = scan_records(buf)
+    return ops.copy(), starts.copy(), ends.copy(), stop
+
+
 def _segments(src: _Source, layout: _Layout | None = None) -> Iterator[_Segment]:
     """The data section of the input as segments, in file order, read a window at a time.
 
-    Each segment's buffer is valid until the next is taken. ``layout`` is filled on the way.
+    The windows are read into one buffer: a segment's buffer is valid only until the next segment
+    is taken. ``layout`` is filled on the way.
     """
     if src.read(0, 8) != MAGIC:
         raise ValueError("not an MCAP file (bad magic bytes)")
+    window = memoryview(bytearray(WINDOW))
     p = 8
     while True:
-        win = src.read(p, WINDOW)
+        win: bytes | memoryview = window[:src.read_into(p, window)]
         if len(win) < 9:
             return
-        _, ops, starts, ends, stop = scan_records(win)
+        ops, starts, ends, stop = _scan(win)
         if ops.shape[0] == 0:  # a record longer than the window, or one that overruns the file
             op, n = _REC.unpack_from(win, 0)
             if n > src.size - p - 9:
@@ -600,7 +622,7 @@ def _rewrite(source: _Source, src: str, dst: str, mcap_map: Mapping[str, tuple[s
                 if hi < ops.shape[0]:
                     s, e = int(starts[hi]), int(ends[hi])
                     if ops[hi] == OP_ATTACHMENT:
-                        w.attachment(bytes(mv[s:e]))
+                        w.attachment(mv[s:e])
                     else:
                         c = _Cursor(mv, s)
                         w.metadata(c.str(), c.strmap())
