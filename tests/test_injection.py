@@ -354,8 +354,9 @@ def test_faulty_replay_from_onset_equals_full_replay(road_log, lift_log, which):
     np.testing.assert_array_equal(np.broadcast_to(eff.faulty.theta, full.theta.shape), full.theta)
 
 
-def test_mcap_copies_foreign_records(road_log, tmp_path):
-    """Another logger's MCAP: lz4 chunks, extra topic, attachment, metadata, field order, sequences."""
+@pytest.mark.parametrize("chunked", [True, False], ids=["lz4-chunks", "unchunked"])
+def test_mcap_copies_foreign_records(road_log, tmp_path, chunked):
+    """Another logger's MCAP: lz4 chunks or none, extra topic, attachment, metadata, field order, sequences."""
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 
@@ -363,7 +364,7 @@ def test_mcap_copies_foreign_records(road_log, tmp_path):
     n = 1200
     t0 = 1_700_000_000_000_000_000
     with open(src, "wb") as fh:
-        w = Writer(fh, compression=CompressionType.LZ4, chunk_size=20_000)
+        w = Writer(fh, compression=CompressionType.LZ4, chunk_size=20_000, use_chunking=chunked)
         w.start(profile="x-robot", library="other-logger 1.0")
         sid = w.register_schema("Traction", "jsonschema", b'{"type":"object"}')
         chans = {wh: w.register_channel(f"/traction/{wh}", "json", sid, {"unit": "SI"}) for wh in WHEELS}
@@ -418,3 +419,95 @@ def test_mcap_copies_foreign_records(road_log, tmp_path):
     held = [json.loads(a)["speed"] for topic, _, lt, _, a in m0 if topic == "/vehicle/state"
             and lt - t0 >= 800_000_000][0]
     assert sp and set(sp) == {held}  # stuck at its value at the onset
+
+
+def _big_mcap(path, n, *, chunked):
+    """n samples of the four traction topics, each with a 128 kB unmapped camera message (seeded bytes),
+    and an attachment and a metadata record every 50 samples."""
+    from mcap.writer import CompressionType, Writer
+
+    rng = np.random.default_rng(1)
+    t0 = 1_700_000_000_000_000_000
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.LZ4 if chunked else CompressionType.NONE, use_chunking=chunked)
+        w.start(profile="", library="big")
+        sid = w.register_schema("Traction", "jsonschema", b"{}")
+        chans = {wh: w.register_channel(f"/traction/{wh}", "json", sid) for wh in WHEELS}
+        cam = w.register_channel("/camera/raw", "raw", 0)
+        for k in range(n):
+            ts = t0 + k * 1_000_000
+            if k % 50 == 25:
+                w.add_attachment(ts, ts, f"frame{k}.bin", "application/octet-stream", rng.bytes(100_000))
+                w.add_metadata(f"mark{k}", {"k": str(k)})
+            for j, wh in enumerate(WHEELS):
+                obj = {"voltage": 0.5 * k, "current": 0.25 * j, "motor_angle": 0.0, "wheel_angle": 0.0}
+                w.add_message(chans[wh], ts, json.dumps(obj).encode(), ts)
+            w.add_message(cam, ts, rng.bytes(128_000), ts)
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize("chunked", [True, False], ids=["lz4-chunks", "unchunked"])
+def test_mcap_rewrite_memory_does_not_grow_with_the_file(tmp_path, chunked):
+    """DESIGN §8: the rewrite holds a window or a chunk of the input at a time, never the whole file."""
+    import tracemalloc
+
+    from mcap.reader import make_reader
+
+    from bgfdi_cli.injection._mcap import rewrite_mcap
+
+    def bias(name, t, y):
+        return y + 1.0 if name == "current_fl" else y
+
+    peaks, sizes = [], []
+    for n in (100, 300):
+        src = _big_mcap(tmp_path / f"big{n}.mcap", n, chunked=chunked)
+        out = tmp_path / f"out{n}.mcap"
+        rewrite_mcap(str(src), str(out), CFG.signals.mcap, None, bias, {}, "t")  # warm: imports, numba
+        tracemalloc.start()
+        try:
+            changed = rewrite_mcap(str(src), str(out), CFG.signals.mcap, None, bias, {}, "t")
+            peaks.append(tracemalloc.get_traced_memory()[1])
+        finally:
+            tracemalloc.stop()
+        sizes.append(src.stat().st_size)
+        assert changed == n
+    assert sizes[1] > 38e6 and sizes[1] - sizes[0] > 25e6
+    # three times the file, the same peak: nothing of the input is held past its window or chunk
+    assert peaks[1] - peaks[0] < 1 << 20, peaks
+    assert peaks[1] < sizes[1] / 3, (peaks, sizes)
+    # and the output is the input with the one field changed: camera frames, attachments, metadata as they were
+    with open(src, "rb") as fa, open(out, "rb") as fb:
+        ra, rb = make_reader(fa), make_reader(fb, validate_crcs=True)
+        ma = [(c.topic, m.log_time, m.data) for _, c, m in ra.iter_messages(log_time_order=False)]
+        mb = [(c.topic, m.log_time, m.data) for _, c, m in rb.iter_messages(log_time_order=False)]
+        assert [(a.name, a.data) for a in ra.iter_attachments()] == [(a.name, a.data) for a in rb.iter_attachments()]
+        assert [(m.name, m.metadata) for m in ra.iter_metadata()] == [(m.name, m.metadata) for m in rb.iter_metadata()]
+    assert len(ma) == len(mb) == 5 * 300
+    for (ta, la, a), (tb, lb, b) in zip(ma, mb, strict=True):
+        assert (ta, la) == (tb, lb)
+        if ta == "/traction/fl":
+            oa, ob = json.loads(a), json.loads(b)
+            assert ob["current"] == oa["current"] + 1.0 and {**ob, "current": oa["current"]} == oa
+        else:
+            assert a == b
+
+
+@pytest.mark.parametrize("chunked", [True, False], ids=["lz4-chunks", "unchunked"])
+def test_mcap_rewrite_window_size_does_not_change_the_bytes(tmp_path, monkeypatch, chunked):
+    """Windows smaller than a record (each record read on its own) or cutting records anywhere: same file."""
+    import bgfdi_cli.injection._mcap as mc
+
+    src = _big_mcap(tmp_path / "big.mcap", 60, chunked=chunked)
+
+    def step(name, t, y):
+        return np.where(t >= 0.02, y - 0.5, y) if name.startswith("current") else y
+
+    outs = []
+    for window in (mc.WINDOW, 64, 150_001):
+        monkeypatch.setattr(mc, "WINDOW", window)
+        out = tmp_path / f"w{window}.mcap"
+        assert mc.rewrite_mcap(str(src), str(out), CFG.signals.mcap, None, step,
+                               {"bgfdi.scenario": {"name": "w"}}, "t") == 4 * 40
+        outs.append(out.read_bytes())
+    assert outs[1] == outs[0] and outs[2] == outs[0]
