@@ -521,6 +521,7 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
     ax.set_ylim(-0.7, len(labels) - 0.3)
     ax.set_xlim(t0, t_end if t_end > t0 else t0 + 1.0)
     ax.set_xlabel("time [s]")
+    ax.xaxis.set_major_locator(MaxNLocator(8, steps=[1, 2, 2.5, 5, 10]))
     for j in range(1, len(WHEELS) + (1 if active else 0)):
         ax.axhline(j * len(RESIDUALS) - 0.5, color="#cccccc", linewidth=0.6)
     ax.set_axisbelow(True)
@@ -652,7 +653,11 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.legend(loc="best", fontsize=7, frameon=False)
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.yaxis.set_major_locator(MaxNLocator(6))
+        # above the axes, never over the path ("best" inside would search the path's vertices)
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=7, frameon=False,
+                  borderaxespad=0.2)
     else:
         ax.set_axis_off()
         ax.text(0.5, 0.5, "no pose, and no heading or yaw rate to integrate", ha="center",
@@ -666,6 +671,8 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
         ax2.set_xlabel("time [s]")
         ax2.set_ylabel("speed [m/s]")
         ax2.set_title("vehicle speed", fontsize=9, loc="left")
+        ax2.xaxis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
+        ax2.yaxis.set_major_locator(MaxNLocator(6))
     else:
         ax2.set_axis_off()
     return fig
