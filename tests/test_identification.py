@@ -501,3 +501,164 @@ def test_gap_in_the_time_base_is_not_interpolated_over():
     err = rel_errors(identify([holed], CFG), true)
     for k in CHAIN_KEYS:
         assert np.all(np.abs(err[k]) < TOL[k]), (k, err[k])
+
+
+# ----------------------------------------------------------------------------------------------
+# the compiled fast paths of identify are the reference computations, bit for bit
+
+
+def test_compiled_correlation_equals_correlate1d():
+    from scipy.ndimage import correlate1d
+
+    rng = np.random.default_rng(21)
+    dt = 2e-3
+    for sigma_n in (0.7, 2.5, 6.0):
+        ks = gaussian_kernels(sigma_n)
+        M = (ks[0].size - 1) // 2
+        # shorter than the kernel, around the block length, long
+        for n in (1, 5, 2 * M + 1, 2 * M + 3, 255 + 2 * M, 257 + 2 * M, 3001):
+            x = 170.0 + np.cumsum(rng.normal(size=(3, n)), axis=1)
+            got = smooth_derivatives(x, dt, sigma_n * dt, (0, 1, 2), axis=-1)
+            for k, g in zip((0, 1, 2), got, strict=True):
+                ref = correlate1d(x, ks[k], axis=-1, mode="nearest") / dt**k
+                assert np.array_equal(g, ref), (sigma_n, n, k)
+
+
+@pytest.mark.parametrize("gap", [False, True])
+def test_window_statistics_equal_those_of_the_stacked_regressors(gap):
+    from bgfdi_cli.identification._estimators import ls_stats
+    from bgfdi_cli.identification._regressors import filter_signals, lift_regressors, lift_run_stats
+
+    log = lift_run(CFG, perturbed(31), duration=6.0, seed=31)
+    if gap:  # kept samples not contiguous: indexed, not sliced
+        valid = log.valid.copy()
+        valid[2500:2600] = False
+        log = dataclasses.replace(log, valid=valid)
+    N, sigma = CFG.vehicle.N, 5e-3
+    f = filter_signals(log, sigma, N)
+    regs = lift_regressors(log, N, sigma, f)
+    run = lift_run_stats(log, N, sigma, f, lambda m: 3)
+    assert run.m == regs.m and np.array_equal(run.time, regs.time)
+    bounds = np.linspace(0, regs.m, 4).astype(int)
+    for j in range(4):
+        for eq in range(3):
+            psi, y = regs.psi[eq][j], regs.y[eq][j]
+            assert np.array_equal(run.psi(eq, j), psi) and np.array_equal(run.lhs(eq, j), y)
+            for w, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+                ref, got = ls_stats(psi[a:b], y[a:b]), run.windows[j][w][eq]
+                assert np.array_equal(got.G, ref.G) and np.array_equal(got.b, ref.b)
+                assert got.yy == ref.yy and got.n == ref.n
+        ref = ls_stats(regs.psi[2][j], regs.y[2][j])
+        assert np.array_equal(run.eq3[j].G, ref.G) and run.eq3[j].yy == ref.yy
+        assert np.array_equal(run.eq3[j].b, ref.b) and run.eq3[j].n == ref.n
+
+
+@pytest.mark.parametrize("p", [3, 4])
+def test_unrolled_recursions_equal_the_reference_kernels(regression, p):
+    from bgfdi_cli.identification._estimators import (
+        _gradient3,
+        _gradient4,
+        _mean_squares,
+        _rls3_cols,
+        _rls4_cols,
+        _scaled_columns,
+    )
+
+    psi, y, _ = regression
+    psi = np.ascontiguousarray(psi[:, -p:])
+    cols = tuple(np.ascontiguousarray(psi[:, a]) for a in range(p))
+    ms = np.empty(p)
+    _mean_squares(cols, ms)
+    assert np.array_equal(ms, np.mean(psi * psi, axis=0))
+    s = np.sqrt(ms)
+    A = np.empty_like(psi)
+    _scaled_columns(cols, s, A)
+    assert np.array_equal(A, psi / s)
+    th0 = np.linspace(0.5, 1.5, p)
+    P0 = np.eye(p) * 1e3 * np.mean(y * y)
+    out = np.empty((p, y.size))
+    (_rls4_cols if p == 4 else _rls3_cols)(*cols, s, y, th0, P0, 0.999, out)
+    ref, _ = rls_batch(A, y, th0, P0, 0.999)
+    assert np.array_equal(out, ref.T)
+    Lam = gradient_gain(A, 100.0)
+    (_gradient4 if p == 4 else _gradient3)(A, y, th0, 1e-2, Lam, out)
+    assert np.array_equal(out, gradient_batch(A, y, th0, 1e-2, Lam, 1).T)
+
+
+def test_peak_kernels_equal_the_array_computation():
+    from bgfdi_cli.identification import sustained_peak
+    from bgfdi_cli.identification._identify import _excess_peak, _observer_peak
+
+    rng = np.random.default_rng(5)
+    n = 700
+    for layout in ("residual-major", "C"):
+        def arr(x, layout=layout):
+            return np.ascontiguousarray(np.moveaxis(x, 0, -1)).transpose(2, 0, 1) if layout != "C" else x
+        r = arr(rng.normal(size=(n, 3, 4)))
+        a_s = arr(np.abs(rng.normal(size=(n, 3, 4))))
+        a_s[:, 2, 3] = np.nan  # an unavailable residual
+        masked = arr(rng.random((n, 3, 4)) < 0.05)
+        for window in (1, 7, 41):
+            ex = np.abs(r) - a_s
+            ex[masked | ~np.isfinite(ex)] = -np.inf
+            assert np.array_equal(_excess_peak(r, a_s, masked, window), sustained_peak(ex, window))
+            d = r * 3.0
+            keep = rng.random(n) > 0.1
+            keep[100:300] = True  # windows of kept samples only
+            dd = np.abs(d)
+            dd[~keep] = -np.inf
+            assert np.array_equal(_observer_peak(d, keep, None, None, window), sustained_peak(dd, window))
+            # road: (|d3| − a3)+ outside the mask
+            a3 = np.abs(rng.normal(size=(n, 4)))
+            a3[:, 1] = 1e6  # every sample clipped: the peak is exactly 0
+            m3 = rng.random((n, 4)) < 0.2
+            dd = np.abs(d)
+            dd[:, 2, :] = np.where(m3, 0.0, np.clip(dd[:, 2, :] - a3, 0.0, None))
+            dd[~keep] = -np.inf
+            got = _observer_peak(d, keep, a3, m3, window)
+            assert np.array_equal(got, sustained_peak(dd, window)) and got[2, 1] == 0.0
+    # a NaN estimate on a kept sample: the array computation's NaN ordering
+    d = rng.normal(size=(n, 3, 4))
+    d[10, 1, 2] = np.nan
+    keep = np.ones(n, dtype=bool)
+    assert np.array_equal(_observer_peak(d, keep, None, None, 5), sustained_peak(np.abs(d), 5),
+                          equal_nan=True)
+
+
+def test_interleaved_observers_equal_the_step_kernels():
+    from bgfdi_cli.identification._identify import _wheel_observers
+
+    rng = np.random.default_rng(8)
+    n, dt, N, tau = 600, 1e-3, CFG.vehicle.N, 0.02
+    u = rng.normal(10, 2, (n, 4))
+    i = np.cumsum(rng.normal(0, 0.1, (n, 4)), axis=0) + 5
+    te = np.cumsum(rng.normal(2, 0.1, (n, 4)), axis=0) * dt * 50
+    ts = te / N + rng.normal(0, 1e-4, (n, 4))
+    e1, s1, rfx = rng.normal(100, 5, n), rng.normal(10, 1, n), rng.normal(0, 3, n)
+    seg = np.array([[5, 300], [320, 590]], dtype=np.int64)
+    p = CFG.chain.as_array()
+    L, R, ke, Je, fe, K, Js, fs = p
+    gains = np.array([sto_gains(F) for F in (50.0, 800.0, 300.0)])
+    j = 2
+    for substeps in (4, 3):
+        d = np.zeros((n, 3, 4))
+        _wheel_observers(u, i, te, ts, j, e1, s1, rfx, seg, p, N, gains, dt, tau, substeps, d)
+        ref = np.zeros((n, 3, 4))
+        beta = dt / tau
+        for b0, b1 in seg:
+            st1 = np.array([i[b0, j], 0.0, 0.0])
+            st2 = np.array([0.0, e1[b0], 0.0])
+            st3 = np.array([0.0, s1[b0], 0.0])
+            te0, ts0 = te[b0, j], ts[b0, j]
+            for k in range(b0, b1):
+                kp = k - 1 if k > b0 else b0
+                tw = te[k, j] - N * ts[k, j]
+                st1 = sto1_step(st1, i[kp, j], i[k, j], (u[k, j] - ke * e1[k]) / L, -R / L,
+                                gains[0, 0], gains[0, 1], dt, beta, substeps)
+                st2 = sto2_step(st2, te[kp, j] - te0, te[k, j] - te0, (ke * i[k, j] - K * tw) / Je,
+                                -fe / Je, gains[1, 0], gains[1, 1], dt, beta, substeps)
+                st3 = sto2_step(st3, ts[kp, j] - ts0, ts[k, j] - ts0, (N * K * tw - rfx[k]) / Js,
+                                -fs / Js, gains[2, 0], gains[2, 1], dt, beta, substeps)
+                ref[k, :, j] = L * st1[2], Je * st2[2], Js * st3[2]
+        assert np.array_equal(d, ref), substeps
+        assert np.abs(d[seg[0, 0] + 100:seg[0, 1], :, j]).max() > 0  # the observers did run
