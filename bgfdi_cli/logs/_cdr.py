@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 #: primitive type → (struct code, size)
 _PRIMS: dict[str, tuple[str, int]] = {
@@ -245,6 +246,9 @@ def get_path(obj: Any, parts: list[tuple[str, str | None]]) -> Any:
 
 # ----------------------------------------------------------------------------------------------
 # batch extraction: payloads of one structure, numeric leaves read with numpy
+#
+# A batch is one buffer ``buf`` (uint8) and the payloads' start offsets in it; every payload of a
+# call has the template's length, so the structural positions and leaf offsets stay inside it.
 
 
 class Template:
@@ -252,10 +256,11 @@ class Template:
 
     ``positions`` are the structural byte offsets (int64) and ``expected`` their bytes in the
     traced payload; ``leaves[j]`` is the :class:`Leaf` of field j, or None when field j is absent
-    from a message of this structure (:func:`get_path` gives None).
+    from a message of this structure (:func:`get_path` gives None). ``pick`` lists the bytes of
+    all leaves, which :func:`extract` copies out of each payload in one compiled pass.
     """
 
-    __slots__ = ("expected", "leaves", "length", "positions")
+    __slots__ = ("expected", "leaves", "length", "pick", "positions")
 
     def __init__(self, length: int, positions: np.ndarray, expected: np.ndarray,
                  leaves: list[Leaf | None]) -> None:
@@ -263,6 +268,9 @@ class Template:
         self.positions = positions
         self.expected = expected
         self.leaves = leaves
+        present = [lf for lf in leaves if lf is not None]
+        self.pick = np.array([lf.offset + b for lf in present for b in range(np.dtype(lf.dtype).itemsize)],
+                             dtype=np.int64)
 
 
 def make_template(tracer: Callable[[bytes], tuple[dict[str, Any], list[tuple[int, int]]]],
@@ -286,20 +294,59 @@ def make_template(tracer: Callable[[bytes], tuple[dict[str, Any], list[tuple[int
     return Template(len(payload), positions, expected, leaves)
 
 
-def matching(rows: np.ndarray, tpl: Template) -> np.ndarray:
-    """Which payloads (rows of an (m, L) uint8 array, L = the template's length) share its structure."""
-    return (rows[:, tpl.positions] == tpl.expected).all(axis=1)
+@njit(cache=True, nogil=True)
+def _match(buf: np.ndarray, starts: np.ndarray, positions: np.ndarray,
+           expected: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    m = starts.shape[0]
+    out = np.empty(m, np.bool_)
+    for i in range(m):
+        s = starts[i]
+        diff = np.uint8(0)
+        for k in range(positions.shape[0]):  # no early exit: payloads normally match
+            diff |= buf[s + positions[k]] ^ expected[k]
+        out[i] = diff == 0
+    return out
 
 
-def leaf_column(rows: np.ndarray, leaf: Leaf) -> np.ndarray:
-    """The value at ``leaf`` of every row of a C-contiguous (m, L) uint8 array, as float64.
+@njit(cache=True, nogil=True)
+def _pick(buf: np.ndarray, starts: np.ndarray, pick: np.ndarray) -> np.ndarray:  # pragma: no cover
+    m = starts.shape[0]
+    w = pick.shape[0]
+    out = np.empty((m, w), np.uint8)
+    for i in range(m):
+        s = starts[i]
+        for k in range(w):
+            out[i, k] = buf[s + pick[k]]
+    return out
+
+
+def matching(buf: np.ndarray, starts: np.ndarray, tpl: Template) -> np.ndarray:
+    """Which payloads ``buf[s:s + tpl.length]`` (s in ``starts``) share the template's structure.
+
+    The same as ``(rows[:, tpl.positions] == tpl.expected).all(axis=1)`` on the stacked payloads.
+    """
+    return _match(buf, starts, tpl.positions, tpl.expected)
+
+
+def extract(buf: np.ndarray, starts: np.ndarray, tpl: Template) -> list[np.ndarray | None]:
+    """Per field: its value in each payload (float64, in ``starts`` order), None when absent.
 
     The same numbers as the decoder's Python values through ``np.array(..., dtype=float)``:
     integers and float32 converted exactly as numpy converts them, booleans 0.0 / 1.0.
     """
-    m, length = rows.shape
-    raw = np.ndarray(shape=(m,), dtype=leaf.dtype, buffer=rows, offset=leaf.offset, strides=(length,))
-    if leaf.is_bool:
-        return (raw != 0).astype(np.float64)
-    with np.errstate(invalid="ignore"):  # a float32 signalling NaN is quieted, as struct does
-        return raw.astype(np.float64)
+    picked = _pick(buf, starts, tpl.pick)  # (m, w): the leaves' bytes, payload by payload
+    m, w = picked.shape
+    out: list[np.ndarray | None] = []
+    col = 0
+    for leaf in tpl.leaves:
+        if leaf is None:
+            out.append(None)
+            continue
+        raw = np.ndarray(shape=(m,), dtype=leaf.dtype, buffer=picked, offset=col, strides=(w,))
+        col += raw.itemsize
+        if leaf.is_bool:
+            out.append((raw != 0).astype(np.float64))
+        else:
+            with np.errstate(invalid="ignore"):  # a float32 signalling NaN is quieted, as struct does
+                out.append(raw.astype(np.float64))
+    return out

@@ -33,8 +33,8 @@ from bgfdi_cli.logs._cdr import (
     CdrError,
     Template,
     compile_path,
+    extract,
     get_path,
-    leaf_column,
     make_decoder,
     make_template,
     make_tracer,
@@ -120,26 +120,30 @@ class _Topics:
             self._tracers[cid] = make_tracer(name, text)
         return dec
 
-    def _decode_cdr(self, cid: int, lt: np.ndarray, payloads: list[bytes]) -> None:
-        """Decode one batch of a CDR channel: the same table as message-by-message decoding.
+    def _decode_cdr(self, cid: int, lt: np.ndarray, data: bytes, starts: np.ndarray,
+                    ends: np.ndarray) -> None:
+        """Decode one batch of a CDR channel (payload i = ``data[starts[i]:ends[i]]``).
 
-        Payloads that share a traced structure (:meth:`_cdr_fast`) are read with numpy; the rest
-        are decoded one by one and go through :meth:`_extract`, with its errors. Fast-path
+        The result is the table that decoding every payload and :meth:`_extract` would give:
+        payloads that share a traced structure (:meth:`_cdr_fast`) are read with numpy, the
+        rest are decoded one by one and go through :meth:`_extract`, with its errors. Fast-path
         payloads cannot fail to decode, so the first failing payload in batch order is the one
         reported, as when every payload is decoded.
         """
         dec = self._cdr_decoder(cid)
         topic = self.channels[cid][0]
-        fast = self._cdr_fast(cid, topic, payloads) if len(payloads) >= CDR_BATCH_MIN else None
+        m = lt.shape[0]
+        fast = self._cdr_fast(cid, topic, data, starts, ends) if m >= CDR_BATCH_MIN else None
         if fast is None:
-            rest = range(len(payloads))
+            rest = list(range(m))
         else:
             table, done, seen = fast
             rest = np.flatnonzero(~done).tolist()
         objs = []
+        sl, el = (starts.tolist(), ends.tolist()) if rest else ([], [])
         for i in rest:  # per message: CDR has no batch form
             try:
-                objs.append(dec(payloads[i]))
+                objs.append(dec(data[sl[i]:el[i]]))
             except CdrError as exc:
                 raise LogError(f"topic {topic}: message at log_time {int(lt[i])} ns: {exc}",
                                self.path) from None
@@ -155,8 +159,8 @@ class _Topics:
         self.times[topic].append(lt)
         self.values[topic].append(table)
 
-    def _cdr_fast(self, cid: int, topic: str,
-                  payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, set[str]] | None:
+    def _cdr_fast(self, cid: int, topic: str, data: bytes, starts: np.ndarray,
+                  ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, set[str]] | None:
         """The batch's field table for the payloads whose structure is traced.
 
         Payloads are grouped by length; a group is stacked into an (m, L) uint8 array and each
@@ -165,11 +169,12 @@ class _Topics:
         (m, k) table (NaN elsewhere), which rows it holds, and the fields it saw; None when a
         field resolves to something that is not a number (the per-message path then decides).
         """
-        m = len(payloads)
+        m = starts.shape[0]
         table = np.full((m, len(self.fields[topic])), np.nan)
         done = np.zeros(m, dtype=bool)
         seen: set[str] = set()
-        lengths = np.fromiter(map(len, payloads), dtype=np.int64, count=m)
+        buf = np.frombuffer(data, dtype=np.uint8)
+        lengths = ends - starts
         if lengths.min() == lengths.max():
             groups: list[tuple[int, np.ndarray | None]] = [(int(lengths[0]), None)]
         else:
@@ -179,9 +184,8 @@ class _Topics:
         for length, idx in groups:
             if length < 4:
                 continue  # no CDR header: the per-message path says so
-            part = payloads if idx is None else [payloads[i] for i in idx.tolist()]
-            rows = np.frombuffer(b"".join(part), dtype=np.uint8).reshape(len(part), length)
-            left = self._cdr_group(cid, topic, part, rows, idx, table, seen)
+            left = self._cdr_group(cid, topic, buf, starts if idx is None else starts[idx], length,
+                                   table, idx, seen)
             if left is None:
                 return None
             if idx is None:
@@ -190,27 +194,34 @@ class _Topics:
                 done[idx[~left]] = True
         return table, done, seen
 
-    def _cdr_group(self, cid: int, topic: str, part: list[bytes], rows: np.ndarray,
-                   idx: np.ndarray | None, table: np.ndarray, seen: set[str]) -> np.ndarray | None:
-        """Fill ``table`` for the payloads of one length (``rows``; batch rows ``idx``, None = all).
+    def _cdr_group(self, cid: int, topic: str, buf: np.ndarray, starts: np.ndarray, length: int,
+                   table: np.ndarray, idx: np.ndarray | None, seen: set[str]) -> np.ndarray | None:
+        """Fill ``table`` for the payloads of one length (at ``starts``; batch rows ``idx``, None = all).
 
         Returns which payloads are left over (bool), or None when a field is not a number.
         """
         fields = self.fields[topic]
         paths = self._paths[topic]
-        length = rows.shape[1]
-        left = np.ones(rows.shape[0], dtype=bool)
+        left = np.ones(starts.shape[0], dtype=bool)
         cached = self._templates.get((cid, length), [])
         used: list[Template] = []
 
         def apply(tpl: Template) -> None:
             cand = None if left.all() else np.flatnonzero(left)
-            ok = matching(rows if cand is None else rows[cand], tpl)
-            ok = np.flatnonzero(ok) if cand is None else cand[ok]
-            if ok.size:
-                used.append(tpl)
-                self._fill(table, rows, ok, idx, tpl, fields, seen)
-                left[ok] = False
+            ok = matching(buf, starts if cand is None else starts[cand], tpl)
+            if cand is None and ok.all():
+                at, sel = (slice(None) if idx is None else idx), starts
+            else:
+                ok = np.flatnonzero(ok) if cand is None else cand[ok]
+                if ok.size == 0:
+                    return
+                at, sel = (ok if idx is None else idx[ok]), starts[ok]
+            used.append(tpl)
+            for j, col in enumerate(extract(buf, sel, tpl)):
+                if col is not None:
+                    table[at, j] = col
+                    seen.add(fields[j])
+            left[ok] = False
 
         for tpl in cached:  # the structures of earlier batches first
             if not left.any():
@@ -219,8 +230,9 @@ class _Topics:
         traced = 0
         while left.any() and traced < _CDR_TEMPLATES:  # then new ones, from what is left
             traced += 1
+            s = int(starts[int(np.argmax(left))])
             try:
-                tpl = make_template(self._tracers[cid], part[int(np.argmax(left))], fields, paths)
+                tpl = make_template(self._tracers[cid], buf[s:s + length].tobytes(), fields, paths)
             except CdrError:
                 break  # a payload that does not decode: the per-message path reports it
             if tpl is None:
@@ -229,19 +241,6 @@ class _Topics:
         kept = used + [t for t in cached if t not in used]
         self._templates[(cid, length)] = kept[:_CDR_TEMPLATES]
         return left
-
-    @staticmethod
-    def _fill(table: np.ndarray, rows: np.ndarray, ok: np.ndarray, idx: np.ndarray | None,
-              tpl: Template, fields: list[str], seen: set[str]) -> None:
-        """Field values of rows ``ok`` (of the group; batch rows ``idx[ok]``) into ``table``."""
-        whole = ok.size == rows.shape[0]
-        at = (slice(None) if idx is None else idx) if whole else (ok if idx is None else idx[ok])
-        for j, leaf in enumerate(tpl.leaves):
-            if leaf is None:
-                continue
-            col = leaf_column(rows, leaf)
-            table[at, j] = col if whole else col[ok]
-            seen.add(fields[j])
 
     def add_chunk(self, data: bytes) -> None:
         """All records of a decompressed chunk."""
@@ -274,8 +273,7 @@ class _Topics:
                 continue
             sel = np.flatnonzero(cid == c) if len(ids) > 1 else slice(None)
             if self.channels[c][1] == "cdr":
-                self._decode_cdr(c, lt[sel], [data[a + MESSAGE_HEADER:b] for a, b in
-                                              zip(ms[sel].tolist(), me[sel].tolist(), strict=True)])
+                self._decode_cdr(c, lt[sel], data, ms[sel] + MESSAGE_HEADER, me[sel])
             else:
                 self._decode(topic, lt[sel], join_payloads(buf, ms[sel], me[sel]))
 
@@ -294,7 +292,10 @@ class _Topics:
     def flush(self) -> None:
         for cid, (times, datas) in self._pending.items():
             if times and self.channels[cid][1] == "cdr":
-                self._decode_cdr(cid, np.array(times, dtype=np.int64), datas)
+                sizes = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
+                ends = np.cumsum(sizes)
+                self._decode_cdr(cid, np.array(times, dtype=np.int64), b"".join(datas),
+                                 ends - sizes, ends)
             elif times:
                 self._decode(self.channels[cid][0], np.array(times, dtype=np.int64),
                              b"[" + b",".join(datas) + b"]")
