@@ -398,3 +398,30 @@ def test_wheel_page_on_a_used_canvas_is_the_page_on_a_fresh_one():
     assert reused == fresh
     assert pages[1] == lone_other and pages[0] != pages[1]
     assert len(canvas.fig.axes) == 3 and sum(leg.get_visible() for leg in canvas.fig.legends) == 1
+
+
+def test_envelope_band_is_plus_minus_the_column_max_of_a():
+    from matplotlib.collections import FillBetweenPolyCollection
+    from matplotlib.patches import Polygon
+
+    d = synthetic_diagnosis(30_001, alarms=False, truth=False)
+    b = P.bin_diagnosis(d, 1200)
+    fig = P.page_wheel(d, 1, b)
+    for k, ax in enumerate(fig.axes[:3]):
+        bands = [p for p in ax.patches if isinstance(p, Polygon)]
+        assert len(bands) == 1 and not ax.collections[1:] and len(ax.lines) == 1  # band + residual
+        xy = bands[0].get_xy()
+        m = b.t_bin.size
+        # oracle: the max of a over each column of k samples, by slicing the raw thresholds
+        step = -(-d.time.size // 1200)
+        a_col = np.array([d.thresholds[i:i + step, k, 1].max() for i in range(0, d.time.size, step)])
+        np.testing.assert_array_equal(xy[:m, 1], a_col)
+        top = np.append(a_col, a_col[-1])  # the last column drawn to the last sample
+        np.testing.assert_array_equal(xy[m + 1:2 * m + 2, 1], -top[::-1])
+        assert xy[0, 0] == d.time[0] and xy[m, 0] == d.time[-1] and xy[m, 1] == a_col[-1]
+        np.testing.assert_array_equal(xy[m + 1:2 * m + 2, 0], xy[:m + 1, 0][::-1])
+    d.thresholds[10_000:12_000, :, 1] = np.nan  # a gap in a: a band and two lines that break there
+    fig = P.page_wheel(d, 1, P.bin_diagnosis(d, 1200))
+    ax = fig.axes[0]
+    assert not [p for p in ax.patches if isinstance(p, Polygon)]
+    assert isinstance(ax.collections[0], FillBetweenPolyCollection) and len(ax.lines) == 3

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -420,10 +421,8 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | Non
             ax.set_yticks([])
             ax.set_ylim(0.0, 1.0)
             continue
-        env = a_max[:, k]
-        drawn.append(ax.fill_between(t_bin, -env, env, color=C_ENV, alpha=0.18, linewidth=0))
-        drawn += ax.plot(t_bin, env, color=C_ENV, linewidth=0.7)  # +a (max of a over each column)
-        drawn += ax.plot(t_bin, -env, color=C_ENV, linewidth=0.7)  # −a
+        env = a_max[:, k]  # a ≥ 0, the max of a over each column
+        drawn += _envelope(ax, t_bin, t_end, env)
         x, y = interleave(t_bin, r_min[:, k], r_max[:, k], t_end)
         drawn += ax.plot(x, y, color=C_RES, linewidth=0.6)
         alarms = [e for e in diag.alarms if e.wheel == wheel and e.residual == rk]
@@ -448,6 +447,29 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | Non
     for with_truth, legend in cv.legends.items():
         legend.set_visible(with_truth == bool(truth))
     return fig
+
+
+def _envelope(ax: Any, t_bin: np.ndarray, t_end: float, env: np.ndarray) -> list[Any]:
+    """The band −a…+a, shaded, with its two edges drawn; the artists made.
+
+    One polygon, filled and stroked (+a forward to ``t_end``, −a back): a third of the cost of
+    a band and two lines. Its vertical ends lie on the axes' left and right edges (the x-limits
+    are the log's span). With NaN in ``env`` (a gap in the threshold), a band and two lines,
+    which break there.
+    """
+    from matplotlib.patches import Polygon
+
+    if np.isnan(env).any():
+        return [ax.fill_between(t_bin, -env, env, color=C_ENV, alpha=0.18, linewidth=0),
+                *ax.plot(t_bin, env, color=C_ENV, linewidth=0.7),
+                *ax.plot(t_bin, -env, color=C_ENV, linewidth=0.7)]
+    x = np.append(t_bin, t_end if t_end > t_bin[-1] else t_bin[-1])  # the last column to the end
+    top = np.append(env, env[-1])
+    xy = np.column_stack([np.concatenate([x, x[::-1]]), np.concatenate([top, -top[::-1]])])
+    band = Polygon(xy, closed=True, facecolor=(*to_rgb(C_ENV), 0.18), edgecolor=C_ENV, linewidth=0.7,
+                   joinstyle="round")  # as a Line2D's: miter joins would spike on the zig-zag
+    ax.add_artist(band)  # not add_patch: its data-limit update walks every segment in Python
+    return [band]
 
 
 def _ylim(lo: np.ndarray, hi: np.ndarray, env: np.ndarray, masked: np.ndarray) -> tuple[float, float]:
