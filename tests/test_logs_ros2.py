@@ -194,3 +194,358 @@ def test_ros2_errors_are_log_errors(tmp_path):
         w.finish()
     with pytest.raises(LogError, match="CDR messages need a 'ros2msg' schema"):
         read_log(p2, ros2_config())
+
+
+# ----------------------------------------------------------------------------------------------
+# batch (traced) decoding of CDR channels == message-by-message decoding, bit for bit
+
+INNER = "MSG: test_msgs/Inner\nfloat64 x\nint16 y\n"
+MIXED = ("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat32[] velocity\n"
+         "int8 i8\nuint8 u8\nint16 i16\nuint16 u16\nint32 i32\nuint32 u32\nint64 i64\nuint64 u64\n"
+         "bool flag\nfloat32 f32\nuint16[3] triple\nInner inner\nInner[] inners\nstring label\n"
+         "float64 last\n" + SEP + HEADER + SEP + TIME + SEP + INNER)
+FLAT = "float64 a\nint32 b\nbool c\nfloat32 d\n"
+INTS = {"i8": ("b", 8, True), "u8": ("B", 8, False), "i16": ("h", 16, True), "u16": ("H", 16, False),
+        "i32": ("i", 32, True), "u32": ("I", 32, False), "i64": ("q", 64, True), "u64": ("Q", 64, False)}
+MIXED_FIELDS = {
+    "pos_fl": "position[wheel_fl]", "pos_rr": "position[wheel_rr]", "pos_2": "position[2]",
+    "pos_last": "position[-1]", "vel_0": "velocity[0]", "vel_1": "velocity[1]",
+    **{k: k for k in INTS}, "flag": "flag", "f32": "f32", "triple_1": "triple[1]",
+    "inner_x": "inner.x", "inner_y": "inner.y", "inners_0_x": "inners[0].x", "inners_1_y": "inners[1].y",
+    "sec": "header.stamp.sec", "nanosec": "header.stamp.nanosec", "last": "last",
+    "absent": "position[wheel_zz]",
+}
+NAME_LISTS = [["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"],
+              ["wheel_rr", "wheel_rl", "wheel_fr", "wheel_fl"],  # same lengths, other order
+              ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "wheel_xx"],
+              ["wheel_fr", "wheel_rl", "wheel_rr"]]  # no wheel_fl
+
+
+def f32(v: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", v))[0]
+
+
+def random_mixed(rng, k: int, ns: int) -> tuple[dict, bool]:
+    """A Mixed message as plain Python values (the oracle) and its byte order: mostly one
+    structure per 300-message segment, with a few odd messages (lengths, names, strings, order)."""
+    seg = k // 300
+    odd = rng.random() < 0.06
+    names = list(NAME_LISTS[seg % len(NAME_LISTS)])
+    if odd and rng.random() < 0.5:
+        names = list(NAME_LISTS[int(rng.integers(len(NAME_LISTS)))])
+    npos = len(names) if not (odd and rng.random() < 0.4) else int(rng.integers(0, 7))
+    pos = [float(v) for v in rng.normal(0, 100, npos)]
+    if npos and rng.random() < 0.05:
+        pos[int(rng.integers(npos))] = float(rng.choice([-0.0, np.nan, np.inf]))
+    nvel = 2 if not (odd and rng.random() < 0.4) else int(rng.integers(0, 4))
+    vel = [f32(float(v)) for v in rng.normal(0, 10, nvel)]
+    msg = {"stamp": (ns // 10**9, ns % 10**9), "frame_id": "base_link" if rng.random() > 0.02 else "odom",
+           "name": names, "position": pos, "velocity": vel}
+    for key, (_, bits, signed) in INTS.items():
+        lo, hi = (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1) if signed else (0, 2**bits - 1)
+        extreme = rng.random() < 0.1
+        msg[key] = ((lo, hi)[int(rng.integers(2))] if extreme else
+                    int(rng.integers(lo, hi, endpoint=True, dtype=np.int64 if signed else np.uint64)))
+    msg["flag"] = int(rng.choice([0, 1, 2, 255]))  # any non-zero byte is True
+    msg["f32"] = f32(float(rng.choice([rng.normal(), np.nan, -np.inf, -0.0], p=[0.94, 0.02, 0.02, 0.02])))
+    msg["triple"] = [int(v) for v in rng.integers(0, 2**16, 3)]
+    msg["inner"] = (float(rng.normal()), int(rng.integers(-(2**15), 2**15)))
+    ninn = 2 if not (odd and rng.random() < 0.4) else int(rng.integers(0, 4))
+    msg["inners"] = [(float(rng.normal()), int(rng.integers(-(2**15), 2**15))) for _ in range(ninn)]
+    msg["label"] = "base" if not (odd and rng.random() < 0.3) else "l" * int(rng.integers(0, 12))
+    msg["last"] = float(rng.normal())
+    little = not (seg % 5 == 3 or rng.random() < 0.03)
+    return msg, little
+
+
+def mixed_payload(msg: dict, little: bool) -> bytes:
+    c = Cdr(little).put("i", msg["stamp"][0]).put("I", msg["stamp"][1]).string(msg["frame_id"])
+    c.put("I", len(msg["name"]))
+    for nm in msg["name"]:
+        c.string(nm)
+    c.doubles(msg["position"])
+    c.put("I", len(msg["velocity"]))
+    for v in msg["velocity"]:
+        c.put("f", v)
+    for key, (code, _, _) in INTS.items():
+        c.put(code, msg[key])
+    c.put("B", msg["flag"]).put("f", msg["f32"])
+    for v in msg["triple"]:
+        c.put("H", v)
+    c.put("d", msg["inner"][0]).put("h", msg["inner"][1])
+    c.put("I", len(msg["inners"]))
+    for x, y in msg["inners"]:
+        c.put("d", x).put("h", y)
+    return bytes(c.string(msg["label"]).put("d", msg["last"]).b)
+
+
+def mixed_oracle(msg: dict, sig: str) -> float:
+    """The value the signal map's field gives for ``msg``, NaN when absent (written out by hand)."""
+    def at(seq, j):
+        return seq[j] if -len(seq) <= j < len(seq) else None
+
+    names, pos = msg["name"], msg["position"]
+    by_name = {"pos_fl": "wheel_fl", "pos_rr": "wheel_rr", "absent": "wheel_zz"}
+    if sig in by_name:
+        v = at(pos, names.index(by_name[sig])) if by_name[sig] in names else None
+    else:
+        v = {"pos_2": lambda: at(pos, 2), "pos_last": lambda: at(pos, -1),
+             "vel_0": lambda: at(msg["velocity"], 0), "vel_1": lambda: at(msg["velocity"], 1),
+             "flag": lambda: float(msg["flag"] != 0), "triple_1": lambda: msg["triple"][1],
+             "inner_x": lambda: msg["inner"][0], "inner_y": lambda: msg["inner"][1],
+             "inners_0_x": lambda: (at(msg["inners"], 0) or (None,))[0],
+             "inners_1_y": lambda: (at(msg["inners"], 1) or (None, None))[1],
+             "sec": lambda: msg["stamp"][0], "nanosec": lambda: msg["stamp"][1]}.get(sig, lambda: msg[sig])()
+    return np.nan if v is None else float(v)
+
+
+def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
+    """/mixed (every type, changing structures), /plain (flat, plain keys), /odom (nested), interleaved."""
+    rng = np.random.default_rng(seed)
+    oracle: dict[str, list] = {"/mixed": [], "/plain": [], "/odom": []}
+    with open(path, "wb") as fh:
+        w = Writer(fh, use_chunking=chunked, chunk_size=40_000)
+        w.start(profile="ros2", library="test")
+        mx = w.register_channel("/mixed", "cdr", w.register_schema("test_msgs/msg/Mixed", "ros2msg", MIXED.encode()))
+        pl = w.register_channel("/plain", "cdr", w.register_schema("test_msgs/msg/Flat", "ros2msg", FLAT.encode()))
+        od = w.register_channel("/odom", "cdr", w.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY.encode()))
+        for k in range(n):
+            ns = T0_NS + k * 1_000_000
+            msg, little = random_mixed(rng, k, ns)
+            w.add_message(mx, ns, mixed_payload(msg, little), ns)
+            oracle["/mixed"].append(msg)
+            flat = (float(rng.normal()), int(rng.integers(-(2**31), 2**31)), int(rng.integers(0, 2)),
+                    f32(float(rng.normal())))
+            c = Cdr(little=k % 400 < 350).put("d", flat[0]).put("i", flat[1]).put("B", flat[2]).put("f", flat[3])
+            w.add_message(pl, ns + 1, bytes(c.b), ns + 1)
+            oracle["/plain"].append(flat)
+            if k % 3 == 0:
+                odo = (float(rng.normal()), float(rng.normal()), float(rng.normal()))
+                w.add_message(od, ns + 2, odometry(ns, *odo), ns + 2)
+                oracle["/odom"].append(odo)
+        w.finish()
+    return oracle
+
+
+MIXED_MAP = {**{f"m_{s}": ("/mixed", f) for s, f in MIXED_FIELDS.items()},
+             "p_a": ("/plain", "a"), "p_b": ("/plain", "b"), "p_c": ("/plain", "c"), "p_d": ("/plain", "d"),
+             "o_x": ("/odom", "pose.pose.position.x"), "o_v": ("/odom", "twist.twist.linear.x"),
+             "o_w": ("/odom", "twist.twist.angular.z")}
+
+
+def read_raw(path, mcap_map, monkeypatch, *, per_message: bool):
+    """Sources of ``read_mcap_raw`` (name → (time, signals)) and how many payloads were decoded
+    one by one; ``per_message`` disables the batch path."""
+    from bgfdi_cli.logs import _mcap
+
+    decoded = [0]
+    real = _mcap.make_decoder
+
+    def counting(name, text):
+        dec = real(name, text)
+
+        def one(data):
+            decoded[0] += 1
+            return dec(data)
+        return one
+
+    with monkeypatch.context() as mp:
+        mp.setattr(_mcap, "make_decoder", counting)
+        if per_message:
+            mp.setattr(_mcap, "CDR_BATCH_MIN", 10**12)
+        raw = _mcap.read_mcap_raw(str(path), mcap_map, "")
+    return {s.name: (s.time, s.signals) for s in raw.sources}, decoded[0]
+
+
+def assert_bitwise(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for topic in a:
+        (ta, sa), (tb, sb) = a[topic], b[topic]
+        assert ta.tobytes() == tb.tobytes(), topic
+        assert sa.keys() == sb.keys(), topic
+        for sig in sa:
+            assert sa[sig].dtype == sb[sig].dtype == np.float64
+            assert sa[sig].tobytes() == sb[sig].tobytes(), sig
+
+
+@pytest.mark.parametrize(("seed", "chunked"), [(1, True), (2, True), (3, False)])
+def test_cdr_batch_path_equals_per_message_path_bitwise(tmp_path, monkeypatch, seed, chunked):
+    n = 2400
+    p = tmp_path / "mixed.mcap"
+    oracle = write_mixed(p, n, seed, chunked=chunked)
+    fast, fast_decoded = read_raw(p, MIXED_MAP, monkeypatch, per_message=False)
+    slow, slow_decoded = read_raw(p, MIXED_MAP, monkeypatch, per_message=True)
+    total = sum(len(v) for v in oracle.values())
+    assert slow_decoded == total
+    assert fast_decoded < 0.2 * total  # the batch path did the work: only odd payloads one by one
+    assert_bitwise(fast, slow)
+    # and both are the values written (an oracle independent of the decoder)
+    _, sig = fast["/mixed"]
+    assert "m_absent" not in sig  # position[wheel_zz] never resolves: not seen
+    for s in MIXED_FIELDS:
+        if s != "absent":
+            want = np.array([mixed_oracle(m, s) for m in oracle["/mixed"]])
+            np.testing.assert_array_equal(sig[f"m_{s}"], want, err_msg=s)
+    assert np.isnan(sig["m_pos_fl"]).sum() > 100 and np.isnan(sig["m_inners_1_y"]).any()
+    _, sig = fast["/plain"]
+    for j, s in enumerate("abcd"):
+        np.testing.assert_array_equal(sig[f"p_{s}"], [float(v[j]) for v in oracle["/plain"]], err_msg=s)
+    _, sig = fast["/odom"]
+    for j, s in enumerate("xvw"):
+        np.testing.assert_array_equal(sig[f"o_{s}"], [v[j] for v in oracle["/odom"]], err_msg=s)
+
+
+def test_cdr_batch_path_on_the_joint_state_log(tmp_path, monkeypatch):
+    """The shipped-style ROS 2 log (JointState by name, Float64MultiArray by number, Odometry
+    nested, a big-endian message every 7th): same Log through read_log on both paths."""
+    log = synthetic_log(n=1500, seed=5)
+    p = tmp_path / "ros2.mcap"
+    write_ros2(p, log, big_endian_every=7)
+    from bgfdi_cli.logs import _mcap
+
+    fast = read_log(p, ros2_config())
+    monkeypatch.setattr(_mcap, "CDR_BATCH_MIN", 10**12)
+    slow = read_log(p, ros2_config())
+    for stem in ("time", "voltage", "current", "motor_angle", "wheel_angle"):
+        assert getattr(fast, stem).tobytes() == getattr(slow, stem).tobytes(), stem
+        if stem != "time":
+            assert getattr(fast, stem).tobytes() == np.asarray(getattr(log, stem), float).tobytes(), stem
+    assert fast.vehicle.keys() == slow.vehicle.keys() == {"speed", "yaw_rate", "x"}
+    for k in fast.vehicle:
+        assert fast.vehicle[k].tobytes() == slow.vehicle[k].tobytes(), k
+
+
+def _error_log(path, n: int, damage) -> list[int]:
+    log = synthetic_log(n=n, seed=4)
+    times = []
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=1 << 20)
+        w.start()
+        cid = w.register_channel("/joint_states", "cdr",
+                                 w.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE.encode()))
+        for k in range(n):
+            ns = T0_NS + k * 1_000_000
+            w.add_message(cid, ns, damage(k, joint_state(log, k, ns)), ns)
+            times.append(ns)
+        w.finish()
+    return times
+
+
+def _frame_len_huge(data: bytes) -> bytes:  # frame_id length 10**6: the same length, another structure
+    return data[:12] + struct.pack("<I", 10**6) + data[16:]
+
+
+@pytest.mark.parametrize(("damage", "first", "why"), [
+    # lone short payloads (groups of one): the first in log order is reported
+    (lambda k, d: d[:-9] if k == 120 else d[:-3] if k == 150 else d, 120, "payload too short"),
+    # a whole group of short payloads (same length, >= CDR_BATCH_MIN), after an odd one
+    (lambda k, d: d[:-9] if 100 <= k < 140 else _frame_len_huge(d) if k == 160 else d, 100,
+     "payload too short"),
+    (lambda k, d: _frame_len_huge(d) if k == 60 else d[:-9] if 100 <= k < 140 else d, 60,
+     "payload too short"),
+    # a bad CDR header inside the main group (same length), then a short payload
+    (lambda k, d: d[:1] + b"\x05" + d[2:] if k == 130 else d[:-1] if k == 131 else d, 130,
+     "unsupported CDR representation 0x0005"),
+    (lambda k, d: d[:3] if k == 199 else d, 199, "payload shorter than the CDR header"),
+])
+def test_cdr_errors_identical_on_both_paths(tmp_path, monkeypatch, damage, first, why):
+    p = tmp_path / "bad.mcap"
+    times = _error_log(p, 200, damage)
+    cfg = ros2_config()
+    errors = []
+    for per_message in (False, True):
+        with monkeypatch.context() as mp:
+            if per_message:
+                from bgfdi_cli.logs import _mcap
+
+                mp.setattr(_mcap, "CDR_BATCH_MIN", 10**12)
+            with pytest.raises(LogError, match=rf"/joint_states: message at log_time {times[first]} ns: {why}"):
+                read_log(p, cfg)
+            try:
+                read_log(p, cfg)
+            except LogError as exc:
+                errors.append(str(exc))
+    assert errors[0] == errors[1]
+
+
+@pytest.mark.parametrize(("field", "why"), [
+    ("header.frame_id", "has non-numeric value 'base_link'"),
+    ("position", r"has non-numeric value \[-?\d"),
+    ("header.stamp", "has non-numeric value {'sec'"),
+])
+def test_cdr_non_numeric_fields_identical_on_both_paths(tmp_path, monkeypatch, field, why):
+    p = tmp_path / "js.mcap"
+    times = _error_log(p, 100, lambda k, d: d)
+    mcap_map = {"a": ("/joint_states", "position[wheel_fl]"), "b": ("/joint_states", field)}
+    from bgfdi_cli.logs import _mcap
+
+    errors = []
+    for per_message in (False, True):
+        with monkeypatch.context() as mp:
+            if per_message:
+                mp.setattr(_mcap, "CDR_BATCH_MIN", 10**12)
+            with pytest.raises(LogError, match=rf"topic /joint_states, field {field}: message at log_time "
+                                               rf"{times[0]} ns {why}") as exc:
+                _mcap.read_mcap_raw(str(p), mcap_map, "")
+            errors.append(str(exc.value))
+    assert errors[0] == errors[1]
+
+
+def _skeleton(obj):
+    """The decoded message with every number replaced by None: strings, list lengths, keys."""
+    if isinstance(obj, dict):
+        return {k: _skeleton(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_skeleton(v) for v in obj]
+    return obj if isinstance(obj, str) else None
+
+
+def _leaves(traced, decoded, out):
+    if isinstance(traced, dict):
+        for k in traced:
+            _leaves(traced[k], decoded[k], out)
+    elif isinstance(traced, list):
+        for a, b in zip(traced, decoded, strict=True):
+            _leaves(a, b, out)
+    elif not isinstance(traced, str):
+        out.append((traced, decoded))
+
+
+def test_tracer_structure_and_leaves_agree_with_the_decoder():
+    """Changing any byte outside the traced structural ranges changes numbers only, and the
+    leaves' offsets and dtypes read the decoder's values back."""
+    from bgfdi_cli.logs._cdr import Leaf, make_tracer
+
+    dec = make_decoder("test_msgs/msg/Mixed", MIXED)
+    tracer = make_tracer("test_msgs/msg/Mixed", MIXED)
+    rng = np.random.default_rng(8)
+    codes = {"u1": "B", "i1": "b", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "i8": "q", "u8": "Q",
+             "f4": "f", "f8": "d"}
+    for k in range(200):
+        msg, little = random_mixed(rng, int(rng.integers(0, 3000)), T0_NS + k)
+        data = mixed_payload(msg, little)
+        traced, spans = tracer(data)
+        structural = np.zeros(len(data), dtype=bool)
+        for a, b in spans:
+            structural[a:b] = True
+        assert spans[0] == (0, 4) and structural[16:16 + len(msg["frame_id"]) + 1].all()
+        free = np.flatnonzero(~structural)
+        mutated = bytearray(data)
+        for i in rng.choice(free, size=min(25, free.size), replace=False):
+            mutated[i] = int(rng.integers(0, 256))
+        mutated = bytes(mutated)
+        got = dec(mutated)
+        assert _skeleton(got) == _skeleton(dec(data)) == _skeleton(traced)
+        pairs = []
+        _leaves(traced, got, pairs)
+        assert pairs and all(isinstance(lf, Leaf) for lf, _ in pairs)
+        for lf, v in pairs:
+            assert lf.dtype[0] == ("<" if little else ">")
+            (raw,) = struct.unpack_from(lf.dtype[0] + codes[lf.dtype[1:]], mutated, lf.offset)
+            want = v if not isinstance(v, float) or v == v else None
+            if lf.is_bool:
+                assert v is (raw != 0)
+            elif want is None:
+                assert raw != raw
+            else:
+                assert raw == want and type(raw) is type(v)
