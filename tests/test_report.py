@@ -425,3 +425,21 @@ def test_envelope_band_is_plus_minus_the_column_max_of_a():
     ax = fig.axes[0]
     assert not [p for p in ax.patches if isinstance(p, Polygon)]
     assert isinstance(ax.collections[0], FillBetweenPolyCollection) and len(ax.lines) == 3
+
+
+def test_timeline_rectangles_one_collection_per_kind():
+    d = synthetic_diagnosis(5000)
+    fig = P.page_timeline(d, P.bin_diagnosis(d))
+    ax = fig.axes[0]
+    # the masked edge of each of the 12 rows, persistence (onset → raised) and raised spans of the
+    # two alarms, the truth row
+    assert [len(c.get_paths()) for c in ax.collections] == [12, 2, 2, 1]
+    raised = sorted((float(p.vertices[:, 1].min()), float(p.vertices[:, 0].min()), float(p.vertices[:, 0].max()))
+                    for p in ax.collections[2].get_paths())
+    r1_rl, r2_fl = d.alarms  # rows from the top: fl r1 r2 r3, fr …, rl r1 (row 6) …; y = 11 - row
+    assert raised == [(11 - 6 - 0.35, r1_rl.start_s, float(d.time[-1])),
+                      (11 - 1 - 0.35, r2_fl.start_s, r2_fl.end_s)]
+    pre = sorted((float(p.vertices[:, 0].min()), float(p.vertices[:, 0].max())) for p in ax.collections[1].get_paths())
+    assert pre == sorted([(r1_rl.onset_s, r1_rl.start_s), (r2_fl.onset_s, r2_fl.start_s)])
+    truth = ax.collections[3].get_paths()[0].vertices
+    assert truth[:, 0].min() == d.ground_truth["faults"][0]["onset_s"] and truth[:, 1].min() == 12 - 0.4

@@ -276,6 +276,14 @@ def _axes(make: Callable[[], _T]) -> _T:
     return made
 
 
+def _rectangles(rects: Sequence[tuple[float, float, float, float]], **style: Any) -> Any:
+    """One PolyCollection of the rectangles (x, width, y, height), in data coordinates."""
+    from matplotlib.collections import PolyCollection
+
+    verts = [((x, y), (x, y + h), (x + w, y + h), (x + w, y)) for x, w, y, h in rects]
+    return PolyCollection(verts, **style)
+
+
 def _text_block(fig: Figure, x: float, y: float, lines: Sequence[str], **kw: Any) -> None:
     """Monospaced lines, the first one's top at (x, y), one text per line on baselines 1.2 em
     apart: the same baselines in Courier (core fonts, 0.786 em high) as in DejaVu Sans Mono
@@ -510,30 +518,38 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
     t_end = b.t_end if t.size else 1.0
     names = [f"{rk}_{w}" for w in WHEELS for rk in RESIDUALS]
     unavailable = {u.residual for u in diag.unavailable}
+    # rectangles (x, width, y, height) of each kind, one collection per kind (as many
+    # broken_barh calls cost ~0.5 ms each); kinds drawn in this order, as the rows' layers were
+    kinds: dict[str, list[tuple[float, float, float, float]]] = {
+        "unavailable": [], "masked": [], "pre": [], "raised": [], "truth": []}
     for row, name in enumerate(names):
         y = len(names) - 1 - row
         rk, w = name.split("_")
         k, wi = RESIDUALS.index(rk), WHEELS.index(w)
         if name in unavailable or np.isnan(b.r_min[:, k, wi]).all():
-            ax.broken_barh([(t0, t_end - t0)], (y - 0.4, 0.8), facecolor="#eeeeee", edgecolor="none")
+            kinds["unavailable"].append((t0, t_end - t0, y - 0.4, 0.8))
             ax.text(t0, y, "  unavailable", va="center", fontsize=7, color=C_MASK)
             continue
-        spans = _mask_spans(b.t_bin, t_end, b.masked[:, k, wi])
-        if spans:
-            ax.broken_barh(spans, (y - 0.4, 0.8), facecolor=C_MASK, alpha=0.35, edgecolor="none")
+        kinds["masked"] += [(a, wd, y - 0.4, 0.8) for a, wd in _mask_spans(b.t_bin, t_end, b.masked[:, k, wi])]
         alarms = [e for e in diag.alarms if e.wheel == w and e.residual == rk]
         if alarms:
             px = _pixel(b, t0)
             pre = _spans(alarms, t_end, px, from_onset=True)  # persistence: onset → raised
-            ax.broken_barh(pre, (y - 0.35, 0.7), facecolor=C_ALARM, alpha=0.3, edgecolor="none")
-            ax.broken_barh(_spans(alarms, t_end, px), (y - 0.35, 0.7), facecolor=C_ALARM, edgecolor=C_ALARM,
-                           linewidth=0.5)
+            kinds["pre"] += [(a, wd, y - 0.35, 0.7) for a, wd in pre]
+            kinds["raised"] += [(a, wd, y - 0.35, 0.7) for a, wd in _spans(alarms, t_end, px)]
     active = truth_intervals(diag.ground_truth, t_end)
-    if active:
-        ax.broken_barh([(a, e - a) for _, a, e in active], (len(names) - 0.4, 0.8), facecolor=C_TRUTH,
-                       alpha=0.6, edgecolor="none")
-        for name, a, _e in active:
-            ax.text(max(a, t0), len(names), f" {name}", va="center", fontsize=7)
+    kinds["truth"] = [(a, e - a, len(names) - 0.4, 0.8) for _, a, e in active]
+    styles: dict[str, dict[str, Any]] = {
+        "unavailable": {"facecolor": "#eeeeee", "edgecolor": "none"},
+        "masked": {"facecolor": C_MASK, "alpha": 0.35, "edgecolor": "none"},
+        "pre": {"facecolor": C_ALARM, "alpha": 0.3, "edgecolor": "none"},
+        "raised": {"facecolor": C_ALARM, "edgecolor": C_ALARM, "linewidth": 0.5},
+        "truth": {"facecolor": C_TRUTH, "alpha": 0.6, "edgecolor": "none"}}
+    for kind, rects in kinds.items():
+        if rects:
+            ax.add_collection(_rectangles(rects, **styles[kind]), autolim=False)
+    for name, a, _e in active:
+        ax.text(max(a, t0), len(names), f" {name}", va="center", fontsize=7)
     for fname, onset in _truth_in_log(diag):
         ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0)
         ax.annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"), xytext=(2, 2),
