@@ -669,53 +669,51 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         wins_a = np.array(wins).reshape(-1, 8)
         wins_rel_a = np.array(wins_rel).reshape(-1, 8)
         found[w] = (regs_w, theta_ls, rel, fits, wins_a, wins_rel_a)
-    # the recursive estimators: the 12 equations (4 wheels × 3) on two threads
-    rec: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+    floors = np.array([floor[k] for k in CHAIN_KEYS])
+
+    def recursive(j: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Wheel j's recursive estimate, its structured bounds and trajectory trace."""
+        regs_w, theta_ls, rel, fits, wins_a, wins_rel_a = found[WHEELS[j]]
+        (T1, S1), (T2, S2), (T3, S3) = (
+            _recursive_eq_cols(*_columns(regs_w, eq, j), init[eq], st.method, dt, st) for eq in range(3))
+        n_tr = T1.shape[1]
+        # physical trajectories with the final ke and K (the ratios converge individually):
+        # [L, R, ke, (Je, fe, K)/ke · ke_f, (Js, fs)/K · K_f], only for the rows needed
+        ke_f = T1[2, -1] / S1[2]
+        K_f = T2[2, -1] / S2[2] * ke_f
+
+        def phys(rows: slice) -> np.ndarray:
+            # column-major: structured_bounds reduces it column by column
+            h = len(range(*rows.indices(n_tr)))
+            out = np.empty((h, 8), order="F")
+            for c in range(3):
+                np.divide(T1[c, rows], S1[c], out=out[:, c])
+                np.multiply(np.divide(T2[c, rows], S2[c], out=out[:, 3 + c]), ke_f, out=out[:, 3 + c])
+            for c in range(2):
+                np.multiply(np.divide(T3[c, rows], S3[c], out=out[:, 6 + c]), K_f, out=out[:, 6 + c])
+            return out
+
+        theta = phys(slice(n_tr - 1, n_tr))[0]
+        offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs_w[:-1]])
+        tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs_w, offsets, strict=True)])
+        step = max(1, n_tr // 4000)
+        traj_trace = (tt[::step], phys(slice(None, None, step)))
+        delta = structured_bounds(theta, rel, wins_a, wins_rel_a, phys(slice(n_tr // 2, None)), floors)
+        return theta, delta, traj_trace
+
+    # the recursive estimators (4 wheels × 3 equations, compiled, GIL released) on two threads
+    rec: dict[int, tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]] = {}
     if st.method != "ls":
-        tasks = [(j, eq) for j in range(4) for eq in range(3)]
-
-        def recursive(task: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-            j, eq = task
-            cols, y = _columns(found[WHEELS[j]][0], eq, j)
-            return _recursive_eq_cols(cols, y, init[eq], st.method, dt, st)
-
         with ThreadPoolExecutor(2) as pool:
-            rec = dict(zip(tasks, pool.map(recursive, tasks), strict=True))
+            rec = dict(enumerate(pool.map(recursive, range(4))))
     for j, w in enumerate(WHEELS):
         regs_w, theta_ls, rel, fits, wins_a, wins_rel_a = found[w]
         trace: dict[str, Any] = {}
         if st.method == "ls":
             theta = theta_ls
-            traj_half = None
+            delta = structured_bounds(theta, rel, wins_a, wins_rel_a, None, floors)
         else:
-            (T1, S1), (T2, S2), (T3, S3) = (rec[(j, eq)] for eq in range(3))
-            n_tr = T1.shape[1]
-            # physical trajectories with the final ke and K (the ratios converge individually):
-            # [L, R, ke, (Je, fe, K)/ke · ke_f, (Js, fs)/K · K_f], only for the rows needed
-            ke_f = T1[2, -1] / S1[2]
-            K_f = T2[2, -1] / S2[2] * ke_f
-
-            def phys(rows: slice, T1: np.ndarray = T1, T2: np.ndarray = T2, T3: np.ndarray = T3,
-                     S1: np.ndarray = S1, S2: np.ndarray = S2, S3: np.ndarray = S3,
-                     ke_f: float = ke_f, K_f: float = K_f) -> np.ndarray:
-                # column-major: structured_bounds reduces it column by column
-                h = len(range(*rows.indices(T1.shape[1])))
-                out = np.empty((h, 8), order="F")
-                for c in range(3):
-                    np.divide(T1[c, rows], S1[c], out=out[:, c])
-                    np.multiply(np.divide(T2[c, rows], S2[c], out=out[:, 3 + c]), ke_f, out=out[:, 3 + c])
-                for c in range(2):
-                    np.multiply(np.divide(T3[c, rows], S3[c], out=out[:, 6 + c]), K_f, out=out[:, 6 + c])
-                return out
-
-            theta = phys(slice(n_tr - 1, n_tr))[0]
-            offsets = np.cumsum([0.0] + [r.time[-1] - r.time[0] + dt for r in regs_w[:-1]])
-            tt = np.concatenate([r.time - r.time[0] + o for r, o in zip(regs_w, offsets, strict=True)])
-            step = max(1, n_tr // 4000)
-            trace["trajectory"] = (tt[::step], phys(slice(None, None, step)))
-            traj_half = phys(slice(n_tr // 2, None))
-        delta = structured_bounds(theta, rel, wins_a, wins_rel_a, traj_half,
-                                  np.array([floor[k] for k in CHAIN_KEYS]))
+            theta, delta, trace["trajectory"] = rec[j]
         # fits of the first run used (for the report)
         r0 = regs_w[0]
         step = max(1, r0.m // 4000)
@@ -1012,9 +1010,22 @@ def structured_bounds(theta: np.ndarray, rel: np.ndarray, windows: np.ndarray, w
             dev = 3.0 * float(rel[k]) * abs(float(theta[k]))
         if trajectory is not None:
             col = trajectory[:, k]
-            dev = max(dev, float(np.max(np.abs(col - col.mean()))))
+            dev = max(dev, _max_abs_dev(col, float(col.mean())))
         delta[k] = max(dev / abs(float(theta[k])), float(floor[k]))
     return delta
+
+
+@njit(cache=True, nogil=True)
+def _max_abs_dev(x: np.ndarray, mean: float) -> float:
+    """``np.max(np.abs(x - mean))`` in one pass (NaN if x holds one)."""
+    out = -np.inf
+    for k in range(x.shape[0]):
+        v = abs(x[k] - mean)
+        if v != v:
+            return v
+        if v > out:
+            out = v
+    return float(out)
 
 
 def _sanitize(log: Log) -> Log:
