@@ -1,14 +1,23 @@
 """ROS 2 messages in MCAP: ``ros2msg`` schemas and CDR payloads (DESIGN §1.2, signal map).
 
-A small, dependency-free decoder for the message definitions ROS 2 writes into MCAP schema
-records (``ros2msg`` encoding: the main definition, then ``MSG: pkg/Name`` blocks separated by
-``===`` lines) and for plain CDR (XCDR1) payloads, little- or big-endian. Enough for the
+A small decoder (pure Python; numpy and two compiled loops for batches) for the message
+definitions ROS 2 writes into MCAP schema records (``ros2msg`` encoding: the main definition,
+then ``MSG: pkg/Name`` blocks separated by ``===`` lines) and for plain CDR (XCDR1) payloads,
+little- or big-endian. Enough for the
 messages a drive logger records (``sensor_msgs/msg/JointState``, ``nav_msgs/msg/Odometry``,
 ``geometry_msgs/msg/TwistStamped``, ``std_msgs/msg/Float64``, …); ``wstring`` is not supported.
 
 Signal-map fields address values in the decoded message: ``twist.twist.linear.x``,
 ``position[2]``, or ``position[wheel_fl]`` — an index that is not a number is looked up in the
 message's ``name`` list (the JointState convention).
+
+Batches: a logger's messages normally differ only in their numbers. :func:`make_tracer` decodes
+one payload recording where each primitive value lies (:class:`Leaf`) and which bytes are
+structural (CDR header, sequence counts, string lengths and bytes); every payload of the same
+length with the same structural bytes (:func:`matching`) decodes to the same structure, so the
+mapped values of all of them are read at once with numpy (:func:`extract`). The reader
+(:mod:`._mcap`) decodes the payloads that match no template one by one, so results and errors
+are those of :func:`make_decoder` in every case.
 """
 
 from __future__ import annotations

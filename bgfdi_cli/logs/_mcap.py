@@ -10,6 +10,13 @@ cannot be read, or disagrees with what the chunks hold, the file is read sequent
 died) yields what was readable, with a warning naming the last good time. ``time`` is
 ``log_time`` relative to the first message of the mapped topics.
 
+ROS 2 channels (``cdr`` messages, ``ros2msg`` schemas) are decoded per batch too: payloads are
+grouped by length, those whose structural bytes equal a traced template's (kept per channel and
+length across chunks) have their mapped values read from the chunk buffer by compiled passes
+(:mod:`._cdr`), and the rest are decoded message by message; the table is the one the
+per-message decoder gives, bit for bit (1,000 s at 1 kHz of JointState + Float64MultiArray +
+50 Hz Odometry: ~64 s → ~1.3 s).
+
 Writing: ``/traction/<w>`` at the log's rate and ``/vehicle/state`` (optionally decimated), JSON
 with jsonschema schemas, values with the CSV's fixed decimals, ``log_time = publish_time =
 T0_NS + round(time·1e9)``, a fixed library string: the bytes depend only on the inputs.
