@@ -50,6 +50,7 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     from bgfdi_cli.identification import IdentifySettings, identify
     from bgfdi_cli.identification.synthetic import lift_run
     from bgfdi_cli.logs import read_log, write_log
+    from bgfdi_cli.residuals import evaluate
 
     no_hugepage_advice()  # as the `bgfdi` command does for its process
     cfg = load_config()
@@ -67,13 +68,20 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     t_read, log = _best(lambda: read_log(path, cfg), 2)
     rows = [("identify: pyarrow CSV read [s]", t_arrow, "10 min, 500 Hz lift log, best of 3")]
     for method in ("ls", "rls", "gradient"):
-        t_id, res = _best(lambda m=method: identify([log], cfg, IdentifySettings(method=m)), 2)
+        t_id, res = _best(lambda m=method: identify([log], cfg, IdentifySettings(method=m)), 3)
         err = max(abs(getattr(res.wheels[w].params, k) / getattr(true[w], k) - 1)
                   for w in WHEELS for k in ("L", "R", "ke", "Je", "K", "Js"))
         err_f = max(abs(getattr(res.wheels[w].params, k) / getattr(true[w], k) - 1)
                     for w in WHEELS for k in ("fe", "fs"))
         rows.append((f"identify {method}: (read_log + identify) / pyarrow read", (t_read + t_id) / t_arrow,
-                     f"read_log {t_read:.2f} s + identify {t_id:.2f} s (best of 2); target ≤ 5"))
+                     f"read_log {t_read:.2f} s + identify {t_id:.2f} s (best of 3); target ≤ 5"))
+        if method == "ls":
+            # the residual-engine pass identify makes to size w̄ (same log, identified parameters)
+            ps = res.to_parameter_set(cfg, "bench")
+            t_ev, _ = _best(lambda ps=ps: evaluate(log, ps, None, cfg), 3)
+            rows.append(("identify ls: of which residual engine pass [s]", t_ev,
+                         f"bgfdi_cli.residuals.evaluate on the same log, best of 3 "
+                         f"({100 * t_ev / t_id:.0f} % of identify)"))
         rows.append((f"identify {method}: worst rel. error L,R,ke,Je,K,Js [%]", 100 * err,
                      f"fe, fs worst {100 * err_f:.2f} %"))
     # the regressor choice: plain Savitzky–Golay differentiation on a 1 kHz run, wheel fl
