@@ -443,3 +443,50 @@ def test_timeline_rectangles_one_collection_per_kind():
     assert pre == sorted([(r1_rl.onset_s, r1_rl.start_s), (r2_fl.onset_s, r2_fl.start_s)])
     truth = ax.collections[3].get_paths()[0].vertices
     assert truth[:, 0].min() == d.ground_truth["faults"][0]["onset_s"] and truth[:, 1].min() == 12 - 0.4
+
+
+def test_core_font_check_sees_every_kind_of_text():
+    from matplotlib.figure import Figure
+
+    def page(**what):
+        fig = Figure()
+        ax = fig.add_subplot()
+        ax.set_yticks([0, 1], ["a", what.get("tick", "b")])
+        ax.set_xlabel(what.get("xlabel", "x"))
+        ax.set_title(what.get("title", "t"), loc="left")
+        ax.plot([0, 1], [0, 1], label=what.get("legend", "l"))
+        ax.legend()
+        ax.annotate(what.get("note", "n"), (0.5, 0.5))
+        fig.text(0.1, 0.1, what.get("fig", "f"))
+        return fig
+
+    import matplotlib
+
+    from bgfdi_cli.report import _RC
+
+    with matplotlib.rc_context(_RC):
+        assert P.core_fonts_suffice(page())
+        for where in ("tick", "xlabel", "title", "legend", "note", "fig"):
+            assert not P.core_fonts_suffice(page(**{where: "θ"})), where
+    with matplotlib.rc_context({"axes.unicode_minus": True}):
+        assert not P.core_fonts_suffice(page())  # U+2212 in the negative x tick labels
+
+
+def test_truth_name_outside_the_core_fonts(tmp_path, caplog):
+    import dataclasses
+
+    d = synthetic_diagnosis(3000)
+    d = dataclasses.replace(d, ground_truth={"faults": [{"name": "R_rl", "onset_s": 9.0},
+                                                         {"name": "θ_fl", "onset_s": 12.0}]})
+    out = tmp_path / "r.pdf"
+    with caplog.at_level("WARNING"), warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        write_report(d, out)
+    _no_font_warnings(caplog, record)
+    data = out.read_bytes()
+    shown = _shown_strings(data)
+    assert _page_count(data) == 8 and b"/Subtype /Type3" in data and not any("?" in s for s in shown)
+    # the wheel pages of rl (only R_rl) and fr, rr stay in core fonts; fl, summary, timeline do not
+    assert "Wheel rl: residuals inside their adaptive envelopes ±a" in shown
+    assert "Wheel fl: residuals inside their adaptive envelopes ±a" not in shown
+    assert "Alarm timeline of the twelve residuals" not in shown

@@ -6,7 +6,7 @@ Reads only the result objects of :mod:`bgfdi_cli.diagnosis._result` (and the log
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -84,11 +84,26 @@ def core_encodable(s: str) -> bool:
 def core_fonts_suffice(fig: Figure) -> bool:
     """True when every text of ``fig`` is :func:`core_encodable` (the page can use core fonts).
 
-    Tick labels are numbers and fixed ASCII names (``axes.unicode_minus`` off).
+    Walks the artist tree but not into the axes' ticks (made at draw time, and many): of an
+    axis, its label, offset text and the tick labels its formatter makes for its locator's ticks.
     """
+    return all(core_encodable(s) for s in _strings(fig))
+
+
+def _strings(artist: Any) -> Iterator[str]:
+    from matplotlib.axis import Axis
     from matplotlib.text import Text
 
-    return not fig.findobj(lambda a: isinstance(a, Text) and not core_encodable(a.get_text()))
+    for child in artist.get_children():
+        if isinstance(child, Axis):
+            yield child.label.get_text()
+            yield from child.get_major_formatter().format_ticks(child.get_major_locator()())
+            yield from child.get_minor_formatter().format_ticks(child.get_minor_locator()())
+            yield child.offsetText.get_text()
+            continue
+        if isinstance(child, Text):
+            yield child.get_text()
+        yield from _strings(child)
 
 
 def _fmt(v: float | None, nd: int = 3) -> str:
@@ -305,7 +320,8 @@ def page_summary(diag: Diagnosis) -> Figure:
     verdict = diag.verdict.upper()
     fig.text(0.96, 0.95, f"verdict: {verdict}", fontsize=15, weight="bold", ha="right",
              color=C_ALARM if diag.alarms else C_TRUTH)
-    rate = 1.0 / log.dt if log.n > 1 and log.dt > 0 else float("nan")
+    dt = log.dt if log.n > 1 else 0.0  # a median over the whole log: once
+    rate = 1.0 / dt if dt > 0 else float("nan")
     meta = diag.params.meta
     psource = meta.get("source") or ", ".join(
         str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "parameter file"
