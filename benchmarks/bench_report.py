@@ -30,9 +30,14 @@ from bgfdi_cli.report import write_report
 t1 = time.perf_counter()
 write_report(d, {out!r})
 t2, c2 = time.perf_counter(), time.process_time()
-write_report(d, {out2!r})
-t3 = time.perf_counter()
-print(json.dumps({{"import": t1 - t0, "first": t2 - t0, "first_cpu": c2 - c0, "second": t3 - t2}}))
+warm, warm_cpu = [], []
+for _ in range(3):  # best of 3 (the machine is shared: CPU time is the steadier figure)
+    t3, c3 = time.perf_counter(), time.process_time()
+    write_report(d, {out2!r})
+    warm.append(time.perf_counter() - t3)
+    warm_cpu.append(time.process_time() - c3)
+print(json.dumps({{"import": t1 - t0, "first": t2 - t0, "first_cpu": c2 - c0, "second": min(warm),
+                  "second_cpu": min(warm_cpu)}}))
 """
 
 
@@ -73,7 +78,8 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
         ("report: 1M-row report incl. matplotlib import [s]", m["first"], "target < 1.5 s"),
         ("report: same, CPU time of the process [s]", m["first_cpu"], "less sensitive to other load"),
         ("report: matplotlib + report import [s]", m["import"], "paid once per process"),
-        ("report: 1M-row report, warm [s]", m["second"], "second report in the same process"),
+        ("report: 1M-row report, warm [s]", m["second"], "a later report in the same process (best of 3)"),
+        ("report: same, CPU time [s]", m["second_cpu"], "best of 3"),
         ("report: report / CSV read (cold)", m["first"] / read_s,
          "share of diagnose's 3x budget that the report takes"),
         ("report: PDF size [MB]", size, "min/max downsampled to ≤ 1200 columns per plot"),
