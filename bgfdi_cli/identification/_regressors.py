@@ -114,8 +114,10 @@ def filter_signals(log: Log, sigma_s: float, N: float) -> FilteredSignals:
     def run(jobs: tuple[tuple[str, tuple[int, ...]], ...]) -> list[tuple[np.ndarray, ...]]:
         out = []
         for name, orders in jobs:
-            if name == "twist":  # Δθ elementwise as (θe − N·θs) of the wheel-major copies
-                x = wm(log.motor_angle) - N * wm(log.wheel_angle)
+            if name == "twist":  # Δθ = θe − N·θs, wheel-major, in one compiled pass
+                x = np.empty((log.motor_angle.shape[1], log.n))
+                _twist_rows(np.asarray(log.motor_angle, dtype=float),
+                            np.asarray(log.wheel_angle, dtype=float), float(N), x)
             else:
                 x = wm(getattr(log, name))
             out.append(smooth_derivatives(x, dt, sigma_s, orders, axis=-1))
@@ -172,6 +174,14 @@ def default_sigma(dt: float) -> float:
     quantization noise of θ̈e by (σ/1 ms)^2.5 ≈ 56 against 1 ms.
     """
     return max(5e-3, 2.5 * dt)
+
+
+@njit(cache=True, nogil=True)
+def _twist_rows(te: np.ndarray, ts: np.ndarray, N: float, out: np.ndarray) -> None:
+    """out[j, k] = te[k, j] − N·ts[k, j] (as ``te.T − N * ts.T``)."""
+    for k in range(te.shape[0]):
+        for j in range(te.shape[1]):
+            out[j, k] = te[k, j] - N * ts[k, j]
 
 
 @njit(cache=True, nogil=True)
