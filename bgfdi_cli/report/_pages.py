@@ -38,6 +38,7 @@ ARR_TITLES = {"r1": "r1 — electrical part (ARR1)", "r2": "r2 — motor mechani
               "r3": "r3 — wheel side (ARR3)"}
 C_RES, C_ENV, C_ALARM, C_MASK, C_TRUTH = "#1f4e9c", "#d98c1f", "#d62728", "#9a9a9a", "#2ca02c"
 MAX_TABLE_ROWS = 34
+_NICE = [1, 2, 2.5, 5, 10]  # tick steps (as matplotlib's AutoLocator)
 _T = TypeVar("_T")
 
 
@@ -395,7 +396,7 @@ class WheelCanvas:
             ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
             ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
         self.axes[-1].set_xlabel("time [s]")
-        self.axes[-1].xaxis.set_major_locator(MaxNLocator(8, steps=[1, 2, 2.5, 5, 10]))
+        self.axes[-1].xaxis.set_major_locator(MaxNLocator(8, steps=_NICE))
         # one legend with and one without the fault-onset entry; the page shows one of them
         self.legends = {truth: fig.legend(handles=_legend_handles(truth), loc="upper right", ncol=5,
                                           frameon=False, fontsize=7, bbox_to_anchor=(0.9, 0.955))
@@ -575,7 +576,7 @@ def page_timeline(diag: Diagnosis, b: Binned) -> Figure:
     ax.set_ylim(-0.7, len(labels) - 0.3)
     ax.set_xlim(t0, t_end if t_end > t0 else t0 + 1.0)
     ax.set_xlabel("time [s]")
-    ax.xaxis.set_major_locator(MaxNLocator(8, steps=[1, 2, 2.5, 5, 10]))
+    ax.xaxis.set_major_locator(MaxNLocator(8, steps=_NICE))
     for j in range(1, len(WHEELS) + (1 if active else 0)):
         ax.axhline(j * len(RESIDUALS) - 0.5, color="#cccccc", linewidth=0.6)
     ax.set_axisbelow(True)
@@ -707,8 +708,8 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.xaxis.set_major_locator(MaxNLocator(6))
-        ax.yaxis.set_major_locator(MaxNLocator(6))
+        ax.xaxis.set_major_locator(MaxNLocator(6, steps=_NICE))
+        ax.yaxis.set_major_locator(MaxNLocator(6, steps=_NICE))
         # above the axes, never over the path ("best" inside would search the path's vertices)
         ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=7, frameon=False,
                   borderaxespad=0.2)
@@ -725,8 +726,8 @@ def page_trajectory(diag: Diagnosis, path: tuple[np.ndarray, np.ndarray, str] | 
         ax2.set_xlabel("time [s]")
         ax2.set_ylabel("speed [m/s]")
         ax2.set_title("vehicle speed", fontsize=9, loc="left")
-        ax2.xaxis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
-        ax2.yaxis.set_major_locator(MaxNLocator(6))
+        ax2.xaxis.set_major_locator(MaxNLocator(5, steps=_NICE))
+        ax2.yaxis.set_major_locator(MaxNLocator(6, steps=_NICE))
     else:
         ax2.set_axis_off()
     return fig
