@@ -1,21 +1,23 @@
 """Rewrite an MCAP log with changed values: same topics, schemas, channels, message order and times.
 
-Two passes over the data section, each reading the input in bounded memory: windows of
-:data:`WINDOW` bytes of top-level records (a larger record is read on its own), one chunk
-decompressed at a time, the output written chunk by chunk as it fills. Top-level records and the
-records of each decompressed (zstd/lz4) chunk are located by the reader's compiled scanner
-(:mod:`bgfdi_cli.logs._mcap_scan`). What is held for the whole log are the mapped fields' values
-(floats), the mapped messages' log times and the summary's indexes. The first pass decodes the mapped fields of the mapped topics (JSON
-message encoding, one ``json.loads`` of a joined array per topic and chunk) and decides, per
-topic and vectorized, which messages change. The second writes every record in order —
-schemas, channels, messages, attachments, metadata — copying runs of unchanged records as raw
-bytes (no JSON work, no per-message numpy call) and re-encoding only the changed messages (their
-payloads decoded by one ``json.loads`` per topic and chunk; compact JSON, other fields and their
-order kept; a missing value is ``null``), and adds a ``bgfdi.scenario`` metadata record.
-Unchanged messages keep their exact bytes (and sequence numbers, log and publish times). The
-output is a standard MCAP with the input's chunk compression (zstd, lz4 or none) in chunks of
+Two passes over the data section, in memory bounded whatever the file's size (DESIGN §8): the
+input is read in windows of :data:`WINDOW` bytes of top-level records (into one reused buffer; a
+longer record is read on its own), one chunk is decompressed at a time, and the output is written
+chunk by chunk as it fills. Top-level records and the records of each decompressed (zstd/lz4)
+chunk are located by the reader's compiled scanner (:mod:`bgfdi_cli.logs._mcap_scan`). Held for
+the whole log: the mapped fields' values and the mapped messages' log times (floats and ints, as
+the log's own arrays), and the summary's indexes. The first pass decodes the mapped fields of the
+mapped topics (JSON message encoding, one ``json.loads`` of a joined array per topic and chunk or
+window) and decides, per topic and vectorized, which messages change. The second writes every
+record in order — schemas, channels, messages, attachments, metadata — copying runs of unchanged
+records as raw bytes (no JSON work, no per-message numpy call) and re-encoding only the changed
+messages (their payloads decoded by one ``json.loads`` per topic and chunk; compact JSON, other
+fields and their order kept; a missing value is ``null``), and adds a ``bgfdi.scenario`` metadata
+record. Unchanged messages keep their exact bytes (and sequence numbers, log and publish times).
+The output is a standard MCAP with the input's chunk compression (zstd, lz4 or none) in chunks of
 about 1 MiB, message indexes when the input has them, and a summary (schemas, channels,
-statistics, chunk/attachment/metadata indexes, summary offsets). Bytes depend only on the inputs.
+statistics, chunk/attachment/metadata indexes, summary offsets). Bytes depend only on the inputs
+(not on :data:`WINDOW`).
 """
 
 from __future__ import annotations
