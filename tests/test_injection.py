@@ -511,3 +511,31 @@ def test_mcap_rewrite_window_size_does_not_change_the_bytes(tmp_path, monkeypatc
                                {"bgfdi.scenario": {"name": "w"}}, "t") == 4 * 40
         outs.append(out.read_bytes())
     assert outs[1] == outs[0] and outs[2] == outs[0]
+
+
+@pytest.mark.parametrize("window", [None, 64])
+@pytest.mark.parametrize("chunked", [True, False], ids=["zstd-chunks", "unchunked"])
+def test_mcap_rewrite_truncated_input_names_the_record(road_log, tmp_path, monkeypatch, chunked, window):
+    import struct
+
+    import bgfdi_cli.injection._mcap as mc
+    from bgfdi_cli.logs._mcap import write_mcap
+
+    if window is not None:
+        monkeypatch.setattr(mc, "WINDOW", window)
+    full = tmp_path / "full.mcap"
+    write_mcap(road_log, str(full), metadata=None, vehicle_rate=50.0, compression="zstd" if chunked else "none",
+               use_chunking=chunked)
+    data = full.read_bytes()
+    for cut in (len(data) // 3 + 5, len(data) // 2):
+        # oracle: walk the records from the magic; the first one running past the cut
+        p = 8
+        while True:
+            op, n = struct.unpack_from("<BQ", data, p)
+            if p + 9 + n > cut:
+                break
+            p += 9 + n
+        src = tmp_path / f"cut{cut}.mcap"
+        src.write_bytes(data[:cut])
+        with pytest.raises(LogError, match=rf"cannot rewrite this MCAP \(record at byte {p} overruns the data\)"):
+            mc.rewrite_mcap(str(src), str(tmp_path / "o.mcap"), CFG.signals.mcap, None, lambda n, t, y: y, {}, "t")
