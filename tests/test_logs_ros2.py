@@ -205,6 +205,7 @@ MIXED = ("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat32[] v
          "bool flag\nfloat32 f32\nuint16[3] triple\nInner inner\nInner[] inners\nstring label\n"
          "float64 last\n" + SEP + HEADER + SEP + TIME + SEP + INNER)
 FLAT = "float64 a\nint32 b\nbool c\nfloat32 d\n"
+TAIL = "float64[40] pad\nstring tail\nfloat64 v\n"  # the structure at the end of the payload
 INTS = {"i8": ("b", 8, True), "u8": ("B", 8, False), "i16": ("h", 16, True), "u16": ("H", 16, False),
         "i32": ("i", 32, True), "u32": ("I", 32, False), "i64": ("q", 64, True), "u64": ("Q", 64, False)}
 MIXED_FIELDS = {
@@ -302,13 +303,14 @@ def mixed_oracle(msg: dict, sig: str) -> float:
 def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
     """/mixed (every type, changing structures), /plain (flat, plain keys), /odom (nested), interleaved."""
     rng = np.random.default_rng(seed)
-    oracle: dict[str, list] = {"/mixed": [], "/plain": [], "/odom": []}
+    oracle: dict[str, list] = {"/mixed": [], "/plain": [], "/odom": [], "/tail": []}
     with open(path, "wb") as fh:
         w = Writer(fh, use_chunking=chunked, chunk_size=40_000)
         w.start(profile="ros2", library="test")
         mx = w.register_channel("/mixed", "cdr", w.register_schema("test_msgs/msg/Mixed", "ros2msg", MIXED.encode()))
         pl = w.register_channel("/plain", "cdr", w.register_schema("test_msgs/msg/Flat", "ros2msg", FLAT.encode()))
         od = w.register_channel("/odom", "cdr", w.register_schema("nav_msgs/msg/Odometry", "ros2msg", ODOMETRY.encode()))
+        tl = w.register_channel("/tail", "cdr", w.register_schema("test_msgs/msg/Tail", "ros2msg", TAIL.encode()))
         for k in range(n):
             ns = T0_NS + k * 1_000_000
             msg, little = random_mixed(rng, k, ns)
@@ -319,6 +321,12 @@ def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
             c = Cdr(little=k % 400 < 350).put("d", flat[0]).put("i", flat[1]).put("B", flat[2]).put("f", flat[3])
             w.add_message(pl, ns + 1, bytes(c.b), ns + 1)
             oracle["/plain"].append(flat)
+            if k % 2 == 0:
+                tail = ("ok", "no", "okay", "")[int(rng.choice(4, p=[0.9, 0.04, 0.03, 0.03]))]
+                pad, v = [float(x) for x in rng.normal(0, 1, 40)], float(rng.normal())
+                c = Cdr().doubles(pad, fixed=True).string(tail).put("d", v)
+                w.add_message(tl, ns + 3, bytes(c.b), ns + 3)
+                oracle["/tail"].append((pad[3], v))
             if k % 3 == 0:
                 odo = (float(rng.normal()), float(rng.normal()), float(rng.normal()))
                 w.add_message(od, ns + 2, odometry(ns, *odo), ns + 2)
@@ -330,7 +338,7 @@ def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
 MIXED_MAP = {**{f"m_{s}": ("/mixed", f) for s, f in MIXED_FIELDS.items()},
              "p_a": ("/plain", "a"), "p_b": ("/plain", "b"), "p_c": ("/plain", "c"), "p_d": ("/plain", "d"),
              "o_x": ("/odom", "pose.pose.position.x"), "o_v": ("/odom", "twist.twist.linear.x"),
-             "o_w": ("/odom", "twist.twist.angular.z")}
+             "o_w": ("/odom", "twist.twist.angular.z"), "t_p": ("/tail", "pad[3]"), "t_v": ("/tail", "v")}
 
 
 def read_raw(path, mcap_map, monkeypatch, *, per_message: bool):
@@ -393,6 +401,9 @@ def test_cdr_batch_path_equals_per_message_path_bitwise(tmp_path, monkeypatch, s
     _, sig = fast["/odom"]
     for j, s in enumerate("xvw"):
         np.testing.assert_array_equal(sig[f"o_{s}"], [v[j] for v in oracle["/odom"]], err_msg=s)
+    _, sig = fast["/tail"]
+    for j, s in enumerate("pv"):
+        np.testing.assert_array_equal(sig[f"t_{s}"], [v[j] for v in oracle["/tail"]], err_msg=s)
 
 
 def test_cdr_batch_path_on_the_joint_state_log(tmp_path, monkeypatch):
@@ -549,3 +560,33 @@ def test_tracer_structure_and_leaves_agree_with_the_decoder():
                 assert raw != raw
             else:
                 assert raw == want and type(raw) is type(v)
+
+
+@pytest.mark.parametrize("schema", ["mixed", "tail"])
+def test_matching_is_the_structural_byte_comparison(schema):
+    """Both compiled checks (prefix mask, positions) == numpy's comparison of the structural
+    bytes, on payloads with random changes inside and outside the structure."""
+    from bgfdi_cli.logs._cdr import compile_path, make_template, make_tracer, matching
+
+    rng = np.random.default_rng(21)
+    if schema == "mixed":
+        name, text, fields = "test_msgs/msg/Mixed", MIXED, ["position[wheel_fl]", "inner.y"]
+        base = mixed_payload(random_mixed(rng, 0, T0_NS)[0], True)
+    else:
+        name, text, fields = "test_msgs/msg/Tail", TAIL, ["v"]
+        base = bytes(Cdr().doubles([1.0] * 40, fixed=True).string("ok").put("d", 2.0).b)
+    tpl = make_template(make_tracer(name, text), base, fields, [compile_path(f) for f in fields])
+    assert (tpl.prefix is not None) == (schema == "mixed")  # each check is exercised
+    m, n = 400, len(base)
+    rows = np.tile(np.frombuffer(base, dtype=np.uint8), (m, 1))
+    for i in range(1, m):
+        for _ in range(int(rng.integers(0, 3))):  # anywhere, or in the structure
+            j = rng.integers(0, n) if rng.random() < 0.5 else rng.choice(tpl.positions)
+            rows[i, j] = rng.integers(0, 256)
+    gap = 7  # payloads not adjacent in the buffer, at odd offsets
+    buf = np.zeros((m, n + gap), dtype=np.uint8)
+    buf[:, gap:] = rows
+    starts = np.arange(m, dtype=np.int64) * (n + gap) + gap
+    want = (rows[:, tpl.positions] == tpl.expected).all(axis=1)
+    assert 0.1 < want.mean() < 0.95
+    np.testing.assert_array_equal(matching(buf.reshape(-1), starts, tpl), want)

@@ -266,10 +266,12 @@ class Template:
     ``positions`` are the structural byte offsets (int64) and ``expected`` their bytes in the
     traced payload; ``leaves[j]`` is the :class:`Leaf` of field j, or None when field j is absent
     from a message of this structure (:func:`get_path` gives None). ``pick`` lists the bytes of
-    all leaves, which :func:`extract` copies out of each payload in one compiled pass.
+    all leaves, which :func:`extract` copies out of each payload in one compiled pass. ``prefix``
+    and ``mask`` are the payload up to its last structural byte and 0xFF at the structural ones,
+    for a vectorized check when the structure sits near the front (None otherwise).
     """
 
-    __slots__ = ("expected", "leaves", "length", "pick", "positions")
+    __slots__ = ("expected", "leaves", "length", "mask", "pick", "positions", "prefix")
 
     def __init__(self, length: int, positions: np.ndarray, expected: np.ndarray,
                  leaves: list[Leaf | None]) -> None:
@@ -277,6 +279,13 @@ class Template:
         self.positions = positions
         self.expected = expected
         self.leaves = leaves
+        span = int(positions[-1]) + 1  # positions increase; the CDR header is always there
+        self.prefix = self.mask = None
+        if span <= 8 * positions.size:
+            self.prefix = np.zeros(span, dtype=np.uint8)
+            self.prefix[positions] = expected
+            self.mask = np.zeros(span, dtype=np.uint8)
+            self.mask[positions] = 0xFF
         present = [lf for lf in leaves if lf is not None]
         self.pick = np.array([lf.offset + b for lf in present for b in range(np.dtype(lf.dtype).itemsize)],
                              dtype=np.int64)
@@ -318,6 +327,21 @@ def _match(buf: np.ndarray, starts: np.ndarray, positions: np.ndarray,
 
 
 @njit(cache=True, nogil=True)
+def _match_prefix(buf: np.ndarray, starts: np.ndarray, prefix: np.ndarray,
+                  mask: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    m = starts.shape[0]
+    n = prefix.shape[0]
+    out = np.empty(m, np.bool_)
+    for i in range(m):
+        row = buf[starts[i]:starts[i] + n]
+        diff = 0
+        for t in range(n):  # contiguous and branch-free: vectorized
+            diff |= (row[t] ^ prefix[t]) & mask[t]
+        out[i] = diff == 0
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _pick(buf: np.ndarray, starts: np.ndarray, pick: np.ndarray) -> np.ndarray:  # pragma: no cover
     m = starts.shape[0]
     w = pick.shape[0]
@@ -334,6 +358,8 @@ def matching(buf: np.ndarray, starts: np.ndarray, tpl: Template) -> np.ndarray:
 
     The same as ``(rows[:, tpl.positions] == tpl.expected).all(axis=1)`` on the stacked payloads.
     """
+    if tpl.prefix is not None:
+        return _match_prefix(buf, starts, tpl.prefix, tpl.mask)
     return _match(buf, starts, tpl.positions, tpl.expected)
 
 
