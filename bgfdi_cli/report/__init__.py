@@ -7,7 +7,9 @@ truth; (6) alarm timeline of the twelve residuals; (7) fault signature matrix an
 of each alarm; (8) the vehicle trajectory, when the pose or speed with heading/yaw rate allows.
 
 Long logs are drawn from a min/max envelope per pixel column (:mod:`._downsample`), so a
-1,000,000-sample log draws quickly and no spike is lost. The file is written atomically and its
+1,000,000-sample log draws quickly and no spike is lost. Text is set in the PDF core fonts
+(Helvetica, Courier; a page with a character they lack, outside cp1252, embeds DejaVu instead),
+and the four wheel pages are drawn on one reused figure. The file is written atomically and its
 bytes are deterministic (no dates in the PDF metadata, fixed compression and hash salt).
 """
 
