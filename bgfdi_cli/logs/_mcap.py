@@ -170,11 +170,12 @@ class _Topics:
                   ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, set[str]] | None:
         """The batch's field table for the payloads whose structure is traced.
 
-        Payloads are grouped by length; a group is stacked into an (m, L) uint8 array and each
-        payload whose structural bytes (CDR header, counts, strings) equal a template's takes
-        its mapped values from strided numpy views at the template's leaf offsets. Returns the
-        (m, k) table (NaN elsewhere), which rows it holds, and the fields it saw; None when a
-        field resolves to something that is not a number (the per-message path then decides).
+        Payloads are grouped by length; in a group, each payload whose structural bytes (CDR
+        header, counts, strings) equal a template's (:func:`._cdr.matching`) takes its mapped
+        values from the template's leaf offsets (:func:`._cdr.extract`), read in place in
+        ``data``. Returns the (m, k) table (NaN elsewhere), which rows it holds, and the fields
+        it saw; None when a field resolves to something that is not a number (the per-message
+        path then decides, and raises).
         """
         m = starts.shape[0]
         table = np.full((m, len(self.fields[topic])), np.nan)
