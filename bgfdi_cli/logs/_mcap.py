@@ -175,7 +175,7 @@ class _Topics:
         values from the template's leaf offsets (:func:`._cdr.extract`), read in place in
         ``data``. Returns the (m, k) table (NaN elsewhere), which rows it holds, and the fields
         it saw; None when a field resolves to something that is not a number (the per-message
-        path then decides, and raises).
+        path then decides).
         """
         m = starts.shape[0]
         table = np.full((m, len(self.fields[topic])), np.nan)
