@@ -31,14 +31,20 @@ def _reduce_bins(y: np.ndarray, k: int, m: int, ufunc: np.ufunc) -> np.ndarray:
     as a pairwise tree: half of its rows against the other half, elementwise, until one row is
     left. Each step is one long vectorized operation, where ``ufunc.reduce(axis=1)`` over
     (bins, k, 12) would run one short inner loop per row (3× slower on 1M × 12). The full bins
-    go by chunks of ~2 MB, so the halves stay in cache.
+    go by chunks of ~2 MB, so the halves stay in cache. One channel (1-D ``y``): a reduce along
+    each bin's contiguous row, which is fast there.
     """
     n = y.shape[0]
     tail_shape = y.shape[1:]
     c = math.prod(tail_shape)
     flat = y.reshape(n, c)
-    out = np.empty((m, c), dtype=ufunc(flat[:1], flat[:1]).dtype)
     m_full = n // k
+    if c == 1:  # one channel: reduce along the contiguous axis, the fast way for a single row
+        head = ufunc.reduce(flat[: m_full * k, 0].reshape(m_full, k), axis=1)
+        if m_full < m:
+            head = np.append(head, ufunc.reduce(flat[m_full * k:, 0]))
+        return head.reshape(m, *tail_shape)
+    out = np.empty((m, c), dtype=ufunc(flat[:1], flat[:1]).dtype)
     step = max(1, _CHUNK_BYTES // max(1, k * c * flat.itemsize))
     for b0 in range(0, m_full, step):
         b1 = min(m_full, b0 + step)
