@@ -479,12 +479,12 @@ def _envelope(ax: Any, t_bin: np.ndarray, t_end: float, env: np.ndarray) -> list
 
     One polygon, filled and stroked (+a forward to ``t_end``, −a back): a third of the cost of
     a band and two lines. Its vertical ends lie on the axes' left and right edges (the x-limits
-    are the log's span). With NaN in ``env`` (a gap in the threshold), a band and two lines,
+    are the log's span). With NaN or inf in ``env`` (a gap in the threshold), a band and two lines,
     which break there.
     """
     from matplotlib.patches import Polygon
 
-    if np.isnan(env).any():
+    if not np.isfinite(env).all():
         return [ax.fill_between(t_bin, -env, env, color=C_ENV, alpha=0.18, linewidth=0),
                 *ax.plot(t_bin, env, color=C_ENV, linewidth=0.7),
                 *ax.plot(t_bin, -env, color=C_ENV, linewidth=0.7)]
