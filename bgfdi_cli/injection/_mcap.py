@@ -93,7 +93,7 @@ class _Cursor:
         return out
 
 
-def _decompress(kind: str, data: bytes, size: int) -> bytes:
+def _decompress(kind: str, data: bytes | memoryview, size: int) -> bytes | memoryview:
     if kind == "":
         return data
     if kind == "zstd":
