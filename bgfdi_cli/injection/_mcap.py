@@ -557,7 +557,7 @@ def _rewrite(source: _Source, src: str, dst: str, mcap_map: Mapping[str, tuple[s
                               sel.size, topic, src)
                 tables[topic].append(np.array([[_num(o, f) for f in fields[topic]] for o in objs],
                                               dtype=float).reshape(len(objs), -1))
-    lts = {t: np.concatenate(times[t]) for t in present}
+    lts = {t: np.concatenate(times.pop(t)) for t in present}  # the per-segment pieces freed as joined
     t0 = start_ns if start_ns is not None else min(int(lts[t].min()) for t in present)
     new_vals: dict[str, np.ndarray] = {}
     changed: dict[str, np.ndarray] = {}
