@@ -413,9 +413,10 @@ def _segments(src: _Source, layout: _Layout | None = None) -> Iterator[_Segment]
     if src.read(0, 8) != MAGIC:
         raise ValueError("not an MCAP file (bad magic bytes)")
     window = memoryview(bytearray(WINDOW))
+    readonly = window.toreadonly()  # read-only arrays, as of bytes: the compiled kernels' one signature
     p = 8
     while True:
-        win: bytes | memoryview = window[:src.read_into(p, window)]
+        win: bytes | memoryview = readonly[:src.read_into(p, window)]
         if len(win) < 9:
             return
         ops, starts, ends, stop = _scan(win)
