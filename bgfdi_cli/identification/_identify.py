@@ -750,11 +750,21 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     w_obs = np.zeros((4, 3))
     w_res = np.zeros((4, 3))
     for li, (log, raw) in enumerate(zip(all_logs, raw_logs, strict=True)):
-        rs = evaluate(raw, ps_zero, None, cfg)
+        # the residual engine and the observers are independent: the engine on a thread of its
+        # own while the observers run (both release the GIL in their compiled passes; the
+        # serial parts of one fill the other's idle core). An engine error is raised first, as
+        # when they ran in sequence.
+        with ThreadPoolExecutor(1) as engine:
+            fut = engine.submit(evaluate, raw, ps_zero, None, cfg)
+            try:
+                d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
+            except BaseException:
+                fut.result()
+                raise
+            rs = fut.result()
         # sustained peak of the excess |r| − a_structured (masked or unavailable: never alarms)
         peak = _excess_peak(rs.r, rs.a_structured, rs.masked, _window(raw, persistence))
         w_res = np.maximum(w_res, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
-        d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
         a3 = m3 = None
         if log.speed is not None:
             # road: the speed-measurement and radius part of ARR3 is the a3 structured term
