@@ -75,7 +75,9 @@ def scan_records(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     """
     buf = np.frombuffer(data, dtype=np.uint8)
     ops, starts, ends, stop = _scan(buf)
-    return buf, ops, starts, ends, int(stop)
+    # _scan sizes its arrays for the most records the bytes could hold (len/9) and returns views:
+    # copies of the used part let that scratch go at once (~2× the chunk's size otherwise)
+    return buf, ops.copy(), starts.copy(), ends.copy(), int(stop)
 
 
 def message_headers(buf: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
