@@ -758,6 +758,9 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
             fut = engine.submit(evaluate, raw, ps_zero, None, cfg)
             try:
                 d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
+                # a lift run's observer peak needs nothing of the engine: while it still runs
+                lift_peak = (_observer_peak(d, keep, None, None, _window(log, persistence))
+                             if log.speed is None and keep.any() else None)
             except BaseException:
                 fut.result()
                 raise
@@ -776,7 +779,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                 near = np.clip(np.searchsorted(raw.time, log.time), 0, raw.n - 1)
                 m3 = m3[near] | m3[np.maximum(near - 1, 0)]
         if keep.any():
-            peak = _observer_peak(d, keep, a3, m3, _window(log, persistence))
+            peak = lift_peak if lift_peak is not None else _observer_peak(d, keep, a3, m3,
+                                                                          _window(log, persistence))
             w_obs = np.maximum(w_obs, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
         if li == 0:
             stp = max(1, log.n // 4000)
