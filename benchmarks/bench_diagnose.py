@@ -3,7 +3,8 @@
 The log is a simulated 1000 s road drive at 1 kHz (``bgfdi simulate``-equivalent library calls:
 speed profile ``calibration``, reference vehicle, sensors as configured), written as CSV. Measured:
 
-* ``pyarrow.csv.read_csv`` of that CSV (best of 3, multithreaded as pyarrow is by default);
+* ``pyarrow.csv.read_csv`` of that CSV (steady state: best of 5 after 2 untimed reads,
+  multithreaded as pyarrow is by default; ``_timing.pyarrow_read_time``);
 * ``bgfdi diagnose LOG -o OUT`` in a fresh interpreter (imports, reading, residuals, alarms,
   isolation, all five output files including report.pdf): wall time and peak resident memory.
 
@@ -22,7 +23,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _timing import best_of
+from _timing import pyarrow_read_time
 
 N_SECONDS = 1000.0
 RATE = 1000.0
@@ -55,9 +56,7 @@ def make_log(path: Path) -> None:
 
 
 def _pyarrow_read(path: Path) -> float:
-    import pyarrow.csv as pacsv
-
-    return best_of(lambda: pacsv.read_csv(path), 3)
+    return pyarrow_read_time(path)
 
 
 def _diagnose_once(log: Path, out: Path) -> dict:
@@ -103,7 +102,7 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[s
     n_files = sum(1 for _ in out.iterdir())
     marginal = (best["wall"] - best_short["wall"]) / (t_read - t_read_short)
     return [
-        ("diagnose: pyarrow read_csv of the log [s]", t_read, "1,000,001 rows × 22 columns, best of 3"),
+        ("diagnose: pyarrow read_csv of the log [s]", t_read, "1,000,001 rows × 22 columns, steady state (best of 5 after 2)"),
         ("diagnose: bgfdi diagnose wall time [s]", best["wall"],
          f"fresh process, report included, exit {best['code']}, {n_files} files written"),
         ("diagnose: bgfdi diagnose CPU time (user + sys) [s]", best["cpu"], "all threads"),

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import pyarrow_read_time
 
 
 def _best(fn, repeat: int) -> tuple[float, object]:
@@ -42,7 +43,6 @@ def _savgol_ls(log, N: float, window: int) -> np.ndarray:
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
-    import pyarrow.csv as pacsv
 
     from bgfdi_cli import WHEELS
     from bgfdi_cli._memory import no_hugepage_advice
@@ -64,9 +64,9 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     write_log(lift_run(cfg, true, duration=10.0, rate=500.0, seed=2), warm)
     identify([read_log(warm, cfg)], cfg)
 
-    t_arrow, _ = _best(lambda: pacsv.read_csv(path), 3)
+    t_arrow = pyarrow_read_time(path)
     t_read, log = _best(lambda: read_log(path, cfg), 2)
-    rows = [("identify: pyarrow CSV read [s]", t_arrow, "10 min, 500 Hz lift log, best of 3")]
+    rows = [("identify: pyarrow CSV read [s]", t_arrow, "10 min, 500 Hz lift log, steady state (best of 5 after 2)")]
     for method in ("ls", "rls", "gradient"):
         t_id, res = _best(lambda m=method: identify([log], cfg, IdentifySettings(method=m)), 3)
         err = max(abs(getattr(res.wheels[w].params, k) / getattr(true[w], k) - 1)

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from _timing import best_of
+from _timing import best_of, pyarrow_read_time
 
 # VmHWM of the child itself (getrusage's ru_maxrss would report this simulating parent after fork)
 _CHILD = r"""
@@ -62,7 +62,6 @@ def _rewrite_traced_peak(src: Path, out: Path, scenario, params, cfg) -> float: 
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
-    import pyarrow.csv as pacsv
 
     from bgfdi_cli.config import load_config
     from bgfdi_cli.injection import inject_file, plant_effect
@@ -87,7 +86,7 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
         {"target": "current", "wheel": "rl", "kind": "bias", "start": 50.0, "value": 5.0}]})
     inject_file(paths["csv"], workdir / "warm.csv", plant, params, cfg)  # numba caches, imports
 
-    t_arrow = best_of(lambda: pacsv.read_csv(paths["csv"]), 3)
+    t_arrow = pyarrow_read_time(paths["csv"])
     rl = read_log(paths["csv"], cfg)
     t_replay = best_of(lambda: plant_effect(rl, params, plant), 2)
     rows = [("inject: pyarrow CSV read [s]", t_arrow, "2 min, 1 kHz road log, 22 columns, 120 000 rows"),

@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _timing import best_of
+from _timing import pyarrow_read_time
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -59,7 +59,7 @@ def _csv_read_time(workdir: Path, n: int) -> float:
     cols["speed"] = np.round(2.0 + 0.0 * t, 4)
     cols["yaw_rate"] = np.zeros(n)
     pacsv.write_csv(pa.table(cols), path)
-    return best_of(lambda: pacsv.read_csv(path), 3)
+    return pyarrow_read_time(path)
 
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from _timing import best_of
+from _timing import best_of, pyarrow_read_time
 
 ROOT = Path(__file__).resolve().parent.parent
 N = 200_000
@@ -43,7 +43,6 @@ def _write(path: Path, log) -> None:
 
 def run(workdir: Path) -> list[tuple[str, float, str]]:
     sys.path.insert(0, str(ROOT / "tests"))
-    import pyarrow.csv as pacsv
     import test_logs_ros2 as T
     from conftest import synthetic_log
 
@@ -57,7 +56,7 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     cfg = T.ros2_config()
     read_log(mcap, cfg)  # compiled kernels loaded, file in the page cache
     t_mcap = best_of(lambda: read_log(mcap, cfg), 3)
-    t_arrow = best_of(lambda: pacsv.read_csv(csv), 3)
+    t_arrow = pyarrow_read_time(csv)
     # the per-message decoder on the first 20,000 samples (every batch below the batch minimum)
     small = workdir / "ros2_small.mcap"
     _write(small, synthetic_log(n=20_000, seed=3))
