@@ -41,13 +41,13 @@ def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
     return dirs
 
 
-def _warm_up(report: bool) -> None:
-    """Import (and load the compiled kernels of) what diagnosing needs, off the main thread.
+def _warm_up_engine() -> None:
+    """Import the residual engine and load its compiled kernels, off the main thread.
 
     Meant to run while the log is read: pyarrow's CSV reader releases the GIL, so numba's start-up
-    (~0.7 s of CPU: import, then its target registries on the first call of a cached kernel) and
-    matplotlib's import overlap the read instead of following it. Only imports and calls on tiny
-    arrays: no state that affects any result. Errors are left for the real call to report.
+    (~0.6 s of CPU: import, then its target registries on the first call of a cached kernel)
+    overlaps the read instead of following it. Only imports and calls on tiny arrays: no state
+    that affects any result. Errors are left for the real call to report.
     """
     try:
         import numpy as np
@@ -64,13 +64,34 @@ def _warm_up(report: bool) -> None:
                  0.0, 1.0, 1.0, 1.0, 0.0, False, True)
         z = np.zeros((2, 1))
         _torque_terms(z, z, np.ones(1), np.zeros(1), 0.1, 1.0, 1.0, 1.0, 0.0, 0.1)
-        if report:
-            import matplotlib.backends.backend_pdf  # noqa: F401
-            import matplotlib.figure  # noqa: F401
-
-            import bgfdi_cli.report._pages  # noqa: F401
     except Exception:  # noqa: BLE001, S110 - a failed warm-up only costs time
         pass
+
+
+def _warm_up_report() -> None:
+    """Import matplotlib's PDF backend and the report pages, off the main thread.
+
+    Started after the engine's warm-up and joined only before the outputs are written: the import
+    is Python (it holds the GIL) but the residual engine's compiled passes do not, so it overlaps
+    the engine instead of delaying it (~0.3 s).
+    """
+    try:
+        import matplotlib.backends.backend_pdf  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+
+        import bgfdi_cli.report._pages  # noqa: F401
+    except Exception:  # noqa: BLE001, S110 - a failed warm-up only costs time
+        pass
+
+
+def _warm_up(report: bool) -> threading.Thread | None:
+    """Warm the engine up (in the calling thread); then start the report's warm-up on a thread."""
+    _warm_up_engine()
+    if not report:
+        return None
+    t = threading.Thread(target=_warm_up_report, daemon=True)
+    t.start()
+    return t
 
 
 def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
@@ -83,17 +104,24 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
     from bgfdi_cli.truth import read_truth
 
     res: dict[str, Any] = {"log": log_path, "out": out, "verdict": None, "error": None, "internal": False}
-    warm = threading.Thread(target=_warm_up, args=(report,), daemon=True)
+    warm_report: list[threading.Thread | None] = [None]
+
+    def warm_all() -> None:
+        warm_report[0] = _warm_up(report)
+
+    warm = threading.Thread(target=warm_all, daemon=True)
     warm.start()
     try:
         cfg = load_config(config_path)
         params = load_params(params_path, cfg)
         log = read_log(log_path, cfg)
         res["warnings"] = [f"{log_path}: {w}" for w in log.provenance.warnings]
-        warm.join()
+        warm.join()  # the engine's kernels are loaded; the report's imports may still run
         from bgfdi_cli.diagnosis import diagnose, write_outputs
 
         d = diagnose(log, params, settings, cfg, ground_truth=read_truth(log_path))
+        if warm_report[0] is not None:
+            warm_report[0].join()
         write_outputs(d, out, report=report)
     except BgfdiError as exc:
         res["error"] = str(exc)
