@@ -590,3 +590,39 @@ def test_matching_is_the_structural_byte_comparison(schema):
     want = (rows[:, tpl.positions] == tpl.expected).all(axis=1)
     assert 0.1 < want.mean() < 0.95
     np.testing.assert_array_equal(matching(buf.reshape(-1), starts, tpl), want)
+
+
+def test_cdr_template_cache_stays_bounded_when_payload_lengths_keep_changing(tmp_path, monkeypatch):
+    """A mapped topic with a text field whose length changes (a status line): the structure cache
+    keeps at most _CDR_KEYS (channel, length) keys, and the values are those of the per-message
+    path, bit for bit."""
+    from bgfdi_cli.logs import _mcap
+
+    path = tmp_path / "status.mcap"
+    n_len, per = 3 * _mcap._CDR_KEYS, 16
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=1 << 16)
+        w.start()
+        c = w.register_channel("/s", "cdr", w.register_schema("t/msg/S", "ros2msg", b"string text\nfloat64 v\n"))
+        k = 0
+        for L in range(n_len):
+            for _ in range(per):
+                ns = T0_NS + k * 1000
+                # steps of 8 characters: one structure per payload length (padding to the float64)
+                w.add_message(c, ns, bytes(Cdr().string("x" * (20 + 8 * L)).put("d", 0.5 * k).b), ns)
+                k += 1
+        w.finish()
+    topics = []
+
+    class Rec(_mcap._Topics):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            topics.append(self)
+
+    monkeypatch.setattr(_mcap, "_Topics", Rec)
+    fast, n_fast = read_raw(path, {"v": ("/s", "v")}, monkeypatch, per_message=False)
+    assert 0 < len(topics[0]._templates) <= _mcap._CDR_KEYS
+    slow, _ = read_raw(path, {"v": ("/s", "v")}, monkeypatch, per_message=True)
+    assert_bitwise(fast, slow)
+    assert n_fast < 0.2 * n_len * per  # the batch path did the work
+    assert_allclose(fast["/s"][1]["v"], 0.5 * np.arange(n_len * per))

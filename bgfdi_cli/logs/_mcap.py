@@ -76,6 +76,7 @@ _MAGIC = b"\x89MCAP0\r\n"
 CDR_BATCH_MIN = 16
 #: structures kept per (channel, payload length), and new ones traced per group of a batch
 _CDR_TEMPLATES = 4
+_CDR_KEYS = 32  # (channel, payload length) keys kept in the template cache, least recently used out
 
 
 class _Topics:
@@ -247,7 +248,13 @@ class _Topics:
                 return None
             apply(tpl)  # matches at least the payload it was traced from
         kept = used + [t for t in cached if t not in used]
+        # least recently used first out: a topic whose payload length keeps changing (a text
+        # field) must not grow the cache with the log (DESIGN §8); a dropped structure is only
+        # traced again, with the same result
+        self._templates.pop((cid, length), None)
         self._templates[(cid, length)] = kept[:_CDR_TEMPLATES]
+        while len(self._templates) > _CDR_KEYS:
+            del self._templates[next(iter(self._templates))]
         return left
 
     def add_chunk(self, data: bytes) -> None:
