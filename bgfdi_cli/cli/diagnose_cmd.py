@@ -71,9 +71,9 @@ def _warm_up_engine() -> None:
 def _warm_up_report() -> None:
     """Import matplotlib's PDF backend and the report pages, off the main thread.
 
-    Started after the engine's warm-up and joined only before the outputs are written: the import
-    is Python (it holds the GIL) but the residual engine's compiled passes do not, so it overlaps
-    the engine instead of delaying it (~0.3 s).
+    Started when the log has been read and joined before the outputs are written: the import is
+    Python (it holds the GIL), the residual engine's compiled passes are not, so it overlaps the
+    engine instead of competing with the loader's Python steps for the GIL.
     """
     try:
         import matplotlib.backends.backend_pdf  # noqa: F401
@@ -82,16 +82,6 @@ def _warm_up_report() -> None:
         import bgfdi_cli.report._pages  # noqa: F401
     except Exception:  # noqa: BLE001, S110 - a failed warm-up only costs time
         pass
-
-
-def _warm_up(report: bool) -> threading.Thread | None:
-    """Warm the engine up (in the calling thread); then start the report's warm-up on a thread."""
-    _warm_up_engine()
-    if not report:
-        return None
-    t = threading.Thread(target=_warm_up_report, daemon=True)
-    t.start()
-    return t
 
 
 def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
@@ -104,24 +94,21 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
     from bgfdi_cli.truth import read_truth
 
     res: dict[str, Any] = {"log": log_path, "out": out, "verdict": None, "error": None, "internal": False}
-    warm_report: list[threading.Thread | None] = [None]
-
-    def warm_all() -> None:
-        warm_report[0] = _warm_up(report)
-
-    warm = threading.Thread(target=warm_all, daemon=True)
+    warm = threading.Thread(target=_warm_up_engine, daemon=True)
     warm.start()
     try:
         cfg = load_config(config_path)
         params = load_params(params_path, cfg)
         log = read_log(log_path, cfg)
         res["warnings"] = [f"{log_path}: {w}" for w in log.provenance.warnings]
-        warm.join()  # the engine's kernels are loaded; the report's imports may still run
+        warm.join()  # the engine's kernels are loaded
+        if report:  # the report's imports while the engine's compiled passes run (GIL-free)
+            warm = threading.Thread(target=_warm_up_report, daemon=True)
+            warm.start()
         from bgfdi_cli.diagnosis import diagnose, write_outputs
 
         d = diagnose(log, params, settings, cfg, ground_truth=read_truth(log_path))
-        if warm_report[0] is not None:
-            warm_report[0].join()
+        warm.join()
         write_outputs(d, out, report=report)
     except BgfdiError as exc:
         res["error"] = str(exc)
