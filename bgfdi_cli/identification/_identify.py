@@ -755,9 +755,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         # serial parts of one fill the other's idle core). An engine error is raised first, as
         # when they ran in sequence.
         with ThreadPoolExecutor(1) as engine:
-            # w̄ = 0 in ps_zero, so the engine's a is its structured part to the bit (s + 0.0):
-            # structured=False spares it a second (n, 3, 4) array
-            fut = engine.submit(evaluate, raw, ps_zero, None, cfg, structured=False)
+            fut = engine.submit(evaluate, raw, ps_zero, None, cfg)
             try:
                 d, keep = observer_estimates(log, ps0, sigma, st.sto_tau_s, filtered=filt[id(log)])
                 # a lift run's observer peak needs nothing of the engine: while it still runs
@@ -768,14 +766,13 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                 raise
             rs = fut.result()
         # sustained peak of the excess |r| − a_structured (masked or unavailable: never alarms)
-        a_s = rs.a  # = a_structured (w̄ = 0, see above)
-        peak = _excess_peak(rs.r, a_s, rs.masked, _window(raw, persistence))
+        peak = _excess_peak(rs.r, rs.a_structured, rs.masked, _window(raw, persistence))
         w_res = np.maximum(w_res, st.margin * np.clip(np.nan_to_num(peak, neginf=0.0), 0.0, None).T)
         a3 = m3 = None
         if log.speed is not None:
             # road: the speed-measurement and radius part of ARR3 is the a3 structured term
             # (interval over ρ ± δ̄ρ, v ± δv): w̄3 bounds what is left, outside standstill
-            a3 = np.nan_to_num(a_s[:, 2, :])
+            a3 = np.nan_to_num(rs.a_structured[:, 2, :])
             m3 = rs.masked[:, 2, :]
             if raw is not log:  # resampled: bring the engine's a3 and mask onto the uniform grid
                 a3 = np.stack([np.interp(log.time, raw.time, a3[:, j]) for j in range(4)], axis=1)

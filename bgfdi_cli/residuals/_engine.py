@@ -196,7 +196,8 @@ def evaluate(
         :func:`default_filter_s` from the sample period and the motor encoder resolution)
     cfg : VehicleConfig, optional — processing limits (min_speed, saturation margin) and sensors
     structured : bool — keep ``a_structured`` (a without w̄; identification needs it). False saves
-        one (n, 3, 4) array: the passes then write a_structured + w̄ straight into ``a``
+        one (n, 3, 4) array: the passes then write a_structured + w̄ straight into ``a`` (as they
+        do when every w̄ is 0, where ``a_structured`` is ``a`` itself)
 
     Returns
     -------
@@ -233,8 +234,9 @@ def evaluate(
     # the alarm logic, the writers and the report read, one column at a time)
     r = np.empty((3, 4, n)).transpose(2, 0, 1)
     a = np.empty((3, 4, n)).transpose(2, 0, 1)  # a_s + w̄, written by the same passes
-    # without a_structured the passes write it into a first, then a_s + w̄ over it (the same sample)
-    a_s = np.empty((3, 4, n)).transpose(2, 0, 1) if structured else a
+    # one array for both when a_structured is not kept or w̄ = 0 (then a is a_structured to the
+    # bit): the passes write a_s into it first, then a_s + w̄ over it (the same sample)
+    a_s = np.empty((3, 4, n)).transpose(2, 0, 1) if structured and np.any(wbar) else a
     masked = np.zeros((3, 4, n), dtype=bool).transpose(2, 0, 1)
     available = np.ones((3, 4), dtype=bool)
     reasons: dict[str, str] = {}
