@@ -399,9 +399,9 @@ class _Segment:
 
 
 def _scan(buf: bytes | memoryview) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """:func:`scan_records` with its results in arrays of their own size (not views of larger ones)."""
+    """:func:`scan_records` without its byte array (its record arrays are already of their own size)."""
     _, ops, starts, ends, stop = scan_records(buf)
-    return ops.copy(), starts.copy(), ends.copy(), stop
+    return ops, starts, ends, stop
 
 
 def _segments(src: _Source, layout: _Layout | None = None) -> Iterator[_Segment]:
