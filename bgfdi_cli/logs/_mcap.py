@@ -134,7 +134,7 @@ class _Topics:
 
         The result is the table that decoding every payload and :meth:`_extract` would give:
         payloads that share a traced structure (:meth:`_cdr_fast`) are read with numpy, the
-        rest are decoded one by one and go through :meth:`_extract`, with its errors. Fast-path
+        rest are decoded one by one and go through :meth:`_table`, with its errors. Fast-path
         payloads cannot fail to decode, so the first failing payload in batch order is the one
         reported, as when every payload is decoded.
         """
@@ -160,9 +160,7 @@ class _Topics:
             return
         if objs:
             sub = np.array(rest, dtype=np.int64)
-            self._extract(topic, lt[sub], objs)  # appends the rows' times and table: take them back
-            self.times[topic].pop()
-            table[sub] = self.values[topic].pop()
+            table[sub] = self._table(topic, lt[sub], objs)
         self.seen[topic].update(seen)
         self.times[topic].append(lt)
         self.values[topic].append(table)
@@ -327,7 +325,13 @@ class _Topics:
         self._extract(topic, lt, objs)
 
     def _extract(self, topic: str, lt: np.ndarray, objs: list[Any]) -> None:
-        """Field values of decoded messages → one (m, k) float table for the batch."""
+        """Field values of decoded messages → one (m, k) float table for the batch, appended."""
+        self.times[topic].append(lt)
+        self.values[topic].append(self._table(topic, lt, objs))
+
+    def _table(self, topic: str, lt: np.ndarray, objs: list[Any]) -> np.ndarray:
+        """The (m, k) float table of the decoded messages ``objs`` (log times ``lt``), NaN where a
+        field is absent; fields with a value are marked seen. A non-numeric value is a LogError."""
         fields = self.fields[topic]
         paths = self._paths[topic]
         try:
@@ -351,8 +355,7 @@ class _Topics:
                              if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)))
                     raise LogError(f"topic {topic}, field {f}: message at log_time {int(lt[i])} ns "
                                    f"has non-numeric value {col[i]!r}", self.path) from None
-        self.times[topic].append(lt)
-        self.values[topic].append(table)
+        return table
 
     def _bad_json(self, topic: str, lt: np.ndarray, text: bytes) -> None:
         # locate the culprit: decode the payloads one by one (error path only)
