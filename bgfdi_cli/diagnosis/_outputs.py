@@ -224,7 +224,7 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool
             _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
             _write_residuals(residual_table(d), tmp / "residuals.parquet")
 
-        # the parquet files on a thread while the report is drawn: pyarrow's writer (zstd)
+        # the parquet files on a thread while the report is drawn: pyarrow's writer (LZ4, zstd)
         # releases the GIL, matplotlib holds it; every file is written on its own, so the bytes
         # do not depend on the scheduling
         with ThreadPoolExecutor(max_workers=1) as pool:
