@@ -38,3 +38,22 @@ def arrow_system_pool() -> None:
 
     if "pyarrow" not in sys.modules:
         os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
+
+
+def single_thread_blas() -> None:
+    """Keep OpenBLAS (numpy's and scipy's) to one thread in bgfdi's own processes.
+
+    bgfdi's hot paths are compiled kernels and elementwise numpy, not BLAS; its only BLAS calls
+    are on matrices of a few rows. OpenBLAS still starts a thread per core when numpy (and again
+    when scipy.linalg, which numba's start-up imports) is loaded, and those threads spin: measured
+    on 2 cores, numpy + numba start-up 0.66 → 0.49 s of CPU (wall unchanged), ~0.15 s of CPU that
+    the log's reading and the residual engine then have for themselves. Results do not depend on
+    it (no BLAS call of bgfdi reduces over more than a few hundred thousand terms in threads).
+    Only takes effect before numpy is imported; a thread count chosen by the user
+    (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``) is kept.
+    """
+    import os
+    import sys
+
+    if "numpy" not in sys.modules and "OMP_NUM_THREADS" not in os.environ:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -125,8 +125,9 @@ def main(ctx: click.Context, quiet: bool, verbose: int, debug: bool) -> None:
     """
     settings = Settings(verbosity=-1 if quiet else verbose, debug=debug)
     ctx.obj = settings
-    from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice
+    from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice, single_thread_blas
 
+    single_thread_blas()  # OpenBLAS's idle threads spin at start-up (bgfdi_cli/_memory.py)
     arrow_system_pool()  # pyarrow's mimalloc makes the first big read 3-6x slower (bgfdi_cli/_memory.py)
     no_hugepage_advice()  # first touches of big arrays stall in THP compaction (bgfdi_cli/_memory.py)
     level = logging.ERROR if quiet else (logging.DEBUG if verbose > 1 else
