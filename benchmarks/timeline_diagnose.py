@@ -26,9 +26,10 @@ def mark(what: str) -> None:
 
 
 def main(log_path: str, out: str) -> None:
-    from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice
+    from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice, single_thread_blas
 
-    arrow_system_pool()  # as the `bgfdi` command does
+    single_thread_blas()  # as the `bgfdi` command does
+    arrow_system_pool()
     no_hugepage_advice()
     from bgfdi_cli.cli import diagnose_cmd as D
     from bgfdi_cli.config import load_config

@@ -332,6 +332,36 @@ def test_gap_becomes_masked_interval(tmp_path):
     assert read_log(tmp_path / "j.csv").masked == ()
 
 
+@pytest.mark.parametrize("suffix", [".csv", ".mcap"])
+@pytest.mark.parametrize("hole", [False, True])
+def test_wheel_arrays_are_column_major_with_the_logged_values(tmp_path, suffix, hole):
+    # every wheel's column contiguous (the engine and identification read them so, without a
+    # copy), whichever path built the array: the CSV reader's own block, or filled-in values
+    n = 240
+    rng = np.random.default_rng(11)
+    log = synthetic_log(n=n, seed=4, current=np.round(rng.normal(0, 2, (n, 4)), 4))
+    p = tmp_path / f"run{suffix}"
+    write_log(log, p)
+    if hole:  # a missing cell in one column: the loader fills it, so it builds a new array
+        back0 = read_log(p)
+        log = synthetic_log(n=n, seed=4, current=np.where(np.arange(n)[:, None] == 50,
+                                                          np.nan, back0.current))
+        write_log(log, p)
+    back = read_log(p)
+    for s in STEMS:
+        a = getattr(back, s)
+        assert a.shape == (n, 4) and a.dtype == np.float64, s
+        assert all(a[:, j].flags.c_contiguous for j in range(4)), s
+        expect = getattr(log, s)
+        if s == "current" and hole:
+            assert_allclose(a[50], 0.5 * (expect[49] + expect[51]), rtol=0, atol=1e-12)
+            good = np.arange(n) != 50
+            assert_allclose(a[good], expect[good], rtol=0, atol=1e-9)
+        else:
+            assert_allclose(a, expect, rtol=0, atol=1e-9, err_msg=s)
+    assert back.valid.sum() == n - hole
+
+
 def test_nan_inf_runs_masked_and_filled_linearly(tmp_path):
     n = 300
     t = np.arange(n) / 1000.0

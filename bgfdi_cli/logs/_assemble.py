@@ -283,17 +283,24 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
 
     def stack(stem: str) -> np.ndarray:
+        """The four wheels' columns as one column-major (n, 4) array: every wheel's column is
+        contiguous, as the residual engine and identification read them (C order made the engine
+        copy each column first and stride through it elsewhere: 1.02 → 0.89 s of CPU on 10⁶ rows)."""
         cols = [values[f"{stem}_{w}"] for w in WHEELS]
-        block = cols[0].base
-        # a reader that delivered the four wheels as the columns of one (n, 4) array, untouched
+        rows = cols[0].base  # a column view of a (4, n) row-major array, i.e. of its (n, 4) .T
+        # a reader that delivered the four wheels as the columns of one such array, untouched
         # here (no trimming, nothing filled in): that array is the result, without a copy
-        if (isinstance(block, np.ndarray) and block.dtype == np.float64 and block.flags.c_contiguous
-                and block.shape == (n, len(WHEELS))
-                and all(c.base is block and c.shape == (n,) and c.strides == block[:, j].strides
-                        and c.__array_interface__["data"][0] == block[:, j].__array_interface__["data"][0]
-                        for j, c in enumerate(cols))):
-            return block
-        return np.column_stack(cols)
+        if isinstance(rows, np.ndarray) and rows.dtype == np.float64 and rows.shape == (len(WHEELS), n) \
+                and rows.flags.c_contiguous:
+            block = rows.T
+            if all(c.base is rows and c.shape == (n,) and c.strides == block[:, j].strides
+                   and c.__array_interface__["data"][0] == block[:, j].__array_interface__["data"][0]
+                   for j, c in enumerate(cols)):
+                return block
+        out = np.empty((len(WHEELS), n)).T
+        for j, c in enumerate(cols):
+            out[:, j] = c
+        return out
 
     sources = tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and
                                             (s in REQUIRED_SIGNALS or s in vehicle)))

@@ -250,8 +250,9 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         raise LogError(
             f"row {r + 1} (line {r + 2}), column {tcol}: time {float(t[r])!r} {kind} {float(t[r - 1])!r} "
             f"(time must be strictly increasing)", path)
-    # per-wheel signals straight into (n, 4) arrays (in wheel order), handed on as column views:
-    # the loader keeps such a block as the Log's array when nothing had to be filled in
+    # per-wheel signals straight into column-major (n, 4) arrays (in wheel order; each wheel's
+    # column contiguous), handed on as column views: the loader keeps such a block as the Log's
+    # array when nothing had to be filled in
     signals: dict[str, np.ndarray] = {}
     blocks: dict[str, np.ndarray] = {}
     for k, v in wanted.items():
@@ -260,7 +261,7 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         stem, _, w = k.rpartition("_")
         if stem in WHEEL_SIGNALS and w in WHEELS:
             if stem not in blocks:
-                blocks[stem] = np.empty((n_rows, len(WHEELS)))
+                blocks[stem] = np.empty((len(WHEELS), n_rows)).T
             col = blocks[stem][:, WHEELS.index(w)]
             _column_values(table.column(v), n_rows, out=col)
             signals[k] = col

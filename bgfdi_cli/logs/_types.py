@@ -59,7 +59,8 @@ class Log:
         traction topics' common span). ``provenance.start_ns`` is the MCAP epoch of ``time == 0``.
     voltage, current, motor_angle, wheel_angle : ndarray, shape (n, 4)
         Armature voltage [V], armature current [A], motor-shaft angle [rad], wheel angle [rad],
-        columns in wheel order fl, fr, rl, rr.
+        columns in wheel order fl, fr, rl, rr. ``read_log`` stores them column-major (each wheel's
+        column contiguous, as the residual engine and identification read them); any layout works.
     vehicle : Mapping[str, ndarray]
         Vehicle-level signals present in the log, each shape (n,): ``speed`` [m/s],
         ``yaw_rate`` [rad/s], ``x``, ``y`` [m], ``heading`` [rad].
