@@ -43,17 +43,21 @@ def arrow_system_pool() -> None:
 def single_thread_blas() -> None:
     """Keep OpenBLAS (numpy's and scipy's) to one thread in bgfdi's own processes.
 
-    bgfdi's hot paths are compiled kernels and elementwise numpy, not BLAS; its only BLAS calls
-    are on matrices of a few rows. OpenBLAS still starts a thread per core when numpy (and again
-    when scipy.linalg, which numba's start-up imports) is loaded, and those threads spin: measured
-    on 2 cores, numpy + numba start-up 0.66 → 0.49 s of CPU (wall unchanged), ~0.15 s of CPU that
-    the log's reading and the residual engine then have for themselves. Results do not depend on
-    it (no BLAS call of bgfdi reduces over more than a few hundred thousand terms in threads).
-    Only takes effect before numpy is imported; a thread count chosen by the user
-    (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``) is kept.
+    bgfdi's hot paths are compiled kernels and elementwise numpy, not BLAS; its BLAS calls are
+    small solves and Gram products of a few columns. OpenBLAS still starts a thread per core when
+    numpy (and again when scipy.linalg, which numba's start-up imports) is loaded, and those
+    threads spin: measured on 2 cores, numpy + numba start-up 0.66 → 0.49 s of CPU (wall
+    unchanged), ~0.15 s of CPU that the log's reading and the residual engine then have for
+    themselves. Checked: every command's outputs are the same with 1 and 2 threads (the BLAS calls
+    bgfdi makes split no reduction between threads; a threaded ``psi.T @ y`` over 300k+ rows would
+    differ at ~1e-14 relative, so one thread is also the more reproducible setting). Only takes
+    effect before numpy is imported (not for ``bgfdi fsm``, whose module loads numpy first; it does
+    no BLAS work); a thread count chosen by the user (``OPENBLAS_NUM_THREADS``,
+    ``GOTO_NUM_THREADS``, ``OMP_NUM_THREADS``) is kept.
     """
     import os
     import sys
 
-    if "numpy" not in sys.modules and "OMP_NUM_THREADS" not in os.environ:
-        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    chosen = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+    if "numpy" not in sys.modules and not any(k in os.environ for k in chosen):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"

@@ -25,7 +25,8 @@ print(json.dumps({"code": code, "blas": os.environ.get("OPENBLAS_NUM_THREADS"),
 
 def _probe(log: Path, env_extra: dict[str, str]) -> dict:
     env = {k: v for k, v in os.environ.items()
-           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "ARROW_DEFAULT_MEMORY_POOL")}
+           if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS",
+                         "ARROW_DEFAULT_MEMORY_POOL")}
     env.update(env_extra)
     cp = subprocess.run([sys.executable, "-c", _PROBE, str(log)], capture_output=True, text=True, env=env,
                         check=False, timeout=120)
@@ -59,11 +60,12 @@ def test_user_choices_are_kept(small_csv: Path) -> None:
     assert out["pool"] in ("jemalloc", "system")  # system where pyarrow was built without jemalloc
     # OMP_NUM_THREADS set by the user: OpenBLAS follows it, bgfdi sets nothing of its own
     assert _probe(small_csv, {"OMP_NUM_THREADS": "2"})["blas"] is None
+    assert _probe(small_csv, {"GOTO_NUM_THREADS": "2"})["blas"] is None
 
 
 def test_no_effect_once_numpy_is_loaded() -> None:
     code = ("import os, numpy; from bgfdi_cli._memory import single_thread_blas; single_thread_blas(); "
             "print(os.environ.get('OPENBLAS_NUM_THREADS'))")
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")}
     cp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert cp.stdout.strip() == "None"

@@ -136,3 +136,24 @@ def test_initial_state_from_moving_log(params, cfg):
     np.testing.assert_allclose(x0[2:20:5], sim.motor_speed[k], rtol=2e-3)
     np.testing.assert_allclose(x0[4:20:5], sim.wheel_speed[k], rtol=2e-3)
     assert x0[20] == pytest.approx(sim.speed[k], abs=0.02)
+
+
+def test_initial_state_does_not_depend_on_the_memory_layout(params, cfg):
+    # read_log returns column-major wheel arrays, other producers row-major: the replay's initial
+    # state (slopes of the first samples) must be the same to the bit either way
+    from dataclasses import replace
+
+    sim = simulate(params, "road", duration=9.0, rate=500.0, profile="cruise")
+    k = 8 * 500  # moving at the first sample
+    cut = replace(sim, **{f: getattr(sim, f)[k:] for f in (
+        "time", "voltage", "current", "motor_angle", "wheel_angle", "motor_speed", "wheel_speed", "Fx",
+        "speed", "yaw_rate", "x", "y", "heading")})
+    log = measure(replace(cut, time=cut.time - cut.time[0]), cfg.sensors, seed=2)
+    stems = ("voltage", "current", "motor_angle", "wheel_angle")
+    c_log = replace(log, **{s: np.ascontiguousarray(getattr(log, s)) for s in stems})
+    f_log = replace(log, **{s: np.asfortranarray(getattr(log, s)) for s in stems})
+    assert c_log.motor_angle.flags.c_contiguous and not f_log.motor_angle.flags.c_contiguous
+    x_c = initial_state_from_log(c_log, params)
+    x_f = initial_state_from_log(f_log, params)
+    assert np.array_equal(x_c, x_f)
+    assert np.all(np.abs(x_c[2:20:5]) > 1.0)  # really moving: the slopes are not trivial zeros

@@ -1057,7 +1057,7 @@ def _sanitize(log: Log) -> Log:
     idx = np.arange(log.n)
     filled = {}
     for k, x in arrays.items():
-        x = x.copy()
+        x = x.copy(order="K")  # the log's layout kept (column-major from read_log)
         for j in range(x.shape[1]):
             ok = np.isfinite(x[:, j])
             x[:, j] = np.interp(idx, idx[ok], x[ok, j]) if ok.any() else 0.0

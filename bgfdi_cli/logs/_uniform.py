@@ -42,7 +42,8 @@ def uniform_time_base(log: Log) -> Log:
             return x[hi] & x[hi - 1]
         if x.ndim == 1:
             return np.interp(tu, t, x.astype(float))
-        return np.stack([np.interp(tu, t, x[:, j].astype(float)) for j in range(x.shape[1])], axis=1)
+        # column-major (n, m), as read_log's arrays
+        return np.stack([np.interp(tu, t, x[:, j].astype(float)) for j in range(x.shape[1])], axis=0).T
 
     changes: dict[str, object] = {
         "time": tu,

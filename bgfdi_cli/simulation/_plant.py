@@ -199,7 +199,13 @@ def run_closed_loop(params: ParameterSet, time: np.ndarray, v_ref: np.ndarray, x
 
 
 def _slope(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Least-squares slope of y (m, 4) against t (m,)."""
+    """Least-squares slope of y (m, 4) against t (m,).
+
+    ``y`` is taken row-major first: numpy sums a contiguous column pairwise and a strided one
+    row by row, so the mean's last bit (and a replay's initial state) would depend on the layout
+    of the log's arrays (column-major from ``read_log``, row-major elsewhere).
+    """
+    y = np.ascontiguousarray(y, dtype=float)
     tc = t - t.mean()
     den = float(tc @ tc)
     if den == 0.0:
