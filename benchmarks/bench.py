@@ -17,8 +17,9 @@ sys.path.insert(0, str(HERE))  # the modules share benchmarks/_timing.py
 
 
 def main() -> int:
-    from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice
+    from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice, single_thread_blas
 
+    single_thread_blas()
     arrow_system_pool()  # the process settings of the `bgfdi` command, before pyarrow is imported
     no_hugepage_advice()
     mods = sorted(HERE.glob("bench_*.py"))

@@ -14,6 +14,16 @@ Also reported, to tell start-up from throughput: the same diagnose on the log's 
 rows (interpreter, imports, numba's start-up, matplotlib, a report of 8 pages — paid once per
 process whatever the log's length), and the marginal ratio (diagnose of 1M rows − diagnose of 10k
 rows) / (pyarrow read of 1M rows − pyarrow read of 10k rows): what each further row costs.
+
+And two like-for-like references, to show where the target sits (they do not replace it):
+
+* pyarrow reading the log in a fresh process, timed as diagnose is (from before the imports to the
+  end of the first ``read_csv``; pyarrow on the system allocator, as in bgfdi's processes);
+* the *floor*: that fresh read plus what diagnose writes, with the engine free — a fresh process
+  that imports matplotlib and the report while it reads the log with pyarrow, then writes the five
+  output files of the log's diagnosis computed beforehand (unpickled before the clock starts, so
+  none of numba's start-up, the loader, the engine or the alarms is timed). Whatever the engine,
+  diagnose cannot be faster than this with a matplotlib report and a parquet table of residuals.
 """
 
 from __future__ import annotations
@@ -40,6 +50,60 @@ cpu = sum(os.times()[:2])
 hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0].split()[1]
 print(json.dumps({{"code": code, "wall": t1 - t0, "cpu": cpu, "maxrss_mib": int(hwm) / 1024}}))
 """
+
+
+# pyarrow alone in a fresh process, timed from the same point as _CHILD (before the imports)
+_FRESH_READ = r"""
+import json, os, time
+t0 = time.perf_counter()
+os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
+import pyarrow.csv
+pyarrow.csv.read_csv({log!r})
+print(json.dumps({{"wall": time.perf_counter() - t0}}))
+"""
+
+# the floor: a fresh read and diagnose's outputs of a diagnosis computed beforehand (module docstring)
+_FLOOR = r"""
+import json, pickle, threading, time
+from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice, single_thread_blas
+single_thread_blas(); arrow_system_pool(); no_hugepage_advice()
+with open({pkl!r}, "rb") as fh:
+    d = pickle.load(fh)
+from bgfdi_cli.diagnosis import write_outputs
+t0 = time.perf_counter()
+import pyarrow.csv
+def report_imports():
+    import matplotlib.backends.backend_pdf, matplotlib.figure, bgfdi_cli.report._pages
+th = threading.Thread(target=report_imports)
+th.start()
+pyarrow.csv.read_csv({log!r})
+th.join()
+write_outputs(d, {out!r}, report=True)
+print(json.dumps({{"wall": time.perf_counter() - t0}}))
+"""
+
+
+def _child_wall(code: str) -> float:
+    cp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    if cp.returncode != 0:
+        raise RuntimeError(cp.stderr.strip())
+    return float(json.loads(cp.stdout.strip().splitlines()[-1])["wall"])
+
+
+def _pickle_diagnosis(log: Path, pkl: Path) -> None:
+    """The log's diagnosis, as ``bgfdi diagnose LOG`` computes it, pickled for the floor."""
+    import pickle
+
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.diagnosis import diagnose
+    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.params import load_params
+    from bgfdi_cli.truth import read_truth
+
+    cfg = load_config()
+    d = diagnose(read_log(log, cfg), load_params(None, cfg), None, cfg, ground_truth=read_truth(str(log)))
+    with open(pkl, "wb") as fh:
+        pickle.dump(d, fh, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def make_log(path: Path) -> None:
@@ -85,7 +149,9 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[s
         make_log(log)
     short = workdir / "short.csv"
     _head(log, short, 10_000)
-    t_read = t_read_short = float("inf")
+    pkl = workdir / "diagnosis.pickle"
+    _pickle_diagnosis(log, pkl)
+    t_read = t_read_short = t_fresh = t_floor = float("inf")
     best: dict | None = None
     best_short: dict | None = None
     for k in range(max(1, repeat)):
@@ -98,6 +164,9 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[s
         res = _diagnose_once(short, workdir / f"short{k}")
         if best_short is None or res["wall"] < best_short["wall"]:
             best_short = res
+        t_fresh = min(t_fresh, _child_wall(_FRESH_READ.format(log=str(log))))
+        t_floor = min(t_floor, _child_wall(_FLOOR.format(pkl=str(pkl), log=str(log), out=str(workdir / f"floor{k}"))))
+    pkl.unlink()
     assert best is not None and best_short is not None
     n_files = sum(1 for _ in out.iterdir())
     marginal = (best["wall"] - best_short["wall"]) / (t_read - t_read_short)
@@ -112,6 +181,10 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[s
          f"CPU {best_short['cpu']:.2f} s: paid once per process, whatever the length"),
         ("diagnose: marginal ratio per row (1M − 10k) / read", marginal,
          "what each further row costs, relative to pyarrow reading it"),
+        ("diagnose: pyarrow read in a fresh process [s]", t_fresh,
+         f"imports + first read_csv, timed as diagnose is; diagnose / it = {best['wall'] / t_fresh:.2f}"),
+        ("diagnose: floor, fresh read + the outputs, engine free [s]", t_floor,
+         f"= {t_floor / t_read:.2f} × the read: no diagnose with this report can be faster"),
     ]
 
 
