@@ -138,7 +138,7 @@ def _head(src: Path, dst: Path, rows: int) -> None:
             fo.write(fi.readline())
 
 
-def run(workdir: Path, log: Path | None = None, repeat: int = 1) -> list[tuple[str, float, str]]:
+def run(workdir: Path, log: Path | None = None, repeat: int = 3) -> list[tuple[str, float, str]]:
     """Measure; ``log`` reuses an existing CSV (else one is simulated into ``workdir``).
 
     With ``repeat`` > 1, pyarrow read and diagnose alternate and the best of each is kept (the
@@ -194,7 +194,7 @@ if __name__ == "__main__":
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--log", type=Path, default=None, help="existing CSV log to reuse (default: simulate one)")
-    ap.add_argument("--repeat", type=int, default=1, help="alternate read and diagnose N times, keep the best")
+    ap.add_argument("--repeat", type=int, default=3, help="alternate read and diagnose N times, keep the best")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
         for row in run(Path(tmp), a.log, a.repeat):
