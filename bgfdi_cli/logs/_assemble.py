@@ -114,7 +114,7 @@ def _source_info(src: RawSource, signals: tuple[str, ...]) -> SourceInfo:
     d = np.diff(t)
     med = float(np.median(d)) if d.size else 0.0
     return SourceInfo(
-        name=src.name, n_samples=int(t.shape[0]), rate_hz=_rate(t), signals=signals,
+        name=src.name, n_samples=int(t.shape[0]), rate_hz=1.0 / med if d.size else 0.0, signals=signals,
         start_s=float(t[0]), end_s=float(t[-1]), max_step_s=float(d.max()) if d.size else 0.0,
         jitter_s=float(np.median(np.abs(d - med))) if d.size else 0.0,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -93,9 +94,10 @@ class Log:
         """Number of samples."""
         return int(self.time.shape[0])
 
-    @property
+    @cached_property
     def dt(self) -> float:
-        """Median sample period [s]."""
+        """Median sample period [s] (computed once per Log: a diff and a median over every sample,
+        ~10 ms on 10⁶ rows, were paid by each of the loader, engine, report and outputs)."""
         return float(np.median(np.diff(self.time)))
 
     @property
