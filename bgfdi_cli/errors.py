@@ -43,3 +43,7 @@ class ScenarioError(BgfdiError):
 
 class IdentificationError(BgfdiError):
     """Calibration data cannot identify a parameter."""
+
+
+class Terminated(KeyboardInterrupt):  # noqa: N818 — an interrupt, as KeyboardInterrupt
+    """Raised in the main thread on SIGTERM, so cleanup runs as on Ctrl-C; the CLI exits 143."""

@@ -10,18 +10,25 @@ pay for numba). Errors are mapped deliberately:
 
 from __future__ import annotations
 
+import _thread
+import contextlib
 import importlib
 import importlib.util
 import logging
+import os
+import signal
 import sys
+import threading
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import click
 
 from bgfdi_cli import __version__
-from bgfdi_cli.errors import BgfdiError
+from bgfdi_cli.errors import BgfdiError, Terminated
 
 #: command name → module in this package (each module defines a click command named ``command``).
 COMMANDS: dict[str, str] = {
@@ -49,6 +56,116 @@ class Settings:
         return self.verbosity >= 0 and sys.stderr.isatty()
 
 
+def _say(message: str) -> None:
+    """One message on stderr, whatever it contains: file names that are not valid in the locale's
+    encoding (undecodable bytes kept as surrogates by Python) are shown backslash-escaped instead
+    of failing the report itself (A4)."""
+    stream = sys.stderr
+    enc = getattr(stream, "encoding", None) or "utf-8"
+    try:
+        safe = message.encode(enc, "backslashreplace").decode(enc, "replace")
+    except LookupError:
+        safe = message.encode("ascii", "backslashreplace").decode("ascii")
+    click.echo(safe, err=True)
+
+
+def _interrupt_code(exc: BaseException | None) -> int | None:
+    """130 (SIGINT) or 143 (SIGTERM) when ``exc`` is, or was caused by, an interrupt; else None.
+
+    numba reports an interrupt raised while its compiled code called back into Python as
+    ``SystemError(... returned a result with an exception set)``: the interrupt is its
+    ``__context__`` or ``__cause__``."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, Terminated):
+            return 143
+        if isinstance(exc, KeyboardInterrupt):
+            return 130
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _report_interrupt(code: int) -> None:
+    _say("bgfdi: terminated" if code == 143 else "bgfdi: interrupted")
+
+
+#: files of the packages whose Python code numba's compiled code calls back into (unpickling of
+#: constants and exceptions, typing of arguments): an exception raised there by a signal handler
+#: is not checked by the native caller and crashes the process (SIGSEGV) or turns into a
+#: ``SystemError``; the interrupt is delivered again a moment later instead.
+_NATIVE_CALLBACK_PACKAGES = tuple(f"{os.sep}{p}{os.sep}" for p in ("numba", "llvmlite", "cloudpickle"))
+
+
+def _in_native_callback(frame: FrameType | None) -> bool:
+    while frame is not None:
+        name = frame.f_code.co_filename
+        if any(p in name for p in _NATIVE_CALLBACK_PACKAGES):
+            return True
+        if not name.endswith(("copyreg.py", "pickle.py")):
+            return False
+        frame = frame.f_back
+    return False
+
+
+class _Signals:
+    """SIGINT and SIGTERM raise in the main thread (KeyboardInterrupt, :class:`Terminated`), so
+    the ``except``/``finally`` blocks of the writers remove their temporary files, and the frame
+    exits 130 or 143 (A3, A13). Installed for the duration of one command, in the main thread."""
+
+    def __init__(self) -> None:
+        self.pid = os.getpid()
+        self.previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _Signals:
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                self.previous[signum] = signal.signal(signum, self.handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.previous.clear()
+
+    def handler(self, signum: int, frame: FrameType | None) -> None:
+        if os.getpid() != self.pid:  # a forked worker process: behave as before the frame
+            if signum == signal.SIGTERM:
+                signal.signal(signum, signal.SIG_DFL)
+                os.kill(os.getpid(), signum)
+                return
+            raise KeyboardInterrupt
+        if _in_native_callback(frame):  # not here: once the compiled code has returned
+            timer = threading.Timer(0.005, _thread.interrupt_main, (signum,))
+            timer.daemon = True
+            timer.start()
+            return
+        if signum == signal.SIGTERM:
+            raise Terminated
+        raise KeyboardInterrupt
+
+
+def _help_hint(ctx: click.Context | None) -> str:
+    names = []
+    while ctx is not None and ctx.parent is not None:
+        names.append(ctx.info_name or "")
+        ctx = ctx.parent
+    return " ".join(["bgfdi", *reversed(names), "--help"])
+
+
+def _oserror_place(exc: OSError) -> str:
+    """The file an ``OSError`` is about, as the user knows it: a temporary name of bgfdi's own
+    (``.bgfdi-XXXXXXXX``, in the destination folder) is replaced by its folder."""
+    if exc.filename is None:
+        return "output"
+    name = os.fsdecode(exc.filename) if isinstance(exc.filename, bytes) else str(exc.filename)
+    parts = Path(name).parts
+    for i, part in enumerate(parts):
+        if part.startswith(".bgfdi-"):
+            return str(Path(*parts[:i])) if i else "."
+    return name
+
+
 class BgfdiGroup(click.Group):
     """A lazy click group that maps errors to bgfdi's exit codes."""
 
@@ -67,43 +184,82 @@ class BgfdiGroup(click.Group):
         try:
             return super().invoke(ctx)
         except BgfdiError as exc:
-            click.echo(f"bgfdi: error: {exc}", err=True)
+            _say(f"bgfdi: error: {exc}")
             ctx.exit(2)
         except (click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort):
             raise
         except OSError as exc:  # the file system refused: not a directory, permission, disk full
-            where = exc.filename if exc.filename is not None else "output"
-            click.echo(f"bgfdi: error: {where}: {exc.strerror or exc}", err=True)
+            _say(f"bgfdi: error: {_oserror_place(exc)}: {exc.strerror or exc}")
             ctx.exit(2)
-        except KeyboardInterrupt:
-            click.echo("bgfdi: interrupted", err=True)
-            ctx.exit(130)
-        except Exception as exc:  # a bug: say so, and where to report it
+        except KeyboardInterrupt as exc:  # and Terminated (SIGTERM)
+            code = _interrupt_code(exc) or 130
+            _report_interrupt(code)
+            ctx.exit(code)
+        except Exception as exc:
+            code = _interrupt_code(exc)
+            if code is not None:  # an interrupt wrapped by numba (SystemError)
+                _report_interrupt(code)
+                ctx.exit(code)
+            # a bug: say so, and where to report it
             settings = ctx.obj if isinstance(ctx.obj, Settings) else Settings()
             if settings.debug:
                 traceback.print_exc(file=sys.stderr)
-            click.echo(
+            _say(
                 f"bgfdi: internal error: {type(exc).__name__}: {exc} — this is a bug in bgfdi "
                 f"{__version__}; please report it to {REPORT_URL} with the command line"
                 + ("" if settings.debug else " and the output of the same command with --debug"),
-                err=True,
             )
             ctx.exit(3)
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
-        try:
-            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except click.exceptions.Abort:
-            click.echo("bgfdi: aborted", err=True)
-            sys.exit(130)
-        except click.exceptions.ClickException as exc:  # usage errors, bad files: exit 2, not 1
-            exc.show()
-            sys.exit(2)
-        code = rv if isinstance(rv, int) else 0
+        with _Signals():
+            code = self._run(args, prog_name, complete_var, **extra)
         if standalone_mode:
             sys.exit(code)
         return code
+
+    def _run(self, args: Any, prog_name: str | None, complete_var: str | None, **extra: Any) -> int:
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.Abort as exc:
+            code = _interrupt_code(exc)
+            if code is None:
+                _say("bgfdi: aborted")
+                return 130
+            _report_interrupt(code)
+            return code
+        except KeyboardInterrupt as exc:  # while parsing, outside any command
+            code = _interrupt_code(exc) or 130
+            _report_interrupt(code)
+            return code
+        except click.exceptions.NoArgsIsHelpError as exc:  # `bgfdi` alone: the help
+            exc.show()
+            return 2
+        except click.exceptions.UsageError as exc:  # usage errors: ONE line, exit 2 (A15)
+            message = " ".join(exc.format_message().split())
+            _say(f"bgfdi: error: {message} (see '{_help_hint(exc.ctx)}')")
+            return 2
+        except click.exceptions.ClickException as exc:  # bad files: exit 2, not 1
+            _say(f"bgfdi: error: {' '.join(exc.format_message().split())}")
+            return 2
+        return rv if isinstance(rv, int) else 0
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        """The console script and ``python -m bgfdi_cli``: as :meth:`main`, but an interrupted
+        command leaves with ``os._exit`` once its cleanup has run and its message is flushed, so
+        the interpreter does not finalize while native threads (numba kernels, pyarrow pools,
+        warm-up threads) may still run — that crashed with SIGSEGV (A3)."""
+        try:
+            return self.main(*args, **kwargs)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            if code in (130, 143):
+                for stream in (sys.stdout, sys.stderr):
+                    with contextlib.suppress(Exception):
+                        stream.flush()
+                os._exit(code)
+            raise
 
 
 class _Formatter(logging.Formatter):
