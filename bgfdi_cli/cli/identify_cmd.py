@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import logging
 import threading
+from typing import Any
 
 import click
 
 from bgfdi_cli.cli._common import config_option, progress
 
 log = logging.getLogger("bgfdi")
+
+#: largest --margin: a safety factor, not a scale (1e300 overflowed the bounds to inf)
+MAX_MARGIN = 100.0
 
 
 def _warm_up(method: str) -> None:
@@ -33,6 +37,20 @@ def _warm_up(method: str) -> None:
             gradient_batch(psi, y, th, 1e-3, np.eye(2), 1)
     except Exception:  # noqa: BLE001, S110 - a failed warm-up only costs time
         pass
+
+
+def _check_loadable(ps: Any, cfg: Any, logs: list[str]) -> None:
+    """Refuse to write a parameter file that ``load_params`` would reject (same rules, DESIGN §5):
+    an identification error naming the logs and the parameter, instead of a file that every
+    other command then refuses."""
+    from bgfdi_cli.errors import IdentificationError, ParamsError
+    from bgfdi_cli.params import params_to_doc, parse_params
+
+    try:
+        parse_params(params_to_doc(ps), cfg, "<identified>")
+    except ParamsError as exc:
+        raise IdentificationError(f"the identified parameters are not valid ({exc.message}); "
+                                  "nothing written", ", ".join(logs)) from None
 
 
 @click.command("identify")
@@ -75,6 +93,9 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     wheel) or no run can identify a parameter (the message names the file, wheel, parameter and
     why).
     """
+    import math
+
+    from bgfdi_cli._guards import refuse_overwrite
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.identification import IdentifySettings, created_utc, identify, write_identify_report
@@ -83,12 +104,15 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
 
     if filter_ms is not None and not filter_ms > 0:
         raise BgfdiError(f"--filter-ms must be > 0, got {filter_ms}")
-    if not margin >= 1.0:
-        raise BgfdiError(f"--margin must be ≥ 1, got {margin}")
+    if filter_ms is not None and not math.isfinite(filter_ms):
+        raise BgfdiError(f"--filter-ms must be finite, got {filter_ms}")
+    if not 1.0 <= margin <= MAX_MARGIN:
+        raise BgfdiError(f"--margin must be between 1 and {MAX_MARGIN:g}, got {margin}")
     if windows is not None and windows < 2:
         raise BgfdiError(f"--windows must be ≥ 2, got {windows}")
     if persistence is not None and not persistence >= 0:
         raise BgfdiError(f"--persistence must be ≥ 0 s, got {persistence}")
+    refuse_overwrite([output, report_path], [*lift_logs, *road_logs, config_path])
     warm = threading.Thread(target=_warm_up, args=(method,), daemon=True)
     warm.start()
     cfg = load_config(config_path)
@@ -104,6 +128,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     for note in res.notes:
         log.warning("%s", note)
     ps = res.to_parameter_set(cfg, created_utc())
+    _check_loadable(ps, cfg, [*lift_logs, *road_logs])
     if report_path is not None:
         write_identify_report(res, report_path)
     write_params(ps, output)

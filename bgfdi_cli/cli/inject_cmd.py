@@ -10,6 +10,11 @@ vehicle's path healthy and faulty.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -66,26 +71,101 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     an alarm; 2 on a usage or input error.
     """
 
+    from bgfdi_cli._guards import refuse_overwrite
     from bgfdi_cli.config import load_config
     from bgfdi_cli.injection import inject_file
     from bgfdi_cli.params import load_params
     from bgfdi_cli.scenario import scenario_from_options
+    from bgfdi_cli.truth import truth_path
 
+    if plot_path is not None and Path(plot_path).suffix.lower() not in (".pdf", ".png", ".svg"):
+        raise click.BadParameter("must end in .pdf, .png or .svg", param_hint="--trajectory-plot")
+    refuse_overwrite([out_path, truth_path(out_path), plot_path],
+                     [log, truth_path(log), scenario_path, params_path, config_path])
     scenario = scenario_from_options(scenario_path, faults)
     if scenario is None:
         raise click.UsageError("give a scenario (-s scenario.toml) or at least one --fault")
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     psrc = str(Path(params_path).name) if params_path else f"reference vehicle ({cfg.name})"
-    if plot_path is not None and Path(plot_path).suffix.lower() not in (".pdf", ".png", ".svg"):
-        raise click.BadParameter("must end in .pdf, .png or .svg", param_hint="--trajectory-plot")
-    res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
+    # a later step that cannot write must fail before the faulty log is written (A7)
+    if plot_path is not None:
+        _check_writable(Path(plot_path).parent, "--trajectory-plot", Path(plot_path))
+    if diagnose_dir is not None:
+        _check_writable(Path(diagnose_dir), "--diagnose")
+    with _restore_on_failure([Path(out_path), truth_path(out_path),
+                              *([Path(plot_path)] if plot_path is not None else [])]):
+        res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
+        code = _after(ctx, res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report, exit_zero)
+    if code:
+        ctx.exit(code)
+    return code
+
+
+def _check_writable(folder: Path, option: str, target: Path | None = None) -> None:
+    """Raise a usage error naming ``option`` when nothing can be written into ``folder`` (or its
+    nearest existing ancestor, which is where it would be created). Creates nothing."""
+    if target is not None and target.is_dir():
+        raise BgfdiError(f"{option}: is a folder, expected a file name", target)
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise BgfdiError(f"{option}: cannot create the folder: {probe} is not a folder", folder)
     try:
-        return _after(ctx, res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report, exit_zero)
-    except BgfdiError:  # no partial output: the faulty log and its truth go too
-        for p in (res.output, res.truth):
-            p.unlink(missing_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".bgfdi-probe-", dir=probe)
+    except OSError as exc:
+        raise BgfdiError(f"{option}: cannot write into {probe}: {exc.strerror or exc}; nothing written",
+                         folder) from None
+    os.close(fd)
+    Path(tmp).unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def _restore_on_failure(paths: list[Path]) -> Iterator[None]:
+    """On any failure inside the block, put back the files ``paths`` held before it (hard-link or
+    copy backups beside them) and remove those it created: a failed run leaves no new output and
+    never replaces an existing one."""
+    backups: dict[Path, Path] = {}
+    try:
+        for p in paths:
+            if p.is_file():
+                fd, b = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".bak", dir=p.parent)
+                os.close(fd)
+                bak = Path(b)
+                bak.unlink()
+                try:
+                    os.link(p, bak)
+                except OSError:
+                    shutil.copy2(p, bak)
+                backups[p] = bak
+    except OSError as exc:
+        for bak in backups.values():
+            bak.unlink(missing_ok=True)
+        raise BgfdiError(f"cannot keep a backup of the existing output: {exc.strerror or exc}",
+                         getattr(exc, "filename", None)) from None
+    try:
+        yield
+    except BaseException:
+        for p in paths:
+            if p in backups:
+                with contextlib.suppress(OSError):
+                    backups.pop(p).replace(p)
+            else:
+                with contextlib.suppress(OSError):
+                    p.unlink(missing_ok=True)
         raise
+    finally:
+        for bak in backups.values():
+            bak.unlink(missing_ok=True)
+
+
+def _step(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
+    """Run one step after the injection; a BgfdiError says which step failed."""
+    try:
+        return fn(*args, **kwargs)
+    except BgfdiError as exc:
+        raise type(exc)(f"{what} failed: {exc.message} (the faulty log is not written)", exc.path) from None
 
 
 def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenario_name: str, plot_path: str | None,
@@ -100,26 +180,26 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
             f"{log}: no fault of {scenario_name} changes the log ({res.changed} values changed; "
             + ("no fault is active inside the log's time span)" if not active else
                "the faults active in the log have no effect on its signals, e.g. a tire fault on a lift run)"))
-    if not quiet:
-        click.echo(f"{log}: {scenario_name} → {res.output} ({res.changed} values changed; "
-                   f"faults in the log: {', '.join(active) or 'none'}; truth {res.truth})")
+    done = (f"{log}: {scenario_name} → {res.output} ({res.changed} values changed; "
+            f"faults in the log: {', '.join(active) or 'none'}; truth {res.truth})")
     if plot_path is not None:
         from bgfdi_cli.injection import trajectory_plot
 
-        trajectory_plot(res, params, plot_path)
+        _step("--trajectory-plot", trajectory_plot, res, params, plot_path)
     if diagnose_dir is None:
+        if not quiet:  # said once every step has succeeded: a failed run reports no output
+            click.echo(done)
         return 0
     from bgfdi_cli.diagnosis import diagnose, write_outputs
     from bgfdi_cli.logs import read_log
 
-    d = diagnose(read_log(res.output, cfg), params, None, cfg, ground_truth=res.truth_doc)
-    write_outputs(d, diagnose_dir, report=not no_report)
+    d = _step("--diagnose", lambda: diagnose(read_log(res.output, cfg), params, None, cfg,
+                                             ground_truth=res.truth_doc))
+    _step("--diagnose", write_outputs, d, diagnose_dir, report=not no_report)
     if not quiet:
+        click.echo(done)
         names = sorted({c for a in d.alarms for c in a.candidates})
         click.echo(f"{res.output}: {d.verdict}"
                    + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
                    + f" → {diagnose_dir}")
-    code = 1 if d.alarms and not exit_zero else 0
-    if code:
-        ctx.exit(code)
-    return code
+    return 1 if d.alarms and not exit_zero else 0

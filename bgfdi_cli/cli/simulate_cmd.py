@@ -21,7 +21,7 @@ _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
               help="Simulated time [s] (default 60 for lift, 80 for road).")
 @click.option("--rate", type=float, default=None,
               help="Sample (and control) rate [Hz] (default: sensors.rate of the configuration).")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Seed of the excitation and the sensor noise.")
 @click.option("--profile", default="cruise", show_default=True,
               help="Road speed profile: cruise, calibration, urban, or a CSV file with columns time,speed.")
@@ -52,13 +52,19 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
       bgfdi simulate -s configs/scenarios/resistance-ramp-rl.toml -o r_ramp.csv.gz
       bgfdi simulate --fault Fx:fl:step:start=20,value=300 --duration 40 -o obstacle.mcap
     """
+    from bgfdi_cli._guards import refuse_overwrite
     from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import detect_format
     from bgfdi_cli.params import load_params
     from bgfdi_cli.simulation import measure, simulate, truth_document
+    from bgfdi_cli.simulation._drives import PROFILES
     from bgfdi_cli.simulation._io import write_simulated
+    from bgfdi_cli.simulation._simulate import check_finite
+    from bgfdi_cli.truth import truth_path
 
     detect_format(output)  # fail early on an unknown suffix
+    refuse_overwrite([output, truth_path(output)],
+                     [None if profile in PROFILES else profile, config_path, scenario_path, params_path])
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     from bgfdi_cli.scenario import scenario_from_options
@@ -68,6 +74,7 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     rate = cfg.sensors.rate if rate is None else rate
     sim = simulate(params, drive, duration=duration, rate=rate, seed=seed, scenario=scenario,
                    profile=profile, controller=controller)
+    check_finite(sim, scenario)
     log = measure(sim, cfg.sensors, seed, scenario=scenario)
     truth = truth_document(params, scenario, sim.time, drive=drive, seed=seed, rate=rate,
                            duration=duration, profile=profile, controller=controller,

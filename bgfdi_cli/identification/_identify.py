@@ -276,8 +276,16 @@ def _recursive_eq_cols(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np.n
     return out, scale
 
 
-def _windows(n_samples: int, dt: float, windows: int | None) -> int:
+#: fewest samples a window asked for with ``windows`` may hold (each fits up to 4 parameters)
+MIN_WINDOW_SAMPLES = 50
+
+
+def _windows(n_samples: int, dt: float, windows: int | None, path: str | None = None) -> int:
     if windows is not None:
+        if n_samples < MIN_WINDOW_SAMPLES * int(windows):
+            raise IdentificationError(f"--windows {windows} leaves fewer than {MIN_WINDOW_SAMPLES} samples "
+                                      f"per window ({n_samples} usable samples in the run); ask for at most "
+                                      f"{max(n_samples // MIN_WINDOW_SAMPLES, 1)}", path)
         return max(int(windows), 1)
     return int(np.clip(round(n_samples * dt / 5.0), 2, 8))
 
@@ -569,6 +577,25 @@ def _road_radius(logs: Sequence[Log], ps: ParameterSet, sigma_s: float, cfg: Veh
 # ----------------------------------------------------------------------------------------------
 
 
+#: plausible road-calibrated radii: RHO_BAND[0]·rho_min ≤ ρ ≤ RHO_BAND[1]·rho of the configuration
+RHO_BAND = (0.5, 2.0)
+
+
+def _check_radius(rho: np.ndarray, cfg: VehicleConfig, road_logs: Sequence[Log]) -> None:
+    """A radius ≤ 0 or far from the configuration's comes from a speed signal whose sign, unit or
+    scale does not match the wheels' (e.g. km/h, or reversed): refuse it rather than write it."""
+    lo, hi = RHO_BAND[0] * cfg.vehicle.rho_min, RHO_BAND[1] * cfg.vehicle.rho
+    names = ", ".join(str(lg.provenance.path) for lg in road_logs)
+    for j, w in enumerate(WHEELS):
+        r = float(rho[j])
+        if not (np.isfinite(r) and lo <= r <= hi):
+            raise IdentificationError(
+                f"wheel {w}: the road drive(s) give a rolling radius rho = {r:.6g} m, outside the plausible "
+                f"{lo:.4g} to {hi:.4g} m ({RHO_BAND[0]:g}·rho_min to {RHO_BAND[1]:g}·rho of the configuration): "
+                "is the speed signal's sign, unit or scale inconsistent with the wheel encoders?",
+                names)
+
+
 def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySettings | None = None,
              road_logs: Sequence[Log] = ()) -> IdentificationResult:
     """Identify every wheel's chain and its uncertainty bounds from lift runs (and road drives).
@@ -599,6 +626,11 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     dt = lift_logs[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
+    for log in lift_logs:  # a filter wider than the run: say so before paying for the filtering
+        if log.n < 20 * edge(dt, sigma):
+            raise IdentificationError(f"filter σ = {sigma * 1e3:g} ms needs at least {20 * edge(dt, sigma)} "
+                                      f"samples, the run has {log.n}: the run is too short for this filter",
+                                      log.provenance.path)
     filt = {id(log): filter_signals(log, sigma, N) for log in (*lift_logs, *road_logs)
             if abs(log.dt - dt) <= 1e-3 * dt}
     regs: list[LiftRun] = []
@@ -607,7 +639,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         if abs(log.dt - dt) > 1e-3 * dt:
             raise IdentificationError(f"sample period {log.dt:g} s differs from the first run's "
                                       f"{dt:g} s", path)
-        r = lift_run_stats(log, N, sigma, filt[id(log)], lambda m: _windows(m, dt, st.windows))
+        r = lift_run_stats(log, N, sigma, filt[id(log)],
+                           lambda m, path=path: _windows(m, dt, st.windows, path))
         if r.m < 20 * edge(dt, sigma):
             raise IdentificationError(f"only {r.m} usable samples after trimming the filter edges "
                                       "and gaps: the run is too short", path)
@@ -731,6 +764,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     dv = None
     if road_logs:
         rho, drho, dv = _road_radius(road_logs, ps0, sigma, cfg, st.margin, filt)
+        _check_radius(rho, cfg, road_logs)
         wheels = {w: dataclasses.replace(wheels[w], rho=float(rho[j]), delta_rho=float(drho[j]))
                   for j, w in enumerate(WHEELS)}
         ps0 = _param_set(cfg, wheels, dv)

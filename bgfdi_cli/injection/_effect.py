@@ -95,6 +95,7 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
         already computed (several scenarios on one log); not checked
     """
     from bgfdi_cli.simulation import initial_state_from_log, replay
+    from bgfdi_cli.simulation._simulate import check_finite
 
     t = np.asarray(log.time, dtype=float)
     if lift is None:
@@ -106,9 +107,11 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
     x0 = initial_state_from_log(log, params, lift=lift)
     if healthy is None:
         healthy = replay(params, t, log.voltage, x0, lift=lift)
+        check_finite(healthy, None, what="the healthy replay of the log", path=str(log.provenance.path))
     if not traj.any:
         return PlantEffect(time=t, deltas={}, healthy=healthy, faulty=healthy, lift=bool(lift))
     faulty = _faulty_replay(params, t, np.asarray(log.voltage, dtype=float), x0, lift, traj, healthy)
+    check_finite(faulty, scenario, what="the faulty replay")
     deltas: dict[str, np.ndarray] = {}
     for stem in WHEEL_OUTPUTS:
         d = getattr(faulty, stem) - getattr(healthy, stem)

@@ -12,6 +12,7 @@ import numpy as np
 
 from bgfdi_cli import __version__
 from bgfdi_cli._atomic import atomic_path
+from bgfdi_cli._guards import refuse_overwrite, same_file
 from bgfdi_cli.config import VehicleConfig, load_config
 from bgfdi_cli.errors import LogError, ScenarioError
 from bgfdi_cli.injection._effect import PlantEffect, inject_stream, plant_effect
@@ -74,12 +75,13 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
 
     Raises
     ------
-    LogError — unreadable input, output format not the input's, output = input
+    LogError — unreadable input, output format not the input's, the output or its ground truth
+    would overwrite the input or the input's ground truth
     ScenarioError — a fault the log cannot take (no such signal; a parameter driven ≤ 0)
     """
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.logs._formats import detect_format
-    from bgfdi_cli.truth import write_truth
+    from bgfdi_cli.truth import truth_path, write_truth
 
     cfg = cfg if cfg is not None else load_config()
     params = params if params is not None else ParameterSet.from_config(cfg)
@@ -88,8 +90,10 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
     if (src_fmt == "mcap") != (dst_fmt == "mcap"):
         raise LogError(f"the output must have the input's format ({'MCAP' if src_fmt == 'mcap' else 'CSV'}: "
                        f"{'.mcap' if src_fmt == 'mcap' else '.csv, .csv.gz or .csv.zst'})", dst_p)
-    if dst_p.exists() and Path(src_s).exists() and dst_p.resolve() == Path(src_s).resolve():
-        raise LogError("the output would overwrite the input log", dst_p)
+    if same_file(truth_path(dst_p), truth_path(src_s)) and not same_file(dst_p, src_s):
+        raise LogError(f"the output's ground truth {truth_path(dst_p)} would overwrite the input's ({Path(src_s).name} "
+                       "and the output share the stem); choose another output name", dst_p)
+    refuse_overwrite([dst_p, truth_path(dst_p)], [src_s, truth_path(src_s)], LogError)
     log = read_log(src_s, cfg)
     _check_targets(scenario, log)
     effect = plant_effect(log, params, scenario)

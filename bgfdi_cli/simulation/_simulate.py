@@ -46,6 +46,45 @@ def check_physical(params: ParameterSet, trajectories: Any, scenario: Any) -> No
                             "which is not physical", path)
 
 
+#: the simulated series that must stay finite (per wheel (n, 4) or vehicle (n,))
+_SERIES = ("current", "motor_angle", "wheel_angle", "motor_speed", "wheel_speed", "Fx", "speed",
+           "yaw_rate", "x", "y", "heading")
+
+
+def check_finite(sim: SimResult, scenario: Any = None, *, what: str = "the model",
+                 path: str | None = None) -> None:
+    """Raise :class:`ScenarioError` when a simulated trajectory is not finite (the plant diverged,
+    typically under a fault that makes it unstable or too stiff for the sample rate), naming the
+    signal, the time and the plant faults active then — instead of writing a log of empty cells.
+
+    ``path``: the file the error names (default: the scenario's, or ``<scenario>``)."""
+    first: tuple[int, str] | None = None
+    for name in _SERIES:
+        y = np.asarray(getattr(sim, name))
+        bad = ~np.isfinite(y)
+        if not bad.any():
+            continue
+        rows = np.flatnonzero(bad.any(axis=1)) if y.ndim == 2 else np.flatnonzero(bad)
+        k = int(rows[0])
+        if first is None or k < first[0]:
+            label = f"{name}_{WHEELS[int(np.flatnonzero(bad[k])[0])]}" if y.ndim == 2 else name
+            first = (k, label)
+    if first is None:
+        return
+    k, label = first
+    t = float(sim.time[k])
+    faults = [] if scenario is None else [f for f in scenario.parameter_faults if f.start <= t]
+    where = path or getattr(scenario, "path", None) or "<scenario>"
+    if faults:
+        msg = (f"{what} diverges under the fault(s) {', '.join(f.name for f in faults)}: {label} is not "
+               f"finite from t = {t:g} s (sample {k}); the faulty plant is unstable or too stiff at this "
+               "sample rate, nothing written")
+    else:
+        msg = (f"{what} diverges with no plant fault active: {label} is not finite from t = {t:g} s "
+               f"(sample {k}); the parameters or the input voltages make the model unstable, nothing written")
+    raise ScenarioError(msg, where)
+
+
 def time_base(duration: float, rate: float) -> np.ndarray:
     """Sample times 0, 1/rate, …, duration [s], shape (round(duration·rate) + 1,)."""
     if not (np.isfinite(duration) and duration > 0):
