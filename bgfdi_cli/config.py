@@ -181,6 +181,14 @@ def _section(doc: Mapping[str, Any], key: str, path: str) -> Mapping[str, Any]:
     return sec
 
 
+def _finite(v: float) -> bool:
+    """Whether a TOML number is finite (an integer beyond float range is not)."""
+    try:
+        return bool(np.isfinite(float(v)))
+    except OverflowError:
+        return False
+
+
 def _numbers(
     sec: Mapping[str, Any],
     keys: tuple[str, ...],
@@ -198,7 +206,7 @@ def _numbers(
         if k not in sec:
             raise ConfigError(f"missing key {where}.{k}", path)
         v = sec[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not _finite(v):
             raise ConfigError(f"{where}.{k} must be a finite number, got {v!r}", path)
         if k in nonneg:
             if v < 0:
@@ -234,7 +242,16 @@ def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
             raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
         if not isinstance(v, Mapping) or set(v) != {"topic", "field"}:
             raise ConfigError(f"signals.mcap.{k} must be {{ topic = ..., field = ... }}", path)
-        mcap[k] = (str(v["topic"]), str(v["field"]))
+        if not all(isinstance(v[x], str) and v[x] for x in ("topic", "field")):
+            raise ConfigError(f"signals.mcap.{k}: topic and field must be non-empty strings", path)
+        from bgfdi_cli._fieldpath import compile_path
+
+        try:
+            compile_path(v["field"])
+        except ValueError as exc:
+            raise ConfigError(f"signals.mcap.{k}: {exc} (names joined by '.', each with at most one "
+                              "[index])", path) from None
+        mcap[k] = (v["topic"], v["field"])
     return SignalMap(csv=csv, mcap=mcap)
 
 
@@ -269,8 +286,9 @@ def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfi
                  "uncertainty.unstructured", path, nonneg=("w1", "w2", "w3"))
     proc = _numbers(_section(doc, "processing", path), _names(ProcessingConfig), "processing", path,
                     nonneg=("saturation_margin", "min_speed"))
-    if proc["min_samples"] != int(proc["min_samples"]):
-        raise ConfigError("processing.min_samples must be an integer", path)
+    if proc["min_samples"] != int(proc["min_samples"]) or proc["min_samples"] > 10**9:
+        raise ConfigError(f"processing.min_samples must be an integer of at most 10⁹, got "
+                          f"{proc['min_samples']:.15g}", path)
     if proc["mostly_missing"] > 1:
         raise ConfigError(f"processing.mostly_missing must be ≤ 1 (a fraction), got {proc['mostly_missing']!r}",
                           path)

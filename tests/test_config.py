@@ -104,6 +104,16 @@ BAD = [
     ("empty column", "signals.csv.current_fl", "", r"signals\.csv\.current_fl must be a column name"),
     ("bad mcap entry", "signals.mcap.speed", {"topic": "/v"}, r"signals\.mcap\.speed must be"),
     ("unknown signals table", "signals.ros", {}, r"unknown key signals\.ros"),
+    ("bad mcap field path", "signals.mcap.speed", {"topic": "/v", "field": "position["},
+     r"signals\.mcap\.speed: bad field path 'position\['"),
+    ("bad nested field path", "signals.mcap.speed", {"topic": "/v", "field": "a[1][2].b[x]"},
+     r"signals\.mcap\.speed: bad field path"),
+    ("numeric mcap field", "signals.mcap.speed", {"topic": "/v", "field": 3},
+     r"signals\.mcap\.speed: topic and field must be non-empty strings"),
+    ("empty mcap topic", "signals.mcap.speed", {"topic": "", "field": "v"},
+     r"signals\.mcap\.speed: topic and field must be non-empty strings"),
+    ("huge min_samples", "processing.min_samples", 10**20, r"processing\.min_samples must be an integer of at most"),
+    ("beyond float range", "processing.min_samples", 10**400, r"processing\.min_samples must be a finite number"),
 ]
 
 

@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from bgfdi_cli._fieldpath import compile_path as _compile_path
+
 #: primitive type → (struct code, size)
 _PRIMS: dict[str, tuple[str, int]] = {
     "bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "octet": ("B", 1),
@@ -215,20 +217,14 @@ def _build(schema_name: str, text: str, trace: bool) -> Callable[[bytes], Any]:
     return decode
 
 
-_PART = re.compile(r"^([A-Za-z0-9_]+)(?:\[([^\]]+)\])?$")
-
-
 def compile_path(field: str) -> list[tuple[str, str | None]] | None:
-    """``"a.b[2].c"`` → ``[("a", None), ("b", "2"), ("c", None)]``; None for a plain key."""
-    if "." not in field and "[" not in field:
-        return None
-    parts = []
-    for p in field.split("."):
-        m = _PART.match(p)
-        if m is None:
-            raise CdrError(f"bad field path {field!r}")
-        parts.append((m.group(1), m.group(2)))
-    return parts
+    """``"a.b[2].c"`` → ``[("a", None), ("b", "2"), ("c", None)]``; None for a plain key
+    (:func:`bgfdi_cli._fieldpath.compile_path`, which the configuration checks with); a bad path
+    raises :class:`CdrError`."""
+    try:
+        return _compile_path(field)
+    except ValueError as exc:
+        raise CdrError(str(exc)) from None
 
 
 def get_path(obj: Any, parts: list[tuple[str, str | None]]) -> Any:

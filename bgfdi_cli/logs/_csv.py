@@ -64,7 +64,10 @@ def _header(path: str | bytes, fmt: str) -> list[str]:
         text = line.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise LogError("header row is not UTF-8 text", path) from None
-    return [c.strip() for c in next(csv.reader([text]))]
+    try:
+        return [c.strip() for c in next(csv.reader([text]))]
+    except csv.Error as exc:  # e.g. a header cell over the csv module's field limit
+        raise LogError(f"header row cannot be parsed: {exc}", path) from None
 
 
 def _salvage(path: str, fmt: str) -> bytes:
