@@ -204,7 +204,8 @@ def test_error_cases_cli_exit_2_one_line(tmp_path, case):
     assert len(err_lines) == 1, res.stderr
     assert err_lines[0].startswith(f"bgfdi: error: {path}: ")
     assert all(p in err_lines[0] for p in parts)
-    assert "Traceback" not in res.output and res.stdout == ""  # nothing printed for ok.csv either
+    assert "Traceback" not in res.output
+    assert res.stdout.startswith(f"{ok}\n")  # every log is inspected: ok.csv is still described
 
 
 def test_error_through_a_real_process(tmp_path):

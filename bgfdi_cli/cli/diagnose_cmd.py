@@ -10,7 +10,9 @@ Exit code: 3 if any log hit an internal error, else 2 if any log could not be re
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import threading
 import traceback
 from concurrent.futures import ProcessPoolExecutor
@@ -84,16 +86,70 @@ def _warm_up_report() -> None:
         pass
 
 
+# set in a --jobs worker once it has been interrupted: the logs already queued to it are skipped
+_INTERRUPTED = False
+
+
+def _worker_init() -> None:
+    """--jobs worker: on SIGINT, stop the log at hand (KeyboardInterrupt, which unwinds its atomic
+    writers) and skip every log queued to this worker after it."""
+    import signal
+
+    def interrupted(signum: int, frame: Any) -> None:
+        global _INTERRUPTED
+        _INTERRUPTED = True
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupted)
+
+
+def _overwrites_input(log_path: str, out: str) -> str | None:
+    """The output file of ``out`` that is the log itself (a log named ``alarms.csv`` diagnosed
+    into its own folder), else None."""
+    from bgfdi_cli.diagnosis._outputs import OUTPUT_FILES
+
+    src = Path(log_path)
+    for name in OUTPUT_FILES:
+        dst = Path(out) / name
+        try:
+            if dst.exists() and src.exists() and dst.samefile(src):
+                return str(dst)
+        except OSError:
+            continue
+    return None
+
+
 def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
             settings: Any, report: bool) -> dict[str, Any]:
     """Read, diagnose and write one log; never raises (errors are returned in the result)."""
+    res: dict[str, Any] = {"log": log_path, "out": out, "verdict": None, "error": None, "internal": False}
+    if _INTERRUPTED:
+        res["error"] = f"{log_path}: not diagnosed (interrupted)"
+        return res
+    clash = _overwrites_input(log_path, out)
+    if clash is not None:
+        res["error"] = f"{log_path}: the output {clash} would overwrite this log; choose another -o folder"
+        return res
+    existed = Path(out).exists()
+    try:
+        return _run_one(res, log_path, out, params_path, config_path, settings, report)
+    finally:
+        if not existed and res["error"] is not None:  # a folder this run made, left empty by a failure
+            with contextlib.suppress(OSError):
+                Path(out).rmdir()
+            if not Path(out).exists():
+                res["out"] = None  # nothing was written (--json says so)
+
+
+def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | None, config_path: str | None,
+             settings: Any, report: bool) -> dict[str, Any]:
+    """run_one's body: fills ``res`` (the error, or the verdict and alarms) and returns it."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.params import load_params
     from bgfdi_cli.truth import read_truth
 
-    res: dict[str, Any] = {"log": log_path, "out": out, "verdict": None, "error": None, "internal": False}
     warm = threading.Thread(target=_warm_up_engine, daemon=True)
     warm.start()
     try:
@@ -108,6 +164,10 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
         from bgfdi_cli.diagnosis import diagnose, write_outputs
 
         d = diagnose(log, params, settings, cfg, ground_truth=read_truth(log_path))
+        over = sorted({m[0] for m in d.mask_intervals if m[3].startswith("non-finite")})
+        if over:
+            res["warnings"].append(f"{log_path}: {', '.join(over)} not judged where a signal overflows "
+                                   "(non-finite residual or threshold; masked, see summary.json)")
         warm.join()
         write_outputs(d, out, report=report)
     except BgfdiError as exc:
@@ -179,17 +239,33 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     settings = DiagnoseSettings(persistence_s=persistence, hold_s=hold, differentiator=differentiator,
                                 filter_s=filter_s)
     outs = _out_dirs(logs, out_dir)
+    top_existed = Path(out_dir).exists()
     args = [(lp, str(o), params_path, config_path, settings, not no_report) for lp, o in zip(logs, outs, strict=True)]
     results: list[dict[str, Any]] = []
     if jobs > 1 and len(logs) > 1:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(logs))) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(logs)), initializer=_worker_init)
+        try:
             futures = [pool.submit(run_one, *a) for a in args]
             for f in progress(futures, "diagnose", length=len(futures)):
                 results.append(f.result())
+        except KeyboardInterrupt:
+            # Ctrl-C reaches the workers too (one process group); a SIGINT sent to this process
+            # alone is passed on. Queued logs are cancelled, running ones stop, then 130.
+            import signal
+
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                with contextlib.suppress(OSError):
+                    os.kill(proc.pid, signal.SIGINT)
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     else:
         for a in progress(args, "diagnose", length=len(args)):
             results.append(run_one(*a))
 
+    if not top_existed and len(logs) > 1:  # the parent folder of the sub-folders, if all failed
+        with contextlib.suppress(OSError):
+            Path(out_dir).rmdir()
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
         for warning in res.get("warnings", ()):

@@ -16,6 +16,7 @@ schema metadata under the key ``bgfdi``.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import logging
 import os
@@ -130,7 +131,8 @@ def _validity(valid: np.ndarray | None) -> pa.Buffer | None:
 
 def _numeric(values: np.ndarray, typ: pa.DataType, valid: np.ndarray | None = None) -> pa.Array:
     """A float32/float64 Arrow array of ``values`` (cast to ``typ``), nulls where not ``valid``."""
-    arr = np.ascontiguousarray(values, dtype=np.float32 if typ == pa.float32() else np.float64)
+    with np.errstate(over="ignore"):  # beyond float32's range is ±inf in the file, as it should be
+        arr = np.ascontiguousarray(values, dtype=np.float32 if typ == pa.float32() else np.float64)
     return pa.Array.from_buffers(typ, arr.size, [_validity(valid), pa.py_buffer(arr)])
 
 
@@ -218,35 +220,60 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".bgfdi-", dir=out))
     try:
-        def tables() -> None:
-            _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
-            _write_residuals(residual_table(d), tmp / "residuals.parquet")
-
-        # the parquet files on a thread while the report is drawn: pyarrow's writer (LZ4, zstd)
-        # releases the GIL, matplotlib holds it; every file is written on its own, so the bytes
-        # do not depend on the scheduling
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            parquet = pool.submit(tables)
-            write_alarms_csv(d, tmp / "alarms.csv")
-            (tmp / "summary.json").write_text(
-                json.dumps(summary(d), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n",
-                encoding="utf-8")
-            if report:
-                from bgfdi_cli.report import write_report
-
-                write_report(d, tmp / "report.pdf")
-            parquet.result()
-        written = []
-        for f in OUTPUT_FILES:
-            if (tmp / f).exists():
-                (tmp / f).chmod(0o644)
-                (tmp / f).replace(out / f)
-                written.append(out / f)
-        if not report:
-            with contextlib.suppress(FileNotFoundError):
-                (out / "report.pdf").unlink()
-        return written
+        tmp = Path(tempfile.mkdtemp(prefix=".bgfdi-", dir=out))
+    except OSError as exc:  # name the folder, not the temporary name it was refused
+        raise OSError(exc.errno, exc.strerror, str(out)) from None
+    try:
+        return _write_all(d, out, tmp, report)
+    except OSError as exc:
+        name = Path(exc.filename).name if exc.filename else ""
+        raise OSError(exc.errno, exc.strerror, str(out / name) if name in OUTPUT_FILES else str(out)) from None
+    except Exception:
+        # a writer that fails on a full disk may say so only indirectly (zlib's "Error -2 while
+        # flushing" from matplotlib's PDF stream): a full file system is an input error
+        if _disk_full(out):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out)) from None
+        raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _disk_full(path: Path) -> bool:
+    try:
+        st = os.statvfs(path)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < (1 << 20)
+
+
+def _write_all(d: Diagnosis, out: Path, tmp: Path, report: bool) -> list[Path]:
+    """write_outputs' body: the files into ``tmp``, then each renamed into ``out``."""
+    def tables() -> None:
+        _write_parquet(_alarm_table(d), tmp / "alarms.parquet")
+        _write_residuals(residual_table(d), tmp / "residuals.parquet")
+
+    # the parquet files on a thread while the report is drawn: pyarrow's writer (LZ4, zstd)
+    # releases the GIL, matplotlib holds it; every file is written on its own, so the bytes
+    # do not depend on the scheduling
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        parquet = pool.submit(tables)
+        write_alarms_csv(d, tmp / "alarms.csv")
+        (tmp / "summary.json").write_text(
+            json.dumps(summary(d), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n",
+            encoding="utf-8")
+        if report:
+            from bgfdi_cli.report import write_report
+
+            write_report(d, tmp / "report.pdf")
+        parquet.result()
+    written = []
+    for f in OUTPUT_FILES:
+        if (tmp / f).exists():
+            (tmp / f).chmod(0o644)
+            (tmp / f).replace(out / f)
+            written.append(out / f)
+    if not report:
+        with contextlib.suppress(FileNotFoundError):
+            (out / "report.pdf").unlink()
+    return written

@@ -503,10 +503,15 @@ def _ylim(lo: np.ndarray, hi: np.ndarray, env: np.ndarray, masked: np.ndarray) -
     keep = ~masked & ~np.isnan(lo)
     if not keep.any():
         keep = ~np.isnan(lo)
-    top = float(np.nanmax(np.concatenate([hi[keep], env[keep]])))
-    bot = float(np.nanmin(np.concatenate([lo[keep], -env[keep]])))
-    if not (math.isfinite(top) and math.isfinite(bot)):
-        top, bot = float(np.nanmax(hi[keep])), float(np.nanmin(lo[keep]))
+    # finite values only: an overflowing signal (|x| ~ 1e308) gives inf residuals and envelopes,
+    # which matplotlib cannot use as limits; they are drawn clipped at the plot's edge
+    ups = np.concatenate([hi[keep], env[keep]])
+    downs = np.concatenate([lo[keep], -env[keep]])
+    ups, downs = ups[np.isfinite(ups)], downs[np.isfinite(downs)]
+    if ups.size == 0 or downs.size == 0:
+        return -1.0, 1.0
+    top = min(float(ups.max()), 1e300)
+    bot = max(float(downs.min()), -1e300)
     span = top - bot if top > bot else max(abs(top), 1.0)
     return bot - 0.05 * span, top + 0.05 * span
 

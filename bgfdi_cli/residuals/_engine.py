@@ -368,6 +368,19 @@ def evaluate(
         masked[:, 2, :] = m3[:, None]
 
 
+    # an overflowing signal (|x| ~ 1e308 in a log) makes r or a infinite or NaN: such samples
+    # cannot be judged, so they are masked and reported, never passed as inside the envelope
+    # (a sum is finite exactly when every term is, short of an overflow of the sum itself: the
+    # cheap test first, the samples only then)
+    overflow: dict[tuple[int, int], np.ndarray] = {}
+    for k in range(3):
+        for w in range(4):
+            if available[k, w] and not (np.isfinite(r[:, k, w].sum()) and np.isfinite(a[:, k, w].sum())):
+                bad = ~(np.isfinite(r[:, k, w]) & np.isfinite(a[:, k, w]))
+                if bad.any():
+                    overflow[(k, w)] = bad
+                    masked[:, k, w] |= bad
+
     # --- mask intervals -------------------------------------------------------------------
     time = np.asarray(log.time, dtype=float)
     out: list[tuple[str, float, float, str]] = []
@@ -384,6 +397,8 @@ def evaluate(
             reason_ivs = list(shared_iv[k])  # the same masks on every wheel: their runs once
             if k == 0:
                 reason_ivs.append(("saturation", intervals(time, sat[:, w])))
+            if (k, w) in overflow:
+                reason_ivs.append(("non-finite residual (signal overflow)", intervals(time, overflow[(k, w)])))
             for reason, ivs in reason_ivs:
                 out.extend((nm, s, e, reason) for s, e in ivs)
     out.sort(key=lambda t: (t[0], t[1], t[3]))

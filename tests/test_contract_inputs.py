@@ -1,0 +1,144 @@
+"""Input errors and odd inputs through the real commands (DESIGN §7): each bad log is one line on
+stderr naming the file, exit 2, nothing half-written; absurd values are reported, never judged
+healthy in silence; no command overwrites its own input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from click.testing import CliRunner
+from conftest import synthetic_log
+
+from bgfdi_cli.cli import main
+from bgfdi_cli.logs import write_log
+
+
+def _run(*args: str) -> tuple[int, str, str]:
+    r = CliRunner().invoke(main, list(args))
+    return r.exit_code, r.stdout, r.stderr
+
+
+@pytest.fixture
+def good(tmp_path: Path) -> Path:
+    p = tmp_path / "good.csv"
+    write_log(synthetic_log(n=2000, seed=3), p)
+    return p
+
+
+def test_header_cell_over_the_csv_field_limit_is_an_input_error(tmp_path):
+    p = tmp_path / "long.csv"
+    p.write_text("time," + "x" * 200_000 + "\n0,1\n")
+    code, out, err = _run("inspect", str(p))
+    assert code == 2 and out == ""
+    assert err.strip().count("\n") == 0 and str(p) in err and "header row cannot be parsed" in err
+
+
+def test_inspect_reports_every_log_and_every_error(tmp_path, good):
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    text = good.read_text().splitlines()
+    bad = tmp_path / "nonnum.csv"
+    cells = text[101].split(",")
+    cells[2] = "abc"
+    bad.write_text("\n".join(text[:101] + [",".join(cells)] + text[102:]) + "\n")
+    code, out, err = _run("inspect", str(good), str(bad), str(empty))
+    assert code == 2
+    assert out.startswith(str(good))  # the good log is described
+    lines = err.strip().splitlines()
+    assert len(lines) == 2 and str(bad) in lines[0] and "row 101 (line 102)" in lines[0] and str(empty) in lines[1]
+    code, out, _ = _run("inspect", "--json", str(empty), str(good))
+    doc = json.loads(out)
+    assert code == 2 and len(doc["logs"]) == 1 and doc["logs"][0]["path"] == str(good)
+    assert [e["log"] for e in doc["errors"]] == [str(empty)]
+    code, out, _ = _run("inspect", "--json", str(good))  # no "errors" key when all load
+    assert code == 0 and "errors" not in json.loads(out)
+
+
+def test_overflowing_signal_is_masked_and_reported_not_judged(tmp_path):
+    import dataclasses
+
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.params import load_params
+    from bgfdi_cli.simulation import measure, simulate
+
+    cfg = load_config()
+    sim = simulate(load_params(None, cfg), "road", duration=3.0, rate=1000.0, seed=0, profile="cruise")
+    log = measure(sim, cfg.sensors, seed=0)
+    cur = log.current.copy()
+    cur[1500:, 0] = 1e308  # a logger's sentinel, or garbage
+    p = tmp_path / "huge.csv"
+    write_log(dataclasses.replace(log, current=cur), p)
+    out = tmp_path / "out"
+    code, _, err = _run("diagnose", str(p), "-o", str(out))
+    assert code == 0, err  # not an internal error: the report is drawn
+    assert "not judged where a signal overflows" in err and "r1_fl" in err
+    summary = json.loads((out / "summary.json").read_text())
+    over = [m for m in summary["masked"] if m["reason"].startswith("non-finite residual")]
+    assert {m["residual"] for m in over} >= {"r1_fl"}
+    assert min(m["start_s"] for m in over) <= 1.5 + 0.1
+    assert (out / "report.pdf").stat().st_size > 10_000
+    r1 = pq.read_table(out / "residuals.parquet").column("r1_fl").to_numpy()
+    assert not np.isfinite(r1[1600:2900]).any()  # written as what it is
+    assert summary["verdict"] == "healthy" and summary["alarms"] == []  # a healthy run, masked where absurd
+
+
+def test_diagnose_refuses_to_overwrite_its_own_log(tmp_path, good):
+    folder = tmp_path / "d"
+    folder.mkdir()
+    victim = folder / "alarms.csv"
+    victim.write_bytes(good.read_bytes())
+    before = victim.read_bytes()
+    code, _, err = _run("diagnose", str(victim), "-o", str(folder))
+    assert code == 2 and "would overwrite this log" in err and str(victim) in err
+    assert victim.read_bytes() == before
+    assert sorted(p.name for p in folder.iterdir()) == ["alarms.csv"]
+
+
+def test_failed_diagnose_leaves_no_empty_folder(tmp_path, good, monkeypatch):
+    import bgfdi_cli.report as report
+
+    def broken(*a, **k):
+        raise RuntimeError("report bug")
+
+    monkeypatch.setattr(report, "write_report", broken)
+    out = tmp_path / "new" / "out"
+    code = CliRunner().invoke(main, ["--debug", "diagnose", str(good), "-o", str(out)]).exit_code
+    assert code == 3
+    assert not out.exists()
+    # several logs: the sub-folders and the parent made by this run go too
+    code = CliRunner().invoke(main, ["diagnose", str(good), str(good), "-o", str(tmp_path / "multi")]).exit_code
+    assert code == 3 and not (tmp_path / "multi").exists()
+
+
+def test_jobs_stop_on_ctrl_c(tmp_path):
+    # six logs on two workers, Ctrl-C (SIGINT to the process group) once the first is done: the
+    # queued logs are not diagnosed, the command ends promptly with 130, nothing half-written
+    logs = []
+    for k in range(6):
+        p = tmp_path / f"l{k}.csv"
+        write_log(synthetic_log(n=60_000, seed=k), p)
+        logs.append(str(p))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "bgfdi_cli", "diagnose", *logs, "-j", "2", "--no-report",
+                             "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    t0 = time.monotonic()
+    while not list(out.glob("*/summary.json")) and time.monotonic() - t0 < 60:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    t_int = time.monotonic()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert time.monotonic() - t_int < 5.0
+    done = list(out.glob("*/summary.json"))
+    assert 1 <= len(done) < 6
+    assert not list(out.rglob(".*")), "temporary files left behind"
