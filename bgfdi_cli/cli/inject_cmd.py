@@ -74,12 +74,14 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     from bgfdi_cli._guards import refuse_overwrite
     from bgfdi_cli.config import load_config
     from bgfdi_cli.injection import inject_file
+    from bgfdi_cli.injection._run import check_paths
     from bgfdi_cli.params import load_params
     from bgfdi_cli.scenario import scenario_from_options
     from bgfdi_cli.truth import truth_path
 
     if plot_path is not None and Path(plot_path).suffix.lower() not in (".pdf", ".png", ".svg"):
         raise click.BadParameter("must end in .pdf, .png or .svg", param_hint="--trajectory-plot")
+    check_paths(log, out_path)
     refuse_overwrite([out_path, truth_path(out_path), plot_path],
                      [log, truth_path(log), scenario_path, params_path, config_path])
     scenario = scenario_from_options(scenario_path, faults)

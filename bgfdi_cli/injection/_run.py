@@ -62,6 +62,18 @@ def scenario_metadata(scenario: Scenario, *, seed: int, source_sha256: str, para
     }
 
 
+def check_paths(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+    """Raise :class:`LogError` when the faulty log ``dst`` or its ground truth would overwrite the
+    input log ``src`` or the input's ground truth (``base.csv`` → ``base.csv.gz`` share
+    ``base.truth.json``): refused rather than written elsewhere, so a truth always sits beside its log."""
+    from bgfdi_cli.truth import truth_path
+
+    if same_file(truth_path(dst), truth_path(src)) and not same_file(dst, src):
+        raise LogError(f"the output's ground truth {truth_path(dst)} would overwrite the input's ({Path(src).name} "
+                       "and the output share the stem); choose another output name", dst)
+    refuse_overwrite([dst, truth_path(dst)], [src, truth_path(src)], LogError)
+
+
 def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenario: Scenario,
                 params: ParameterSet | None = None, cfg: VehicleConfig | None = None, *,
                 seed: int = 0, params_source: str | None = None) -> InjectionResult:
@@ -81,7 +93,7 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
     """
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.logs._formats import detect_format
-    from bgfdi_cli.truth import truth_path, write_truth
+    from bgfdi_cli.truth import write_truth
 
     cfg = cfg if cfg is not None else load_config()
     params = params if params is not None else ParameterSet.from_config(cfg)
@@ -90,10 +102,7 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
     if (src_fmt == "mcap") != (dst_fmt == "mcap"):
         raise LogError(f"the output must have the input's format ({'MCAP' if src_fmt == 'mcap' else 'CSV'}: "
                        f"{'.mcap' if src_fmt == 'mcap' else '.csv, .csv.gz or .csv.zst'})", dst_p)
-    if same_file(truth_path(dst_p), truth_path(src_s)) and not same_file(dst_p, src_s):
-        raise LogError(f"the output's ground truth {truth_path(dst_p)} would overwrite the input's ({Path(src_s).name} "
-                       "and the output share the stem); choose another output name", dst_p)
-    refuse_overwrite([dst_p, truth_path(dst_p)], [src_s, truth_path(src_s)], LogError)
+    check_paths(src_s, dst_p)
     log = read_log(src_s, cfg)
     _check_targets(scenario, log)
     effect = plant_effect(log, params, scenario)
