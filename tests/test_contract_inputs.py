@@ -142,3 +142,28 @@ def test_jobs_stop_on_ctrl_c(tmp_path):
     done = list(out.glob("*/summary.json"))
     assert 1 <= len(done) < 6
     assert not list(out.rglob(".*")), "temporary files left behind"
+
+
+def test_a_mapped_column_twice_is_an_input_error(tmp_path, good):
+    lines = good.read_text().splitlines()
+    p = tmp_path / "dup.csv"
+    p.write_text("\n".join([lines[0] + ",current_fl,extra,extra"]
+                           + [ln + ",100.0,1,2" for ln in lines[1:]]) + "\n")
+    code, _, err = _run("inspect", str(p))
+    head = lines[0].split(",")
+    assert code == 2 and str(p) in err
+    assert f"column 'current_fl' appears 2 times in the header (columns {head.index('current_fl') + 1}, " \
+           f"{len(head) + 1})" in err
+    # an unmapped column twice is harmless
+    q = tmp_path / "dup_extra.csv"
+    q.write_text("\n".join([lines[0] + ",extra,extra"] + [ln + ",1,2" for ln in lines[1:]]) + "\n")
+    assert _run("inspect", str(q))[0] == 0
+
+
+def test_time_not_in_seconds_gets_a_hint(tmp_path):
+    t = np.arange(400) * 1.0  # milliseconds written as seconds
+    p = tmp_path / "ms.csv"
+    write_log(synthetic_log(time=t, seed=1), p)
+    code, _, err = _run("diagnose", str(p), "-o", str(tmp_path / "o"))
+    assert code == 2 and str(p) in err and "is the log's time in seconds?" in err
+    assert not (tmp_path / "o").exists()

@@ -233,6 +233,11 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         raise LogError(f"no time column {tcol!r} in the header", path)
     wanted = {k: v for k, v in csv_map.items() if v in present}
     columns = sorted(set(wanted.values()))
+    for c in columns:  # a mapped column twice: which one is the signal is anyone's guess
+        at = [j + 1 for j, h in enumerate(header) if h == c]
+        if len(at) > 1:
+            raise LogError(f"column {c!r} appears {len(at)} times in the header (columns "
+                           f"{', '.join(map(str, at))}); keep one", path)
     warnings: list[str] = []
     table = _read_fast(path, fmt, header, columns)
     if table is None:

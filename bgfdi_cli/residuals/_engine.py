@@ -215,7 +215,9 @@ def evaluate(
         F = Differentiator(name, dt, sigma)
         E = Differentiator(name, dt, R1_SCALE * sigma)
     except ValueError as exc:
-        raise LogError(str(exc), path) from None
+        hint = (f"; is the log's time in seconds? (its sample period reads as {dt:g} s)"
+                if filter_s is None and dt >= 0.1 else "")
+        raise LogError(f"{exc}{hint}", path) from None
     k1 = E.support
     k2 = F.support
     k3 = 2 * k2
