@@ -1,0 +1,141 @@
+"""Signals (DESIGN §7): Ctrl-C exits 130 and SIGTERM 143, in real processes, with no temporary
+file left behind; an interrupt numba wraps as a SystemError is still an interrupt."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from conftest import synthetic_log
+
+from bgfdi_cli.cli import main
+from bgfdi_cli.logs import write_log
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+# runs the real command; only loads the simulation kernel from numba's cache before its first call
+# (which is what the command does anyway) and then announces, in a marker file, that the compiled
+# code is about to run: a signal sent after the marker arrives while it runs
+_KERNEL_MARKER = """
+import sys
+from pathlib import Path
+import numba
+from bgfdi_cli.simulation import _kernel
+real = _kernel.integrate
+def integrate(*args):
+    real.compile(tuple(numba.typeof(a) for a in args))
+    Path(sys.argv[1]).write_text("in the kernel")
+    return real(*args)
+_kernel.integrate = integrate
+from bgfdi_cli.cli import main
+main(sys.argv[2:], prog_name="bgfdi")
+"""
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    # SIGINT as a terminal delivers it, even when the test runner ignores it
+    return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _wait_for(proc: subprocess.Popen, found, timeout: float = 60.0) -> None:
+    t0 = time.monotonic()
+    while not found():
+        if proc.poll() is not None:
+            pytest.fail(f"the command ended before the signal: {proc.returncode} {proc.communicate()}")
+        if time.monotonic() - t0 > timeout:
+            proc.kill()
+            pytest.fail("the command did not reach the point to interrupt")
+        time.sleep(0.005)
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def test_sigint_in_the_simulation_kernel_exits_130(tmp_path):
+    """A KeyboardInterrupt raised while numba's compiled code calls back into Python crashed the
+    process (SIGSEGV, A3): the interrupt now waits until the kernel has returned."""
+    marker, out = tmp_path / "marker", tmp_path / "o"
+    proc = _start(["-c", _KERNEL_MARKER, str(marker), "simulate", "--duration", "60",
+                   "-o", str(out / "s.csv.gz")])
+    _wait_for(proc, marker.exists)
+    time.sleep(0.05)  # inside the compiled kernel (about 0.5 s for 60 s of drive)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err == "bgfdi: interrupted\n"
+    assert _files(out) == []
+
+
+def test_sigterm_while_writing_a_log_removes_the_temporary_file(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    proc = _start(["-m", "bgfdi_cli", "simulate", "--duration", "60", "-o", str(out / "s.csv.gz")])
+    _wait_for(proc, lambda: any(p.name.endswith(".tmp") for p in out.iterdir()))
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err == "bgfdi: terminated\n"
+    assert _files(out) == []
+
+
+def test_sigterm_while_diagnosing_removes_the_temporary_folder(tmp_path):
+    log = tmp_path / "l.csv"
+    write_log(synthetic_log(n=20_000), log)
+    out = tmp_path / "o"
+    proc = _start(["-m", "bgfdi_cli", "diagnose", str(log), "-o", str(out)])
+    _wait_for(proc, lambda: out.exists() and any(p.name.startswith(".bgfdi-") for p in out.iterdir()))
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err == "bgfdi: terminated\n"
+    assert _files(out) == []
+
+
+def _numba_wrapped_interrupt(*args, **kwargs):
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt:  # what numba's dispatcher raises when a callback was interrupted
+        raise SystemError("CPUDispatcher(<function integrate>) returned a result with an "
+                          "exception set") from None
+
+
+def test_interrupt_wrapped_by_numba_is_130_not_an_internal_error(monkeypatch, tmp_path):
+    import bgfdi_cli.logs
+
+    log = tmp_path / "l.csv"
+    write_log(synthetic_log(n=100), log)
+    monkeypatch.setattr(bgfdi_cli.logs, "read_log", _numba_wrapped_interrupt)
+    res = CliRunner().invoke(main, ["inspect", str(log)])
+    assert res.exit_code == 130
+    assert res.stderr == "bgfdi: interrupted\n"
+
+
+def test_signal_handlers_are_restored_after_a_command(tmp_path):
+    log = tmp_path / "l.csv"
+    write_log(synthetic_log(n=100), log)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    assert CliRunner().invoke(main, ["-q", "inspect", str(log)]).exit_code == 0
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_worker_processes_keep_the_default_sigterm(tmp_path):
+    """A forked child of the command (``diagnose -j``'s pool) dies of SIGTERM as before."""
+    code = ("import os, signal, time\n"
+            "from bgfdi_cli.cli import _Signals\n"
+            "with _Signals():\n"
+            "    pid = os.fork()\n"
+            "    if pid == 0:\n"
+            "        time.sleep(30); os._exit(0)\n"
+            "    time.sleep(0.2); os.kill(pid, signal.SIGTERM)\n"
+            "    print(os.waitpid(pid, 0)[1])\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert os.WIFSIGNALED(int(res.stdout)) and os.WTERMSIG(int(res.stdout)) == signal.SIGTERM
