@@ -139,3 +139,32 @@ def test_real_process_version_and_success(good_log):
                         capture_output=True, text=True, timeout=120)
     assert ok.returncode == 0 and ok.stderr == ""
     assert '"n_samples": 100' in ok.stdout
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (["diagnose", "--jobs", "0", "x.csv", "-o", "o"],
+     "bgfdi: error: Invalid value for '-j' / '--jobs': 0 is not in the range x>=1. "
+     "(see 'bgfdi diagnose --help')"),
+    (["diagnose", "x.csv"], "bgfdi: error: Missing option '-o' / '--out'. (see 'bgfdi diagnose --help')"),
+    (["no-such-command"], "bgfdi: error: No such command 'no-such-command'. (see 'bgfdi --help')"),
+    (["inspect", "-x.csv"], "bgfdi: error: No such option '-x'. (see 'bgfdi inspect --help')"),
+])
+def test_usage_error_is_one_line(args, line):
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 2
+    assert res.stderr == line + "\n"
+    assert res.stdout == ""
+
+
+def test_usage_error_one_line_in_a_real_process(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "bgfdi_cli", "inspect", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    assert res.stderr == (f"bgfdi: error: Invalid value for 'LOGS...': File '{tmp_path}' is a "
+                          "directory. (see 'bgfdi inspect --help')\n")
+
+
+def test_bare_bgfdi_still_shows_the_help():
+    res = CliRunner().invoke(main, [])
+    assert res.exit_code == 2
+    assert "Commands:" in res.output and "bgfdi: error" not in res.output
