@@ -168,3 +168,63 @@ def test_bare_bgfdi_still_shows_the_help():
     res = CliRunner().invoke(main, [])
     assert res.exit_code == 2
     assert "Commands:" in res.output and "bgfdi: error" not in res.output
+
+
+def _bgfdi(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "bgfdi_cli", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_long_legal_output_name_is_written(tmp_path):
+    """The temporary file has a short fixed-length name, so any legal output name works (A12)."""
+    name = "o" * 243 + ".csv"  # 247 characters; its truth file 254
+    res = _bgfdi("-q", "simulate", "--duration", "0.5", "-o", str(tmp_path / name))
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name, "o" * 243 + ".truth.json"]
+
+
+def test_atomic_write_errors_name_the_destination(tmp_path):
+    """A refused rename names the file asked for, not the hidden temporary file (A11)."""
+    from bgfdi_cli._atomic import atomic_open
+
+    dest = tmp_path / "taken"
+    (dest / "inside").mkdir(parents=True)  # a non-empty folder: the rename onto it fails
+    with pytest.raises(OSError, match="taken") as info, atomic_open(dest) as fh:
+        fh.write("x")
+    assert info.value.filename == str(dest)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+@pytest.fixture
+def full_fs(tmp_path):
+    """A 64 KiB tmpfs in tmp_path (root only; skipped where mounting is not permitted)."""
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                         capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a small file system: {res.stderr.strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)
+
+
+def test_disk_full_names_the_output_file(full_fs):
+    """A full disk in a plain write: the file is named, not `output` (A11)."""
+    out = full_fs / "s.csv"
+    res = _bgfdi("simulate", "--duration", "10", "-o", str(out))
+    assert res.returncode == 2
+    assert res.stderr == f"bgfdi: error: {out}: No space left on device\n"
+    assert list(full_fs.iterdir()) == []
+
+
+def test_disk_full_while_drawing_a_pdf_is_exit_2(full_fs, tmp_path):
+    """matplotlib reports the failed write as a zlib error: the file system is asked (A4)."""
+    lift = tmp_path / "lift.csv"
+    assert _bgfdi("-q", "simulate", "--drive", "lift", "--duration", "3", "-o", str(lift)).returncode == 0
+    report = full_fs / "r.pdf"
+    res = _bgfdi("identify", str(lift), "-o", str(tmp_path / "p.toml"), "--report", str(report))
+    assert res.returncode == 2
+    assert res.stderr == f"bgfdi: error: {report}: No space left on device\n"
+    assert list(full_fs.iterdir()) == []
