@@ -228,3 +228,31 @@ def test_disk_full_while_drawing_a_pdf_is_exit_2(full_fs, tmp_path):
     assert res.returncode == 2
     assert res.stderr == f"bgfdi: error: {report}: No space left on device\n"
     assert list(full_fs.iterdir()) == []
+
+
+def test_undecodable_file_name_is_an_input_error(tmp_path, good_log):
+    """A name with bytes that are not UTF-8 is refused by pyarrow: exit 2 naming it, printable (A4)."""
+    import os
+
+    bad = os.fsencode(tmp_path) + b"/bad\xffname.csv"
+    with open(bad, "wb") as fh:  # noqa: PTH123
+        fh.write(good_log.read_bytes())
+    res = subprocess.run([sys.executable.encode(), b"-m", b"bgfdi_cli", b"inspect", bad],
+                         capture_output=True, timeout=120)
+    assert res.returncode == 2
+    assert res.stderr == (b"bgfdi: error: " + os.fsencode(tmp_path) + b"/bad\\udcffname.csv: "
+                          b"file names that are not valid UTF-8 are not supported\n")
+
+
+def test_undecodable_output_name_on_a_strict_stdout(tmp_path, good_log):
+    """Where stdout would refuse such a name (errors=strict), the result line shows it escaped."""
+    import os
+
+    out = os.fsencode(tmp_path) + b"/inj\xff.csv"
+    env = {**os.environ, "PYTHONIOENCODING": "utf-8:strict"}
+    res = subprocess.run([sys.executable.encode(), b"-m", b"bgfdi_cli", b"inject", os.fsencode(good_log),
+                          b"--fault", b"current:fl:bias:start=0.02,value=3", b"-o", out],
+                         capture_output=True, timeout=120, env=env)
+    assert res.returncode == 0, res.stderr
+    assert b"inj\\udcff.csv" in res.stdout
+    assert os.access(out, os.F_OK)

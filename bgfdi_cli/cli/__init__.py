@@ -14,6 +14,7 @@ import _thread
 import contextlib
 import importlib
 import importlib.util
+import io
 import logging
 import os
 import signal
@@ -145,6 +146,31 @@ class _Signals:
         raise KeyboardInterrupt
 
 
+def _undecodable_name(exc: BaseException) -> str | None:
+    """The file name of a ``UnicodeEncodeError`` on undecodable bytes (kept by Python as
+    surrogates) in ``exc`` or its chain: libraries that encode file names strictly as UTF-8
+    (pyarrow) fail so on a name the command line accepted."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        seen.add(id(cur))
+        if (isinstance(cur, UnicodeEncodeError) and "surrogates" in cur.reason
+                and isinstance(cur.object, str)):
+            obj = cur.object
+            return obj if len(obj) <= 4096 and "\n" not in obj else "a file name"
+        cur = cur.__cause__ or cur.__context__
+    return None
+
+
+def _safe_streams() -> None:
+    """stdout/stderr never fail on a file name with undecodable bytes: where the stream would
+    refuse it (``errors="strict"``), it is shown backslash-escaped (A4)."""
+    for stream in (sys.stdout, sys.stderr):
+        if isinstance(stream, io.TextIOWrapper) and stream.errors == "strict":
+            with contextlib.suppress(Exception):
+                stream.reconfigure(errors="backslashreplace")
+
+
 def _help_hint(ctx: click.Context | None) -> str:
     names = []
     while ctx is not None and ctx.parent is not None:
@@ -200,6 +226,10 @@ class BgfdiGroup(click.Group):
             if code is not None:  # an interrupt wrapped by numba (SystemError)
                 _report_interrupt(code)
                 ctx.exit(code)
+            name = _undecodable_name(exc)
+            if name is not None:  # a file name with bytes that are not UTF-8 (pyarrow refuses it)
+                _say(f"bgfdi: error: {name}: file names that are not valid UTF-8 are not supported")
+                ctx.exit(2)
             # a bug: say so, and where to report it
             settings = ctx.obj if isinstance(ctx.obj, Settings) else Settings()
             if settings.debug:
@@ -213,6 +243,7 @@ class BgfdiGroup(click.Group):
 
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
+        _safe_streams()
         with _Signals():
             code = self._run(args, prog_name, complete_var, **extra)
         if standalone_mode:
