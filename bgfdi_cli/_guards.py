@@ -1,9 +1,15 @@
-"""Guards shared by the commands: an output must never be one of the command's own inputs."""
+"""Guards shared by the commands' outputs: an output is never one of the command's own inputs
+(:func:`refuse_overwrite`), a failed run leaves no new file and restores the old ones
+(:func:`restore_on_failure`), write errors name the output file (:func:`writing`)."""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
-from collections.abc import Iterable
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from bgfdi_cli.errors import BgfdiError
@@ -52,3 +58,78 @@ def refuse_overwrite(outputs: Iterable[PathArg], inputs: Iterable[PathArg],
         for other in outs[:k]:
             if same_file(out, other):
                 raise error(f"two outputs are the same file ({other} and {out}); choose another name", out)
+
+
+def _disk_full(folder: Path) -> bool:
+    """Less than 1 MiB left for unprivileged writers on the file system holding ``folder``."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < (1 << 20)
+
+
+@contextlib.contextmanager
+def writing(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Around the writing of one output file ``path``: an ``OSError`` names ``path`` (not the
+    hidden temporary file, nor nothing), and a writer that fails on a full disk only indirectly
+    (matplotlib's PDF stream: zlib's ``Error -2 while flushing``) becomes ``ENOSPC`` on ``path``
+    — both exit 2 through the command line's ``OSError`` handling."""
+    p = Path(path)
+    try:
+        yield
+    except OSError as exc:
+        name = "" if exc.filename is None else Path(os.fsdecode(exc.filename)).name
+        if exc.filename is None or name.startswith(f".{p.name}."):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(p)) from None
+        raise
+    except Exception:
+        if _disk_full(p.parent):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(p)) from None
+        raise
+
+
+@contextlib.contextmanager
+def restore_on_failure(paths: Iterable[PathArg]) -> Iterator[None]:
+    """Around a command's writing of several files ``paths``: on any failure inside the block
+    (an error, Ctrl-C), each file that existed before is put back as it was (from a hard-link
+    backup beside it, or a copy where links are not supported) and each file the block created
+    is removed — a failed run leaves no new output and never replaces an existing one. The
+    backups are removed in every case. ``None`` entries are skipped.
+
+    The block must replace the files (atomic rename, as :func:`bgfdi_cli._atomic.atomic_path`
+    does), not write into them: a hard-link backup shares the old file's bytes."""
+    targets = [Path(p) for p in paths if p is not None]
+    backups: dict[Path, Path] = {}
+    try:
+        for p in targets:
+            if p.is_file():
+                fd, b = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".bak", dir=p.parent)
+                os.close(fd)
+                bak = Path(b)
+                bak.unlink()
+                try:
+                    bak.hardlink_to(p)
+                except OSError:
+                    shutil.copy2(p, bak)
+                backups[p] = bak
+    except OSError as exc:
+        for bak in backups.values():
+            bak.unlink(missing_ok=True)
+        raise BgfdiError(f"cannot keep a backup of the existing output: {exc.strerror or exc}",
+                         exc.filename) from None
+    try:
+        yield
+    except BaseException:
+        for p in targets:
+            with contextlib.suppress(OSError):
+                if p in backups:
+                    backups.pop(p).replace(p)
+                else:
+                    p.unlink(missing_ok=True)
+        raise
+    finally:
+        for bak in backups.values():
+            bak.unlink(missing_ok=True)

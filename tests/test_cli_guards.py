@@ -7,7 +7,8 @@ from __future__ import annotations
 import pytest
 from click.testing import CliRunner
 
-from bgfdi_cli._guards import refuse_overwrite, same_file
+from bgfdi_cli._atomic import atomic_open
+from bgfdi_cli._guards import refuse_overwrite, restore_on_failure, same_file, writing
 from bgfdi_cli.cli import main
 from bgfdi_cli.errors import BgfdiError
 
@@ -125,6 +126,18 @@ def test_inject_refuses_plot_over_its_input(logs, tmp_path):
     assert _snapshot(tmp_path) == before
 
 
+def test_inject_diagnose_outputs_may_not_overwrite_the_logs(logs, tmp_path):
+    src = _copy(logs[0], tmp_path / "alarms.csv")
+    before = _snapshot(tmp_path)
+    r = _run("inject", str(src), "--fault", "current:fr:bias:start=1,value=3", "-o", str(tmp_path / "f.csv"),
+             "--diagnose", str(tmp_path))
+    assert r.exit_code == 2 and f"would overwrite the input {src}" in r.output
+    r = _run("inject", str(src), "--fault", "current:fr:bias:start=1,value=3", "-o", str(tmp_path / "d" / "alarms.csv"),
+             "--diagnose", str(tmp_path / "d"))
+    assert r.exit_code == 2 and "two outputs are the same file" in r.output
+    assert _snapshot(tmp_path) == before and _names(tmp_path) == sorted(before)
+
+
 # ---------------------------------------------------------------- A7: a later step fails
 
 
@@ -179,3 +192,44 @@ def test_simulate_diverging_fault_is_refused(tmp_path):
     assert r.exit_code == 2
     assert "diverges under the fault(s) fe_rl" in r.output
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- several outputs: both or neither
+
+
+def test_identify_failed_params_write_restores_the_old_report(logs, tmp_path):
+    (tmp_path / "afile").write_text("not a folder")
+    report = tmp_path / "r.pdf"
+    report.write_bytes(b"old report")
+    before = _snapshot(tmp_path)
+    r = _run("identify", str(logs[1]), "--report", str(report), "-o", str(tmp_path / "afile" / "p.toml"))
+    assert r.exit_code == 2 and "afile" in r.output
+    assert _snapshot(tmp_path) == before and _names(tmp_path) == sorted(before)
+    report.unlink()
+    r = _run("identify", str(logs[1]), "--report", str(report), "-o", str(tmp_path / "afile" / "p.toml"))
+    assert r.exit_code == 2 and _names(tmp_path) == ["afile"]
+
+
+def test_restore_on_failure_and_writing(tmp_path):
+    old, new = tmp_path / "old.csv", tmp_path / "new.csv"
+    old.write_text("old")
+    with pytest.raises(KeyboardInterrupt), restore_on_failure([old, new, None]):
+        with atomic_open(old) as fh:
+            fh.write("clobbered")
+        new.write_text("partial")
+        raise KeyboardInterrupt
+    assert old.read_text() == "old" and _names(tmp_path) == ["old.csv"]
+    with restore_on_failure([old, new]):
+        with atomic_open(old) as fh:
+            fh.write("updated")
+        new.write_text("made")
+    assert old.read_text() == "updated" and _names(tmp_path) == ["new.csv", "old.csv"]
+    with pytest.raises(OSError, match="Permission denied") as exc, writing(old):
+        raise PermissionError(13, "Permission denied", str(tmp_path / ".old.csv.k2j3.tmp"))
+    assert exc.value.filename == str(old)
+    with pytest.raises(OSError) as exc, writing(old):
+        raise OSError(28, "No space left on device")
+    assert exc.value.filename == str(old)
+    with pytest.raises(FileNotFoundError) as exc, writing(old):  # another file's error is kept as is
+        raise FileNotFoundError(2, "No such file or directory", "input.csv")
+    assert exc.value.filename == "input.csv"

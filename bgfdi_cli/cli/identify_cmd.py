@@ -71,7 +71,7 @@ def _check_loadable(ps: Any, cfg: Any, logs: list[str]) -> None:
 @click.option("--windows", type=int, default=None,
               help="Windows per run for the structured bounds (default: one per 5 s, 2 to 8).")
 @click.option("--margin", type=float, default=1.5, show_default=True,
-              help="Safety factor on the unstructured bounds w̄, the radius bound and δv.")
+              help="Safety factor on the unstructured bounds w̄, the radius bound and δv (1 to 100).")
 @click.option("--persistence", type=float, default=None,
               help="Alarm persistence [s] the unstructured bounds are sized for: excursions shorter "
                    "than this on the calibration data do not widen w̄ (default: diagnose's, 0.2 s; "
@@ -95,7 +95,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     """
     import math
 
-    from bgfdi_cli._guards import refuse_overwrite
+    from bgfdi_cli._guards import refuse_overwrite, restore_on_failure, writing
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.identification import IdentifySettings, created_utc, identify, write_identify_report
@@ -129,9 +129,12 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
         log.warning("%s", note)
     ps = res.to_parameter_set(cfg, created_utc())
     _check_loadable(ps, cfg, [*lift_logs, *road_logs])
-    if report_path is not None:
-        write_identify_report(res, report_path)
-    write_params(ps, output)
+    with restore_on_failure([report_path, output]):  # both or neither
+        if report_path is not None:
+            with writing(report_path):
+                write_identify_report(res, report_path)
+        with writing(output):
+            write_params(ps, output)
     log.info("wrote %s (method %s, %d lift run(s), %d road drive(s))", output, method, len(lifts),
              len(roads))
     return 0

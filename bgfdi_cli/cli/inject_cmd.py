@@ -10,11 +10,8 @@ vehicle's path healthy and faulty.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import shutil
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -71,7 +68,7 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     an alarm; 2 on a usage or input error.
     """
 
-    from bgfdi_cli._guards import refuse_overwrite
+    from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
     from bgfdi_cli.config import load_config
     from bgfdi_cli.injection import inject_file
     from bgfdi_cli.injection._run import check_paths
@@ -82,7 +79,12 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     if plot_path is not None and Path(plot_path).suffix.lower() not in (".pdf", ".png", ".svg"):
         raise click.BadParameter("must end in .pdf, .png or .svg", param_hint="--trajectory-plot")
     check_paths(log, out_path)
-    refuse_overwrite([out_path, truth_path(out_path), plot_path],
+    diag_files: list[Path] = []
+    if diagnose_dir is not None:
+        from bgfdi_cli.diagnosis._outputs import OUTPUT_FILES
+
+        diag_files = [Path(diagnose_dir) / name for name in OUTPUT_FILES]
+    refuse_overwrite([out_path, truth_path(out_path), plot_path, *diag_files],
                      [log, truth_path(log), scenario_path, params_path, config_path])
     scenario = scenario_from_options(scenario_path, faults)
     if scenario is None:
@@ -95,7 +97,7 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
         _check_writable(Path(plot_path).parent, "--trajectory-plot", Path(plot_path))
     if diagnose_dir is not None:
         _check_writable(Path(diagnose_dir), "--diagnose")
-    with _restore_on_failure([Path(out_path), truth_path(out_path),
+    with restore_on_failure([Path(out_path), truth_path(out_path),
                               *([Path(plot_path)] if plot_path is not None else [])]):
         res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
         code = _after(ctx, res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report, exit_zero)
@@ -121,45 +123,6 @@ def _check_writable(folder: Path, option: str, target: Path | None = None) -> No
                          folder) from None
     os.close(fd)
     Path(tmp).unlink(missing_ok=True)
-
-
-@contextlib.contextmanager
-def _restore_on_failure(paths: list[Path]) -> Iterator[None]:
-    """On any failure inside the block, put back the files ``paths`` held before it (hard-link or
-    copy backups beside them) and remove those it created: a failed run leaves no new output and
-    never replaces an existing one."""
-    backups: dict[Path, Path] = {}
-    try:
-        for p in paths:
-            if p.is_file():
-                fd, b = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".bak", dir=p.parent)
-                os.close(fd)
-                bak = Path(b)
-                bak.unlink()
-                try:
-                    os.link(p, bak)
-                except OSError:
-                    shutil.copy2(p, bak)
-                backups[p] = bak
-    except OSError as exc:
-        for bak in backups.values():
-            bak.unlink(missing_ok=True)
-        raise BgfdiError(f"cannot keep a backup of the existing output: {exc.strerror or exc}",
-                         getattr(exc, "filename", None)) from None
-    try:
-        yield
-    except BaseException:
-        for p in paths:
-            if p in backups:
-                with contextlib.suppress(OSError):
-                    backups.pop(p).replace(p)
-            else:
-                with contextlib.suppress(OSError):
-                    p.unlink(missing_ok=True)
-        raise
-    finally:
-        for bak in backups.values():
-            bak.unlink(missing_ok=True)
 
 
 def _step(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:

@@ -52,7 +52,7 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
       bgfdi simulate -s configs/scenarios/resistance-ramp-rl.toml -o r_ramp.csv.gz
       bgfdi simulate --fault Fx:fl:step:start=20,value=300 --duration 40 -o obstacle.mcap
     """
-    from bgfdi_cli._guards import refuse_overwrite
+    from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
     from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import detect_format
     from bgfdi_cli.params import load_params
@@ -81,12 +81,13 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
                            config_name=cfg.name)
     truth["simulation"]["scenario_file"] = scenario_path
     truth["simulation"]["params_file"] = params_path
-    log_path, truth_path = write_simulated(log, output, truth, vehicle_rate=cfg.sensors.speed_rate)
+    with restore_on_failure([output, truth_path(output)]):  # both or neither
+        log_path, truth_file = write_simulated(log, output, truth, vehicle_rate=cfg.sensors.speed_rate)
     settings = ctx.find_object(Settings)
     if settings is None or settings.verbosity >= 0:
         faults = ", ".join(f"{f['name']} from {f['onset_s']:g} s" for f in truth["faults"]) or "none"
         click.echo(f"bgfdi: wrote {log_path} ({sim.n} samples, {duration:g} s, drive {drive}; "
-                   f"faults: {faults}) and {truth_path}", err=True)
+                   f"faults: {faults}) and {truth_file}", err=True)
         if settings is not None and settings.verbosity > 0:
             click.echo(json.dumps(truth["simulation"], sort_keys=True), err=True)
     return 0
