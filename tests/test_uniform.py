@@ -76,3 +76,18 @@ def test_jittered_healthy_drive_diagnoses_clean_only_when_resampled():
     assert ratio_raw > 1.0  # the jitter alone would raise alarms
     assert d.alarms == ()
     assert any("resampled" in note for note in d.log.provenance.notes)
+
+
+def test_a_gap_without_jitter_is_not_resampled():
+    # a 0.5 s logger stall on an otherwise exact 1 kHz grid: the loader masks the gap; it is not
+    # jitter (the note would call it 50000 %), so the log is not resampled
+    t = np.arange(3000) * 1e-3
+    t[2000:] += 0.5
+    log = synthetic_log(time=t)
+    assert uniform_time_base(log) is log
+    # real jitter next to the same gap still is resampled
+    rng = np.random.default_rng(5)
+    tj = t + rng.uniform(-0.05, 0.05, t.size) * 1e-3
+    u = uniform_time_base(synthetic_log(time=tj))
+    assert u is not log and "jitter by up to 0.0" in u.provenance.notes[-1]
+    assert "ms (" in u.provenance.notes[-1] and "%" in u.provenance.notes[-1]

@@ -26,11 +26,22 @@ def _check_settings(settings: DiagnoseSettings, path: str) -> None:
             raise BgfdiError(f"{name.removesuffix('_s')} must be a finite time ≥ 0 s, got {v!r}")
 
 
-def _check_calibration(settings: DiagnoseSettings, params: ParameterSet, path: str) -> None:
-    """Warn when the diagnosis is run with settings the unstructured bounds were not sized for."""
+def _check_calibration(settings: DiagnoseSettings, params: ParameterSet, path: str,
+                       rate_hz: float | None = None) -> None:
+    """Warn when the diagnosis is run with settings, or on a log, that the unstructured bounds
+    were not sized for (``rate_hz``: the log's sample rate)."""
     import logging
 
     log = logging.getLogger("bgfdi")
+    identified = params.meta.get("rate_hz")
+    if (rate_hz and isinstance(identified, int | float) and not isinstance(identified, bool) and identified > 0
+            and abs(rate_hz / float(identified) - 1.0) > 0.1):
+        # the noise after differentiation, hence w̄, depends on the sample rate (w̄1 at 250 Hz
+        # was 2-3x its 1 kHz value in an independent check)
+        log.warning(f"{path}: the parameter file's w̄ were identified on {float(identified):.6g} Hz "
+                    f"logs; this log is sampled at {rate_hz:.6g} Hz, where the noise after "
+                    "differentiation differs: healthy data may alarm or faults be missed "
+                    "(identify on logs at this rate)")
     calibrated = params.meta.get("persistence_s")
     if isinstance(calibrated, int | float) and settings.persistence_s < float(calibrated):
         log.warning(f"{path}: persistence {settings.persistence_s:g} s is below the "
@@ -38,8 +49,9 @@ def _check_calibration(settings: DiagnoseSettings, params: ParameterSet, path: s
                     "data may alarm")
     if "method" in params.meta and settings.differentiator != "gaussian":
         log.warning(f"{path}: the parameter file's w̄ were identified with the gaussian "
-                    f"differentiator; with {settings.differentiator} healthy data may alarm "
-                    "(identify with the same differentiator or widen the bounds)")
+                    f"differentiator (the one bgfdi identify uses); with {settings.differentiator} "
+                    "healthy data may alarm (widen w1..w3 in the parameter file, or diagnose with "
+                    "the gaussian differentiator)")
 
 
 def assign_candidates(alarms: list[AlarmEpisode], fsm: Any) -> list[AlarmEpisode]:
@@ -89,7 +101,7 @@ def diagnose(
     cfg = cfg if cfg is not None else load_config()
     settings = settings if settings is not None else DiagnoseSettings()
     _check_settings(settings, log.provenance.path)
-    _check_calibration(settings, params, log.provenance.path)
+    _check_calibration(settings, params, log.provenance.path, 1.0 / log.dt if log.n > 1 else None)
     log = uniform_time_base(log)  # the differentiators assume uniform sampling
     rs = evaluate(log, params, settings, cfg, structured=False)  # the alarm logic needs a only
     time = rs.time

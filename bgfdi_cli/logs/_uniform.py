@@ -27,7 +27,11 @@ def uniform_time_base(log: Log) -> Log:
     if log.n < 3:
         return log
     dt = log.dt
-    jitter = float(np.max(np.abs(np.diff(t) - dt)))
+    dev = np.abs(np.diff(t) - dt)
+    # steps far from the period are gaps (the loader has masked them), not jitter: they do not
+    # call for resampling, and the note would call a 0.5 s gap "jitter of 50000 %"
+    steps = dev[dev < 0.5 * dt]
+    jitter = float(steps.max()) if steps.size else 0.0
     if jitter <= JITTER_TOLERANCE * dt:
         return log
     m = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
