@@ -82,7 +82,7 @@ def writing(path: str | os.PathLike[str]) -> Iterator[None]:
         yield
     except OSError as exc:
         name = "" if exc.filename is None else Path(os.fsdecode(exc.filename)).name
-        if exc.filename is None or name.startswith(f".{p.name}."):
+        if exc.filename is None or name.startswith((f".{p.name}.", ".bgfdi-")):
             raise OSError(exc.errno, exc.strerror or str(exc), str(p)) from None
         raise
     except Exception:
@@ -106,7 +106,7 @@ def restore_on_failure(paths: Iterable[PathArg]) -> Iterator[None]:
     try:
         for p in targets:
             if p.is_file():
-                fd, b = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".bak", dir=p.parent)
+                fd, b = tempfile.mkstemp(prefix=".bgfdi-", suffix=".bak", dir=p.parent)  # short: long names work
                 os.close(fd)
                 bak = Path(b)
                 bak.unlink()

@@ -224,6 +224,14 @@ def test_restore_on_failure_and_writing(tmp_path):
             fh.write("updated")
         new.write_text("made")
     assert old.read_text() == "updated" and _names(tmp_path) == ["new.csv", "old.csv"]
+    long = tmp_path / ("o" * 250 + ".csv")  # a legal name: the backup's must not be longer
+    long.write_text("old")
+    with pytest.raises(ValueError), restore_on_failure([long]):
+        with atomic_open(long) as fh:
+            fh.write("new")
+        raise ValueError
+    assert long.read_text() == "old"
+    long.unlink()
     with pytest.raises(OSError, match="Permission denied") as exc, writing(old):
         raise PermissionError(13, "Permission denied", str(tmp_path / ".old.csv.k2j3.tmp"))
     assert exc.value.filename == str(old)
