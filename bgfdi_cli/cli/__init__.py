@@ -117,6 +117,8 @@ class _Signals:
     def __init__(self) -> None:
         self.pid = os.getpid()
         self.previous: dict[int, Any] = {}
+        self.pending: int | None = None  # a deferred signal not delivered yet
+        self.lock = threading.Lock()
 
     def __enter__(self) -> _Signals:
         if threading.current_thread() is threading.main_thread():
@@ -125,9 +127,15 @@ class _Signals:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        for signum, handler in self.previous.items():
-            signal.signal(signum, handler)
-        self.previous.clear()
+        with self.lock:
+            for signum, handler in self.previous.items():
+                signal.signal(signum, handler)
+            self.previous.clear()
+
+    def _redeliver(self, signum: int) -> None:
+        with self.lock:
+            if self.previous:  # still installed
+                _thread.interrupt_main(signum)
 
     def handler(self, signum: int, frame: FrameType | None) -> None:
         if os.getpid() != self.pid:  # a forked worker process: behave as before the frame
@@ -137,10 +145,12 @@ class _Signals:
                 return
             raise KeyboardInterrupt
         if _in_native_callback(frame):  # not here: once the compiled code has returned
-            timer = threading.Timer(0.005, _thread.interrupt_main, (signum,))
+            self.pending = signum
+            timer = threading.Timer(0.005, self._redeliver, (signum,))
             timer.daemon = True
             timer.start()
             return
+        self.pending = None
         if signum == signal.SIGTERM:
             raise Terminated
         raise KeyboardInterrupt
@@ -244,8 +254,11 @@ class BgfdiGroup(click.Group):
     def main(self, args: Any = None, prog_name: str | None = None, complete_var: str | None = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
         _safe_streams()
-        with _Signals():
+        with _Signals() as signals:
             code = self._run(args, prog_name, complete_var, **extra)
+        if signals.pending is not None and code not in (130, 143):  # the command ended first
+            code = 143 if signals.pending == signal.SIGTERM else 130
+            _report_interrupt(code)
         if standalone_mode:
             sys.exit(code)
         return code
