@@ -103,23 +103,27 @@ def restore_on_failure(paths: Iterable[PathArg]) -> Iterator[None]:
     does), not write into them: a hard-link backup shares the old file's bytes."""
     targets = [Path(p) for p in paths if p is not None]
     backups: dict[Path, Path] = {}
-    try:
-        for p in targets:
-            if p.is_file():
-                fd, b = tempfile.mkstemp(prefix=".bgfdi-", suffix=".bak", dir=p.parent)  # short: long names work
-                os.close(fd)
-                bak = Path(b)
-                bak.unlink()
-                try:
-                    bak.hardlink_to(p)
-                except OSError:
-                    shutil.copy2(p, bak)
-                backups[p] = bak
-    except OSError as exc:
-        for bak in backups.values():
-            bak.unlink(missing_ok=True)
-        raise BgfdiError(f"cannot keep a backup of the existing output: {exc.strerror or exc}",
-                         exc.filename) from None
+    for p in targets:
+        try:
+            exists = p.is_file()
+        except OSError as exc:  # e.g. a name too long to exist: say so about that file
+            _drop(backups)
+            raise OSError(exc.errno, exc.strerror, str(p)) from None
+        if not exists:
+            continue
+        try:
+            fd, b = tempfile.mkstemp(prefix=".bgfdi-", suffix=".bak", dir=p.parent)  # short: long names work
+            os.close(fd)
+            bak = Path(b)
+            bak.unlink()
+            try:
+                bak.hardlink_to(p)
+            except OSError:
+                shutil.copy2(p, bak)
+        except OSError as exc:
+            _drop(backups)
+            raise BgfdiError(f"cannot keep a backup of the existing output: {exc.strerror or exc}", p) from None
+        backups[p] = bak
     try:
         yield
     except BaseException:
@@ -131,5 +135,10 @@ def restore_on_failure(paths: Iterable[PathArg]) -> Iterator[None]:
                     p.unlink(missing_ok=True)
         raise
     finally:
-        for bak in backups.values():
+        _drop(backups)
+
+
+def _drop(backups: dict[Path, Path]) -> None:
+    for bak in backups.values():
+        with contextlib.suppress(OSError):
             bak.unlink(missing_ok=True)
