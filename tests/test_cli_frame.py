@@ -256,3 +256,16 @@ def test_undecodable_output_name_on_a_strict_stdout(tmp_path, good_log):
     assert res.returncode == 0, res.stderr
     assert b"inj\\udcff.csv" in res.stdout
     assert os.access(out, os.F_OK)
+
+
+def test_error_on_a_temporary_name_names_its_folder(monkeypatch, tmp_path, good_log):
+    """bgfdi's own temporary names (``.bgfdi-XXXXXXXX``) are not shown: their folder is (A11)."""
+    import bgfdi_cli.logs
+
+    def refused(*a, **k):
+        raise PermissionError(13, "Permission denied", str(tmp_path / ".bgfdi-tb6shnyw" / "x.tmp"))
+
+    monkeypatch.setattr(bgfdi_cli.logs, "read_log", refused)
+    res = CliRunner().invoke(main, ["inspect", str(good_log)])
+    assert res.exit_code == 2
+    assert res.stderr == f"bgfdi: error: {tmp_path}: Permission denied\n"
