@@ -554,7 +554,7 @@ def test_exit_code_table_matches_the_cli() -> None:
     # 1 is the alarm code computed by diagnose/inject (a variable, not a literal)
     assert used | {1} == codes, f"README exit codes {sorted(codes)}, the CLI uses {sorted(used | {1})}"
     top = re.search(r"Exit codes: (.*?)\.", " ".join((bgfdi_main.help or "").split())).group(1)
-    assert {int(c) for c in re.findall(r"\b(\d+) [a-z]", top)} == codes - {130}
+    assert {int(c) for c in re.findall(r"\b(\d+) [a-z]", top)} == codes - {130, 143}  # signals: README only
 
 
 def test_scenario_file_block_is_a_shipped_scenario(tmp_path: Path) -> None:
