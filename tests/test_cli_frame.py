@@ -230,8 +230,9 @@ def test_disk_full_while_drawing_a_pdf_is_exit_2(full_fs, tmp_path):
     assert list(full_fs.iterdir()) == []
 
 
-def test_undecodable_file_name_is_an_input_error(tmp_path, good_log):
-    """A name with bytes that are not UTF-8 is refused by pyarrow: exit 2 naming it, printable (A4)."""
+def test_undecodable_file_name_is_read_and_printed_escaped(tmp_path, good_log):
+    """A name with bytes that are not UTF-8 is read (the CSV reader opens it by its bytes) and
+    printed, not a crash of the printing (A4): its own bytes on stdout, escaped in messages."""
     import os
 
     bad = os.fsencode(tmp_path) + b"/bad\xffname.csv"
@@ -239,9 +240,13 @@ def test_undecodable_file_name_is_an_input_error(tmp_path, good_log):
         fh.write(good_log.read_bytes())
     res = subprocess.run([sys.executable.encode(), b"-m", b"bgfdi_cli", b"inspect", bad],
                          capture_output=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith(bad + b"\n")  # the name's own bytes on a pipe
+    missing = os.fsencode(tmp_path) + b"/gone\xff.csv"
+    res = subprocess.run([sys.executable.encode(), b"-m", b"bgfdi_cli", b"inspect", missing],
+                         capture_output=True, timeout=120)
     assert res.returncode == 2
-    assert res.stderr == (b"bgfdi: error: " + os.fsencode(tmp_path) + b"/bad\\udcffname.csv: "
-                          b"file names that are not valid UTF-8 are not supported\n")
+    assert res.stderr == b"bgfdi: error: " + os.fsencode(tmp_path) + b"/gone\\udcff.csv: no such file\n"
 
 
 def test_undecodable_output_name_on_a_strict_stdout(tmp_path, good_log):

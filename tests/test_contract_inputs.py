@@ -142,6 +142,7 @@ def test_jobs_stop_on_ctrl_c(tmp_path):
     done = list(out.glob("*/summary.json"))
     assert 1 <= len(done) < 6
     assert not list(out.rglob(".*")), "temporary files left behind"
+    assert all(any(d.iterdir()) for d in out.iterdir()), "an empty folder left behind"
 
 
 def test_a_mapped_column_twice_is_an_input_error(tmp_path, good):
@@ -167,3 +168,17 @@ def test_time_not_in_seconds_gets_a_hint(tmp_path):
     code, _, err = _run("diagnose", str(p), "-o", str(tmp_path / "o"))
     assert code == 2 and str(p) in err and "is the log's time in seconds?" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_file_name_that_is_not_utf8_is_diagnosed(tmp_path, good):
+    name = os.fsdecode(b"bad\xffname.csv")  # as Python sees such a name: a lone surrogate
+    p = tmp_path / name
+    p.write_bytes(good.read_bytes())
+    out = tmp_path / "out"
+    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "diagnose", os.fsencode(p), "-o", str(out)],
+                        capture_output=True, timeout=300, check=False)
+    assert cp.returncode in (0, 1), cp.stderr
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))  # valid UTF-8 and JSON
+    assert json.dumps(summary)  # the name comes back as the lone surrogate it was
+    assert (out / "report.pdf").stat().st_size > 10_000
+    assert pq.read_table(out / "residuals.parquet").num_rows == 2000

@@ -134,7 +134,7 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
     try:
         return _run_one(res, log_path, out, params_path, config_path, settings, report)
     finally:
-        if not existed and res["error"] is not None:  # a folder this run made, left empty by a failure
+        if not existed:  # a folder this run made and left empty (a failure, an interrupt)
             with contextlib.suppress(OSError):
                 Path(out).rmdir()
             if not Path(out).exists():

@@ -164,7 +164,7 @@ def _alarm_table(d: Diagnosis) -> pa.Table:
         "peak_ratio": _optional([a.peak_ratio for a in d.alarms]),
         "candidates": _strings([r["candidates"] for r in rows]),
     }
-    meta = {"bgfdi": json.dumps(provenance(d), sort_keys=True, ensure_ascii=False)}
+    meta = {"bgfdi": _json(provenance(d))}
     return pa.Table.from_arrays(list(cols.values()), names=list(cols)).replace_schema_metadata(meta)
 
 
@@ -191,7 +191,7 @@ def residual_table(d: Diagnosis) -> pa.Table:
     meta["unavailable"] = {u.residual: u.reason for u in d.unavailable}
     meta["columns"] = ("r<k>_<w>: nominal residual k of wheel w; a<k>_<w>: adaptive threshold (envelope "
                        "−a ≤ r ≤ a); masked_r<k>_<w>: sample excluded from the alarm logic")
-    schema_meta = {"bgfdi": json.dumps(_jsonable(meta), sort_keys=True, ensure_ascii=False)}
+    schema_meta = {"bgfdi": _json(_jsonable(meta))}
     return pa.Table.from_arrays(arrays, names=names).replace_schema_metadata(schema_meta)
 
 
@@ -247,6 +247,13 @@ def _disk_full(path: Path) -> bool:
     return st.f_bavail * st.f_frsize < (1 << 20)
 
 
+def _json(obj: Any, **kw: Any) -> str:
+    """JSON text, non-ASCII kept as is; a lone surrogate (a file name that is not UTF-8, as
+    Python decodes it) written as its ``\\udcXX`` escape, so the text is valid UTF-8 and JSON."""
+    text = json.dumps(obj, sort_keys=True, ensure_ascii=False, **kw)
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
 def _write_all(d: Diagnosis, out: Path, tmp: Path, report: bool) -> list[Path]:
     """write_outputs' body: the files into ``tmp``, then each renamed into ``out``."""
     def tables() -> None:
@@ -259,9 +266,7 @@ def _write_all(d: Diagnosis, out: Path, tmp: Path, report: bool) -> list[Path]:
     with ThreadPoolExecutor(max_workers=1) as pool:
         parquet = pool.submit(tables)
         write_alarms_csv(d, tmp / "alarms.csv")
-        (tmp / "summary.json").write_text(
-            json.dumps(summary(d), indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n",
-            encoding="utf-8")
+        (tmp / "summary.json").write_text(_json(summary(d), indent=2, allow_nan=False) + "\n", encoding="utf-8")
         if report:
             from bgfdi_cli.report import write_report
 

@@ -165,6 +165,7 @@ class IdentificationResult:
     traces: dict[str, dict[str, Any]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()  # runs left out for a wheel, and why
     persistence_s: float = 0.2  # the alarm persistence the w̄ were sized for [s]
+    rate_hz: float | None = None  # sample rate of the runs (w̄ depend on it: diagnose warns on another)
 
     def to_parameter_set(self, cfg: VehicleConfig, created_utc: str) -> ParameterSet:
         """The parameter file contents (DESIGN §5)."""
@@ -178,6 +179,7 @@ class IdentificationResult:
             "filter_sigma_s": float(self.sigma_s),
             "margin": float(self.settings.margin),
             "persistence_s": float(self.persistence_s),
+            **({"rate_hz": float(self.rate_hz)} if self.rate_hz else {}),
             "config": cfg.name,
             "created_utc": created_utc,
             "sources": [{"role": role, "path": p, "sha256": h} for role, p, h in self.sources],
@@ -832,7 +834,8 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
         tuple(("road", log.provenance.path, log.provenance.sha256) for log in road_logs)
     return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
                                 speed_uncertainty=dv, settings=st, traces=traces,
-                                notes=tuple(notes), persistence_s=persistence)
+                                notes=tuple(notes), persistence_s=persistence,
+                                rate_hz=round(1.0 / dt, 9))
 
 
 def quantization_bounds(ps: ParameterSet, cfg: VehicleConfig) -> np.ndarray:

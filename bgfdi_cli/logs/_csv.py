@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import gzip
 import io
+import os
 from collections.abc import Mapping
 
 import numpy as np
@@ -35,7 +36,7 @@ def _open(path: str | bytes, fmt: str) -> pa.NativeFile:
     """A stream of the CSV text: ``path`` a file (decompressed per ``fmt``) or salvaged bytes."""
     if isinstance(path, bytes):
         return pa.BufferReader(path)
-    raw = pa.OSFile(path, "rb")
+    raw = pa.OSFile(os.fsencode(path), "rb")  # bytes: a file name that is not UTF-8 opens too
     codec = _CODEC[fmt]
     return raw if codec is None else pa.CompressedInputStream(raw, codec)
 

@@ -328,7 +328,8 @@ def page_summary(diag: Diagnosis) -> Figure:
         str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "parameter file"
     st = diag.settings
     lines = [
-        f"log        {prov.path}",
+        # a file name that is not UTF-8 (lone surrogates in Python) is drawn escaped
+        f"log        {prov.path.encode('utf-8', 'backslashreplace').decode('utf-8')}",
         f"format     {prov.format}   sha256 {prov.sha256[:16]}",
         f"samples    {log.n}   duration {_fmt(log.duration if log.n else 0.0, 2)} s   "
         f"rate {_fmt(rate, 1)} Hz   vehicle signals: {', '.join(sorted(log.vehicle)) or 'none'}",
