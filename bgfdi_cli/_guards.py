@@ -130,7 +130,10 @@ def restore_on_failure(paths: Iterable[PathArg]) -> Iterator[None]:
         for p in targets:
             with contextlib.suppress(OSError):
                 if p in backups:
-                    backups.pop(p).replace(p)
+                    # the backup back in place; when the output was never replaced the backup is
+                    # a second link of that same file, which rename leaves in place (POSIX):
+                    # finally removes it then
+                    backups[p].replace(p)
                 else:
                     p.unlink(missing_ok=True)
         raise

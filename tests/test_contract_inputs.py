@@ -119,7 +119,8 @@ def test_failed_diagnose_leaves_no_empty_folder(tmp_path, good, monkeypatch):
     assert code == 3 and not (tmp_path / "multi").exists()
 
 
-def test_jobs_stop_on_ctrl_c(tmp_path):
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_jobs_stop_on_a_signal_to_the_group(tmp_path, sig, code):
     # six logs on two workers, Ctrl-C (SIGINT to the process group) once the first is done: the
     # queued logs are not diagnosed, the command ends promptly with 130, nothing half-written
     logs = []
@@ -134,10 +135,10 @@ def test_jobs_stop_on_ctrl_c(tmp_path):
     t0 = time.monotonic()
     while not list(out.glob("*/summary.json")) and time.monotonic() - t0 < 60:
         time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, sig)  # the workers die of SIGTERM outright: the parent cleans up
     t_int = time.monotonic()
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
+    assert proc.returncode == code, err
     assert time.monotonic() - t_int < 5.0
     done = list(out.glob("*/summary.json"))
     assert 1 <= len(done) < 6
@@ -182,3 +183,14 @@ def test_a_file_name_that_is_not_utf8_is_diagnosed(tmp_path, good):
     assert json.dumps(summary)  # the name comes back as the lone surrogate it was
     assert (out / "report.pdf").stat().st_size > 10_000
     assert pq.read_table(out / "residuals.parquet").num_rows == 2000
+
+
+def test_restore_on_failure_leaves_no_backup_when_nothing_was_replaced(tmp_path):
+    from bgfdi_cli._guards import restore_on_failure
+
+    p = tmp_path / "params.toml"
+    p.write_text("old\n")
+    with pytest.raises(RuntimeError), restore_on_failure([p]):
+        raise RuntimeError("failed before the output was replaced")
+    assert p.read_text() == "old\n"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["params.toml"]

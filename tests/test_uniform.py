@@ -78,16 +78,19 @@ def test_jittered_healthy_drive_diagnoses_clean_only_when_resampled():
     assert any("resampled" in note for note in d.log.provenance.notes)
 
 
-def test_a_gap_without_jitter_is_not_resampled():
-    # a 0.5 s logger stall on an otherwise exact 1 kHz grid: the loader masks the gap; it is not
-    # jitter (the note would call it 50000 %), so the log is not resampled
+def test_a_gap_is_not_called_jitter():
+    # a 0.5 s logger stall and two dropped samples on an otherwise exact 1 kHz grid: resampled
+    # (dropped samples are neither jitter nor a gap the loader masks: leaving them would put two
+    # periods where the filters assume one), and the note does not call the stall jitter
     t = np.arange(3000) * 1e-3
     t[2000:] += 0.5
-    log = synthetic_log(time=t)
-    assert uniform_time_base(log) is log
-    # real jitter next to the same gap still is resampled
+    t = np.delete(t, [500, 1500])
+    u = uniform_time_base(synthetic_log(time=t))
+    note = u.provenance.notes[-1]
+    assert "jitter" not in note and "3 steps of 1.5 periods or more" in note
+    assert np.allclose(np.diff(u.time), 1e-3)
+    # real jitter next to the same gaps: both said
     rng = np.random.default_rng(5)
     tj = t + rng.uniform(-0.05, 0.05, t.size) * 1e-3
-    u = uniform_time_base(synthetic_log(time=tj))
-    assert u is not log and "jitter by up to 0.0" in u.provenance.notes[-1]
-    assert "ms (" in u.provenance.notes[-1] and "%" in u.provenance.notes[-1]
+    note = uniform_time_base(synthetic_log(time=tj)).provenance.notes[-1]
+    assert note.startswith("time stamps jitter by up to 0.0") and "3 steps of 1.5 periods" in note

@@ -97,6 +97,8 @@ def _worker_init() -> None:
 
     def interrupted(signum: int, frame: Any) -> None:
         global _INTERRUPTED
+        if _INTERRUPTED:  # once: Ctrl-C reaches a worker twice (the terminal's, and the parent's)
+            return
         _INTERRUPTED = True
         raise KeyboardInterrupt
 
@@ -116,6 +118,19 @@ def _overwrites_input(log_path: str, out: str) -> str | None:
                 return str(dst)
         except OSError:
             continue
+    return None
+
+
+def _interrupt_in_chain(exc: BaseException) -> BaseException | None:
+    """The KeyboardInterrupt (Ctrl-C, or SIGTERM's Terminated) among the causes and contexts of
+    ``exc`` (a writer that failed while being interrupted, e.g. matplotlib's PDF), else None."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
     return None
 
 
@@ -177,6 +192,9 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
         res["error"] = f"{exc.filename or out}: cannot write the outputs: {exc.strerror or exc}"
         return res
     except Exception as exc:  # a bug: keep going with the other logs, report it
+        cause = _interrupt_in_chain(exc)
+        if cause is not None:  # a library failing because it was interrupted: an interrupt
+            raise cause from None
         res["error"] = f"{type(exc).__name__}: {exc}"
         res["internal"] = True
         res["traceback"] = traceback.format_exc()
@@ -190,6 +208,36 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
         "unavailable": [u.residual for u in d.unavailable],
     })
     return res
+
+
+def _run_pool(args: list[tuple[Any, ...]], jobs: int, results: list[dict[str, Any]], outs: list[Path]) -> None:
+    """The logs on ``jobs`` worker processes, results in command-line order."""
+    import shutil
+    import signal
+
+    existed = {o: o.exists() for o in outs}
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(args)), initializer=_worker_init)
+    try:
+        futures = [pool.submit(run_one, *a) for a in args]
+        for f in progress(futures, "diagnose", length=len(futures)):
+            results.append(f.result())
+    except KeyboardInterrupt:
+        # Ctrl-C reaches the workers too (one process group); a SIGINT sent to this process
+        # alone is passed on. Queued logs are cancelled, running ones stop, then 130.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            with contextlib.suppress(OSError):
+                os.kill(proc.pid, signal.SIGINT)
+        pool.shutdown(wait=True, cancel_futures=True)
+        # a worker killed outright (SIGTERM to the process group) cannot clean up after itself:
+        # its log's staging folder, and the sub-folder this run made for it, go here
+        for o in outs:
+            for tmp in o.glob(".bgfdi-*") if o.is_dir() else ():
+                shutil.rmtree(tmp, ignore_errors=True) if tmp.is_dir() else tmp.unlink(missing_ok=True)
+            if not existed[o]:
+                with contextlib.suppress(OSError):
+                    o.rmdir()
+        raise
+    pool.shutdown(wait=True)
 
 
 def _line(res: dict[str, Any]) -> str:
@@ -242,30 +290,16 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     top_existed = Path(out_dir).exists()
     args = [(lp, str(o), params_path, config_path, settings, not no_report) for lp, o in zip(logs, outs, strict=True)]
     results: list[dict[str, Any]] = []
-    if jobs > 1 and len(logs) > 1:
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(logs)), initializer=_worker_init)
-        try:
-            futures = [pool.submit(run_one, *a) for a in args]
-            for f in progress(futures, "diagnose", length=len(futures)):
-                results.append(f.result())
-        except KeyboardInterrupt:
-            # Ctrl-C reaches the workers too (one process group); a SIGINT sent to this process
-            # alone is passed on. Queued logs are cancelled, running ones stop, then 130.
-            import signal
-
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                with contextlib.suppress(OSError):
-                    os.kill(proc.pid, signal.SIGINT)
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        pool.shutdown(wait=True)
-    else:
-        for a in progress(args, "diagnose", length=len(args)):
-            results.append(run_one(*a))
-
-    if not top_existed and len(logs) > 1:  # the parent folder of the sub-folders, if all failed
-        with contextlib.suppress(OSError):
-            Path(out_dir).rmdir()
+    try:
+        if jobs > 1 and len(logs) > 1:
+            _run_pool(args, jobs, results, outs)
+        else:
+            for a in progress(args, "diagnose", length=len(args)):
+                results.append(run_one(*a))
+    finally:
+        if not top_existed and len(logs) > 1:  # the parent of the sub-folders, if nothing was written
+            with contextlib.suppress(OSError):
+                Path(out_dir).rmdir()
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
         for warning in res.get("warnings", ()):

@@ -198,7 +198,8 @@ def residual_table(d: Diagnosis) -> pa.Table:
 def _write_parquet(table: pa.Table, path: Path) -> None:
     # no dictionary encoding: residual floats are all distinct (it would be tried and dropped, at
     # 3× the write time and a larger file)
-    pq.write_table(table, str(path), compression="zstd", use_dictionary=False, write_statistics=True)
+    with pa.OSFile(os.fsencode(path), "wb") as sink:  # bytes: a folder name that is not UTF-8 works too
+        pq.write_table(table, sink, compression="zstd", use_dictionary=False, write_statistics=True)
 
 
 def _write_residuals(table: pa.Table, path: Path) -> None:
@@ -207,8 +208,9 @@ def _write_residuals(table: pa.Table, path: Path) -> None:
     # Measured on 1,000,001 rows: 0.23 s and 65 MB, against 0.36 s and 79 MB with plain zstd;
     # it reads back faster too (0.08 s against 1.1 s).
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
-    pq.write_table(table, str(path), compression="lz4", use_dictionary=False, use_byte_stream_split=floats,
-                   write_statistics=["time"])
+    with pa.OSFile(os.fsencode(path), "wb") as sink:
+        pq.write_table(table, sink, compression="lz4", use_dictionary=False, use_byte_stream_split=floats,
+                       write_statistics=["time"])
 
 
 def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool = True) -> list[Path]:

@@ -28,12 +28,13 @@ def uniform_time_base(log: Log) -> Log:
         return log
     dt = log.dt
     dev = np.abs(np.diff(t) - dt)
-    # steps far from the period are gaps (the loader has masked them), not jitter: they do not
-    # call for resampling, and the note would call a 0.5 s gap "jitter of 50000 %"
-    steps = dev[dev < 0.5 * dt]
-    jitter = float(steps.max()) if steps.size else 0.0
-    if jitter <= JITTER_TOLERANCE * dt:
+    if float(dev.max()) <= JITTER_TOLERANCE * dt:
         return log
+    # any step off the period is resampled (a dropped sample, 2 periods, is neither jitter nor a
+    # gap the loader masks); the note tells jitter from the steps that are whole missing periods
+    near = dev < 0.5 * dt
+    jitter = float(dev[near].max()) if near.any() else 0.0
+    long_steps = int(np.count_nonzero(~near))
     m = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
     tu = t[0] + np.arange(m) * dt
     hi = np.clip(np.searchsorted(t, tu, side="left"), 1, log.n - 1)
@@ -61,8 +62,13 @@ def uniform_time_base(log: Log) -> Log:
     vv = getattr(log, "vehicle_valid", None)
     if vv:
         changes["vehicle_valid"] = {k: interp(v) for k, v in vv.items()}
-    note = (f"time stamps jitter by up to {jitter * 1e3:.3g} ms ({jitter / dt:.1%} of the "
-            f"{dt * 1e3:.4g} ms period): resampled linearly onto a uniform {1 / dt:.6g} Hz grid "
-            f"({m} samples)")
+    what = []
+    if jitter > JITTER_TOLERANCE * dt:
+        what.append(f"time stamps jitter by up to {jitter * 1e3:.3g} ms ({jitter / dt:.1%} of the "
+                    f"{dt * 1e3:.4g} ms period)")
+    if long_steps:
+        what.append(f"{long_steps} step{'s' if long_steps > 1 else ''} of 1.5 periods or more "
+                    "(missing samples or gaps)")
+    note = f"{' and '.join(what)}: resampled linearly onto a uniform {1 / dt:.6g} Hz grid ({m} samples)"
     changes["provenance"] = dataclasses.replace(log.provenance, notes=(*log.provenance.notes, note))
     return dataclasses.replace(log, **changes)
