@@ -194,3 +194,13 @@ def test_restore_on_failure_leaves_no_backup_when_nothing_was_replaced(tmp_path)
         raise RuntimeError("failed before the output was replaced")
     assert p.read_text() == "old\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["params.toml"]
+
+
+def test_a_file_name_beyond_the_pdf_fonts_prints_no_warning(tmp_path, good):
+    p = tmp_path / "日本語.csv"  # CJK: neither the PDF base fonts nor DejaVu have these glyphs
+    p.write_bytes(good.read_bytes())
+    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "diagnose", str(p), "-o", str(tmp_path / "o")],
+                        capture_output=True, text=True, timeout=300, check=False)
+    assert cp.returncode in (0, 1), cp.stderr
+    assert "Warning" not in cp.stderr and "Glyph" not in cp.stderr, cp.stderr
+    assert (tmp_path / "o" / "report.pdf").stat().st_size > 10_000

@@ -16,6 +16,7 @@ bytes are deterministic (no dates in the PDF metadata, fixed compression and has
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -115,5 +116,9 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
                     if P.core_fonts_suffice(fig):
                         pdf.savefig(fig)
                         continue
-                    with matplotlib.rc_context(_RC_EMBEDDED):
+                    # beyond DejaVu too (CJK in a file name): such a character is drawn as an
+                    # empty box; matplotlib's warning about it is not for the user's terminal
+                    with matplotlib.rc_context(_RC_EMBEDDED), warnings.catch_warnings():
+                        warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font",
+                                                category=UserWarning)
                         pdf.savefig(make(False))
