@@ -408,7 +408,8 @@ def test_one_motor_per_run_calibration():
     assert all("run left out for wheel" in n for n in res.notes)
     assert any(n.startswith("only_fl.csv: wheel fr: parameter") for n in res.notes)
     # with only the fl run, wheel fr cannot be identified: the error names run, wheel, parameter
-    with pytest.raises(IdentificationError, match=r"only_fl\.csv: wheel fr: parameter L is not identifiable"):
+    with pytest.raises(IdentificationError, match=r"only_fl\.csv: wheel fr: parameter L is not identifiable: "
+                       r"the run has no di/dt to identify it from \(is this wheel's motor driven"):
         identify(logs[:1], CFG)
 
 

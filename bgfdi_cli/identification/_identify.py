@@ -502,7 +502,10 @@ def _identifiability_problem(w: str, theta: np.ndarray, rel: np.ndarray,
             return (f"wheel {w}: parameter {key} is not identifiable (estimate {theta[k]:.3g} ≤ 0): "
                     f"not enough excitation of {_WHY[key]}")
         limit = slack * MAX_REL_SE[key]
-        if not np.isfinite(rel[k]) or rel[k] > limit:
+        if not np.isfinite(rel[k]):  # a singular regression: nothing in the run moves this term
+            return (f"wheel {w}: parameter {key} is not identifiable: the run has no "
+                    f"{_WHY[key]} to identify it from (is this wheel's motor driven in the run?)")
+        if rel[k] > limit:
             return (f"wheel {w}: parameter {key} is not identifiable: relative standard error "
                     f"{100 * rel[k]:.1f} % > {100 * limit:.0f} % (not enough excitation "
                     f"of {_WHY[key]})")
