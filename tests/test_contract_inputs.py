@@ -204,3 +204,15 @@ def test_a_file_name_beyond_the_pdf_fonts_prints_no_warning(tmp_path, good):
     assert cp.returncode in (0, 1), cp.stderr
     assert "Warning" not in cp.stderr and "Glyph" not in cp.stderr, cp.stderr
     assert (tmp_path / "o" / "report.pdf").stat().st_size > 10_000
+
+
+def test_inject_says_when_diagnose_options_do_nothing(tmp_path, good):
+    out = tmp_path / "f.csv"
+    r = CliRunner().invoke(main, ["inject", str(good), "--fault", "current:fr:bias:start=0.5,value=3",
+                                  "-o", str(out), "--exit-zero", "--no-report"])
+    assert r.exit_code == 0, r.stderr
+    assert "--no-report and --exit-zero only apply with --diagnose: ignored" in r.stderr
+    assert out.exists()
+    r = CliRunner().invoke(main, ["inject", str(good), "--fault", "current:fr:bias:start=0.5,value=3",
+                                  "-o", str(tmp_path / "g.csv"), "--diagnose", str(tmp_path / "d"), "--exit-zero"])
+    assert r.exit_code == 0 and "only appl" not in r.stderr

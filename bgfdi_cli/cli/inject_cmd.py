@@ -67,6 +67,12 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     the faulty log and its ground truth (<stem>.truth.json). Exit 0, or 1 when --diagnose raises
     an alarm; 2 on a usage or input error.
     """
+    import logging
+
+    if diagnose_dir is None and (no_report or exit_zero):
+        opts = " and ".join(o for o, on in (("--no-report", no_report), ("--exit-zero", exit_zero)) if on)
+        verb = "apply" if no_report and exit_zero else "applies"
+        logging.getLogger("bgfdi").warning(f"{opts} only {verb} with --diagnose: ignored")
 
     from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
     from bgfdi_cli.config import load_config
