@@ -99,7 +99,10 @@ def test_identify_refuses_to_overwrite_its_inputs(logs, tmp_path, what):
     before = _snapshot(tmp_path)
     r = _run(*args)
     assert r.exit_code == 2, r.output
-    assert f"would overwrite the input {victim}" in r.output
+    if what == "report":  # a log is not a .pdf: refused by its name before the guard is asked
+        assert "must end in .pdf" in r.output
+    else:
+        assert f"would overwrite the input {victim}" in r.output
     assert _snapshot(tmp_path) == before
 
 

@@ -216,3 +216,10 @@ def test_inject_says_when_diagnose_options_do_nothing(tmp_path, good):
     r = CliRunner().invoke(main, ["inject", str(good), "--fault", "current:fr:bias:start=0.5,value=3",
                                   "-o", str(tmp_path / "g.csv"), "--diagnose", str(tmp_path / "d"), "--exit-zero"])
     assert r.exit_code == 0 and "only appl" not in r.stderr
+
+
+def test_identify_report_must_be_a_pdf(tmp_path, good):
+    r = CliRunner().invoke(main, ["identify", str(good), "-o", str(tmp_path / "p.toml"), "--report",
+                                  str(tmp_path / "r.txt")])
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1 and "must end in .pdf" in r.stderr
+    assert list(tmp_path.iterdir()) == [good]

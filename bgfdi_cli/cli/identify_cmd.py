@@ -95,6 +95,9 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     """
     import math
 
+    if report_path is not None and not report_path.lower().endswith(".pdf"):
+        raise click.BadParameter("the report is a PDF: the file name must end in .pdf", param_hint="--report")
+
     from bgfdi_cli._guards import refuse_overwrite, restore_on_failure, writing
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
