@@ -362,6 +362,18 @@ def test_wheel_arrays_are_column_major_with_the_logged_values(tmp_path, suffix, 
     assert back.valid.sum() == n - hole
 
 
+def test_traction_topics_with_no_common_span_are_named(tmp_path):
+    log = synthetic_log(n=300, seed=6)
+    t = (log.time * 1e9).astype(np.int64) + T0_NS
+    topics = {f"/traction/{w}": (t + (3600 * 10**9 if w == "rr" else 0), traction_payloads(log, j))
+              for j, w in enumerate(WHEELS)}
+    p = tmp_path / "apart.mcap"
+    write_custom_mcap(p, topics)
+    with pytest.raises(LogError, match=r"apart\.mcap: the sources of the required signals have no time span "
+                                       r"in common: .*/traction/rr \[3600 s, 3600\.3 s\]"):
+        read_log(p)
+
+
 def test_nan_inf_runs_masked_and_filled_linearly(tmp_path):
     n = 300
     t = np.arange(n) / 1000.0

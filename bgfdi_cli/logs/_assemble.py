@@ -157,6 +157,10 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
         lo = max(float(src.time[0]) for src in required_sources)
         hi = min(float(src.time[-1]) for src in required_sources)
         keep = (t >= lo - half) & (t <= hi + half)
+        if lo > hi + 2 * half:
+            spans = ", ".join(f"{src.name} [{_fmt_t(src.time[0])}, {_fmt_t(src.time[-1])}]"
+                              for src in required_sources)
+            raise LogError(f"the sources of the required signals have no time span in common: {spans}", path)
         if keep.all():
             keep = None
         else:
