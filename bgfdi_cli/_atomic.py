@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from bgfdi_cli.errors import BgfdiError
+from bgfdi_cli.errors import BgfdiError, find_in_chain
 
 #: prefix of every temporary name bgfdi creates in a destination folder (files and folders); the
 #: CLI frame reports an error on such a name as an error on its folder
@@ -105,14 +105,8 @@ def _remove(tmp: Path) -> None:
 
 def _oserror_in_chain(exc: BaseException, names: set[str]) -> OSError | None:
     """An ``OSError`` about the temporary file (or no file) in the cause/context chain of ``exc``."""
-    seen: set[int] = set()
-    cur: BaseException | None = exc
-    while cur is not None and id(cur) not in seen:
-        seen.add(id(cur))
-        if isinstance(cur, OSError) and _about(cur, names):
-            return cur
-        cur = cur.__cause__ or cur.__context__
-    return None
+    found = find_in_chain(exc, lambda e: isinstance(e, OSError) and _about(e, names))
+    return found if isinstance(found, OSError) else None
 
 
 @contextlib.contextmanager

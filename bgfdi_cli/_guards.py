@@ -1,11 +1,11 @@
 """Guards shared by the commands' outputs: an output is never one of the command's own inputs
 (:func:`refuse_overwrite`), a failed run leaves no new file and restores the old ones
-(:func:`restore_on_failure`), write errors name the output file (:func:`writing`)."""
+(:func:`restore_on_failure`). Write errors name the output file and a full disk is ``ENOSPC``
+on it in :func:`bgfdi_cli._atomic.atomic_path`, which every output goes through."""
 
 from __future__ import annotations
 
 import contextlib
-import errno
 import os
 import shutil
 import tempfile
@@ -58,37 +58,6 @@ def refuse_overwrite(outputs: Iterable[PathArg], inputs: Iterable[PathArg],
         for other in outs[:k]:
             if same_file(out, other):
                 raise error(f"two outputs are the same file ({other} and {out}); choose another name", out)
-
-
-def _disk_full(folder: Path) -> bool:
-    """Less than 1 MiB left for unprivileged writers on the file system holding ``folder``."""
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    try:
-        st = os.statvfs(folder)
-    except OSError:
-        return False
-    return st.f_bavail * st.f_frsize < (1 << 20)
-
-
-@contextlib.contextmanager
-def writing(path: str | os.PathLike[str]) -> Iterator[None]:
-    """Around the writing of one output file ``path``: an ``OSError`` names ``path`` (not the
-    hidden temporary file, nor nothing), and a writer that fails on a full disk only indirectly
-    (matplotlib's PDF stream: zlib's ``Error -2 while flushing``) becomes ``ENOSPC`` on ``path``
-    — both exit 2 through the command line's ``OSError`` handling."""
-    p = Path(path)
-    try:
-        yield
-    except OSError as exc:
-        name = "" if exc.filename is None else Path(os.fsdecode(exc.filename)).name
-        if exc.filename is None or name.startswith((f".{p.name}.", ".bgfdi-")):
-            raise OSError(exc.errno, exc.strerror or str(exc), str(p)) from None
-        raise
-    except Exception:
-        if _disk_full(p.parent):
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(p)) from None
-        raise
 
 
 @contextlib.contextmanager

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from os import PathLike
 
 
@@ -47,3 +48,16 @@ class IdentificationError(BgfdiError):
 
 class Terminated(KeyboardInterrupt):  # noqa: N818 — an interrupt, as KeyboardInterrupt
     """Raised in the main thread on SIGTERM, so cleanup runs as on Ctrl-C; the CLI exits 143."""
+
+
+def find_in_chain(exc: BaseException | None, match: Callable[[BaseException], bool]) -> BaseException | None:
+    """The first of ``exc`` and its causes/contexts (``__cause__``, else ``__context__``) for
+    which ``match`` is true, else None: what a library's own error was raised while handling (an
+    interrupt under numba's ``SystemError``, a file-system error under a writer's)."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if match(exc):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None

@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 from click.testing import CliRunner
 
-from bgfdi_cli._atomic import atomic_open
-from bgfdi_cli._guards import refuse_overwrite, restore_on_failure, same_file, writing
+from bgfdi_cli._atomic import atomic_open, atomic_path
+from bgfdi_cli._guards import refuse_overwrite, restore_on_failure, same_file
 from bgfdi_cli.cli import main
 from bgfdi_cli.errors import BgfdiError
 
@@ -213,7 +213,7 @@ def test_identify_failed_params_write_restores_the_old_report(logs, tmp_path):
     assert r.exit_code == 2 and _names(tmp_path) == ["afile"]
 
 
-def test_restore_on_failure_and_writing(tmp_path):
+def test_restore_on_failure_and_write_errors(tmp_path):
     old, new = tmp_path / "old.csv", tmp_path / "new.csv"
     old.write_text("old")
     with pytest.raises(KeyboardInterrupt), restore_on_failure([old, new, None]):
@@ -235,12 +235,13 @@ def test_restore_on_failure_and_writing(tmp_path):
         raise ValueError
     assert long.read_text() == "old"
     long.unlink()
-    with pytest.raises(OSError, match="Permission denied") as exc, writing(old):
-        raise PermissionError(13, "Permission denied", str(tmp_path / ".old.csv.k2j3.tmp"))
+    # write errors name the output, not the temporary file: atomic_path, which every output goes through
+    with pytest.raises(OSError) as exc, atomic_path(old) as tmp:
+        raise OSError(28, "No space left on device", str(tmp))
     assert exc.value.filename == str(old)
-    with pytest.raises(OSError) as exc, writing(old):
+    with pytest.raises(OSError) as exc, atomic_path(old):
         raise OSError(28, "No space left on device")
     assert exc.value.filename == str(old)
-    with pytest.raises(FileNotFoundError) as exc, writing(old):  # another file's error is kept as is
+    with pytest.raises(FileNotFoundError) as exc, atomic_path(old):  # another file's error is kept as is
         raise FileNotFoundError(2, "No such file or directory", "input.csv")
     assert exc.value.filename == "input.csv"

@@ -29,7 +29,7 @@ from typing import Any
 import click
 
 from bgfdi_cli import __version__
-from bgfdi_cli.errors import BgfdiError, Terminated
+from bgfdi_cli.errors import BgfdiError, Terminated, find_in_chain
 
 #: command name → module in this package (each module defines a click command named ``command``).
 COMMANDS: dict[str, str] = {
@@ -76,15 +76,10 @@ def _interrupt_code(exc: BaseException | None) -> int | None:
     numba reports an interrupt raised while its compiled code called back into Python as
     ``SystemError(... returned a result with an exception set)``: the interrupt is its
     ``__context__`` or ``__cause__``."""
-    seen: set[int] = set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, Terminated):
-            return 143
-        if isinstance(exc, KeyboardInterrupt):
-            return 130
-        exc = exc.__cause__ or exc.__context__
-    return None
+    found = find_in_chain(exc, lambda e: isinstance(e, KeyboardInterrupt))
+    if found is None:
+        return None
+    return 143 if isinstance(found, Terminated) else 130
 
 
 def _report_interrupt(code: int) -> None:
@@ -160,16 +155,12 @@ def _undecodable_name(exc: BaseException) -> str | None:
     """The file name of a ``UnicodeEncodeError`` on undecodable bytes (kept by Python as
     surrogates) in ``exc`` or its chain: libraries that encode file names strictly as UTF-8
     (pyarrow) fail so on a name the command line accepted."""
-    seen: set[int] = set()
-    cur: BaseException | None = exc
-    while cur is not None and id(cur) not in seen:
-        seen.add(id(cur))
-        if (isinstance(cur, UnicodeEncodeError) and "surrogates" in cur.reason
-                and isinstance(cur.object, str)):
-            obj = cur.object
-            return obj if len(obj) <= 4096 and "\n" not in obj else "a file name"
-        cur = cur.__cause__ or cur.__context__
-    return None
+    cur = find_in_chain(exc, lambda e: isinstance(e, UnicodeEncodeError) and "surrogates" in e.reason
+                        and isinstance(e.object, str))
+    if not isinstance(cur, UnicodeEncodeError):
+        return None
+    obj = str(cur.object)
+    return obj if len(obj) <= 4096 and "\n" not in obj else "a file name"
 
 
 def _safe_streams() -> None:

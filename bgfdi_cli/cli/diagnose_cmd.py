@@ -121,19 +121,6 @@ def _overwrites_input(log_path: str, out: str) -> str | None:
     return None
 
 
-def _interrupt_in_chain(exc: BaseException) -> BaseException | None:
-    """The KeyboardInterrupt (Ctrl-C, or SIGTERM's Terminated) among the causes and contexts of
-    ``exc`` (a writer that failed while being interrupted, e.g. matplotlib's PDF), else None."""
-    seen: set[int] = set()
-    e: BaseException | None = exc
-    while e is not None and id(e) not in seen:
-        if isinstance(e, KeyboardInterrupt):
-            return e
-        seen.add(id(e))
-        e = e.__cause__ or e.__context__
-    return None
-
-
 def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
             settings: Any, report: bool) -> dict[str, Any]:
     """Read, diagnose and write one log; never raises (errors are returned in the result)."""
@@ -160,7 +147,7 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
              settings: Any, report: bool) -> dict[str, Any]:
     """run_one's body: fills ``res`` (the error, or the verdict and alarms) and returns it."""
     from bgfdi_cli.config import load_config
-    from bgfdi_cli.errors import BgfdiError
+    from bgfdi_cli.errors import BgfdiError, find_in_chain
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.params import load_params
     from bgfdi_cli.truth import read_truth
@@ -192,8 +179,8 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
         res["error"] = f"{exc.filename or out}: cannot write the outputs: {exc.strerror or exc}"
         return res
     except Exception as exc:  # a bug: keep going with the other logs, report it
-        cause = _interrupt_in_chain(exc)
-        if cause is not None:  # a library failing because it was interrupted: an interrupt
+        cause = find_in_chain(exc, lambda e: isinstance(e, KeyboardInterrupt))
+        if cause is not None:  # a library failing because it was interrupted (matplotlib's PDF): an interrupt
             raise cause from None
         res["error"] = f"{type(exc).__name__}: {exc}"
         res["internal"] = True
@@ -232,7 +219,10 @@ def _run_pool(args: list[tuple[Any, ...]], jobs: int, results: list[dict[str, An
         # its log's staging folder, and the sub-folder this run made for it, go here
         for o in outs:
             for tmp in o.glob(".bgfdi-*") if o.is_dir() else ():
-                shutil.rmtree(tmp, ignore_errors=True) if tmp.is_dir() else tmp.unlink(missing_ok=True)
+                if tmp.is_dir():
+                    shutil.rmtree(tmp, ignore_errors=True)
+                else:
+                    tmp.unlink(missing_ok=True)
             if not existed[o]:
                 with contextlib.suppress(OSError):
                     o.rmdir()

@@ -98,7 +98,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     if report_path is not None and not report_path.lower().endswith(".pdf"):
         raise click.BadParameter("the report is a PDF: the file name must end in .pdf", param_hint="--report")
 
-    from bgfdi_cli._guards import refuse_overwrite, restore_on_failure, writing
+    from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.identification import IdentifySettings, created_utc, identify, write_identify_report
@@ -134,10 +134,8 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     _check_loadable(ps, cfg, [*lift_logs, *road_logs])
     with restore_on_failure([report_path, output]):  # both or neither
         if report_path is not None:
-            with writing(report_path):
-                write_identify_report(res, report_path)
-        with writing(output):
-            write_params(ps, output)
+            write_identify_report(res, report_path)
+        write_params(ps, output)
     log.info("wrote %s (method %s, %d lift run(s), %d road drive(s))", output, method, len(lifts),
              len(roads))
     return 0

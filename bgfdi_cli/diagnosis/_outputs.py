@@ -16,7 +16,6 @@ schema metadata under the key ``bgfdi``.
 from __future__ import annotations
 
 import contextlib
-import errno
 import json
 import logging
 import os
@@ -228,25 +227,11 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *, report: bool
         raise OSError(exc.errno, exc.strerror, str(out)) from None
     try:
         return _write_all(d, out, tmp, report)
-    except OSError as exc:
+    except OSError as exc:  # the report's full disk included: atomic_path makes it ENOSPC
         name = Path(exc.filename).name if exc.filename else ""
         raise OSError(exc.errno, exc.strerror, str(out / name) if name in OUTPUT_FILES else str(out)) from None
-    except Exception:
-        # a writer that fails on a full disk may say so only indirectly (zlib's "Error -2 while
-        # flushing" from matplotlib's PDF stream): a full file system is an input error
-        if _disk_full(out):
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out)) from None
-        raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _disk_full(path: Path) -> bool:
-    try:
-        st = os.statvfs(path)
-    except OSError:
-        return False
-    return st.f_bavail * st.f_frsize < (1 << 20)
 
 
 def _json(obj: Any, **kw: Any) -> str:

@@ -12,7 +12,7 @@ import numpy as np
 
 from bgfdi_cli import __version__
 from bgfdi_cli._atomic import atomic_path
-from bgfdi_cli._guards import refuse_overwrite, same_file, writing
+from bgfdi_cli._guards import refuse_overwrite, same_file
 from bgfdi_cli.config import VehicleConfig, load_config
 from bgfdi_cli.errors import LogError, ScenarioError
 from bgfdi_cli.injection._effect import PlantEffect, inject_stream, plant_effect
@@ -93,7 +93,7 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
     """
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.logs._formats import detect_format
-    from bgfdi_cli.truth import truth_path, write_truth
+    from bgfdi_cli.truth import write_truth
 
     cfg = cfg if cfg is not None else load_config()
     params = params if params is not None else ParameterSet.from_config(cfg)
@@ -112,7 +112,7 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
         return inject_stream(name, t, y, effect, scenario, seed=seed, encoder_counts=counts)
 
     psrc = params_source or str(params.meta.get("source", "reference vehicle"))
-    with writing(dst_p), atomic_path(dst_p) as tmp:
+    with atomic_path(dst_p) as tmp:
         if src_fmt == "mcap":
             from bgfdi_cli.injection._mcap import rewrite_mcap
 
@@ -129,8 +129,7 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
     doc["injection"] = {"source_log": Path(src_s).name, "source_sha256": log.provenance.sha256,
                         "seed": int(seed), "params": psrc, "replay": "lift" if effect.lift else "road",
                         "tool": f"bgfdi {__version__}"}
-    with writing(truth_path(dst_p)):
-        truth = write_truth(dst_p, doc)
+    truth = write_truth(dst_p, doc)
     return InjectionResult(output=dst_p, truth=truth, changed=changed, log=log, effect=effect,
                            scenario=scenario, truth_doc=doc)
 

@@ -26,25 +26,22 @@ def write_simulated(log: Log, path: str | Path, truth: dict[str, Any], *,
     ``compact``: MCAP without per-message index records (chunk, metadata and statistics indexes
     stay; readers scan the chunks), which halves the file of a 200 Hz log — used for the shipped
     sample logs. Returns (log path, ground-truth path). Both files are written atomically; a write
-error names the file (not its temporary name).
+error names the file (not its temporary name: see ``atomic_path``).
     """
-    from bgfdi_cli._guards import writing
     from bgfdi_cli.logs import detect_format, write_log
-    from bgfdi_cli.truth import truth_path, write_truth
+    from bgfdi_cli.truth import write_truth
 
     meta = _metadata(truth)
-    with writing(path):
-        if compact and detect_format(path) == "mcap":
-            from mcap.writer import IndexType
+    if compact and detect_format(path) == "mcap":
+        from mcap.writer import IndexType
 
-            from bgfdi_cli._atomic import atomic_path
-            from bgfdi_cli.logs._mcap import write_mcap
+        from bgfdi_cli._atomic import atomic_path
+        from bgfdi_cli.logs._mcap import write_mcap
 
-            with atomic_path(path) as tmp:
-                write_mcap(log, str(tmp), metadata=meta, vehicle_rate=vehicle_rate, compression="zstd",
-                           index_types=IndexType.ALL & ~IndexType.MESSAGE)
-        else:
-            write_log(log, path, metadata=meta, vehicle_rate=vehicle_rate)
-    with writing(truth_path(path)):
-        out = write_truth(path, truth)
+        with atomic_path(path) as tmp:
+            write_mcap(log, str(tmp), metadata=meta, vehicle_rate=vehicle_rate, compression="zstd",
+                       index_types=IndexType.ALL & ~IndexType.MESSAGE)
+    else:
+        write_log(log, path, metadata=meta, vehicle_rate=vehicle_rate)
+    out = write_truth(path, truth)
     return Path(path), out
