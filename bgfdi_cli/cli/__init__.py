@@ -79,7 +79,9 @@ def _interrupt_code(exc: BaseException | None) -> int | None:
     found = find_in_chain(exc, lambda e: isinstance(e, KeyboardInterrupt))
     if found is None:
         return None
-    return 143 if isinstance(found, Terminated) else 130
+    if isinstance(found, Terminated):
+        return 143
+    return 130
 
 
 def _report_interrupt(code: int) -> None:
