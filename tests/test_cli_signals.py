@@ -77,8 +77,10 @@ def test_sigint_in_the_simulation_kernel_exits_130(tmp_path):
 def test_sigterm_while_writing_a_log_removes_the_temporary_file(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
-    proc = _start(["-m", "bgfdi_cli", "simulate", "--duration", "60", "-o", str(out / "s.csv.gz")])
-    _wait_for(proc, lambda: any(p.name.endswith(".tmp") for p in out.iterdir()))
+    proc = _start(["-m", "bgfdi_cli", "simulate", "--duration", "120", "-o", str(out / "s.csv.gz")])
+    # the log's own temporary file (~1.5 s of writing), not the truth's brief one after it
+    _wait_for(proc, lambda: any(p.name.endswith(".tmp") for p in out.iterdir())
+              and not (out / "s.csv.gz").exists())
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
