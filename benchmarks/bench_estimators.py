@@ -9,7 +9,9 @@ reason it is kept: ≥ 1.5×):
   written here), and against ``ls_stats`` (the general Gram kernel) on the stacked Ψ of each
   window;
 * the normalized gradient unrolled for p = 4 and p = 3 against ``gradient_batch``;
-* RLS: ``rls_batch`` alone (unrolled variants measured 1.06× and 1.33× faster: not kept).
+* RLS unrolled for p = 4 and p = 3 straight from the columns (``_rls_unrolled``) against what
+  identify would run without them: the normalized copy of Ψ, ``rls_batch``, the trajectory by
+  parameter.
 """
 
 from __future__ import annotations
@@ -101,6 +103,7 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     )
     from bgfdi_cli.identification._recursive import _columns
     from bgfdi_cli.identification._regressors import default_sigma, filter_signals, kept_selection
+    from bgfdi_cli.identification._rls_unrolled import rls3_columns, rls4_columns
     from bgfdi_cli.identification._windows import _window_grams, lift_run_stats
     from bgfdi_cli.params import ParameterSet
     from bgfdi_cli.simulation import measure, simulate
@@ -180,6 +183,19 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
         rows.append((f"estimators: gradient p = {p}, gradient_batch / unrolled", t_gen / t_un,
                      f"unrolled {1e3 * t_un:.1f} ms, gradient_batch {1e3 * t_gen:.1f} ms; {where}; kept if ≥ 1.5"))
         P0 = np.eye(p) * 1e3 * np.mean(y * y)
-        t_rls = _best(lambda A=A, y=y, th0=th0, P0=P0: rls_batch(A, y, th0, P0, 0.9999))
-        rows.append((f"estimators: rls_batch p = {p} [ms]", 1e3 * t_rls, where))
+        rls_un = rls4_columns if p == 4 else rls3_columns
+
+        def general(c=c, s=s, y=y, th0=th0, P0=P0, p=p):
+            # what identify would run without the unrolled kernels: the normalized copy of Ψ,
+            # the general recursion, the trajectory read by parameter
+            A = np.empty((y.size, p))
+            _scaled_columns(c, s, A)
+            return np.ascontiguousarray(rls_batch(A, y, th0, P0, 0.9999)[0].T)
+
+        t_gen = _best(general)
+        t_un = _best(lambda c=c, s=s, y=y, th0=th0, P0=P0, out=out, un=rls_un: un(*c, s, y, th0, P0, 0.9999, out))
+        same = bool(np.array_equal(general(), out))
+        rows.append((f"estimators: rls p = {p}, rls_batch on Ψ/s / unrolled from the columns", t_gen / t_un,
+                     f"unrolled {1e3 * t_un:.1f} ms, general {1e3 * t_gen:.1f} ms (bit-identical: {same}); "
+                     f"{where}; kept if ≥ 1.5"))
     return rows

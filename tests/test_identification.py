@@ -560,6 +560,23 @@ def test_unrolled_gradient_equals_the_reference_kernel(regression, p):
     assert np.array_equal(out, gradient_batch(A, y, th0, 1e-2, Lam, 1).T)
 
 
+@pytest.mark.parametrize("p", [3, 4])
+def test_unrolled_rls_equals_the_reference_kernel(regression, p):
+    from bgfdi_cli.identification._rls_unrolled import rls3_columns, rls4_columns
+
+    psi, y, _ = regression
+    psi = np.ascontiguousarray(psi[:, -p:])
+    cols = tuple(np.ascontiguousarray(psi[:, a]) for a in range(p))
+    s = np.sqrt(np.mean(psi * psi, axis=0))
+    th0 = np.linspace(0.5, 1.5, p)
+    P0 = np.eye(p) * 1e3 * np.mean(y * y)
+    out = np.empty((p, y.size))
+    (rls4_columns if p == 4 else rls3_columns)(*cols, s, y, th0, P0, 0.9995, out)
+    ref, _ = rls_batch(psi / s, y, th0, P0, 0.9995)
+    assert np.isfinite(ref).all() and not np.array_equal(ref[-1], th0)
+    assert np.array_equal(out, ref.T)
+
+
 def test_peak_kernels_equal_the_array_computation():
     from bgfdi_cli.identification import sustained_peak
     from bgfdi_cli.identification._peaks import excess_peak as _excess_peak

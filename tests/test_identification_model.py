@@ -284,7 +284,7 @@ def signatures():
 cfg = load_config()
 lift = read_log("sample_logs/lift_calibration.mcap", cfg)
 road = read_log("sample_logs/road_calibration.mcap", cfg)
-from bgfdi_cli.identification import _estimators, _observer, _windows
+from bgfdi_cli.identification import _estimators, _observer, _rls_unrolled, _windows
 warm_up("ls", road=True, cfg=cfg)
 assert not _estimators._gradient4.signatures, "ls warmed the gradient"
 for method in ("ls", "rls", "gradient"):
@@ -296,7 +296,7 @@ for method in ("ls", "rls", "gradient"):
     new = {k: v for k, v in new.items() if v}
     assert not new, f"{method}: identify compiled {new} after warm_up"
 for kernel in (_windows._window_grams, _observer._three_observers, _estimators._gradient4,
-               _estimators.rls_batch):
+               _rls_unrolled.rls4_columns, _rls_unrolled.rls3_columns):
     assert kernel.signatures, kernel
 print("ok")
 """

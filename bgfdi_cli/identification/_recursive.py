@@ -18,16 +18,17 @@ from bgfdi_cli.identification._estimators import (
     _scaled_columns,
     forgetting_factor,
     gradient_gain,
-    rls_batch,
 )
 from bgfdi_cli.identification._regressors import EQ_COLUMNS
 from bgfdi_cli.identification._results import IdentifySettings
+from bgfdi_cli.identification._rls_unrolled import rls3_columns, rls4_columns
 from bgfdi_cli.identification._structured import WheelFit, structured_bounds
 from bgfdi_cli.identification._windows import LiftRun
 from bgfdi_cli.model import REGRESSIONS
 
-#: the gradient kernels unrolled for the regressions' sizes (regressor columns + intercept)
+#: the kernels unrolled for the regressions' sizes (regressor columns + intercept)
 _GRADIENT = {4: _gradient4, 3: _gradient3}
+_RLS = {4: rls4_columns, 3: rls3_columns}
 
 
 def _columns(regs: Sequence[LiftRun], eq: int, j: int) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
@@ -55,16 +56,16 @@ def recursive_regression(cols: tuple[np.ndarray, ...], y: np.ndarray, theta0: np
     scale = np.sqrt(ms)
     scale = np.where(scale > 0, scale, 1.0)
     th0 = theta0 * scale
-    A = np.empty((y.shape[0], p))
-    _scaled_columns(cols, scale, A)
-    if method == "rls":
-        P0 = np.eye(p) * 1e3 * np.mean(y * y)
-        lam = forgetting_factor(dt, st.rls_memory_s)
-        return rls_batch(A, y, th0, P0, lam)[0].T, scale
     if p not in _GRADIENT:
-        raise AssertionError(f"the gradient kernels are unrolled for {sorted(_GRADIENT)} parameters, "
+        raise AssertionError(f"the recursive kernels are unrolled for {sorted(_GRADIENT)} parameters, "
                              f"a regression of the model has {p}")
     out = np.empty((p, y.shape[0]))  # parameter-major: the callers read it by parameter
+    if method == "rls":
+        P0 = np.eye(p) * 1e3 * np.mean(y * y)
+        _RLS[p](*cols, scale, y, th0, P0, forgetting_factor(dt, st.rls_memory_s), out)
+        return out, scale
+    A = np.empty((y.shape[0], p))
+    _scaled_columns(cols, scale, A)
     _GRADIENT[p](A, y, th0, dt, gradient_gain(A, st.gradient_gamma), out)
     return out, scale
 
