@@ -24,7 +24,7 @@ import numpy as np
 import tomli_w
 
 from bgfdi_cli import WHEELS
-from bgfdi_cli._atomic import atomic_open
+from bgfdi_cli._atomic import atomic_open, sha256_file
 from bgfdi_cli._files import read_toml
 from bgfdi_cli.config import (
     CHAIN_KEYS,
@@ -64,7 +64,10 @@ class ParameterSet:
     delta_rho : float                   — δ̄ρ = (ρn − ρmin)/ρn unless identified
     delta_Fx : float                    — δ̄Fx, relative tire-force model bound
     speed_uncertainty : float           — δv [m/s], bound on the speed measurement error
-    meta : Mapping[str, Any]            — provenance
+    meta : Mapping[str, Any]            — provenance (the parameter file's [meta])
+    origin : Mapping[str, str]          — where the values come from: ``source`` "reference" (the
+                                          configuration's nominal values, no parameter file) with
+                                          ``configuration``, or "file" with ``path`` and ``sha256``
     """
 
     vehicle: VehicleParams
@@ -74,6 +77,7 @@ class ParameterSet:
     delta_Fx: float
     speed_uncertainty: float
     meta: Mapping[str, Any] = field(default_factory=dict)
+    origin: Mapping[str, str] = field(default_factory=dict, compare=False)  # not part of the values
 
     def nominal(self, key: str) -> np.ndarray:
         """Nominal value of chain parameter ``key`` for each wheel, shape (4,), order fl fr rl rr."""
@@ -116,6 +120,7 @@ class ParameterSet:
             delta_Fx=d["Fx"],
             speed_uncertainty=cfg.sensors.speed_uncertainty,
             meta={"source": f"configuration {cfg.name}"},
+            origin={"source": "reference", "configuration": cfg.name},
         )
 
 
@@ -217,7 +222,8 @@ def load_params(path: str | Path | None, cfg: VehicleConfig | None = None) -> Pa
         return ParameterSet.from_config(cfg)
     p = Path(path)
     doc = read_toml(p, ParamsError)
-    return parse_params(doc, cfg, str(p))
+    ps = parse_params(doc, cfg, str(p))
+    return dataclasses.replace(ps, origin={"source": "file", "path": str(p), "sha256": sha256_file(p)})
 
 
 def params_to_doc(ps: ParameterSet) -> dict[str, Any]:

@@ -80,3 +80,27 @@ def test_binary_config_is_an_input_error(tmp_path):
     r = CliRunner().invoke(main, ["inspect", "--config", str(cfgfile), str(SAMPLES / "normal.csv.gz")])
     assert r.exit_code == 2, r.output
     assert "bin.toml: cannot read: not UTF-8 text" in r.stderr
+
+
+def test_diagnose_without_parameters_says_so_and_names_the_file_otherwise(tmp_path):
+    """No -p: a warning on stderr and summary.json's parameters say the nominal reference values
+    were used; with -p: the file and its sha256."""
+    import hashlib
+    import json
+
+    from bgfdi_cli.params import load_params, write_params
+
+    log = str(SAMPLES / "normal.csv.gz")
+    r = CliRunner().invoke(main, ["diagnose", log, "-o", str(tmp_path / "ref"), "--no-report"])
+    assert r.exit_code == 0, r.output
+    assert "no parameter file (-p)" in r.stderr and "nominal values of configuration robucar" in r.stderr
+    par = json.loads((tmp_path / "ref" / "summary.json").read_text())["parameters"]
+    assert par["source"] == "reference" and par["configuration"] == "robucar" and "bgfdi identify" in par["note"]
+
+    pfile = tmp_path / "params.toml"
+    write_params(load_params(None), pfile)
+    r = CliRunner().invoke(main, ["diagnose", log, "-p", str(pfile), "-o", str(tmp_path / "file"), "--no-report"])
+    assert r.exit_code == 0 and "no parameter file" not in r.stderr
+    par = json.loads((tmp_path / "file" / "summary.json").read_text())["parameters"]
+    assert par == {"source": "file", "path": str(pfile),
+                   "sha256": hashlib.sha256(pfile.read_bytes()).hexdigest()}

@@ -99,15 +99,20 @@ def _internal_error(cli: Any, tmp: Path) -> None:
     def bug(*args: Any, **kwargs: Any) -> Any:
         raise ZeroDivisionError("a bug in the engine")
 
+    from bgfdi_cli.params import load_params, write_params
+
+    params = tmp / "params.toml"  # with -p: the error is the only line on stderr
+    write_params(load_params(None), params)
     mp = pytest.MonkeyPatch()
     mp.setattr(bgfdi_cli.diagnosis, "diagnose", bug)
     try:
-        code, _, stderr = cli("diagnose", SAMPLES / "normal.csv.gz", "-o", tmp / "out", "--no-report")
+        code, _, stderr = cli("diagnose", SAMPLES / "normal.csv.gz", "-p", params, "-o", tmp / "out", "--no-report")
         assert code == 3
         assert stderr.startswith(f"bgfdi: internal error: {SAMPLES / 'normal.csv.gz'}: ZeroDivisionError: "
                                  "a bug in the engine — this is a bug")
         assert stderr.count("\n") == 1 and "Traceback" not in stderr
-        code, _, stderr = cli("--debug", "diagnose", SAMPLES / "normal.csv.gz", "-o", tmp / "out", "--no-report")
+        code, _, stderr = cli("--debug", "diagnose", SAMPLES / "normal.csv.gz", "-p", params, "-o", tmp / "out",
+                              "--no-report")
         assert code == 3 and "Traceback (most recent call last)" in stderr and "in bug" in stderr
     finally:
         mp.undo()

@@ -123,6 +123,11 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
             params = load_params(params_path, cfg)
             log = read_log(log_path, cfg)
             res["warnings"] = [f"{log_path}: {w}" for w in log.provenance.warnings]
+            if params.origin.get("source") == "reference":
+                res["warnings"].insert(0, f"{log_path}: no parameter file (-p): diagnosed with the nominal "
+                                          f"values of configuration {cfg.name}, with which a vehicle that "
+                                          "differs can read healthy; identify it first (bgfdi identify) "
+                                          "and pass -p")
             engine_ready()
         cancel.checkpoint()
         from bgfdi_cli.diagnosis import diagnose

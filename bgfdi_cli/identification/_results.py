@@ -119,7 +119,7 @@ class IdentificationResult:
         if self.notes:
             meta["notes"] = list(self.notes)
         return dataclasses.replace(
-            base, wheels=wheels, meta=meta,
+            base, wheels=wheels, meta=meta, origin={"source": "identified", "configuration": cfg.name},
             speed_uncertainty=(self.speed_uncertainty if self.speed_uncertainty is not None
                                else base.speed_uncertainty),
         )

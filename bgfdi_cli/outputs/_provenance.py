@@ -14,6 +14,7 @@ from bgfdi_cli import __version__
 
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis import Diagnosis
+    from bgfdi_cli.params import ParameterSet
 
 
 def jsonable(x: Any) -> Any:
@@ -40,6 +41,17 @@ def json_text(obj: Any, **kw: Any) -> str:
     return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
+def parameters_origin(ps: ParameterSet) -> dict[str, Any]:
+    """Where the parameters of a diagnosis come from: ``source`` "file" (``path``, ``sha256``),
+    "identified" (in memory) or "reference" — the configuration's nominal values, which a vehicle
+    that differs from them can read healthy with, so a ``note`` says so."""
+    o = dict(ps.origin) or {"source": "unknown"}
+    if o["source"] == "reference":
+        o["note"] = (f"no parameter file: the nominal values of configuration {o.get('configuration')} "
+                     "are used; identify the vehicle (bgfdi identify) and pass -p")
+    return o
+
+
 def provenance(d: Diagnosis) -> dict[str, Any]:
     """Log, parameters, settings and tool of a diagnosis, as JSON-able data.
 
@@ -52,6 +64,7 @@ def provenance(d: Diagnosis) -> dict[str, Any]:
                 "duration_s": round(d.log.duration, 6), "rate_hz": round(1.0 / d.log.dt, 6),
                 "notes": list(p.notes), "warnings": list(p.warnings)},
         "params": dict(d.params.meta),
+        "parameters": parameters_origin(d.params),
         "settings": {"persistence_s": d.settings.persistence_s, "hold_s": d.settings.hold_s,
                      "differentiator": d.differentiator, "filter_s": d.filter_s},
         "tool": {"name": "bgfdi", "version": __version__},

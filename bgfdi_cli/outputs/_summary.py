@@ -33,6 +33,7 @@ def summary(d: Diagnosis) -> dict[str, Any]:
         "log_masked": [{"start_s": round_s(m.start_s), "end_s": round_s(m.end_s), "reason": m.reason} for m in d.log.masked],
         "log": prov["log"],
         "params": prov["params"],
+        "parameters": prov["parameters"],
         "settings": prov["settings"],
         "tool": prov["tool"],
         "ground_truth": None if d.ground_truth is None else d.ground_truth.to_json(),

@@ -55,8 +55,16 @@ def page_summary(diag: Diagnosis) -> Figure:
     dt = log.dt if log.n > 1 else 0.0  # a median over the whole log: once
     rate = 1.0 / dt if dt > 0 else float("nan")
     meta = diag.params.meta
-    psource = meta.get("source") or ", ".join(
-        str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "parameter file"
+    origin = diag.params.origin
+    if origin.get("source") == "file":
+        psource = f"{origin['path']}   sha256 {origin['sha256'][:16]}" + "".join(
+            f", {s}" for s in (meta.get("method"), meta.get("created_utc")) if s)
+    elif origin.get("source") == "reference":
+        psource = (f"NOMINAL REFERENCE VALUES of configuration {origin.get('configuration')} "
+                   "(no parameter file given: identify the vehicle and pass -p)")
+    else:
+        psource = meta.get("source") or ", ".join(
+            str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "in memory"
     st = diag.settings
     lines = [
         # a file name that is not UTF-8 (lone surrogates in Python) is drawn escaped
