@@ -255,7 +255,16 @@ def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
 
 
 def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfig:
-    """Validate a parsed TOML document and build a :class:`VehicleConfig`."""
+    """Validate a parsed TOML document and build a :class:`VehicleConfig`.
+
+    A document with ``extend`` is resolved first (:mod:`bgfdi_cli._config_layers`; a relative
+    ``extend`` is taken from ``path``'s folder).
+    """
+    if "extend" in doc:
+        from bgfdi_cli._config_layers import layers, parse_layered
+        from bgfdi_cli._files import read_toml
+
+        return parse_layered(layers(doc, path, lambda p: read_toml(p, ConfigError)), parse_config)
     top = {"name", "vehicle", "tire", "chain", "sensors", "uncertainty", "processing", "signals"}
     unknown = sorted(set(doc) - top)
     if unknown:
@@ -313,6 +322,8 @@ def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfi
 def load_config(path: str | Path | None = None) -> VehicleConfig:
     """Load and validate a vehicle configuration; ``None`` loads the reference vehicle."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
+    from bgfdi_cli._config_layers import layers, parse_layered
     from bgfdi_cli._files import read_toml
 
-    return parse_config(read_toml(p, ConfigError), str(p))
+    doc = read_toml(p, ConfigError)
+    return parse_layered(layers(doc, str(p), lambda q: read_toml(q, ConfigError)), parse_config)
