@@ -323,7 +323,11 @@ def load_config(path: str | Path | None = None) -> VehicleConfig:
     """Load and validate a vehicle configuration; ``None`` loads the reference vehicle."""
     p = Path(path) if path is not None else DEFAULT_CONFIG
     from bgfdi_cli._config_layers import layers, parse_layered
+    from bgfdi_cli._filekinds import check_kind, refuse_log
     from bgfdi_cli._files import read_toml
 
-    doc = read_toml(p, ConfigError)
-    return parse_layered(layers(doc, str(p), lambda q: read_toml(q, ConfigError)), parse_config)
+    refuse_log(p, "config", ConfigError)
+    chain = layers(read_toml(p, ConfigError), str(p), lambda q: read_toml(q, ConfigError))
+    for layer in chain:  # a parameter file or a scenario given as a configuration: say so
+        check_kind(layer.doc, "config", layer.label, ConfigError)
+    return parse_layered(chain, parse_config)

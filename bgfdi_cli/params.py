@@ -216,7 +216,11 @@ def load_params(path: str | Path | None, cfg: VehicleConfig | None = None) -> Pa
     if path is None:
         return ParameterSet.from_config(cfg)
     p = Path(path)
+    from bgfdi_cli._filekinds import check_kind, refuse_log
+
+    refuse_log(p, "params", ParamsError)
     doc = read_toml(p, ParamsError)
+    check_kind(doc, "params", p, ParamsError)  # a configuration or a scenario given as -p: say so
     return parse_params(doc, cfg, str(p))
 
 
