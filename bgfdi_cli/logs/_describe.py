@@ -1,7 +1,13 @@
-"""What the loader found in a log, as plain data (for ``bgfdi inspect`` and reports)."""
+"""What the loader found in a log, as plain data (for ``bgfdi inspect`` and reports); and what a
+file holds, read without a signal map (:func:`describe_file`, :class:`FileContents`), for when the
+map does not fit and for ``bgfdi config init``."""
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -121,4 +127,133 @@ def format_description(d: dict[str, Any]) -> str:
         lines.append("  metadata")
         for k, v in d["metadata"].items():
             lines.append(f"    {k} = {v}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# what a file holds, without a signal map
+
+
+@dataclass(frozen=True)
+class Stream:
+    """One stream of a file: a CSV/Parquet table (``name`` ``"table"``), an MCAP topic, an MDF
+    channel group, a CAN message. ``fields``: its columns / numeric field paths (arrays as
+    ``"a[]"``) / channels / signals; ``schema``: its type in words; ``count``: rows or messages
+    when known cheaply; ``rate_hz`` when known."""
+
+    name: str
+    fields: tuple[str, ...]
+    schema: str = ""
+    count: int | None = None
+    rate_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class FileContents:
+    """What a log file holds. ``section`` is the signal map's table for this format (``"csv"``
+    for CSV and Parquet, ``"mcap"``); ``streams`` in a deterministic order."""
+
+    path: str
+    format: str
+    section: str
+    streams: tuple[Stream, ...]
+
+    def candidates(self) -> list[tuple[str, Any]]:
+        """(label, signal-map value) of every mappable field, in order: a column name, or
+        ``{topic, field}`` for a topic (section ``"mcap"``). Array fields (``"a[]"``) are left out."""
+        out: list[tuple[str, Any]] = []
+        for s in self.streams:
+            for f in s.fields:
+                if f.endswith("[]"):
+                    continue
+                if self.section == "mcap":
+                    out.append((f"{s.name} {f}", {"topic": s.name, "field": f}))
+                else:
+                    out.append((f, f))
+        return out
+
+
+#: The content readers, by format (the file name's ending): ``"module:function"`` taking the
+#: path and returning :class:`FileContents`. A new format plugs in with one entry, e.g.
+#: ``CONTENT_READERS["mf4"] = "bgfdi_cli.logs._mdf:mdf_contents"``; its map ``section`` names
+#: its table of the signal map, and :meth:`FileContents.candidates` its map values (override
+#: by giving ``Stream.fields`` what the map takes).
+CONTENT_READERS: dict[str, str] = {
+    "csv.gz": "bgfdi_cli.logs._contents:csv_contents",
+    "csv.zst": "bgfdi_cli.logs._contents:csv_contents",
+    "csv": "bgfdi_cli.logs._contents:csv_contents",
+    "parquet": "bgfdi_cli.logs._contents:parquet_contents",
+    "mcap": "bgfdi_cli.logs._contents:mcap_contents",
+}
+
+
+def _content_reader(path: str) -> Callable[[str], FileContents]:
+    name = Path(path).name.lower()
+    for fmt in sorted(CONTENT_READERS, key=len, reverse=True):
+        if name.endswith("." + fmt):
+            module, func = CONTENT_READERS[fmt].split(":")
+            return getattr(importlib.import_module(module), func)  # type: ignore[no-any-return]
+    from bgfdi_cli.errors import LogError
+
+    raise LogError(f"unknown log format (known: {', '.join('.' + f for f in CONTENT_READERS)})", path)
+
+
+def describe_file(path: str) -> FileContents:
+    """What the log at ``path`` holds (columns; topics with schema, message count, fields),
+    read without a signal map. Raises LogError for an unknown format or an unreadable file."""
+    from bgfdi_cli.errors import LogError
+
+    if not Path(path).is_file():
+        raise LogError("no such file" if not Path(path).exists() else "not a file", path)
+    return _content_reader(path)(path)
+
+
+def map_coverage(contents: FileContents, section_map: Mapping[str, Any]) -> dict[str, list[str]]:
+    """Which canonical signals the signal map (``section_map``: canonical → column, or →
+    ``(topic, field)``) finds in the file: ``{"found": [...], "not_found": [...]}``; each
+    not-found entry says what the map looks for (``"current_fl (column 'I_FL')"``)."""
+    names: set[Any] = set()
+    for s in contents.streams:
+        for f in s.fields:
+            names.add((s.name, f) if contents.section == "mcap" else f)
+    found, not_found = [], []
+    for sig, where in section_map.items():
+        key = tuple(where) if isinstance(where, list | tuple) else where
+        if contents.section == "mcap" and isinstance(where, Mapping):
+            key = (where.get("topic"), where.get("field"))
+        if key in names:
+            found.append(sig)
+        else:
+            said = (f"topic {key[0]} field {key[1]}" if isinstance(key, tuple) and len(key) == 2
+                    else f"column {key!r}")
+            not_found.append(f"{sig} ({said})")
+    return {"found": found, "not_found": not_found}
+
+
+def contents_json(contents: FileContents) -> dict[str, Any]:
+    """A JSON-ready form of :class:`FileContents`."""
+    return {"path": contents.path, "format": contents.format, "map_section": contents.section,
+            "streams": [{"name": s.name, "schema": s.schema, "count": s.count, "rate_hz": s.rate_hz,
+                         "fields": list(s.fields)} for s in contents.streams]}
+
+
+def format_contents(contents: FileContents, coverage: Mapping[str, list[str]] | None = None,
+                    *, max_fields: int = 40) -> str:
+    """Human-readable text of a file's contents (and, given, of the map's coverage)."""
+    lines = [f"{contents.path}", f"  format     {contents.format} (signal map [signals.{contents.section}])"]
+    for s in contents.streams:
+        head = f"  {s.name}" if contents.section != "csv" else f"  columns ({len(s.fields)})"
+        extra = [x for x in (s.schema, None if s.count is None else
+                             f"{s.count} {'rows' if contents.section == 'csv' else 'messages'}",
+                             None if s.rate_hz is None else f"{s.rate_hz:g} Hz") if x]
+        lines.append(head + (f"   {', '.join(extra)}" if extra else ""))
+        shown = list(s.fields[:max_fields])
+        more = len(s.fields) - len(shown)
+        text = ", ".join(shown) + (f", … {more} more (see --json)" if more else "")
+        lines.append(f"    {text if text else '(no numeric fields)'}")
+    if coverage is not None:
+        lines.append(f"  map finds  {len(coverage['found'])} signals: "
+                     + (", ".join(coverage["found"]) if coverage["found"] else "none"))
+        if coverage["not_found"]:
+            lines.append(f"  not found  {len(coverage['not_found'])}: " + ", ".join(coverage["not_found"]))
     return "\n".join(lines)

@@ -1,0 +1,94 @@
+"""``bgfdi config show`` and ``bgfdi config init``: the resolved vehicle configuration, and a new one
+drafted from a log."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import click
+
+from bgfdi_cli.cli._common import config_option
+
+log = logging.getLogger("bgfdi")
+
+
+@click.group("config")
+def command() -> None:
+    """Vehicle configurations: show the resolved one, draft a new one from a log.
+
+    A configuration may hold only what differs from another: ``extend = "builtin:robucar"`` (the
+    reference vehicle) or ``extend = "other.toml"`` (relative to the file) at its top.
+    """
+
+
+@command.command("show")
+@config_option
+def show(config_path: str | None) -> None:
+    """Print the resolved configuration (every ``extend`` merged) as TOML on stdout.
+
+    The text is deterministic, and ``--config`` reads it back to the same configuration.
+    """
+    from bgfdi_cli._config_show import show_text
+
+    click.echo(show_text(config_path), nl=False)
+
+
+def _reference_map(section: str) -> dict[str, Any]:
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.logs import default_csv_map, default_mcap_map
+
+    ref = load_config().signals
+    if section == "mcap":
+        pairs = {**default_mcap_map(), **ref.mcap}
+        return {k: {"topic": t, "field": f} for k, (t, f) in pairs.items()}
+    return {**default_csv_map(), **ref.csv}
+
+
+@command.command("init")
+@click.argument("log_path", metavar="[LOG]", required=False, type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="The configuration file to write (e.g. my_vehicle.toml).")
+@click.option("--name", default=None, help="The vehicle's name (default: the output file's stem).")
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+def init(log_path: str | None, output: str, name: str | None, force: bool) -> None:
+    """Write a commented configuration to fill in: ``extend = "builtin:robucar"``, the physical
+    values to replace (``[vehicle]``, ``[chain]``, ``[sensors]``), and a signal map drafted from
+    LOG's column names (CSV, Parquet) or topics and fields (MCAP).
+
+    Names that match a canonical signal exactly, up to case and separators, or by an obvious
+    alias (``U_FL``, ``MotorPos_FrontLeft``) are filled in; the others are comment lines to
+    complete, followed by the log's names left unmapped. An existing file is kept unless
+    ``--force``.
+    """
+    import tomllib
+
+    from bgfdi_cli._atomic import atomic_open
+    from bgfdi_cli._config_template import draft_map, template
+    from bgfdi_cli.config import VEHICLE_SIGNALS, parse_config
+    from bgfdi_cli.errors import BgfdiError
+    from bgfdi_cli.logs import describe_file
+
+    out = Path(output)
+    if out.exists() and not force:
+        raise BgfdiError("exists; give --force to overwrite it", out)
+    if log_path is not None and out.exists() and out.resolve() == Path(log_path).resolve():
+        raise BgfdiError("is the log itself; choose another output file", out)
+    section = draft = None
+    if log_path is not None:
+        contents = describe_file(log_path)
+        section = contents.section
+        draft = draft_map(contents.candidates(), _reference_map(section), with_time=section == "csv")
+    text = template(name if name is not None else out.stem, section, draft, log_path)
+    parse_config(tomllib.loads(text), str(out))  # the template is a valid configuration as it is
+    with atomic_open(out, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    if draft is None:
+        click.echo(f"bgfdi: wrote {out}", err=True)
+        return
+    missing = [s for s in _reference_map(section) if s not in draft.filled]
+    required = [s for s in missing if s not in VEHICLE_SIGNALS and s != "time"]
+    click.echo(f"bgfdi: wrote {out}: {len(draft.filled)} signals of {log_path} mapped"
+               + (f"; complete the commented lines under [signals.{section}] ({len(required)} required "
+                  f"signals not found: {', '.join(required)})" if required else ""), err=True)
