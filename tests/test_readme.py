@@ -121,8 +121,14 @@ def command(name: str) -> click.Command:
     return importlib.import_module(f"bgfdi_cli.cli.{COMMANDS[name]}").command
 
 
+def params_of(cmd: click.Command) -> list[click.Parameter]:
+    """A command's parameters; a group's (``bgfdi config``) with those of its sub-commands."""
+    subs = list(cmd.commands.values()) if isinstance(cmd, click.Group) else []
+    return [*cmd.params, *(p for sub in subs for p in sub.params)]
+
+
 def option(cmd: click.Command, opt: str) -> click.Parameter:
-    for p in cmd.params:
+    for p in params_of(cmd):
         if opt in p.opts or opt in p.secondary_opts:
             return p
     raise AssertionError(f"README names {opt}, which `bgfdi {cmd.name}` does not have")
@@ -139,6 +145,8 @@ class Parsed:
 def parse_args(cmd: click.Command, argv: list[str]) -> Parsed:
     """Split argv into the command's options and positionals (no type conversion)."""
     res = Parsed()
+    if isinstance(cmd, click.Group) and argv and argv[0] in cmd.commands:  # `config init ...`
+        return parse_args(cmd.commands[argv[0]], argv[1:])
     it = iter(argv)
     for tok in it:
         if tok.startswith("-") and len(tok) > 1:
@@ -492,17 +500,17 @@ def test_options_named_in_the_readme_exist() -> None:
         # here the prose and the example lines alike must name options of the section's commands
         for span in re.findall(r"`([^`]+)`", body) + [ex.text for ex in EXAMPLES if ex.argv[0] in names]:
             for opt in _OPT.findall(span):
-                assert any(opt in p.opts for c in cmds for p in c.params), (
+                assert any(opt in p.opts for c in cmds for p in params_of(c)), (
                     f"README section {head!r} names {opt}, which {names} lack")
                 checked += 1
             m = re.fullmatch(r"(--[\w-]+) ([\w-]+(?:\|[\w-]+)+)", span)
             if m:  # `--method ls|rls|gradient`
-                p = next(p for c in cmds for p in c.params if m.group(1) in p.opts)
+                p = next(p for c in cmds for p in params_of(c) if m.group(1) in p.opts)
                 assert isinstance(p.type, click.Choice)
                 assert set(m.group(2).split("|")) == set(p.type.choices)
                 checked += 1
         for opt, val in re.findall(r"`(--[\w-]+)` \(([\d.]+) s\)", body):  # `--persistence` (0.2 s)
-            p = next(p for c in cmds for p in c.params if opt in p.opts)
+            p = next(p for c in cmds for p in params_of(c) if opt in p.opts)
             assert p.default == pytest.approx(float(val))
             checked += 1
     assert checked >= 20
