@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -12,7 +13,43 @@ from bgfdi_cli import cancel
 from bgfdi_cli.cli._common import config_option
 from bgfdi_cli.cli._exit import ExitCode
 
+if TYPE_CHECKING:
+    from bgfdi_cli.config import VehicleConfig
+
 log = logging.getLogger("bgfdi")
+
+
+def _contents_if_unmapped(path: str, cfg: VehicleConfig) -> dict[str, Any]:
+    """When the signal map does not find the time or a required signal in the log: what the log
+    holds and which canonical signals the map finds ({} when the map fits or the file cannot be
+    listed either)."""
+    from bgfdi_cli.errors import BgfdiError
+    from bgfdi_cli.logs import (
+        REQUIRED_SIGNALS,
+        contents_json,
+        default_csv_map,
+        default_mcap_map,
+        describe_file,
+        format_contents,
+        map_coverage,
+    )
+
+    try:
+        contents = describe_file(path)
+    except BgfdiError:
+        return {}
+    if contents.section == "mcap":
+        section_map: dict[str, Any] = {**default_mcap_map(), **cfg.signals.mcap}
+    elif contents.section == "csv":
+        section_map = {**default_csv_map(), **cfg.signals.csv}
+    else:  # a format whose map section the configuration does not have (yet)
+        section_map = dict(getattr(cfg.signals, contents.section, {}) or {})
+    coverage = map_coverage(contents, section_map)
+    needed = {"time", *REQUIRED_SIGNALS}
+    if not any(s.split(" ", 1)[0] in needed for s in coverage["not_found"]):
+        return {}
+    return {"contents": contents_json(contents), "map": coverage,
+            "text": format_contents(contents, coverage)}
 
 
 @click.command("inspect")
@@ -27,6 +64,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
 
     LOG is a .csv, .csv.gz, .csv.zst or .mcap file. Every log is inspected even when another
     fails; each failure is one line on stderr (and an entry of ``errors`` with ``--json``).
+    When the signal map does not fit a log, what the log holds is listed instead (its columns;
+    its topics with schema, message count and fields) with the canonical signals the map found
+    and those it did not (``contents`` and ``map`` of the error with ``--json``).
     Exit 0 when every log loads, 2 otherwise.
     """
     from bgfdi_cli.config import load_config
@@ -42,7 +82,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
         try:
             loaded = read_log(path, cfg)
         except BgfdiError as exc:
-            errors.append({"log": path, "error": str(exc)})
+            errors.append({"log": path, "error": str(exc), **_contents_if_unmapped(path, cfg)})
             continue
         log.info("%s: %d samples (%s) read in %.3f s", path, loaded.n, loaded.provenance.format,
                  time.perf_counter() - t0)
@@ -52,10 +92,13 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
     if as_json:
         doc: dict[str, object] = {"logs": descriptions}
         if errors:
-            doc["errors"] = errors
+            doc["errors"] = [{k: v for k, v in e.items() if k != "text"} for e in errors]
         click.echo(json.dumps(doc, sort_keys=True, indent=2, allow_nan=False))
-    elif descriptions:
-        click.echo("\n\n".join(format_description(d) for d in descriptions))
+    else:
+        texts = [format_description(d) for d in descriptions]
+        texts += [e["text"] for e in errors if "text" in e]
+        if texts:
+            click.echo("\n\n".join(texts))
     for e in errors:
         click.echo(f"bgfdi: error: {e['error']}", err=True)
     if errors:

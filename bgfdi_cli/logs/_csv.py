@@ -231,7 +231,9 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
     tcol = csv_map.get("time", "time")
     expected = {k: (k if v == k else f"column {v!r}") for k, v in csv_map.items()}
     if tcol not in present:
-        raise LogError(f"no time column {tcol!r} in the header", path)
+        from bgfdi_cli.logs._describe import no_time_column
+
+        raise LogError(no_time_column(tcol, header), path)
     wanted = {k: v for k, v in csv_map.items() if v in present}
     columns = sorted(set(wanted.values()))
     for c in columns:  # a mapped column twice: which one is the signal is anyone's guess

@@ -105,7 +105,9 @@ def rewrite_csv(src: str, dst: str, src_fmt: str, dst_fmt: str, csv_map: Mapping
     stripped = [c.strip() for c in names]
     tcol = csv_map.get("time", "time")
     if tcol not in stripped:
-        raise LogError(f"no time column {tcol!r} in the header", src)
+        from bgfdi_cli.logs._describe import no_time_column
+
+        raise LogError(no_time_column(tcol, stripped), src)
     t_abs = _to_float(table.column(stripped.index(tcol)))
     t = t_abs - t_abs[0]
     cols = list(table.columns)

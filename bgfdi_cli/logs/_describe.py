@@ -5,6 +5,7 @@ map does not fit and for ``bgfdi config init``."""
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,15 @@ def accuracy_notes(log: Log) -> tuple[str, ...]:
         out.append("no yaw_rate: r3 takes each wheel's ground speed as the vehicle speed "
                    "(yaw_rate = 0), less accurate in turns")
     return tuple(out)
+
+
+def no_time_column(column: str, header: list[str] | tuple[str, ...], shown: int = 12) -> str:
+    """The message of a CSV without the mapped time column: the header's first names and the fix."""
+    names = [h for h in header if h]
+    listed = ", ".join(repr(h) for h in names[:shown]) + (", …" if len(names) > shown else "")
+    return (f"no time column {column!r} in the header, which has {len(names)} columns: {listed}; "
+            'map the log\'s time column with [signals.csv] time = "…" in a configuration given with '
+            "--config (bgfdi config init LOG -o FILE drafts one)")
 
 
 def _r(x: float, nd: int = 6) -> float:
@@ -221,12 +231,19 @@ def map_coverage(contents: FileContents, section_map: Mapping[str, Any]) -> dict
         key = tuple(where) if isinstance(where, list | tuple) else where
         if contents.section == "mcap" and isinstance(where, Mapping):
             key = (where.get("topic"), where.get("field"))
+        if isinstance(key, tuple) and len(key) == 2 and isinstance(key[1], str) and "[" in key[1]:
+            # "position[wheel_fl]", "a[1].b": the schema says "position[]", "a[]"
+            norm = re.sub(r"\[[^\]]*\]", "[]", key[1])
+            head = norm.split("[]", 1)[0] + "[]"
+            if (key[0], norm) in names or (key[0], head) in names:
+                found.append(sig)
+                continue
         if key in names:
             found.append(sig)
+        elif isinstance(key, tuple) and len(key) == 2:
+            not_found.append(f"{sig} (topic {key[0]} field {key[1]})")
         else:
-            said = (f"topic {key[0]} field {key[1]}" if isinstance(key, tuple) and len(key) == 2
-                    else f"column {key!r}")
-            not_found.append(f"{sig} ({said})")
+            not_found.append(sig if key == sig else f"{sig} (column {key!r})")
     return {"found": found, "not_found": not_found}
 
 

@@ -1,0 +1,141 @@
+"""``inspect`` on a log the signal map does not fit: what the file holds (columns; topics with
+schema, message count and fields) and which canonical signals the map found; the "no time
+column" error lists the header and says how to map it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow.csv as pacsv
+import pytest
+from click.testing import CliRunner
+from mcap.writer import Writer
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.cli import main
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs import describe_file, read_log
+
+REPO = Path(__file__).resolve().parents[1]
+NORMAL = REPO / "sample_logs" / "normal.csv.gz"
+
+JOINT_STATE = b"""# joint states
+std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def _csv(tmp_path: Path, rename: dict[str, str], rows: int = 200) -> Path:
+    table = pacsv.read_csv(NORMAL).slice(0, rows)
+    p = tmp_path / "run.csv"
+    pacsv.write_csv(table.rename_columns([rename.get(c, c) for c in table.column_names]), p)
+    return p
+
+
+def _mcap(tmp_path: Path) -> Path:
+    p = tmp_path / "bench.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        js = w.register_schema("inv.Status", "jsonschema",
+                               b'{"type":"object","properties":{"u":{"type":"number"},'
+                               b'"pose":{"type":"object","properties":{"x":{"type":"number"}}},'
+                               b'"tag":{"type":"string"}}}')
+        ros = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE)
+        inv = w.register_channel("/inverter/fl", "json", js)
+        joints = w.register_channel("/joint_states", "cdr", ros)
+        for k in range(5):
+            w.add_message(inv, log_time=k * 10**6, publish_time=k * 10**6, data=b'{"u":1,"pose":{"x":2}}')
+        for k in range(2):
+            w.add_message(joints, log_time=k * 10**6, publish_time=k * 10**6, data=b"\x00\x01\x00\x00")
+        w.finish()
+    return p
+
+
+def test_no_time_column_lists_the_header_and_the_fix(tmp_path):
+    p = _csv(tmp_path, {"time": "Zeit"})
+    with pytest.raises(LogError) as err:
+        read_log(p)
+    msg = str(err.value)
+    assert msg.startswith(f"{p}: no time column 'time' in the header, which has 22 columns: 'Zeit', 'voltage_fl'")
+    assert "'motor_angle_rl', …;" in msg and "motor_angle_rr" not in msg  # the first 12 names
+    assert "[signals.csv] time" in msg and "--config" in msg and "config init" in msg
+
+
+def test_inspect_lists_the_columns_and_what_the_map_found(tmp_path):
+    p = _csv(tmp_path, {"current_fl": "I_FL", "wheel_angle_rr": "enc_rr"})
+    r = CliRunner().invoke(main, ["inspect", str(p)])
+    assert r.exit_code == 2
+    assert r.stderr.splitlines() == [f"bgfdi: error: {p}: missing required signals: current_fl, wheel_angle_rr"]
+    out = r.stdout
+    assert "columns (22)" in out and "I_FL" in out and "enc_rr" in out
+    assert "map finds  20 signals" in out
+    assert "not found  2: current_fl, wheel_angle_rr" in out
+    r = CliRunner().invoke(main, ["inspect", "--json", str(p)])
+    doc = json.loads(r.stdout)
+    err = doc["errors"][0]
+    assert err["log"] == str(p) and "missing required" in err["error"]
+    assert err["map"]["not_found"] == ["current_fl", "wheel_angle_rr"]
+    assert "time" in err["map"]["found"] and len(err["map"]["found"]) == 20
+    assert err["contents"]["streams"][0]["fields"][:2] == ["time", "voltage_fl"]
+    assert doc["logs"] == []
+
+
+def test_inspect_mcap_with_other_topics_lists_topics_schemas_counts(tmp_path):
+    p = _mcap(tmp_path)
+    r = CliRunner().invoke(main, ["inspect", str(p)])
+    assert r.exit_code == 2
+    assert len(r.stderr.splitlines()) == 1
+    assert "/inverter/fl   inv.Status (json), 5 messages" in r.stdout
+    assert "/joint_states   sensor_msgs/msg/JointState (cdr), 2 messages" in r.stdout
+    assert "map finds  0 signals" in r.stdout and "voltage_fl (topic /traction/fl field voltage)" in r.stdout
+    doc = json.loads(CliRunner().invoke(main, ["inspect", "--json", str(p)]).stdout)
+    streams = {s["name"]: s for s in doc["errors"][0]["contents"]["streams"]}
+    assert streams["/inverter/fl"]["fields"] == ["u", "pose.x"]
+    assert streams["/joint_states"]["count"] == 2
+
+
+def test_ros2_message_definitions_give_their_numeric_fields(tmp_path):
+    c = describe_file(str(_mcap(tmp_path)))
+    joints = next(s for s in c.streams if s.name == "/joint_states")
+    assert joints.fields == ("header.stamp.sec", "header.stamp.nanosec", "position[]", "velocity[]", "effort[]")
+    assert ("/joint_states position[]", {"topic": "/joint_states", "field": "position[]"}) not in c.candidates()
+
+
+def test_a_map_of_joint_names_counts_as_found(tmp_path):
+    p = _mcap(tmp_path)
+    cfg = tmp_path / "ros.toml"
+    lines = ['extend = "builtin:robucar"', "[signals.mcap]"]
+    lines += [f'motor_angle_{w} = {{ topic = "/joint_states", field = "position[motor_{w}]" }}' for w in WHEELS]
+    cfg.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    r = CliRunner().invoke(main, ["inspect", "--json", "--config", str(cfg), str(p)])
+    found = json.loads(r.stdout)["errors"][0]["map"]["found"]
+    assert {f"motor_angle_{w}" for w in WHEELS} <= set(found)
+
+
+def test_a_fitting_map_adds_nothing(tmp_path):
+    p = _csv(tmp_path, {}, rows=400)
+    r = CliRunner().invoke(main, ["inspect", "--json", str(p)])
+    assert r.exit_code == 0, r.output
+    assert "errors" not in json.loads(r.stdout)
+
+
+def test_damaged_file_is_just_its_error(tmp_path):
+    p = tmp_path / "cut.mcap"
+    p.write_bytes(b"\x89MCAP0\r\n garbage")
+    r = CliRunner().invoke(main, ["inspect", "--json", str(p)])
+    assert r.exit_code == 2
+    err = json.loads(r.stdout)["errors"][0]
+    assert set(err) == {"log", "error"}
