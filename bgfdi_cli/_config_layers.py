@@ -107,12 +107,16 @@ def layers(doc: Mapping[str, Any], path: str, read: Callable[[Path], dict[str, A
             return out
         where = label
         label, target = _target(ext, here.parent if here is not None else None, where)
-        key = str(target.resolve())
+        try:
+            key = str(target.resolve())
+            exists, is_file = target.exists(), target.is_file()
+        except (OSError, ValueError) as exc:  # a NUL byte, a name too long for the file system
+            raise ConfigError(f"extend: cannot use {ext!r} as a file name ({exc})", where) from None
         if key in seen:
             chain = " → ".join([*(layer.label for layer in out), label])
             raise ConfigError(f"extend: the configurations extend each other in a cycle: {chain}", where)
-        if not target.exists():
-            raise ConfigError(f"extend: no such configuration {label}", where)
+        if not is_file:
+            raise ConfigError(f"extend: {'not a file' if exists else 'no such configuration'}: {label}", where)
         seen[key] = label
         here = target
         current = read(target)

@@ -15,6 +15,7 @@ Layout (TOML)::
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -119,11 +120,24 @@ class ParameterSet:
         )
 
 
+def _finite(v: float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond float range
+        return False
+
+
+def _table(v: Any, where: str, path: str) -> Mapping[str, Any]:
+    if not isinstance(v, Mapping):
+        raise ParamsError(f"[{where}] must be a table, got {v!r}", path)
+    return v
+
+
 def _num(tbl: Mapping[str, Any], key: str, where: str, path: str, *, positive: bool) -> float:
     if key not in tbl:
         raise ParamsError(f"missing key {where}.{key}", path)
     v = tbl[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, int | float) or not _finite(v):
         raise ParamsError(f"{where}.{key} must be a finite number, got {v!r}", path)
     if positive and v <= 0:
         raise ParamsError(f"{where}.{key} must be > 0, got {v!r}", path)
@@ -142,8 +156,8 @@ def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<param
     """Build a :class:`ParameterSet` from a parsed parameter file; missing [vehicle] keys fall back
     to the configuration, missing wheels are errors."""
     _check_keys(doc, {"meta", "vehicle", "wheel"}, "", path)
-    vdoc = dict(doc.get("vehicle", {}))
-    vdelta = vdoc.pop("delta", {})
+    vdoc = dict(_table(doc.get("vehicle", {}), "vehicle", path))
+    vdelta = _table(vdoc.pop("delta", {}), "vehicle.delta", path)
     vnames = {f.name for f in fields(VehicleParams)}
     _check_keys(vdoc, vnames, "vehicle", path)
     vehicle = dataclasses.replace(
@@ -165,13 +179,13 @@ def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<param
         if "speed_uncertainty" in vdelta
         else cfg.sensors.speed_uncertainty
     )
-    wdoc = doc.get("wheel", {})
+    wdoc = _table(doc.get("wheel", {}), "wheel", path)
     _check_keys(wdoc, set(WHEELS), "wheel", path)
     wheels: dict[str, WheelModel] = {}
     for w in WHEELS:
         if w not in wdoc:
             raise ParamsError(f"missing table [wheel.{w}]", path)
-        t = dict(wdoc[w])
+        t = dict(_table(wdoc[w], f"wheel.{w}", path))
         dt = t.pop("delta", None)
         ut = t.pop("unstructured", None)
         w_rho = _num(t, "rho", f"wheel.{w}", path, positive=True) if "rho" in t else None
@@ -182,7 +196,7 @@ def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<param
         if dt is None:
             delta = ChainParams(**{k: cfg.uncertainty.delta[k] for k in CHAIN_KEYS})
         else:
-            dt = dict(dt)
+            dt = dict(_table(dt, f"wheel.{w}.delta", path))
             w_drho = _num(dt, "rho", f"wheel.{w}.delta", path, positive=False) if "rho" in dt else None
             dt.pop("rho", None)
             _check_keys(dt, set(CHAIN_KEYS), f"wheel.{w}.delta", path)
@@ -192,7 +206,7 @@ def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<param
         if ut is None:
             unstructured = cfg.uncertainty.unstructured
         else:
-            _check_keys(ut, {"w1", "w2", "w3"}, f"wheel.{w}.unstructured", path)
+            _check_keys(_table(ut, f"wheel.{w}.unstructured", path), {"w1", "w2", "w3"}, f"wheel.{w}.unstructured", path)
             unstructured = tuple(
                 _num(ut, k, f"wheel.{w}.unstructured", path, positive=False)
                 for k in ("w1", "w2", "w3")
@@ -206,7 +220,7 @@ def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<param
         delta_rho=delta_rho,
         delta_Fx=delta_fx,
         speed_uncertainty=dv,
-        meta=dict(doc.get("meta", {})),
+        meta=dict(_table(doc.get("meta", {}), "meta", path)),
     )
 
 

@@ -95,7 +95,7 @@ def test_chain_without_builtin_names_its_base(tmp_path):
 
 @pytest.mark.parametrize(("value", "pattern"), [
     ('"builtin:nope"', r"no built-in configuration 'nope' \(built-in: builtin:robucar"),
-    ('"missing.toml"', r"extend: no such configuration .*missing\.toml"),
+    ('"missing.toml"', r"extend: no such configuration: .*missing\.toml"),
     ("3", r'extend must be a file name or "builtin:NAME", got 3'),
     ('""', r"extend must be a file name"),
     ('"builtin:../robucar"', r"no built-in configuration"),

@@ -42,7 +42,11 @@ def _number(sec: Mapping[str, Any], key: str, where: str, path: str, *, required
     v = sec[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ScenarioError(f"{where}.{key}: must be a number, got {v!r}", path)
-    if not math.isfinite(v):
+    try:
+        finite = math.isfinite(v)
+    except OverflowError:  # an integer beyond float range
+        finite = False
+    if not finite:
         raise ScenarioError(f"{where}.{key}: must be finite, got {v!r}", path)
     return float(v)
 
