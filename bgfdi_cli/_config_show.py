@@ -30,6 +30,8 @@ def _value(v: Any) -> str:
     if isinstance(v, Mapping):
         inner = ", ".join(f"{_key(str(k))} = {_value(x)}" for k, x in v.items())
         return f"{{ {inner} }}" if inner else "{}"
+    if isinstance(v, list | tuple):  # inline, also when it holds tables
+        return "[" + ", ".join(_value(x) for x in v) + "]"
     return tomli_w.dumps({"v": v}).strip()[len("v = "):]
 
 

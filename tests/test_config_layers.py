@@ -140,3 +140,22 @@ def test_diagnose_with_a_layered_config_in_a_subprocess(tmp_path):
                        timeout=120)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "builtin:robucar" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_path_values_of_a_base_stay_relative_to_the_base(tmp_path):
+    from bgfdi_cli._config_layers import layers, merged
+    from bgfdi_cli._files import read_toml
+
+    _w(tmp_path / "fleet" / "base.toml", 'extend = "builtin:robucar"\n[signals.can]\ndbc = "bus/vehicle.dbc"\n')
+    top = _w(tmp_path / "cars" / "car.toml", 'extend = "../fleet/base.toml"\n')
+    doc = merged(layers(read_toml(top, ConfigError), str(top), lambda q: read_toml(q, ConfigError)))
+    assert (top.parent / doc["signals"]["can"]["dbc"]).resolve() == (tmp_path / "fleet" / "bus" / "vehicle.dbc")
+
+
+def test_show_text_of_arrays_and_odd_keys_reads_back():
+    import tomllib
+
+    from bgfdi_cli._config_show import dump_toml
+
+    doc = {"name": "a\nb", "t": {"x y": [1, {"k": "v"}], "sub": {"deep": {"z": 1.5}}}}
+    assert tomllib.loads(dump_toml(doc)) == doc
