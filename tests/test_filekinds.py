@@ -80,3 +80,28 @@ def test_subprocess_config_as_params(tmp_path):
     assert r.returncode == 2
     assert r.stderr == f"bgfdi: error: {CONFIG}: this is a vehicle configuration, not a parameter file: " \
                        "give it with --config\n"
+
+
+def test_config_or_params_given_as_scenario(params_file):
+    from bgfdi_cli.errors import ScenarioError
+    from bgfdi_cli.scenario import load_scenario
+
+    with pytest.raises(ScenarioError, match=r"this is a vehicle configuration, not a fault scenario: give it "
+                                            r"with --config"):
+        load_scenario(CONFIG)
+    with pytest.raises(ScenarioError, match=r"this is a parameter file, not a fault scenario"):
+        load_scenario(params_file)
+    with pytest.raises(ScenarioError, match=r"this is a log, not a fault scenario"):
+        load_scenario(LOG)
+    assert load_scenario(SCENARIO).faults  # and a scenario is one
+
+
+def test_inspect_unmapped_log_in_a_subprocess(tmp_path):
+    p = tmp_path / "bench.csv"
+    p.write_text("t,U1,U2\n" + "".join(f"{k * 0.001},1,2\n" for k in range(60)), encoding="utf-8")
+    r = subprocess.run([sys.executable, "-m", "bgfdi_cli", "inspect", str(p)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.startswith(f"bgfdi: error: {p}: no time column 'time' in the header, which has 3 "
+                               "columns: 't', 'U1', 'U2'; ") and r.stderr.count("\n") == 1
+    assert "columns (3)\n    t, U1, U2\n  map finds  0 signals: none" in r.stdout

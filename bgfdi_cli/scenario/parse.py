@@ -183,9 +183,13 @@ def parse_scenario(doc: Mapping[str, Any], path: str = "<scenario>", *,
 
 def load_scenario(path: str | Path, *, extra_keys: tuple[str, ...] = ()) -> Scenario:
     """Read and validate a scenario TOML file."""
+    from bgfdi_cli._filekinds import check_kind, refuse_log
     from bgfdi_cli._files import read_toml
 
-    return parse_scenario(read_toml(path, ScenarioError), str(Path(path)), extra_keys=extra_keys)
+    refuse_log(path, "scenario", ScenarioError)
+    doc = read_toml(path, ScenarioError)
+    check_kind(doc, "scenario", path, ScenarioError)  # a configuration or parameter file given as -s
+    return parse_scenario(doc, str(Path(path)), extra_keys=extra_keys)
 
 
 def scenario_from_options(path: str | os.PathLike[str] | None, fault_specs: Sequence[str]) -> Scenario | None:
