@@ -7,6 +7,7 @@ input either parses or raises the project's own error type; what bgfdi writes re
 from __future__ import annotations
 
 import copy
+import json
 import math
 import tempfile
 import tomllib
@@ -263,3 +264,31 @@ def test_regression_extend_with_a_nul_byte():
         p = Path(d, "car.toml")
         p.write_text('extend = "a\\u0000b.toml"\n', encoding="utf-8")
         assert _parses_or(ConfigError, load_config, p) is None
+
+
+# ---- schemas of MCAP topics (what inspect and config init list)
+
+_JSON = st.recursive(st.none() | st.booleans() | st.floats(allow_nan=False) | st.text(max_size=6)
+                     | st.sampled_from(["number", "object", "array", "integer", "properties", "type"]),
+                     lambda kids: st.lists(kids, max_size=3) | st.dictionaries(
+                         st.sampled_from(["type", "properties", "x", "y", "items"]), kids, max_size=3),
+                     max_leaves=12)
+
+
+_SCHEMA = st.recursive(
+    st.fixed_dictionaries({"type": _JSON}),
+    lambda kids: st.fixed_dictionaries({"type": _JSON | st.just("object"), "properties": st.dictionaries(
+        st.text(max_size=3), kids | _JSON, max_size=3)}), max_leaves=8)
+
+
+@FUZZ
+@given(st.one_of(_SCHEMA.map(lambda v: json.dumps(v).encode()), _JSON.map(lambda v: json.dumps(v).encode()),
+                 st.binary(max_size=64)),
+       st.lists(st.sampled_from(["float64", "MSG: a/B", "MSG:", "====", "int32[3]", "string", "B", "a/B",
+                                 "x", "=", "\n", "#", "[]", "<=3", "v.w"]), max_size=14).map(" ".join))
+def test_schema_fields_never_raise(json_bytes, msg_text):
+    from bgfdi_cli.logs._contents import schema_fields
+
+    for fields in (schema_fields("jsonschema", json_bytes), schema_fields("ros2msg", msg_text.encode()),
+                   schema_fields("protobuf", json_bytes)):
+        assert isinstance(fields, tuple) and all(isinstance(f, str) for f in fields)

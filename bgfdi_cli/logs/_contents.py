@@ -63,7 +63,7 @@ def _json_fields(schema: Any, prefix: str = "", depth: int = 0) -> Iterator[str]
         if not isinstance(sub, Mapping):
             continue
         kind = sub.get("type")
-        kinds = set(kind) if isinstance(kind, list) else {kind}
+        kinds = {k for k in (kind if isinstance(kind, list) else [kind]) if isinstance(k, str)}
         if kinds & {"number", "integer", "boolean"}:
             yield path
         elif "object" in kinds:
