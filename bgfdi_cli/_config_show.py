@@ -26,12 +26,13 @@ def _quoted(k: str) -> str:
     return line.rsplit(" = ", 1)[0]
 
 
-def _value(v: Any) -> str:
+def toml_value(v: Any) -> str:
+    """A TOML value, tables and arrays inline (``{ topic = "/a", field = "b" }``)."""
     if isinstance(v, Mapping):
-        inner = ", ".join(f"{_key(str(k))} = {_value(x)}" for k, x in v.items())
+        inner = ", ".join(f"{_key(str(k))} = {toml_value(x)}" for k, x in v.items())
         return f"{{ {inner} }}" if inner else "{}"
     if isinstance(v, list | tuple):  # inline, also when it holds tables
-        return "[" + ", ".join(_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     return tomli_w.dumps({"v": v}).strip()[len("v = "):]
 
 
@@ -48,7 +49,7 @@ def dump_toml(doc: Mapping[str, Any]) -> str:
                 lines.append("")
             lines.append(f"[{'.'.join(_key(p) for p in prefix)}]")
         for k, v in plain.items():
-            lines.append(f"{_key(str(k))} = {_value(v)}")
+            lines.append(f"{_key(str(k))} = {toml_value(v)}")
         for k, v in subs.items():
             table([*prefix, str(k)], v)
 
@@ -76,6 +77,6 @@ def show_text(path: str | Path | None) -> str:
     chain, doc, _ = resolved(path)
     names = [("builtin:robucar" if Path(c) == DEFAULT_CONFIG else c) for c in chain]
     source = " ".join(" → ".join(names).splitlines())  # a comment stays one line
-    head = [f"# resolved vehicle configuration {_value(doc['name'])}, from {source}",
+    head = [f"# resolved vehicle configuration {toml_value(doc['name'])}, from {source}",
             "# (every value bgfdi uses; --config reads this text back to the same configuration)"]
     return "\n".join(head) + "\n" + dump_toml(doc)

@@ -7,14 +7,16 @@ and sources) and drafts the signal map: each canonical signal is matched against
 (columns; topic + field), best kind of match first:
 
 1. the reference map's own entry (the canonical layout);
-2. the same name, ignoring case and separators (``Voltage_FL``, ``voltage-fl``);
-3. an obvious alias: the name's words hold a word for the quantity (``U``, ``volt``, ``I``, ``amps``,
-   ``motor pos``, ``wheel enc``, ``vel``, ``gyro z`` …) and, for per-wheel signals, one for the wheel
-   (``fl``, ``lf``, ``front left``, ``FrontLeft`` …).
+2. the same words, ignoring case and separators (``Voltage_FL``, ``voltage-fl``);
+3. an obvious alias: the name ends with the canonical words (``VehSpeed``, ``pos_x``), or its words
+   hold a word for the quantity (``U``, ``volt``, ``I``, ``amps``, ``motor pos``, ``wheel enc``,
+   ``vel``, ``gyro z`` …) and, for per-wheel signals, one for the wheel (``fl``, ``lf``,
+   ``front left``, ``FrontLeft`` …).
 
-A signal is filled only when exactly one name matches at its best kind; the others are written as
-comments (``# current_fl = ""``, with the candidates when several matched), and the log's names
-left unmapped are listed, so the map is completed by editing a few lines.
+Each name goes to the signal(s) it matches best; a signal is filled only when exactly one name went
+to it at its best kind and that name went to no other signal. The others are written as comments
+(``# current_fl = ""``, with the candidates when several matched), and the log's names left
+unmapped are listed, so the map is completed by editing a few lines.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from bgfdi_cli._config_show import toml_value
 from bgfdi_cli.config import CANONICAL_SIGNALS, DEFAULT_CONFIG, VEHICLE_SIGNALS
 
 #: sections of the reference file the template repeats: the values that describe a vehicle
@@ -72,10 +75,6 @@ def words(name: str) -> tuple[str, ...]:
     ``"IFL"`` → ``i fl``)."""
     spaced = re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", " ", name)
     return tuple(p for w in re.split(r"[^A-Za-z0-9]+", spaced) if w for p in _unglue(w.lower()))
-
-
-def _squash(name: str) -> str:
-    return "".join(words(name))
 
 
 @dataclass(frozen=True)
@@ -175,12 +174,6 @@ def _reference_sections() -> dict[str, list[str]]:
     return out
 
 
-def _toml_value(v: Any) -> str:
-    from bgfdi_cli._config_show import _value
-
-    return _value(v)
-
-
 def _wrap(label: str, names: Sequence[str], width: int = 96) -> list[str]:
     lines, cur = [], f"# {label}:"
     for n in names:
@@ -204,7 +197,7 @@ def template(name: str, section: str | None, draft: Draft | None, source: str | 
         "# reference values with your vehicle's, complete the signal map, then check the result with",
         "#   bgfdi config show --config THIS_FILE      and      bgfdi inspect --config THIS_FILE LOG",
         'extend = "builtin:robucar"',
-        f"name = {_toml_value(name)}",
+        f"name = {toml_value(name)}",
         "",
         "# ---- physical values: the reference vehicle's, to replace with yours (SI units)",
     ]
@@ -225,7 +218,7 @@ def template(name: str, section: str | None, draft: Draft | None, source: str | 
             f"[signals.{section}]"]
     for sig in signals:
         if sig in draft.filled:
-            out.append(f"{sig} = {_toml_value(draft.filled[sig])}   # {draft.how[sig]}")
+            out.append(f"{sig} = {toml_value(draft.filled[sig])}   # {draft.how[sig]}")
         elif sig in draft.ambiguous:
             cands = ", ".join(draft.ambiguous[sig][:6]) + (" …" if len(draft.ambiguous[sig]) > 6 else "")
             out.append(f'# {sig} = ""   # several candidates: {" ".join(cands.splitlines())}')
