@@ -42,7 +42,11 @@ def _number(sec: Mapping[str, Any], key: str, where: str, path: str, *, required
     v = sec[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise ScenarioError(f"{where}.{key}: must be a number, got {v!r}", path)
-    if not math.isfinite(v):
+    try:
+        finite = math.isfinite(v)
+    except OverflowError:  # an integer beyond float range
+        finite = False
+    if not finite:
         raise ScenarioError(f"{where}.{key}: must be finite, got {v!r}", path)
     return float(v)
 
@@ -179,9 +183,13 @@ def parse_scenario(doc: Mapping[str, Any], path: str = "<scenario>", *,
 
 def load_scenario(path: str | Path, *, extra_keys: tuple[str, ...] = ()) -> Scenario:
     """Read and validate a scenario TOML file."""
+    from bgfdi_cli._filekinds import check_kind, refuse_log
     from bgfdi_cli._files import read_toml
 
-    return parse_scenario(read_toml(path, ScenarioError), str(Path(path)), extra_keys=extra_keys)
+    refuse_log(path, "scenario", ScenarioError)
+    doc = read_toml(path, ScenarioError)
+    check_kind(doc, "scenario", path, ScenarioError)  # a configuration or parameter file given as -s
+    return parse_scenario(doc, str(Path(path)), extra_keys=extra_keys)
 
 
 def scenario_from_options(path: str | os.PathLike[str] | None, fault_specs: Sequence[str]) -> Scenario | None:
