@@ -5,7 +5,9 @@ definitions ROS 2 writes into MCAP schema records (``ros2msg`` encoding: the mai
 then ``MSG: pkg/Name`` blocks separated by ``===`` lines) and for plain CDR (XCDR1) payloads,
 little- or big-endian. Enough for the
 messages a drive logger records (``sensor_msgs/msg/JointState``, ``nav_msgs/msg/Odometry``,
-``geometry_msgs/msg/TwistStamped``, ``std_msgs/msg/Float64``, …); ``wstring`` is not supported.
+``geometry_msgs/msg/TwistStamped``, ``std_msgs/msg/Float64``, …); ``wstring`` is not supported
+(:mod:`.mcap.ros2` decodes such types with rosbags). A message without fields (``std_msgs/Empty``,
+a type of constants only) is encoded as one placeholder byte, as rosidl does.
 
 Signal-map fields address values in the decoded message: ``twist.twist.linear.x``,
 ``position[2]``, or ``position[wheel_fl]`` — an index that is not a number is looked up in the
@@ -205,8 +207,12 @@ def _build(schema_name: str, text: str, trace: bool) -> Callable[[bytes], Any]:
         def message(full: str) -> dict[str, Any]:
             if full == "__time__":
                 return {"sec": prim("i", 4, None), "nanosec": prim("I", 4, None)}
+            fields = defs[full]
+            if not fields:  # an empty struct is one uint8 placeholder (rosidl's
+                prim("B", 1, None)  # structure_needs_at_least_one_member), read and dropped
+                return {}
             pkg = full.split("/", 1)[0]
-            return {name: value(typ, pkg, array) for typ, name, array in defs[full]}
+            return {name: value(typ, pkg, array) for typ, name, array in fields}
 
         try:
             msg = message(root)
