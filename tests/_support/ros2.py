@@ -182,3 +182,77 @@ def write_rosbag2(folder: str | Path, ts: Any, topics: Sequence[tuple[str, str]]
         for c, t, data in messages:
             w.write(conns[c], t, data)
     return folder / f"{folder.name}.mcap"
+
+
+def drive_messages(ts: Any, log: Any, *, t0_ns: int, jitter_ns: int = 0, seed: int = 0,
+                   per_wheel: bool = False, odom_every: int = 20) -> tuple[list[tuple[str, str]],
+                                                                       list[tuple[int, int, bytes]]]:
+    """A drive logger's ROS 2 topics for ``log`` (a :class:`bgfdi_cli.logs.Log`), rosbags-serialized.
+
+    ``/joint_states`` (sensor_msgs/JointState: ``wheel_<w>`` and ``motor_<w>`` positions, the
+    armature currents as the motors' efforts), ``/motor_voltage`` (std_msgs/Float64MultiArray, fl
+    fr rl rr) and ``/odom`` (nav_msgs/Odometry every ``odom_every`` samples: speed, yaw rate).
+    ``header.stamp`` is the sample time ``t0_ns + round(time·1e9)`` exactly; ``log_time`` is that
+    plus a seeded receive delay uniform in [0, ``jitter_ns``]. ``per_wheel``: one JointState per
+    wheel driver (names ``wheel_<w>``, ``motor_<w>``), all four at the sample's stamp.
+    Returns the topics ``(topic, type)`` and the messages ``(channel, log_time, payload)``, in
+    log_time order.
+    """
+    from bgfdi_cli import WHEELS
+
+    rng = np.random.default_rng(seed)
+    T = ts.types
+    Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
+    JointState, MultiArray = T["sensor_msgs/msg/JointState"], T["std_msgs/msg/Float64MultiArray"]
+    Layout, Dim = T["std_msgs/msg/MultiArrayLayout"], T["std_msgs/msg/MultiArrayDimension"]
+    G = {k: T[f"geometry_msgs/msg/{k}"] for k in ("Point", "Quaternion", "Pose", "PoseWithCovariance",
+                                                    "Vector3", "Twist", "TwistWithCovariance")}
+    Odometry = T["nav_msgs/msg/Odometry"]
+    topics = [("/joint_states", "sensor_msgs/msg/JointState"),
+              ("/motor_voltage", "std_msgs/msg/Float64MultiArray"), ("/odom", "nav_msgs/msg/Odometry")]
+    stamps = t0_ns + np.round(np.asarray(log.time, dtype=float) * 1e9).astype(np.int64)
+    layout = Layout(dim=[Dim(label="wheel", size=4, stride=4)], data_offset=0)
+    out: list[tuple[int, int, bytes]] = []
+
+    def delay() -> int:
+        return int(rng.integers(0, jitter_ns + 1)) if jitter_ns else 0
+
+    for k, ns in enumerate(stamps.tolist()):
+        hdr = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="base_link")
+        groups = [[j] for j in range(4)] if per_wheel else [list(range(4))]
+        for g in groups:
+            names = [f"wheel_{WHEELS[j]}" for j in g] + [f"motor_{WHEELS[j]}" for j in g]
+            pos = np.array([log.wheel_angle[k, j] for j in g] + [log.motor_angle[k, j] for j in g])
+            eff = np.array([0.0] * len(g) + [log.current[k, j] for j in g])
+            js = JointState(header=hdr, name=names, position=pos, velocity=np.zeros(0), effort=eff)
+            out.append((0, ns + delay(), bytes(ts.serialize_cdr(js, topics[0][1]))))
+        mv = MultiArray(layout=layout, data=np.asarray(log.voltage[k], dtype=float))
+        out.append((1, ns + delay(), bytes(ts.serialize_cdr(mv, topics[1][1]))))
+        if k % odom_every == 0 and "speed" in log.vehicle:
+            twist = G["Twist"](linear=G["Vector3"](x=float(log.vehicle["speed"][k]), y=0.0, z=0.0),
+                               angular=G["Vector3"](x=0.0, y=0.0, z=float(log.vehicle["yaw_rate"][k])))
+            pose = G["Pose"](position=G["Point"](x=0.0, y=0.0, z=0.0),
+                             orientation=G["Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+            od = Odometry(header=hdr, child_frame_id="base_link",
+                          pose=G["PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                          twist=G["TwistWithCovariance"](twist=twist, covariance=np.zeros(36)))
+            out.append((2, ns + delay(), bytes(ts.serialize_cdr(od, topics[2][1]))))
+    out.sort(key=lambda m: m[1])
+    return topics, out
+
+
+def drive_signal_map(time: str | None = None) -> dict[str, Any]:
+    """The ``[signals.mcap]`` table for :func:`drive_messages`' topics (``time``: its time key)."""
+    from bgfdi_cli import WHEELS
+
+    m: dict[str, Any] = {}
+    for j, w in enumerate(WHEELS):
+        m[f"motor_angle_{w}"] = {"topic": "/joint_states", "field": f"position[motor_{w}]"}
+        m[f"wheel_angle_{w}"] = {"topic": "/joint_states", "field": f"position[wheel_{w}]"}
+        m[f"current_{w}"] = {"topic": "/joint_states", "field": f"effort[motor_{w}]"}
+        m[f"voltage_{w}"] = {"topic": "/motor_voltage", "field": f"data[{j}]"}
+    m["speed"] = {"topic": "/odom", "field": "twist.twist.linear.x"}
+    m["yaw_rate"] = {"topic": "/odom", "field": "twist.twist.angular.z"}
+    if time is not None:
+        m["time"] = time
+    return m

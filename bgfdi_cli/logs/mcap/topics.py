@@ -33,6 +33,7 @@ from bgfdi_cli.logs._cdr import (
     matching,
 )
 from bgfdi_cli.logs.mcap.records import MESSAGE_HEADER, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA
+from bgfdi_cli.logs.mcap.ros2 import PayloadError, decompress_payloads
 from bgfdi_cli.logs.mcap.scan import join_payloads, message_headers, scan_records
 
 #: CDR batches (and groups of equal-length payloads) smaller than this are decoded message by
@@ -105,6 +106,11 @@ class Topics:
         dec = self._cdr_decoder(cid)
         topic = self.channels[cid][0]
         m = lt.shape[0]
+        try:  # rosbag2's per-message compression: zstd frames instead of CDR payloads
+            data, starts, ends = decompress_payloads(data, starts, ends)
+        except PayloadError as exc:
+            raise LogError(f"topic {topic}: message at log_time {int(lt[exc.index])} ns: {exc}",
+                           self.path) from None
         fast = self._cdr_fast(cid, topic, data, starts, ends) if m >= CDR_BATCH_MIN else None
         if fast is None:
             rest = list(range(m))
