@@ -146,6 +146,9 @@ class SignalMap:
 
     csv: Mapping[str, str]
     mcap: Mapping[str, tuple[str, str]]
+    #: ``[signals.mcap] time``: the message field holding the sample time (a
+    #: ``builtin_interfaces/Time``, e.g. ``"header.stamp"``); None for the record's ``log_time``
+    mcap_time: str | None = None
 
     def mcap_topics(self) -> tuple[str, ...]:
         """The distinct MCAP topics the map reads, sorted."""
@@ -236,7 +239,19 @@ def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
         csv[k] = v
     csv.setdefault("time", "time")
     mcap: dict[str, tuple[str, str]] = {}
+    mcap_time = None
     for k, v in mcap_sec.items():
+        if k == "time":
+            from bgfdi_cli._fieldpath import compile_path
+
+            try:
+                if not isinstance(v, str):
+                    raise ValueError("must be a message field such as \"header.stamp\", or \"log_time\"")
+                compile_path(v)
+            except ValueError as exc:
+                raise ConfigError(f"signals.mcap.time: {exc}", path) from None
+            mcap_time = None if v == "log_time" else v
+            continue
         if k not in CANONICAL_SIGNALS:
             raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
         if not isinstance(v, Mapping) or set(v) != {"topic", "field"}:
@@ -251,7 +266,7 @@ def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
             raise ConfigError(f"signals.mcap.{k}: {exc} (names joined by '.', each with at most one "
                               "[index])", path) from None
         mcap[k] = (v["topic"], v["field"])
-    return SignalMap(csv=csv, mcap=mcap)
+    return SignalMap(csv=csv, mcap=mcap, mcap_time=mcap_time)
 
 
 def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfig:

@@ -281,7 +281,7 @@ def mixed_payload(msg: dict, little: bool) -> bytes:
 
 
 def mixed_oracle(msg: dict, sig: str) -> float:
-    """The value the signal map's field gives for ``msg``, NaN when absent (written out by hand)."""
+    """The value the signal map's field gives for ``msg``, None when absent (written out by hand)."""
     def at(seq, j):
         return seq[j] if -len(seq) <= j < len(seq) else None
 
@@ -297,7 +297,7 @@ def mixed_oracle(msg: dict, sig: str) -> float:
              "inners_0_x": lambda: (at(msg["inners"], 0) or (None,))[0],
              "inners_1_y": lambda: (at(msg["inners"], 1) or (None, None))[1],
              "sec": lambda: msg["stamp"][0], "nanosec": lambda: msg["stamp"][1]}.get(sig, lambda: msg[sig])()
-    return np.nan if v is None else float(v)
+    return None if v is None else float(v)
 
 
 def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
@@ -388,13 +388,18 @@ def test_cdr_batch_path_equals_per_message_path_bitwise(tmp_path, monkeypatch, s
     assert fast_decoded < 0.2 * total  # the batch path did the work: only odd payloads one by one
     assert_bitwise(fast, slow)
     # and both are the values written (an oracle independent of the decoder)
-    _, sig = fast["/mixed"]
-    assert "m_absent" not in sig  # position[wheel_zz] never resolves: not seen
+    # fields absent from some messages are streams of their own, of the messages holding them
+    mixed = {k: (t, v) for name, (t, sig) in fast.items() if name.startswith("/mixed")
+             for k, v in sig.items()}
+    assert len([name for name in fast if name.startswith("/mixed")]) > 1
+    assert "m_absent" not in mixed  # position[wheel_zz] never resolves: not seen
     for s in MIXED_FIELDS:
         if s != "absent":
-            want = np.array([mixed_oracle(m, s) for m in oracle["/mixed"]])
-            np.testing.assert_array_equal(sig[f"m_{s}"], want, err_msg=s)
-    assert np.isnan(sig["m_pos_fl"]).sum() > 100 and np.isnan(sig["m_inners_1_y"]).any()
+            want = [(k, mixed_oracle(m, s)) for k, m in enumerate(oracle["/mixed"])]
+            t, got = mixed[f"m_{s}"]
+            np.testing.assert_array_equal(got, [v for _, v in want if v is not None], err_msg=s)
+            assert_allclose(t, [k * 1e-3 for k, v in want if v is not None], atol=1e-12, rtol=0)
+    assert mixed["m_pos_fl"][0].size < len(oracle["/mixed"]) - 100 and np.isnan(mixed["m_pos_fl"][1]).any()
     _, sig = fast["/plain"]
     for j, s in enumerate("abcd"):
         np.testing.assert_array_equal(sig[f"p_{s}"], [float(v[j]) for v in oracle["/plain"]], err_msg=s)

@@ -82,12 +82,10 @@ def test_batch_reader_on_every_type_equals_rosbags(tmp_path, chunked):
             decoded.append(plain(TS, TS.deserialize_cdr(raw, name)))
         leaves = [p for p, _ in numeric_leaves(decoded[0])]
         for p in leaves[:: max(1, len(leaves) // 12)][:12]:
-            values = []
-            for d in decoded:  # fields absent in odd structures: NaN, as the reader gives
-                got = dict(numeric_leaves(d)).get(p, math.nan)
-                values.append(got)
+            # a field absent from odd structures: the messages holding it (a stream of its own)
+            values = [dict(numeric_leaves(d)).get(p) for d in decoded]
             mcap_map[f"{topic} {p}"] = (topic, p)
-            expected[f"{topic} {p}"] = np.array(values)
+            expected[f"{topic} {p}"] = np.array([v for v in values if v is not None])
     messages.sort(key=lambda m: m[1])
     path = tmp_path / "types.mcap"
     write_mcap(path, TS, topics, messages, chunk_size=1 << 16, use_chunking=chunked)

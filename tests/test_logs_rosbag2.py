@@ -6,7 +6,9 @@ Bags are written by rosbags (its rosbag2 ``Writer`` or its CDR serializer framed
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,10 +16,12 @@ from _support.logs import synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap, write_rosbag2
 from numpy.testing import assert_allclose
 
-from bgfdi_cli.config import DEFAULT_CONFIG, parse_config
+from bgfdi_cli.config import DEFAULT_CONFIG, load_config, parse_config
+from bgfdi_cli.diagnosis import diagnose
 from bgfdi_cli.errors import LogError
-from bgfdi_cli.logs import read_log
+from bgfdi_cli.logs import read_log, write_log
 from bgfdi_cli.logs.mcap.canonical import T0_NS
+from bgfdi_cli.params import ParameterSet
 
 TS = typestore()
 
@@ -55,3 +59,50 @@ def test_a_damaged_zstd_payload_names_its_message(tmp_path):
     write_mcap(path, TS, topics, msgs)
     with pytest.raises(LogError, match=rf"message at log_time {bad_at} ns: zstd-compressed payload does not"):
         read_log(path, drive_config())
+
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+def window(log, t_a: float, t_b: float):
+    """The samples of ``log`` in [t_a, t_b), every per-sample array cut alike, time from 0."""
+    i, j = np.searchsorted(log.time, [t_a, t_b])
+    changes = {}
+    for f in dataclasses.fields(log):
+        v = getattr(log, f.name)
+        if isinstance(v, np.ndarray) and v.shape[:1] == (log.n,):
+            changes[f.name] = v[i:j]
+        elif f.name in ("vehicle", "vehicle_valid"):
+            changes[f.name] = {k: a[i:j] for k, a in v.items()}
+    changes["time"] = np.round(log.time[i:j] - log.time[i], 9)
+    changes["masked"] = ()
+    return dataclasses.replace(log, **changes)
+
+
+@pytest.mark.parametrize("scenario", ["normal", "current_bias_rl"])
+def test_header_stamps_with_receive_jitter_diagnose_as_the_csv(tmp_path, scenario):
+    """A 200 Hz bag whose log_time carries up to 1 ms of receive delay and whose header stamps
+    are the sample times: with ``time = "header.stamp"`` the diagnosis is the CSV's (verdict,
+    residuals and first-alarm times within one sample period). 25 s of a shipped run (its fault,
+    if any, from 50 s: 15 s into the window)."""
+    cfg = load_config()
+    ps = ParameterSet.from_config(cfg)
+    log = window(read_log(SAMPLES / f"{scenario}.csv.gz", cfg), 35.0, 60.0)
+    csv = tmp_path / f"{scenario}.csv"
+    write_log(log, csv)
+    topics, msgs = drive_messages(TS, log, t0_ns=T0_NS, jitter_ns=1_000_000, seed=9, odom_every=1)
+    lt = np.array([t for c, t, _ in msgs if c == 0])
+    assert 0.3e6 < np.abs(np.diff(lt) - 5e6).max() <= 1e6  # the receive jitter is there
+    path = tmp_path / f"{scenario}.mcap"
+    write_mcap(path, TS, topics, msgs)
+    back = read_log(path, drive_config("header.stamp"))
+    assert_allclose(back.time, log.time, atol=1e-9, rtol=0)
+    assert_same_log(back, log)
+    want = diagnose(read_log(csv, cfg), ps, None, cfg)
+    got = diagnose(back, ps, None, cfg)
+    assert got.verdict == want.verdict == ("healthy" if scenario == "normal" else "fault")
+    assert [(a.residual, a.wheel) for a in got.alarms] == [(a.residual, a.wheel) for a in want.alarms]
+    for a, b in zip(got.alarms, want.alarms, strict=True):
+        assert abs(a.start_s - b.start_s) <= log.dt
+    if scenario != "normal":
+        assert 15.0 <= want.alarms[0].start_s < 15.5

@@ -105,7 +105,7 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
             if fmt == "mcap":
                 from bgfdi_cli.logs.mcap.reader import read_mcap_raw
 
-                raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, "")
+                raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, "", time_field=smap.mcap_time)
             else:
                 from bgfdi_cli.logs._csv import read_csv_raw
 

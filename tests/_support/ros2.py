@@ -32,6 +32,8 @@ TEST_MSGS = {
         "BasicTypes[<=3] basic_types_values\nint64[<=3] int64_values\nint32 alignment_check\n"),
     "test_msgs/msg/Nested": "BasicTypes basic_types_value\n",
     # a custom type holding an empty message, then numbers that must not shift
+    # a drive logger's own stamped type (the standard arrays have no header)
+    "bgfdi_test/msg/MotorVoltages": "std_msgs/Header header\nfloat64[4] voltage\n",
     "bgfdi_test/msg/WithEmpty": (
         "std_msgs/Empty nothing\nfloat64 after\nstd_msgs/Empty[] nothings\nuint8 small\nfloat64 last\n"
         "std_msgs/Header header\n"),
@@ -190,8 +192,8 @@ def drive_messages(ts: Any, log: Any, *, t0_ns: int, jitter_ns: int = 0, seed: i
     """A drive logger's ROS 2 topics for ``log`` (a :class:`bgfdi_cli.logs.Log`), rosbags-serialized.
 
     ``/joint_states`` (sensor_msgs/JointState: ``wheel_<w>`` and ``motor_<w>`` positions, the
-    armature currents as the motors' efforts), ``/motor_voltage`` (std_msgs/Float64MultiArray, fl
-    fr rl rr) and ``/odom`` (nav_msgs/Odometry every ``odom_every`` samples: speed, yaw rate).
+    armature currents as the motors' efforts), ``/motor_voltage`` (bgfdi_test/MotorVoltages: a
+    header and ``voltage[4]``, fl fr rl rr) and ``/odom`` (nav_msgs/Odometry every ``odom_every`` samples: speed, yaw rate).
     ``header.stamp`` is the sample time ``t0_ns + round(time·1e9)`` exactly; ``log_time`` is that
     plus a seeded receive delay uniform in [0, ``jitter_ns``]. ``per_wheel``: one JointState per
     wheel driver (names ``wheel_<w>``, ``motor_<w>``), all four at the sample's stamp.
@@ -203,15 +205,13 @@ def drive_messages(ts: Any, log: Any, *, t0_ns: int, jitter_ns: int = 0, seed: i
     rng = np.random.default_rng(seed)
     T = ts.types
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
-    JointState, MultiArray = T["sensor_msgs/msg/JointState"], T["std_msgs/msg/Float64MultiArray"]
-    Layout, Dim = T["std_msgs/msg/MultiArrayLayout"], T["std_msgs/msg/MultiArrayDimension"]
+    JointState, Voltages = T["sensor_msgs/msg/JointState"], T["bgfdi_test/msg/MotorVoltages"]
     G = {k: T[f"geometry_msgs/msg/{k}"] for k in ("Point", "Quaternion", "Pose", "PoseWithCovariance",
                                                     "Vector3", "Twist", "TwistWithCovariance")}
     Odometry = T["nav_msgs/msg/Odometry"]
     topics = [("/joint_states", "sensor_msgs/msg/JointState"),
-              ("/motor_voltage", "std_msgs/msg/Float64MultiArray"), ("/odom", "nav_msgs/msg/Odometry")]
+              ("/motor_voltage", "bgfdi_test/msg/MotorVoltages"), ("/odom", "nav_msgs/msg/Odometry")]
     stamps = t0_ns + np.round(np.asarray(log.time, dtype=float) * 1e9).astype(np.int64)
-    layout = Layout(dim=[Dim(label="wheel", size=4, stride=4)], data_offset=0)
     out: list[tuple[int, int, bytes]] = []
 
     def delay() -> int:
@@ -226,7 +226,7 @@ def drive_messages(ts: Any, log: Any, *, t0_ns: int, jitter_ns: int = 0, seed: i
             eff = np.array([0.0] * len(g) + [log.current[k, j] for j in g])
             js = JointState(header=hdr, name=names, position=pos, velocity=np.zeros(0), effort=eff)
             out.append((0, ns + delay(), bytes(ts.serialize_cdr(js, topics[0][1]))))
-        mv = MultiArray(layout=layout, data=np.asarray(log.voltage[k], dtype=float))
+        mv = Voltages(header=hdr, voltage=np.array(log.voltage[k], dtype=float))
         out.append((1, ns + delay(), bytes(ts.serialize_cdr(mv, topics[1][1]))))
         if k % odom_every == 0 and "speed" in log.vehicle:
             twist = G["Twist"](linear=G["Vector3"](x=float(log.vehicle["speed"][k]), y=0.0, z=0.0),
@@ -250,7 +250,7 @@ def drive_signal_map(time: str | None = None) -> dict[str, Any]:
         m[f"motor_angle_{w}"] = {"topic": "/joint_states", "field": f"position[motor_{w}]"}
         m[f"wheel_angle_{w}"] = {"topic": "/joint_states", "field": f"position[wheel_{w}]"}
         m[f"current_{w}"] = {"topic": "/joint_states", "field": f"effort[motor_{w}]"}
-        m[f"voltage_{w}"] = {"topic": "/motor_voltage", "field": f"data[{j}]"}
+        m[f"voltage_{w}"] = {"topic": "/motor_voltage", "field": f"voltage[{j}]"}
     m["speed"] = {"topic": "/odom", "field": "twist.twist.linear.x"}
     m["yaw_rate"] = {"topic": "/odom", "field": "twist.twist.angular.z"}
     if time is not None:

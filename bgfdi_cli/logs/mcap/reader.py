@@ -7,8 +7,10 @@ numpy. This replaces ``mcap.reader.iter_messages(log_time_order=False)``, whose 
 parsing cost ~3x more on a 100 s, 1 kHz log. When the summary is missing, cannot be read, or
 disagrees with what the chunks hold, the file is read sequentially (mcap's ``StreamReader``); a
 damaged chunk is skipped with a warning; a file cut short (a logger that died) yields what was
-readable, with a warning naming the last good time. ``time`` is ``log_time`` relative to the
-first message of the mapped topics.
+readable, with a warning naming the last good time. ``time`` is ``log_time`` (or the messages'
+``header.stamp`` with ``[signals.mcap] time``) relative to the first sample of the mapped topics;
+fields of one topic present in different messages (a JointState per wheel driver) become one
+source each (:mod:`.streams`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any, BinaryIO
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs.mcap.records import MAGIC, decompress
+from bgfdi_cli.logs.mcap.streams import time_fields, topic_streams
 from bgfdi_cli.logs.mcap.topics import Topics
 
 #: Exceptions that mean "the bytes are not a well-formed MCAP" (mcap, zstd, lz4, struct raise
@@ -117,12 +120,17 @@ def _read_sequential(fh: BinaryIO, acc: Topics, path: str) -> str | None:
     return "no footer"
 
 
-def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: str) -> RawLog:
-    """Read the mapped topics/fields of an MCAP log (``mcap_map``: canonical → (topic, field))."""
+def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: str, *,
+                  time_field: str | None = None) -> RawLog:
+    """Read the mapped topics/fields of an MCAP log (``mcap_map``: canonical → (topic, field)).
+
+    ``time_field``: the message field holding each sample's time (``"header.stamp"``, a
+    ``builtin_interfaces/Time``), None for the records' ``log_time`` (:mod:`.streams`).
+    """
     by_topic: dict[str, list[tuple[str, str]]] = {}
     for sig, (topic, fld) in mcap_map.items():
         by_topic.setdefault(topic, []).append((sig, fld))
-    fields = {t: sorted({f for _, f in pairs}) for t, pairs in by_topic.items()}
+    fields = {t: sorted({f for _, f in pairs} | set(time_fields(time_field))) for t, pairs in by_topic.items()}
     notes: list[str] = []
     warnings: list[str] = []
     try:
@@ -146,11 +154,14 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
         decoded = acc.result()
     if not decoded:
         raise LogError(f"no message on any mapped topic ({', '.join(sorted(fields))})", path)
-    t0 = min(int(lt[0]) for lt, _ in decoded.values())
+    streams = [st for topic, (lt, table, present, seen) in decoded.items()
+               for st in topic_streams(topic, lt, table, present, fields[topic], seen, time_field, path)]
+    t0 = min(int(st.time_ns[0]) for st in streams)
     sources = []
-    for topic, (lt, vals) in decoded.items():
-        sigs = {sig: vals[f] for sig, f in by_topic[topic] if f in vals}
-        sources.append(RawSource(name=topic, time=(lt - t0) / 1e9, signals=sigs))
+    for st in streams:
+        topic = st.name.split(" ", 1)[0]
+        sigs = {sig: st.values[f] for sig, f in by_topic[topic] if f in st.values}
+        sources.append(RawSource(name=st.name, time=(st.time_ns - t0) / 1e9, signals=sigs))
     if stop is not None:
         last = max(float(src.time[-1]) for src in sources)
         warnings.append(f"MCAP truncated or damaged ({stop}): read {acc.total} messages; "

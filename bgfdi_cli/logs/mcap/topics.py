@@ -52,6 +52,7 @@ class Topics:
         self.path = path
         self.times: dict[str, list[np.ndarray]] = {t: [] for t in fields}
         self.values: dict[str, list[np.ndarray]] = {t: [] for t in fields}
+        self.present: dict[str, list[np.ndarray]] = {t: [] for t in fields}  # bool, as values
         self.seen: dict[str, set[str]] = {t: set() for t in fields}
         self.channels: dict[int, tuple[str, str]] = {}  # channel id → (topic, message encoding)
         self.schemas: dict[int, tuple[str, str, bytes]] = {}  # schema id → (name, encoding, data)
@@ -115,7 +116,7 @@ class Topics:
         if fast is None:
             rest = list(range(m))
         else:
-            table, done, seen = fast
+            table, present, done, seen = fast
             rest = np.flatnonzero(~done).tolist()
         objs = []
         sl, el = (starts.tolist(), ends.tolist()) if rest else ([], [])
@@ -130,23 +131,26 @@ class Topics:
             return
         if objs:
             sub = np.array(rest, dtype=np.int64)
-            table[sub] = self._table(topic, lt[sub], objs)
+            table[sub], present[sub] = self._table(topic, lt[sub], objs)
         self.seen[topic].update(seen)
         self.times[topic].append(lt)
         self.values[topic].append(table)
+        self.present[topic].append(present)
 
     def _cdr_fast(self, cid: int, topic: str, data: bytes, starts: np.ndarray,
-                  ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, set[str]] | None:
+                  ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, set[str]] | None:
         """The batch's field table for the payloads whose structure is traced.
 
         Payloads are grouped by length; in a group, each payload whose structural bytes (CDR
         header, counts, strings) equal a template's (``_cdr.matching``) takes its mapped values
-        from the template's leaf offsets (``_cdr.extract``), read in place in ``data``. Returns the (m, k) table (NaN elsewhere), which rows it holds, and the fields
-        it saw; None when a field resolves to something that is not a number (the per-message
-        path then decides).
+        from the template's leaf offsets (``_cdr.extract``), read in place in ``data``. Returns
+        the (m, k) table (NaN elsewhere), where a field has a value (bool (m, k)), which rows it
+        holds, and the fields it saw; None when a field resolves to something that is not a
+        number (the per-message path then decides).
         """
         m = starts.shape[0]
         table = np.full((m, len(self.fields[topic])), np.nan)
+        present = np.zeros(table.shape, dtype=bool)
         done = np.zeros(m, dtype=bool)
         seen: set[str] = set()
         buf = np.frombuffer(data, dtype=np.uint8)
@@ -161,23 +165,26 @@ class Topics:
             if length < 4:
                 continue  # no CDR header: the per-message path says so
             left = self._cdr_group(cid, topic, buf, starts if idx is None else starts[idx], length,
-                                   table, idx, seen)
+                                   (table, present), idx, seen)
             if left is None:
                 return None
             if idx is None:
                 done[~left] = True
             else:
                 done[idx[~left]] = True
-        return table, done, seen
+        return table, present, done, seen
 
     def _cdr_group(self, cid: int, topic: str, buf: np.ndarray, starts: np.ndarray, length: int,
-                   table: np.ndarray, idx: np.ndarray | None, seen: set[str]) -> np.ndarray | None:
-        """Fill ``table`` for the payloads of one length (at ``starts``; batch rows ``idx``, None = all).
+                   out: tuple[np.ndarray, np.ndarray], idx: np.ndarray | None,
+                   seen: set[str]) -> np.ndarray | None:
+        """Fill ``out`` (the table, where values are) for the payloads of one length (at
+        ``starts``; batch rows ``idx``, None = all).
 
         Returns which payloads are left over (bool), or None when a field is not a number.
         """
         fields = self.fields[topic]
         paths = self._paths[topic]
+        table, present = out
         left = np.ones(starts.shape[0], dtype=bool)
         cached = self._templates.get((cid, length), [])
         used: list[Template] = []
@@ -196,6 +203,7 @@ class Topics:
             for j, col in enumerate(extract(buf, sel, tpl)):
                 if col is not None:
                     table[at, j] = col
+                    present[at, j] = True
                     seen.add(fields[j])
             left[ok] = False
 
@@ -295,12 +303,15 @@ class Topics:
 
     def _extract(self, topic: str, lt: np.ndarray, objs: list[Any]) -> None:
         """Field values of decoded messages → one (m, k) float table for the batch, appended."""
+        table, present = self._table(topic, lt, objs)
         self.times[topic].append(lt)
-        self.values[topic].append(self._table(topic, lt, objs))
+        self.values[topic].append(table)
+        self.present[topic].append(present)
 
-    def _table(self, topic: str, lt: np.ndarray, objs: list[Any]) -> np.ndarray:
+    def _table(self, topic: str, lt: np.ndarray, objs: list[Any]) -> tuple[np.ndarray, np.ndarray]:
         """The (m, k) float table of the decoded messages ``objs`` (log times ``lt``), NaN where a
-        field is absent; fields with a value are marked seen. A non-numeric value is a LogError."""
+        field is absent, and where fields have a value (bool (m, k)); fields with a value are
+        marked seen. A non-numeric value is a LogError."""
         fields = self.fields[topic]
         paths = self._paths[topic]
         try:
@@ -309,14 +320,17 @@ class Topics:
             table = np.array(list(map(itemgetter(*fields), objs)), dtype=float)
             table = table.reshape(len(objs), len(fields))
             self.seen[topic].update(fields)
+            present = np.ones(table.shape, dtype=bool)
         except (KeyError, TypeError, ValueError):
             table = np.full((len(objs), len(fields)), np.nan)
+            present = np.zeros(table.shape, dtype=bool)
             for j, (f, path) in enumerate(zip(fields, paths, strict=True)):
                 col = ([o.get(f) if isinstance(o, dict) else None for o in objs] if path is None
                        else [get_path(o, path) for o in objs])
                 if all(v is None for v in col):
                     continue
                 self.seen[topic].add(f)
+                present[:, j] = [v is not None for v in col]
                 try:
                     table[:, j] = np.array(col, dtype=float)
                 except (TypeError, ValueError):
@@ -324,7 +338,7 @@ class Topics:
                              if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)))
                     raise LogError(f"topic {topic}, field {f}: message at log_time {int(lt[i])} ns "
                                    f"has non-numeric value {col[i]!r}", self.path) from None
-        return table
+        return table, present
 
     def _bad_json(self, topic: str, lt: np.ndarray, text: bytes) -> None:
         # locate the culprit: decode the payloads one by one (error path only)
@@ -340,22 +354,14 @@ class Topics:
         at = f" (log_time {int(lt[min(i, lt.shape[0] - 1)])} ns)" if lt.shape[0] else ""
         raise LogError(f"topic {topic}: a message{at} is not a valid JSON value", self.path)
 
-    def result(self) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:
-        """Per topic with messages: sorted int64 log times (m,), field → float array (m,)."""
+    def result(self) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]]:
+        """Per topic with messages, in file order: int64 log times (m,), the (m, k) float table
+        of ``fields[topic]``, where each field has a value (bool (m, k)), and the fields seen."""
         self.flush()
         out = {}
         for topic, fields in sorted(self.fields.items()):
             if not self.times[topic]:
                 continue
-            lt = np.concatenate(self.times[topic])
-            table = np.concatenate(self.values[topic])
-            if lt.size > 1 and np.any(np.diff(lt) < 0):  # file order → time order, with numpy
-                order = np.argsort(lt, kind="stable")
-                lt, table = lt[order], table[order]
-            dup = np.flatnonzero(np.diff(lt) == 0)
-            if dup.size:
-                raise LogError(f"topic {topic}: duplicated log_time {int(lt[dup[0]])} ns (message "
-                               f"{int(dup[0]) + 2} in time order); time must be strictly increasing",
-                               self.path)
-            out[topic] = (lt, {f: table[:, j] for j, f in enumerate(fields) if f in self.seen[topic]})
+            out[topic] = (np.concatenate(self.times[topic]), np.concatenate(self.values[topic]),
+                          np.concatenate(self.present[topic]), [f for f in fields if f in self.seen[topic]])
         return out
