@@ -16,6 +16,7 @@ from _support.logs import synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap, write_rosbag2
 from numpy.testing import assert_allclose
 
+from bgfdi_cli import WHEELS
 from bgfdi_cli.config import DEFAULT_CONFIG, load_config, parse_config
 from bgfdi_cli.diagnosis import diagnose
 from bgfdi_cli.errors import LogError
@@ -106,3 +107,34 @@ def test_header_stamps_with_receive_jitter_diagnose_as_the_csv(tmp_path, scenari
         assert abs(a.start_s - b.start_s) <= log.dt
     if scenario != "normal":
         assert 15.0 <= want.alarms[0].start_s < 15.5
+
+
+@pytest.mark.parametrize("time", [None, "header.stamp"])
+def test_one_joint_state_per_wheel_driver_gathered_per_joint(tmp_path, time):
+    """Four drivers publish on /joint_states, each message naming its wheel's two joints: each
+    driver's joints are one stream with their own times."""
+    log = synthetic_log(n=300, rate=200.0, seed=6)
+    topics, msgs = drive_messages(TS, log, t0_ns=T0_NS, per_wheel=True,
+                                  jitter_ns=0 if time is None else 900_000, seed=1)
+    path = tmp_path / "drivers.mcap"
+    write_mcap(path, TS, topics, msgs, chunk_size=1 << 14)
+    back = read_log(path, drive_config(time))
+    assert_same_log(back, log)
+    names = {s.name: s.n_samples for s in back.provenance.sources}
+    assert names == {"/motor_voltage": 300, "/odom": 15,
+                     **{f"/joint_states [motor_{w}, wheel_{w}]": 300 for w in WHEELS}}
+
+
+def test_a_topic_without_the_time_field_is_named(tmp_path):
+    log = synthetic_log(n=50, rate=200.0, seed=6)
+    topics, msgs = drive_messages(TS, log, t0_ns=T0_NS)
+    path = tmp_path / "x.mcap"
+    write_mcap(path, TS, topics, msgs)
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text())
+    doc["signals"]["mcap"] = drive_signal_map("header.stamp")
+    doc["signals"]["mcap"]["x"] = {"topic": "/odom", "field": "pose.pose.position.x"}
+    ok = read_log(path, parse_config(doc, "c.toml"))
+    assert ok.n == 50
+    doc["signals"]["mcap"]["time"] = "header.stump"
+    with pytest.raises(LogError, match=r"topic /joint_states: its messages have no field header.stump"):
+        read_log(path, parse_config(doc, "c.toml"))

@@ -36,10 +36,10 @@ class Stream:
 
 
 def _stamps(topic: str, lt: np.ndarray, table: np.ndarray, present: np.ndarray, fields: list[str],
-            time_field: str, path: str) -> np.ndarray:
+            seen: list[str], time_field: str, path: str) -> np.ndarray:
     """int64 ns from the ``sec`` and ``nanosec`` columns; a message without them is an error."""
     sec_f, ns_f = time_fields(time_field)
-    if sec_f not in fields or ns_f not in fields:
+    if sec_f not in seen or ns_f not in seen:
         raise LogError(f"topic {topic}: its messages have no field {time_field} (a builtin_interfaces/"
                        f"Time), which [signals.mcap] time names; without the key, log_time is used", path)
     j, k = fields.index(sec_f), fields.index(ns_f)
@@ -72,7 +72,7 @@ def topic_streams(topic: str, lt: np.ndarray, table: np.ndarray, present: np.nda
     present : bool (m, k) — where a field has a value;  seen : the fields with a value somewhere
     time_field : the ``[signals.mcap] time`` field, None for ``log_time``
     """
-    t = lt if time_field is None else _stamps(topic, lt, table, present, fields, time_field, path)
+    t = lt if time_field is None else _stamps(topic, lt, table, present, fields, seen, time_field, path)
     what = "log_time" if time_field is None else time_field
     skip = set(time_fields(time_field))
     groups: dict[bytes, list[int]] = {}
