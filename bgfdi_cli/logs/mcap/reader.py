@@ -6,7 +6,9 @@ payloads decoded per channel and chunk (:class:`.topics.Topics`), messages sorte
 numpy. This replaces ``mcap.reader.iter_messages(log_time_order=False)``, whose per-record Python
 parsing cost ~3x more on a 100 s, 1 kHz log. When the summary is missing, cannot be read, or
 disagrees with what the chunks hold, the file is read sequentially (mcap's ``StreamReader``); a
-damaged chunk is skipped with a warning; a file cut short (a logger that died) yields what was
+damaged chunk (a CRC-32 that does not match its records, compressed bytes that do not
+decompress) is skipped with a warning naming its byte offset, and a data section whose CRC does
+not match is said in a warning; a file cut short (a logger that died) yields what was
 readable, with a warning naming the last good time. ``time`` is ``log_time`` (or the messages'
 ``header.stamp`` with ``[signals.mcap] time``) relative to the first sample of the mapped topics;
 fields of one topic present in different messages (a JointState per wheel driver) become one
@@ -15,6 +17,7 @@ source each (:mod:`.streams`).
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Mapping
 from typing import Any, BinaryIO
 
@@ -30,8 +33,61 @@ _BROKEN = (Exception,)
 
 
 def _records(chunk: Any) -> bytes | memoryview:
-    """The records of an mcap ``Chunk`` record, decompressed."""
-    return decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
+    """The records of an mcap ``Chunk`` record, decompressed and checked against the chunk's
+    CRC-32 (when the writer stored one: 0 means none); a mismatch raises :class:`_BadChunk`."""
+    records = decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
+    if chunk.uncompressed_crc:
+        crc = zlib.crc32(records)
+        if crc != chunk.uncompressed_crc:
+            raise _BadChunk(f"CRC mismatch: stored 0x{chunk.uncompressed_crc:08x}, records give 0x{crc:08x}")
+    return records
+
+
+class _BadChunk(ValueError):
+    """A chunk whose records do not match its CRC."""
+
+
+def _chunk_body_length(chunk: Any) -> int:
+    """The body length of a Chunk record (its fields as the specification lays them out)."""
+    return 8 + 8 + 8 + 4 + 4 + len(chunk.compression.encode()) + 8 + len(chunk.data)
+
+
+def _data_section_crc(fh: BinaryIO) -> str | None:
+    """Why the data section does not match the CRC its Data End record stores, else None.
+
+    The Data End record (opcode 0x0F, 13 bytes) sits just before the summary section (or the
+    footer when there is no summary); the CRC covers every byte before it, the magic included.
+    Files without a readable footer or with CRC 0 are not checked.
+    """
+    size = fh.seek(0, 2)
+    if size < 8 + 13 + 37:
+        return None
+    fh.seek(size - 37)
+    tail = fh.read(37)
+    if tail[0] != 0x02 or tail[-8:] != MAGIC:
+        return None
+    summary_start = int.from_bytes(tail[9:17], "little")
+    end = (summary_start or size - 37) - 13
+    if end < 8:
+        return None
+    fh.seek(end)
+    rec = fh.read(13)
+    if rec[0] != 0x0F or int.from_bytes(rec[1:9], "little") != 4:
+        return None
+    stored = int.from_bytes(rec[9:13], "little")
+    if stored == 0:
+        return None
+    fh.seek(0)
+    crc, left = 0, end
+    while left:
+        block = fh.read(min(left, 1 << 22))
+        if not block:
+            return None
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    if crc == stored:
+        return None
+    return f"data section CRC mismatch (stored 0x{stored:08x}, the bytes give 0x{crc:08x})"
 
 
 def _add_metadata(out: dict[str, str], name: str, data: Mapping[str, str]) -> None:
@@ -64,9 +120,17 @@ def _read_fast(fh: BinaryIO, acc: Topics) -> None:
         head = fh.read(9)
         if len(head) != 9 or head[0] != 0x06:
             raise _NoIndex(f"chunk index points at byte {ci.chunk_start_offset}, which is no chunk")
-        acc.add_chunk(_records(Chunk.read(ReadDataStream(fh))))
+        chunk = Chunk.read(ReadDataStream(fh))
+        try:
+            records = _records(chunk)
+        except _BROKEN as exc:  # one damaged chunk (CRC, compression): skip it, keep reading
+            acc.damaged.append((ci.message_start_time, ci.message_end_time,
+                                f"at byte {ci.chunk_start_offset}: {_why(exc)}"))
+            continue
+        acc.add_chunk(records)
     stats = summary.statistics
-    if stats is not None and stats.message_count != acc.total:
+    # a skipped chunk's messages are not counted: the statistics cannot agree then
+    if stats is not None and stats.message_count != acc.total and not acc.damaged:
         raise _NoIndex(f"summary inconsistent (statistics count {stats.message_count} messages, "
                        f"the chunks hold {acc.total})")
     n_idx = len(summary.metadata_indexes)
@@ -78,6 +142,10 @@ def _read_fast(fh: BinaryIO, acc: Topics) -> None:
         for rec in StreamReader(fh, emit_chunks=True).records:
             if isinstance(rec, Metadata):
                 _add_metadata(acc.metadata, rec.name, rec.metadata)
+
+
+def _why(exc: BaseException) -> str:
+    return str(exc) if isinstance(exc, _BadChunk) else f"{type(exc).__name__}: {exc}".rstrip(": ")
 
 
 class _NoIndex(Exception):
@@ -93,13 +161,14 @@ def _read_sequential(fh: BinaryIO, acc: Topics, path: str) -> str | None:
     try:
         for rec in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
             if isinstance(rec, Chunk):
+                at = fh.tell() - 9 - _chunk_body_length(rec)  # the stream reads records whole
                 try:
                     acc.add_chunk(_records(rec))
                 except LogError:
                     raise
                 except _BROKEN as exc:  # one damaged chunk: skip it, keep reading
                     acc.damaged.append((rec.message_start_time, rec.message_end_time,
-                                        f"{type(exc).__name__}: {exc}".rstrip(": ")))
+                                        f"at byte {at}: {_why(exc)}"))
             elif isinstance(rec, Message):
                 acc.add_message(rec.channel_id, rec.log_time, rec.data)
             elif isinstance(rec, Channel):
@@ -152,6 +221,10 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
             stop = _read_sequential(fh, acc, path)
             notes.append(f"{why}: read sequentially")
         decoded = acc.result()
+        try:
+            bad_data = _data_section_crc(fh)
+        except OSError:
+            bad_data = None
     if not decoded:
         raise LogError(f"no message on any mapped topic ({', '.join(sorted(fields))})", path)
     streams = [st for topic, (lt, table, present, seen) in decoded.items()
@@ -166,6 +239,9 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
         last = max(float(src.time[-1]) for src in sources)
         warnings.append(f"MCAP truncated or damaged ({stop}): read {acc.total} messages; "
                         f"the last message read is at t = {last:.6f} s")
+    if bad_data is not None:
+        warnings.append(f"{bad_data}: the file is damaged; what its chunks hold was read"
+                        + (" (skipped chunks named below)" if acc.damaged else ""))
     for a, b, why in acc.damaged:
         warnings.append(f"damaged chunk skipped ({why}): messages from t = {(a - t0) / 1e9:.6f} s "
                         f"to {(b - t0) / 1e9:.6f} s lost")
