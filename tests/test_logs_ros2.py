@@ -388,18 +388,24 @@ def test_cdr_batch_path_equals_per_message_path_bitwise(tmp_path, monkeypatch, s
     assert fast_decoded < 0.2 * total  # the batch path did the work: only odd payloads one by one
     assert_bitwise(fast, slow)
     # and both are the values written (an oracle independent of the decoder)
-    # fields absent from some messages are streams of their own, of the messages holding them
+    # fields addressed by a joint name that some messages lack: a stream of the messages naming
+    # the joint; the other fields: every message, NaN where a message lacks the field
     mixed = {k: (t, v) for name, (t, sig) in fast.items() if name.startswith("/mixed")
              for k, v in sig.items()}
-    assert len([name for name in fast if name.startswith("/mixed")]) > 1
+    assert sorted(n for n in fast if n.startswith("/mixed")) == ["/mixed", "/mixed [wheel_fl]", "/mixed [wheel_rr]"]
     assert "m_absent" not in mixed  # position[wheel_zz] never resolves: not seen
+    n_mixed = len(oracle["/mixed"])
     for s in MIXED_FIELDS:
-        if s != "absent":
-            want = [(k, mixed_oracle(m, s)) for k, m in enumerate(oracle["/mixed"])]
-            t, got = mixed[f"m_{s}"]
-            np.testing.assert_array_equal(got, [v for _, v in want if v is not None], err_msg=s)
-            assert_allclose(t, [k * 1e-3 for k, v in want if v is not None], atol=1e-12, rtol=0)
-    assert mixed["m_pos_fl"][0].size < len(oracle["/mixed"]) - 100 and np.isnan(mixed["m_pos_fl"][1]).any()
+        if s == "absent":
+            continue
+        want = [(k, mixed_oracle(m, s)) for k, m in enumerate(oracle["/mixed"])]
+        t, got = mixed[f"m_{s}"]
+        if s in ("pos_fl", "pos_rr"):
+            want = [(k, v) for k, v in want if v is not None]
+        np.testing.assert_array_equal(got, [np.nan if v is None else v for _, v in want], err_msg=s)
+        assert_allclose(t, [k * 1e-3 for k, _ in want], atol=1e-12, rtol=0)
+    assert mixed["m_pos_fl"][0].size < n_mixed - 100 and np.isnan(mixed["m_pos_fl"][1]).any()
+    assert mixed["m_inners_1_y"][0].size == n_mixed and np.isnan(mixed["m_inners_1_y"][1]).any()
     _, sig = fast["/plain"]
     for j, s in enumerate("abcd"):
         np.testing.assert_array_equal(sig[f"p_{s}"], [float(v[j]) for v in oracle["/plain"]], err_msg=s)

@@ -82,10 +82,10 @@ def test_batch_reader_on_every_type_equals_rosbags(tmp_path, chunked):
             decoded.append(plain(TS, TS.deserialize_cdr(raw, name)))
         leaves = [p for p, _ in numeric_leaves(decoded[0])]
         for p in leaves[:: max(1, len(leaves) // 12)][:12]:
-            # a field absent from odd structures: the messages holding it (a stream of its own)
-            values = [dict(numeric_leaves(d)).get(p) for d in decoded]
+            # a field absent from odd structures: NaN there (no joint names in these paths)
+            values = [dict(numeric_leaves(d)).get(p, math.nan) for d in decoded]
             mcap_map[f"{topic} {p}"] = (topic, p)
-            expected[f"{topic} {p}"] = np.array([v for v in values if v is not None])
+            expected[f"{topic} {p}"] = np.array(values)
     messages.sort(key=lambda m: m[1])
     path = tmp_path / "types.mcap"
     write_mcap(path, TS, topics, messages, chunk_size=1 << 16, use_chunking=chunked)

@@ -1,10 +1,12 @@
 """From a topic's decoded messages to sample streams: the sample time, and fields gathered by presence.
 
-A topic's messages need not all carry every mapped field: a JointState per wheel driver on one
-topic (each message naming its own joints), or joints split over several messages. Fields are
-gathered by where they have a value: fields present in the same messages form one stream with
-those messages' times (a JointState topic with four drivers gives four streams, one per
-driver's joints); a topic whose messages carry every field is one stream, as before.
+A topic's messages need not all name every mapped joint: a JointState per wheel driver on one
+topic (each message naming its own joints), or joints split over several messages. Fields
+addressed by a joint name (``position[motor_fl]``) are gathered by where they have a value:
+those present in the same messages form one stream with those messages' times (a JointState
+topic with four drivers gives four streams, one per driver's joints). The topic's other fields,
+and named fields present in every message, are one stream of all its messages, where a field a
+message lacks is NaN (masked downstream, said aloud).
 
 The sample time is the record's ``log_time`` (when the logger received the message), or, with
 ``[signals.mcap] time = "header.stamp"``, the ``builtin_interfaces/Time`` in the message
@@ -52,13 +54,11 @@ def _stamps(topic: str, lt: np.ndarray, table: np.ndarray, present: np.ndarray, 
     return sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
 
 
-def _name(topic: str, fields: list[str], index: int) -> str:
-    """``/joint_states [motor_fl, wheel_fl]``: the names the fields are indexed by, else a number."""
+def _joints(field: str) -> set[str]:
+    """The names a field path is indexed by: ``position[motor_fl]`` → {"motor_fl"}."""
     from bgfdi_cli._fieldpath import compile_path
 
-    names = sorted({idx for f in fields for _, idx in (compile_path(f) or [])
-                    if idx is not None and not idx.lstrip("-").isdigit()})
-    return f"{topic} [{', '.join(names)}]" if names else f"{topic} #{index + 1}"
+    return {idx for _, idx in (compile_path(field) or []) if idx is not None and not idx.lstrip("-").isdigit()}
 
 
 def topic_streams(topic: str, lt: np.ndarray, table: np.ndarray, present: np.ndarray,
@@ -75,23 +75,27 @@ def topic_streams(topic: str, lt: np.ndarray, table: np.ndarray, present: np.nda
     t = lt if time_field is None else _stamps(topic, lt, table, present, fields, seen, time_field, path)
     what = "log_time" if time_field is None else time_field
     skip = set(time_fields(time_field))
-    groups: dict[bytes, list[int]] = {}
+    whole: list[int] = []  # every message
+    groups: dict[bytes, list[int]] = {}  # joint-named fields by the messages holding them
     for f in seen:
         if f in skip:
             continue
         j = fields.index(f)
-        groups.setdefault(np.packbits(present[:, j]).tobytes(), []).append(j)
+        if not _joints(f) or present[:, j].all():
+            whole.append(j)
+        else:
+            groups.setdefault(np.packbits(present[:, j]).tobytes(), []).append(j)
     out = []
-    for g, cols in enumerate(groups.values()):
+    for cols in ([whole] if whole else []) + list(groups.values()):
         rows = present[:, cols[0]]
-        whole = bool(rows.all())
-        tt = t if whole else t[rows]
-        vals = table if whole else table[rows]
+        every = cols is whole
+        tt = t if every else t[rows]
+        vals = table if every else table[rows]
         order = np.argsort(tt, kind="stable") if tt.size > 1 and np.any(np.diff(tt) < 0) else None
         if order is not None:  # file order → time order
             tt, vals = tt[order], vals[order]
         names = [fields[j] for j in cols]
-        name = topic if whole or len(groups) == 1 else _name(topic, names, g)
+        name = topic if every else f"{topic} [{', '.join(sorted(set().union(*map(_joints, names))))}]"
         dup = np.flatnonzero(np.diff(tt) == 0)
         if dup.size:
             where = "" if name == topic else f" ({', '.join(names)})"
