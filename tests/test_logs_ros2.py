@@ -192,7 +192,7 @@ def test_ros2_errors_are_log_errors(tmp_path):
         cid = w.register_channel("/joint_states", "cdr", 0)
         w.add_message(cid, T0_NS, joint_state(log, 0, T0_NS), T0_NS)
         w.finish()
-    with pytest.raises(LogError, match="CDR messages need a 'ros2msg' schema"):
+    with pytest.raises(LogError, match="CDR messages need a 'ros2msg' or 'ros2idl' schema"):
         read_log(p2, ros2_config())
 
 
@@ -344,10 +344,11 @@ MIXED_MAP = {**{f"m_{s}": ("/mixed", f) for s, f in MIXED_FIELDS.items()},
 def read_raw(path, mcap_map, monkeypatch, *, per_message: bool):
     """Sources of ``read_mcap_raw`` (name → (time, signals)) and how many payloads were decoded
     one by one; ``per_message`` disables the batch path."""
+    from bgfdi_cli.logs import _cdr
     from bgfdi_cli.logs.mcap import reader, topics
 
     decoded = [0]
-    real = topics.make_decoder
+    real = _cdr.make_decoder
 
     def counting(name, text):
         dec = real(name, text)
@@ -358,7 +359,7 @@ def read_raw(path, mcap_map, monkeypatch, *, per_message: bool):
         return one
 
     with monkeypatch.context() as mp:
-        mp.setattr(topics, "make_decoder", counting)
+        mp.setattr(_cdr, "make_decoder", counting)
         if per_message:
             mp.setattr(topics, "CDR_BATCH_MIN", 10**12)
         raw = reader.read_mcap_raw(str(path), mcap_map, "")

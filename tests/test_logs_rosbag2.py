@@ -138,3 +138,52 @@ def test_a_topic_without_the_time_field_is_named(tmp_path):
     doc["signals"]["mcap"]["time"] = "header.stump"
     with pytest.raises(LogError, match=r"topic /joint_states: its messages have no field header.stump"):
         read_log(path, parse_config(doc, "c.toml"))
+
+
+SEP80 = "=" * 80 + "\n"
+WHEELS_IDL = (
+    SEP80 + "IDL: bgfdi_test/msg/Wheels\n#include \"std_msgs/msg/Header.idl\"\n"
+    "module bgfdi_test { module msg {\n  struct Wheels {\n    std_msgs::msg::Header header;\n"
+    "    double speed[4];\n    sequence<float> temps;\n    uint8 mode;\n  };\n}; };\n"
+    + SEP80 + "IDL: std_msgs/msg/Header\n#include \"builtin_interfaces/msg/Time.idl\"\n"
+    "module std_msgs { module msg {\n  struct Header {\n    builtin_interfaces::msg::Time stamp;\n"
+    "    string frame_id;\n  };\n}; };\n"
+    + SEP80 + "IDL: builtin_interfaces/msg/Time\nmodule builtin_interfaces { module msg {\n"
+    "  struct Time {\n    int32 sec;\n    uint32 nanosec;\n  };\n}; };\n")
+
+
+def test_a_ros2idl_schema_is_decoded_by_rosbags(tmp_path):
+    """rosbag2 records types defined in IDL with a ``ros2idl`` schema: bgfdi's decoder does not
+    read IDL, rosbags' deserializer decodes each message (said in a note)."""
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from bgfdi_cli.logs.mcap.reader import read_mcap_raw
+    from bgfdi_cli.logs.mcap.ros2 import _idl_types
+
+    ts = get_typestore(Stores.EMPTY)
+    ts.register(_idl_types(WHEELS_IDL))
+    W, H, T = (ts.types[n] for n in ("bgfdi_test/msg/Wheels", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))
+    rng = np.random.default_rng(3)
+    speeds = rng.normal(0, 2, (40, 4))
+    stamps = T0_NS + np.arange(40) * 5_000_000
+    p = tmp_path / "idl.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2")
+        cid = w.register_channel("/wheels", "cdr", w.register_schema("bgfdi_test/msg/Wheels", "ros2idl",
+                                                                      WHEELS_IDL.encode()))
+        for k in range(40):
+            ns = int(stamps[k])
+            msg = W(header=H(stamp=T(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="b"), speed=speeds[k].copy(),
+                    temps=np.zeros(k % 3, dtype=np.float32), mode=k % 7)
+            w.add_message(cid, ns + int(rng.integers(0, 900_000)), bytes(ts.serialize_cdr(msg, "bgfdi_test/msg/Wheels")), ns)
+        w.finish()
+    raw = read_mcap_raw(str(p), {"s2": ("/wheels", "speed[2]"), "m": ("/wheels", "mode")}, "",
+                        time_field="header.stamp")
+    (src,) = raw.sources
+    np.testing.assert_array_equal(src.signals["s2"], speeds[:, 2])
+    np.testing.assert_array_equal(src.signals["m"], np.arange(40) % 7)
+    assert_allclose(src.time, np.arange(40) * 0.005, atol=1e-12, rtol=0)
+    assert raw.notes == ["topic /wheels: 40 messages decoded by rosbags' deserializer (bgfdi's CDR decoder "
+                         "does not read them)"]

@@ -221,6 +221,7 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
             stop = _read_sequential(fh, acc, path)
             notes.append(f"{why}: read sequentially")
         decoded = acc.result()
+        notes += acc.fallback_notes()
         try:
             bad_data = _data_section_crc(fh)
         except OSError:

@@ -103,8 +103,28 @@ def rosbag2_summary(serialized: str) -> dict[str, str]:
     return out
 
 
-def rosbags_decoder(schema_name: str, text: str) -> Callable[[bytes], Any]:
-    """One payload → nested dicts and lists with rosbags' deserializer (``ros2msg`` schema text).
+def _idl_types(text: str) -> dict[str, Any]:
+    """rosbags' types of a ``ros2idl`` schema: ``IDL: name`` blocks between ``=`` lines, or one
+    IDL. Preprocessor lines (rosidl's ``#include``) are dropped: rosbags' parser refuses them, and
+    every included type is a block of the schema."""
+    from rosbags.typesys import get_types_from_idl
+
+    def parse(idl: str) -> Any:
+        return get_types_from_idl("\n".join(ln for ln in idl.splitlines() if not ln.lstrip().startswith("#")))
+
+    sep = "=" * 80 + "\n"
+    if not text.startswith(f"{sep}IDL: "):
+        return dict(parse(text))
+    typs: dict[str, Any] = {}
+    for block in text.split(sep)[1:]:
+        _, idl = block.split("\n", 1)
+        typs.update(parse(idl))
+    return typs
+
+
+def rosbags_decoder(schema_name: str, text: str, encoding: str = "ros2msg") -> Callable[[bytes], Any]:
+    """One payload → nested dicts and lists with rosbags' deserializer (``ros2msg`` or
+    ``ros2idl`` schema text).
 
     Raises ``ValueError`` when rosbags cannot parse the schema; the returned function raises
     ``ValueError`` when a payload does not decode.
@@ -116,7 +136,7 @@ def rosbags_decoder(schema_name: str, text: str) -> Callable[[bytes], Any]:
         name = name.replace("/", "/msg/")
     try:
         store = get_typestore(Stores.EMPTY)
-        store.register(get_types_from_msg(text, name))
+        store.register(_idl_types(text) if encoding == "ros2idl" else get_types_from_msg(text, name))
         store.get_msgdef(name)
     except Exception as exc:  # rosbags raises several kinds on a schema it cannot read
         raise ValueError(f"rosbags cannot read the schema ({type(exc).__name__}: {exc})") from None
@@ -140,3 +160,66 @@ def rosbags_decoder(schema_name: str, text: str) -> Callable[[bytes], Any]:
             raise ValueError(f"{type(exc).__name__}: {exc}") from None
 
     return decode
+
+
+class CdrChannel:
+    """The decoders of one CDR channel: bgfdi's own (per message, and its tracer for the batch
+    path) when it reads the schema, rosbags' deserializer otherwise and for payloads bgfdi's
+    decoder refuses (``fallbacks`` counts them).
+
+    Raises ``ValueError`` naming the schema when neither reads it.
+    """
+
+    def __init__(self, name: str, encoding: str, text: str) -> None:
+        from bgfdi_cli.logs._cdr import CdrError, make_decoder, make_tracer
+
+        self._own: Callable[[bytes], Any] | None = None
+        self.tracer: Callable[[bytes], Any] | None = None
+        self._rosbags: Callable[[bytes], Any] | None = None
+        self._args = (name, text, encoding)
+        self.fallbacks = 0
+        why = ""
+        if encoding == "ros2msg":
+            try:
+                self._own, self.tracer = make_decoder(name, text), make_tracer(name, text)
+                if "wstring" in text:
+                    raise CdrError("wstring fields are not supported")
+            except CdrError as exc:
+                self._own = self.tracer = None
+                why = str(exc)
+        if self._own is None:
+            try:
+                self._rosbags = rosbags_decoder(*self._args)
+            except ValueError as exc:
+                raise ValueError(why or str(exc)) from None
+
+    def decode(self, payload: bytes) -> Any:
+        """One payload; raises ``CdrError`` (bgfdi's decoder's, when both refuse it)."""
+        from bgfdi_cli.logs._cdr import CdrError
+
+        if self._own is not None:
+            try:
+                return self._own(payload)
+            except CdrError as exc:
+                first = exc
+            if self._rosbags is None:
+                try:
+                    self._rosbags = rosbags_decoder(*self._args)
+                except ValueError:
+                    self._rosbags = _refuse
+            try:
+                msg = self._rosbags(payload)
+            except ValueError:
+                raise first from None
+            self.fallbacks += 1
+            return msg
+        try:
+            msg = self._rosbags(payload)  # type: ignore[misc]
+        except ValueError as exc:
+            raise CdrError(f"rosbags cannot decode it ({exc})") from None
+        self.fallbacks += 1
+        return msg
+
+
+def _refuse(payload: bytes) -> Any:
+    raise ValueError("no rosbags decoder")

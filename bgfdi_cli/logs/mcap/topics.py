@@ -27,13 +27,11 @@ from bgfdi_cli.logs._cdr import (
     compile_path,
     extract,
     get_path,
-    make_decoder,
     make_template,
-    make_tracer,
     matching,
 )
 from bgfdi_cli.logs.mcap.records import MESSAGE_HEADER, OP_CHANNEL, OP_MESSAGE, OP_SCHEMA
-from bgfdi_cli.logs.mcap.ros2 import PayloadError, decompress_payloads
+from bgfdi_cli.logs.mcap.ros2 import CdrChannel, PayloadError, decompress_payloads
 from bgfdi_cli.logs.mcap.scan import join_payloads, message_headers, scan_records
 
 #: CDR batches (and groups of equal-length payloads) smaller than this are decoded message by
@@ -57,7 +55,7 @@ class Topics:
         self.channels: dict[int, tuple[str, str]] = {}  # channel id → (topic, message encoding)
         self.schemas: dict[int, tuple[str, str, bytes]] = {}  # schema id → (name, encoding, data)
         self._channel_schema: dict[int, int] = {}
-        self._decoders: dict[int, Any] = {}  # channel id → CDR decoder
+        self._decoders: dict[int, CdrChannel] = {}  # channel id → CDR decoders
         self._tracers: dict[int, Any] = {}  # channel id → CDR tracer (:func:`make_tracer`)
         self._templates: dict[tuple[int, int], list[Template]] = {}  # (channel, length) → structures
         self._paths = {t: [compile_path(f) for f in fs] for t, fs in fields.items()}
@@ -78,21 +76,29 @@ class Topics:
                            f"'cdr' (ROS 2) are supported", self.path)
 
     def _cdr_decoder(self, cid: int) -> Any:
-        dec = self._decoders.get(cid)
-        if dec is None:
+        chan = self._decoders.get(cid)
+        if chan is None:
             topic = self.channels[cid][0]
             name, enc, data = self.schemas.get(self._channel_schema[cid], ("", "", b""))
-            if enc != "ros2msg":
-                raise LogError(f"topic {topic}: CDR messages need a 'ros2msg' schema, found "
-                               f"{enc or 'none'!r}", self.path)
+            if enc not in ("ros2msg", "ros2idl"):
+                raise LogError(f"topic {topic}: CDR messages need a 'ros2msg' or 'ros2idl' schema, "
+                               f"found {enc or 'none'!r}", self.path)
             try:
-                text = data.decode("utf-8")
-                dec = make_decoder(name, text)
-            except (CdrError, UnicodeDecodeError) as exc:
+                chan = CdrChannel(name, enc, data.decode("utf-8"))
+            except (ValueError, UnicodeDecodeError) as exc:
                 raise LogError(f"topic {topic}: schema {name}: {exc}", self.path) from None
-            self._decoders[cid] = dec
-            self._tracers[cid] = make_tracer(name, text)
-        return dec
+            self._decoders[cid] = chan
+            self._tracers[cid] = chan.tracer
+        return chan.decode
+
+    def fallback_notes(self) -> list[str]:
+        """One note per topic whose messages (some or all) rosbags' deserializer decoded."""
+        counts: dict[str, int] = {}
+        for cid, chan in self._decoders.items():
+            topic = self.channels[cid][0]
+            counts[topic] = counts.get(topic, 0) + chan.fallbacks
+        return [f"topic {t}: {n} messages decoded by rosbags' deserializer (bgfdi's CDR decoder "
+                f"does not read them)" for t, n in sorted(counts.items()) if n]
 
     def _decode_cdr(self, cid: int, lt: np.ndarray, data: bytes, starts: np.ndarray,
                     ends: np.ndarray) -> None:
@@ -112,7 +118,8 @@ class Topics:
         except PayloadError as exc:
             raise LogError(f"topic {topic}: message at log_time {int(lt[exc.index])} ns: {exc}",
                            self.path) from None
-        fast = self._cdr_fast(cid, topic, data, starts, ends) if m >= CDR_BATCH_MIN else None
+        batch = m >= CDR_BATCH_MIN and self._tracers[cid] is not None
+        fast = self._cdr_fast(cid, topic, data, starts, ends) if batch else None
         if fast is None:
             rest = list(range(m))
         else:
