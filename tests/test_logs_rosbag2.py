@@ -187,3 +187,34 @@ def test_a_ros2idl_schema_is_decoded_by_rosbags(tmp_path):
     assert_allclose(src.time, np.arange(40) * 0.005, atol=1e-12, rtol=0)
     assert raw.notes == ["topic /wheels: 40 messages decoded by rosbags' deserializer (bgfdi's CDR decoder "
                          "does not read them)"]
+
+
+def test_inspect_shows_rosbag2_metadata_in_a_few_lines(tmp_path):
+    """``bgfdi inspect`` on a rosbag2 bag (per-message zstd, header stamps), in a subprocess."""
+    import subprocess
+    import sys
+
+    import tomli_w
+
+    log = synthetic_log(n=200, rate=200.0, seed=4)
+    topics, msgs = drive_messages(TS, log, t0_ns=T0_NS, jitter_ns=800_000, seed=2)
+    path = write_rosbag2(tmp_path / "bag", TS, topics, msgs, per_message_zstd=True)
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text())
+    doc["signals"]["mcap"] = drive_signal_map("header.stamp")
+    cfg = tmp_path / "ros2.toml"
+    cfg.write_bytes(tomli_w.dumps(doc).encode())
+    r = subprocess.run([sys.executable, "-m", "bgfdi_cli", "inspect", str(path), "--config", str(cfg)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    meta = r.stdout.split("  metadata\n", 1)[1].splitlines()
+    assert meta == [
+        "    rosbag2.compression = zstd per message",
+        f"    rosbag2.duration_s = {(msgs[-1][1] - msgs[0][1]) / 1e9:.3f}",  # log_time, jitter and all
+        f"    rosbag2.messages = {len(msgs)}",
+        "    rosbag2.ros_distro = rosbags",
+        "    rosbag2.storage = mcap",
+        "    rosbag2.topics = /joint_states (sensor_msgs/msg/JointState, 200), /motor_voltage "
+        "(bgfdi_test/msg/MotorVoltages, 200), /odom (nav_msgs/msg/Odometry, 10)",
+        "    rosbag2.version = 9",
+    ]
+    assert "time base 200 Hz" in r.stdout and "jitter 0 µs" in r.stdout  # stamps, not log_time

@@ -24,6 +24,7 @@ from typing import Any, BinaryIO
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs.mcap.records import MAGIC, decompress
+from bgfdi_cli.logs.mcap.ros2 import rosbag2_summary
 from bgfdi_cli.logs.mcap.streams import time_fields, topic_streams
 from bgfdi_cli.logs.mcap.topics import Topics
 
@@ -91,6 +92,12 @@ def _data_section_crc(fh: BinaryIO) -> str | None:
 
 
 def _add_metadata(out: dict[str, str], name: str, data: Mapping[str, str]) -> None:
+    """``name.key`` entries; rosbag2's record (its whole ``metadata.yaml`` under
+    ``serialized_metadata``) as a few lines (:func:`.ros2.rosbag2_summary`)."""
+    if name == "rosbag2" and set(data) == {"serialized_metadata"}:
+        summary = rosbag2_summary(str(data["serialized_metadata"]))
+        if summary:
+            data = summary
     for k in sorted(data):
         out[f"{name}.{k}"] = str(data[k])
 

@@ -76,8 +76,9 @@ def rosbag2_summary(serialized: str) -> dict[str, str]:
         doc = YAML(typ="safe", pure=True).load(serialized)
     except Exception:  # ruamel raises several kinds on text that is not YAML
         return {}
-    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, Mapping) else None
-    if not isinstance(info, Mapping):
+    # metadata.yaml wraps the fields in rosbag2_bagfile_information; the MCAP record does not
+    info = doc.get("rosbag2_bagfile_information", doc) if isinstance(doc, Mapping) else None
+    if not isinstance(info, Mapping) or "storage_identifier" not in info:
         return {}
     out: dict[str, str] = {}
 
@@ -86,6 +87,7 @@ def rosbag2_summary(serialized: str) -> dict[str, str]:
             out[key] = str(value)
 
     put("version", info.get("version"))
+    put("ros_distro", info.get("ros_distro"))
     put("storage", info.get("storage_identifier"))
     dur = info.get("duration")
     if isinstance(dur, Mapping) and isinstance(dur.get("nanoseconds"), int):
