@@ -192,7 +192,7 @@ def test_ros2_errors_are_log_errors(tmp_path):
         cid = w.register_channel("/joint_states", "cdr", 0)
         w.add_message(cid, T0_NS, joint_state(log, 0, T0_NS), T0_NS)
         w.finish()
-    with pytest.raises(LogError, match="CDR messages need a 'ros2msg' schema"):
+    with pytest.raises(LogError, match="CDR messages need a 'ros2msg' or 'ros2idl' schema"):
         read_log(p2, ros2_config())
 
 
@@ -281,7 +281,7 @@ def mixed_payload(msg: dict, little: bool) -> bytes:
 
 
 def mixed_oracle(msg: dict, sig: str) -> float:
-    """The value the signal map's field gives for ``msg``, NaN when absent (written out by hand)."""
+    """The value the signal map's field gives for ``msg``, None when absent (written out by hand)."""
     def at(seq, j):
         return seq[j] if -len(seq) <= j < len(seq) else None
 
@@ -297,7 +297,7 @@ def mixed_oracle(msg: dict, sig: str) -> float:
              "inners_0_x": lambda: (at(msg["inners"], 0) or (None,))[0],
              "inners_1_y": lambda: (at(msg["inners"], 1) or (None, None))[1],
              "sec": lambda: msg["stamp"][0], "nanosec": lambda: msg["stamp"][1]}.get(sig, lambda: msg[sig])()
-    return np.nan if v is None else float(v)
+    return None if v is None else float(v)
 
 
 def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
@@ -344,10 +344,11 @@ MIXED_MAP = {**{f"m_{s}": ("/mixed", f) for s, f in MIXED_FIELDS.items()},
 def read_raw(path, mcap_map, monkeypatch, *, per_message: bool):
     """Sources of ``read_mcap_raw`` (name → (time, signals)) and how many payloads were decoded
     one by one; ``per_message`` disables the batch path."""
+    from bgfdi_cli.logs import _cdr
     from bgfdi_cli.logs.mcap import reader, topics
 
     decoded = [0]
-    real = topics.make_decoder
+    real = _cdr.make_decoder
 
     def counting(name, text):
         dec = real(name, text)
@@ -358,7 +359,7 @@ def read_raw(path, mcap_map, monkeypatch, *, per_message: bool):
         return one
 
     with monkeypatch.context() as mp:
-        mp.setattr(topics, "make_decoder", counting)
+        mp.setattr(_cdr, "make_decoder", counting)
         if per_message:
             mp.setattr(topics, "CDR_BATCH_MIN", 10**12)
         raw = reader.read_mcap_raw(str(path), mcap_map, "")
@@ -388,13 +389,24 @@ def test_cdr_batch_path_equals_per_message_path_bitwise(tmp_path, monkeypatch, s
     assert fast_decoded < 0.2 * total  # the batch path did the work: only odd payloads one by one
     assert_bitwise(fast, slow)
     # and both are the values written (an oracle independent of the decoder)
-    _, sig = fast["/mixed"]
-    assert "m_absent" not in sig  # position[wheel_zz] never resolves: not seen
+    # fields addressed by a joint name that some messages lack: a stream of the messages naming
+    # the joint; the other fields: every message, NaN where a message lacks the field
+    mixed = {k: (t, v) for name, (t, sig) in fast.items() if name.startswith("/mixed")
+             for k, v in sig.items()}
+    assert sorted(n for n in fast if n.startswith("/mixed")) == ["/mixed", "/mixed [wheel_fl]", "/mixed [wheel_rr]"]
+    assert "m_absent" not in mixed  # position[wheel_zz] never resolves: not seen
+    n_mixed = len(oracle["/mixed"])
     for s in MIXED_FIELDS:
-        if s != "absent":
-            want = np.array([mixed_oracle(m, s) for m in oracle["/mixed"]])
-            np.testing.assert_array_equal(sig[f"m_{s}"], want, err_msg=s)
-    assert np.isnan(sig["m_pos_fl"]).sum() > 100 and np.isnan(sig["m_inners_1_y"]).any()
+        if s == "absent":
+            continue
+        want = [(k, mixed_oracle(m, s)) for k, m in enumerate(oracle["/mixed"])]
+        t, got = mixed[f"m_{s}"]
+        if s in ("pos_fl", "pos_rr"):
+            want = [(k, v) for k, v in want if v is not None]
+        np.testing.assert_array_equal(got, [np.nan if v is None else v for _, v in want], err_msg=s)
+        assert_allclose(t, [k * 1e-3 for k, _ in want], atol=1e-12, rtol=0)
+    assert mixed["m_pos_fl"][0].size < n_mixed - 100 and np.isnan(mixed["m_pos_fl"][1]).any()
+    assert mixed["m_inners_1_y"][0].size == n_mixed and np.isnan(mixed["m_inners_1_y"][1]).any()
     _, sig = fast["/plain"]
     for j, s in enumerate("abcd"):
         np.testing.assert_array_equal(sig[f"p_{s}"], [float(v[j]) for v in oracle["/plain"]], err_msg=s)
