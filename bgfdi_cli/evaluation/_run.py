@@ -1,0 +1,198 @@
+"""Running a campaign: the cases in this process or on worker processes, and the sweep.
+
+Cases go to the workers grouped by log and fault class (one task = one class's magnitudes and
+onsets on one log), so each worker reads a log once and reuses its healthy replay; results come
+back in case order whatever the scheduling, so the tables are byte-identical for any ``jobs``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FuturesTimeout
+from dataclasses import dataclass
+from itertools import groupby
+from typing import Any
+
+from bgfdi_cli import cancel
+from bgfdi_cli.evaluation._cases import HEALTHY, CampaignRunner, Case, CaseResult, class_cases, generate_cases
+from bgfdi_cli.evaluation._catalogue import Catalogue
+
+#: (cases done, cases in all) after each task
+Progress = Callable[[int, int], None]
+
+#: the runner of a worker process (set by its initializer; one per process)
+_worker_runner: CampaignRunner | None = None
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What a worker needs to rebuild the campaign's runner (picklable: file paths, not objects)."""
+
+    paths: tuple[str, ...]
+    params_path: str | None
+    config_path: str | None
+    settings: Any
+    catalogue: Catalogue
+
+
+def make_runner(spec: RunSpec) -> CampaignRunner:
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.params import load_params
+
+    cfg = load_config(spec.config_path)
+    return CampaignRunner(spec.paths, load_params(spec.params_path, cfg), cfg, spec.settings, spec.catalogue)
+
+
+def _init(spec: RunSpec, flag: cancel.SharedFlag) -> None:
+    global _worker_runner
+    cancel.follow(flag)
+    _worker_runner = make_runner(spec)
+
+
+def _task(cases: list[tuple[int, Case]]) -> list[tuple[int, CaseResult]]:
+    assert _worker_runner is not None
+    out = []
+    for k, c in cases:
+        cancel.checkpoint()
+        out.append((k, _worker_runner.run(c)))
+    return out
+
+
+def _tasks(cases: Sequence[Case]) -> list[list[tuple[int, Case]]]:
+    indexed = list(enumerate(cases))
+    return [list(g) for _, g in groupby(indexed, key=lambda kc: (kc[1].log, kc[1].fault_class))]
+
+
+def run_cases(runner: CampaignRunner, spec: RunSpec, cases: Sequence[Case], jobs: int = 1,
+              progress: Progress | None = None, _done: int = 0, _total: int | None = None) -> list[CaseResult]:
+    """Every case's result, in case order: in this process with ``runner`` (``jobs`` 1), else on
+    ``jobs`` worker processes each rebuilding its runner from ``spec``."""
+    total = len(cases) if _total is None else _total
+    tasks = _tasks(cases)
+    results: list[CaseResult | None] = [None] * len(cases)
+    done = _done
+    if jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            for k, c in task:
+                cancel.checkpoint()
+                results[k] = runner.run(c)
+            done += len(task)
+            if progress is not None:
+                progress(done, total)
+    else:
+        flag = cancel.share()
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_init, initargs=(spec, flag))
+        try:
+            futures = [pool.submit(_task, t) for t in tasks]
+            for f in futures:
+                while True:
+                    try:
+                        part = f.result(timeout=0.05)
+                        break
+                    except FuturesTimeout:
+                        cancel.checkpoint()
+                for k, r in part:
+                    results[k] = r
+                done += len(part)
+                if progress is not None:
+                    progress(done, total)
+        except KeyboardInterrupt as exc:
+            cancel.request(cancel.signal_of(exc))
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+            cancel.unshare()
+    assert all(r is not None for r in results)
+    return [r for r in results if r is not None]
+
+
+def campaign_cases(runner: CampaignRunner, catalogue: Catalogue) -> list[Case]:
+    """The cases of ``catalogue`` on the runner's logs (each log is read here to learn its span)."""
+    return generate_cases(catalogue, [runner.span(i) for i in range(len(runner.paths))])
+
+
+# ----------------------------------------------------------------------------------------------
+# the sweep: the smallest magnitude detected in every case, by bisection
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The sweep of one class.
+
+    fault_class; key : the magnitude field; neutral : the magnitude of no fault (0, or 1 for a gain)
+    minimal : the smallest magnitude found detected in every case (within the bisection's
+        resolution), None when even the class's largest magnitude is missed somewhere
+    probes : (magnitude, detected cases, cases) for each magnitude tried, by magnitude
+    """
+
+    fault_class: str
+    key: str
+    neutral: float
+    minimal: float | None
+    probes: tuple[tuple[float, int, int], ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"key": self.key, "neutral": self.neutral, "minimal_magnitude": self.minimal,
+                "probes": [{"magnitude": m, "detected": d, "cases": n, "tdr": round(d / n, 6) if n else None}
+                           for m, d, n in self.probes]}
+
+
+def sweep(runner: CampaignRunner, spec: RunSpec, catalogue: Catalogue, steps: int = 6, jobs: int = 1,
+          progress: Progress | None = None) -> list[SweepResult]:
+    """Per class with a magnitude: bisection between no fault and the class's largest magnitude
+    (furthest from neutral) for the smallest magnitude detected in every case (every log × onset);
+    ``steps`` halvings (resolution: largest / 2^steps). Classes run side by side, one bisection
+    step at a time, so the workers stay busy."""
+    spans = [runner.span(i) for i in range(len(runner.paths))]
+    state: dict[str, dict[str, Any]] = {}
+    for cls in catalogue.classes:
+        if cls.key is None:
+            continue
+        neutral = 1.0 if cls.kind == "gain" else 0.0
+        hi = max((m for m in cls.magnitudes if m is not None), key=lambda m: abs(m - neutral))
+        state[cls.name] = {"cls": cls, "neutral": neutral, "lo": neutral, "hi": float(hi), "probe": float(hi),
+                           "probes": {}, "ok": None}
+    total = sum(len(_probe_cases(catalogue, s, spans)) for s in state.values()) * (steps + 1)
+    done = 0
+    for step in range(steps + 1):
+        active = [s for s in state.values() if step == 0 or s["ok"]]
+        if not active:
+            break
+        batch: list[Case] = []
+        owners: list[str] = []
+        for s in active:
+            cs = _probe_cases(catalogue, s, spans)
+            batch += cs
+            owners += [s["cls"].name] * len(cs)
+        res = run_cases(runner, spec, batch, jobs, progress, done, total)
+        done += len(batch)
+        for s in active:
+            mine = [r for r, o in zip(res, owners, strict=True) if o == s["cls"].name]
+            det = sum(bool(r.detected) for r in mine)
+            s["probes"][s["probe"]] = (det, len(mine))
+            hit = det == len(mine) and len(mine) > 0
+            if step == 0:
+                s["ok"] = hit
+            elif hit:
+                s["hi"] = s["probe"]
+            else:
+                s["lo"] = s["probe"]
+            s["probe"] = _sig((s["lo"] + s["hi"]) / 2.0)
+    out = []
+    for name, s in state.items():
+        probes = tuple(sorted((m, d, n) for m, (d, n) in s["probes"].items()))
+        out.append(SweepResult(name, s["cls"].key, s["neutral"], s["hi"] if s["ok"] else None, probes))
+    return out
+
+
+def _sig(x: float) -> float:
+    return float(f"{x:.6g}")
+
+
+def _probe_cases(catalogue: Catalogue, s: dict[str, Any], spans: Sequence[tuple[float, float]]) -> list[Case]:
+    return [c for i, span in enumerate(spans) for c in class_cases(catalogue, s["cls"], i, span, [s["probe"]])]
+
+
+__all__ = ["HEALTHY", "RunSpec", "SweepResult", "campaign_cases", "make_runner", "run_cases", "sweep"]
