@@ -44,6 +44,7 @@ COMMANDS: dict[str, str] = {
     "diagnose": "diagnose_cmd",
     "inject": "inject_cmd",
     "fsm": "fsm_cmd",
+    "evaluate": "evaluate_cmd",
 }
 
 REPORT_URL = "the bgfdi issue tracker"

@@ -44,7 +44,15 @@ from bgfdi_cli.evaluation._metrics import (
     fault_metrics,
     healthy_metrics,
 )
-from bgfdi_cli.evaluation._run import RunSpec, SweepResult, campaign_cases, make_runner, run_cases, sweep
+from bgfdi_cli.evaluation._run import (
+    RunSpec,
+    SweepResult,
+    campaign_cases,
+    make_runner,
+    run_cases,
+    run_truth,
+    sweep,
+)
 
 #: every metric name a gate may use
 METRIC_NAMES: tuple[str, ...] = tuple(dict.fromkeys(
@@ -86,6 +94,7 @@ __all__ = [
     "parse_catalogue",
     "parse_gate",
     "run_cases",
+    "run_truth",
     "scale_factors",
     "score_case",
     "sweep",

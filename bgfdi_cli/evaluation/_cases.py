@@ -139,6 +139,8 @@ class CampaignRunner:
     catalogue: Catalogue
     keep: int = 2
     _cache: dict[int, _Loaded] = field(default_factory=dict, repr=False)
+    #: sha256 of each log read (index → digest)
+    hashes: dict[int, str] = field(default_factory=dict)
 
     def loaded(self, i: int) -> _Loaded:
         if i not in self._cache:
@@ -147,6 +149,7 @@ class CampaignRunner:
             while len(self._cache) >= self.keep:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[i] = _Loaded(read_log(self.paths[i], self.cfg))
+            self.hashes[i] = self._cache[i].log.provenance.sha256
         return self._cache[i]
 
     def span(self, i: int) -> tuple[float, float]:

@@ -15,7 +15,15 @@ from itertools import groupby
 from typing import Any
 
 from bgfdi_cli import cancel
-from bgfdi_cli.evaluation._cases import HEALTHY, CampaignRunner, Case, CaseResult, class_cases, generate_cases
+from bgfdi_cli.evaluation._cases import (
+    HEALTHY,
+    CampaignRunner,
+    Case,
+    CaseResult,
+    class_cases,
+    generate_cases,
+    truth_results,
+)
 from bgfdi_cli.evaluation._catalogue import Catalogue
 
 #: (cases done, cases in all) after each task
@@ -113,6 +121,32 @@ def campaign_cases(runner: CampaignRunner, catalogue: Catalogue) -> list[Case]:
     return generate_cases(catalogue, [runner.span(i) for i in range(len(runner.paths))])
 
 
+def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any,
+              progress: Progress | None = None) -> tuple[list[CaseResult], dict[int, str]]:
+    """``evaluate --truth``: each log diagnosed as it is and scored against the ground truth beside
+    it (``<stem>.truth.json``; a log without one is a LogError, exit 2). The rows (one per fault
+    of each truth, a healthy row for a truth without fault) and each log's sha256."""
+    from bgfdi_cli.diagnosis import diagnose
+    from bgfdi_cli.errors import LogError
+    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.truth import read_ground_truth, truth_path
+
+    rows: list[CaseResult] = []
+    hashes: dict[int, str] = {}
+    for i, p in enumerate(paths):
+        cancel.checkpoint()
+        truth = read_ground_truth(p)
+        if truth is None:
+            raise LogError(f"--truth: no ground truth {truth_path(p).name} beside the log", p)
+        log = read_log(p, cfg)
+        hashes[i] = log.provenance.sha256
+        d = diagnose(log, params, settings, cfg, ground_truth=truth.to_json())
+        rows += truth_results(p, d, log)
+        if progress is not None:
+            progress(i + 1, len(paths))
+    return rows, hashes
+
+
 # ----------------------------------------------------------------------------------------------
 # the sweep: the smallest magnitude detected in every case, by bisection
 
@@ -195,4 +229,4 @@ def _probe_cases(catalogue: Catalogue, s: dict[str, Any], spans: Sequence[tuple[
     return [c for i, span in enumerate(spans) for c in class_cases(catalogue, s["cls"], i, span, [s["probe"]])]
 
 
-__all__ = ["HEALTHY", "RunSpec", "SweepResult", "campaign_cases", "make_runner", "run_cases", "sweep"]
+__all__ = ["HEALTHY", "RunSpec", "SweepResult", "campaign_cases", "make_runner", "run_cases", "run_truth", "sweep"]

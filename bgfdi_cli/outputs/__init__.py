@@ -27,6 +27,11 @@ _WHERE = {
     "round_s": "_alarms",
     "write_alarms_csv": "_alarms",
     "write_alarms_parquet": "_alarms",
+    "CAMPAIGN_FILES": "_campaign",
+    "CASE_COLUMNS": "_campaign",
+    "case_rows": "_campaign",
+    "junit_xml": "_campaign",
+    "write_campaign": "_campaign",
     "OUTPUT_FILES": "_folder",
     "REPORT_FILE": "_folder",
     "ReportWriter": "_folder",
@@ -50,6 +55,7 @@ if TYPE_CHECKING:
         write_alarms_csv,
         write_alarms_parquet,
     )
+    from bgfdi_cli.outputs._campaign import CAMPAIGN_FILES, CASE_COLUMNS, case_rows, junit_xml, write_campaign
     from bgfdi_cli.outputs._folder import OUTPUT_FILES, REPORT_FILE, ReportWriter, write_outputs
     from bgfdi_cli.outputs._provenance import json_text, jsonable, provenance
     from bgfdi_cli.outputs._residuals import UNITS, residual_table, write_residuals
@@ -61,20 +67,25 @@ __getattr__, __dir__ = lazy_attributes(__name__, _WHERE, globals())
 
 __all__ = [
     "ALARM_COLUMNS",
+    "CAMPAIGN_FILES",
+    "CASE_COLUMNS",
     "OUTPUT_FILES",
     "REPORT_FILE",
     "UNITS",
     "ReportWriter",
     "alarm_rows",
     "alarm_table",
+    "case_rows",
     "json_text",
     "jsonable",
+    "junit_xml",
     "provenance",
     "residual_table",
     "round_s",
     "summary",
     "write_alarms_csv",
     "write_alarms_parquet",
+    "write_campaign",
     "write_outputs",
     "write_residuals",
     "write_summary",

@@ -36,6 +36,7 @@ _WHERE = {
     "any_downsample": "_downsample",
     "max_downsample": "_downsample",
     "minmax_downsample": "_downsample",
+    "write_evaluate_report": "_evaluate",
     "write_identify_report": "_identify",
     "report_pages": "_pdf",
     "warm_up": "_pdf",
@@ -45,6 +46,7 @@ _WHERE = {
 
 if TYPE_CHECKING:
     from bgfdi_cli.report._downsample import DEFAULT_BINS, any_downsample, max_downsample, minmax_downsample
+    from bgfdi_cli.report._evaluate import write_evaluate_report
     from bgfdi_cli.report._identify import write_identify_report
     from bgfdi_cli.report._pdf import report_pages, warm_up, write_report
     from bgfdi_cli.report._trajectory_plot import write_trajectory_plot
@@ -60,6 +62,7 @@ __all__ = [
     "minmax_downsample",
     "report_pages",
     "warm_up",
+    "write_evaluate_report",
     "write_identify_report",
     "write_report",
     "write_trajectory_plot",
