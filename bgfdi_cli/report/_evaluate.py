@@ -39,8 +39,9 @@ def _summary_pages(pdf: Any, doc: dict[str, Any]) -> None:
     m = doc["metrics"]
     o = m["overall"]
     s = doc.get("settings", {})
+    cat = doc.get("catalogue") or {}
     head = [f"logs: {o['logs']} ({_fmt(o['hours'], 4)} h)   faulty cases: {o['cases']}   catalogue: "
-            f"{doc.get('catalogue', {}).get('name', '?')} ({len(doc.get('catalogue', {}).get('classes', []))} classes)",
+            f"{cat.get('name', 'the ground truths (--truth)')} ({len(cat.get('classes', []))} classes)",
             f"params: {s.get('params', '-')}   mode: {s.get('mode', '-')}",
             "",
             f"TDR {_fmt(o['tdr'])}   missed {_fmt(o['missed_rate'])}   delay median/p90/max "
@@ -81,7 +82,7 @@ def _delay_pages(pdf: Any, rows: Sequence[dict[str, Any]], classes: Sequence[str
         part = data[k:k + per]
         fig = Figure(figsize=A4_LANDSCAPE)
         ax = fig.add_axes((0.18, 0.07, 0.78, 0.86))
-        ax.boxplot([d for _, d in part], vert=False, widths=0.6, whis=(0, 100))
+        ax.boxplot([d for _, d in part], orientation="horizontal", widths=0.6, whis=(0, 100))
         ax.set_yticks(range(1, len(part) + 1), [c for c, _ in part], fontsize=5)
         ax.invert_yaxis()
         ax.set_xlabel("detection delay [s] (raise time − onset; whiskers: min–max)")
