@@ -32,6 +32,10 @@ _WHERE = {
     "case_rows": "_campaign",
     "junit_xml": "_campaign",
     "write_campaign": "_campaign",
+    "FLEET_COLUMNS": "_fleet",
+    "FLEET_FILES": "_fleet",
+    "fleet_rows": "_fleet",
+    "write_fleet": "_fleet",
     "OUTPUT_FILES": "_folder",
     "REPORT_FILE": "_folder",
     "ReportWriter": "_folder",
@@ -56,6 +60,7 @@ if TYPE_CHECKING:
         write_alarms_parquet,
     )
     from bgfdi_cli.outputs._campaign import CAMPAIGN_FILES, CASE_COLUMNS, case_rows, junit_xml, write_campaign
+    from bgfdi_cli.outputs._fleet import FLEET_COLUMNS, FLEET_FILES, fleet_rows, write_fleet
     from bgfdi_cli.outputs._folder import OUTPUT_FILES, REPORT_FILE, ReportWriter, write_outputs
     from bgfdi_cli.outputs._provenance import json_text, jsonable, provenance
     from bgfdi_cli.outputs._residuals import UNITS, residual_table, write_residuals
@@ -69,6 +74,8 @@ __all__ = [
     "ALARM_COLUMNS",
     "CAMPAIGN_FILES",
     "CASE_COLUMNS",
+    "FLEET_COLUMNS",
+    "FLEET_FILES",
     "OUTPUT_FILES",
     "REPORT_FILE",
     "UNITS",
@@ -77,6 +84,7 @@ __all__ = [
     "alarm_table",
     "case_rows",
     "json_text",
+    "fleet_rows",
     "jsonable",
     "junit_xml",
     "provenance",
@@ -86,6 +94,7 @@ __all__ = [
     "write_alarms_csv",
     "write_alarms_parquet",
     "write_campaign",
+    "write_fleet",
     "write_outputs",
     "write_residuals",
     "write_summary",

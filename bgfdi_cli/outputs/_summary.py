@@ -1,8 +1,10 @@
 """The summary document of a diagnosis: ``summary.json`` (docs/design.md §7).
 
 The verdict, the alarm table, the residuals in alarm and the candidate faults, what was
-unavailable or masked, the provenance, and the ground truth when the log has one. Keys sorted,
-two-space indent, no NaN.
+unavailable or masked, the provenance, and the ground truth when the log has one, with the
+diagnosis scored against it (``detection``: what the report's summary page says of each fault —
+onset, detected, delay, wheel, isolated, rank — and the false alarms before the first onset;
+null without a ground truth). Keys sorted, two-space indent, no NaN.
 """
 
 from __future__ import annotations
@@ -36,7 +38,29 @@ def summary(d: Diagnosis) -> dict[str, Any]:
         "settings": prov["settings"],
         "tool": prov["tool"],
         "ground_truth": None if d.ground_truth is None else d.ground_truth.to_json(),
+        "detection": detection(d),
     })
+
+
+def detection(d: Diagnosis) -> dict[str, Any] | None:
+    """The diagnosis scored against its ground truth (:func:`bgfdi_cli.diagnosis.score`), None
+    without one: per fault its onset, whether and when it was detected (raise time − onset),
+    by which residual, on the right wheel, whether it was isolated (named among the candidates of
+    an alarm at or after the onset) and its rank there; the alarms before the first onset."""
+    if d.ground_truth is None:
+        return None
+    from bgfdi_cli.diagnosis import score
+
+    s = score(d, d.ground_truth)
+    faults = []
+    for f in s.faults:
+        a = f.detecting
+        faults.append({
+            "fault": f.fault, "onset_s": round_s(f.onset_s), "detected": f.detected, "delay_s": round_s(f.delay_s),
+            "residual": None if a is None else f"{a.residual}_{a.wheel}", "right_wheel": f.right_wheel,
+            "isolated": f.isolated, "isolation_delay_s": round_s(f.isolation_delay_s), "rank": f.rank,
+        })
+    return {"faults": faults, "false_alarms": len(s.false_alarms)}
 
 
 def write_summary(d: Diagnosis, path: Path) -> None:
