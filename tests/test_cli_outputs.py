@@ -48,10 +48,10 @@ def test_stems_never_collide(tmp_path):
     r = CliRunner().invoke(main, ["diagnose", str(SAMPLES / "normal.csv.gz"), str(SAMPLES / "normal.mcap"),
                                   str(clash), "-o", str(out), "--no-report"])
     assert r.exit_code == 1, r.output
-    assert sorted(p.name for p in out.iterdir()) == ["normal", "normal-2", "normal-2-2"]
+    assert sorted(p.name for p in out.iterdir()) == ["fleet.csv", "fleet.parquet", "normal", "normal-2", "normal-2-2"]
     import json
 
-    verdicts = {p.name: json.loads((p / "summary.json").read_text())["verdict"] for p in out.iterdir()}
+    verdicts = {p.name: json.loads((p / "summary.json").read_text())["verdict"] for p in out.iterdir() if p.is_dir()}
     assert verdicts == {"normal": "healthy", "normal-2": "healthy", "normal-2-2": "fault"}
 
 

@@ -268,6 +268,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
         else:
             for a in progress(args, "diagnose", length=len(args)):
                 results.append(run_one(*a))
+        if len(logs) > 1:  # the fleet summary: one row per log (outputs/_fleet.py)
+            from bgfdi_cli.outputs import write_fleet
+            write_fleet(out_dir, results)
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
         for warning in res.get("warnings", ()):
