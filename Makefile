@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint sample-logs install clean
+.PHONY: demo test bench lint sample-logs install clean evaluate fuzz
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,6 +25,36 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check bgfdi_cli tests benchmarks scripts
+
+# Campaigns of `bgfdi evaluate` (docs/design.md §9), into out/evaluate/: the README's claims on the
+# shipped healthy drive (configs/catalogues/scenarios.toml, with gates), the default catalogue
+# (every FSM column) on it, and a vehicle bgfdi has never seen (tests/data/vehicles/other.toml:
+# simulated, identified and evaluated through the command line only, on an urban drive).
+EV := out/evaluate
+UNSEEN := tests/data/vehicles/other.toml
+evaluate: $(STAMP)
+	mkdir -p $(EV)/unseen
+	$(BIN)/bgfdi identify sample_logs/lift_calibration.csv.gz --road sample_logs/road_calibration.csv.gz \
+		-o $(EV)/params.toml
+	$(BIN)/bgfdi evaluate sample_logs/normal.mcap -p $(EV)/params.toml -o $(EV)/scenarios -j 2 \
+		--catalogue configs/catalogues/scenarios.toml --require 'resistance-ramp-rl.delay_max_s<=20' \
+		--require 'puncture-rl.delay_max_s<=3' --require 'tdr>=1' --require 'false_alarms==0' \
+		--require 'correct_wheel_rate>=1'
+	$(BIN)/bgfdi evaluate sample_logs/normal.mcap -p $(EV)/params.toml -o $(EV)/default -j 2 \
+		--require 'false_alarms==0' --require 'correct_wheel_rate>=1'
+	$(BIN)/bgfdi simulate --config $(UNSEEN) --drive lift --duration 30 --rate 200 --seed 11 -o $(EV)/unseen/lift.csv.gz
+	$(BIN)/bgfdi simulate --config $(UNSEEN) --profile calibration --duration 80 --rate 200 --seed 12 \
+		-o $(EV)/unseen/road.csv.gz
+	$(BIN)/bgfdi simulate --config $(UNSEEN) --profile urban --duration 90 --rate 200 --seed 13 \
+		-o $(EV)/unseen/drive.csv.gz
+	$(BIN)/bgfdi identify --config $(UNSEEN) $(EV)/unseen/lift.csv.gz --road $(EV)/unseen/road.csv.gz \
+		-o $(EV)/unseen/ident.toml
+	$(BIN)/bgfdi evaluate --config $(UNSEEN) $(EV)/unseen/drive.csv.gz -p $(EV)/unseen/ident.toml \
+		-o $(EV)/unseen/campaign -j 2 --require 'false_alarms==0'
+
+# The property tests (marker fuzz) with a long example budget.
+fuzz: $(STAMP)
+	BGFDI_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q -m fuzz -p no:cacheprovider
 
 sample-logs: $(STAMP)
 	$(BIN)/python scripts/make_sample_logs.py
