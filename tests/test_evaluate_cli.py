@@ -286,3 +286,13 @@ def test_gate_parser_properties(scope: str | None, metric: str, op: str, value: 
         parse_gate(junk)
     except GateError:
         pass
+
+
+@pytest.mark.slow
+def test_jobs_give_the_same_bytes(campaign: tuple[Path, object]) -> None:
+    d, _ = campaign
+    r = _run(["evaluate", str(NORMAL), "-o", str(d / "j2"), "--catalogue", str(d / "cat.toml"), "-j", "2",
+              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0"])
+    assert r.exit_code == 0, r.output
+    for name in ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf"):
+        assert (d / "j2" / name).read_bytes() == (d / "out" / name).read_bytes(), name
