@@ -45,6 +45,7 @@ COMMANDS: dict[str, str] = {
     "inject": "inject_cmd",
     "fsm": "fsm_cmd",
     "config": "config_cmd",
+    "evaluate": "evaluate_cmd",
 }
 
 REPORT_URL = "the bgfdi issue tracker"
