@@ -1,0 +1,117 @@
+"""The self-contained HTML report of a diagnosis: one file, plotly.js inlined, deterministic.
+
+Layout: the summary (verdict, conclusions, provenance, ground truth, alarms), one zoomable
+figure per wheel (:mod:`._figures`), the fault signature matrix (:mod:`._summary`), then the
+finer zoom levels as one JSON document (:mod:`._levels`), read by the page's script
+(:mod:`._script`) on the first zoom. Div ids are fixed (``bgfdi-wheel-<w>``), nothing carries a
+date, and every number is written from numpy arrays (base64) or rounded floats, so the same
+diagnosis gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.report.html import _levels
+from bgfdi_cli.report.html._figures import wheel_figure
+from bgfdi_cli.report.html._script import STYLE, TARGET_BINS, ZOOM_JS
+from bgfdi_cli.report.html._summary import esc, fsm_html, summary_html
+
+if TYPE_CHECKING:
+    from bgfdi_cli.diagnosis import Diagnosis
+
+#: plotly's figure options: no link to a plotly server, no logo
+PLOT_CONFIG: dict[str, Any] = {"displaylogo": False, "responsive": True, "showSendToCloud": False,
+                               "modeBarButtonsToRemove": ["select2d", "lasso2d"]}
+
+
+def div_id(wheel: str) -> str:
+    """The fixed id of a wheel's figure."""
+    return f"bgfdi-wheel-{wheel}"
+
+
+def plotly_js() -> str:
+    """The plotly.js bundle shipped with the installed plotly package (inlined in the page)."""
+    from plotly.offline import get_plotlyjs
+
+    return get_plotlyjs()
+
+
+def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
+                level_budget: int = _levels.LEVEL_BUDGET, raw_budget: int = _levels.RAW_BUDGET) -> str:
+    """The page's text (see the module docstring).
+
+    Parameters
+    ----------
+    diag : Diagnosis
+        The result read (residuals and thresholds shape (n, 3, 4), alarms, FSM, ground truth).
+    n_bins : int
+        Bins of the overview level.
+    level_budget, raw_budget : int
+        Base64 bytes the whole-log levels may take; samples the raw windows may take.
+    """
+    import plotly.io as pio
+
+    levels = _levels.whole_log_levels(diag, n_bins, level_budget)
+    windows = _levels.raw_windows(diag, levels[-1].k if levels else 1, raw_budget)
+    title = f"bgfdi report — {Path(diag.log.provenance.path).name}"
+    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+           '<meta name="viewport" content="width=device-width, initial-scale=1">',
+           f"<title>{esc(title)}</title>", f"<style>{STYLE}</style>",
+           '<script type="text/javascript">', plotly_js(), "</script>",
+           f'<script type="text/javascript">{ZOOM_JS % {"target": TARGET_BINS}}</script>',
+           "</head><body>",
+           '<nav><a href="#summary">summary</a>' + "".join(
+               f'<a href="#wheel-{w}">wheel {w}</a>' for w in WHEELS) + '<a href="#fsm">signature matrix</a></nav>',
+           summary_html(diag)]
+    for w in WHEELS:
+        out.append(f'<section id="wheel-{w}"><h2>Wheel {w}: residuals inside their adaptive envelopes ±a</h2>')
+        out.append(_wheel_note(diag, w))
+        if not levels:
+            out.append("<p>The log has no samples.</p></section>")
+            continue
+        lv0 = levels[0]
+        fid = div_id(w)
+        out.append(f'<p class="level" id="{fid}-level"></p>')
+        fig = wheel_figure(diag, w, lv0)
+        post = f"bgfdiZoom.attach(document.getElementById('{{plot_id}}'), {lv0.k}, {len(lv0.t)});"
+        out.append(pio.to_html(fig, config=PLOT_CONFIG, include_plotlyjs=False, full_html=False,
+                               validate=False, div_id=fid, post_script=post, default_height=None))
+        out.append("</section>")
+    out.append(fsm_html(diag))
+    doc = {"levels": [_levels.encode_level(lv) for lv in levels],
+           "windows": [_levels.encode_level(lv) for lv in windows]}
+    out.append('<script type="application/json" id="bgfdi-levels">'
+               + json.dumps(doc, separators=(",", ":"), sort_keys=True) + "</script>")
+    out.append("</body></html>\n")
+    return "\n".join(out)
+
+
+def _wheel_note(diag: Diagnosis, wheel: str) -> str:
+    mine = [a for a in diag.alarms if a.wheel == wheel]
+    if not mine:
+        return "<p>No alarm on this wheel.</p>"
+    parts = []
+    for rk in ("r1", "r2", "r3"):
+        eps = [a for a in mine if a.residual == rk]
+        if eps:
+            first = min(eps, key=lambda a: a.start_s)
+            parts.append(f"{rk}: {len(eps)} alarm(s), first raised at {first.start_s:.3f} s (onset "
+                         f"{first.onset_s:.3f} s) → {esc(' '.join(first.candidates) or '—')}")
+    return '<p class="alarm-note">' + "; ".join(parts) + "</p>"
+
+
+def write_html_report(diag: Diagnosis, path: str | os.PathLike[str], **kw: Any) -> None:
+    """Write :func:`render_html` of ``diag`` to ``path`` (UTF-8, atomically; deterministic bytes).
+
+    ``kw``: the budgets of :func:`render_html`. On error nothing is left behind.
+    """
+    from bgfdi_cli._atomic import atomic_path
+
+    text = render_html(diag, **kw)
+    with atomic_path(Path(path)) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8", newline="\n")
