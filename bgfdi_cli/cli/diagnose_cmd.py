@@ -88,7 +88,7 @@ def _overwrites_input(log_path: str, out: str) -> str | None:
 
 
 def run_one(log_path: str, out: str, params_path: str | None, config_path: str | None,
-            settings: Any, report: bool, fresh: bool) -> dict[str, Any]:
+            settings: Any, report: bool, fresh: bool, html: bool = False) -> dict[str, Any]:
     """Read, diagnose and write one log into ``out`` (``fresh``: the folder did not exist before
     the command). Errors are returned in the result; only an interrupt is raised (a log queued
     after one is skipped at once)."""
@@ -99,7 +99,7 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
         res["error"] = f"{log_path}: the output {clash} would overwrite this log; choose another -o folder"
         return res
     try:
-        return _run_one(res, log_path, out, params_path, config_path, settings, report)
+        return _run_one(res, log_path, out, params_path, config_path, settings, report, html)
     finally:
         if fresh:  # a folder this run made and left empty (a failure, an interrupt)
             with contextlib.suppress(OSError):
@@ -109,7 +109,7 @@ def run_one(log_path: str, out: str, params_path: str | None, config_path: str |
 
 
 def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | None, config_path: str | None,
-             settings: Any, report: bool) -> dict[str, Any]:
+             settings: Any, report: bool, html: bool = False) -> dict[str, Any]:
     """run_one's body: fills ``res`` (the error, or the verdict and alarms) and returns it."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError, find_in_chain
@@ -137,7 +137,7 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
             res["warnings"].append(f"{log_path}: {', '.join(over)} not judged where a signal overflows "
                                    "(non-finite residual or threshold; masked, see summary.json)")
         cancel.checkpoint()
-        write_outputs(d, out, report=_report_writer() if report else None)
+        write_outputs(d, out, report=_report_writer() if report else None, html=_html_writer() if html else None)
     except BgfdiError as exc:
         res["error"] = str(exc)
         return res
@@ -173,6 +173,13 @@ def _report_writer() -> Any:
     from bgfdi_cli.report import write_report
 
     return write_report
+
+
+def _html_writer() -> Any:
+    """The HTML report writer (``--html``; plotly is imported only then)."""
+    from bgfdi_cli.report.html import write_html_report
+
+    return write_html_report
 
 
 #: the time one wait for a worker's result lasts before the command looks for a cancellation [s]
@@ -236,6 +243,8 @@ def _line(res: dict[str, Any]) -> str:
               help="Differentiator time scale σ in seconds (default: from the sample rate and "
                    "encoder resolution, 5 ms at 1 kHz).")
 @click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
+@click.option("--html", "html", is_flag=True,
+              help="Also write report.html: a zoomable, self-contained HTML report (works offline).")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Logs diagnosed in parallel (processes); on Ctrl-C the queued logs are skipped.")
 @click.option("--exit-zero", is_flag=True, help="Exit 0 even when an alarm is raised.")
@@ -243,7 +252,7 @@ def _line(res: dict[str, Any]) -> str:
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
             out_dir: str, persistence: float, hold: float, differentiator: str, filter_s: float | None,
-            no_report: bool, jobs: int, exit_zero: bool, as_json: bool) -> int:
+            no_report: bool, jobs: int, exit_zero: bool, as_json: bool, html: bool = False) -> int:
     """Diagnose LOG... : residuals r1–r3 per wheel inside adaptive thresholds, alarms, candidates.
 
     Writes alarms.csv, alarms.parquet, residuals.parquet, summary.json and report.pdf per log.
@@ -259,7 +268,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     settings = DiagnoseSettings(persistence_s=persistence, hold_s=hold, differentiator=differentiator,
                                 filter_s=filter_s)
     outs = _out_dirs(logs, out_dir)
-    args = [(lp, str(o), params_path, config_path, settings, not no_report, not o.exists())
+    args = [(lp, str(o), params_path, config_path, settings, not no_report, not o.exists(), html)
             for lp, o in zip(logs, outs, strict=True)]
     results: list[dict[str, Any]] = []
     with folder_lock(out_dir):  # one writer per output folder; removed again if left empty

@@ -27,17 +27,21 @@ if TYPE_CHECKING:
 #: every file of an output folder, in the order they are renamed into place
 OUTPUT_FILES: tuple[str, ...] = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
 REPORT_FILE = "report.pdf"
+#: the HTML report, written only when its writer is given (renamed into place after OUTPUT_FILES)
+HTML_FILE = "report.html"
+_ALL_FILES = (*OUTPUT_FILES, HTML_FILE)
 
 #: a writer of the report: (diagnosis, path of report.pdf) → None
 ReportWriter = Callable[["Diagnosis", Path], None]
 
 
 def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *,
-                  report: ReportWriter | None = None) -> list[Path]:
+                  report: ReportWriter | None = None, html: ReportWriter | None = None) -> list[Path]:
     """Write every output file of ``d`` into ``out_dir`` (created); return their paths.
 
     ``report`` writes ``report.pdf`` (e.g. ``bgfdi_cli.report.write_report``); None writes no
-    report and removes a stale ``report.pdf`` from an earlier run. Files are written into a
+    report and removes a stale ``report.pdf`` from an earlier run; ``html`` likewise writes
+    ``report.html`` (``bgfdi_cli.report.html.write_html_report``). Files are written into a
     staging folder inside ``out_dir`` and renamed into place together, synced to disk, only when
     all of them were written (:func:`bgfdi_cli._atomic.commit`); on any error or interrupt nothing
     new is left behind. An OSError names the output file (or the folder).
@@ -45,17 +49,18 @@ def write_outputs(d: Diagnosis, out_dir: str | os.PathLike[str], *,
     out = Path(out_dir)
     try:
         with staging_folder(out) as tmp:
-            written = commit((tmp / f, out / f) for f in _write_all(d, tmp, report))
+            written = commit((tmp / f, out / f) for f in _write_all(d, tmp, report, html))
     except OSError as exc:  # the report's full disk included: atomic_path makes it ENOSPC
         name = Path(exc.filename).name if exc.filename else ""
-        raise OSError(exc.errno, exc.strerror, str(out / name) if name in OUTPUT_FILES else str(out)) from None
-    if report is None:
-        with contextlib.suppress(FileNotFoundError):
-            (out / REPORT_FILE).unlink()
+        raise OSError(exc.errno, exc.strerror, str(out / name) if name in _ALL_FILES else str(out)) from None
+    for name, writer in ((REPORT_FILE, report), (HTML_FILE, html)):
+        if writer is None:
+            with contextlib.suppress(FileNotFoundError):
+                (out / name).unlink()
     return written
 
 
-def _write_all(d: Diagnosis, tmp: Path, report: ReportWriter | None) -> list[str]:
+def _write_all(d: Diagnosis, tmp: Path, report: ReportWriter | None, html: ReportWriter | None = None) -> list[str]:
     """The files into the staging folder ``tmp``; their names, in :data:`OUTPUT_FILES` order."""
     def tables() -> None:
         write_alarms_parquet(d, tmp / "alarms.parquet")
@@ -70,5 +75,7 @@ def _write_all(d: Diagnosis, tmp: Path, report: ReportWriter | None) -> list[str
         write_summary(d, tmp / "summary.json")
         if report is not None:
             report(d, tmp / REPORT_FILE)
+        if html is not None:
+            html(d, tmp / HTML_FILE)
         parquet.result()
-    return [f for f in OUTPUT_FILES if (tmp / f).exists()]
+    return [f for f in _ALL_FILES if (tmp / f).exists()]
