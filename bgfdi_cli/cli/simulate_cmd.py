@@ -25,7 +25,8 @@ _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="Seed of the excitation and the sensor noise.")
 @click.option("--profile", default="cruise", show_default=True,
-              help="Road speed profile: cruise, calibration, urban, or a CSV file with columns time,speed.")
+              help="Road speed profile: cruise, calibration, urban, field (steered: bends, braking to a "
+                   "standstill, reversing), or a CSV file with columns time,speed[,yaw_rate].")
 @click.option("--controller", type=click.Choice(["common", "per-wheel"]), default="common",
               show_default=True, help="common: one voltage for all four motors; per-wheel: a PI per wheel.")
 @click.option("-s", "--scenario", "scenario_path", type=click.Path(dir_okay=False), default=None,
@@ -63,6 +64,7 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
         measure,
         simulate,
         truth_document,
+        vehicle_rate,
         write_simulated,
     )
     from bgfdi_cli.truth import truth_path
@@ -85,11 +87,12 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     cancel.checkpoint()
     truth = truth_document(params, scenario, sim.time, drive=drive, seed=seed, rate=rate,
                            duration=duration, profile=profile, controller=controller,
-                           config_name=cfg.name)
+                           config_name=cfg.name, sim=sim)
     truth["simulation"]["scenario_file"] = scenario_path
     truth["simulation"]["params_file"] = params_path
     with restore_on_failure([output, truth_path(output)]):  # both or neither
-        log_path, truth_file = write_simulated(log, output, truth, vehicle_rate=cfg.sensors.speed_rate)
+        log_path, truth_file = write_simulated(log, output, truth,
+                                                     vehicle_rate=vehicle_rate(cfg.sensors, scenario))
     settings = ctx.find_object(Settings)
     if settings is None or settings.verbosity >= 0:
         faults = ", ".join(f"{f['name']} from {f['onset_s']:g} s" for f in truth["faults"]) or "none"

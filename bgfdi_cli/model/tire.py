@@ -8,12 +8,49 @@
 interval kernel and the vectorized :func:`friction` all call it, so the three agree to the bit.
 ``tire`` arguments are any object with the attributes ``c1, c2, c3, v_eps``
 (:class:`bgfdi_cli.config.TireParams`).
+
+:data:`SURFACES` holds the published Burckhardt coefficient sets of the usual road surfaces
+(Burckhardt 1993; tabled in Kiencke & Nielsen, *Automotive Control Systems*, 2000, §7.2; see
+docs/design.md §2); :func:`surface` looks one up by name and refuses an unknown one, listing the
+known names.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+#: Burckhardt coefficients (c1, c2, c3) of the published road surfaces, dry asphalt first.
+SURFACES: dict[str, tuple[float, float, float]] = {
+    "dry": (1.2801, 23.99, 0.52),          # asphalt, dry
+    "wet": (0.857, 33.822, 0.347),         # asphalt, wet
+    "snow": (0.1946, 94.129, 0.0646),
+    "ice": (0.05, 306.39, 0.0),
+    "concrete": (1.1973, 25.168, 0.5373),  # concrete, dry
+    "cobblestone": (1.3713, 6.4565, 0.6691),  # cobblestone, dry
+    "wet_cobblestone": (0.4004, 33.708, 0.1204),
+}
+
+
+def surface(name: str) -> tuple[float, float, float]:
+    """(c1, c2, c3) of the named road surface; ValueError naming the known surfaces otherwise."""
+    try:
+        return SURFACES[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown road surface {name!r} (known: {', '.join(SURFACES)})") from None
+
+
+def peak(c1: float, c2: float, c3: float) -> tuple[float, float]:
+    """The friction peak (λ*, μ*) of a Burckhardt set: μ′(λ*) = 0, λ* = ln(c1·c2/c3)/c2 [1].
+
+    Without a descending branch (c3 = 0, or c1·c2 ≤ c3) μ rises monotonically: λ* = 1 (the largest
+    slip magnitude), μ* = μ(1)."""
+    if c3 > 0.0 and c1 * c2 > c3:
+        lam = float(np.log(c1 * c2 / c3) / c2)
+        if lam < 1.0:
+            return lam, float(c1 * (1.0 - np.exp(-c2 * lam)) - c3 * lam)
+    return 1.0, float(c1 * (1.0 - np.exp(-c2)) - c3)
+
 
 #: sign of the yaw-rate term in vw for each wheel, order fl fr rl rr (left −, right +).
 WHEEL_SIDE = np.array([-1.0, 1.0, -1.0, 1.0])

@@ -55,6 +55,9 @@ One-off faults on the command line (``--fault``), see :func:`parse_fault_option`
     speed:drift:start=5,rate=0.01,max=0.2
     Fx:fl:intermittent:start=20,value=300,period=2,duty=0.25
 
+Field conditions of a simulated drive (``bgfdi simulate`` only): ``[[road]]`` segments (surface,
+grade) and ``[speed_source]`` (latency, rate), see :mod:`.road`.
+
 The package: :mod:`.model` (targets, :class:`Fault`, :class:`Scenario`), :mod:`.parse` (validation
 of files and documents), :mod:`.option` (the ``--fault`` grammar), :mod:`.profiles` (the plant's
 trajectories and the ground truth over a time base), :mod:`.sensors` (sensor faults on signals).
@@ -74,6 +77,7 @@ from bgfdi_cli.scenario.model import (
 from bgfdi_cli.scenario.option import parse_fault_option
 from bgfdi_cli.scenario.parse import load_scenario, parse_fault, parse_scenario, scenario_from_options
 from bgfdi_cli.scenario.profiles import PlantTrajectories, ground_truth, plant_trajectories
+from bgfdi_cli.scenario.road import ROAD_COLUMNS, RoadSegment, SpeedSource, road_table
 from bgfdi_cli.scenario.sensors import apply_sensor_faults, apply_sensor_faults_column
 
 __all__ = [
@@ -86,7 +90,10 @@ __all__ = [
     "VEHICLE_TARGETS",
     "Fault",
     "PlantTrajectories",
+    "ROAD_COLUMNS",
+    "RoadSegment",
     "Scenario",
+    "SpeedSource",
     "apply_sensor_faults",
     "apply_sensor_faults_column",
     "ground_truth",
@@ -95,5 +102,6 @@ __all__ = [
     "parse_fault_option",
     "parse_scenario",
     "plant_trajectories",
+    "road_table",
     "scenario_from_options",
 ]

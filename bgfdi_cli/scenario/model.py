@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from bgfdi_cli.model import CHAIN_KEYS
+from bgfdi_cli.scenario.road import RoadSegment, SpeedSource
 
 #: Parameters of a chain a fault may change (Θ of docs/design.md §5, and the wheel radius).
 PARAMETER_TARGETS: tuple[str, ...] = (*CHAIN_KEYS, "rho")
@@ -155,12 +156,20 @@ class Fault:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named set of faults (``faults`` may be empty: normal operation)."""
+    """A named set of faults (``faults`` may be empty: normal operation), and the field conditions
+    of a simulated drive: road segments (``road``) and the speed source (``speed_source``)."""
 
     name: str
     faults: tuple[Fault, ...]
     path: str | None = None
     description: str = ""
+    road: tuple[RoadSegment, ...] = ()
+    speed_source: SpeedSource | None = None
+
+    @property
+    def has_field(self) -> bool:
+        """True when the scenario sets road segments or a speed source (simulation only)."""
+        return bool(self.road) or self.speed_source is not None
 
     @property
     def parameter_faults(self) -> tuple[Fault, ...]:
@@ -178,4 +187,8 @@ class Scenario:
         if self.description:
             doc["description"] = self.description
         doc["fault"] = [f.describe() for f in self.faults]
+        if self.road:
+            doc["road"] = [r.describe() for r in self.road]
+        if self.speed_source is not None:
+            doc["speed_source"] = self.speed_source.describe()
         return doc

@@ -157,7 +157,7 @@ def parse_scenario(doc: Mapping[str, Any], path: str = "<scenario>", *,
     ``extra_keys``: further top-level keys the caller handles itself (ignored here), so that a
     command may keep its own settings in the same file.
     """
-    allowed = {"name", "description", "fault", *extra_keys}
+    allowed = {"name", "description", "fault", "road", "speed_source", *extra_keys}
     unknown = sorted(set(doc) - allowed)
     if unknown:
         raise ScenarioError(f"{unknown[0]}: unknown key", path)
@@ -173,8 +173,15 @@ def parse_scenario(doc: Mapping[str, Any], path: str = "<scenario>", *,
     if not isinstance(raw, list | tuple):
         raise ScenarioError(f"fault: must be an array of tables, got {raw!r}", path)
     faults = tuple(parse_fault(sec, f"fault[{i}]", path) for i, sec in enumerate(raw, start=1))
+    from bgfdi_cli.scenario.road import parse_road, parse_speed_source
+
+    road_raw = doc.get("road", [])
+    if not isinstance(road_raw, list | tuple):
+        raise ScenarioError("road: must be an array of tables, written [[road]]", path)
+    road = tuple(parse_road(sec, f"road[{i}]", path) for i, sec in enumerate(road_raw, start=1))
+    source = parse_speed_source(doc["speed_source"], path) if "speed_source" in doc else None
     return Scenario(name=name, faults=faults, path=None if path.startswith("<") else path,
-                    description=desc)
+                    description=desc, road=road, speed_source=source)
 
 
 def load_scenario(path: str | Path, *, extra_keys: tuple[str, ...] = ()) -> Scenario:

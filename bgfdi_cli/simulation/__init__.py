@@ -16,10 +16,12 @@ from bgfdi_cli.simulation._checks import check_finite, check_physical
 from bgfdi_cli.simulation._drives import (
     DRIVES,
     PROFILES,
+    YAW_PROFILES,
     lift_excitation,
     load_profile_csv,
     profile_names,
     speed_reference,
+    yaw_reference,
 )
 from bgfdi_cli.simulation._io import write_simulated
 from bgfdi_cli.simulation._plant import (
@@ -36,6 +38,7 @@ from bgfdi_cli.simulation._sensors import (
     measure_signals,
     quantize_angle,
     signals_to_log,
+    vehicle_rate,
     vehicle_sample_index,
 )
 from bgfdi_cli.simulation._simulate import (
@@ -47,9 +50,9 @@ from bgfdi_cli.simulation._simulate import (
 )
 
 __all__ = [
-    "CONTROLLERS", "DRIVES", "PROFILES", "SimResult", "chain_matrix", "check_finite", "check_physical",
+    "CONTROLLERS", "DRIVES", "PROFILES", "YAW_PROFILES", "SimResult", "chain_matrix", "check_finite", "check_physical",
     "initial_state_from_log", "lift_excitation", "load_profile_csv", "measure", "measure_signals",
     "profile_names", "quantize_angle", "replay", "rest_state", "run_closed_loop", "signals_to_log",
     "simulate", "speed_reference", "time_base", "true_parameters", "truth_document",
-    "vehicle_sample_index", "vehicle_vector", "write_simulated",
+    "vehicle_rate", "vehicle_sample_index", "vehicle_vector", "write_simulated", "yaw_reference",
 ]

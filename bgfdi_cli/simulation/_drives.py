@@ -13,7 +13,10 @@ Lift (docs/design.md §5, paper §V.A): wheels free, ``Fx = 0``. Each motor gets
 
 Wheels use independent random streams (``SeedSequence([seed, 101, j])``), so their inputs are
 uncorrelated. Road: a speed set-point v_ref(t) [m/s] from a named profile or a CSV file
-(columns ``time,speed``), piecewise linear, held at its last value.
+(columns ``time,speed``), piecewise linear, held at its last value. A profile may steer: a
+yaw-rate set-point r_ref(t) [rad/s] (:data:`YAW_PROFILES`, or a third CSV column ``yaw_rate``)
+that the steering follows (docs/design.md §2.2); surfaces and grades come from the scenario's
+``[[road]]`` segments.
 """
 
 from __future__ import annotations
@@ -42,6 +45,21 @@ PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
     ),
 }
 
+#: A field drive (docs/design.md §2.2): bends at 3 m/s (0.25 rad/s left, 0.2 rad/s right), a
+#: climb to 4.5 m/s and regenerative braking at 1.5 m/s² to a standstill, a restart, a bend while
+#: accelerating, a stop and 1.5 m/s in reverse (with a bend), a stop and off again forward.
+PROFILES["field"] = ((0.0, 0.0), (2.0, 0.0), (8.0, 3.0), (26.0, 3.0), (29.0, 4.5), (31.0, 4.5),
+                     (34.0, 0.0), (38.0, 0.0), (44.0, 3.0), (50.0, 3.0), (53.0, 0.0), (55.0, 0.0),
+                     (58.0, -1.5), (64.0, -1.5), (67.0, 0.0), (69.0, 0.0), (75.0, 3.0))
+
+#: Yaw-rate set-points of the steered profiles: breakpoints (time [s], yaw rate [rad/s]), linear in
+#: between, last value held (left turns positive).
+YAW_PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
+    "field": ((0.0, 0.0), (10.0, 0.0), (11.0, 0.25), (16.0, 0.25), (17.0, 0.0), (19.0, 0.0),
+              (20.0, -0.2), (24.0, -0.2), (25.0, 0.0), (42.0, 0.0), (43.0, 0.15), (48.0, 0.15),
+              (49.0, 0.0), (59.0, 0.0), (60.0, 0.2), (63.0, 0.2), (64.0, 0.0)),
+}
+
 #: Drives of ``bgfdi simulate``.
 DRIVES: tuple[str, ...] = ("lift", "road")
 
@@ -51,32 +69,53 @@ def profile_names() -> tuple[str, ...]:
     return tuple(sorted(PROFILES))
 
 
-def load_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a speed profile CSV (header ``time,speed``; s, m/s), time strictly increasing."""
+def load_profile_table(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Read a profile CSV: header ``time,speed`` or ``time,speed,yaw_rate`` (s, m/s, rad/s), time
+    strictly increasing → (time, speed, yaw_rate or None)."""
     p = Path(path)
     text = read_text(p, ConfigError, "profile file")
     rows = list(csv.reader(text.splitlines()))
-    if not rows or [c.strip() for c in rows[0][:2]] != ["time", "speed"]:
-        raise ConfigError("speed profile must have the header 'time,speed'", p)
-    ts: list[float] = []
-    vs: list[float] = []
+    head = [c.strip() for c in rows[0]] if rows else []
+    if head[:2] != ["time", "speed"] or head[2:] not in ([], ["yaw_rate"]):
+        raise ConfigError("speed profile must have the header 'time,speed' or 'time,speed,yaw_rate'", p)
+    cols = len(head)
+    names = ",".join(head)
+    out: list[list[float]] = []
     for lineno, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
             continue
         try:
-            t, v = float(row[0]), float(row[1])
+            vals = [float(row[c]) for c in range(cols)]
         except (ValueError, IndexError):
-            raise ConfigError(f"line {lineno}: expected two numbers time,speed, got {row!r}", p) from None
-        if not (np.isfinite(t) and np.isfinite(v)):
+            raise ConfigError(f"line {lineno}: expected {cols} numbers {names}, got {row!r}", p) from None
+        if not all(np.isfinite(vals)):
             raise ConfigError(f"line {lineno}: values must be finite", p)
-        ts.append(t)
-        vs.append(v)
-    if not ts:
+        out.append(vals)
+    if not out:
         raise ConfigError("speed profile has no rows", p)
-    t_arr, v_arr = np.array(ts), np.array(vs)
-    if np.any(np.diff(t_arr) <= 0):
+    arr = np.array(out)
+    if np.any(np.diff(arr[:, 0]) <= 0):
         raise ConfigError("speed profile: time must be strictly increasing", p)
-    return t_arr, v_arr
+    return arr[:, 0], arr[:, 1], (arr[:, 2] if cols == 3 else None)
+
+
+def load_profile_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a speed profile CSV (header ``time,speed[,yaw_rate]``; s, m/s) → (time, speed)."""
+    t, v, _ = load_profile_table(path)
+    return t, v
+
+
+def yaw_reference(profile: str | Path, t: np.ndarray) -> np.ndarray | None:
+    """Yaw-rate set-point at times ``t`` (n,) [s] → (n,) [rad/s], or None for an unsteered profile
+    (a name without :data:`YAW_PROFILES` entry, a CSV without a ``yaw_rate`` column)."""
+    name = str(profile)
+    if name in PROFILES:
+        if name not in YAW_PROFILES:
+            return None
+        bp = np.array(YAW_PROFILES[name], dtype=float)
+        return np.interp(np.asarray(t, dtype=float), bp[:, 0], bp[:, 1])
+    tb, _, yb = load_profile_table(name)
+    return None if yb is None else np.interp(np.asarray(t, dtype=float), tb, yb)
 
 
 def speed_reference(profile: str | Path, t: np.ndarray, *, max_speed: float | None = None) -> np.ndarray:

@@ -14,6 +14,17 @@ State vector ``x``, shape (25,):
 Per-wheel parameters ``theta``, shape (4, 8): Θ = [L, R, ke, Je, fe, K, Js, fs] (docs/design.md §5).
 Vehicle constants ``vp``, shape (14,): see :data:`VP_LAYOUT` (built in ``_plant.py``).
 
+Field conditions (docs/design.md §2.2), per input sample in the environment vector ``env``, shape
+(7,), see :data:`ENV_LAYOUT`: the surface's Burckhardt set (the configuration's ``vp[9:12]`` outside
+every road segment), cos α and sin α of the road grade α (the normal load is Fz·cos α, gravity
+adds −m·g·sin α, rolling resistance scales with cos α), and the yaw-rate set-point of a steered
+drive. A steered drive (``steer``) replaces the yaw balance of the longitudinal forces by the
+steering's first-order response dr/dt = (r_ref − r)/TAU_STEER: the lateral forces that turn the
+vehicle are not modelled, the wheels' ground speeds keep the kinematics of the ARRs,
+vw = v ∓ (track/2)·r. Road segments are rows of ``road`` (m, 7), ``scenario.ROAD_COLUMNS``: by
+time from the start or by travelled distance (the odometer ∫|v|dt, trapezoidal per sample); the
+later of overlapping segments wins; the four wheels change surface together.
+
 Stiffness (docs/design.md §2): near standstill the slip dynamics have an eigenvalue of about
 ``Fz·c1·c2/v_eps · (ρ²/Js + 4/m + track²/Iz)`` ≈ 1.7e4 1/s (τ ≈ 60 µs). The integrator chooses its
 sub-step on every input sample from this bound evaluated at the current state, ``h = k_tau/λmax``
@@ -36,6 +47,12 @@ VP_LAYOUT: tuple[str, ...] = (
     "N", "mass", "Iz", "track", "Crr", "CdA", "rho_air", "g", "c_yaw", "c1", "c2", "c3", "v_eps", "Fz",
 )
 
+#: names of the entries of the per-sample environment vector ``env``
+ENV_LAYOUT: tuple[str, ...] = ("c1", "c2", "c3", "cos_grade", "sin_grade", "yaw_ref", "steer")
+NENV = 7
+#: time constant of the steering's yaw-rate response in a steered drive [s]
+TAU_STEER = 0.2
+
 # controller modes
 OPEN_LOOP = 0
 COMMON_PI = 1
@@ -43,17 +60,17 @@ PER_WHEEL_PI = 2
 
 
 @njit(cache=True)
-def tire_forces(x, rho, vp, lift, fx_out):  # pragma: no cover - compiled
+def tire_forces(x, rho, vp, lift, fx_out, env):  # pragma: no cover - compiled
     """Tire–road force of each wheel [N] into ``fx_out`` (4,); zero on the lift."""
     if lift:
         for j in range(4):
             fx_out[j] = 0.0
         return
-    c1 = vp[9]
-    c2 = vp[10]
-    c3 = vp[11]
+    c1 = env[0]
+    c2 = env[1]
+    c3 = env[2]
     v_eps = vp[12]
-    fz = vp[13]
+    fz = vp[13] * env[3]  # Fz·cos α
     half = 0.5 * vp[3]
     v = x[20]
     r = x[21]
@@ -67,10 +84,10 @@ def tire_forces(x, rho, vp, lift, fx_out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def rhs(x, u, theta, rho, fext, vp, lift, dx, fx):  # pragma: no cover - compiled
+def rhs(x, u, theta, rho, fext, vp, lift, dx, fx, env):  # pragma: no cover - compiled
     """dx/dt of the plant (docs/design.md §2) into ``dx`` (25,); tire forces into ``fx`` (4,)."""
     n_gear = vp[0]
-    tire_forces(x, rho, vp, lift, fx)
+    tire_forces(x, rho, vp, lift, fx, env)
     for j in range(4):
         L = theta[j, 0]
         R = theta[j, 1]
@@ -101,24 +118,28 @@ def rhs(x, u, theta, rho, fext, vp, lift, dx, fx):  # pragma: no cover - compile
     v = x[20]
     r = x[21]
     psi = x[22]
-    # m·dv/dt = ΣFx − Crr·m·g·tanh(v/0.1) − ½·ρ_air·CdA·v·|v|
-    dx[20] = (fx[0] + fx[1] + fx[2] + fx[3] - vp[4] * m * vp[7] * math.tanh(v / 0.1)
-              - 0.5 * vp[6] * vp[5] * v * abs(v)) / m
-    # Iz·dr/dt = (track/2)·(Fx_fr + Fx_rr − Fx_fl − Fx_rl) − c_yaw·r
-    dx[21] = (half * (fx[1] + fx[3] - fx[0] - fx[2]) - vp[8] * r) / iz
+    # m·dv/dt = ΣFx − Crr·m·g·cos α·tanh(v/0.1) − ½·ρ_air·CdA·v·|v| − m·g·sin α
+    dx[20] = (fx[0] + fx[1] + fx[2] + fx[3] - vp[4] * m * vp[7] * math.tanh(v / 0.1) * env[3]
+              - 0.5 * vp[6] * vp[5] * v * abs(v) - m * vp[7] * env[4]) / m
+    if env[6] > 0.0:
+        # steered: dr/dt = (r_ref − r)/τ
+        dx[21] = (env[5] - r) / TAU_STEER
+    else:
+        # Iz·dr/dt = (track/2)·(Fx_fr + Fx_rr − Fx_fl − Fx_rl) − c_yaw·r
+        dx[21] = (half * (fx[1] + fx[3] - fx[0] - fx[2]) - vp[8] * r) / iz
     dx[22] = r  # dψ/dt = r
     dx[23] = v * math.cos(psi)  # dx/dt = v·cos ψ
     dx[24] = v * math.sin(psi)  # dy/dt = v·sin ψ
 
 
 @njit(cache=True)
-def _lambda_max(x, theta, rho, vp, lift):  # pragma: no cover - compiled
+def _lambda_max(x, theta, rho, vp, lift, env):  # pragma: no cover - compiled
     """Bound on the fastest (slip) eigenvalue at state ``x`` [1/s]."""
     if lift:
         return 0.0
-    c1c2 = vp[9] * vp[10]
+    c1c2 = env[0] * env[1]
     v_eps = vp[12]
-    fz = vp[13]
+    fz = vp[13] * env[3]
     half = 0.5 * vp[3]
     v = x[20]
     r = x[21]
@@ -137,9 +158,9 @@ def _lambda_max(x, theta, rho, vp, lift):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
-                  k1, k2, k3, k4, xt, fx):  # pragma: no cover - compiled
+                  k1, k2, k3, k4, xt, fx, env):  # pragma: no cover - compiled
     """Advance ``x`` in place by ``dt`` with constant inputs; returns the number of sub-steps."""
-    lam = _lambda_max(x, theta, rho, vp, lift)
+    lam = _lambda_max(x, theta, rho, vp, lift, env)
     h = h_max
     if lam > 0.0 and k_tau / lam < h:
         h = k_tau / lam
@@ -149,16 +170,16 @@ def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
     h = dt / nsub
     n = x.shape[0]
     for _ in range(nsub):
-        rhs(x, u, theta, rho, fext, vp, lift, k1, fx)
+        rhs(x, u, theta, rho, fext, vp, lift, k1, fx, env)
         for q in range(n):
             xt[q] = x[q] + 0.5 * h * k1[q]
-        rhs(xt, u, theta, rho, fext, vp, lift, k2, fx)
+        rhs(xt, u, theta, rho, fext, vp, lift, k2, fx, env)
         for q in range(n):
             xt[q] = x[q] + 0.5 * h * k2[q]
-        rhs(xt, u, theta, rho, fext, vp, lift, k3, fx)
+        rhs(xt, u, theta, rho, fext, vp, lift, k3, fx, env)
         for q in range(n):
             xt[q] = x[q] + h * k3[q]
-        rhs(xt, u, theta, rho, fext, vp, lift, k4, fx)
+        rhs(xt, u, theta, rho, fext, vp, lift, k4, fx, env)
         for q in range(n):
             x[q] = x[q] + h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
     return nsub
@@ -166,7 +187,7 @@ def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
 
 @njit(cache=True)
 def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d_rho, fext_in,
-              vp, lift, h_max, k_tau):  # pragma: no cover - compiled
+              vp, lift, h_max, k_tau, road, yaw_ref, steer):  # pragma: no cover - compiled
     """Simulate over the sample times ``t`` (n,).
 
     Inputs are piecewise constant over ``[t_k, t_k+1)``. ``mode`` OPEN_LOOP uses ``u_in`` (n, 4);
@@ -174,10 +195,12 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
     [m/s]: common (one voltage, feedback on the vehicle speed) or per wheel (feedback ρn·ωs),
     ``gains = [Kp, Ki, u_ff_per_mps]``, saturation ±``u_max`` with conditional-integration
     anti-windup. ``d_theta`` (n or 1, 4, 8), ``d_rho`` (n or 1, 4), ``fext_in`` (n or 1, 4) are the
-    additive fault offsets (first axis of length 1 = constant).
+    additive fault offsets (first axis of length 1 = constant). ``road`` (m, 7): the road segments
+    (module docstring; m = 0: the configuration's surface, level); ``yaw_ref`` (n,) [rad/s]: the
+    yaw-rate set-point, followed when ``steer``.
 
-    Returns ``(X (n, 25), U (n, 4), FX (n, 4), nsub_total)`` — states and tire forces at ``t_k``,
-    the voltage applied from ``t_k``.
+    Returns ``(X (n, 25), U (n, 4), FX (n, 4), SEG (n,), nsub_total)`` — states and tire forces at
+    ``t_k``, the voltage applied from ``t_k``, the road segment in force from ``t_k`` (−1: none).
     """
     n = t.shape[0]
     X = np.empty((n, NX))
@@ -195,6 +218,9 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
     k4 = np.empty(NX)
     xt = np.empty(NX)
     fx = np.empty(4)
+    env = np.zeros(NENV)
+    SEG = np.empty(n, dtype=np.int64)
+    odo = 0.0  # travelled distance ∫|v|dt [m]
     kp = gains[0]
     ki = gains[1]
     kff = gains[2]
@@ -210,7 +236,28 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
             fext[j] = fext_in[kf, j]
         for q in range(NX):
             X[k, q] = x[q]
-        tire_forces(x, rho, vp, lift, fx)
+        seg = -1
+        for q in range(road.shape[0]):
+            pos = odo if road[q, 0] > 0.5 else t[k]
+            if road[q, 1] <= pos < road[q, 2]:
+                seg = q  # the later of overlapping segments wins
+        SEG[k] = seg
+        if seg < 0:
+            env[0] = vp[9]
+            env[1] = vp[10]
+            env[2] = vp[11]
+            env[3] = 1.0
+            env[4] = 0.0
+        else:
+            env[0] = road[seg, 3]
+            env[1] = road[seg, 4]
+            env[2] = road[seg, 5]
+            alpha = math.atan(road[seg, 6])
+            env[3] = math.cos(alpha)
+            env[4] = math.sin(alpha)
+        env[5] = yaw_ref[k] if steer else 0.0
+        env[6] = 1.0 if steer else 0.0
+        tire_forces(x, rho, vp, lift, fx, env)
         for j in range(4):
             FX[k, j] = fx[j]
         dt = t[k + 1] - t[k] if k + 1 < n else 0.0
@@ -242,6 +289,8 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
         for j in range(4):
             U[k, j] = u[j]
         if k + 1 < n:
+            v0 = abs(x[20])
             nsub_total += _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
-                                        k1, k2, k3, k4, xt, fx)
-    return X, U, FX, nsub_total
+                                        k1, k2, k3, k4, xt, fx, env)
+            odo += 0.5 * (v0 + abs(x[20])) * dt
+    return X, U, FX, SEG, nsub_total

@@ -58,6 +58,9 @@ class SimResult:
     lift : bool — wheels free (Fx = 0, vehicle still)
     v_ref : ndarray, shape (n,) or None — speed set-point of a road drive [m/s]
     substeps : int — total RK4 sub-steps taken (diagnostics)
+    road_segment : ndarray, shape (n,) int, or None — index of the scenario's road segment in force
+        from ``time[k]`` (−1: the configuration's surface, level); None without road segments
+    yaw_ref : ndarray, shape (n,) or None — yaw-rate set-point of a steered drive [rad/s]
     """
 
     time: np.ndarray
@@ -78,6 +81,8 @@ class SimResult:
     lift: bool
     v_ref: np.ndarray | None = None
     substeps: int = 0
+    road_segment: np.ndarray | None = None
+    yaw_ref: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -128,7 +133,8 @@ def _fault_arrays(trajectories: Trajectories | None, n: int) -> tuple[np.ndarray
 def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, mode: int,
          voltage: np.ndarray | None, v_ref: np.ndarray | None, trajectories: Trajectories | None,
          gains: tuple[float, float, float] = PI_GAINS, h_max: float = H_MAX,
-         k_tau: float = K_TAU) -> SimResult:
+         k_tau: float = K_TAU, road: np.ndarray | None = None,
+         yaw_ref: np.ndarray | None = None) -> SimResult:
     t = np.ascontiguousarray(time, dtype=float)
     n = t.shape[0]
     if n < 1 or (n > 1 and not np.all(np.diff(t) > 0)):
@@ -146,10 +152,16 @@ def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, 
     d_theta, d_rho, fext = _fault_arrays(trajectories, n)
     theta_n = chain_matrix(params)
     rho_n = params.rho().astype(float)
-    X, U, FX, nsub = _kernel.integrate(
+    road_tab = np.zeros((0, 7)) if road is None else np.ascontiguousarray(road, dtype=float)
+    if road_tab.ndim != 2 or road_tab.shape[1] != 7:
+        raise ValueError(f"road has shape {road_tab.shape}, expected (m, 7)")
+    yr = np.zeros(n) if yaw_ref is None else np.ascontiguousarray(yaw_ref, dtype=float)
+    if yr.shape != (n,):
+        raise ValueError(f"yaw_ref has shape {yr.shape}, expected ({n},)")
+    X, U, FX, SEG, nsub = _kernel.integrate(
         t, x0, u_in, mode, vr, np.array(gains, dtype=float), float(params.vehicle.supply_voltage),
         theta_n, d_theta, rho_n, d_rho, fext, vehicle_vector(params), bool(lift), float(h_max),
-        float(k_tau),
+        float(k_tau), road_tab, yr, yaw_ref is not None and not lift,
     )
     return SimResult(
         time=t, voltage=U, current=X[:, 0:20:5], motor_angle=X[:, 1:20:5], motor_speed=X[:, 2:20:5],
@@ -158,6 +170,7 @@ def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, 
         rho=np.broadcast_to(rho_n[None, :] + d_rho, (n, 4)),
         theta=np.broadcast_to(theta_n[None, :, :] + d_theta, (n, 4, 8)), lift=bool(lift),
         v_ref=None if v_ref is None else vr, substeps=int(nsub),
+        road_segment=SEG if road_tab.shape[0] else None, yaw_ref=None if yaw_ref is None else yr,
     )
 
 
@@ -184,7 +197,8 @@ def replay(params: ParameterSet, time: np.ndarray, voltage: np.ndarray, x0: np.n
 def run_closed_loop(params: ParameterSet, time: np.ndarray, v_ref: np.ndarray, x0: np.ndarray, *,
                     per_wheel: bool = False, trajectories: Trajectories | None = None,
                     gains: tuple[float, float, float] = PI_GAINS, h_max: float = H_MAX,
-                    k_tau: float = K_TAU) -> SimResult:
+                    k_tau: float = K_TAU, road: np.ndarray | None = None,
+                    yaw_ref: np.ndarray | None = None) -> SimResult:
     """Road drive under the PI speed controller, sampled at the output rate.
 
     ``v_ref`` (n,) [m/s] is the set-point at each sample. Common mode (default): one voltage for all
@@ -192,10 +206,14 @@ def run_closed_loop(params: ParameterSet, time: np.ndarray, v_ref: np.ndarray, x
     Voltages saturate at ± the supply voltage; the integrator stops while saturated.
     The controller sees the true speeds (an ideal speed estimate): sensor noise and sensor faults
     act on the log only (:func:`measure`), never on the drive.
+
+    ``road`` (m, 7): road segments (``scenario.road_table``: surface and grade by time or distance);
+    ``yaw_ref`` (n,) [rad/s]: a yaw-rate set-point the steering follows (a cornering drive).
     """
     mode = _kernel.PER_WHEEL_PI if per_wheel else _kernel.COMMON_PI
     return _run(params, time, x0, lift=False, mode=mode, voltage=None, v_ref=v_ref,
-                trajectories=trajectories, gains=gains, h_max=h_max, k_tau=k_tau)
+                trajectories=trajectories, gains=gains, h_max=h_max, k_tau=k_tau, road=road,
+                yaw_ref=yaw_ref)
 
 
 def _slope(t: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -5,7 +5,9 @@
   applied voltage plus noise);
 * vehicle speed and yaw rate sampled at ``sensors.speed_rate`` (50 Hz) on traction samples, with
   Gaussian noise, linearly interpolated back onto the traction time base (decimating the log to
-  the vehicle rate returns the noisy 50 Hz samples); ``x``, ``y``, ``heading`` are the true pose;
+  the vehicle rate returns the noisy 50 Hz samples); a scenario's ``[speed_source]`` gives that
+  source its own rate and a latency (the sample at t holds the true value at t − latency, the true
+  trajectory held at its first value before the start); ``x``, ``y``, ``heading`` are the true pose;
 * lift runs log no vehicle signals (the vehicle is still).
 
 All noise comes from ``Generator(PCG64(SeedSequence([seed, 202])))``, drawn in a fixed order, so a
@@ -40,10 +42,12 @@ def vehicle_sample_index(n: int, rate: float, vehicle_rate: float) -> np.ndarray
 
 
 def measure_signals(sim: SimResult, sensors: SensorSpec, seed: int,
-                    lift: bool | None = None) -> dict[str, np.ndarray]:
+                    lift: bool | None = None, *, latency: float = 0.0,
+                    speed_rate: float | None = None) -> dict[str, np.ndarray]:
     """Measured signals (noise, quantization) as a dict: ``voltage``, ``current``, ``motor_angle``,
     ``wheel_angle`` (n, 4); unless on the lift also ``speed``, ``yaw_rate``, ``x``, ``y``,
-    ``heading`` (n,)."""
+    ``heading`` (n,). ``latency`` [s] ≥ 0 and ``speed_rate`` [Hz] (default ``sensors.speed_rate``)
+    describe the vehicle-speed source (speed and yaw rate)."""
     lift = sim.lift if lift is None else lift
     n = sim.n
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), 202])))
@@ -55,10 +59,15 @@ def measure_signals(sim: SimResult, sensors: SensorSpec, seed: int,
     }
     if not lift:
         rate = 1.0 / float(np.median(np.diff(sim.time))) if n > 1 else sensors.rate
-        idx = vehicle_sample_index(n, rate, sensors.speed_rate)
+        idx = vehicle_sample_index(n, rate, sensors.speed_rate if speed_rate is None else speed_rate)
         tv = sim.time[idx]
-        sp = sim.speed[idx] + sensors.speed_sigma * rng.standard_normal(idx.size)
-        yr = sim.yaw_rate[idx] + sensors.yaw_rate_sigma * rng.standard_normal(idx.size)
+        if latency > 0.0:  # the value at t is the true one at t − latency
+            sp_true = np.interp(tv - latency, sim.time, sim.speed)
+            yr_true = np.interp(tv - latency, sim.time, sim.yaw_rate)
+        else:
+            sp_true, yr_true = sim.speed[idx], sim.yaw_rate[idx]
+        sp = sp_true + sensors.speed_sigma * rng.standard_normal(idx.size)
+        yr = yr_true + sensors.yaw_rate_sigma * rng.standard_normal(idx.size)
         out["speed"] = np.interp(sim.time, tv, sp)
         out["yaw_rate"] = np.interp(sim.time, tv, yr)
         out["x"] = sim.x.copy()
@@ -92,9 +101,12 @@ def measure(sim: SimResult, sensors: SensorSpec, seed: int, lift: bool | None = 
     """The log a vehicle with these sensors would record of ``sim``.
 
     ``scenario``: a :class:`bgfdi_cli.scenario.Scenario` whose sensor faults are applied to the
-    measured signals (after noise and quantization; encoder faults stay on the count grid).
+    measured signals (after noise and quantization; encoder faults stay on the count grid); its
+    ``speed_source`` sets the speed sensor's latency and rate.
     """
-    sig = measure_signals(sim, sensors, seed, lift)
+    src = None if scenario is None else scenario.speed_source
+    sig = measure_signals(sim, sensors, seed, lift, latency=0.0 if src is None else src.latency_s,
+                          speed_rate=None if src is None else src.rate_hz)
     if scenario is not None and scenario.sensor_faults:
         from bgfdi_cli.scenario import apply_sensor_faults
 
@@ -104,3 +116,9 @@ def measure(sim: SimResult, sensors: SensorSpec, seed: int, lift: bool | None = 
                             "wheel_angle": sensors.wheel_counts_per_rev},
         )
     return signals_to_log(sim.time, sig, metadata=metadata)
+
+
+def vehicle_rate(sensors: SensorSpec, scenario: Any = None) -> float:
+    """Sample rate of the vehicle topic [Hz]: the scenario's speed source's, else the config's."""
+    src = None if scenario is None else scenario.speed_source
+    return float(sensors.speed_rate if src is None or src.rate_hz is None else src.rate_hz)
