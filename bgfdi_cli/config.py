@@ -119,11 +119,14 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class UncertaintyDefaults:
-    """Default relative structured bounds δ̄ (chain keys and ``Fx``), their floors, and w̄1..w̄3."""
+    """Default relative structured bounds δ̄ (chain keys and ``Fx``), their floors, and w̄1..w̄3;
+    ``road``: the road surfaces the r3 threshold holds on (names of ``model.tire.SURFACES``; the
+    bound covers every surface whose μ(λ) lies between them, docs/design.md §3.4)."""
 
     delta: Mapping[str, float]
     floor: Mapping[str, float]
     unstructured: tuple[float, float, float]
+    road: tuple[str, ...] = ("dry", "snow")
 
 
 @dataclass(frozen=True)
@@ -274,7 +277,7 @@ def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfi
         **{k: (int(v) if k.endswith("counts_per_rev") else v) for k, v in s.items()}
     )
     unc = _section(doc, "uncertainty", path)
-    unknown = sorted(set(unc) - {"delta", "floor", "unstructured"})
+    unknown = sorted(set(unc) - {"delta", "floor", "unstructured", "road"})
     if unknown:
         raise ConfigError(f"unknown key uncertainty.{unknown[0]}", path)
     delta = _numbers(_section(unc, "delta", path), (*CHAIN_KEYS, "Fx"), "uncertainty.delta", path,
@@ -304,10 +307,23 @@ def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfi
         chain=chain,
         sensors=sensors,
         uncertainty=UncertaintyDefaults(delta=delta, floor=floor,
-                                        unstructured=(w["w1"], w["w2"], w["w3"])),
+                                        unstructured=(w["w1"], w["w2"], w["w3"]),
+                                        road=_road_range(unc.get("road", ["dry", "snow"]), path)),
         processing=processing,
         signals=signals,
     )
+
+
+def _road_range(v: Any, path: str) -> tuple[str, ...]:
+    """``uncertainty.road``: a non-empty list of known surface names."""
+    from bgfdi_cli.model.tire import SURFACES
+
+    if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
+        raise ConfigError(f"uncertainty.road must be a non-empty list of surface names, got {v!r}", path)
+    for x in v:
+        if x not in SURFACES:
+            raise ConfigError(f"uncertainty.road: unknown road surface {x!r} (known: {', '.join(SURFACES)})", path)
+    return tuple(v)
 
 
 def load_config(path: str | Path | None = None) -> VehicleConfig:

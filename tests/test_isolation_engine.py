@@ -74,8 +74,8 @@ def _perturbed(fault: str, setup, monkeypatch):
     if target == "Fx":  # an external force on the wheel adds ρn·F to its tire–road torque
         tire_torque = _engine._tire_torque
 
-        def with_force(ww, omega, vw, ps):
-            rhoF, dev = tire_torque(ww, omega, vw, ps)
+        def with_force(ww, omega, vw, ps, *roads):
+            rhoF, dev = tire_torque(ww, omega, vw, ps, *roads)
             force = 50.0 * (1.0 + np.sin(3.0 * log.time))  # [N]
             return (rhoF + ps.rho()[ww] * force if ww == w else rhoF), dev
 

@@ -17,9 +17,14 @@ PS = ParameterSet.from_config(CFG)
 KEYS = ("L", "R", "ke", "Je", "fe", "K", "Js", "fs")
 
 
-def _burckhardt_Fx(rho, omega, v):
+#: Burckhardt sets of the default road range (dry asphalt, snow), typed from the published table
+SNOW = (0.1946, 94.129, 0.0646)
+
+
+def _burckhardt_Fx(rho, omega, v, c=None):
     """Independent scalar Burckhardt force (docs/design.md §2) for the hand computation."""
-    c1, c2, c3, veps = CFG.tire.c1, CFG.tire.c2, CFG.tire.c3, CFG.tire.v_eps
+    c1, c2, c3 = (CFG.tire.c1, CFG.tire.c2, CFG.tire.c3) if c is None else c
+    veps = CFG.tire.v_eps
     lam = (rho * omega - v) / max(abs(rho * omega), abs(v), veps)
     mu = np.sign(lam) * (c1 * (1 - np.exp(-c2 * abs(lam))) - c3 * abs(lam))
     return CFG.vehicle.mass * CFG.vehicle.g / 4 * mu
@@ -79,21 +84,30 @@ def test_a3_by_hand_at_constant_speed_with_the_interval_term():
     u = np.full((n, 4), 12.0)
     i = np.full((n, 4), 3.0)
     ps = dataclasses.replace(PS, delta_rho=0.01, speed_uncertainty=0.02, delta_Fx=0.05)
+    assert CFG.uncertainty.road == ("dry", "snow")
     rs = evaluate(make_log(t, u, i, te, ts, np.full(n, v)), ps, CFG)
+    rs_dry = evaluate(make_log(t, u, i, te, ts, np.full(n, v)), ps,
+                      dataclasses.replace(CFG, uncertainty=dataclasses.replace(CFG.uncertainty, road=("dry",))))
     c, d = CFG.chain, CFG.uncertainty.delta
     rho = CFG.vehicle.rho
     w3 = CFG.uncertainty.unstructured[2]
     j = n // 2
+    grew = []
     for w in range(4):
         F = _burckhardt_Fx(rho, omega[w], v)
-        D = max(abs(rc * _burckhardt_Fx(rc, omega[w], vc) - rho * F)
-                for rc in (rho * 0.99, rho * 1.01) for vc in (v - 0.02, v + 0.02))
+        corners = [(rc, vc) for rc in (rho * 0.99, rho * 1.01) for vc in (v - 0.02, v + 0.02)]
+        D_dry = max(abs(rc * _burckhardt_Fx(rc, omega[w], vc) - rho * F) for rc, vc in corners)
+        # the road range: the force may follow snow's μ(λ) too (slips here stay below snow's peak 0.06)
+        D = max(D_dry, *(abs(rc * _burckhardt_Fx(rc, omega[w], vc, SNOW) - rho * F) for rc, vc in corners))
         r3 = N * c.K * tw[w] - c.fs * omega[w] - rho * F
-        a3 = abs(N * d["K"] * c.K * tw[w]) + abs(d["fs"] * c.fs * omega[w]) + D + 0.05 * abs(rho * F) + w3
+        rest = abs(N * d["K"] * c.K * tw[w]) + abs(d["fs"] * c.fs * omega[w]) + 0.05 * abs(rho * F) + w3
         assert rs.r[j, 2, w] == pytest.approx(r3, rel=1e-7)
-        assert rs.a[j, 2, w] == pytest.approx(a3, rel=1e-7)
+        assert rs.a[j, 2, w] == pytest.approx(rest + D, rel=1e-7)
+        assert rs_dry.a[j, 2, w] == pytest.approx(rest + D_dry, rel=1e-7)
+        grew.append(D > 1.2 * D_dry)  # where the slip is large, snow's force is far below dry's
         # the slip part dominates: a 1 % radius error is worth tens of N·m at 4 m/s
         assert D > 20.0
+    assert any(grew) and not all(grew)
 
 
 def _perturbed(seed: int, frac: float):
@@ -134,7 +148,9 @@ def test_structured_envelope_contains_the_residual_of_any_vehicle_within_the_bou
 def test_a_radius_outside_its_bound_leaves_the_r3_envelope(inside_run):
     (t, u, i, te, ts, sp, yr), ps, rho = inside_run
     # the same data diagnosed with a nominal radius 3·δ̄ρ away from the truth
+    # on a road declared dry (the road range's own cost in sensitivity is measured in test_field_*)
     ps_wrong = dataclasses.replace(ps, vehicle=dataclasses.replace(ps.vehicle, rho=float(np.mean(rho)) * 1.015))
-    rs = evaluate(make_log(t, u, i, te, ts, sp, yr), ps_wrong, CFG)
+    dry = dataclasses.replace(CFG, uncertainty=dataclasses.replace(CFG.uncertainty, road=("dry",)))
+    rs = evaluate(make_log(t, u, i, te, ts, sp, yr), ps_wrong, dry)
     m = ~rs.masked[:, 2, :]
     assert np.max((np.abs(rs.r[:, 2, :]) / rs.a_structured[:, 2, :])[m]) > 1.5

@@ -19,7 +19,7 @@ GAUSSIAN = {
         [F8C1, F8C1, F8C1, f"UniTuple({F8C1} x {m})", F8C1, F8C1, B1C1, "float64", F8C1, F8C1, F8C1,
          "float64", "float64"] for m in (4, 3)],  # r1, r2: four linear terms; r3: three and the tire term
     # μ(λ) (bgfdi_cli.model.tire.mu) is compiled into it: its own dispatcher is never called
-    ("bgfdi_cli.residuals._tire", "_torque_terms"): [[F8C2, F8C2, F8C1, F8C1, *["float64"] * 6]],
+    ("bgfdi_cli.residuals._tire", "_torque_terms"): [[F8C2, F8C2, F8C1, F8C1, *["float64"] * 6, F8C2]],
 }
 #: the Gaussian's fused two-order pass of long kernels (r1's 4σ filter at 1 kHz)
 PAIR = {("bgfdi_cli.filters.gaussian", "_conv_pair"): [[F8C1, F8C1, F8C1, *["float64"] * 6]]}

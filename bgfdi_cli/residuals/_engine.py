@@ -66,7 +66,7 @@ from bgfdi_cli.residuals._differentiators import Differentiator, default_filter_
 from bgfdi_cli.residuals._inputs import R1_SCALE, WheelInputs, supports, time_scales
 from bgfdi_cli.residuals._masks import VehicleMasks, assemble_masks, vehicle_masks
 from bgfdi_cli.residuals._result import ResidualSet
-from bgfdi_cli.residuals._tire import torque_terms
+from bgfdi_cli.residuals._tire import road_sets, torque_terms
 
 __all__ = ["R1_SCALE", "ResidualSet", "evaluate"]
 
@@ -94,7 +94,8 @@ def _fill_nonfinite(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, bad.any(axis=1)
 
 
-def _tire_torque(w: int, omega: np.ndarray, vw: np.ndarray, params: ParameterSet) -> tuple[np.ndarray, np.ndarray]:
+def _tire_torque(w: int, omega: np.ndarray, vw: np.ndarray, params: ParameterSet,
+                 roads: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """ρn·Fx(ρn, F1·θs, F0·vw) and the interval term D of wheel ``w`` [N·m], each shape (n,).
 
     omega : F1·θs [rad/s], shape (n,); vw : F0·vw of every wheel [m/s], shape (n, 4). The one place
@@ -102,7 +103,7 @@ def _tire_torque(w: int, omega: np.ndarray, vw: np.ndarray, params: ParameterSet
     """
     c = slice(w, w + 1)
     rhoF, dev = torque_terms(omega[:, None], vw[:, c], params.rho()[c], params.rho_bound()[c],
-                             float(params.speed_uncertainty), params.vehicle.Fz, params.tire)
+                             float(params.speed_uncertainty), params.vehicle.Fz, params.tire, roads)
     return rhoF[:, 0], dev[:, 0]  # (n, 1) C-contiguous → (n,) contiguous views
 
 
@@ -195,6 +196,7 @@ def evaluate(
         del v, v_raw
 
     supply = float(params.vehicle.supply_voltage)
+    roads = road_sets(cfg.uncertainty.road)  # the road surfaces r3's threshold holds on
 
     def wheel(w: int) -> tuple[np.ndarray, np.ndarray]:
         """Fill r, a_s, a of wheel w (its own columns); return its non-finite rows and saturation.
@@ -213,7 +215,7 @@ def evaluate(
                 if arr.tire is not None:
                     assert vw_all is not None
                     (omega,) = x.filtered("F", "wheel_angle", (1,)).values()  # F1·θs [rad/s]
-                    rhoF, dev = _tire_torque(w, omega, vw_all, params)
+                    rhoF, dev = _tire_torque(w, omega, vw_all, params, roads)
                     del omega
                     (T,) = F.apply(rhoF, (0,))  # F0·(ρn·Fx)
                     (A,) = F.apply(np.abs(rhoF), (0,))  # F0·|ρn·Fx|
