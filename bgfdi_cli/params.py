@@ -10,6 +10,9 @@ Layout (TOML)::
                              (effective rolling radius from a road calibration)
     [wheel.<w>.delta]        relative structured bounds δ̄, same keys (+ optional rho)
     [wheel.<w>.unstructured] w1 [V], w2 [N·m], w3 [N·m]
+    [speed_source]           latency_s [s] — the vehicle-speed source's latency, estimated from
+                             the road drives (optional; diagnose reads speed and yaw rate that
+                             much later)
 """
 
 from __future__ import annotations
@@ -65,6 +68,7 @@ class ParameterSet:
     delta_Fx : float                    — δ̄Fx, relative tire-force model bound
     speed_uncertainty : float           — δv [m/s], bound on the speed measurement error
     meta : Mapping[str, Any]            — provenance
+    speed_latency : float or None       — latency of the speed source [s] (None: not estimated)
     """
 
     vehicle: VehicleParams
@@ -74,6 +78,7 @@ class ParameterSet:
     delta_Fx: float
     speed_uncertainty: float
     meta: Mapping[str, Any] = field(default_factory=dict)
+    speed_latency: float | None = None
 
     def nominal(self, key: str) -> np.ndarray:
         """Nominal value of chain parameter ``key`` for each wheel, shape (4,), order fl fr rl rr."""
@@ -141,7 +146,17 @@ def _check_keys(tbl: Mapping[str, Any], allowed: set[str], where: str, path: str
 def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<params>") -> ParameterSet:
     """Build a :class:`ParameterSet` from a parsed parameter file; missing [vehicle] keys fall back
     to the configuration, missing wheels are errors."""
-    _check_keys(doc, {"meta", "vehicle", "wheel"}, "", path)
+    _check_keys(doc, {"meta", "vehicle", "wheel", "speed_source"}, "", path)
+    src = doc.get("speed_source")
+    latency = None
+    if src is not None:
+        if not isinstance(src, Mapping):
+            raise ParamsError("[speed_source] must be a table", path)
+        _check_keys(src, {"latency_s"}, "speed_source", path)
+        v = src.get("latency_s")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or abs(v) > 1.0:
+            raise ParamsError(f"speed_source.latency_s must be a number of seconds within ±1, got {v!r}", path)
+        latency = float(v)
     vdoc = dict(doc.get("vehicle", {}))
     vdelta = vdoc.pop("delta", {})
     vnames = {f.name for f in fields(VehicleParams)}
@@ -207,6 +222,7 @@ def parse_params(doc: Mapping[str, Any], cfg: VehicleConfig, path: str = "<param
         delta_Fx=delta_fx,
         speed_uncertainty=dv,
         meta=dict(doc.get("meta", {})),
+        speed_latency=latency,
     )
 
 
@@ -240,7 +256,10 @@ def params_to_doc(ps: ParameterSet) -> dict[str, Any]:
         wheel[w]["unstructured"] = {
             k: float(v) for k, v in zip(("w1", "w2", "w3"), m.unstructured, strict=True)
         }
-    return {"meta": dict(ps.meta), "vehicle": vehicle, "wheel": wheel}
+    doc = {"meta": dict(ps.meta), "vehicle": vehicle, "wheel": wheel}
+    if ps.speed_latency is not None:
+        doc["speed_source"] = {"latency_s": float(ps.speed_latency)}
+    return doc
 
 
 def write_params(ps: ParameterSet, path: str | Path) -> None:

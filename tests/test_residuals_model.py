@@ -13,6 +13,8 @@ evaluated term by term in numpy, on inputs filtered independently of the engine:
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from _support.chains import CFG, make_log, simulate_chains
@@ -20,6 +22,7 @@ from scipy.ndimage import correlate1d
 
 from bgfdi_cli import WHEELS, model
 from bgfdi_cli.filters import gaussian_kernels
+from bgfdi_cli.model.tire import peak, surface
 from bgfdi_cli.params import ParameterSet, WheelModel
 from bgfdi_cli.residuals import R1_SCALE, Differentiator, evaluate
 
@@ -61,11 +64,24 @@ def _correlate(x: np.ndarray, dt: float, sigma_s: float, order: int, magnitude: 
 
 
 def _tire_terms(omega, vw, rho, d_rho, ps):
-    """ρn·Fx(ρn, vw) and D = max over the corners of |ρ·Fx(ρ, v) − ρn·Fx(ρn, vw)|, numpy, (n,)."""
+    """ρn·Fx(ρn, vw) and D = max over the corners and the declared road surfaces (and a surface's
+    friction peak inside the corners' slip interval) of |ρ·Fx(ρ, v) − ρn·Fx(ρn, vw)|, numpy, (n,)."""
     Fz = ps.vehicle.Fz
     f = rho * model.tire_force(omega[:, None], vw[:, None], rho, Fz, ps.tire)[:, 0]
-    corners = [rc * model.tire_force(omega[:, None], (vw + sv)[:, None], rc, Fz, ps.tire)[:, 0]
-               for rc in (rho * (1 - d_rho), rho * (1 + d_rho)) for sv in (-ps.speed_uncertainty, ps.speed_uncertainty)]
+    box = [(rc, sv) for rc in (rho * (1 - d_rho), rho * (1 + d_rho))
+           for sv in (-ps.speed_uncertainty, ps.speed_uncertainty)]
+    tires = [ps.tire, *(dataclasses.replace(ps.tire, c1=c[0], c2=c[1], c3=c[2])
+                        for c in (surface(name) for name in CFG.uncertainty.road))]
+    corners = [rc * model.tire_force(omega[:, None], (vw + sv)[:, None], rc, Fz, t)[:, 0]
+               for t in tires for rc, sv in box]
+    lams = np.array([model.slip(rc * omega, vw + sv, ps.tire.v_eps) for rc, sv in box])
+    lo, hi = lams.min(axis=0), lams.max(axis=0)
+    for t in tires[1:]:
+        lam_p, mu_p = peak(t.c1, t.c2, t.c3)
+        for sg in (-1.0, 1.0):
+            inside = (lo <= sg * lam_p) & (sg * lam_p <= hi)
+            for rc in (rho * (1 - d_rho), rho * (1 + d_rho)):
+                corners.append(np.where(inside, rc * Fz * sg * mu_p, f))
     return f, np.max(np.abs(np.array(corners) - f), axis=0)
 
 

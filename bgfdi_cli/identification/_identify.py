@@ -119,7 +119,17 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     # road: rolling radius and speed uncertainty
     ps0 = parameter_set(cfg, wheels)
     dv = None
-    if roads:
+    latency = None
+    if roads:  # the speed source's latency first: the rest of the calibration reads it compensated
+        from bgfdi_cli.identification._latency import estimate_latency
+        from bgfdi_cli.residuals import compensate_latency
+
+        latency = estimate_latency(roads, ps0, filt)
+        if latency is None:
+            notes.append("speed latency not estimated: the road drives hold no acceleration above 1 m/s")
+        shifted = [compensate_latency(log, latency) for log in roads]
+        filt.update({id(b): filt[id(a)] for a, b in zip(roads, shifted, strict=True) if id(a) in filt})
+        roads, road_raw = shifted, [compensate_latency(log, latency) for log in road_raw]
         rho, drho, dv = road_radius(roads, ps0, sigma, cfg, st.margin, filt)
         check_radius(rho, cfg, roads)
         wheels = {w: dataclasses.replace(wheels[w], rho=float(rho[j]), delta_rho=float(drho[j]))
@@ -145,7 +155,7 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     return IdentificationResult(wheels=wheels, method=st.method, sigma_s=sigma, sources=sources,
                                 speed_uncertainty=dv, settings=st, traces=traces,
                                 notes=tuple(notes), persistence_s=persistence,
-                                rate_hz=round(1.0 / dt, 9))
+                                rate_hz=round(1.0 / dt, 9), speed_latency=latency)
 
 
 def _structured(fits: Sequence[WheelFit], cfg: VehicleConfig, st: IdentifySettings,

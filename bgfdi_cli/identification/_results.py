@@ -98,6 +98,7 @@ class IdentificationResult:
     notes: tuple[str, ...] = ()  # runs left out for a wheel, and why
     persistence_s: float = DEFAULT_PERSISTENCE_S  # the alarm persistence the w̄ were sized for [s]
     rate_hz: float | None = None  # sample rate of the runs (w̄ depend on it: diagnose warns on another)
+    speed_latency: float | None = None  # latency of the speed source from the road drives [s]
 
     def to_parameter_set(self, cfg: VehicleConfig, created_utc: str) -> ParameterSet:
         """The parameter file contents (docs/design.md §5)."""
@@ -122,6 +123,7 @@ class IdentificationResult:
             base, wheels=wheels, meta=meta,
             speed_uncertainty=(self.speed_uncertainty if self.speed_uncertainty is not None
                                else base.speed_uncertainty),
+            speed_latency=self.speed_latency,
         )
 
 

@@ -20,6 +20,7 @@ _WHERE = {
     "default_filter_s": "_differentiators",
     "R1_SCALE": "_inputs",
     "ResidualSet": "_result",
+    "compensate_latency": "_latency",
     "evaluate": "_engine",
     "runs": "_masks",
     "warm_up": "_warm_up",
@@ -29,6 +30,7 @@ if TYPE_CHECKING:
     from bgfdi_cli.residuals._differentiators import DIFFERENTIATORS, Differentiator, default_filter_s
     from bgfdi_cli.residuals._engine import evaluate
     from bgfdi_cli.residuals._inputs import R1_SCALE
+    from bgfdi_cli.residuals._latency import compensate_latency
     from bgfdi_cli.residuals._masks import runs
     from bgfdi_cli.residuals._result import ResidualSet
     from bgfdi_cli.residuals._warm_up import warm_up
@@ -42,6 +44,7 @@ __all__ = [
     "R1_SCALE",
     "Differentiator",
     "ResidualSet",
+    "compensate_latency",
     "default_filter_s",
     "evaluate",
     "runs",

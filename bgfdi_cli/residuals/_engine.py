@@ -64,6 +64,7 @@ from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.residuals._combine import combine
 from bgfdi_cli.residuals._differentiators import Differentiator, default_filter_s
 from bgfdi_cli.residuals._inputs import R1_SCALE, WheelInputs, supports, time_scales
+from bgfdi_cli.residuals._latency import compensate_latency
 from bgfdi_cli.residuals._masks import VehicleMasks, assemble_masks, vehicle_masks
 from bgfdi_cli.residuals._result import ResidualSet
 from bgfdi_cli.residuals._tire import road_sets, torque_terms
@@ -135,6 +136,7 @@ def evaluate(
     ResidualSet
     """
     cfg = cfg if cfg is not None else load_config()
+    log = compensate_latency(log, params.speed_latency)  # a late speed source, read that much later
     name = differentiator
     path = log.provenance.path
     n = log.n
