@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = ROOT / "configs" / "scenarios"
+CONFIGS = ROOT / "configs"
 
 #: sample (and control) rate of every sample log [Hz]; ≥ 200 Hz keeps the 21 Hz shaft mode and
 #: the derivatives of the residuals well resolved while the whole folder stays under 15 MB.
@@ -32,7 +32,8 @@ class Run:
     duration: float  # s
     seed: int
     profile: str = "cruise"
-    scenario: str | None = None  # file name in configs/scenarios/
+    scenario: str | None = None  # file name in configs/<folder>/
+    folder: str = "scenarios"  # scenarios/ (faults) or drives/ (field conditions)
 
 
 #: the shipped logs; the scenario runs share a seed, so they equal the normal run before 50 s
@@ -45,6 +46,8 @@ RUNS: tuple[Run, ...] = (
     Run("puncture_rl", "road", 78.0, seed=3, scenario="puncture-rl.toml"),
     Run("current_bias_rl", "road", 78.0, seed=3, scenario="current-bias-rl.toml"),
     Run("speed_bias", "road", 78.0, seed=3, scenario="speed-bias.toml"),
+    # bends, wet and snow, a climb, regeneration to a standstill, restart, reversing; 25 Hz speed
+    Run("field_drive", "road", 48.0, seed=4, profile="field", scenario="field.toml", folder="drives"),
 )
 
 
@@ -53,24 +56,24 @@ def make_run(run: Run, out: Path, *, rate: float = RATE) -> list[Path]:
     from bgfdi_cli.config import load_config
     from bgfdi_cli.params import load_params
     from bgfdi_cli.scenario import load_scenario
-    from bgfdi_cli.simulation import measure, simulate, truth_document, write_simulated
+    from bgfdi_cli.simulation import measure, simulate, truth_document, vehicle_rate, write_simulated
 
     cfg = load_config()
     params = load_params(None, cfg)
-    scenario = load_scenario(SCENARIOS / run.scenario) if run.scenario else None
+    scenario = load_scenario(CONFIGS / run.folder / run.scenario) if run.scenario else None
     sim = simulate(params, run.drive, duration=run.duration, rate=rate, seed=run.seed,
                    scenario=scenario, profile=run.profile)
     log = measure(sim, cfg.sensors, run.seed, scenario=scenario)
     truth = truth_document(params, scenario, sim.time, drive=run.drive, seed=run.seed, rate=rate,
                            duration=run.duration, profile=run.profile, controller="common",
-                           config_name=cfg.name)
+                           config_name=cfg.name, sim=sim)
     # the ground truth names the scenario file relative to the repository, not this machine
-    truth["simulation"]["scenario_file"] = (f"configs/scenarios/{run.scenario}" if run.scenario
+    truth["simulation"]["scenario_file"] = (f"configs/{run.folder}/{run.scenario}" if run.scenario
                                             else None)
     written: list[Path] = []
     for suffix in (".csv.gz", ".mcap"):
         log_path, truth_path = write_simulated(log, out / f"{run.name}{suffix}", truth,
-                                               vehicle_rate=cfg.sensors.speed_rate, compact=True)
+                                               vehicle_rate=vehicle_rate(cfg.sensors, scenario), compact=True)
         written.append(log_path)
     written.append(truth_path)
     return written

@@ -45,19 +45,19 @@ PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
     ),
 }
 
-#: A field drive (docs/design.md §2.2): bends at 3 m/s (0.25 rad/s left, 0.2 rad/s right), a
-#: climb to 4.5 m/s and regenerative braking at 1.5 m/s² to a standstill, a restart, a bend while
-#: accelerating, a stop and 1.5 m/s in reverse (with a bend), a stop and off again forward.
-PROFILES["field"] = ((0.0, 0.0), (2.0, 0.0), (8.0, 3.0), (26.0, 3.0), (29.0, 4.5), (31.0, 4.5),
-                     (34.0, 0.0), (38.0, 0.0), (44.0, 3.0), (50.0, 3.0), (53.0, 0.0), (55.0, 0.0),
-                     (58.0, -1.5), (64.0, -1.5), (67.0, 0.0), (69.0, 0.0), (75.0, 3.0))
+#: A field drive (docs/design.md §2.2), 48 s: a left bend at 3 m/s (0.25 rad/s) and a right one
+#: (0.2 rad/s), 4.5 m/s and regenerative braking at 1.5 m/s² to a standstill, a restart with a bend
+#: while accelerating, a stop, 1.5 m/s in reverse with a bend, a stop and off again forward.
+PROFILES["field"] = ((0.0, 0.0), (2.0, 0.0), (6.0, 3.0), (14.0, 3.0), (16.0, 4.5), (17.0, 4.5),
+                     (20.0, 0.0), (22.0, 0.0), (26.0, 3.0), (30.0, 3.0), (32.0, 0.0), (33.0, 0.0),
+                     (35.0, -1.5), (39.0, -1.5), (41.0, 0.0), (42.0, 0.0), (46.0, 3.0))
 
 #: Yaw-rate set-points of the steered profiles: breakpoints (time [s], yaw rate [rad/s]), linear in
 #: between, last value held (left turns positive).
 YAW_PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
-    "field": ((0.0, 0.0), (10.0, 0.0), (11.0, 0.25), (16.0, 0.25), (17.0, 0.0), (19.0, 0.0),
-              (20.0, -0.2), (24.0, -0.2), (25.0, 0.0), (42.0, 0.0), (43.0, 0.15), (48.0, 0.15),
-              (49.0, 0.0), (59.0, 0.0), (60.0, 0.2), (63.0, 0.2), (64.0, 0.0)),
+    "field": ((0.0, 0.0), (6.5, 0.0), (7.0, 0.25), (10.5, 0.25), (11.0, 0.0), (11.5, 0.0),
+              (12.0, -0.2), (13.0, -0.2), (13.5, 0.0), (23.0, 0.0), (23.5, 0.15), (27.5, 0.15),
+              (28.0, 0.0), (35.5, 0.0), (36.0, 0.2), (38.0, 0.2), (38.5, 0.0)),
 }
 
 #: Drives of ``bgfdi simulate``.
