@@ -29,13 +29,22 @@ _WHERE = {
     "AlarmEpisode": "_result",
     "DiagnoseSettings": "_result",
     "Diagnosis": "_result",
+    "FaultDiagnosis": "_result",
+    "rank_alarms": "_ranking",
     "Unavailable": "_result",
 }
 
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis._alarms import Episode, episodes
     from bgfdi_cli.diagnosis._diagnose import assign_candidates, diagnose
-    from bgfdi_cli.diagnosis._result import AlarmEpisode, DiagnoseSettings, Diagnosis, Unavailable
+    from bgfdi_cli.diagnosis._ranking import rank_alarms
+    from bgfdi_cli.diagnosis._result import (
+        AlarmEpisode,
+        DiagnoseSettings,
+        Diagnosis,
+        FaultDiagnosis,
+        Unavailable,
+    )
     from bgfdi_cli.diagnosis._scoring import DetectionScore, FaultScore, score
 
 
@@ -48,10 +57,12 @@ __all__ = [
     "DiagnoseSettings",
     "Diagnosis",
     "Episode",
+    "FaultDiagnosis",
     "FaultScore",
     "Unavailable",
     "assign_candidates",
     "diagnose",
     "episodes",
+    "rank_alarms",
     "score",
 ]

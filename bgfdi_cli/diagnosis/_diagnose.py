@@ -14,6 +14,7 @@ import numpy as np
 from bgfdi_cli import WHEELS
 from bgfdi_cli.config import VehicleConfig, load_config
 from bgfdi_cli.diagnosis._alarms import episodes
+from bgfdi_cli.diagnosis._ranking import rank_alarms
 from bgfdi_cli.diagnosis._result import AlarmEpisode, DiagnoseSettings, Diagnosis, Unavailable
 from bgfdi_cli.logs import Log, uniform_time_base
 from bgfdi_cli.model import RESIDUALS
@@ -90,7 +91,8 @@ def diagnose(
     *,
     ground_truth: GroundTruth | Mapping[str, Any] | None = None,
 ) -> Diagnosis:
-    """Diagnose one log: residuals and envelopes, alarm episodes, candidate faults.
+    """Diagnose one log: residuals and envelopes, alarm episodes, candidate faults ranked most
+    likely first with the first one's estimated magnitude (:func:`rank_alarms`).
 
     Parameters
     ----------
@@ -130,7 +132,8 @@ def diagnose(
     raw.sort(key=lambda a: (a.start_s, WHEELS.index(a.wheel), a.residual))
     available = [f"{RESIDUALS[k]}_{WHEELS[w]}" for w in range(4) for k in range(3) if rs.available[k, w]]
     fsm = build_fsm(available, vehicle_signals=[s for s in ("speed", "yaw_rate") if s in log.vehicle])
-    alarms = assign_candidates(raw, fsm)
+    alarms, diagnoses = rank_alarms(assign_candidates(raw, fsm), fsm, log, params, cfg,
+                                    differentiator=rs.differentiator, filter_s=rs.filter_s, support=rs.support)
     unavailable = tuple(Unavailable(name, reason) for name, reason in sorted(rs.reasons.items()))
     return Diagnosis(
         log=log,
@@ -148,4 +151,5 @@ def diagnose(
         support=rs.support,
         time_scales=rs.time_scales,
         ground_truth=ground_truth,
+        diagnoses=tuple(diagnoses),
     )

@@ -24,7 +24,12 @@ class AlarmEpisode:
     end_s   : time it cleared, after hold [s]; None while still active at the end of the log
     onset_s : first sample of the excursion that led to the alarm [s]
     peak_ratio : max |r|/a over the episode
-    candidates : fault names consistent with the alarm pattern on that wheel (docs/design.md §4)
+    candidates : fault names consistent with the alarm pattern on that wheel, most likely first
+        (docs/design.md §4)
+    magnitude, magnitude_low, magnitude_high : the first candidate's estimated size and its
+        interval, SI in the unit of its target (Ω, m, A, m/s …); None when not estimated
+    explained : fraction of the alarmed residuals' energy the first candidate explains, [0, 1]
+    unit : of the magnitude (``""`` when not estimated)
     """
 
     wheel: str
@@ -34,6 +39,29 @@ class AlarmEpisode:
     onset_s: float
     peak_ratio: float
     candidates: tuple[str, ...]
+    magnitude: float | None = None
+    magnitude_low: float | None = None
+    magnitude_high: float | None = None
+    explained: float | None = None
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class FaultDiagnosis:
+    """One minimal diagnosis of several alarms at once (docs/design.md §4): a set of faults, each
+    with its estimated magnitude [SI], jointly fitted, and the share of the alarmed residuals'
+    energy they explain together.
+
+    faults, magnitudes : in the FSM's order; residuals : the alarm pattern it explains;
+    onset_s : the earliest onset of those alarms [s]; cost : the fit's J (lower is better)
+    """
+
+    faults: tuple[str, ...]
+    magnitudes: tuple[float, ...]
+    explained: float
+    cost: float
+    residuals: tuple[str, ...]
+    onset_s: float
 
 
 @dataclass(frozen=True)
@@ -87,6 +115,9 @@ class Diagnosis:
         σ of the filters of r1, r2, r3 [s].
     ground_truth : GroundTruth or None
         The ground truth of a simulated or injected log, when found beside it.
+    diagnoses : tuple of FaultDiagnosis
+        Several-fault explanations, when no single fault explains an alarm pattern (fewest faults
+        first, then best fit); empty otherwise.
     """
 
     log: Log
@@ -104,6 +135,7 @@ class Diagnosis:
     support: int
     time_scales: tuple[float, float, float]
     ground_truth: GroundTruth | None = None
+    diagnoses: tuple[FaultDiagnosis, ...] = ()
 
     @property
     def time(self) -> np.ndarray:

@@ -5,11 +5,17 @@ same term lists the residual engine evaluates, never typed by hand:
 
 * :mod:`._names` — fault and residual names, the fault targets;
 * :mod:`._fsm` — :class:`FaultSignatureMatrix` (signatures, candidates, isolability, views) and
-  :func:`build_fsm`.
+  :func:`build_fsm`;
+* :mod:`._signatures` — :class:`Stretch`: the residual engine re-evaluated on an alarm window
+  under a fault hypothesis (the model's corrections, :mod:`bgfdi_cli.model.faults`);
+* :mod:`._rank` — :class:`Fitter`, :func:`rank`, :class:`Estimate`: one magnitude per candidate by
+  least squares, its interval and explained share, candidates most likely first;
+* :mod:`._diagnoses` — :func:`minimal_diagnoses`: several faults at once (minimal hitting sets).
 """
 
 from __future__ import annotations
 
+from bgfdi_cli.isolation._diagnoses import conflicts, minimal_diagnoses, minimal_hitting_sets
 from bgfdi_cli.isolation._fsm import FaultSignatureMatrix, build_fsm, candidates
 from bgfdi_cli.isolation._names import (
     all_residual_names,
@@ -18,12 +24,22 @@ from bgfdi_cli.isolation._names import (
     vehicle_targets,
     wheel_targets,
 )
+from bgfdi_cli.isolation._rank import TIE, Estimate, Fitter, rank
+from bgfdi_cli.isolation._signatures import Stretch
 
 __all__ = [
+    "TIE",
+    "Estimate",
     "FaultSignatureMatrix",
+    "Fitter",
+    "Stretch",
     "all_residual_names",
     "build_fsm",
     "candidates",
+    "conflicts",
+    "minimal_diagnoses",
+    "minimal_hitting_sets",
+    "rank",
     "split_fault",
     "split_residual",
     "vehicle_targets",

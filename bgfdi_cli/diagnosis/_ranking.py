@@ -1,0 +1,161 @@
+"""Ranked isolation with fault estimates (docs/design.md §4): each alarm's candidates fitted to its
+window, most likely first, and the minimal diagnoses when no single fault explains the alarms.
+
+For an alarm episode, the *pattern* is every residual with an episode overlapping it in time; the
+*window* starts at its onset (after the widest filter's support, where a step's transient has
+passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is first.
+
+* Single fault: the candidates are the faults whose FSM signature contains the pattern (exact
+  signatures first: the FSM prunes), each fitted on the window against every available residual
+  of the wheels they touch (:class:`bgfdi_cli.isolation.Fitter`), ranked by the fit
+  (:func:`bgfdi_cli.isolation.rank`). The episode gets them in that order, with the first one's
+  magnitude, interval and explained share.
+* Several faults: when no single fault's signature contains the pattern (alarms on two wheels), or
+  the best single fault explains less than :data:`EXPLAINED_MIN` of it, the minimal diagnoses
+  (minimal hitting sets of the alarmed residuals' conflicts) are fitted jointly and listed fewest
+  faults first, then by the fit (:attr:`Diagnosis.diagnoses`). An episode's own candidates are then
+  those of its wheel's part of the pattern only, never a union across wheels.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from bgfdi_cli.config import VehicleConfig
+from bgfdi_cli.diagnosis._result import AlarmEpisode, FaultDiagnosis
+from bgfdi_cli.isolation import (
+    Estimate,
+    FaultSignatureMatrix,
+    Fitter,
+    Stretch,
+    minimal_diagnoses,
+    rank,
+    split_fault,
+    split_residual,
+)
+from bgfdi_cli.logs import Log
+from bgfdi_cli.params import ParameterSet
+
+#: Longest fit window after an alarm's onset [s].
+WINDOW_S = 5.0
+#: Below this explained share of its best single fault, an alarm pattern also gets its minimal
+#: diagnoses of several faults.
+EXPLAINED_MIN = 0.5
+#: Diagnoses fitted at most per alarm pattern (the minimal ones, fewest faults first).
+MAX_DIAGNOSES = 12
+#: Shortest window worth a fit [samples].
+_MIN_SAMPLES = 8
+
+
+def _wheels(names: Sequence[str] | set[str]) -> set[str]:
+    return {split_residual(r)[1] for r in names}
+
+
+def _covering(fsm: FaultSignatureMatrix, pattern: set[str]) -> tuple[list[str], set[str]]:
+    """(faults whose signature contains the pattern, in FSM order; those equal to it)."""
+    cover = [f for f in fsm.faults if pattern <= fsm.signature(f)]
+    exact = {f for f in cover if fsm.signature(f) == pattern}
+    return cover, exact
+
+
+def _involved(fsm: FaultSignatureMatrix, pattern: set[str], cands: Sequence[str]) -> set[str]:
+    """Every available residual of the wheels the pattern and the candidates touch."""
+    wheels = _wheels(pattern) | {w for f in cands for w in _wheels(fsm.signature(f))}
+    return {r for r in fsm.residuals if split_residual(r)[1] in wheels}
+
+
+class _Window:
+    """The fits of one alarm pattern over one window (shared by its episodes)."""
+
+    def __init__(self, stretch: Stretch, fsm: FaultSignatureMatrix, pattern: set[str]) -> None:
+        self.stretch, self.fsm, self.pattern = stretch, fsm, pattern
+        self._fits: dict[tuple[frozenset[str], frozenset[str]], Fitter] = {}
+
+    def fitter(self, alarmed: set[str], involved: set[str]) -> Fitter:
+        key = (frozenset(alarmed), frozenset(involved))
+        if key not in self._fits:
+            self._fits[key] = Fitter(self.stretch, alarmed, involved)
+        return self._fits[key]
+
+    def ranked(self, part: set[str]) -> tuple[Estimate, ...]:
+        cover, exact = _covering(self.fsm, part)
+        if not cover:
+            return ()
+        return rank(self.fitter(part, _involved(self.fsm, part, cover)), cover, exact)
+
+
+def _diagnoses(win: _Window, onset_s: float) -> list[FaultDiagnosis]:
+    """The minimal diagnoses of the window's pattern, fitted jointly, fewest faults then best fit."""
+    fsm, pattern = win.fsm, win.pattern
+    sets = [d for d in minimal_diagnoses(fsm, pattern) if len(d) > 1][:MAX_DIAGNOSES * 4]
+    if not sets:
+        return []
+    faults = sorted({f for d in sets for f in d}, key=fsm.faults.index)
+    fit = win.fitter(pattern, _involved(fsm, pattern, faults))
+    single = {f: fit.fit(f) for f in faults}
+    out = []
+    for d in sets:
+        ms, cost, explained = fit.fit_joint(d, [single[f] for f in d])
+        out.append(FaultDiagnosis(tuple(d), ms, explained, cost, tuple(sorted(pattern)), onset_s))
+    out.sort(key=lambda x: (len(x.faults), x.cost))
+    return out[:MAX_DIAGNOSES]
+
+
+def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
+    if not ranked:
+        return dataclasses.replace(a, candidates=())
+    e = ranked[0]
+    return dataclasses.replace(a, candidates=tuple(x.fault for x in ranked), magnitude=e.magnitude,
+                               magnitude_low=e.low, magnitude_high=e.high, explained=e.explained, unit=e.unit)
+
+
+def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None, log: Log,
+                params: ParameterSet, cfg: VehicleConfig, *, differentiator: str, filter_s: float,
+                support: int) -> tuple[list[AlarmEpisode], list[FaultDiagnosis]]:
+    """The alarms with their candidates ranked and estimated, and the several-fault diagnoses.
+
+    log : the diagnosed log on its uniform time base; params, cfg, differentiator, filter_s : as
+    the residuals were computed; support : the base filter's support [samples].
+    """
+    if fsm is None or not alarms:
+        return list(alarms), []
+    from bgfdi_cli.residuals import R1_SCALE
+
+    time = log.time
+    n = log.n
+    settle = int(np.ceil(R1_SCALE * support)) + 1  # the widest filter (r1's) has passed the onset
+    margin = 2 * settle + 2 * support
+    lo_t = np.array([a.onset_s for a in alarms])
+    hi_t = np.array([np.inf if a.end_s is None else a.end_s for a in alarms])
+    names = [f"{a.residual}_{a.wheel}" for a in alarms]
+    windows: dict[tuple[frozenset[str], int, int], _Window] = {}
+    out: list[AlarmEpisode] = []
+    multi: dict[tuple[str, ...], FaultDiagnosis] = {}
+    for j, a in enumerate(alarms):
+        overlap = (lo_t <= hi_t[j]) & (hi_t >= lo_t[j])
+        pattern = {names[q] for q in np.flatnonzero(overlap)} & set(fsm.residuals)
+        i0 = int(np.searchsorted(time, a.onset_s))
+        i_end = n if a.end_s is None else int(np.searchsorted(time, a.end_s))
+        hi = min(i_end, int(np.searchsorted(time, a.onset_s + WINDOW_S)), n)
+        lo = i0 + settle if hi - (i0 + settle) >= _MIN_SAMPLES else i0
+        if hi - lo < _MIN_SAMPLES or not pattern:
+            out.append(a)
+            continue
+        key = (frozenset(pattern), lo, hi)
+        win = windows.get(key)
+        if win is None:
+            win = windows[key] = _Window(Stretch(log, params, cfg, differentiator, filter_s, lo, hi, margin),
+                                         fsm, pattern)
+        ranked = win.ranked(pattern)
+        if not ranked or ranked[0].explained < EXPLAINED_MIN:
+            for d in _diagnoses(win, float(a.onset_s)):
+                multi.setdefault(d.faults, d)
+        if not ranked:  # several faults: this alarm's own wheel's part of the pattern
+            part = {r for r in pattern if split_residual(r)[1] == a.wheel}
+            ranked = tuple(e for e in win.ranked(part) if split_fault(e.fault)[1] in (a.wheel, None))
+        out.append(_with_estimate(a, ranked))
+    diagnoses = sorted(multi.values(), key=lambda d: (d.onset_s, len(d.faults), d.cost))
+    return out, diagnoses
