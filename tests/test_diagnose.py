@@ -72,10 +72,13 @@ def test_outputs_round_trip(files, tmp_path):
     assert meta["settings"]["persistence_s"] == 0.2 and meta["settings"]["filter_s"] > 0
     alarms = pq.read_table(tmp_path / "out" / "alarms.parquet").to_pylist()
     csv_lines = (tmp_path / "out" / "alarms.csv").read_text().splitlines()
-    assert csv_lines[0] == "wheel,residual,onset_s,start_s,end_s,peak_ratio,candidates"
+    assert csv_lines[0] == ("wheel,residual,onset_s,start_s,end_s,peak_ratio,candidates,"
+                            "magnitude,magnitude_low,magnitude_high,unit,explained")
     assert len(alarms) == len(csv_lines) - 1 == len(d.alarms) >= 1
     first = csv_lines[1].split(",")
-    assert first[:2] == ["rl", "r1"] and first[4] == "" and "R_rl" in first[6].split(";")
+    assert first[:2] == ["rl", "r1"] and first[4] == "" and first[6].split(";")[0] == "R_rl"  # ranked first
+    assert float(first[7]) == pytest.approx(0.15, rel=0.1) and first[10] == "Ω"  # ΔR = 0.15 Ω, within 10 %
+    assert float(first[8]) < float(first[7]) < float(first[9]) and 0.5 < float(first[11]) <= 1.0
     assert alarms[0]["end_s"] is None and alarms[0]["start_s"] == pytest.approx(float(first[3]))
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["verdict"] == "fault" and s["first_alarm_s"] == pytest.approx(float(first[3]))

@@ -157,7 +157,7 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
         "alarms": len(d.alarms),
         "first_alarm_s": min((a.start_s for a in d.alarms), default=None),
         "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
-        "candidates": sorted({c for a in d.alarms for c in a.candidates}),
+        "candidates": list(dict.fromkeys(c for a in d.alarms for c in a.candidates)),  # most likely first
         "unavailable": [u.residual for u in d.unavailable],
     })
     return res

@@ -188,7 +188,7 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
     _step("--diagnose", write_outputs, d, diagnose_dir, report=writer)
     if not quiet:
         click.echo(done)
-        names = sorted({c for a in d.alarms for c in a.candidates})
+        names = list(dict.fromkeys(c for a in d.alarms for c in a.candidates))  # most likely first
         click.echo(f"{res.output}: {d.verdict}"
                    + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
                    + f" → {diagnose_dir}")

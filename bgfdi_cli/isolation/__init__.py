@@ -10,7 +10,8 @@ same term lists the residual engine evaluates, never typed by hand:
   under a fault hypothesis (the model's corrections, :mod:`bgfdi_cli.model.faults`);
 * :mod:`._rank` — :class:`Fitter`, :func:`rank`, :class:`Estimate`: one magnitude per candidate by
   least squares, its interval and explained share, candidates most likely first;
-* :mod:`._diagnoses` — :func:`minimal_diagnoses`: several faults at once (minimal hitting sets).
+* :mod:`._diagnoses` — :func:`minimal_diagnoses`: several faults at once (minimal hitting sets);
+* :mod:`._words` — :func:`describe`: an estimate in words.
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ from bgfdi_cli.isolation._names import (
 )
 from bgfdi_cli.isolation._rank import TIE, Estimate, Fitter, rank
 from bgfdi_cli.isolation._signatures import Stretch
+from bgfdi_cli.isolation._words import WHEEL_WORDS, describe, estimate_lines
 
 __all__ = [
     "TIE",
+    "WHEEL_WORDS",
     "Estimate",
     "FaultSignatureMatrix",
     "Fitter",
@@ -37,6 +40,8 @@ __all__ = [
     "build_fsm",
     "candidates",
     "conflicts",
+    "describe",
+    "estimate_lines",
     "minimal_diagnoses",
     "minimal_hitting_sets",
     "rank",

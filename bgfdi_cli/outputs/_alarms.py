@@ -2,7 +2,10 @@
 
 One row per alarm episode, sorted as the diagnosis sorted them (by raise time): ``wheel``,
 ``residual``, ``onset_s``, ``start_s``, ``end_s`` (empty/null while still active at the end of
-the log), ``peak_ratio`` (max |r|/a) and ``candidates`` (fault names joined by ``;``).
+the log), ``peak_ratio`` (max |r|/a), ``candidates`` (fault names joined by ``;``, most likely
+first), and the first candidate's estimate: ``magnitude``, ``magnitude_low``, ``magnitude_high``
+(SI, in ``unit``; empty/null when not estimated) and ``explained`` (the share of the alarmed
+residuals' energy it explains, 0..1).
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from bgfdi_cli.outputs._provenance import json_text, provenance
 
 if TYPE_CHECKING:
@@ -18,7 +23,15 @@ if TYPE_CHECKING:
 
     from bgfdi_cli.diagnosis import AlarmEpisode, Diagnosis
 
-ALARM_COLUMNS: tuple[str, ...] = ("wheel", "residual", "onset_s", "start_s", "end_s", "peak_ratio", "candidates")
+ALARM_COLUMNS: tuple[str, ...] = ("wheel", "residual", "onset_s", "start_s", "end_s", "peak_ratio", "candidates",
+                                  "magnitude", "magnitude_low", "magnitude_high", "unit", "explained")
+
+
+def round_sig(x: float | None, digits: int = 6) -> float | None:
+    """A magnitude rounded to ``digits`` significant digits (None and non-finite stay None)."""
+    if x is None or not np.isfinite(x):
+        return None
+    return float(f"{float(x):.{digits}g}")
 
 
 def round_s(x: float | None) -> float | None:
@@ -26,12 +39,19 @@ def round_s(x: float | None) -> float | None:
     return None if x is None else round(float(x), 6)
 
 
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
 def alarm_rows(alarms: Sequence[AlarmEpisode]) -> list[dict[str, Any]]:
-    """The alarm table, one dict per episode (times rounded to 1 µs, peak ratio to 4 decimals)."""
+    """The alarm table, one dict per episode (times rounded to 1 µs, peak ratio and explained share
+    to 4 decimals, magnitudes to 6 significant digits)."""
     return [
         {"wheel": a.wheel, "residual": a.residual, "onset_s": round_s(a.onset_s), "start_s": round_s(a.start_s),
          "end_s": round_s(a.end_s), "peak_ratio": round(float(a.peak_ratio), 4),
-         "candidates": ";".join(a.candidates)}
+         "candidates": ";".join(a.candidates), "magnitude": round_sig(a.magnitude),
+         "magnitude_low": round_sig(a.magnitude_low), "magnitude_high": round_sig(a.magnitude_high),
+         "unit": a.unit, "explained": None if a.explained is None else round(float(a.explained), 4)}
         for a in alarms
     ]
 
@@ -51,8 +71,8 @@ def write_alarms_csv(d: Diagnosis, path: Path) -> None:
 
 
 def alarm_table(d: Diagnosis) -> pa.Table:
-    """The ``alarms.parquet`` table: the columns of :data:`ALARM_COLUMNS` (times and peak ratio
-    float64 at full precision), the provenance as JSON under the schema metadata key ``bgfdi``."""
+    """The ``alarms.parquet`` table: the columns of :data:`ALARM_COLUMNS` (times, peak ratio,
+    magnitudes and explained share float64 at full precision), the provenance as JSON under the schema metadata key ``bgfdi``."""
     import pyarrow as pa
 
     from bgfdi_cli.outputs._arrow import optional, strings
@@ -66,6 +86,11 @@ def alarm_table(d: Diagnosis) -> pa.Table:
         "end_s": optional([a.end_s for a in d.alarms]),
         "peak_ratio": optional([a.peak_ratio for a in d.alarms]),
         "candidates": strings([r["candidates"] for r in rows]),
+        "magnitude": optional([_finite(a.magnitude) for a in d.alarms]),
+        "magnitude_low": optional([_finite(a.magnitude_low) for a in d.alarms]),
+        "magnitude_high": optional([_finite(a.magnitude_high) for a in d.alarms]),
+        "unit": strings([r["unit"] for r in rows]),
+        "explained": optional([a.explained for a in d.alarms]),
     }
     meta = {"bgfdi": json_text(provenance(d))}
     return pa.Table.from_arrays(list(cols.values()), names=list(cols)).replace_schema_metadata(meta)

@@ -1,6 +1,7 @@
 """The summary document of a diagnosis: ``summary.json`` (docs/design.md §7).
 
-The verdict, the alarm table, the residuals in alarm and the candidate faults, what was
+The verdict, the alarm table, the residuals in alarm and the candidate faults (most likely
+first), the minimal diagnoses of several faults when no single fault explains the alarms, what was
 unavailable or masked, the provenance, and the ground truth when the log has one. Keys sorted,
 two-space indent, no NaN.
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bgfdi_cli.outputs._alarms import alarm_rows, round_s
+from bgfdi_cli.outputs._alarms import alarm_rows, round_s, round_sig
 from bgfdi_cli.outputs._provenance import json_text, jsonable, provenance
 
 if TYPE_CHECKING:
@@ -26,7 +27,11 @@ def summary(d: Diagnosis) -> dict[str, Any]:
         "alarms": rows,
         "first_alarm_s": min((r["start_s"] for r in rows), default=None),
         "residuals_alarmed": sorted({f"{r['residual']}_{r['wheel']}" for r in rows}),
-        "candidates": sorted({c for r in rows for c in r["candidates"].split(";") if c}),
+        # most likely first: the alarms' candidates in their order, each once
+        "candidates": list(dict.fromkeys(c for r in rows for c in r["candidates"].split(";") if c)),
+        "diagnoses": [{"faults": list(x.faults), "magnitudes": [round_sig(m) for m in x.magnitudes],
+                       "explained": round(float(x.explained), 4), "residuals": list(x.residuals),
+                       "onset_s": round_s(x.onset_s)} for x in d.diagnoses],
         "unavailable": [{"residual": u.residual, "reason": u.reason} for u in d.unavailable],
         "masked": [{"residual": n, "start_s": round_s(s), "end_s": round_s(e), "reason": why}
                    for n, s, e, why in d.mask_intervals],

@@ -68,6 +68,9 @@ def page_summary(diag: Diagnosis) -> Figure:
         f"settings   persistence {st.persistence_s} s, hold {st.hold_s} s, "
         f"differentiator {st.differentiator}, filter {st.filter_s if st.filter_s is not None else 'auto'}",
     ]
+    from bgfdi_cli.isolation import estimate_lines
+
+    lines += [f"fault      {said}" for said in estimate_lines(diag.alarms, diag.diagnoses)[:4]]
     for note in (*prov.notes, *prov.warnings):
         lines.append(f"loader     {note}")
     scored = None if diag.ground_truth is None else score(diag, diag.ground_truth)
