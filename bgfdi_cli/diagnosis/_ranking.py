@@ -27,6 +27,7 @@ import numpy as np
 from bgfdi_cli.config import VehicleConfig
 from bgfdi_cli.diagnosis._result import AlarmEpisode, FaultDiagnosis
 from bgfdi_cli.isolation import (
+    TIE,
     Estimate,
     FaultSignatureMatrix,
     Fitter,
@@ -37,6 +38,7 @@ from bgfdi_cli.isolation import (
     split_residual,
 )
 from bgfdi_cli.logs import Log
+from bgfdi_cli.model import faults as fault_model
 from bgfdi_cli.params import ParameterSet
 
 #: Longest fit window after an alarm's onset [s].
@@ -95,13 +97,33 @@ def _diagnoses(win: _Window, onset_s: float) -> list[FaultDiagnosis]:
         return []
     faults = sorted({f for d in sets for f in d}, key=fsm.faults.index)
     fit = win.fitter(pattern, _involved(fsm, pattern, faults))
-    single = {f: fit.fit(f) for f in faults}
+    single = {e.fault: e for e in rank(fit, faults)}
+    place: dict[str, int] = {}  # each fault's place among its own wheel's candidates
+    for w in sorted(_wheels(pattern)):
+        for i, e in enumerate(win.ranked({r for r in pattern if split_residual(r)[1] == w})):
+            place.setdefault(e.fault, i)
     out = []
     for d in sets:
         ms, cost, explained = fit.fit_joint(d, [single[f] for f in d])
-        out.append(FaultDiagnosis(tuple(d), ms, explained, cost, tuple(sorted(pattern)), onset_s))
-    out.sort(key=lambda x: (len(x.faults), x.cost))
-    return out[:MAX_DIAGNOSES]
+        if not all(_physical(win, f, m) for f, m in zip(d, ms, strict=True)):
+            continue  # a friction or inertia below zero explains nothing
+        out.append((FaultDiagnosis(tuple(d), ms, explained, cost, tuple(sorted(pattern)), onset_s),
+                    sum(place.get(f, len(fsm.faults)) for f in d)))
+    if not out:
+        return []
+    best = {k: min(x.cost for x, _ in out if len(x.faults) == k) for k in {len(x.faults) for x, _ in out}}
+
+    def key(item: tuple[FaultDiagnosis, int]) -> tuple:
+        x, p = item
+        tied = x.cost <= best[len(x.faults)] * (1.0 + TIE) + 1e-12
+        return (len(x.faults), not tied, p if tied else x.cost, x.cost)
+
+    return [x for x, _ in sorted(out, key=key)][:MAX_DIAGNOSES]
+
+
+def _physical(win: _Window, fault: str, m: float) -> bool:
+    lo, hi = fault_model.magnitude_bounds(split_fault(fault)[0], win.stretch.theta(fault))
+    return lo < m < hi
 
 
 def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
@@ -157,5 +179,5 @@ def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None
             part = {r for r in pattern if split_residual(r)[1] == a.wheel}
             ranked = tuple(e for e in win.ranked(part) if split_fault(e.fault)[1] in (a.wheel, None))
         out.append(_with_estimate(a, ranked))
-    diagnoses = sorted(multi.values(), key=lambda d: (d.onset_s, len(d.faults), d.cost))
+    diagnoses = sorted(multi.values(), key=lambda d: (d.onset_s, len(d.faults)))  # stable: fit order kept
     return out, diagnoses

@@ -1,0 +1,79 @@
+"""Ranked isolation with fault estimates: the fault model's entries, hitting sets, and exact cases
+on simulated drives (one fault ranked first with its size; two faults on two wheels)."""
+
+from __future__ import annotations
+
+import pytest
+
+from bgfdi_cli import model
+from bgfdi_cli.config import load_config
+from bgfdi_cli.diagnosis import diagnose
+from bgfdi_cli.isolation import build_fsm, describe, minimal_diagnoses, minimal_hitting_sets
+from bgfdi_cli.model import faults as fault_model
+from bgfdi_cli.params import ParameterSet
+from bgfdi_cli.scenario import parse_scenario
+from bgfdi_cli.simulation import measure, simulate
+
+CFG = load_config()
+PARAMS = ParameterSet.from_config(CFG)
+
+
+def test_every_fsm_column_has_its_entries():
+    fsm = build_fsm()
+    for target in (*model.wheel_targets(), *model.vehicle_targets()):
+        eff = fault_model.effect(target)
+        assert eff.residuals == model.affected(target)
+        name = target if eff.vehicle else f"{target}_rl"
+        assert {f"{r}_rl" for r in eff.residuals} <= fsm.signature(name) | {f"{r}_fl" for r in eff.residuals}
+    assert fault_model.effect_equations("R") == ("r1 += ΔR·i",)
+    assert fault_model.effect_equations("current") == ("r1 += −L·ḃ − R·b", "r2 += ke·b")
+    assert fault_model.effect_equations("wheel_angle")[0] == "r2 += N·K·b"
+    assert not fault_model.effect("rho").linear and fault_model.effect("Fx").linear
+    with pytest.raises(ValueError, match="must stay > 0"):
+        fault_model.corrected_parameter({"R": 0.3}, "R", -0.4)
+
+
+def test_minimal_hitting_sets_fewest_first():
+    sets = [frozenset({"a", "b"}), frozenset({"b", "c"}), frozenset({"d"})]
+    assert minimal_hitting_sets(sets, "abcd") == (("b", "d"), ("a", "c", "d"))
+    fsm = build_fsm()
+    two = minimal_diagnoses(fsm, {"r1_rl", "r3_fr"}, max_size=2)
+    assert ("rho_fr", "R_rl") in two and all(len(d) == 2 for d in two)  # in the FSM's order
+    assert ("R_rl", "speed") in two  # a vehicle-level fault hits r3_fr too
+
+
+def test_describe_in_words():
+    assert describe("rho_rl", -0.019, -0.023, -0.015, 50.0) == \
+        "rear-left tire: rolling radius −1.9 cm (−2.3…−1.5) from 50.0 s"
+    assert describe("current_fr", 3.04, 2.5, 3.5).startswith("front-right current sensor: bias +3.0 A")
+
+
+def _drive(faults: list[dict], seed: int):
+    sc = parse_scenario({"name": "t", "fault": faults})
+    sim = simulate(PARAMS, "road", duration=20.0, rate=200.0, seed=seed, scenario=sc)
+    return measure(sim, CFG.sensors, seed=seed, scenario=sc)
+
+
+def test_puncture_ranked_first_with_its_size():
+    d = diagnose(_drive([{"target": "rho", "wheel": "rl", "profile": "step", "start": 12.0, "value": -0.02}], 3),
+                 PARAMS, cfg=CFG)
+    a = d.alarms[0]
+    assert (a.wheel, a.residual) == ("rl", "r3") and a.candidates[0] == "rho_rl"
+    assert a.magnitude == pytest.approx(-0.02, rel=0.1) and a.unit == "m"
+    assert a.magnitude_low < a.magnitude < a.magnitude_high and a.explained > 0.9
+    assert set(a.candidates) <= {f for f in d.fsm.faults if {"r3_rl"} <= d.fsm.signature(f)}  # FSM prunes
+
+
+def test_two_faults_on_two_wheels_each_named_on_its_wheel():
+    d = diagnose(_drive([{"target": "R", "wheel": "rl", "profile": "step", "start": 12.0, "value": 0.4},
+                         {"target": "rho", "wheel": "fr", "profile": "step", "start": 12.0, "value": -0.02}], 3),
+                 PARAMS, cfg=CFG)
+    by = {(a.wheel, a.residual): a for a in d.alarms}
+    assert set(by) == {("rl", "r1"), ("fr", "r3")}
+    assert by["rl", "r1"].candidates[0] == "R_rl" and by["rl", "r1"].magnitude == pytest.approx(0.4, rel=0.1)
+    assert by["fr", "r3"].candidates[0] == "rho_fr" and by["fr", "r3"].magnitude == pytest.approx(-0.02, rel=0.1)
+    assert all(c.endswith("_rl") or "_" not in c for c in by["rl", "r1"].candidates)  # never across wheels
+    assert all(c.endswith("_fr") or c in ("speed", "yaw_rate") for c in by["fr", "r3"].candidates)
+    first = d.diagnoses[0]
+    assert set(first.faults) == {"R_rl", "rho_fr"} and first.explained > 0.9
+    assert all(len(x.faults) == 2 for x in d.diagnoses)
