@@ -46,6 +46,7 @@ CASES = {
     "puncture 2 cm": ({"target": "rho", "profile": "step", "value": -0.02}, True),
     "current bias 3 A": ({"target": "current", "kind": "bias", "profile": "step", "value": 3.0}, True),
     "wheel-encoder bias 2 mrad": ({"target": "wheel_angle", "kind": "bias", "profile": "step", "value": 2e-3}, True),
+    "motor-encoder bias 20 mrad": ({"target": "motor_angle", "kind": "bias", "profile": "step", "value": 2e-2}, True),
     "voltage bias 1 V": ({"target": "voltage", "kind": "bias", "profile": "step", "value": 1.0}, True),
     "speed bias 0.05 m/s": ({"target": "speed", "kind": "bias", "profile": "step", "value": 0.05}, False),
 }

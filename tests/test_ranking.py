@@ -77,3 +77,14 @@ def test_two_faults_on_two_wheels_each_named_on_its_wheel():
     first = d.diagnoses[0]
     assert set(first.faults) == {"R_rl", "rho_fr"} and first.explained > 0.9
     assert all(len(x.faults) == 2 for x in d.diagnoses)
+
+
+def test_wheel_encoder_bias_told_from_motor_encoder_on_its_onset():
+    """Only r2 alarms; at a steady cruise the motor-encoder bias −N·b gives the same twist: the
+    wheel encoder's step moves the slip at its onset, which ranks it first."""
+    d = diagnose(_drive([{"target": "wheel_angle", "wheel": "fr", "kind": "bias", "profile": "step",
+                          "start": 12.0, "value": 2e-3}], 4), PARAMS, cfg=CFG)
+    a = d.alarms[0]
+    assert (a.wheel, a.residual) == ("fr", "r2") and a.candidates[0] == "wheel_angle_fr"
+    assert "motor_angle_fr" in a.candidates[1:3]
+    assert a.magnitude == pytest.approx(2e-3, rel=0.1) and a.unit == "rad"

@@ -20,7 +20,7 @@ passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is fi
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -33,6 +33,7 @@ from bgfdi_cli.isolation import (
     Fitter,
     Stretch,
     minimal_diagnoses,
+    onset_cost,
     rank,
     split_fault,
     split_residual,
@@ -126,6 +127,27 @@ def _physical(win: _Window, fault: str, m: float) -> bool:
     return lo < m < hi
 
 
+def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[], Stretch],
+                 step_times: np.ndarray) -> tuple[Estimate, ...]:
+    """The leading tie (costs within :data:`TIE` of the best) with two sensor faults or more,
+    those reordered by their fit as a step on the onset window (:func:`onset_cost`); the rest
+    as ranked. A constant encoder bias on the motor (−N·b) and on the wheel (b) give the same
+    twist, but only the wheel's step moves θ̇s, hence the slip and r3, at its onset."""
+    if len(ranked) < 2:
+        return ranked
+    best = ranked[0].cost
+    lead = [k for k, e in enumerate(ranked) if e.cost <= best * (1.0 + TIE) + 1e-12]
+    sensors = [k for k in lead if fault_model.effect(split_fault(ranked[k].fault)[0]).kind == "sensor"]
+    if len(sensors) < 2:
+        return ranked
+    fit = Fitter(onset(), win.pattern, _involved(win.fsm, win.pattern, [ranked[k].fault for k in sensors]))
+    cost = {k: onset_cost(fit, ranked[k].fault, step_times) for k in sensors}
+    out = list(ranked)
+    for pos, k in zip(sensors, sorted(sensors, key=lambda k: (cost[k], k)), strict=True):
+        out[pos] = ranked[k]
+    return tuple(out)
+
+
 def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
     if not ranked:
         return dataclasses.replace(a, candidates=())
@@ -172,6 +194,11 @@ def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None
             win = windows[key] = _Window(Stretch(log, params, cfg, differentiator, filter_s, lo, hi, margin),
                                          fsm, pattern)
         ranked = win.ranked(pattern)
+        if len(ranked) > 1 and i0 >= support:  # tied sensor faults: told apart on the onset
+            on_lo, on_hi = max(0, i0 - 4 * support), min(n, i0 + settle + 4 * support)
+            ranked = _onset_order(ranked, win, lambda lo_=on_lo, hi_=on_hi: Stretch(
+                log, params, cfg, differentiator, filter_s, lo_, hi_, margin),
+                                  time[i0 - support:min(n, i0 + 2 * support + 1)])
         if not ranked or ranked[0].explained < EXPLAINED_MIN:
             for d in _diagnoses(win, float(a.onset_s)):
                 multi.setdefault(d.faults, d)

@@ -25,7 +25,7 @@ from bgfdi_cli.isolation._names import (
     vehicle_targets,
     wheel_targets,
 )
-from bgfdi_cli.isolation._rank import TIE, Estimate, Fitter, rank
+from bgfdi_cli.isolation._rank import TIE, Estimate, Fitter, onset_cost, rank
 from bgfdi_cli.isolation._signatures import Stretch
 from bgfdi_cli.isolation._words import WHEEL_WORDS, describe, estimate_lines
 
@@ -44,6 +44,7 @@ __all__ = [
     "estimate_lines",
     "minimal_diagnoses",
     "minimal_hitting_sets",
+    "onset_cost",
     "rank",
     "split_fault",
     "split_residual",

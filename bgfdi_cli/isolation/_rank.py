@@ -216,3 +216,35 @@ def rank(fitter: Fitter, candidates: Sequence[str], exact: Iterable[str] = ()) -
         return (1, 0, 0, e.cost, i)
 
     return tuple(est[i] for i in sorted(range(len(est)), key=key))
+
+
+#: Step times tried at most when a sensor fault is fitted on its onset.
+_STEP_GRID = 25
+
+
+def onset_cost(fitter: Fitter, fault: str, step_times: np.ndarray) -> float:
+    """J of a sensor fault fitted as a step on the onset window of ``fitter`` (its transient
+    through the filters included: a wheel-encoder step moves θ̇s, hence the slip, at once; a
+    motor-encoder step giving the same twist does not), the least over the step times tried
+    (a coarse grid of at most :data:`_STEP_GRID` times, then every sample around its best)."""
+    h = fitter._probe(fault)
+
+    def cost(ts: float) -> float:
+        e1 = fitter._e(fitter.s.residuals(fault, h, float(ts)))
+        g = (e1 - fitter.e0) / h
+        gg = float(np.sum(g * g))
+        if not gg > 0.0:
+            return float(np.sum(fitter.e0 ** 2))
+        m = -float(np.sum(fitter.e0 * g)) / gg
+        r = fitter.e0 + m * g
+        return float(np.sum(r * r))
+
+    times = np.asarray(step_times, dtype=float)
+    stride = max(1, int(np.ceil(times.size / _STEP_GRID)))
+    coarse = list(range(0, times.size, stride))
+    costs = {j: cost(times[j]) for j in coarse}
+    best = min(costs, key=costs.__getitem__)
+    for j in range(max(0, best - stride + 1), min(times.size, best + stride)):
+        if j not in costs:
+            costs[j] = cost(times[j])
+    return min(costs.values())

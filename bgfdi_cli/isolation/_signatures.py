@@ -78,18 +78,20 @@ class Stretch:
         wheel = split_fault(fault)[1]
         return wheel_theta(self.params, wheel or WHEELS[0])
 
-    def residuals(self, fault: str, m: float) -> np.ndarray:
+    def residuals(self, fault: str, m: float, step_s: float | None = None) -> np.ndarray:
         """r(m) on the window, shape (n_window, 3, 4): the residuals under the hypothesis
-        "``fault`` has magnitude m" (m = 0: the diagnosis's residuals)."""
+        "``fault`` has magnitude m" (m = 0: the diagnosis's residuals). ``step_s``: a sensor
+        fault that starts at that time [s] (a step: its transient through the filters is in r(m));
+        None: present over the whole stretch."""
         if m == 0.0:
             return self.r0
-        key = (fault, float(m))
+        key = (fault, float(m), step_s)
         got = self._cache.get(key)
         if got is None:
-            got = self._cache[key] = self._corrected(fault, float(m))
+            got = self._cache[key] = self._corrected(fault, float(m), step_s)
         return got
 
-    def _corrected(self, fault: str, m: float) -> np.ndarray:
+    def _corrected(self, fault: str, m: float, step_s: float | None = None) -> np.ndarray:
         target, wheel = split_fault(fault)
         eff = fault_model.effect(target)
         log, params = self.log, self.params
@@ -109,13 +111,16 @@ class Stretch:
             else:
                 wm = dataclasses.replace(wm, params=wm.params.replace(**{target: theta[target]}))
             params = params.with_wheel(wheel, wm)
-        elif eff.vehicle:
-            log = dataclasses.replace(log, vehicle={
-                **log.vehicle, target: fault_model.corrected_signal(log.vehicle[target], target, m)})
         else:
-            assert wheel is not None
-            w = WHEELS.index(wheel)
-            x = np.array(getattr(log, target), dtype=float, copy=True)
-            x[:, w] = fault_model.corrected_signal(x[:, w], target, m)
-            log = dataclasses.replace(log, **{target: x})
+            on = log.time >= step_s if step_s is not None else np.ones(log.n, dtype=bool)
+            if eff.vehicle:
+                v = np.array(log.vehicle[target], dtype=float, copy=True)
+                v[on] = fault_model.corrected_signal(v[on], target, m)
+                log = dataclasses.replace(log, vehicle={**log.vehicle, target: v})
+            else:
+                assert wheel is not None
+                w = WHEELS.index(wheel)
+                x = np.array(getattr(log, target), dtype=float, copy=True)
+                x[on, w] = fault_model.corrected_signal(x[on, w], target, m)
+                log = dataclasses.replace(log, **{target: x})
         return self._run(log, params).r[self.window]
