@@ -47,7 +47,11 @@ def _timed(time: np.ndarray, mask: np.ndarray, duration: float) -> tuple[np.ndar
     s, e = runs(mask)
     if s.size == 0:
         return s, s
-    eps = 1e-9 * max(1.0, float(np.abs(time[-1])))
+    # a tolerance for rounding in the sums of stamps: relative to the log's span, never to the
+    # stamps' magnitude (1e-9 of an epoch 1.8e9 s would be 1.8 s, longer than the persistence),
+    # and at least a few units in the last place of the stamps
+    span = float(time[-1] - time[0])
+    eps = max(1e-9 * max(1.0, span), 4.0 * float(np.spacing(np.abs(time[-1]))))
     k = np.searchsorted(time, time[s] + duration - eps, side="left")
     ok = k < e
     return s[ok], k[ok]

@@ -114,7 +114,25 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
             digest()  # an unreadable file: that error first
             raise
         raw.sha256 = digest()
-    return assemble(raw, cfg.processing)
+    return _with_epoch(assemble(raw, cfg.processing))
+
+
+def _with_epoch(log: Log) -> Log:
+    """Mark an epoch time base in the provenance (an MCAP's log_time when it is one)."""
+    import dataclasses
+
+    from bgfdi_cli.logs._timebase import EPOCH_MIN_S, utc_text
+
+    p = log.provenance
+    if p.start_ns is None:
+        return log
+    notes = p.notes
+    if p.format == "mcap":
+        if abs(p.start_ns) < EPOCH_MIN_S * 1e9:
+            return log
+        notes = (*notes, f"time base is an epoch (log_time ≥ {EPOCH_MIN_S:g} s): times are seconds "
+                         f"from {utc_text(p.start_ns)}")
+    return dataclasses.replace(log, provenance=dataclasses.replace(p, epoch=True, notes=notes))
 
 
 def write_log(log: Log, path: str | os.PathLike[str], *,

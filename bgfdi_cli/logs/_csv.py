@@ -41,12 +41,13 @@ def _open(path: str | bytes, fmt: str) -> pa.NativeFile:
     return raw if codec is None else pa.CompressedInputStream(raw, codec)
 
 
-def _header(path: str | bytes, fmt: str) -> list[str]:
-    """The header row's column names."""
+def _header(path: str | bytes, fmt: str, lines: int = 1) -> list[str]:
+    """The header row's column names (``lines=2``: and the first data row's cells, appended after
+    a None separator, when there is one)."""
     buf = b""
     try:
         with _open(path, fmt) as fh:
-            while b"\n" not in buf:
+            while buf.count(b"\n") < lines and len(buf) < (1 << 20):
                 block = fh.read(1 << 16)
                 if not block:
                     break
@@ -58,7 +59,8 @@ def _header(path: str | bytes, fmt: str) -> list[str]:
         if not buf:
             raise LogError(f"cannot read {fmt} file: {exc}, before its first complete line",
                            path) from None
-    line = buf.split(b"\n", 1)[0].rstrip(b"\r")
+    parts = buf.split(b"\n", 2)
+    line = parts[0].rstrip(b"\r")
     if not line.strip():
         raise LogError("empty file: no header row", path)
     try:
@@ -66,9 +68,16 @@ def _header(path: str | bytes, fmt: str) -> list[str]:
     except UnicodeDecodeError:
         raise LogError("header row is not UTF-8 text", path) from None
     try:
-        return [c.strip() for c in next(csv.reader([text]))]
+        names = [c.strip() for c in next(csv.reader([text]))]
     except csv.Error as exc:  # e.g. a header cell over the csv module's field limit
         raise LogError(f"header row cannot be parsed: {exc}", path) from None
+    if lines > 1 and len(parts) > 2:
+        try:
+            row = next(csv.reader([parts[1].rstrip(b"\r").decode("latin-1")]), [])
+        except csv.Error:
+            row = []
+        return [*names, None, *(c.strip() for c in row)]  # type: ignore[list-item]
+    return names
 
 
 def _salvage(path: str, fmt: str) -> bytes:
@@ -116,7 +125,7 @@ _NULLS = ["", "nan", "-nan", "na", "n/a", "null", "none", "#n/a", "-1.#ind", "1.
 
 
 def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[str], bad_rows: list | None,
-                *, threads: bool) -> pa.Table:
+                *, threads: bool, text: tuple[str, ...] = ()) -> pa.Table:
     """The mapped columns as float64; rows with a wrong cell count are skipped into ``bad_rows``.
 
     ``bad_rows`` None is the fast path for well-formed files: UTF-8 (no transcoding pass; pyarrow
@@ -142,17 +151,18 @@ def _read_table(path: str | bytes, fmt: str, header: list[str], columns: list[st
             parse_options=pacsv.ParseOptions(invalid_row_handler=None if bad_rows is None else skip),
             convert_options=pacsv.ConvertOptions(
                 include_columns=columns,
-                column_types={c: pa.float64() for c in columns},
+                column_types={c: pa.string() if c in text else pa.float64() for c in columns},
                 null_values=_NULLS + ["NaN", "NA", "N/A", "NULL", "None", "-NaN"],
                 strings_can_be_null=False,
             ),
         )
 
 
-def _read_fast(path: str, fmt: str, header: list[str], columns: list[str]) -> pa.Table | None:
+def _read_fast(path: str, fmt: str, header: list[str], columns: list[str],
+               text: tuple[str, ...] = ()) -> pa.Table | None:
     """The table of a well-formed file (:func:`_read_table` fast path), or None on any problem."""
     try:
-        return _read_table(path, fmt, header, columns, None, threads=True)
+        return _read_table(path, fmt, header, columns, None, threads=True, text=text)
     except Exception:  # noqa: BLE001 - every problem is diagnosed by the careful read
         return None
 
@@ -182,7 +192,7 @@ def _column_values(col: pa.ChunkedArray, n: int, out: np.ndarray | None = None) 
 
 
 def _read_careful(path: str, fmt: str, header: list[str], columns: list[str],
-                  warnings: list[str]) -> pa.Table:
+                  warnings: list[str], text: tuple[str, ...] = ()) -> pa.Table:
     """The table of any file: salvages a cut-short compressed stream, drops a cut-short last line
     (each with a warning), and turns every other problem into a LogError that says where."""
     src: str | bytes = path
@@ -190,18 +200,18 @@ def _read_careful(path: str, fmt: str, header: list[str], columns: list[str],
     try:
         bad_rows: list = []
         try:
-            table = _read_table(src, sfmt, header, columns, bad_rows, threads=True)
+            table = _read_table(src, sfmt, header, columns, bad_rows, threads=True, text=text)
         except (OSError, pa.ArrowException) as exc:
             if fmt == "csv" or "runcated" not in str(exc):
                 raise
             src, sfmt = _salvage(path, fmt), "csv"  # a logger that died: keep what was written
             bad_rows = []
-            table = _read_table(src, sfmt, header, columns, bad_rows, threads=True)
+            table = _read_table(src, sfmt, header, columns, bad_rows, threads=True, text=text)
             warnings.append(f"compressed stream cut short ({exc}): read the {table.num_rows} complete "
                             f"rows before the cut")
         if bad_rows:  # rows with a wrong number of cells: read again, single-threaded, for line numbers
             bad_rows = []
-            table = _read_table(src, sfmt, header, columns, bad_rows, threads=False)
+            table = _read_table(src, sfmt, header, columns, bad_rows, threads=False, text=text)
             b = bad_rows[0]
             last = table.num_rows + len(bad_rows) + 1
             if len(bad_rows) == 1 and b.number == last and b.actual_columns < b.expected_columns:
@@ -224,14 +234,32 @@ def _read_careful(path: str, fmt: str, header: list[str], columns: list[str],
     return table
 
 
-def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -> RawLog:
-    """Read the mapped columns of a CSV log (``csv_map``: canonical → column)."""
-    header = _header(path, fmt)
+def _is_number(cell: str | None) -> bool:
+    try:
+        float(cell)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str, *,
+                 time_unit: str = "s", epoch: bool | None = None) -> RawLog:
+    """Read the mapped columns of a CSV log (``csv_map``: canonical → column).
+
+    The time column is in ``time_unit`` (``s``, ``ms``, ``us``, ``ns``) or ISO-8601 text; an epoch
+    (``epoch``, or the rule of :mod:`~bgfdi_cli.logs._timebase`) is parsed exactly from the text and
+    rebased on its first stamp (``RawLog.start_ns``).
+    """
+    head = _header(path, fmt, lines=2)
+    cut = head.index(None) if None in head else len(head)
+    header, first = head[:cut], head[cut + 1:]
     present = {c for c in header if c}
     tcol = csv_map.get("time", "time")
     expected = {k: (k if v == k else f"column {v!r}") for k, v in csv_map.items()}
     if tcol not in present:
-        raise LogError(f"no time column {tcol!r} in the header", path)
+        listed = ", ".join(repr(c) for c in header[:12]) + (", …" if len(header) > 12 else "")
+        raise LogError(f"no time column {tcol!r} in the header (columns: {listed}); map it with "
+                       "[signals.csv] time = \"<column>\" in the vehicle configuration", path)
     wanted = {k: v for k, v in csv_map.items() if v in present}
     columns = sorted(set(wanted.values()))
     for c in columns:  # a mapped column twice: which one is the signal is anyone's guess
@@ -239,14 +267,39 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
         if len(at) > 1:
             raise LogError(f"column {c!r} appears {len(at)} times in the header (columns "
                            f"{', '.join(map(str, at))}); keep one", path)
+    # the first row's time cell decides how the column is read: text (parsed exactly, then
+    # rebased) for an epoch or ISO-8601 stamps, float64 otherwise
+    cell = first[header.index(tcol)] if len(first) > header.index(tcol) else None
+    text_time = False
+    if cell:
+        if _is_number(cell):
+            from bgfdi_cli.logs._timebase import EPOCH_MIN_S, TIME_UNITS
+
+            big = abs(float(cell)) * TIME_UNITS[time_unit] * 1e-9 >= EPOCH_MIN_S
+            text_time = epoch is True or (epoch is None and big)
+        else:
+            text_time = True
+    text = (tcol,) if text_time else ()
     warnings: list[str] = []
-    table = _read_fast(path, fmt, header, columns)
+    table = _read_fast(path, fmt, header, columns, text)
     if table is None:
-        table = _read_careful(path, fmt, header, columns, warnings)
+        table = _read_careful(path, fmt, header, columns, warnings, text)
     n_rows = table.num_rows
-    t = _column_values(table.column(tcol), n_rows)
-    if t.shape[0] == 0:
+    if n_rows == 0:
         raise LogError("no data rows", path)
+    from bgfdi_cli.logs import _timebase
+
+    if text_time:
+        tc = table.column(tcol)
+        if tc.null_count:
+            import pyarrow.compute as pc
+
+            r = int(np.flatnonzero(np.asarray(pc.is_null(tc)))[0])
+            raise LogError(f"row {r + 1} (line {r + 2}), column {tcol}: time is empty or not finite", path)
+        tb = _timebase.from_text(tc, time_unit, epoch, f"column {tcol}", path)
+    else:
+        tb = _timebase.from_float(_column_values(table.column(tcol), n_rows), time_unit, epoch)
+    t = tb.time
     bad_t = np.flatnonzero(~np.isfinite(t))
     if bad_t.size:
         r = int(bad_t[0])
@@ -279,7 +332,7 @@ def read_csv_raw(path: str, fmt: str, csv_map: Mapping[str, str], sha256: str) -
     del table
     return RawLog(path=path, sha256=sha256, format=fmt,
                   sources=[RawSource(name="csv", time=t, signals=signals)], expected=expected,
-                  warnings=warnings)
+                  warnings=warnings, notes=[tb.note] if tb.note else [], start_ns=tb.start_ns)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -43,8 +43,19 @@ class Provenance:
     notes: tuple[str, ...] = ()  # alignment and resampling done, in words
     warnings: tuple[str, ...] = ()  # e.g. truncated MCAP: where it stops
     metadata: Mapping[str, str] = field(default_factory=dict)  # MCAP metadata records, flattened
-    #: MCAP: absolute log_time [ns since epoch] of ``time == 0``; None for CSV.
+    #: MCAP: absolute log_time [ns since epoch] of ``time == 0``; other formats: the absolute
+    #: time [ns UTC] of ``time == 0`` when the time base is an epoch, else None.
     start_ns: int | None = None
+    #: whether ``start_ns`` is a UTC instant (an epoch time base, docs/design.md §1.4)
+    epoch: bool = False
+
+    def utc(self, t_s: float) -> str | None:
+        """ISO-8601 UTC text of the log time ``t_s`` [s] when the time base is an epoch, else None."""
+        if not self.epoch or self.start_ns is None:
+            return None
+        from bgfdi_cli.logs._timebase import utc_text
+
+        return utc_text(self.start_ns + round(float(t_s) * 1e9))
 
 
 @dataclass(frozen=True)

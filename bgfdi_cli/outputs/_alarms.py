@@ -44,9 +44,15 @@ def _csv_cell(v: Any) -> str:
 
 
 def write_alarms_csv(d: Diagnosis, path: Path) -> None:
-    """``alarms.csv``: header then one row per episode; ``end_s`` empty while still active."""
-    lines = [",".join(ALARM_COLUMNS)]
-    lines += [",".join(_csv_cell(r[c]) for c in ALARM_COLUMNS) for r in alarm_rows(d.alarms)]
+    """``alarms.csv``: header then one row per episode; ``end_s`` empty while still active; when
+    the log's time base is an epoch, a last column ``start_utc`` (ISO-8601 UTC of ``start_s``)."""
+    prov = d.log.provenance
+    columns = (*ALARM_COLUMNS, "start_utc") if prov.epoch else ALARM_COLUMNS
+    rows = alarm_rows(d.alarms)
+    if prov.epoch:
+        rows = [{**r, "start_utc": prov.utc(a.start_s)} for r, a in zip(rows, d.alarms, strict=True)]
+    lines = [",".join(columns)]
+    lines += [",".join(_csv_cell(r[c]) for c in columns) for r in rows]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 

@@ -50,7 +50,8 @@ def provenance(d: Diagnosis) -> dict[str, Any]:
     return jsonable({
         "log": {"path": p.path, "sha256": p.sha256, "format": p.format, "n_samples": d.log.n,
                 "duration_s": round(d.log.duration, 6), "rate_hz": round(1.0 / d.log.dt, 6),
-                "notes": list(p.notes), "warnings": list(p.warnings)},
+                "notes": list(p.notes), "warnings": list(p.warnings),
+                **({"start_utc": p.utc(0.0)} if p.epoch else {})},
         "params": dict(d.params.meta),
         "settings": {"persistence_s": d.settings.persistence_s, "hold_s": d.settings.hold_s,
                      "differentiator": d.differentiator, "filter_s": d.filter_s},
