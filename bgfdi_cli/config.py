@@ -20,6 +20,7 @@ from bgfdi_cli import WHEELS
 from bgfdi_cli.errors import ConfigError
 from bgfdi_cli.model.arrs import WHEEL_SENSORS
 from bgfdi_cli.model.chain import CHAIN_KEYS
+from bgfdi_cli.signal_map import CanMap, CanSignal, MdfChannel, Scaling, SignalMap, TimeSpec  # noqa: F401 - the public face
 
 #: Canonical per-wheel signal stems; the canonical name is ``f"{stem}_{wheel}"``.
 WHEEL_SIGNALS: tuple[str, ...] = WHEEL_SENSORS
@@ -138,21 +139,6 @@ class ProcessingConfig:
 
 
 @dataclass(frozen=True)
-class SignalMap:
-    """Where each canonical signal comes from.
-
-    ``csv[name]`` is the CSV column; ``mcap[name]`` is ``(topic, field)``.
-    """
-
-    csv: Mapping[str, str]
-    mcap: Mapping[str, tuple[str, str]]
-
-    def mcap_topics(self) -> tuple[str, ...]:
-        """The distinct MCAP topics the map reads, sorted."""
-        return tuple(sorted({t for t, _ in self.mcap.values()}))
-
-
-@dataclass(frozen=True)
 class VehicleConfig:
     """The whole vehicle configuration."""
 
@@ -221,37 +207,9 @@ def _names(cls: type) -> tuple[str, ...]:
 
 
 def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
-    allowed = {"csv", "mcap"}
-    unknown = sorted(set(sec) - allowed)
-    if unknown:
-        raise ConfigError(f"unknown key signals.{unknown[0]}", path)
-    csv_sec = _section(sec, "csv", path)
-    mcap_sec = _section(sec, "mcap", path)
-    csv: dict[str, str] = {}
-    for k, v in csv_sec.items():
-        if k != "time" and k not in CANONICAL_SIGNALS:
-            raise ConfigError(f"unknown canonical signal signals.csv.{k}", path)
-        if not isinstance(v, str) or not v:
-            raise ConfigError(f"signals.csv.{k} must be a column name", path)
-        csv[k] = v
-    csv.setdefault("time", "time")
-    mcap: dict[str, tuple[str, str]] = {}
-    for k, v in mcap_sec.items():
-        if k not in CANONICAL_SIGNALS:
-            raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
-        if not isinstance(v, Mapping) or set(v) != {"topic", "field"}:
-            raise ConfigError(f"signals.mcap.{k} must be {{ topic = ..., field = ... }}", path)
-        if not all(isinstance(v[x], str) and v[x] for x in ("topic", "field")):
-            raise ConfigError(f"signals.mcap.{k}: topic and field must be non-empty strings", path)
-        from bgfdi_cli._fieldpath import compile_path
+    from bgfdi_cli.signal_map import parse_signal_map
 
-        try:
-            compile_path(v["field"])
-        except ValueError as exc:
-            raise ConfigError(f"signals.mcap.{k}: {exc} (names joined by '.', each with at most one "
-                              "[index])", path) from None
-        mcap[k] = (v["topic"], v["field"])
-    return SignalMap(csv=csv, mcap=mcap)
+    return parse_signal_map(sec, path)
 
 
 def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfig:

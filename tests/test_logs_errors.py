@@ -78,8 +78,8 @@ def case_mostly_missing(tmp_path):
 
 
 def case_unknown_format(tmp_path):
-    p = tmp_path / "run.parquet"
-    p.write_bytes(b"PAR1")
+    p = tmp_path / "run.xlsx"
+    p.write_bytes(b"PK\x03\x04")
     return p, ["unknown format"]
 
 

@@ -26,9 +26,10 @@ from bgfdi_cli.config import (
     load_config,
 )
 from bgfdi_cli.errors import LogError
-from bgfdi_cli.logs._assemble import assemble
+from bgfdi_cli.logs._assemble import RawLog, assemble
 from bgfdi_cli.logs._describe import describe_log, format_description, unavailable_residuals
-from bgfdi_cli.logs._formats import DECIMALS, FORMATS, REQUIRED_SIGNALS, detect_format
+from bgfdi_cli.logs._formats import DECIMALS, FORMAT_KINDS, FORMATS, REQUIRED_SIGNALS, detect_format
+from bgfdi_cli.logs._scaling import apply_scaling
 from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
 from bgfdi_cli.logs._uniform import uniform_time_base
 
@@ -102,19 +103,44 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
                 raise LogError(f"cannot read: {exc.strerror}", p) from None
 
         try:
-            if fmt == "mcap":
-                from bgfdi_cli.logs.mcap.reader import read_mcap_raw
-
-                raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, "")
-            else:
-                from bgfdi_cli.logs._csv import read_csv_raw
-
-                raw = read_csv_raw(p, fmt, {**default_csv_map(), **smap.csv}, "")
+            raw = _read_raw(p, fmt, smap)
         except BaseException:
             digest()  # an unreadable file: that error first
             raise
         raw.sha256 = digest()
     return _with_epoch(assemble(raw, cfg.processing))
+
+
+def _read_raw(p: str, fmt: str, smap: SignalMap) -> RawLog:
+    """The format's reader, then the map's units and scaling (MDF and CAN readers apply them
+    themselves, with the file's or the DBC's unit where the map gives none)."""
+    section = {"mcap": "mcap", "mdf": "mdf", "can": "can"}.get(FORMAT_KINDS.get(fmt, fmt), "csv")
+    tspec = smap.time.get(section)
+    if fmt == "mcap":
+        from bgfdi_cli.logs.mcap.reader import read_mcap_raw
+
+        raw = read_mcap_raw(p, {**default_mcap_map(), **smap.mcap}, "")
+    elif fmt == "parquet":
+        from bgfdi_cli.logs._parquet import read_parquet_raw
+
+        raw = read_parquet_raw(p, {**default_csv_map(), **smap.csv}, "",
+                               time_unit=tspec.unit if tspec else "s", epoch=tspec.epoch if tspec else None)
+    elif section == "mdf":
+        from bgfdi_cli.logs._mdf import read_mdf_raw
+
+        return read_mdf_raw(p, smap.mdf, smap.scaling.get("mdf", {}), "",
+                            epoch=tspec.epoch if tspec else None)
+    elif section == "can":
+        from bgfdi_cli.logs._can import read_can_raw
+
+        return read_can_raw(p, fmt, smap.can, smap.scaling.get("can", {}), "")
+    else:
+        from bgfdi_cli.logs._csv import read_csv_raw
+
+        raw = read_csv_raw(p, fmt, {**default_csv_map(), **smap.csv}, "",
+                           time_unit=tspec.unit if tspec else "s", epoch=tspec.epoch if tspec else None)
+    apply_scaling(raw, smap.scaling.get(section, {}))
+    return raw
 
 
 def _with_epoch(log: Log) -> Log:
@@ -141,6 +167,7 @@ def write_log(log: Log, path: str | os.PathLike[str], *,
               message_indexes: bool = True) -> None:
     """Write a log atomically and deterministically; the format follows the file name.
 
+    Parquet (``.parquet``): the CSV's columns as float64, zstd, one row group per 2**20 rows.
     CSV (``.csv``, ``.csv.gz``, ``.csv.zst``): canonical header ``time, voltage_fl … voltage_rr,
     current_…, motor_angle_…, wheel_angle_…`` then the vehicle signals present, one row per sample,
     fixed decimals per signal (:data:`DECIMALS`), NaN as empty cells; ``metadata`` is ignored
@@ -155,8 +182,15 @@ def write_log(log: Log, path: str | os.PathLike[str], *,
     as missing again, so that read → write keeps a log's missing values missing.
     """
     fmt = detect_format(path)
+    if fmt in FORMAT_KINDS:
+        raise LogError(f"bgfdi reads {fmt} logs but does not write them (write .csv, .parquet or .mcap)",
+                       path)
     with atomic_path(path) as tmp:
-        if fmt == "mcap":
+        if fmt == "parquet":
+            from bgfdi_cli.logs._parquet import write_parquet
+
+            write_parquet(log, str(tmp))
+        elif fmt == "mcap":
             from bgfdi_cli.logs.mcap.canonical import write_mcap
 
             write_mcap(log, str(tmp), metadata=metadata, vehicle_rate=vehicle_rate,

@@ -16,7 +16,12 @@ if TYPE_CHECKING:
     from bgfdi_cli.logs._types import Log
 
 #: Recognised formats, longest suffix first.
-FORMATS: tuple[str, ...] = ("csv.gz", "csv.zst", "csv", "mcap")
+FORMATS: tuple[str, ...] = ("csv.gz", "csv.zst", "csv", "mcap", "parquet", "mf4", "mdf", "dat",
+                            "blf", "asc", "trc")
+
+#: the reader family of the formats that are not their own (ASAM MDF 4/3; CAN logs of python-can)
+FORMAT_KINDS: dict[str, str] = {"mf4": "mdf", "mdf": "mdf", "dat": "mdf",
+                                "blf": "can", "asc": "can", "trc": "can"}
 
 #: Required canonical signals, in canonical order (voltage_fl … wheel_angle_rr).
 REQUIRED_SIGNALS: tuple[str, ...] = tuple(f"{s}_{w}" for s in WHEEL_SIGNALS for w in WHEELS)
@@ -47,7 +52,8 @@ def decimals(signal: str) -> int:
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
-    """The log format from the file name: ``csv``, ``csv.gz``, ``csv.zst`` or ``mcap``.
+    """The log format from the file name: one of :data:`FORMATS` (``csv``, ``csv.gz``, ``csv.zst``,
+    ``mcap``, ``parquet``, MDF ``mf4``/``mdf``/``dat``, CAN ``blf``/``asc``/``trc``).
 
     Raises
     ------
@@ -59,7 +65,8 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         if name.endswith("." + fmt):
             return fmt
     raise LogError(
-        "unknown format (expected a .csv, .csv.gz, .csv.zst or .mcap file name)", path
+        "unknown format (expected a .csv, .csv.gz, .csv.zst, .mcap, .parquet, MDF .mf4/.mdf/.dat "
+        "or CAN .blf/.asc/.trc file name)", path
     )
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bgfdi_cli.config import DEFAULT_CONFIG, VehicleConfig, parse_config
 from bgfdi_cli.logs import Log, read_log, write_log
 
 SAMPLE_LOGS = Path(__file__).resolve().parents[2] / "sample_logs"
@@ -43,3 +44,13 @@ def write_epoch_csv(log: Log, path: Path, offset_s: int = EPOCH_S) -> Path:
         out.append(f"{int(whole) + offset_s}.{frac},{rest}")
     path.write_text("\n".join(out) + "\n", encoding="ascii")
     return path
+
+
+def config_with(signals: dict, path: str | Path = "<test>") -> VehicleConfig:
+    """The reference configuration with its ``[signals]`` sections replaced by ``signals``
+    (``csv`` and ``mcap`` default to the reference's); ``path`` anchors a relative DBC."""
+    import tomllib
+
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text(encoding="utf-8"))
+    doc["signals"] = {**doc["signals"], **signals}
+    return parse_config(doc, str(path))

@@ -1,0 +1,243 @@
+"""The signal map of a vehicle configuration (``[signals]``, docs/design.md §1.3): which column,
+topic field, MDF channel or CAN signal feeds each canonical signal, in which unit and scaling.
+
+Every entry is a name or a table: ``current_fl = "I_FL"`` or
+``current_fl = { column = "I_FL", unit = "mA", scale = -1, offset = 0 }``. The logged values are
+first converted from ``unit`` to the canonical SI unit (pint), then ``SI = converted·scale +
+offset``. The time entry takes ``unit`` (``s``, ``ms``, ``us``, ``ns``) and ``epoch``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bgfdi_cli.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """How logged values become the canonical SI signal (docs/design.md §1.4): first the pint
+    ``unit`` of the logged values is converted to the signal's SI unit, then
+    ``SI = converted·scale + offset`` (``offset`` in the SI unit). ``unit`` None: already SI (or,
+    for MDF and CAN, the unit the file or DBC gives)."""
+
+    unit: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    """The time entry: ``unit`` of the stamps (``s``, ``ms``, ``us``, ``ns``; ISO-8601 text and
+    timestamp columns need none) and whether they are an epoch (None: decided by magnitude)."""
+
+    unit: str = "s"
+    epoch: bool | None = None
+
+
+@dataclass(frozen=True)
+class MdfChannel:
+    """An MDF channel by name, with its channel group when the name repeats."""
+
+    channel: str
+    group: int | None = None
+
+
+@dataclass(frozen=True)
+class CanSignal:
+    """A DBC signal of a CAN message, optionally on one bus channel only."""
+
+    message: str
+    signal: str
+    channel: str | None = None
+
+
+@dataclass(frozen=True)
+class CanMap:
+    """``[signals.can]``: the DBC file (absolute path, resolved against the configuration's folder)
+    and canonical signal → DBC signal."""
+
+    dbc: str
+    signals: Mapping[str, CanSignal]
+
+
+@dataclass(frozen=True)
+class SignalMap:
+    """Where each canonical signal comes from.
+
+    ``csv[name]`` is the CSV (and Parquet) column; ``mcap[name]`` is ``(topic, field)``;
+    ``mdf[name]`` an MDF channel; ``can`` the DBC and its signals. ``scaling[section][name]`` is the
+    unit and scaling of an entry that gives one, ``time[section]`` the time entry's unit and epoch.
+    """
+
+    csv: Mapping[str, str]
+    mcap: Mapping[str, tuple[str, str]]
+    mdf: Mapping[str, MdfChannel] = dataclasses.field(default_factory=dict)
+    can: CanMap | None = None
+    scaling: Mapping[str, Mapping[str, Scaling]] = dataclasses.field(default_factory=dict)
+    time: Mapping[str, TimeSpec] = dataclasses.field(default_factory=dict)
+
+    def mcap_topics(self) -> tuple[str, ...]:
+        """The distinct MCAP topics the map reads, sorted."""
+        return tuple(sorted({t for t, _ in self.mcap.values()}))
+
+
+_SCALING_KEYS = ("unit", "scale", "offset")
+
+
+def _scaling(k: str, v: Mapping[str, Any], where: str, path: str) -> Scaling | None:
+    """The unit/scale/offset of a map entry (None when it gives none), checked against the
+    canonical signal's SI unit."""
+    from bgfdi_cli.config import _finite
+
+    if not any(x in v for x in _SCALING_KEYS):
+        return None
+    unit = v.get("unit")
+    if unit is not None and (not isinstance(unit, str) or not unit.strip()):
+        raise ConfigError(f"{where}.unit must be a unit name such as \"deg\" or \"mA\"", path)
+    num = {}
+    for x in ("scale", "offset"):
+        val = v.get(x, 1.0 if x == "scale" else 0.0)
+        if isinstance(val, bool) or not isinstance(val, int | float) or not _finite(val):
+            raise ConfigError(f"{where}.{x} must be a finite number, got {val!r}", path)
+        num[x] = float(val)
+    if num["scale"] == 0:
+        raise ConfigError(f"{where}.scale must not be 0", path)
+    if unit is not None:
+        from bgfdi_cli.units import check_unit
+
+        try:
+            check_unit(unit, k)
+        except ValueError as exc:
+            raise ConfigError(f"{where}: {exc}", path) from None
+    return Scaling(unit=unit, scale=num["scale"], offset=num["offset"])
+
+
+def _time_spec(v: Mapping[str, Any], where: str, path: str) -> TimeSpec:
+    unit = v.get("unit", "s")
+    if unit not in ("s", "ms", "us", "µs", "ns"):
+        raise ConfigError(f"{where}.unit must be \"s\", \"ms\", \"us\" or \"ns\", got {unit!r}", path)
+    epoch = v.get("epoch")
+    if epoch is not None and not isinstance(epoch, bool):
+        raise ConfigError(f"{where}.epoch must be true or false", path)
+    return TimeSpec(unit="us" if unit == "µs" else unit, epoch=epoch)
+
+
+def _entry(sec_name: str, k: str, v: Any, name_key: str, extra: tuple[str, ...], path: str,
+           scaling: dict[str, Scaling]) -> Mapping[str, Any]:
+    """A map entry as a table: a string is ``{ <name_key> = v }``; unknown keys are errors."""
+    where = f"signals.{sec_name}.{k}"
+    if isinstance(v, str):
+        v = {name_key: v}
+    if not isinstance(v, Mapping):
+        raise ConfigError(f"{where} must be a name or a table {{ {name_key} = ... }}", path)
+    allowed = {name_key, *extra, *(() if k == "time" else _SCALING_KEYS)}
+    unknown = sorted(set(v) - allowed)
+    if unknown:
+        raise ConfigError(f"unknown key {where}.{unknown[0]}", path)
+    sc = None if k == "time" else _scaling(k, v, where, path)
+    if sc is not None:
+        scaling[k] = sc
+    return v
+
+
+def parse_signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
+    """Validate the ``[signals]`` table of a vehicle configuration (``path`` for errors)."""
+    from bgfdi_cli.config import CANONICAL_SIGNALS, _section
+
+    allowed = {"csv", "mcap", "mdf", "can"}
+    unknown = sorted(set(sec) - allowed)
+    if unknown:
+        raise ConfigError(f"unknown key signals.{unknown[0]}", path)
+    csv_sec = _section(sec, "csv", path)
+    mcap_sec = _section(sec, "mcap", path)
+    scaling: dict[str, dict[str, Scaling]] = {"csv": {}, "mcap": {}, "mdf": {}, "can": {}}
+    times: dict[str, TimeSpec] = {}
+    csv: dict[str, str] = {}
+    for k, v in csv_sec.items():
+        if k != "time" and k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.csv.{k}", path)
+        if isinstance(v, Mapping):
+            v = _entry("csv", k, v, "column", ("unit", "epoch") if k == "time" else (), path, scaling["csv"])
+            if k == "time":
+                times["csv"] = _time_spec(v, "signals.csv.time", path)
+            v = v.get("column", "time" if k == "time" else k)
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"signals.csv.{k} must be a column name", path)
+        csv[k] = v
+    csv.setdefault("time", "time")
+    mcap: dict[str, tuple[str, str]] = {}
+    for k, v in mcap_sec.items():
+        if k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
+        if not isinstance(v, Mapping) or not {"topic", "field"} <= set(v) <= {"topic", "field", *_SCALING_KEYS}:
+            raise ConfigError(f"signals.mcap.{k} must be {{ topic = ..., field = ... }}", path)
+        if not all(isinstance(v[x], str) and v[x] for x in ("topic", "field")):
+            raise ConfigError(f"signals.mcap.{k}: topic and field must be non-empty strings", path)
+        from bgfdi_cli._fieldpath import compile_path
+
+        try:
+            compile_path(v["field"])
+        except ValueError as exc:
+            raise ConfigError(f"signals.mcap.{k}: {exc} (names joined by '.', each with at most one "
+                              "[index])", path) from None
+        sc = _scaling(k, v, f"signals.mcap.{k}", path)
+        if sc is not None:
+            scaling["mcap"][k] = sc
+        mcap[k] = (v["topic"], v["field"])
+    mdf: dict[str, MdfChannel] = {}
+    mdf_sec = sec.get("mdf", {})
+    if not isinstance(mdf_sec, Mapping):
+        raise ConfigError("[signals.mdf] must be a table", path)
+    for k, v in mdf_sec.items():
+        if k == "time":
+            if not isinstance(v, Mapping) or set(v) - {"epoch"}:
+                raise ConfigError("signals.mdf.time must be { epoch = true | false } (MDF channels "
+                                  "carry their own master time)", path)
+            times["mdf"] = _time_spec(v, "signals.mdf.time", path)
+            continue
+        if k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.mdf.{k}", path)
+        v = _entry("mdf", k, v, "channel", ("group",), path, scaling["mdf"])
+        ch, grp = v.get("channel"), v.get("group")
+        if not isinstance(ch, str) or not ch:
+            raise ConfigError(f"signals.mdf.{k}.channel must be a channel name", path)
+        if grp is not None and (isinstance(grp, bool) or not isinstance(grp, int) or grp < 0):
+            raise ConfigError(f"signals.mdf.{k}.group must be a channel group index ≥ 0", path)
+        mdf[k] = MdfChannel(ch, grp)
+    can = _can_map(sec.get("can"), path, scaling["can"])
+    return SignalMap(csv=csv, mcap=mcap, mdf=mdf, can=can,
+                     scaling={s: m for s, m in scaling.items() if m}, time=times)
+
+
+def _can_map(sec: Any, path: str, scaling: dict[str, Scaling]) -> CanMap | None:
+    from bgfdi_cli.config import CANONICAL_SIGNALS
+
+    if sec is None:
+        return None
+    if not isinstance(sec, Mapping):
+        raise ConfigError("[signals.can] must be a table", path)
+    dbc = sec.get("dbc")
+    if not isinstance(dbc, str) or not dbc:
+        raise ConfigError("signals.can.dbc must name the DBC file (relative to the configuration)", path)
+    base = Path(path).parent if path and not path.startswith("<") else Path.cwd()
+    signals: dict[str, CanSignal] = {}
+    for k, v in sec.items():
+        if k == "dbc":
+            continue
+        if k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.can.{k}", path)
+        if not isinstance(v, Mapping):
+            raise ConfigError(f"signals.can.{k} must be {{ message = ..., signal = ... }}", path)
+        v = _entry("can", k, v, "message", ("signal", "channel"), path, scaling)
+        msg, sig, chan = v.get("message"), v.get("signal"), v.get("channel")
+        if not all(isinstance(x, str) and x for x in (msg, sig)):
+            raise ConfigError(f"signals.can.{k}: message and signal must be non-empty strings", path)
+        if chan is not None and (isinstance(chan, bool) or not isinstance(chan, str | int)):
+            raise ConfigError(f"signals.can.{k}.channel must be a bus channel (a number or a name)", path)
+        signals[k] = CanSignal(msg, sig, None if chan is None else str(chan))
+    return CanMap(dbc=str((base / dbc).resolve()), signals=signals)

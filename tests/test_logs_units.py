@@ -1,0 +1,157 @@
+"""Units, scaling and time units in the signal map, through the CSV and Parquet readers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from _support.field_logs import EPOCH_NS, EPOCH_S, config_with, scenario_window, write_epoch_csv
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.errors import ConfigError, LogError
+from bgfdi_cli.logs import read_log, write_log
+from bgfdi_cli.units import affine, to_si
+
+
+def test_affine_conversions():
+    assert affine("deg", "motor_angle_fl") == (0.0, pytest.approx(np.pi / 180))
+    assert affine("mA", "current_rr") == (0.0, pytest.approx(1e-3))
+    assert affine("km/h", "speed") == (0.0, pytest.approx(1 / 3.6))
+    assert affine("rpm", "yaw_rate")[1] == pytest.approx(2 * np.pi / 60)
+    with pytest.raises(ValueError, match="another dimension"):
+        affine("mA", "wheel_angle_fl")
+    with pytest.raises(ValueError, match="unknown unit"):
+        affine("furlongs per fortnight per", "speed")
+    # unit first, then scale and offset (offset in the SI unit)
+    np.testing.assert_allclose(to_si(np.array([1000.0, -500.0]), "current_fl", "mA", -1.0, 0.5),
+                               [-0.5, 1.0])
+
+
+@pytest.mark.parametrize(("entry", "match"), [
+    ({"column": "I", "unit": "mA", "scale": 0}, r"signals\.csv\.current_fl\.scale must not be 0"),
+    ({"column": "I", "unit": "deg"}, r"signals\.csv\.current_fl: unit 'deg' cannot be converted to A"),
+    ({"column": "I", "unit": "parsec per wombat"}, r"signals\.csv\.current_fl: unknown unit"),
+    ({"column": "I", "gain": 2}, r"unknown key signals\.csv\.current_fl\.gain"),
+    ({"column": "I", "offset": "x"}, r"signals\.csv\.current_fl\.offset must be a finite number"),
+])
+def test_bad_entries_name_the_entry(entry, match):
+    with pytest.raises(ConfigError, match=match):
+        config_with({"csv": {"time": "time", "current_fl": entry}})
+
+
+def test_bad_time_entry():
+    with pytest.raises(ConfigError, match=r"signals\.csv\.time\.unit must be"):
+        config_with({"csv": {"time": {"column": "t", "unit": "min"}}})
+    with pytest.raises(ConfigError, match=r"signals\.csv\.time\.epoch must be true or false"):
+        config_with({"csv": {"time": {"column": "t", "epoch": "yes"}}})
+
+
+def _field_columns(log, t):
+    """The log as a field logger writes it: renamed, currents in mA with the other sign, motor
+    angles in degrees, speed in km/h."""
+    cols = {"t": t}
+    for j, w in enumerate(WHEELS):
+        cols[f"U_{w}"] = log.voltage[:, j]
+        cols[f"I_{w}"] = -1000.0 * log.current[:, j]
+        cols[f"TH_{w}"] = np.degrees(log.motor_angle[:, j])
+        cols[f"WA_{w}"] = log.wheel_angle[:, j]
+    cols["v_kmh"] = 3.6 * log.vehicle["speed"]
+    return cols
+
+
+def _field_map(time_entry):
+    m = {"time": time_entry, "speed": {"column": "v_kmh", "unit": "km/h"}}
+    for w in WHEELS:
+        m[f"voltage_{w}"] = f"U_{w}"
+        m[f"current_{w}"] = {"column": f"I_{w}", "unit": "mA", "scale": -1}
+        m[f"motor_angle_{w}"] = {"column": f"TH_{w}", "unit": "deg"}
+        m[f"wheel_angle_{w}"] = f"WA_{w}"
+    return config_with({"csv": m})
+
+
+def _same(a, b, *, time=True):
+    if time:
+        np.testing.assert_array_equal(a.time, b.time)
+    np.testing.assert_allclose(a.current, b.current, atol=1e-12)
+    np.testing.assert_allclose(a.motor_angle, b.motor_angle, atol=1e-12)
+    np.testing.assert_allclose(a.voltage, b.voltage, atol=0)
+    np.testing.assert_allclose(a.vehicle["speed"], b.vehicle["speed"], atol=1e-12)
+
+
+def test_csv_units_scale_and_ms_counter(tmp_path):
+    log = scenario_window("normal", 10.0, 12.0)
+    ms = np.round(log.time * 1000.0, 3) + 5000.0  # a ms counter from 5 s
+    cols = _field_columns(log, ms)
+    p = tmp_path / "field.csv"
+    names = list(cols)
+    rows = np.column_stack([cols[c] for c in names])
+    np.savetxt(p, rows, delimiter=",", header=",".join(names), comments="", fmt="%.12g")
+    got = read_log(p, _field_map({"column": "t", "unit": "ms"}))
+    np.testing.assert_allclose(got.time, log.time + 5.0, atol=1e-12)
+    assert not got.provenance.epoch
+    _same(log, got, time=False)
+    assert any("current_fl (mA → A, ·-1)" in n for n in got.provenance.notes)
+
+
+def test_parquet_with_units_and_row_groups(tmp_path):
+    log = scenario_window("normal", 10.0, 14.0)
+    cols = _field_columns(log, pa.array(EPOCH_NS + np.round(log.time * 1e9).astype(np.int64),
+                                        pa.timestamp("ns", "UTC")))
+    p = tmp_path / "field.parquet"
+    pq.write_table(pa.table(cols), p, row_group_size=300)  # 800 rows: 3 row groups
+    assert pq.ParquetFile(p).metadata.num_row_groups == 3
+    got = read_log(p, _field_map("t"))
+    assert got.provenance.epoch and got.provenance.start_ns == EPOCH_NS
+    _same(log, got)
+
+
+def test_parquet_epoch_seconds_and_iso_csv(tmp_path):
+    log = scenario_window("normal", 10.0, 11.0)
+    ref = tmp_path / "ref.csv"
+    write_log(log, ref)
+    base = read_log(ref)
+    # float epoch seconds in Parquet (as pandas writes them), ms integers, ISO text in a CSV
+    for name, t, tentry in [
+        ("f.parquet", EPOCH_S + log.time, "t"),
+        ("ms.parquet", pa.array(EPOCH_S * 1000 + np.round(log.time * 1000).astype(np.int64)),
+         {"column": "t", "unit": "ms"}),
+    ]:
+        p = tmp_path / name
+        pq.write_table(pa.table(_field_columns(log, t)), p)
+        got = read_log(p, _field_map(tentry))
+        assert got.provenance.epoch, name
+        np.testing.assert_allclose(got.time, base.time, atol=1e-6)
+    iso = pa.array(EPOCH_NS + np.round(log.time * 1e9).astype(np.int64), pa.timestamp("ns", "UTC"))
+    text = pa.compute.strftime(iso, "%Y-%m-%dT%H:%M:%S").to_pylist()  # "…T08:00:00.995000000"
+    p = tmp_path / "iso.csv"
+    cols = _field_columns(log, None)
+    names = [c for c in cols if c != "t"]
+    lines = ["t," + ",".join(names)] + [
+        f"{s}Z," + ",".join(repr(float(cols[c][i])) for c in names) for i, s in enumerate(text)]
+    p.write_text("\n".join(lines) + "\n")
+    got = read_log(p, _field_map("t"))
+    assert got.provenance.epoch and got.provenance.start_ns == EPOCH_NS
+    np.testing.assert_array_equal(got.time, base.time)
+
+
+def test_epoch_false_keeps_a_large_counter(tmp_path):
+    log = scenario_window("normal", 0.0, 1.0)
+    p = write_epoch_csv(log, tmp_path / "e.csv", EPOCH_S)
+    cfg = config_with({"csv": {"time": {"column": "time", "epoch": False}}})
+    got = read_log(p, cfg)
+    assert not got.provenance.epoch
+    assert got.time[0] == pytest.approx(EPOCH_S)
+
+
+def test_parquet_errors(tmp_path):
+    p = tmp_path / "x.parquet"
+    pq.write_table(pa.table({"time": [0.0, 0.1, 0.1], "voltage_fl": ["a", "b", "c"]}), p)
+    with pytest.raises(LogError, match="column 'voltage_fl' holds string, not numbers"):
+        read_log(p)
+    pq.write_table(pa.table({"tt": [0.0]}), p)
+    with pytest.raises(LogError, match=r"no time column 'time' \(columns: 'tt'\)"):
+        read_log(p)
+    p.write_bytes(b"PAR1 not really")
+    with pytest.raises(LogError, match="cannot read Parquet file"):
+        read_log(p)
