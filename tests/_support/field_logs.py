@@ -54,3 +54,51 @@ def config_with(signals: dict, path: str | Path = "<test>") -> VehicleConfig:
     doc = tomllib.loads(DEFAULT_CONFIG.read_text(encoding="utf-8"))
     doc["signals"] = {**doc["signals"], **signals}
     return parse_config(doc, str(path))
+
+
+#: channel names of the field-style MDF files: canonical stem → (name pattern, unit, factor from SI)
+MDF_CHANNELS = {
+    "voltage": ("INV_{W}_UDC", "V", 1.0),
+    "current": ("INV_{W}_IDC", "mA", 1000.0),
+    "motor_angle": ("MOT_{W}_ANGLE", "deg", 180.0 / np.pi),
+    "wheel_angle": ("WHL_{W}_ANGLE", "deg", 180.0 / np.pi),
+}
+
+
+def mdf_map() -> dict:
+    """``[signals.mdf]`` for :func:`write_mdf`'s files (units come from the file)."""
+    from bgfdi_cli import WHEELS
+
+    m = {f"{stem}_{w}": name.format(W=w.upper()) for stem, (name, _, _) in MDF_CHANNELS.items()
+         for w in WHEELS}
+    m["speed"] = "VEH_SPEED"
+    return m
+
+
+def write_mdf(log: Log, path: Path, *, start_s: int = EPOCH_S, version: str = "4.10",
+              vehicle_every: int = 4) -> Path:
+    """``log`` as an MDF file written by asammdf's own writer: the traction channels (angles in
+    degrees, currents in mA) in group 0 at the log's rate, ``VEH_SPEED`` [km/h] in group 1 at a
+    quarter of it, start time ``start_s`` (UTC)."""
+    import datetime as dt
+
+    from asammdf import MDF, Signal
+
+    from bgfdi_cli import WHEELS
+
+    mdf = MDF(version=version)
+    t = np.asarray(log.time, dtype=float)
+    traction = []
+    for stem, (name, unit, k) in MDF_CHANNELS.items():
+        arr = getattr(log, stem)
+        for j, w in enumerate(WHEELS):
+            traction.append(Signal(np.ascontiguousarray(arr[:, j]) * k, t, name=name.format(W=w.upper()),
+                                   unit=unit))
+    mdf.append(traction, comment="traction")
+    tv = t[::vehicle_every]
+    mdf.append([Signal(np.asarray(log.vehicle["speed"])[::vehicle_every] * 3.6, tv, name="VEH_SPEED",
+                       unit="km/h")], comment="vehicle")
+    mdf.start_time = dt.datetime.fromtimestamp(start_s, tz=dt.UTC)
+    mdf.save(path, overwrite=True)
+    mdf.close()
+    return path
