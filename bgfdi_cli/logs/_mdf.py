@@ -22,7 +22,7 @@ from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._scaling import describe
 from bgfdi_cli.logs._timebase import EPOCH_MIN_S, utc_text
-from bgfdi_cli.units import to_si
+from bgfdi_cli.units import si_unit, to_si
 
 
 @contextlib.contextmanager
@@ -133,7 +133,7 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
                                           sc.scale if sc else 1.0, sc.offset if sc else 0.0)
                     except ValueError as exc:
                         raise LogError(f"channel {sg.name!r} of group {g} ({s}): {exc}", path) from None
-                    if unit is not None or sc is not None:
+                    if (unit is not None and unit != si_unit(s)) or sc is not None:
                         done.append(describe(s, unit, sc))
                 if t.shape[0] == 0:
                     raise LogError(f"channel group {g} has no samples", path)

@@ -102,3 +102,86 @@ def write_mdf(log: Log, path: Path, *, start_s: int = EPOCH_S, version: str = "4
     mdf.save(path, overwrite=True)
     mdf.close()
     return path
+
+
+def vehicle_dbc():
+    """A cantools database of a field-style vehicle: per wheel an inverter status (voltage, current
+    in mA, Intel byte order) and a position message (motor angle Motorola, wheel angle Intel,
+    degrees), and a vehicle dynamics message (speed in km/h, yaw rate in deg/s)."""
+    from cantools.database.can import Database, Message, Signal
+    from cantools.database.conversion import LinearConversion
+
+    from bgfdi_cli import WHEELS
+
+    def sig(name, start, length, scale, unit, *, signed=True, order="little_endian"):
+        return Signal(name, start, length, byte_order=order, is_signed=signed, unit=unit,
+                      conversion=LinearConversion(scale, 0.0, False))
+
+    msgs = []
+    for j, w in enumerate(WHEELS):
+        msgs.append(Message(0x100 + j, f"INV_{w.upper()}_STATUS", 8, [
+            sig("DC_VOLTAGE", 0, 16, 0.002, "V", signed=False),
+            sig("DC_CURRENT", 16, 24, 0.1, "mA")]))
+        msgs.append(Message(0x110 + j, f"MOT_{w.upper()}_POS", 8, [
+            sig("MOTOR_ANGLE", 7, 32, 0.001, "deg", order="big_endian"),
+            sig("WHEEL_ANGLE", 32, 32, 0.0001, "deg")]))
+    msgs.append(Message(0x200, "VEH_DYN", 8, [sig("SPEED", 0, 16, 0.001, "km/h", signed=False),
+                                              sig("YAW_RATE", 16, 16, 0.001, "deg/s")]))
+    return Database(messages=msgs)
+
+
+def can_map(dbc: str = "vehicle.dbc") -> dict:
+    """``[signals.can]`` for :func:`write_blf`'s logs."""
+    from bgfdi_cli import WHEELS
+
+    m: dict = {"dbc": dbc}
+    for w in WHEELS:
+        W = w.upper()  # noqa: N806
+        m[f"voltage_{w}"] = {"message": f"INV_{W}_STATUS", "signal": "DC_VOLTAGE"}
+        m[f"current_{w}"] = {"message": f"INV_{W}_STATUS", "signal": "DC_CURRENT"}
+        m[f"motor_angle_{w}"] = {"message": f"MOT_{W}_POS", "signal": "MOTOR_ANGLE"}
+        m[f"wheel_angle_{w}"] = {"message": f"MOT_{W}_POS", "signal": "WHEEL_ANGLE"}
+    m["speed"] = {"message": "VEH_DYN", "signal": "SPEED"}
+    m["yaw_rate"] = {"message": "VEH_DYN", "signal": "YAW_RATE"}
+    return m
+
+
+def write_blf(log: Log, path: Path, dbc_path: Path, *, start_s: float = EPOCH_S,
+              vehicle_every: int = 2) -> Path:
+    """``log`` as a BLF written by python-can's BLFWriter, frames encoded by cantools with
+    :func:`vehicle_dbc` (also written to ``dbc_path``): every traction message once per sample
+    (the log's 200 Hz), each 40 µs after the previous one on the bus; ``VEH_DYN`` every
+    ``vehicle_every`` samples (100 Hz)."""
+    import can
+
+    from bgfdi_cli import WHEELS
+
+    db = vehicle_dbc()
+    dbc_path.write_text(db.as_dbc_string(), encoding="ascii")
+    deg = 180.0 / np.pi
+    t = np.asarray(log.time, dtype=float)
+
+    def at(x: np.ndarray, slot: int) -> np.ndarray:
+        """The signal at the frame times of bus slot ``slot`` (each frame samples its own instant)."""
+        return np.interp(t + 40e-6 * slot, t, np.asarray(x, dtype=float))
+
+    frames = []  # (slot, message, {signal: values (n,)}, every)
+    for j, w in enumerate(WHEELS):
+        W = w.upper()  # noqa: N806
+        frames.append((f"INV_{W}_STATUS", {"DC_VOLTAGE": log.voltage[:, j], "DC_CURRENT": 1000.0 * log.current[:, j]}, 1))
+        frames.append((f"MOT_{W}_POS", {"MOTOR_ANGLE": deg * log.motor_angle[:, j],
+                                        "WHEEL_ANGLE": deg * log.wheel_angle[:, j]}, 1))
+    frames.append(("VEH_DYN", {"SPEED": 3.6 * np.asarray(log.vehicle["speed"]),
+                               "YAW_RATE": deg * np.asarray(log.vehicle["yaw_rate"])}, vehicle_every))
+    sampled = [(db.get_message_by_name(name), {k: at(v, slot) for k, v in values.items()}, every)
+               for slot, (name, values, every) in enumerate(frames)]
+    with can.BLFWriter(str(path)) as out:
+        for k in range(t.shape[0]):
+            for slot, (m, values, every) in enumerate(sampled):
+                if k % every:
+                    continue
+                out.on_message_received(can.Message(
+                    timestamp=start_s + t[k] + 40e-6 * slot, arbitration_id=m.frame_id, is_extended_id=False,
+                    data=m.encode({n: float(v[k]) for n, v in values.items()}, scaling=True, strict=False),
+                    channel=0))
+    return path
