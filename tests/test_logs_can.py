@@ -6,7 +6,7 @@ from __future__ import annotations
 import can
 import numpy as np
 import pytest
-from _support.field_logs import EPOCH_NS, can_map, config_with, scenario_window, vehicle_dbc, write_blf
+from _support.field_logs import EPOCH_NS, can_map, config_with, scenario_window, write_blf
 from cantools.database.can import Database, Message, Signal
 from cantools.database.conversion import LinearConversion
 
@@ -102,7 +102,7 @@ def test_asc_and_multiplexed_signals(tmp_path):
             out.on_message_received(can.Message(timestamp=1000.0 + t[k] + 6e-4, arbitration_id=0x302,
                                                 is_extended_id=False, data=angles, channel=0))
     m = {"dbc": "v.dbc"}
-    for j, w in enumerate(WHEELS):
+    for w in WHEELS:
         m[f"voltage_{w}"] = {"message": "VOLTS", "signal": f"U_{w.upper()}"}
         m[f"current_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "scale": -1}
         m[f"motor_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
