@@ -157,11 +157,16 @@ def test_usage_error_is_one_line(args, line):
 
 
 def test_usage_error_one_line_in_a_real_process(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "bgfdi_cli", "inspect", "--no-such-option", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    assert res.stderr == "bgfdi: error: No such option '--no-such-option'. (see 'bgfdi inspect --help')\n"
+    # a folder is an input (its logs); one without any is one line too
     res = subprocess.run([sys.executable, "-m", "bgfdi_cli", "inspect", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
-    assert res.stderr == (f"bgfdi: error: Invalid value for 'LOGS...': File '{tmp_path}' is a "
-                          "directory. (see 'bgfdi inspect --help')\n")
+    assert res.stderr.startswith(f"bgfdi: error: {tmp_path}: the folder holds no log (no file ending in ")
+    assert res.stderr.count("\n") == 1
 
 
 def test_bare_bgfdi_still_shows_the_help():

@@ -340,7 +340,10 @@ def check_diagnosis(run: Run) -> None:
     table = sections()["`bgfdi diagnose` — residuals, alarms, isolation, report"]
     cols = re.search(r"one row per alarm episode: `([^`]+)`", table).group(1)
     header = (out / "alarms.csv").read_text(encoding="utf-8").splitlines()[0]
-    assert header == cols.replace(" ", "")
+    epoch = "start_utc" in json.loads((out / "summary.json").read_text(encoding="utf-8"))["log"]
+    # "a last column `start_utc` … when the time base is an epoch"
+    assert "a last column `start_utc`" in table
+    assert header == cols.replace(" ", "") + (",start_utc" if epoch else "")
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["verdict"] in ("healthy", "fault")
     assert {"verdict", "alarms", "unavailable", "masked"} <= set(summary)

@@ -220,7 +220,7 @@ def _line(res: dict[str, Any]) -> str:
 
 
 @click.command("diagnose")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("logs", nargs=-1, required=True, type=click.Path())
 @params_option
 @config_option
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
@@ -255,6 +255,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     from bgfdi_cli.params import load_params
 
     cfg = load_config(config_path)  # validate once: a bad config or parameter file is exit 2 at once
+    from bgfdi_cli.logs import expand_inputs
+
+    logs = expand_inputs(logs)  # folders and glob patterns: their logs, sorted
     load_params(params_path, cfg)
     settings = DiagnoseSettings(persistence_s=persistence, hold_s=hold, differentiator=differentiator,
                                 filter_s=filter_s)

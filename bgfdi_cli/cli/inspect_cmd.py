@@ -16,7 +16,7 @@ log = logging.getLogger("bgfdi")
 
 
 @click.command("inspect")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("logs", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document (sorted keys) on stdout.")
 @config_option
 @click.pass_context
@@ -34,6 +34,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
     from bgfdi_cli.logs import describe_log, format_description, read_log
 
     cfg = load_config(config_path)
+    from bgfdi_cli.logs import expand_inputs
+
+    logs = expand_inputs(logs)  # folders and glob patterns: their logs, sorted
     descriptions = []
     errors: list[dict[str, str]] = []
     for path in logs:

@@ -29,6 +29,7 @@ from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, assemble
 from bgfdi_cli.logs._describe import describe_log, format_description, unavailable_residuals
 from bgfdi_cli.logs._formats import DECIMALS, FORMAT_KINDS, FORMATS, REQUIRED_SIGNALS, detect_format
+from bgfdi_cli.logs._inputs import expand_inputs
 from bgfdi_cli.logs._scaling import apply_scaling
 from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
 from bgfdi_cli.logs._uniform import uniform_time_base
@@ -213,6 +214,7 @@ __all__ = [
     "default_mcap_map",
     "describe_log",
     "detect_format",
+    "expand_inputs",
     "format_description",
     "read_log",
     "rewrite_csv",
