@@ -54,7 +54,7 @@ def expand_inputs(paths: Iterable[str | os.PathLike[str]]) -> tuple[str, ...]:
                 add(f)
         elif any(c in p for c in _MAGIC) and not Path(p).exists():
             found = []
-            for m in sorted(glob.glob(p)):
+            for m in sorted(glob.glob(p)):  # noqa: PTH207 - a pattern with folders in it, as a shell expands it
                 if Path(m).is_dir():
                     found += folder(Path(m))
                 elif _is_log(Path(m).name):
