@@ -24,6 +24,7 @@ from bgfdi_cli.logs import _timebase
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._candecode import physical
 from bgfdi_cli.logs._scaling import describe
+from bgfdi_cli.logs._text import one_line
 from bgfdi_cli.units import si_unit, to_si
 
 
@@ -35,7 +36,7 @@ def _load_dbc(dbc: str, path: str) -> object:
     try:
         return cantools.database.load_file(dbc, strict=False)
     except Exception as exc:  # noqa: BLE001 - cantools raises parse errors of several kinds
-        raise LogError(f"cannot read the DBC {dbc}: {exc}", path) from None
+        raise LogError(f"cannot read the DBC {dbc}: {one_line(exc)}", path) from None
 
 
 def _frames(path: str, ids: set[int]) -> dict[tuple[int, str], tuple[list[float], list[bytes]]]:
@@ -46,7 +47,7 @@ def _frames(path: str, ids: set[int]) -> dict[tuple[int, str], tuple[list[float]
     try:
         reader = can.LogReader(path)
     except Exception as exc:  # noqa: BLE001 - python-can's readers raise many kinds
-        raise LogError(f"cannot read CAN log: {exc or type(exc).__name__}", path) from None
+        raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
     try:
         for msg in reader:
             if msg.is_error_frame or msg.is_remote_frame or msg.arbitration_id not in ids:
@@ -56,7 +57,7 @@ def _frames(path: str, ids: set[int]) -> dict[tuple[int, str], tuple[list[float]
             ts.append(msg.timestamp)
             data.append(bytes(msg.data))
     except Exception as exc:  # noqa: BLE001
-        raise LogError(f"cannot read CAN log: {exc or type(exc).__name__}", path) from None
+        raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
     finally:
         stop = getattr(reader, "stop", None)
         if stop is not None:
@@ -140,7 +141,7 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
             try:
                 values[s] = to_si(v, s, unit, sc.scale if sc else 1.0, sc.offset if sc else 0.0)
             except ValueError as exc:
-                raise LogError(f"{mname}.{sig.name} ({s}): {exc}", path) from None
+                raise LogError(f"{mname}.{sig.name} ({s}): {one_line(exc)}", path) from None
             if (unit is not None and unit != si_unit(s)) or sc is not None:
                 done.append(describe(s, unit, sc))
         name = mname + (f" [{chan}]" if chan else "") + (f" (mux {'/'.join(map(str, mux_ids))})" if mux_ids else "")

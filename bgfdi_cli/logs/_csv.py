@@ -27,6 +27,7 @@ from bgfdi_cli.config import WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._formats import canonical_columns, decimals, signal_columns
+from bgfdi_cli.logs._text import one_line
 from bgfdi_cli.logs._types import Log
 
 _CODEC = {"csv": None, "csv.gz": "gzip", "csv.zst": "zstd"}
@@ -54,10 +55,10 @@ def _header(path: str | bytes, fmt: str, lines: int = 1) -> list[str]:
                 buf += block
     except (OSError, pa.ArrowException) as exc:
         if not (isinstance(path, str) and fmt != "csv" and "runcated" in str(exc)):
-            raise LogError(f"cannot read {fmt} file: {exc}", path) from None
+            raise LogError(f"cannot read {fmt} file: {one_line(exc)}", path) from None
         buf = _salvage(path, fmt)  # cut short within the first block: the header may be there
         if not buf:
-            raise LogError(f"cannot read {fmt} file: {exc}, before its first complete line",
+            raise LogError(f"cannot read {fmt} file: {one_line(exc)}, before its first complete line",
                            path) from None
     parts = buf.split(b"\n", 2)
     line = parts[0].rstrip(b"\r")
@@ -70,7 +71,7 @@ def _header(path: str | bytes, fmt: str, lines: int = 1) -> list[str]:
     try:
         names = [c.strip() for c in next(csv.reader([text]))]
     except csv.Error as exc:  # e.g. a header cell over the csv module's field limit
-        raise LogError(f"header row cannot be parsed: {exc}", path) from None
+        raise LogError(f"header row cannot be parsed: {one_line(exc)}", path) from None
     if lines > 1 and len(parts) > 2:
         try:
             row = next(csv.reader([parts[1].rstrip(b"\r").decode("latin-1")]), [])
@@ -226,11 +227,11 @@ def _read_careful(path: str, fmt: str, header: list[str], columns: list[str],
             try:
                 where = _locate_bad_cell(src, sfmt, columns)
             except (OSError, pa.ArrowException, ValueError):
-                where = f"a cell is not a number ({msg})"
+                where = f"a cell is not a number ({one_line(exc)})"
             raise LogError(where, path) from None
-        raise LogError(f"cannot parse CSV: {msg}", path) from None
+        raise LogError(f"cannot parse CSV: {one_line(exc)}", path) from None
     except (OSError, pa.ArrowException) as exc:
-        raise LogError(f"cannot read {fmt} file: {exc}", path) from None
+        raise LogError(f"cannot read {fmt} file: {one_line(exc)}", path) from None
     return table
 
 

@@ -21,6 +21,7 @@ from bgfdi_cli.config import CANONICAL_SIGNALS, MdfChannel, Scaling
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._scaling import describe
+from bgfdi_cli.logs._text import one_line
 from bgfdi_cli.logs._timebase import EPOCH_MIN_S, utc_text
 from bgfdi_cli.units import si_unit, to_si
 
@@ -52,7 +53,7 @@ def _open(path: str) -> object:
         try:
             return MDF(path)
         except Exception as exc:  # noqa: BLE001 - asammdf raises many kinds on a damaged file
-            msg = str(exc) or type(exc).__name__
+            msg = one_line(exc)
         gc.collect()
     finally:
         sys.unraisablehook = hook
@@ -115,7 +116,7 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
                 try:
                     got = mdf.select([(wanted[s].channel, g, where[s][1]) for s in sigs])
                 except Exception as exc:  # noqa: BLE001
-                    raise LogError(f"cannot read channel group {g}: {exc or type(exc).__name__}", path) from None
+                    raise LogError(f"cannot read channel group {g}: {one_line(exc)}", path) from None
                 t = np.asarray(got[0].timestamps, dtype=np.float64)
                 values: dict[str, np.ndarray] = {}
                 for s, sg in zip(sigs, got, strict=True):
@@ -132,7 +133,7 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
                         values[s] = to_si(v.astype(np.float64), s, unit,
                                           sc.scale if sc else 1.0, sc.offset if sc else 0.0)
                     except ValueError as exc:
-                        raise LogError(f"channel {sg.name!r} of group {g} ({s}): {exc}", path) from None
+                        raise LogError(f"channel {sg.name!r} of group {g} ({s}): {one_line(exc)}", path) from None
                     if (unit is not None and unit != si_unit(s)) or sc is not None:
                         done.append(describe(s, unit, sc))
                 if t.shape[0] == 0:

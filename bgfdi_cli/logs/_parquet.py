@@ -18,6 +18,7 @@ from bgfdi_cli.config import WHEEL_SIGNALS
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs import _timebase
 from bgfdi_cli.logs._assemble import RawLog, RawSource
+from bgfdi_cli.logs._text import one_line
 
 
 def _numeric(col: object, name: str, path: str) -> np.ndarray:
@@ -85,7 +86,7 @@ def read_parquet_raw(path: str, csv_map: Mapping[str, str], sha256: str, *, time
         names = pf.schema_arrow.names
         n = pf.metadata.num_rows
     except (OSError, pa.ArrowException, ValueError, IndexError) as exc:
-        raise LogError(f"cannot read Parquet file: {exc}", path) from None
+        raise LogError(f"cannot read Parquet file: {one_line(exc)}", path) from None
     tcol = csv_map.get("time", "time")
     expected = {k: (k if v == k else f"column {v!r}") for k, v in csv_map.items()}
     if tcol not in names:
@@ -122,7 +123,7 @@ def read_parquet_raw(path: str, csv_map: Mapping[str, str], sha256: str, *, time
                 signals[k][i:i + m] = _numeric(tab.column(c), c, path)
             i += m
     except (OSError, pa.ArrowException, ValueError, IndexError, TypeError) as exc:
-        raise LogError(f"cannot read Parquet file: {exc}", path) from None
+        raise LogError(f"cannot read Parquet file: {one_line(exc)}", path) from None
     if i != n:
         raise LogError(f"the row groups hold {i} rows, the file's metadata {n}", path)
     tb = _time(tparts, tcol, time_unit, epoch, path)

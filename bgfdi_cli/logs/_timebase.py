@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._text import one_line
 
 #: a numeric time base whose first stamp is at least this [s] is an epoch (unless epoch = false)
 EPOCH_MIN_S = 1e8
@@ -111,7 +112,7 @@ def from_text(values: object, unit: str, epoch: bool | None, what: str, path: st
         except pa.ArrowInvalid as exc:
             if "data loss" in str(exc):  # more decimals than ns: parsed as float64
                 return from_float(np.asarray(pc.cast(arr, pa.float64())), unit, epoch)
-            raise LogError(f"{what}: {exc}", path) from None
+            raise LogError(f"{what}: {one_line(exc)}", path) from None
         words = np.frombuffer(dec.buffers()[1], dtype=np.int64, count=2 * (dec.offset + len(dec)))
         words = words.reshape(-1, 2)[dec.offset:]
         low, high = words[:, 0], words[:, 1]
@@ -126,6 +127,6 @@ def from_text(values: object, unit: str, epoch: bool | None, what: str, path: st
             ts = pc.cast(arr, pa.timestamp("ns"))
             zone = "ISO-8601 time stamps without a zone, taken as UTC"
         except pa.ArrowInvalid as exc:
-            raise LogError(f"{what}: neither numbers nor ISO-8601 date-times ({exc})", path) from None
+            raise LogError(f"{what}: neither numbers nor ISO-8601 date-times ({one_line(exc)})", path) from None
     ns = np.asarray(ts.cast(pa.int64()))
     return from_ns(ns, epoch, absolute=zone)
