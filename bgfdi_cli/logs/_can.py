@@ -153,10 +153,19 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
     # one time origin for every message: the earliest frame (stamps rebased as an epoch when they are one)
     tb0 = _timebase.from_float(np.array([min(t0_all)]))
     if tb0.start_ns is not None:
+        # python-can hands epoch stamps as float seconds (±0.12 µs near 1.8e9 s): rebased exactly
+        # (t − t0 of one magnitude), then rounded to 1 µs, the resolution of ASC and most BLF
+        # loggers, so that a regular bus schedule reads as regular
         first = min(t0_all)
         for src in sources:
-            src.time = src.time - first
-        notes.append(tb0.note or "")
+            src.time = np.round(src.time - first, 6)
+            keep = np.concatenate((np.diff(src.time) > 0, [True]))
+            if not keep.all():  # frames less than 1 µs apart: the last one kept
+                warnings.append(f"{src.name}: {int(np.count_nonzero(~keep))} frames within 1 µs of the "
+                                "next one dropped")
+                src.time = src.time[keep]
+                src.signals = {k: v[keep] for k, v in src.signals.items()}
+        notes.append((tb0.note or "") + "; frame times rounded to 1 µs")
     if done:
         notes.append("converted to SI (the map's unit, else the DBC's): " + ", ".join(sorted(set(done))))
     return RawLog(path=path, sha256=sha256, format=fmt, sources=sources, expected=expected, notes=notes,
