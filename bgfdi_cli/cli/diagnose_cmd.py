@@ -13,30 +13,31 @@ from __future__ import annotations
 import contextlib
 import json
 import traceback
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import TimeoutError as FuturesTimeout
-from concurrent.futures.process import BrokenProcessPool
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import click
 
-from bgfdi_cli import cancel
+from bgfdi_cli import cancel, fleet
 from bgfdi_cli._guards import folder_lock
 from bgfdi_cli.cli import REPORT_URL, ExitCode, Settings
 from bgfdi_cli.cli._common import config_option, in_background, params_option, progress
 
 
+@fleet.warm_once
 def warm_up_residuals() -> None:
     """The residual engine's compiled kernels, loaded on a thread while the log is read (numba's
-    start-up, ~0.6 s of CPU, overlaps pyarrow's GIL-free CSV reader)."""
+    start-up, ~0.6 s of CPU, overlaps pyarrow's GIL-free CSV reader); once per process."""
     from bgfdi_cli.residuals import warm_up
 
     warm_up()
 
 
+@fleet.warm_once
 def warm_up_report() -> None:
-    """The report's imports (matplotlib's PDF backend, the pages), on a thread while the engine runs."""
+    """The report's imports (matplotlib's PDF backend, the pages), on a thread while the engine
+    runs; once per process."""
     from bgfdi_cli.report import warm_up
 
     warm_up()
@@ -62,13 +63,6 @@ def _out_dirs(logs: tuple[str, ...], out_dir: str) -> list[Path]:
         taken.add(name)
         dirs.append(Path(out_dir) / name)
     return dirs
-
-
-def _worker_init(flag: cancel.SharedFlag) -> None:
-    """--jobs worker: follow the command's cancellation (a signal to either stops both at their
-    next checkpoint) and record SIGINT/SIGTERM instead of dying of them, so the log at hand stops
-    at a safe point, its temporary files are removed, and every log queued after it is skipped."""
-    cancel.follow(flag)
 
 
 def _overwrites_input(log_path: str, out: str) -> str | None:
@@ -175,40 +169,73 @@ def _report_writer() -> Any:
     return write_report
 
 
-#: the time one wait for a worker's result lasts before the command looks for a cancellation [s]
-_POLL_S = 0.05
+def _track(items: Sequence[Any], length: int) -> Any:
+    return progress(items, "diagnose", length=length)
 
 
-def _run_pool(args: list[tuple[Any, ...]], jobs: int, results: list[dict[str, Any]]) -> None:
-    """The logs on ``jobs`` worker processes, results in command-line order.
+def _run_logs(args: list[tuple[Any, ...]], jobs: int, address: str | None, out_dir: str) -> list[dict[str, Any]]:
+    """:func:`run_one` for each argument tuple, results in command-line order: here (``-j 1``), on
+    ``jobs`` local processes, or as tasks of the Dask scheduler at ``address``.
 
-    A cancellation (a signal here or in a worker) reaches every worker through the shared flag:
-    each stops its log at its next checkpoint and skips the logs queued to it; this process waits
-    for them (their temporary files are their own to remove), then raises the interrupt."""
-    flag = cancel.share()
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(args)), initializer=_worker_init, initargs=(flag,))
-    try:
-        futures = [pool.submit(run_one, *a) for a in args]
-        for f in progress(futures, "diagnose", length=len(futures)):
-            while True:
-                try:
-                    results.append(f.result(timeout=_POLL_S))
-                    break
-                except FuturesTimeout:
-                    cancel.checkpoint()
-    except KeyboardInterrupt as exc:  # here, or a worker's (its own signal) passed on by its future
-        cancel.request(cancel.signal_of(exc))  # the other workers stop too
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    except BrokenProcessPool:  # a worker ended at once: its second signal
-        signum = cancel.requested()
-        if signum is None:
-            raise
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise cancel.interrupt(signum) from None
-    finally:
-        pool.shutdown(wait=True)
-        cancel.unshare()
+    The Dask workers get absolute paths (a relative one is taken from this process's folder, which
+    they must see at the same path); the lines, the JSON and the messages name the files as given.
+    Once every task has ended, the staging folders of workers killed mid-log are removed, and so
+    is an output folder this run created and left empty."""
+    if address is None:
+        return fleet.run_local(run_one, args, jobs, _track)
+    absolute = [_absolute(a) for a in args]
+    done = fleet.run_dask(run_one, absolute, address, _track)
+    results = []
+    for a, b, res in zip(args, absolute, done, strict=True):
+        if isinstance(res, fleet.Lost):
+            res = {"log": b[0], "out": None, "verdict": None, "error": f"{b[0]}: {res.reason}",
+                   "internal": True, "lost": True}
+        res = _as_given(res, a, b)
+        if not fleet.sweep(b[1], fresh=a[6], held=Path(a[1]) == Path(out_dir)):
+            res["out"] = None
+        results.append(res)
+    return results
+
+
+def _absolute(a: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``run_one``'s arguments with the log, output, parameter and configuration paths absolute
+    (an absolute path is kept as written)."""
+    def full(p: str | None) -> str | None:
+        return p if p is None or Path(p).is_absolute() else str(Path.cwd() / p)
+
+    return (full(a[0]), full(a[1]), full(a[2]), full(a[3]), *a[4:])
+
+
+def _as_given(res: dict[str, Any], given: tuple[Any, ...], absolute: tuple[Any, ...]) -> dict[str, Any]:
+    """A worker's result naming the files as the command line gave them."""
+    pairs = sorted({(b, a) for a, b in zip(given[:4], absolute[:4], strict=True) if a is not None and a != b},
+                   key=lambda ba: -len(ba[0]))
+
+    def back(text: str) -> str:
+        for b, a in pairs:
+            text = text.replace(b, a)
+        return text
+
+    res = dict(res, log=given[0], out=None if res.get("out") is None else given[1])
+    if res.get("error") is not None:
+        res["error"] = back(res["error"])
+    if "warnings" in res:
+        res["warnings"] = [back(w) for w in res["warnings"]]
+    return res
+
+
+def _dask_address(ctx: click.Context, address: str | None) -> str | None:
+    """The scheduler to use, or None (local): an explicit ``-j`` beats ``BGFDI_DASK``, and
+    ``--dask`` with ``-j`` is a usage error."""
+    from click.core import ParameterSource
+
+    if not address:
+        return None
+    if ctx.get_parameter_source("jobs") is not ParameterSource.COMMANDLINE:
+        return address
+    if ctx.get_parameter_source("dask_address") is ParameterSource.ENVIRONMENT:
+        return None
+    raise click.UsageError("--dask and -j/--jobs exclude each other (the cluster's workers are the jobs)", ctx)
 
 
 def _line(res: dict[str, Any]) -> str:
@@ -238,12 +265,16 @@ def _line(res: dict[str, Any]) -> str:
 @click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Logs diagnosed in parallel (processes); on Ctrl-C the queued logs are skipped.")
+@click.option("--dask", "dask_address", envvar="BGFDI_DASK", default=None, metavar="ADDRESS",
+              help="Diagnose on a Dask cluster: one task per log, sent to the scheduler at ADDRESS "
+                   "(tcp://host:8786, or its scheduler file); default $BGFDI_DASK. The workers "
+                   "read the logs and write the outputs themselves: they must see these paths.")
 @click.option("--exit-zero", is_flag=True, help="Exit 0 even when an alarm is raised.")
 @click.option("--json", "as_json", is_flag=True, help="Print the per-log results as JSON on stdout.")
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
             out_dir: str, persistence: float, hold: float, differentiator: str, filter_s: float | None,
-            no_report: bool, jobs: int, exit_zero: bool, as_json: bool) -> int:
+            no_report: bool, jobs: int, dask_address: str | None, exit_zero: bool, as_json: bool) -> int:
     """Diagnose LOG... : residuals r1–r3 per wheel inside adaptive thresholds, alarms, candidates.
 
     Writes alarms.csv, alarms.parquet, residuals.parquet, summary.json and report.pdf per log.
@@ -261,19 +292,15 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     outs = _out_dirs(logs, out_dir)
     args = [(lp, str(o), params_path, config_path, settings, not no_report, not o.exists())
             for lp, o in zip(logs, outs, strict=True)]
-    results: list[dict[str, Any]] = []
+    address = _dask_address(ctx, dask_address)
     with folder_lock(out_dir):  # one writer per output folder; removed again if left empty
-        if jobs > 1 and len(logs) > 1:
-            _run_pool(args, jobs, results)
-        else:
-            for a in progress(args, "diagnose", length=len(args)):
-                results.append(run_one(*a))
+        results = _run_logs(args, jobs, address, out_dir)
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
         for warning in res.get("warnings", ()):
             click.echo(f"bgfdi: warning: {warning}", err=True)
         if res["error"] is not None:
-            if res["internal"]:
+            if res["internal"] and not res.get("lost"):
                 if settings_obj.debug and res.get("traceback"):
                     click.echo(res["traceback"], err=True, nl=False)
                 click.echo(f"bgfdi: internal error: {res['log']}: {res['error']} — this is a bug; please "
@@ -283,7 +310,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
         elif not as_json:
             click.echo(_line(res))
     if as_json:
-        click.echo(json.dumps([{k: v for k, v in r.items() if k != "traceback"} for r in results],
+        click.echo(json.dumps([{k: v for k, v in r.items() if k not in ("traceback", "lost")} for r in results],
                               indent=2, sort_keys=True))
     if any(r["internal"] for r in results):
         code = ExitCode.INTERNAL
