@@ -20,7 +20,7 @@ from bgfdi_cli.errors import ConfigError
 
 @dataclass(frozen=True)
 class Scaling:
-    """How logged values become the canonical SI signal (docs/design.md §1.4): first the pint
+    """How logged values become the canonical SI signal (docs/design.md §1.9): first the pint
     ``unit`` of the logged values is converted to the signal's SI unit, then
     ``SI = converted·scale + offset`` (``offset`` in the SI unit). ``unit`` None: already SI (or,
     for MDF and CAN, the unit the file or DBC gives)."""

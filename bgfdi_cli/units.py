@@ -1,4 +1,4 @@
-"""Units of logged signals converted to the canonical SI units with pint (docs/design.md §1.4).
+"""Units of logged signals converted to the canonical SI units with pint (docs/design.md §1.9).
 
 One :class:`pint.UnitRegistry` per process, built on first use (~0.2 s); each (unit, signal)
 conversion is reduced once to an affine map ``SI = a + b·raw`` and applied to whole arrays, so no

@@ -105,3 +105,49 @@ def test_blf_through_the_command_line(tmp_path):
     assert cells[:2] == ["rl", "r3"]
     assert abs(float(cells[3]) - 4.205) <= PERIOD + 1e-6  # the fault at 50 s = 4 s into the window
     assert cells[-1].startswith("2027-01-15T08:00:04.")
+
+
+def _readme_section() -> str:
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    start = text.index("### Your own logs")
+    return text[start:text.index("\n## ", start)]
+
+
+def test_readme_your_own_logs_walkthrough(tmp_path, monkeypatch):
+    """The README's maps (fl written out, the other wheels 'the same') and its two commands, on an
+    MDF4 and a BLF of the puncture scenario."""
+    import re
+
+    from click.testing import CliRunner
+
+    from bgfdi_cli.cli import main
+
+    section = _readme_section()
+    blocks = re.findall(r"```toml\n(.*?)```", section, flags=re.S)
+    assert [b.splitlines()[0] for b in blocks] == ["[signals.mdf]", "[signals.can]"]
+    lines = []
+    for b in blocks:
+        for line in b.splitlines():
+            if line.startswith("#"):
+                continue
+            lines.append(line)
+            if "_fl = " in line:
+                lines += [line.replace("_fl", f"_{w}").replace("FL", w.upper()) for w in WHEELS[1:]]
+    (tmp_path / "my_vehicle.toml").write_text(DEFAULT_CONFIG.read_text(encoding="utf-8") + "\n"
+                                             + "\n".join(lines) + "\n", encoding="utf-8")
+    log = scenario_window("puncture_rl", 46.0, 53.0)
+    write_mdf(log, tmp_path / "run.mf4")
+    write_blf(log, tmp_path / "run.blf", tmp_path / "vehicle.dbc")
+    monkeypatch.chdir(tmp_path)
+    commands = re.findall(r"`bgfdi ((?:inspect|diagnose) [^`]+)`", section)
+    assert [c.split()[0] for c in commands] == ["inspect", "diagnose"]
+    r = CliRunner().invoke(main, commands[0].split(), catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    assert "current_fl (mA → A)" in r.output and "2027-01-15T08:00:00" in r.output
+    r = CliRunner().invoke(main, commands[1].split(), catch_exceptions=False)
+    assert r.exit_code == 1, r.output  # the puncture raises an alarm
+    for sub in ("run", "run-2"):
+        rows = (tmp_path / "out" / "field" / sub / "alarms.csv").read_text().splitlines()[1:]
+        assert [r.split(",")[:2] for r in rows] == [["rl", "r3"]]

@@ -1,5 +1,5 @@
 """CAN logs (BLF, ASC, TRC and the other formats python-can reads) decoded with a DBC through
-cantools (docs/design.md §1.6).
+cantools (docs/design.md §1.8).
 
 ``[signals.can]`` names the DBC (``dbc``, relative to the configuration file) and, per canonical
 signal, ``{ message, signal }`` with an optional bus ``channel``. Frames are read once with

@@ -1,4 +1,4 @@
-"""Vectorised decoding of DBC signals from many CAN frames at once (docs/design.md §1.6).
+"""Vectorised decoding of DBC signals from many CAN frames at once (docs/design.md §1.8).
 
 The frames of one message are a (m, L) uint8 matrix; each signal's bit field is taken from its
 DBC start bit, length, byte order and sign with numpy (Intel: LSB-first bit numbering from the

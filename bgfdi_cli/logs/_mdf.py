@@ -1,4 +1,4 @@
-"""ASAM MDF 4 / 3 logs (``.mf4``, ``.mdf``, ``.dat``) through asammdf (docs/design.md §1.5).
+"""ASAM MDF 4 / 3 logs (``.mf4``, ``.mdf``, ``.dat``) through asammdf (docs/design.md §1.7).
 
 ``[signals.mdf]`` maps each canonical signal to a channel name, or ``{ channel, group }`` when the
 name repeats across channel groups; a canonical signal left out is looked up under its canonical

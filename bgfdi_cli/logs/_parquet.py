@@ -1,4 +1,4 @@
-"""Parquet logs (``.parquet``), read through the same column map as CSV (docs/design.md §1.1).
+"""Parquet logs (``.parquet``), read through the same column map as CSV (docs/design.md §1.6).
 
 Only the mapped columns are read, one row group at a time, into preallocated float64 arrays (the
 per-wheel signals into column-major blocks, as the CSV reader delivers them). Numeric columns of any

@@ -1,4 +1,4 @@
-"""The signal map's units and scaling applied to a reader's raw sources (docs/design.md §1.4)."""
+"""The signal map's units and scaling applied to a reader's raw sources (docs/design.md §1.9)."""
 
 from __future__ import annotations
 

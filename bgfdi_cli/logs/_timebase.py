@@ -1,4 +1,4 @@
-"""Time bases of every format, converted with float64-safe arithmetic (docs/design.md §1.4).
+"""Time bases of every format, converted with float64-safe arithmetic (docs/design.md §1.9).
 
 A logged time column is a counter (seconds, milliseconds, … since power-up; read as logged) or
 an **epoch** (absolute UTC time). Float64 seconds near 1.8e9 s keep only ~0.2 µs, and anything

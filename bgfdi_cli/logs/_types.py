@@ -46,7 +46,7 @@ class Provenance:
     #: MCAP: absolute log_time [ns since epoch] of ``time == 0``; other formats: the absolute
     #: time [ns UTC] of ``time == 0`` when the time base is an epoch, else None.
     start_ns: int | None = None
-    #: whether ``start_ns`` is a UTC instant (an epoch time base, docs/design.md §1.4)
+    #: whether ``start_ns`` is a UTC instant (an epoch time base, docs/design.md §1.9)
     epoch: bool = False
 
     def utc(self, t_s: float) -> str | None:
