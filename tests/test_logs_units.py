@@ -155,3 +155,29 @@ def test_parquet_errors(tmp_path):
     p.write_bytes(b"PAR1 not really")
     with pytest.raises(LogError, match="cannot read Parquet file"):
         read_log(p)
+
+
+def test_inject_refuses_what_it_cannot_rewrite(tmp_path):
+    """inject rewrites logged cells as they are: a map with units/scaling, or a Parquet input, is
+    refused in one line (exit 2) rather than injecting amps into milliamps."""
+    from click.testing import CliRunner
+
+    from bgfdi_cli.cli import main
+
+    log = scenario_window("normal", 10.0, 12.0)
+    src = tmp_path / "run.csv"
+    write_log(log, src)
+    cfg = tmp_path / "scaled.toml"
+    from _support.field_logs import DEFAULT_CONFIG
+
+    cfg.write_text(DEFAULT_CONFIG.read_text(encoding="utf-8").replace(
+        'current_fl = "current_fl"', 'current_fl = { column = "current_fl", unit = "mA" }'), encoding="utf-8")
+    fault = "current:fr:bias:start=1,value=3"
+    r = CliRunner().invoke(main, ["inject", str(src), "--fault", fault, "-o", str(tmp_path / "o.csv"),
+                                  "--config", str(cfg)])
+    assert r.exit_code == 2 and "cannot apply the signal map's units or scaling ([signals.csv]: current_fl)" in r.output
+    pq_src = tmp_path / "run.parquet"
+    write_log(log, pq_src)
+    r = CliRunner().invoke(main, ["inject", str(pq_src), "--fault", fault, "-o", str(tmp_path / "o.parquet")])
+    assert r.exit_code == 2 and "inject rewrites CSV and MCAP logs, not parquet" in r.output
+    assert not (tmp_path / "o.csv").exists() and not (tmp_path / "o.parquet").exists()

@@ -96,6 +96,14 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
     params = params if params is not None else ParameterSet.from_config(cfg)
     src_s, dst_p = str(src), Path(dst)
     src_fmt, dst_fmt = detect_format(src_s), detect_format(dst_p)
+    if src_fmt not in ("mcap", "csv", "csv.gz", "csv.zst"):  # the rewriters keep CSV and MCAP only
+        raise LogError(f"inject rewrites CSV and MCAP logs, not {src_fmt} (diagnose reads it)", src_s)
+    section = "mcap" if src_fmt == "mcap" else "csv"
+    tspec = cfg.signals.time.get(section)
+    if cfg.signals.scaling.get(section) or (tspec is not None and tspec.unit != "s"):
+        raise LogError("inject rewrites the logged values as they are and cannot apply the signal map's "
+                       f"units or scaling ([signals.{section}]: "
+                       f"{', '.join(sorted(cfg.signals.scaling.get(section, {})) or ['time'])})", src_s)
     if (src_fmt == "mcap") != (dst_fmt == "mcap"):
         raise LogError(f"the output must have the input's format ({'MCAP' if src_fmt == 'mcap' else 'CSV'}: "
                        f"{'.mcap' if src_fmt == 'mcap' else '.csv, .csv.gz or .csv.zst'})", dst_p)
