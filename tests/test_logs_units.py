@@ -181,3 +181,33 @@ def test_inject_refuses_what_it_cannot_rewrite(tmp_path):
     r = CliRunner().invoke(main, ["inject", str(pq_src), "--fault", fault, "-o", str(tmp_path / "o.parquet")])
     assert r.exit_code == 2 and "inject rewrites CSV and MCAP logs, not parquet" in r.output
     assert not (tmp_path / "o.csv").exists() and not (tmp_path / "o.parquet").exists()
+
+
+@pytest.mark.parametrize(("signals", "match"), [
+    ({"mdf": {"speed": {"channel": "V", "group": -1}}}, r"signals\.mdf\.speed\.group must be a channel group index"),
+    ({"mdf": {"speed": {"group": 1}}}, r"signals\.mdf\.speed\.channel must be a channel name"),
+    ({"mdf": {"torque": "T"}}, r"unknown canonical signal signals\.mdf\.torque"),
+    ({"mdf": {"time": {"unit": "ms"}}}, r"signals\.mdf\.time must be \{ epoch = true \| false \}"),
+    ({"mdf": {"current_fl": {"channel": "I", "unit": "deg"}}}, r"signals\.mdf\.current_fl: unit 'deg' cannot"),
+    ({"can": {"speed": {"message": "M", "signal": "S"}}}, r"signals\.can\.dbc must name the DBC file"),
+    ({"can": {"dbc": "v.dbc", "speed": {"message": "M"}}}, r"signals\.can\.speed: message and signal must be"),
+    ({"can": {"dbc": "v.dbc", "speed": {"message": "M", "signal": "S", "bus": 1}}},
+     r"unknown key signals\.can\.speed\.bus"),
+    ({"mcap": {"speed": {"topic": "/v", "field": "s", "unit": "wombat"}}}, r"signals\.mcap\.speed: unknown unit"),
+    ({"tdms": {}}, r"unknown key signals\.tdms"),
+])
+def test_field_map_errors_name_the_entry(signals, match):
+    with pytest.raises(ConfigError, match=match):
+        config_with(signals)
+
+
+def test_mdf_epoch_false_and_can_dbc_relative_to_the_config(tmp_path):
+    from _support.field_logs import mdf_map, write_mdf
+
+    cfg = config_with({"mdf": {**mdf_map(), "time": {"epoch": False}},
+                       "can": {"dbc": "sub/v.dbc", "speed": {"message": "M", "signal": "S"}}},
+                      tmp_path / "vehicle.toml")
+    assert cfg.signals.can.dbc == str((tmp_path / "sub" / "v.dbc").resolve())
+    log = scenario_window("normal", 10.0, 11.0)
+    got = read_log(write_mdf(log, tmp_path / "r.mf4"), cfg)
+    assert not got.provenance.epoch and got.provenance.start_ns is None

@@ -25,7 +25,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
     present and missing, residuals that will be unavailable and why, gaps and masked intervals,
     and the alignment done.
 
-    LOG is a .csv, .csv.gz, .csv.zst or .mcap file. Every log is inspected even when another
+    LOG is a .csv, .csv.gz, .csv.zst, .mcap, .parquet, MDF (.mf4, .mdf, .dat) or CAN (.blf, .asc,
+    .trc) log, a folder (its logs) or a glob pattern. Every log is inspected even when another
     fails; each failure is one line on stderr (and an entry of ``errors`` with ``--json``).
     Exit 0 when every log loads, 2 otherwise.
     """

@@ -1,9 +1,12 @@
 """Every log format's I/O: :func:`read_log` → :class:`Log`, :func:`write_log`, and the
 format-preserving rewriters :func:`rewrite_csv`, :func:`rewrite_mcap` (``bgfdi inject``).
 
-Formats follow the file name: ``.csv``, ``.csv.gz``, ``.csv.zst`` (docs/design.md §1.1) and
-``.mcap`` with JSON or ROS 2 channels (docs/design.md §1.2). The signal map of the vehicle
-configuration (or ``signal_map``) says which column / topic field feeds each canonical signal.
+Formats follow the file name: ``.csv``, ``.csv.gz``, ``.csv.zst`` (docs/design.md §1.1),
+``.mcap`` with JSON or ROS 2 channels (§1.2), ``.parquet`` (§1.6), ASAM MDF ``.mf4``, ``.mdf``,
+``.dat`` (§1.7) and CAN logs ``.blf``, ``.asc``, ``.trc`` with a DBC (§1.8). The signal map of the
+vehicle configuration (or ``signal_map``) says which column / topic field / channel / DBC signal
+feeds each canonical signal, in which unit and scaling, and how the time base reads (§1.9).
+:func:`expand_inputs` turns folders and glob patterns into lists of logs.
 Every problem a user can cause raises a :class:`~bgfdi_cli.errors.LogError` naming the file.
 """
 
@@ -63,7 +66,7 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     Parameters
     ----------
     path : str or PathLike
-        ``.csv``, ``.csv.gz``, ``.csv.zst`` or ``.mcap``; anything else is a ``LogError``.
+        One of :data:`FORMATS` by its suffix; anything else is a ``LogError``.
     cfg : VehicleConfig, optional
         Vehicle configuration (signal map, ``[processing]`` limits); default the reference vehicle.
     signal_map : SignalMap, optional
@@ -74,7 +77,9 @@ def read_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     -------
     Log
         Time [s] (n,), per-wheel arrays (n, 4) in wheel order fl, fr, rl, rr, the vehicle signals
-        present, masks, and provenance (path, sha256, format, sources, notes, warnings, metadata).
+        present (all in SI), masks, and provenance (path, sha256, format, sources, notes, warnings,
+        metadata; ``epoch`` and ``start_ns`` when the time base is an epoch: then ``time`` is
+        seconds from the first sample).
 
     Raises
     ------
