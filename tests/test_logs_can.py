@@ -144,3 +144,15 @@ def test_can_errors(tmp_path):
     cut.write_bytes(b"LOGG" + bytes(200))
     with pytest.raises(LogError, match="cannot read CAN log"):
         read_log(cut, config_with({"can": can_map()}, tmp_path / "vehicle.toml"))
+
+
+def test_mdf4_bus_logging_decoded_with_the_dbc(tmp_path):
+    """CAN frames logged inside an MDF4 file (python-can's MF4Writer): a configuration with
+    [signals.can] and no [signals.mdf] decodes them with the DBC, as a BLF."""
+    log = scenario_window("normal", 30.0, 31.0)
+    mf4 = write_blf(log, tmp_path / "bus.mf4", tmp_path / "vehicle.dbc")
+    got = read_log(mf4, config_with({"can": can_map()}, tmp_path / "vehicle.toml"))
+    assert got.provenance.format == "mf4" and got.provenance.epoch
+    assert [s.name for s in got.provenance.sources][:2] == ["INV_FL_STATUS [0]", "INV_FR_STATUS [0]"]
+    np.testing.assert_allclose(got.voltage[:, 0], log.voltage[:, 0], atol=1e-3)
+    np.testing.assert_allclose(got.current[1:-1], log.current[1:-1], atol=0.05)

@@ -131,6 +131,10 @@ def _read_raw(p: str, fmt: str, smap: SignalMap) -> RawLog:
 
         raw = read_parquet_raw(p, {**default_csv_map(), **smap.csv}, "",
                                time_unit=tspec.unit if tspec else "s", epoch=tspec.epoch if tspec else None)
+    elif section == "mdf" and fmt == "mf4" and not smap.mdf and smap.can is not None and smap.can.signals:
+        from bgfdi_cli.logs._can import read_can_raw  # CAN bus logging inside MDF4, decoded with the DBC
+
+        return read_can_raw(p, fmt, smap.can, smap.scaling.get("can", {}), "")
     elif section == "mdf":
         from bgfdi_cli.logs._mdf import read_mdf_raw
 

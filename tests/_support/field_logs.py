@@ -148,7 +148,8 @@ def can_map(dbc: str = "vehicle.dbc") -> dict:
 
 def write_blf(log: Log, path: Path, dbc_path: Path, *, start_s: float = EPOCH_S,
               vehicle_every: int = 2) -> Path:
-    """``log`` as a BLF written by python-can's BLFWriter, frames encoded by cantools with
+    """``log`` as a BLF written by python-can's BLFWriter (``.mf4``: its MF4Writer, CAN bus logging in
+    MDF4; ``.asc``: its ASCWriter), frames encoded by cantools with
     :func:`vehicle_dbc` (also written to ``dbc_path``): every traction message once per sample
     (the log's 200 Hz), each 40 µs after the previous one on the bus; ``VEH_DYN`` every
     ``vehicle_every`` samples (100 Hz)."""
@@ -175,7 +176,8 @@ def write_blf(log: Log, path: Path, dbc_path: Path, *, start_s: float = EPOCH_S,
                                "YAW_RATE": deg * np.asarray(log.vehicle["yaw_rate"])}, vehicle_every))
     sampled = [(db.get_message_by_name(name), {k: at(v, slot) for k, v in values.items()}, every)
                for slot, (name, values, every) in enumerate(frames)]
-    with can.BLFWriter(str(path)) as out:
+    writer = {".blf": can.BLFWriter, ".mf4": can.MF4Writer, ".asc": can.ASCWriter}[path.suffix]
+    with writer(str(path)) as out:
         for k in range(t.shape[0]):
             for slot, (m, values, every) in enumerate(sampled):
                 if k % every:
