@@ -20,7 +20,7 @@ from bgfdi_cli import WHEELS
 from bgfdi_cli.errors import ConfigError
 from bgfdi_cli.model.arrs import WHEEL_SENSORS
 from bgfdi_cli.model.chain import CHAIN_KEYS
-from bgfdi_cli.signal_map import CanMap, CanSignal, MdfChannel, Scaling, SignalMap, TimeSpec  # noqa: F401 - the public face
+from bgfdi_cli.signal_map import CanMap, CanSignal, MdfChannel, Scaling, TimeSpec  # noqa: F401 - re-exported
 
 #: Canonical per-wheel signal stems; the canonical name is ``f"{stem}_{wheel}"``.
 WHEEL_SIGNALS: tuple[str, ...] = WHEEL_SENSORS
@@ -139,6 +139,27 @@ class ProcessingConfig:
 
 
 @dataclass(frozen=True)
+class SignalMap:
+    """Where each canonical signal comes from.
+
+    ``csv[name]`` is the CSV (and Parquet) column; ``mcap[name]`` is ``(topic, field)``;
+    ``mdf[name]`` an MDF channel; ``can`` the DBC and its signals. ``scaling[section][name]`` is the
+    unit and scaling of an entry that gives one, ``time[section]`` the time entry's unit and epoch.
+    """
+
+    csv: Mapping[str, str]
+    mcap: Mapping[str, tuple[str, str]]
+    mdf: Mapping[str, MdfChannel] = dataclasses.field(default_factory=dict)
+    can: CanMap | None = None
+    scaling: Mapping[str, Mapping[str, Scaling]] = dataclasses.field(default_factory=dict)
+    time: Mapping[str, TimeSpec] = dataclasses.field(default_factory=dict)
+
+    def mcap_topics(self) -> tuple[str, ...]:
+        """The distinct MCAP topics the map reads, sorted."""
+        return tuple(sorted({t for t, _ in self.mcap.values()}))
+
+
+@dataclass(frozen=True)
 class VehicleConfig:
     """The whole vehicle configuration."""
 
@@ -207,9 +228,41 @@ def _names(cls: type) -> tuple[str, ...]:
 
 
 def _signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
-    from bgfdi_cli.signal_map import parse_signal_map
+    from bgfdi_cli import signal_map as sm
 
-    return parse_signal_map(sec, path)
+    allowed = {"csv", "mcap", "mdf", "can"}
+    unknown = sorted(set(sec) - allowed)
+    if unknown:
+        raise ConfigError(f"unknown key signals.{unknown[0]}", path)
+    csv_sec = _section(sec, "csv", path)
+    mcap_sec = _section(sec, "mcap", path)
+    csv, csv_scaling, csv_time = sm.parse_csv_map(csv_sec, path)
+    mcap: dict[str, tuple[str, str]] = {}
+    mcap_scaling: dict[str, Scaling] = {}
+    for k, v in mcap_sec.items():
+        if k not in CANONICAL_SIGNALS:
+            raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
+        if not isinstance(v, Mapping) or not {"topic", "field"} <= set(v) <= {"topic", "field", *sm.SCALING_KEYS}:
+            raise ConfigError(f"signals.mcap.{k} must be {{ topic = ..., field = ... }}", path)
+        if not all(isinstance(v[x], str) and v[x] for x in ("topic", "field")):
+            raise ConfigError(f"signals.mcap.{k}: topic and field must be non-empty strings", path)
+        from bgfdi_cli._fieldpath import compile_path
+
+        try:
+            compile_path(v["field"])
+        except ValueError as exc:
+            raise ConfigError(f"signals.mcap.{k}: {exc} (names joined by '.', each with at most one "
+                              "[index])", path) from None
+        mcap[k] = (v["topic"], v["field"])
+        sc = sm.entry_scaling(k, v, f"signals.mcap.{k}", path)  # unit, scale, offset
+        if sc is not None:
+            mcap_scaling[k] = sc
+    mdf, mdf_scaling, mdf_time = sm.parse_mdf_map(sec.get("mdf", {}), path)
+    can, can_scaling = sm.parse_can_map(sec.get("can"), path)
+    scaling = {s: m for s, m in (("csv", csv_scaling), ("mcap", mcap_scaling), ("mdf", mdf_scaling),
+                                 ("can", can_scaling)) if m}
+    times = {s: t for s, t in (("csv", csv_time), ("mdf", mdf_time)) if t is not None}
+    return SignalMap(csv=csv, mcap=mcap, mdf=mdf, can=can, scaling=scaling, time=times)
 
 
 def parse_config(doc: Mapping[str, Any], path: str = "<config>") -> VehicleConfig:

@@ -9,7 +9,6 @@ offset``. The time entry takes ``unit`` (``s``, ``ms``, ``us``, ``ns``) and ``ep
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,36 +64,15 @@ class CanMap:
     signals: Mapping[str, CanSignal]
 
 
-@dataclass(frozen=True)
-class SignalMap:
-    """Where each canonical signal comes from.
-
-    ``csv[name]`` is the CSV (and Parquet) column; ``mcap[name]`` is ``(topic, field)``;
-    ``mdf[name]`` an MDF channel; ``can`` the DBC and its signals. ``scaling[section][name]`` is the
-    unit and scaling of an entry that gives one, ``time[section]`` the time entry's unit and epoch.
-    """
-
-    csv: Mapping[str, str]
-    mcap: Mapping[str, tuple[str, str]]
-    mdf: Mapping[str, MdfChannel] = dataclasses.field(default_factory=dict)
-    can: CanMap | None = None
-    scaling: Mapping[str, Mapping[str, Scaling]] = dataclasses.field(default_factory=dict)
-    time: Mapping[str, TimeSpec] = dataclasses.field(default_factory=dict)
-
-    def mcap_topics(self) -> tuple[str, ...]:
-        """The distinct MCAP topics the map reads, sorted."""
-        return tuple(sorted({t for t, _ in self.mcap.values()}))
+SCALING_KEYS = ("unit", "scale", "offset")
 
 
-_SCALING_KEYS = ("unit", "scale", "offset")
-
-
-def _scaling(k: str, v: Mapping[str, Any], where: str, path: str) -> Scaling | None:
+def entry_scaling(k: str, v: Mapping[str, Any], where: str, path: str) -> Scaling | None:
     """The unit/scale/offset of a map entry (None when it gives none), checked against the
     canonical signal's SI unit."""
     from bgfdi_cli.config import _finite
 
-    if not any(x in v for x in _SCALING_KEYS):
+    if not any(x in v for x in SCALING_KEYS):
         return None
     unit = v.get("unit")
     if unit is not None and (not isinstance(unit, str) or not unit.strip()):
@@ -135,83 +113,71 @@ def _entry(sec_name: str, k: str, v: Any, name_key: str, extra: tuple[str, ...],
         v = {name_key: v}
     if not isinstance(v, Mapping):
         raise ConfigError(f"{where} must be a name or a table {{ {name_key} = ... }}", path)
-    allowed = {name_key, *extra, *(() if k == "time" else _SCALING_KEYS)}
+    allowed = {name_key, *extra, *(() if k == "time" else SCALING_KEYS)}
     unknown = sorted(set(v) - allowed)
     if unknown:
         raise ConfigError(f"unknown key {where}.{unknown[0]}", path)
-    sc = None if k == "time" else _scaling(k, v, where, path)
+    sc = None if k == "time" else entry_scaling(k, v, where, path)
     if sc is not None:
         scaling[k] = sc
     return v
 
 
-def parse_signal_map(sec: Mapping[str, Any], path: str) -> SignalMap:
-    """Validate the ``[signals]`` table of a vehicle configuration (``path`` for errors)."""
-    from bgfdi_cli.config import CANONICAL_SIGNALS, _section
+def parse_csv_map(csv_sec: Mapping[str, Any], path: str) -> tuple[dict[str, str], dict[str, Scaling],
+                                                                   TimeSpec | None]:
+    """``[signals.csv]``: canonical name → column, the entries' scaling, the time entry's spec."""
+    from bgfdi_cli.config import CANONICAL_SIGNALS
 
-    allowed = {"csv", "mcap", "mdf", "can"}
-    unknown = sorted(set(sec) - allowed)
-    if unknown:
-        raise ConfigError(f"unknown key signals.{unknown[0]}", path)
-    csv_sec = _section(sec, "csv", path)
-    mcap_sec = _section(sec, "mcap", path)
-    scaling: dict[str, dict[str, Scaling]] = {"csv": {}, "mcap": {}, "mdf": {}, "can": {}}
-    times: dict[str, TimeSpec] = {}
+    scaling: dict[str, Scaling] = {}
+    spec = None
     csv: dict[str, str] = {}
     for k, v in csv_sec.items():
         if k != "time" and k not in CANONICAL_SIGNALS:
             raise ConfigError(f"unknown canonical signal signals.csv.{k}", path)
         if isinstance(v, Mapping):
-            v = _entry("csv", k, v, "column", ("unit", "epoch") if k == "time" else (), path, scaling["csv"])
+            v = _entry("csv", k, v, "column", ("unit", "epoch") if k == "time" else (), path, scaling)
             if k == "time":
-                times["csv"] = _time_spec(v, "signals.csv.time", path)
+                spec = _time_spec(v, "signals.csv.time", path)
             v = v.get("column", "time" if k == "time" else k)
         if not isinstance(v, str) or not v:
             raise ConfigError(f"signals.csv.{k} must be a column name", path)
         csv[k] = v
     csv.setdefault("time", "time")
-    mcap: dict[str, tuple[str, str]] = {}
-    for k, v in mcap_sec.items():
-        if k not in CANONICAL_SIGNALS:
-            raise ConfigError(f"unknown canonical signal signals.mcap.{k}", path)
-        if not isinstance(v, Mapping) or not {"topic", "field"} <= set(v) <= {"topic", "field", *_SCALING_KEYS}:
-            raise ConfigError(f"signals.mcap.{k} must be {{ topic = ..., field = ... }}", path)
-        if not all(isinstance(v[x], str) and v[x] for x in ("topic", "field")):
-            raise ConfigError(f"signals.mcap.{k}: topic and field must be non-empty strings", path)
-        from bgfdi_cli._fieldpath import compile_path
+    return csv, scaling, spec
 
-        try:
-            compile_path(v["field"])
-        except ValueError as exc:
-            raise ConfigError(f"signals.mcap.{k}: {exc} (names joined by '.', each with at most one "
-                              "[index])", path) from None
-        sc = _scaling(k, v, f"signals.mcap.{k}", path)
-        if sc is not None:
-            scaling["mcap"][k] = sc
-        mcap[k] = (v["topic"], v["field"])
-    mdf: dict[str, MdfChannel] = {}
-    mdf_sec = sec.get("mdf", {})
+
+def parse_mdf_map(mdf_sec: Any, path: str) -> tuple[dict[str, MdfChannel], dict[str, Scaling], TimeSpec | None]:
+    """``[signals.mdf]`` (optional): canonical name → channel, the entries' scaling, ``time``'s epoch."""
+    from bgfdi_cli.config import CANONICAL_SIGNALS
+
     if not isinstance(mdf_sec, Mapping):
         raise ConfigError("[signals.mdf] must be a table", path)
+    scaling: dict[str, Scaling] = {}
+    spec = None
+    mdf: dict[str, MdfChannel] = {}
     for k, v in mdf_sec.items():
         if k == "time":
             if not isinstance(v, Mapping) or set(v) - {"epoch"}:
                 raise ConfigError("signals.mdf.time must be { epoch = true | false } (MDF channels "
                                   "carry their own master time)", path)
-            times["mdf"] = _time_spec(v, "signals.mdf.time", path)
+            spec = _time_spec(v, "signals.mdf.time", path)
             continue
         if k not in CANONICAL_SIGNALS:
             raise ConfigError(f"unknown canonical signal signals.mdf.{k}", path)
-        v = _entry("mdf", k, v, "channel", ("group",), path, scaling["mdf"])
+        v = _entry("mdf", k, v, "channel", ("group",), path, scaling)
         ch, grp = v.get("channel"), v.get("group")
         if not isinstance(ch, str) or not ch:
             raise ConfigError(f"signals.mdf.{k}.channel must be a channel name", path)
         if grp is not None and (isinstance(grp, bool) or not isinstance(grp, int) or grp < 0):
             raise ConfigError(f"signals.mdf.{k}.group must be a channel group index ≥ 0", path)
         mdf[k] = MdfChannel(ch, grp)
-    can = _can_map(sec.get("can"), path, scaling["can"])
-    return SignalMap(csv=csv, mcap=mcap, mdf=mdf, can=can,
-                     scaling={s: m for s, m in scaling.items() if m}, time=times)
+    return mdf, scaling, spec
+
+
+def parse_can_map(sec: Any, path: str) -> tuple[CanMap | None, dict[str, Scaling]]:
+    """``[signals.can]`` (optional): the DBC and its signals, the entries' scaling."""
+    scaling: dict[str, Scaling] = {}
+    return _can_map(sec, path, scaling), scaling
 
 
 def _can_map(sec: Any, path: str, scaling: dict[str, Scaling]) -> CanMap | None:
