@@ -78,3 +78,13 @@ def test_counter_kept_and_epoch_false(tmp_path):
     back = read_log(src)
     assert not back.provenance.epoch
     assert back.time[0] == pytest.approx(5.0)
+
+
+def test_mcap_log_time_is_an_epoch():
+    from _support.field_logs import SAMPLE_LOGS
+
+    log = read_log(SAMPLE_LOGS / "normal.mcap")
+    assert log.provenance.epoch and log.provenance.start_ns == 1_767_225_600_000_000_000
+    assert log.provenance.utc(50.205) == "2026-01-01T00:00:50.205000Z"
+    assert any(n.startswith("time base is an epoch (log_time") for n in log.provenance.notes)
+    assert read_log(SAMPLE_LOGS / "normal.csv.gz").provenance.utc(1.0) is None
