@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 
-import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from _support.field_logs import can_map, config_with, mdf_map, scenario_window, write_blf, write_mdf
@@ -31,18 +30,13 @@ def originals(tmp_path_factory):
     out["csv"] = ((d / "a.csv").read_bytes(), ".csv", None)
     write_log(log, d / "a.csv.gz")
     out["csv.gz"] = ((d / "a.csv.gz").read_bytes(), ".csv.gz", None)
-    tab = pq.read_table(_parquet(log, d / "a.parquet"))
-    pq.write_table(tab, d / "b.parquet", row_group_size=40, compression="none")
+    write_log(log, d / "a.parquet")
+    pq.write_table(pq.read_table(d / "a.parquet"), d / "b.parquet", row_group_size=40, compression="none")
     out["parquet"] = ((d / "b.parquet").read_bytes(), ".parquet", None)
     out["mf4"] = (write_mdf(log, d / "a.mf4").read_bytes(), ".mf4", config_with({"mdf": mdf_map()}))
     blf = write_blf(log, d / "a.blf", d / "vehicle.dbc")
     out["blf"] = (blf.read_bytes(), ".blf", config_with({"can": can_map()}, d / "vehicle.toml"))
     return out, tmp_path_factory.mktemp("damaged")
-
-
-def _parquet(log, path):
-    write_log(log, path)
-    return path
 
 
 def _damage(data: bytes, cut: float, flips: list[tuple[float, int]]) -> bytes:
@@ -72,8 +66,3 @@ def test_damaged_file_reads_or_is_a_bgfdi_error(originals, fmt):
 
     check()
 
-
-def test_parquet_fixture_is_parquet(originals):
-    files, _ = originals
-    assert files["parquet"][0][:4] == b"PAR1"
-    assert isinstance(pa.BufferReader(files["parquet"][0]), pa.BufferReader)

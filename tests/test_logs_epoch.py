@@ -71,8 +71,8 @@ def test_epoch_csv_outputs_name_the_utc_start(tmp_path):
     assert summary["log"]["start_utc"] == "2027-01-15T08:00:00.000000Z"
 
 
-def test_counter_kept_and_epoch_false(tmp_path):
-    """A counter starting at 5 s keeps its origin; ``epoch = false`` keeps even large stamps."""
+def test_counter_keeps_its_origin(tmp_path):
+    """A counter starting at 5 s is read as logged (``epoch = false``: tests/test_logs_units.py)."""
     log = scenario_window("normal", 0.0, 2.0)
     src = write_epoch_csv(log, tmp_path / "c.csv", 5)
     back = read_log(src)
