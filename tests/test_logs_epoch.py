@@ -71,10 +71,20 @@ def test_epoch_csv_outputs_name_the_utc_start(tmp_path):
     assert summary["log"]["start_utc"] == "2027-01-15T08:00:00.000000Z"
 
 
-def test_counter_kept_and_epoch_false(tmp_path):
-    """A counter starting at 5 s keeps its origin; ``epoch = false`` keeps even large stamps."""
+def test_counter_keeps_its_origin(tmp_path):
+    """A counter starting at 5 s is read as logged (``epoch = false``: tests/test_logs_units.py)."""
     log = scenario_window("normal", 0.0, 2.0)
     src = write_epoch_csv(log, tmp_path / "c.csv", 5)
     back = read_log(src)
     assert not back.provenance.epoch
     assert back.time[0] == pytest.approx(5.0)
+
+
+def test_mcap_log_time_is_an_epoch():
+    from _support.field_logs import SAMPLE_LOGS
+
+    log = read_log(SAMPLE_LOGS / "normal.mcap")
+    assert log.provenance.epoch and log.provenance.start_ns == 1_767_225_600_000_000_000
+    assert log.provenance.utc(50.205) == "2026-01-01T00:00:50.205000Z"
+    assert any(n.startswith("time base is an epoch (log_time") for n in log.provenance.notes)
+    assert read_log(SAMPLE_LOGS / "normal.csv.gz").provenance.utc(1.0) is None
