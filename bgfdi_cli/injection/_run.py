@@ -116,7 +116,7 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
             md = {"bgfdi.scenario": scenario_metadata(scenario, seed=seed, source_sha256=log.provenance.sha256,
                                                       params_source=psrc)}
             changed = rewrite_mcap(src_s, str(tmp), cfg.signals.mcap, log.provenance.start_ns, transform,
-                                   md, library=f"bgfdi {__version__} (inject)")
+                                   md, library=f"bgfdi {__version__} (inject)", time_field=cfg.signals.mcap_time)
         else:
             from bgfdi_cli.logs import rewrite_csv
 

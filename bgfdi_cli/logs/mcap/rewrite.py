@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs.mcap.cdr_patch import CdrTopics
 from bgfdi_cli.logs.mcap.records import (
     MESSAGE_HEADER,
     OP_ATTACHMENT,
@@ -49,7 +50,8 @@ from bgfdi_cli.logs.mcap.writer import REWRITE_LAYOUT, McapWriter
 
 def rewrite_mcap(src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], start_ns: int | None,
                  transform: Callable[[str, np.ndarray, np.ndarray], np.ndarray],
-                 metadata: Mapping[str, Mapping[str, str]], library: str) -> int:
+                 metadata: Mapping[str, Mapping[str, str]], library: str, *,
+                 time_field: str | None = None) -> int:
     """Copy MCAP ``src`` to ``dst`` (a temporary path) with mapped fields transformed.
 
     Parameters
@@ -60,6 +62,7 @@ def rewrite_mcap(src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], st
         mapped signal with that topic's messages in file order
     metadata : further metadata records to add, name → {key: value}
     library : the header's ``library`` string
+    time_field : ``[signals.mcap] time`` (CDR topics: the samples' times are that field's stamps)
 
     Returns the number of re-encoded messages.
     """
@@ -69,7 +72,7 @@ def rewrite_mcap(src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], st
         raise LogError(f"cannot open: {exc.strerror}", src) from None
     try:
         with fh:
-            return _rewrite(Source(fh), src, dst, mcap_map, start_ns, transform, metadata, library)
+            return _rewrite(Source(fh), src, dst, mcap_map, start_ns, transform, metadata, library, time_field)
     except (ValueError, struct.error, UnicodeDecodeError, RuntimeError) as exc:
         if isinstance(exc, LogError):
             raise
@@ -113,7 +116,7 @@ def _loads(text: bytes, m: int, topic: str, src: str) -> list[Any]:
 
 def _rewrite(source: Source, src: str, dst: str, mcap_map: Mapping[str, tuple[str, str]], start_ns: int | None,
              transform: Callable[[str, np.ndarray, np.ndarray], np.ndarray],
-             metadata: Mapping[str, Mapping[str, str]], library: str) -> int:
+             metadata: Mapping[str, Mapping[str, str]], library: str, time_field: str | None) -> int:
     by_topic: dict[str, list[tuple[str, str]]] = {}
     for sig, (topic, fld) in mcap_map.items():
         by_topic.setdefault(topic, []).append((sig, fld))
@@ -126,19 +129,27 @@ def _rewrite(source: Source, src: str, dst: str, mcap_map: Mapping[str, tuple[st
     times: dict[str, list[np.ndarray]] = {t: [] for t in topics}
     tables: dict[str, list[np.ndarray | None]] = {t: [] for t in topics}
     fallback: set[str] = set()
+    cdr = CdrTopics(src, fields, time_field)
 
     def channels(buf: bytes | memoryview, ops: np.ndarray, starts: np.ndarray) -> None:
         mv = memoryview(buf)
+        for i in np.flatnonzero(ops == OP_SCHEMA).tolist():
+            cdr.schema(mv, int(starts[i]))
         for i in np.flatnonzero(ops == OP_CHANNEL).tolist():
             c = Cursor(mv, int(starts[i]))
             cid = c.u16()
-            c.u16()
+            sid = c.u16()
             topic, enc = c.str(), c.str()
             chan_topic[cid] = topic
             tix[cid] = topics.index(topic) if topic in by_topic else -1
-            if topic in by_topic and enc != "json":
-                raise LogError(f"topic {topic} has message encoding {enc!r}; inject rewrites only "
-                               "'json' topics", src)
+            if topic in by_topic and enc == "cdr":
+                cdr.channel(cid, sid, topic)
+            elif topic in by_topic and enc != "json":
+                raise LogError(f"topic {topic} has message encoding {enc!r}; inject rewrites 'json' "
+                               "and 'cdr' (ROS 2) topics", src)
+            elif topic in by_topic and time_field is not None:
+                raise LogError(f"topic {topic}: inject takes [signals.mcap] time from CDR topics only; "
+                               "this one is JSON", src)
 
     def mapped(buf: bytes | memoryview, ops: np.ndarray, starts: np.ndarray, ends: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -159,6 +170,11 @@ def _rewrite(source: Source, src: str, dst: str, mcap_map: Mapping[str, tuple[st
         for k in np.unique(ti[ti >= 0]).tolist():
             topic = topics[k]
             sel = np.flatnonzero(ti == k)
+            if topic in cdr.topics:
+                t_ns, tab = cdr.read(topic, arr, ms[sel] + MESSAGE_HEADER, me[sel], cid[sel], lt[sel])
+                times[topic].append(t_ns)
+                tables[topic].append(tab)
+                continue
             times[topic].append(lt[sel])
             objs = _loads(join_payloads(arr, ms[sel], me[sel]), sel.size, topic, src)
             table = None if topic in fallback else _fields_table(objs, fields[topic])
@@ -227,6 +243,15 @@ def _rewrite(source: Source, src: str, dst: str, mcap_map: Mapping[str, tuple[st
                 if rows.size == 0:
                     continue
                 which = sel[rows]
+                if topic in cdr.topics:
+                    for p, r, s, e in zip(pos[which].tolist(), (base + rows).tolist(), ms[which].tolist(),
+                                          me[which].tolist(), strict=True):
+                        payload = cdr.patch(topic, r, bytes(mv[s + MESSAGE_HEADER:e]),
+                                            new_vals[topic][r], changed[topic][r])
+                        repl[p] = REC.pack(OP_MESSAGE, MESSAGE_HEADER + len(payload)) + mv[s:s + MESSAGE_HEADER] \
+                            + payload
+                    n_changed += len(rows)
+                    continue
                 objs = _loads(join_payloads(arr, ms[which], me[which]), which.size, topic, src)
                 flds = fields[topic]
                 vals = new_vals[topic][base + rows].tolist()
