@@ -92,5 +92,13 @@ def test_inject_on_a_ros2_bag_gives_the_csv_result(drive, tmp_path, fault, which
     assert [(t, lt) for t, lt, _ in before] == [(t, lt) for t, lt, _ in after]
     early = [(b[2], a[2]) for b, a in zip(before, after, strict=True) if b[1] < T0_NS + (start - 0.01) * 1e9]
     assert early and all(x == y for x, y in early)
-    n_diff = sum(b[2] != a[2] for b, a in zip(before, after, strict=True))
-    assert n_diff > 0
+    diff = [(t, a[2]) for (t, _, b), a in zip(before, after, strict=True) if b != a[2]]
+    assert diff
+    # a patched payload is what rosbags' serializer gives for the message it decodes to
+    types = {"/joint_states": "sensor_msgs/msg/JointState", "/odom": "nav_msgs/msg/Odometry",
+             "/motor_voltage": "bgfdi_test/msg/MotorVoltages"}
+    import zstandard
+
+    for topic, data in diff[:: max(1, len(diff) // 50)]:
+        raw = zstandard.ZstdDecompressor().decompressobj().decompress(data) if which == "bag" else data
+        assert bytes(TS.serialize_cdr(TS.deserialize_cdr(raw, types[topic]), types[topic])) == raw
