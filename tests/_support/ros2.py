@@ -146,15 +146,16 @@ def numeric_leaves(obj: Any, prefix: str = "") -> list[tuple[str, float]]:
 
 def write_mcap(path: str | Path, ts: Any, topics: Sequence[tuple[str, str]],
                messages: Iterable[tuple[int, int, bytes]], *, chunk_size: int = 1 << 20,
-               compression: str = "zstd", use_chunking: bool = True) -> None:
+               compression: str = "zstd", use_chunking: bool = True, **writer_options: Any) -> None:
     """An MCAP file through mcap's ``Writer``: ``topics`` (topic, type) become channels 0..k-1
     with ``ros2msg`` schemas; ``messages`` are ``(channel index, log_time ns, CDR payload)``.
-    ``publish_time`` = ``log_time``; chunk CRCs as mcap's Writer computes them."""
+    ``publish_time`` = ``log_time``; chunk CRCs as mcap's Writer computes them
+    (``writer_options`` go to it: ``enable_crcs``, ``enable_data_crcs``…)."""
     from mcap.writer import CompressionType, Writer
 
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
     with open(path, "wb") as fh:
-        w = Writer(fh, compression=comp, chunk_size=chunk_size, use_chunking=use_chunking)
+        w = Writer(fh, compression=comp, chunk_size=chunk_size, use_chunking=use_chunking, **writer_options)
         w.start(profile="ros2", library="rosbags-serialized test")
         sids: dict[str, int] = {}
         chans = []
