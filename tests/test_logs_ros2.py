@@ -1,4 +1,8 @@
-"""ROS 2 logs (CDR, ros2msg schemas) mapped by the signal map alone (docs/design.md §1.2)."""
+"""ROS 2 logs (CDR, ros2msg schemas) mapped by the signal map alone (docs/design.md §1.2).
+
+Payloads are rosbags' serialization of the messages (``_writer_types``); the expected values are
+the ones written.
+"""
 
 from __future__ import annotations
 
@@ -37,70 +41,66 @@ ODOMETRY = ("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWi
             "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n")
 
 
-class Cdr:
-    """A CDR (XCDR1) writer written from the spec: alignment relative to the end of the header."""
+THING = "int32 A=1\nstring<=8 s\nfloat64[<=3] v\nuint8[4] raw\nfloat32 gain\n"
+STATUS = "string text\nfloat64 v\n"
 
-    def __init__(self, little: bool = True) -> None:
-        self.e = "<" if little else ">"
-        self.b = bytearray(b"\x00\x01\x00\x00" if little else b"\x00\x00\x00\x00")
 
-    def _align(self, n: int) -> None:
-        while (len(self.b) - 4) % n:
-            self.b.append(0)
+def _writer_types():
+    """rosbags' type store of the schemas these tests write: payloads are rosbags' serialization.
 
-    def put(self, code: str, v) -> Cdr:
-        size = struct.calcsize(code)
-        self._align(size)
-        self.b += struct.pack(self.e + code, v)
-        return self
+    The Mixed type is registered with its ``bool flag`` as a ``uint8``, so that bytes 2 and 255
+    can be written (any non-zero byte reads True); every other field is the schema's own.
+    """
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    def string(self, s: str) -> Cdr:
-        raw = s.encode() + b"\x00"
-        self.put("I", len(raw))
-        self.b += raw
-        return self
+    ts = get_typestore(Stores.EMPTY)
+    typs = {}
+    for name, text in [("sensor_msgs/msg/JointState", JOINT_STATE),
+                       ("std_msgs/msg/Float64MultiArray", MULTI_ARRAY), ("nav_msgs/msg/Odometry", ODOMETRY),
+                       ("test_msgs/msg/Mixed", MIXED.replace("bool flag", "uint8 flag")),
+                       ("test_msgs/msg/Flat", FLAT), ("test_msgs/msg/Tail", TAIL), ("pkg/msg/Thing", THING),
+                       ("t/msg/S", STATUS)]:
+        typs.update(get_types_from_msg(text, name))
+    ts.register(typs)
+    return ts
 
-    def doubles(self, xs, fixed: bool = False) -> Cdr:
-        if not fixed:
-            self.put("I", len(xs))
-        if len(xs):
-            self._align(8)
-            self.b += struct.pack(f"{self.e}{len(xs)}d", *xs)
-        return self
 
-    def header(self, ns: int) -> Cdr:
-        return self.put("i", ns // 10**9).put("I", ns % 10**9).string("base_link")
+def ser(typename: str, little: bool = True, /, **fields) -> bytes:
+    """The CDR payload of message ``typename`` with ``fields`` (rosbags' serializer)."""
+    return bytes(WTS.serialize_cdr(WTS.types[typename](**fields), typename, little_endian=little))
+
+
+def _header(ns: int, frame: str = "base_link"):
+    T = WTS.types
+    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                                    frame_id=frame)
 
 
 NAMES = [f"wheel_{w}" for w in WHEELS] + [f"motor_{w}" for w in WHEELS]
 
 
 def joint_state(log, k: int, ns: int, little: bool = True) -> bytes:
-    c = Cdr(little).header(ns)
-    c.put("I", len(NAMES))
-    for nm in NAMES:
-        c.string(nm)
-    c.doubles([*log.wheel_angle[k], *log.motor_angle[k]])
-    c.doubles([])
-    c.doubles([0.0] * 4 + list(log.current[k]))
-    return bytes(c.b)
+    return ser("sensor_msgs/msg/JointState", little, header=_header(ns), name=NAMES,
+               position=np.array([*log.wheel_angle[k], *log.motor_angle[k]], dtype=float),
+               velocity=np.zeros(0), effort=np.array([0.0] * 4 + list(log.current[k])))
 
 
 def multi_array(values) -> bytes:
-    c = Cdr()
-    c.put("I", 1).string("wheel").put("I", 4).put("I", 4)  # one MultiArrayDimension
-    c.put("I", 0)
-    return bytes(c.doubles(list(values)).b)
+    T = WTS.types
+    layout = T["std_msgs/msg/MultiArrayLayout"](
+        dim=[T["std_msgs/msg/MultiArrayDimension"](label="wheel", size=4, stride=4)], data_offset=0)
+    return ser("std_msgs/msg/Float64MultiArray", layout=layout, data=np.array(values, dtype=float))
 
 
 def odometry(ns: int, x: float, speed: float, yaw: float) -> bytes:
-    c = Cdr().header(ns).string("odom")
-    c.put("d", x).put("d", 0.0).put("d", 0.0)  # position
-    c.put("d", 0.0).put("d", 0.0).put("d", 0.0).put("d", 1.0)  # orientation
-    c.doubles([0.0] * 36, fixed=True)
-    c.put("d", speed).put("d", 0.0).put("d", 0.0).put("d", 0.0).put("d", 0.0).put("d", yaw)
-    c.doubles([0.0] * 36, fixed=True)
-    return bytes(c.b)
+    T = {k.rsplit("/", 1)[1]: v for k, v in WTS.types.items() if k.startswith("geometry_msgs/")}
+    pose = T["PoseWithCovariance"](pose=T["Pose"](position=T["Point"](x=x, y=0.0, z=0.0),
+                                                  orientation=T["Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
+                                   covariance=np.zeros(36))
+    twist = T["TwistWithCovariance"](twist=T["Twist"](linear=T["Vector3"](x=speed, y=0.0, z=0.0),
+                                                      angular=T["Vector3"](x=0.0, y=0.0, z=yaw)),
+                                     covariance=np.zeros(36))
+    return ser("nav_msgs/msg/Odometry", header=_header(ns), child_frame_id="odom", pose=pose, twist=twist)
 
 
 def ros2_config():
@@ -164,11 +164,10 @@ def test_ros2msg_parsing_constants_defaults_bounded_arrays():
                          "float32 gain 2.0  # a default\n")
     assert defs == {"pkg/Thing": [("string", "s", None), ("float64", "v", -1), ("uint8", "raw", 4),
                                   ("float32", "gain", None)]}
-    dec = make_decoder("pkg/msg/Thing", "int32 A=1\nstring<=8 s\nfloat64[<=3] v\nuint8[4] raw\nfloat32 gain\n")
-    c = Cdr().string("ab").doubles([1.5, -2.0])
-    c.b += bytes([1, 2, 3, 4])
-    c.put("f", 0.25)
-    assert dec(bytes(c.b)) == {"s": "ab", "v": [1.5, -2.0], "raw": [1, 2, 3, 4], "gain": 0.25}
+    dec = make_decoder("pkg/msg/Thing", THING)
+    data = ser("pkg/msg/Thing", s="ab", v=np.array([1.5, -2.0]), raw=np.array([1, 2, 3, 4], dtype=np.uint8),
+               gain=0.25)
+    assert dec(data) == {"s": "ab", "v": [1.5, -2.0], "raw": [1, 2, 3, 4], "gain": 0.25}
 
 
 def test_ros2_errors_are_log_errors(tmp_path):
@@ -206,6 +205,7 @@ MIXED = ("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat32[] v
          "float64 last\n" + SEP + HEADER + SEP + TIME + SEP + INNER)
 FLAT = "float64 a\nint32 b\nbool c\nfloat32 d\n"
 TAIL = "float64[40] pad\nstring tail\nfloat64 v\n"  # the structure at the end of the payload
+WTS = _writer_types()
 INTS = {"i8": ("b", 8, True), "u8": ("B", 8, False), "i16": ("h", 16, True), "u16": ("H", 16, False),
         "i32": ("i", 32, True), "u32": ("I", 32, False), "i64": ("q", 64, True), "u64": ("Q", 64, False)}
 MIXED_FIELDS = {
@@ -260,24 +260,13 @@ def random_mixed(rng, k: int, ns: int) -> tuple[dict, bool]:
 
 
 def mixed_payload(msg: dict, little: bool) -> bytes:
-    c = Cdr(little).put("i", msg["stamp"][0]).put("I", msg["stamp"][1]).string(msg["frame_id"])
-    c.put("I", len(msg["name"]))
-    for nm in msg["name"]:
-        c.string(nm)
-    c.doubles(msg["position"])
-    c.put("I", len(msg["velocity"]))
-    for v in msg["velocity"]:
-        c.put("f", v)
-    for key, (code, _, _) in INTS.items():
-        c.put(code, msg[key])
-    c.put("B", msg["flag"]).put("f", msg["f32"])
-    for v in msg["triple"]:
-        c.put("H", v)
-    c.put("d", msg["inner"][0]).put("h", msg["inner"][1])
-    c.put("I", len(msg["inners"]))
-    for x, y in msg["inners"]:
-        c.put("d", x).put("h", y)
-    return bytes(c.string(msg["label"]).put("d", msg["last"]).b)
+    inner = WTS.types["test_msgs/msg/Inner"]
+    return ser("test_msgs/msg/Mixed", little, header=_header(msg["stamp"][0] * 10**9 + msg["stamp"][1], msg["frame_id"]),
+               name=list(msg["name"]), position=np.array(msg["position"], dtype=np.float64),
+               velocity=np.array(msg["velocity"], dtype=np.float32), **{key: msg[key] for key in INTS},
+               flag=msg["flag"], f32=msg["f32"], triple=np.array(msg["triple"], dtype=np.uint16),
+               inner=inner(x=msg["inner"][0], y=msg["inner"][1]),
+               inners=[inner(x=x, y=y) for x, y in msg["inners"]], label=msg["label"], last=msg["last"])
 
 
 def mixed_oracle(msg: dict, sig: str) -> float:
@@ -318,14 +307,14 @@ def write_mixed(path, n: int, seed: int, *, chunked: bool = True):
             oracle["/mixed"].append(msg)
             flat = (float(rng.normal()), int(rng.integers(-(2**31), 2**31)), int(rng.integers(0, 2)),
                     f32(float(rng.normal())))
-            c = Cdr(little=k % 400 < 350).put("d", flat[0]).put("i", flat[1]).put("B", flat[2]).put("f", flat[3])
-            w.add_message(pl, ns + 1, bytes(c.b), ns + 1)
+            data = ser("test_msgs/msg/Flat", k % 400 < 350, a=flat[0], b=flat[1], c=bool(flat[2]), d=flat[3])
+            w.add_message(pl, ns + 1, data, ns + 1)
             oracle["/plain"].append(flat)
             if k % 2 == 0:
                 tail = ("ok", "no", "okay", "")[int(rng.choice(4, p=[0.9, 0.04, 0.03, 0.03]))]
                 pad, v = [float(x) for x in rng.normal(0, 1, 40)], float(rng.normal())
-                c = Cdr().doubles(pad, fixed=True).string(tail).put("d", v)
-                w.add_message(tl, ns + 3, bytes(c.b), ns + 3)
+                data = ser("test_msgs/msg/Tail", pad=np.array(pad), tail=tail, v=v)
+                w.add_message(tl, ns + 3, data, ns + 3)
                 oracle["/tail"].append((pad[3], v))
             if k % 3 == 0:
                 odo = (float(rng.normal()), float(rng.normal()), float(rng.normal()))
@@ -586,7 +575,7 @@ def test_matching_is_the_structural_byte_comparison(schema):
         base = mixed_payload(random_mixed(rng, 0, T0_NS)[0], True)
     else:
         name, text, fields = "test_msgs/msg/Tail", TAIL, ["v"]
-        base = bytes(Cdr().doubles([1.0] * 40, fixed=True).string("ok").put("d", 2.0).b)
+        base = ser("test_msgs/msg/Tail", pad=np.ones(40), tail="ok", v=2.0)
     tpl = make_template(make_tracer(name, text), base, fields, [compile_path(f) for f in fields])
     assert (tpl.prefix is not None) == (schema == "mixed")  # each check is exercised
     m, n = 400, len(base)
@@ -615,13 +604,13 @@ def test_cdr_template_cache_stays_bounded_when_payload_lengths_keep_changing(tmp
     with open(path, "wb") as fh:
         w = Writer(fh, chunk_size=1 << 16)
         w.start()
-        c = w.register_channel("/s", "cdr", w.register_schema("t/msg/S", "ros2msg", b"string text\nfloat64 v\n"))
+        c = w.register_channel("/s", "cdr", w.register_schema("t/msg/S", "ros2msg", STATUS.encode()))
         k = 0
         for L in range(n_len):
             for _ in range(per):
                 ns = T0_NS + k * 1000
                 # steps of 8 characters: one structure per payload length (padding to the float64)
-                w.add_message(c, ns, bytes(Cdr().string("x" * (20 + 8 * L)).put("d", 0.5 * k).b), ns)
+                w.add_message(c, ns, ser("t/msg/S", text="x" * (20 + 8 * L), v=0.5 * k), ns)
                 k += 1
         w.finish()
     made = []
