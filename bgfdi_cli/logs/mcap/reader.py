@@ -240,8 +240,7 @@ def read_mcap_raw(path: str, mcap_map: Mapping[str, tuple[str, str]], sha256: st
     t0 = min(int(st.time_ns[0]) for st in streams)
     sources = []
     for st in streams:
-        topic = st.name.split(" ", 1)[0]
-        sigs = {sig: st.values[f] for sig, f in by_topic[topic] if f in st.values}
+        sigs = {sig: st.values[f] for sig, f in by_topic[st.topic] if f in st.values}
         sources.append(RawSource(name=st.name, time=(st.time_ns - t0) / 1e9, signals=sigs))
     if stop is not None:
         last = max(float(src.time[-1]) for src in sources)

@@ -30,8 +30,10 @@ def time_fields(time_field: str | None) -> list[str]:
 
 @dataclass
 class Stream:
-    """One stream of samples: strictly increasing times [ns] (m,), field → float values (m,)."""
+    """One stream of samples of ``topic``: strictly increasing times [ns] (m,), field → float
+    values (m,); ``name`` is the topic, or the topic and the joints the stream gathers."""
 
+    topic: str
     name: str
     time_ns: np.ndarray
     values: dict[str, np.ndarray]
@@ -101,5 +103,5 @@ def topic_streams(topic: str, lt: np.ndarray, table: np.ndarray, present: np.nda
             where = "" if name == topic else f" ({', '.join(names)})"
             raise LogError(f"topic {topic}{where}: duplicated {what} {int(tt[dup[0]])} ns (message "
                            f"{int(dup[0]) + 2} in time order); time must be strictly increasing", path)
-        out.append(Stream(name=name, time_ns=tt, values={fields[j]: vals[:, j] for j in cols}))
+        out.append(Stream(topic=topic, name=name, time_ns=tt, values={fields[j]: vals[:, j] for j in cols}))
     return out
