@@ -6,7 +6,7 @@ the candidates (sorted union over its alarms, ``;``-joined), the sub-folder of i
 when the log has a ground truth its detection score (faults, detected, isolated, delay of the
 first fault); ``error`` holds the one-line message of a log that could not be diagnosed. Built
 from each log's ``summary.json`` (the diagnosis as written), so it says what the folders say.
-Both files are written atomically, together.
+Both files are written atomically, together, and only when some log was diagnosed.
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ def _cell(v: Any) -> str:
 
 
 def write_fleet(out_dir: str | os.PathLike[str], results: Sequence[Mapping[str, Any]]) -> list[Path]:
-    """``fleet.csv`` and ``fleet.parquet`` in ``out_dir``, staged and renamed together."""
+    """``fleet.csv`` and ``fleet.parquet`` in ``out_dir``, staged and renamed together; nothing
+    when no log was diagnosed (a run that failed on every log leaves no new file, §7)."""
     import csv
     import io
 
@@ -88,6 +89,8 @@ def write_fleet(out_dir: str | os.PathLike[str], results: Sequence[Mapping[str, 
 
     from bgfdi_cli.outputs._arrow import write_parquet
 
+    if all(res.get("error") is not None or res.get("verdict") is None for res in results):
+        return []
     rows = fleet_rows(results)
     out = Path(out_dir)
     ints = ("alarms", "detected", "isolated", "false_alarms")
