@@ -174,6 +174,11 @@ def test_bad_catalogue_and_missing_truth_exit_2(tmp_path: Path) -> None:
     r = CliRunner().invoke(main, ["evaluate", str(NORMAL), "-o", str(tmp_path / "o"), "--catalogue",
                                   str(tmp_path / "c.toml")])
     assert r.exit_code == 2 and "c.toml" in r.stderr and "fault[1].start" in r.stderr
+    (tmp_path / "neg.toml").write_text('onsets = [30.0]\n[[fault]]\ntarget = "R"\nwheel = "rl"\nvalue = -0.5\n')
+    r = CliRunner().invoke(main, ["evaluate", str(NORMAL), "-o", str(tmp_path / "o"), "--catalogue",
+                                  str(tmp_path / "neg.toml")])
+    assert r.exit_code == 2 and "neg.toml: R_rl at magnitude -0.5 from 30 s on normal.csv.gz:" in r.stderr
+    assert not (tmp_path / "o").exists()
     shutil.copy(NORMAL, tmp_path / "n.csv.gz")
     r = CliRunner().invoke(main, ["evaluate", "--truth", str(tmp_path / "n.csv.gz"), "-o", str(tmp_path / "o")])
     assert r.exit_code == 2 and "n.truth.json" in r.stderr

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bgfdi_cli.errors import ScenarioError
 from bgfdi_cli.evaluation._catalogue import Catalogue, FaultClass
 
 #: class name of the healthy cases
@@ -170,7 +171,12 @@ class CampaignRunner:
         assert case.onset_s is not None
         fault = cls.fault_at(case.magnitude, case.onset_s)
         scenario = Scenario(name=f"{cls.name}@{case.onset_s:g}s", faults=(fault,), path=None, description="")
-        faulty = self._inject(entry, scenario)
+        try:
+            faulty = self._inject(entry, scenario)
+        except ScenarioError as exc:  # a parameter driven ≤ 0, a signal the log lacks: name the case
+            raise ScenarioError(f"{cls.name} at magnitude {case.magnitude} from {case.onset_s:g} s on "
+                                f"{Path(self.paths[case.log]).name}: {exc.message}",
+                                self.catalogue.source) from None
         doc = ground_truth(scenario, log.time)
         doc["source"] = "injected"
         d = diagnose(faulty, self.params, self.settings, self.cfg, ground_truth=doc)
