@@ -151,7 +151,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     with folder_lock(out_dir):
         try:
             if truth:
-                results, hashes = run_truth(logs, params, cfg, settings, progress)
+                spec = RunSpec(tuple(logs), params_path, config_path, settings, None)
+                results, hashes = run_truth(logs, params, cfg, settings, progress, jobs, spec)
             else:
                 assert catalogue is not None
                 spec = RunSpec(tuple(logs), params_path, config_path, settings, catalogue)

@@ -41,7 +41,7 @@ class RunSpec:
     params_path: str | None
     config_path: str | None
     settings: Any
-    catalogue: Catalogue
+    catalogue: Catalogue | None
 
 
 def make_runner(spec: RunSpec) -> CampaignRunner:
@@ -121,30 +121,66 @@ def campaign_cases(runner: CampaignRunner, catalogue: Catalogue) -> list[Case]:
     return generate_cases(catalogue, [runner.span(i) for i in range(len(runner.paths))])
 
 
-def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any,
-              progress: Progress | None = None) -> tuple[list[CaseResult], dict[int, str]]:
-    """``evaluate --truth``: each log diagnosed as it is and scored against the ground truth beside
-    it (``<stem>.truth.json``; a log without one is a LogError, exit 2). The rows (one per fault
-    of each truth, a healthy row for a truth without fault) and each log's sha256."""
+def _truth_one(path: str, params: Any, cfg: Any, settings: Any) -> tuple[list[CaseResult], str]:
     from bgfdi_cli.diagnosis import diagnose
-    from bgfdi_cli.errors import LogError
     from bgfdi_cli.logs import read_log
-    from bgfdi_cli.truth import read_ground_truth, truth_path
+    from bgfdi_cli.truth import read_ground_truth
 
-    rows: list[CaseResult] = []
-    hashes: dict[int, str] = {}
-    for i, p in enumerate(paths):
-        cancel.checkpoint()
-        truth = read_ground_truth(p)
-        if truth is None:
+    truth = read_ground_truth(path)
+    assert truth is not None  # checked by run_truth before any work
+    log = read_log(path, cfg)
+    d = diagnose(log, params, settings, cfg, ground_truth=truth.to_json())
+    return truth_results(path, d, log), log.provenance.sha256
+
+
+def _truth_task(path: str) -> tuple[list[CaseResult], str]:
+    assert _worker_runner is not None
+    cancel.checkpoint()
+    r = _worker_runner
+    return _truth_one(path, r.params, r.cfg, r.settings)
+
+
+def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any, progress: Progress | None = None,
+              jobs: int = 1, spec: RunSpec | None = None) -> tuple[list[CaseResult], dict[int, str]]:
+    """``evaluate --truth``: each log diagnosed as it is and scored against the ground truth beside
+    it (``<stem>.truth.json``; a log without one is a LogError, exit 2, before any log is read).
+    The rows (one per fault of each truth, a healthy row for a truth without fault) and each log's
+    sha256, in log order; on ``jobs`` worker processes (rebuilt from ``spec``) when ``jobs`` > 1."""
+    from bgfdi_cli.errors import LogError
+    from bgfdi_cli.truth import truth_path
+
+    for p in paths:
+        if not truth_path(p).is_file():
             raise LogError(f"--truth: no ground truth {truth_path(p).name} beside the log", p)
-        log = read_log(p, cfg)
-        hashes[i] = log.provenance.sha256
-        d = diagnose(log, params, settings, cfg, ground_truth=truth.to_json())
-        rows += truth_results(p, d, log)
-        if progress is not None:
-            progress(i + 1, len(paths))
-    return rows, hashes
+    parts: list[tuple[list[CaseResult], str]] = []
+    if jobs <= 1 or len(paths) <= 1 or spec is None:
+        for p in paths:
+            cancel.checkpoint()
+            parts.append(_truth_one(p, params, cfg, settings))
+            if progress is not None:
+                progress(len(parts), len(paths))
+    else:
+        flag = cancel.share()
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(paths)), initializer=_init, initargs=(spec, flag))
+        try:
+            for f in [pool.submit(_truth_task, p) for p in paths]:
+                while True:
+                    try:
+                        parts.append(f.result(timeout=0.05))
+                        break
+                    except FuturesTimeout:
+                        cancel.checkpoint()
+                if progress is not None:
+                    progress(len(parts), len(paths))
+        except KeyboardInterrupt as exc:
+            cancel.request(cancel.signal_of(exc))
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+            cancel.unshare()
+    rows = [r for part, _ in parts for r in part]
+    return rows, {i: sha for i, (_, sha) in enumerate(parts)}
 
 
 # ----------------------------------------------------------------------------------------------
