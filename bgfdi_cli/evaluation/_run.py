@@ -195,6 +195,7 @@ class SweepResult:
     minimal : the smallest magnitude found detected in every case (within the bisection's
         resolution), None when even the class's largest magnitude is missed somewhere
     probes : (magnitude, detected cases, cases) for each magnitude tried, by magnitude
+    (``resolution_limited``: every probe detected, the minimum is at most ``minimal``)
     """
 
     fault_class: str
@@ -203,8 +204,15 @@ class SweepResult:
     minimal: float | None
     probes: tuple[tuple[float, int, int], ...]
 
+    @property
+    def resolution_limited(self) -> bool:
+        """Every probe was detected: the true minimum lies at or below :attr:`minimal` (the
+        bisection's resolution), not between two probes."""
+        return self.minimal is not None and all(d == n for _, d, n in self.probes)
+
     def to_json(self) -> dict[str, Any]:
         return {"key": self.key, "neutral": self.neutral, "minimal_magnitude": self.minimal,
+                "resolution_limited": self.resolution_limited,
                 "probes": [{"magnitude": m, "detected": d, "cases": n, "tdr": round(d / n, 6) if n else None}
                            for m, d, n in self.probes]}
 
