@@ -67,7 +67,7 @@ def campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
     d = tmp_path_factory.mktemp("campaign")
     (d / "cat.toml").write_text(CATALOGUE, encoding="utf-8")
     r = _run(["evaluate", str(NORMAL), "-o", str(d / "out"), "--catalogue", str(d / "cat.toml"),
-              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0"])
+              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0", "--sweep", "--sweep-steps", "3"])
     return d, r
 
 
@@ -105,6 +105,22 @@ def test_campaign_files_and_outcomes(campaign: tuple[Path, object]) -> None:
     assert [g["passed"] for g in m["gates"]] == [True, True]
     assert m["catalogue"]["name"] == "small" and m["provenance"]["logs"][0]["sha256"]
     assert "gate held: rho_rl.tdr>=1" in r.output
+
+
+def test_sweep_bisects_to_the_smallest_magnitude_detected_everywhere(campaign: tuple[Path, object]) -> None:
+    d, _ = campaign
+    sw = json.loads((d / "out" / "metrics.json").read_text(encoding="utf-8"))["sweep"]
+    assert sorted(sw) == ["current_fr:bias", "rho_rl"]  # stuck has no magnitude to sweep
+    for name, s in sw.items():
+        probes = s["probes"]
+        largest = max(abs(p["magnitude"]) for p in probes)
+        assert largest == {"rho_rl": 0.02, "current_fr:bias": 5.0}[name]
+        assert len(probes) == 4  # the largest, then 3 halvings
+        m = s["minimal_magnitude"]
+        assert m is not None and any(p["magnitude"] == m for p in probes)
+        for p in probes:  # detected in every case at and above the minimum, missed somewhere below it
+            assert (p["tdr"] == 1.0) == (abs(p["magnitude"]) >= abs(m)), (name, p, m)
+        assert s["resolution_limited"] == all(p["tdr"] == 1.0 for p in probes)
 
 
 def test_junit_counts_match_cases_csv(campaign: tuple[Path, object]) -> None:
@@ -297,7 +313,7 @@ def test_gate_parser_properties(scope: str | None, metric: str, op: str, value: 
 def test_jobs_give_the_same_bytes(campaign: tuple[Path, object]) -> None:
     d, _ = campaign
     r = _run(["evaluate", str(NORMAL), "-o", str(d / "j2"), "--catalogue", str(d / "cat.toml"), "-j", "2",
-              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0"])
+              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0", "--sweep", "--sweep-steps", "3"])
     assert r.exit_code == 0, r.output
     for name in ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf"):
         assert (d / "j2" / name).read_bytes() == (d / "out" / name).read_bytes(), name
