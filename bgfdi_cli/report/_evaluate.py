@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from bgfdi_cli import WHEELS
 from bgfdi_cli.report._style import A4_LANDSCAPE, IDENTIFY_RC, PDF_METADATA
 
 _ROWS_PER_PAGE = 52
@@ -77,7 +78,9 @@ def _delay_pages(pdf: Any, rows: Sequence[dict[str, Any]], classes: Sequence[str
     if not data:
         _text_page(pdf, "Detection delays", ["no fault was detected"])
         return
-    per = 40
+    pages = -(-len(data) // 40)
+    per = -(-len(data) // pages)  # balanced pages of at most 40 classes
+    span = max(max(d) for _, d in data) / max(min(min(d) for _, d in data), 1e-6)
     for k in range(0, len(data), per):
         part = data[k:k + per]
         fig = Figure(figsize=A4_LANDSCAPE)
@@ -85,6 +88,8 @@ def _delay_pages(pdf: Any, rows: Sequence[dict[str, Any]], classes: Sequence[str
         ax.boxplot([d for _, d in part], orientation="horizontal", widths=0.6, whis=(0, 100))
         ax.set_yticks(range(1, len(part) + 1), [c for c, _ in part], fontsize=5)
         ax.invert_yaxis()
+        if span > 20:
+            ax.set_xscale("log")
         ax.set_xlabel("detection delay [s] (raise time − onset; whiskers: min–max)")
         ax.set_title("Detection delays per fault class" + (" (continued)" if k else ""))
         ax.grid(axis="x", lw=0.3)
@@ -99,9 +104,12 @@ def _sweep_page(pdf: Any, doc: dict[str, Any]) -> None:
         _text_page(pdf, "Detection against magnitude", ["no sweep in this campaign (run with --sweep)"])
         return
     targets: dict[str, list[str]] = {}
-    for name in sw:
-        targets.setdefault(name.split(":")[0].rsplit("_", 1)[0] if "_" in name else name, []).append(name)
-    keys = sorted(targets)
+    for name in sw:  # one panel per target and kind, the wheels as its lines
+        fault, _, kind = name.partition(":")
+        stem, _, wheel = fault.rpartition("_")
+        target = stem if wheel in WHEELS else fault
+        targets.setdefault(f"{target} {kind}".strip(), []).append(name)
+    keys = list(targets)
     ncol = 4
     per = 16
     for k in range(0, len(keys), per):
