@@ -123,10 +123,36 @@ def test_sweep_bisects_to_the_smallest_magnitude_detected_everywhere(campaign: t
         assert s["resolution_limited"] == all(p["tdr"] == 1.0 for p in probes)
 
 
+#: the JUnit structure Jenkins and GitLab read (the junit-4 schema of Jenkins' dtkit, restated):
+#: element → (required attributes, allowed attributes, allowed children in order)
+_JUNIT = {
+    "testsuites": ((), {"name", "time", "tests", "failures", "disabled", "errors"}, ("testsuite",)),
+    "testsuite": (("name", "tests"), {"name", "tests", "failures", "errors", "time", "disabled", "skipped",
+                                      "timestamp", "hostname", "id", "package"},
+                  ("properties", "testcase", "system-out", "system-err")),
+    "testcase": (("name",), {"name", "assertions", "time", "classname", "status"},
+                 ("skipped", "error", "failure", "system-out", "system-err")),
+    "failure": ((), {"type", "message"}, ()),
+}
+
+
+def _check_junit(el: ET.Element) -> None:
+    required, allowed, children = _JUNIT[el.tag]
+    assert set(required) <= set(el.attrib) and set(el.attrib) <= allowed, (el.tag, el.attrib)
+    order = [children.index(c.tag) for c in el]  # ValueError: a child the schema does not allow
+    assert order == sorted(order), el.tag
+    for name in ("tests", "failures", "errors", "skipped"):
+        if name in el.attrib:
+            assert el.attrib[name].isdigit()
+    for c in el:
+        _check_junit(c)
+
+
 def test_junit_counts_match_cases_csv(campaign: tuple[Path, object]) -> None:
     d, _ = campaign
     rows = _cases(d / "out")
     root = ET.parse(d / "out" / "junit.xml").getroot()
+    _check_junit(root)
     assert root.tag == "testsuites"
     suites = root.findall("testsuite")
     assert [s.get("name") for s in suites] == ["healthy", "rho_rl", "current_fr:bias", "speed:stuck"]
