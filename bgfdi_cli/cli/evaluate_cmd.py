@@ -83,7 +83,7 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
 
 
 @click.command("evaluate")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False), metavar="HEALTHY_LOG...")
 @params_option
 @config_option
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
