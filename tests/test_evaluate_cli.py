@@ -67,7 +67,7 @@ def campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
     d = tmp_path_factory.mktemp("campaign")
     (d / "cat.toml").write_text(CATALOGUE, encoding="utf-8")
     r = _run(["evaluate", str(NORMAL), "-o", str(d / "out"), "--catalogue", str(d / "cat.toml"),
-              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0"])
+              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0", "--sweep", "--sweep-steps", "3"])
     return d, r
 
 
@@ -107,10 +107,52 @@ def test_campaign_files_and_outcomes(campaign: tuple[Path, object]) -> None:
     assert "gate held: rho_rl.tdr>=1" in r.output
 
 
+def test_sweep_bisects_to_the_smallest_magnitude_detected_everywhere(campaign: tuple[Path, object]) -> None:
+    d, _ = campaign
+    sw = json.loads((d / "out" / "metrics.json").read_text(encoding="utf-8"))["sweep"]
+    assert sorted(sw) == ["current_fr:bias", "rho_rl"]  # stuck has no magnitude to sweep
+    for name, s in sw.items():
+        probes = s["probes"]
+        largest = max(abs(p["magnitude"]) for p in probes)
+        assert largest == {"rho_rl": 0.02, "current_fr:bias": 5.0}[name]
+        assert len(probes) == 4  # the largest, then 3 halvings
+        m = s["minimal_magnitude"]
+        assert m is not None and any(p["magnitude"] == m for p in probes)
+        for p in probes:  # detected in every case at and above the minimum, missed somewhere below it
+            assert (p["tdr"] == 1.0) == (abs(p["magnitude"]) >= abs(m)), (name, p, m)
+        assert s["resolution_limited"] == all(p["tdr"] == 1.0 for p in probes)
+
+
+#: the JUnit structure Jenkins and GitLab read (the junit-4 schema of Jenkins' dtkit, restated):
+#: element → (required attributes, allowed attributes, allowed children in order)
+_JUNIT = {
+    "testsuites": ((), {"name", "time", "tests", "failures", "disabled", "errors"}, ("testsuite",)),
+    "testsuite": (("name", "tests"), {"name", "tests", "failures", "errors", "time", "disabled", "skipped",
+                                      "timestamp", "hostname", "id", "package"},
+                  ("properties", "testcase", "system-out", "system-err")),
+    "testcase": (("name",), {"name", "assertions", "time", "classname", "status"},
+                 ("skipped", "error", "failure", "system-out", "system-err")),
+    "failure": ((), {"type", "message"}, ()),
+}
+
+
+def _check_junit(el: ET.Element) -> None:
+    required, allowed, children = _JUNIT[el.tag]
+    assert set(required) <= set(el.attrib) and set(el.attrib) <= allowed, (el.tag, el.attrib)
+    order = [children.index(c.tag) for c in el]  # ValueError: a child the schema does not allow
+    assert order == sorted(order), el.tag
+    for name in ("tests", "failures", "errors", "skipped"):
+        if name in el.attrib:
+            assert el.attrib[name].isdigit()
+    for c in el:
+        _check_junit(c)
+
+
 def test_junit_counts_match_cases_csv(campaign: tuple[Path, object]) -> None:
     d, _ = campaign
     rows = _cases(d / "out")
     root = ET.parse(d / "out" / "junit.xml").getroot()
+    _check_junit(root)
     assert root.tag == "testsuites"
     suites = root.findall("testsuite")
     assert [s.get("name") for s in suites] == ["healthy", "rho_rl", "current_fr:bias", "speed:stuck"]
@@ -174,6 +216,11 @@ def test_bad_catalogue_and_missing_truth_exit_2(tmp_path: Path) -> None:
     r = CliRunner().invoke(main, ["evaluate", str(NORMAL), "-o", str(tmp_path / "o"), "--catalogue",
                                   str(tmp_path / "c.toml")])
     assert r.exit_code == 2 and "c.toml" in r.stderr and "fault[1].start" in r.stderr
+    (tmp_path / "neg.toml").write_text('onsets = [30.0]\n[[fault]]\ntarget = "R"\nwheel = "rl"\nvalue = -0.5\n')
+    r = CliRunner().invoke(main, ["evaluate", str(NORMAL), "-o", str(tmp_path / "o"), "--catalogue",
+                                  str(tmp_path / "neg.toml")])
+    assert r.exit_code == 2 and "neg.toml: R_rl at magnitude -0.5 from 30 s on normal.csv.gz:" in r.stderr
+    assert not (tmp_path / "o").exists()
     shutil.copy(NORMAL, tmp_path / "n.csv.gz")
     r = CliRunner().invoke(main, ["evaluate", "--truth", str(tmp_path / "n.csv.gz"), "-o", str(tmp_path / "o")])
     assert r.exit_code == 2 and "n.truth.json" in r.stderr
@@ -292,7 +339,7 @@ def test_gate_parser_properties(scope: str | None, metric: str, op: str, value: 
 def test_jobs_give_the_same_bytes(campaign: tuple[Path, object]) -> None:
     d, _ = campaign
     r = _run(["evaluate", str(NORMAL), "-o", str(d / "j2"), "--catalogue", str(d / "cat.toml"), "-j", "2",
-              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0"])
+              "--require", "rho_rl.tdr>=1", "--require", "false_alarms==0", "--sweep", "--sweep-steps", "3"])
     assert r.exit_code == 0, r.output
     for name in ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf"):
         assert (d / "j2" / name).read_bytes() == (d / "out" / name).read_bytes(), name

@@ -83,7 +83,7 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
 
 
 @click.command("evaluate")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False), metavar="HEALTHY_LOG...")
 @params_option
 @config_option
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
@@ -151,7 +151,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     with folder_lock(out_dir):
         try:
             if truth:
-                results, hashes = run_truth(logs, params, cfg, settings, progress)
+                spec = RunSpec(tuple(logs), params_path, config_path, settings, None)
+                results, hashes = run_truth(logs, params, cfg, settings, progress, jobs, spec)
             else:
                 assert catalogue is not None
                 spec = RunSpec(tuple(logs), params_path, config_path, settings, catalogue)
