@@ -129,23 +129,27 @@ def _physical(win: _Window, fault: str, m: float) -> bool:
 
 def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[], Stretch],
                  step_times: np.ndarray) -> tuple[Estimate, ...]:
-    """The leading tie (costs within :data:`TIE` of the best) with two sensor faults or more,
-    those reordered by their fit as a step on the onset window (:func:`onset_cost`); the rest
-    as ranked. A constant encoder bias on the motor (−N·b) and on the wheel (b) give the same
-    twist, but only the wheel's step moves θ̇s, hence the slip and r3, at its onset."""
+    """The leading tie (costs within :data:`TIE` of the best) fitted again as steps on the onset
+    window (:func:`onset_cost`); when a sensor fault fits the onset better than every other by more
+    than :data:`TIE` (and by more than one envelope width², J > 1), it leads; otherwise the order
+    stays (a parameter's step is only approximated: its steady change, through each ARR's filter). A constant encoder bias on the motor
+    (−N·b) and on the wheel (b) give the same twist, but only the wheel's step moves θ̇s, hence
+    the slip and r3, at its onset, and only the motor's moves θ̈e."""
     if len(ranked) < 2:
         return ranked
     best = ranked[0].cost
     lead = [k for k, e in enumerate(ranked) if e.cost <= best * (1.0 + TIE) + 1e-12]
-    sensors = [k for k in lead if fault_model.effect(split_fault(ranked[k].fault)[0]).kind == "sensor"]
-    if len(sensors) < 2:
+    if len(lead) < 2:
         return ranked
-    fit = Fitter(onset(), win.pattern, _involved(win.fsm, win.pattern, [ranked[k].fault for k in sensors]))
-    cost = {k: onset_cost(fit, ranked[k].fault, step_times) for k in sensors}
-    out = list(ranked)
-    for pos, k in zip(sensors, sorted(sensors, key=lambda k: (cost[k], k)), strict=True):
-        out[pos] = ranked[k]
-    return tuple(out)
+    fit = Fitter(onset(), win.pattern, _involved(win.fsm, win.pattern, [ranked[k].fault for k in lead]))
+    cost = {k: onset_cost(fit, ranked[k].fault, step_times, ranked[k].magnitude) for k in lead}
+    order = sorted(lead, key=lambda k: (cost[k], k))
+    top = ranked[order[0]].fault
+    clear = cost[order[0]] * (1.0 + TIE) < cost[order[1]] and cost[order[1]] - cost[order[0]] > 1.0
+    # only a sensor's step is modelled exactly (through the engine); a parameter's is approximated
+    if not clear or order[0] == lead[0] or fault_model.effect(split_fault(top)[0]).kind != "sensor":
+        return ranked
+    return (ranked[order[0]], *(e for k, e in enumerate(ranked) if k != order[0]))
 
 
 def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
@@ -194,7 +198,7 @@ def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None
             win = windows[key] = _Window(Stretch(log, params, cfg, differentiator, filter_s, lo, hi, margin),
                                          fsm, pattern)
         ranked = win.ranked(pattern)
-        if len(ranked) > 1 and i0 >= support:  # tied sensor faults: told apart on the onset
+        if len(ranked) > 1 and i0 >= support:  # tied faults: told apart on the onset
             on_lo, on_hi = max(0, i0 - 4 * support), min(n, i0 + settle + 4 * support)
             ranked = _onset_order(ranked, win, lambda lo_=on_lo, hi_=on_hi: Stretch(
                 log, params, cfg, differentiator, filter_s, lo_, hi_, margin),

@@ -222,27 +222,38 @@ def rank(fitter: Fitter, candidates: Sequence[str], exact: Iterable[str] = ()) -
 _STEP_GRID = 25
 
 
-def onset_cost(fitter: Fitter, fault: str, step_times: np.ndarray) -> float:
-    """J of a sensor fault fitted as a step on the onset window of ``fitter`` (its transient
-    through the filters included: a wheel-encoder step moves θ̇s, hence the slip, at once; a
-    motor-encoder step giving the same twist does not), the least over the step times tried
-    (a coarse grid of at most :data:`_STEP_GRID` times, then every sample around its best)."""
+def onset_cost(fitter: Fitter, fault: str, step_times: np.ndarray, m_hat: float = 0.0) -> float:
+    """J of a fault fitted as a step on the onset window of ``fitter``, the least over the step
+    times tried (a coarse grid of at most :data:`_STEP_GRID` times, then every sample around its
+    best). A sensor's step goes through the filters with the signal (a wheel-encoder step moves
+    θ̇s, hence the slip, at once; a motor-encoder step moves θ̈e; a motor-encoder bias −N·b giving
+    the same twist as a wheel-encoder bias b does neither of the other's); a parameter's or a
+    force's change, taken at its steady estimate ``m_hat`` (exact there) and linearised around
+    it, starts at the step time."""
     h = fitter._probe(fault)
+    e0 = fitter.e0
+    sensor = fault_model.effect(split_fault(fault)[0]).kind == "sensor"
+    if not sensor:
+        d = fitter._e(fitter.s.residuals(fault, m_hat)) - e0 if m_hat else np.zeros_like(e0)
+        g = (fitter._e(fitter.s.residuals(fault, m_hat + h)) - e0 - d) / h
+        t = fitter.s.log.time
 
-    def cost(ts: float) -> float:
-        e1 = fitter._e(fitter.s.residuals(fault, h, float(ts)))
-        g = (e1 - fitter.e0) / h
+    def fit(base: np.ndarray, g: np.ndarray) -> float:
         gg = float(np.sum(g * g))
         if not gg > 0.0:
-            return float(np.sum(fitter.e0 ** 2))
-        m = -float(np.sum(fitter.e0 * g)) / gg
-        r = fitter.e0 + m * g
+            return float(np.sum(base ** 2))
+        r = base - (float(np.sum(base * g)) / gg) * g
         return float(np.sum(r * r))
+
+    def cost(ts: float) -> float:
+        if sensor:
+            return fit(e0, (fitter._e(fitter.s.residuals(fault, h, float(ts))) - e0) / h)
+        on = fitter.s.smoothed_step(t >= ts)[fitter.s.window]  # (n, 3, 1): each ARR's filter
+        return fit(e0 + on * d, on * g)
 
     times = np.asarray(step_times, dtype=float)
     stride = max(1, int(np.ceil(times.size / _STEP_GRID)))
-    coarse = list(range(0, times.size, stride))
-    costs = {j: cost(times[j]) for j in coarse}
+    costs = {j: cost(times[j]) for j in range(0, times.size, stride)}
     best = min(costs, key=costs.__getitem__)
     for j in range(max(0, best - stride + 1), min(times.size, best + stride)):
         if j not in costs:

@@ -73,6 +73,23 @@ class Stretch:
         return self._evaluate(log, params, self.cfg, differentiator=self.differentiator,
                               filter_s=self.filter_s, structured=False)
 
+    def smoothed_step(self, on: np.ndarray) -> np.ndarray:
+        """A step (``on``: bool, shape (n_stretch,)) as each ARR's filter sees it, shape
+        (n_stretch, 3, 1): r1's E₀ (R1_SCALE·σ), r2's F₀, r3's F₀ applied twice — the time scales
+        of :attr:`bgfdi_cli.residuals.ResidualSet.time_scales` (a parameter that changes at once
+        moves its term's product θ·x at once, which the residual sees filtered)."""
+        from bgfdi_cli.residuals import R1_SCALE, Differentiator
+
+        dt = self.log.dt
+        F = Differentiator(self.differentiator, dt, self.filter_s)
+        E = Differentiator(self.differentiator, dt, R1_SCALE * self.filter_s)
+        x = np.asarray(on, dtype=float)
+        (f0,) = F.apply(x, (0,))
+        (e0,) = E.apply(x, (0,))
+        (g0,) = F.apply(f0, (0,))
+        levels = {"r1": e0, "r2": f0, "r3": g0}
+        return np.stack([levels[a.name] for a in model.ARRS], axis=1)[:, :, None]
+
     def theta(self, fault: str) -> Mapping[str, float]:
         """The parameters of the fault's wheel (the first wheel for a vehicle-level fault)."""
         wheel = split_fault(fault)[1]
