@@ -15,6 +15,9 @@ passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is fi
   (minimal hitting sets of the alarmed residuals' conflicts) are fitted jointly and listed fewest
   faults first, then by the fit (:attr:`Diagnosis.diagnoses`). An episode's own candidates are then
   those of its wheel's part of the pattern only, never a union across wheels.
+
+An episode whose window is too short (it cleared within the settle time), or past the first
+:data:`MAX_WINDOWS` windows of the log, keeps the FSM's candidates without an estimate.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 
 from bgfdi_cli.config import VehicleConfig
 from bgfdi_cli.diagnosis._result import AlarmEpisode, FaultDiagnosis
+from bgfdi_cli.errors import BgfdiError
 from bgfdi_cli.isolation import (
     TIE,
     Estimate,
@@ -49,6 +53,9 @@ WINDOW_S = 5.0
 EXPLAINED_MIN = 0.5
 #: Diagnoses fitted at most per alarm pattern (the minimal ones, fewest faults first).
 MAX_DIAGNOSES = 12
+#: Alarm windows fitted at most per log; later episodes keep the FSM's candidates, unestimated
+#: (a log with hundreds of intermittent episodes stays fast).
+MAX_WINDOWS = 24
 #: Shortest window worth a fit [samples].
 _MIN_SAMPLES = 8
 
@@ -194,21 +201,28 @@ def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None
             continue
         key = (frozenset(pattern), lo, hi)
         win = windows.get(key)
-        if win is None:
-            win = windows[key] = _Window(Stretch(log, params, cfg, differentiator, filter_s, lo, hi, margin),
-                                         fsm, pattern)
-        ranked = win.ranked(pattern)
-        if len(ranked) > 1 and i0 >= support:  # tied faults: told apart on the onset
-            on_lo, on_hi = max(0, i0 - 4 * support), min(n, i0 + settle + 4 * support)
-            ranked = _onset_order(ranked, win, lambda lo_=on_lo, hi_=on_hi: Stretch(
-                log, params, cfg, differentiator, filter_s, lo_, hi_, margin),
-                                  time[i0 - support:min(n, i0 + 2 * support + 1)])
-        if not ranked or ranked[0].explained < EXPLAINED_MIN:
-            for d in _diagnoses(win, float(a.onset_s)):
-                multi.setdefault(d.faults, d)
-        if not ranked:  # several faults: this alarm's own wheel's part of the pattern
-            part = {r for r in pattern if split_residual(r)[1] == a.wheel}
-            ranked = tuple(e for e in win.ranked(part) if split_fault(e.fault)[1] in (a.wheel, None))
+        if win is None and len(windows) >= MAX_WINDOWS:
+            out.append(a)  # past the budget: the FSM's candidates, not estimated
+            continue
+        try:
+            if win is None:
+                win = windows[key] = _Window(Stretch(log, params, cfg, differentiator, filter_s, lo, hi, margin),
+                                             fsm, pattern)
+            ranked = win.ranked(pattern)
+            if len(ranked) > 1 and i0 >= support:  # tied faults: told apart on the onset
+                on_lo, on_hi = max(0, i0 - 4 * support), min(n, i0 + settle + 4 * support)
+                ranked = _onset_order(ranked, win, lambda lo_=on_lo, hi_=on_hi: Stretch(
+                    log, params, cfg, differentiator, filter_s, lo_, hi_, margin),
+                                      time[i0 - support:min(n, i0 + 2 * support + 1)])
+            if not ranked or ranked[0].explained < EXPLAINED_MIN:
+                for d in _diagnoses(win, float(a.onset_s)):
+                    multi.setdefault(d.faults, d)
+            if not ranked:  # several faults: this alarm's own wheel's part of the pattern
+                part = {r for r in pattern if split_residual(r)[1] == a.wheel}
+                ranked = tuple(e for e in win.ranked(part) if split_fault(e.fault)[1] in (a.wheel, None))
+        except (BgfdiError, ValueError):  # a stretch too short for the filters at the log's edge
+            out.append(a)
+            continue
         out.append(_with_estimate(a, ranked))
     diagnoses = sorted(multi.values(), key=lambda d: (d.onset_s, len(d.faults)))  # stable: fit order kept
     return out, diagnoses
