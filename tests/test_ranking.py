@@ -64,10 +64,15 @@ def test_puncture_ranked_first_with_its_size():
     assert set(a.candidates) <= {f for f in d.fsm.faults if {"r3_rl"} <= d.fsm.signature(f)}  # FSM prunes
 
 
-def test_two_faults_on_two_wheels_each_named_on_its_wheel():
-    d = diagnose(_drive([{"target": "R", "wheel": "rl", "profile": "step", "start": 12.0, "value": 0.4},
-                         {"target": "rho", "wheel": "fr", "profile": "step", "start": 12.0, "value": -0.02}], 3),
-                 PARAMS, cfg=CFG)
+@pytest.fixture(scope="module")
+def two_faults():
+    return diagnose(_drive([{"target": "R", "wheel": "rl", "profile": "step", "start": 12.0, "value": 0.4},
+                            {"target": "rho", "wheel": "fr", "profile": "step", "start": 12.0, "value": -0.02}], 3),
+                    PARAMS, cfg=CFG)
+
+
+def test_two_faults_on_two_wheels_each_named_on_its_wheel(two_faults):
+    d = two_faults
     by = {(a.wheel, a.residual): a for a in d.alarms}
     assert set(by) == {("rl", "r1"), ("fr", "r3")}
     assert by["rl", "r1"].candidates[0] == "R_rl" and by["rl", "r1"].magnitude == pytest.approx(0.4, rel=0.1)
@@ -88,3 +93,24 @@ def test_wheel_encoder_bias_told_from_motor_encoder_on_its_onset():
     assert (a.wheel, a.residual) == ("fr", "r2") and a.candidates[0] == "wheel_angle_fr"
     assert "motor_angle_fr" in a.candidates[1:3]
     assert a.magnitude == pytest.approx(2e-3, rel=0.1) and a.unit == "rad"
+
+
+def test_estimates_in_the_files(two_faults, tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    from bgfdi_cli.outputs import write_outputs
+
+    write_outputs(two_faults, tmp_path)
+    lines = (tmp_path / "alarms.csv").read_text(encoding="utf-8").splitlines()
+    head = lines[0].split(",")
+    rows = [dict(zip(head, ln.split(","), strict=True)) for ln in lines[1:]]
+    by = {r["wheel"]: r for r in rows}
+    assert by["rl"]["candidates"].split(";")[0] == "R_rl" and by["rl"]["unit"] == "Ω"
+    assert float(by["fr"]["magnitude_low"]) < float(by["fr"]["magnitude"]) < float(by["fr"]["magnitude_high"])
+    table = pq.read_table(tmp_path / "alarms.parquet").to_pylist()
+    assert [t["magnitude"] for t in table] == pytest.approx([a.magnitude for a in two_faults.alarms])
+    s = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
+    assert set(s["diagnoses"][0]["faults"]) == {"R_rl", "rho_fr"}
+    assert s["candidates"][0] in ("R_rl", "rho_fr")  # most likely first, not sorted
