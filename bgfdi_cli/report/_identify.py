@@ -54,6 +54,8 @@ def _summary(res: IdentificationResult) -> Figure:
         lines.append("")
     if res.speed_uncertainty is not None:
         lines.append(f"speed uncertainty δv = {res.speed_uncertainty:.4f} m/s (road calibration)")
+    if getattr(res, "speed_latency", None) is not None:
+        lines.append(f"speed latency L = {1000 * res.speed_latency:.1f} ms (road calibration; diagnose compensates it)")
     if res.notes:
         import textwrap
 

@@ -32,7 +32,9 @@ so the uncertain radius is bounded by the interval term D over ρ ∈ ρn(1 ± �
 speed measurement (δv = ``params.speed_uncertainty``). Since F0 of the Gaussian is a positive
 kernel, F0·D ≥ |F0·(true − nominal)|. ρn and δ̄ρ are per wheel (``params.rho()``,
 ``params.rho_bound()``): without a road calibration δ̄ρ = (ρn − ρmin)/ρn ≈ 3.6 % and r3 is honestly
-coarse.
+coarse. D also spans the road surfaces the configuration declares (``uncertainty.road``, default
+dry to snow, :mod:`._tire`). A late speed source (``params.speed_latency``, from a road
+calibration) is compensated first: speed and yaw rate are read that much later (:mod:`._latency`).
 
 Masks (samples excluded from the alarm logic, reported as intervals, :mod:`._masks`): ``edge``
 (the filter support at both ends of the log), ``invalid data`` (``log.valid`` false or a non-finite
