@@ -8,7 +8,8 @@ written in a fresh interpreter that unpickles it first (plotly's import is paid,
 and opened in Debian's Chromium through Playwright (tests/_support/browser.py), three times:
 the load time is the time from the start of navigation to the last wheel figure's first
 drawing (its ``Plotly.newPlot`` promise, which resolves after ``plotly_afterplot``), with the
-renderer's CPU time over the same load; the zoom time is a 2 s zoom around the first alarm
+renderer's CPU time over the same load, and the first paint (the summary, shown before plotly.js
+is parsed); the zoom time is a 2 s zoom around the first alarm
 onset until the finer level is drawn. Without Chromium the browser rows are left out, saying so.
 """
 
@@ -47,9 +48,20 @@ print(json.dumps({{"first": first, "first_cpu": first_cpu, "warm": min(warm), "w
 """
 
 
+def _reference_page(folder: Path) -> str:
+    """A page with plotly.js inlined and nothing else: the reference of the load times."""
+    from plotly.offline import get_plotlyjs
+
+    (folder / "plotly-only.html").write_text(
+        f"<!DOCTYPE html><html><head><script>{get_plotlyjs()}</script></head><body>"
+        "<script>window.bgfdiDrawn = {only: performance.now()};</script></body></html>", encoding="utf-8")
+    return "plotly-only.html"
+
+
 def browser_times(folder: Path, name: str, wheel: str, onset: float, repeat: int = 3) -> dict[str, float] | None:
     """Best of ``repeat``: load [ms] to the last figure drawn, renderer CPU [s] over the load,
-    and a 2 s zoom around ``onset`` [ms]; None without Chromium."""
+    a 2 s zoom around ``onset`` [ms], the first contentful paint [ms], and the load and CPU of plotly.js alone (``ref_*``);
+    None without Chromium."""
     from _support import browser
 
     if browser.chromium_path() is None:
@@ -63,20 +75,29 @@ def browser_times(folder: Path, name: str, wheel: str, onset: float, repeat: int
         wait();
       }});
     }})"""
-    best = {"load_ms": float("inf"), "load_cpu_s": float("inf"), "zoom_ms": float("inf")}
+    best = {k: float("inf") for k in ("paint_ms", "load_ms", "load_cpu_s", "zoom_ms", "ref_ms", "ref_cpu_s")}
+    ref = _reference_page(folder)
     with browser.serve(folder) as url, browser.browser() as (b, ctx):
         for _ in range(repeat):
+            page, _visit = browser.open_page(ctx, url)
+            cpu0 = browser.renderer_cpu_s(b)
+            page.goto(url + ref, wait_until="commit")
+            page.wait_for_function("() => document.readyState === 'complete'")
+            best["ref_cpu_s"] = min(best["ref_cpu_s"], browser.renderer_cpu_s(b) - cpu0)
+            best["ref_ms"] = min(best["ref_ms"], page.evaluate("() => window.bgfdiDrawn.only"))
+            page.close()
             page, visit = browser.open_page(ctx, url)
             cpu0 = browser.renderer_cpu_s(b)
             page.goto(url + name, wait_until="commit")
             page.wait_for_function(browser.TRACES_JS)
-            load = page.evaluate("() => Math.max(...Object.values(window.bgfdiDrawn))")
             cpu = browser.renderer_cpu_s(b) - cpu0
+            load = page.evaluate("() => Math.max(...Object.values(window.bgfdiDrawn))")
+            paint = page.evaluate("() => performance.getEntriesByName('first-contentful-paint')[0].startTime")
             zoom = page.evaluate(zoom_js)
             if visit.console_errors or visit.page_errors or visit.outside:
                 raise RuntimeError(f"the page reported errors: {visit}")
-            best = {"load_ms": min(best["load_ms"], load), "load_cpu_s": min(best["load_cpu_s"], cpu),
-                    "zoom_ms": min(best["zoom_ms"], zoom)}
+            best.update({"paint_ms": min(best["paint_ms"], paint), "load_ms": min(best["load_ms"], load),
+                         "load_cpu_s": min(best["load_cpu_s"], cpu), "zoom_ms": min(best["zoom_ms"], zoom)})
             page.close()
     return best
 
@@ -103,8 +124,13 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     b = browser_times(out.parent, out.name, m["wheel"], m["onset"])
     if b is not None:
         rows += [
+            ("html: load in Chromium, first paint (the summary) [s]", b["paint_ms"] / 1e3, "best of 3, headless"),
             ("html: load in Chromium, to the last figure drawn [s]", b["load_ms"] / 1e3, "best of 3, headless"),
             ("html: renderer CPU time over that load [s]", b["load_cpu_s"], "best of 3"),
+            ("html: reference, plotly.js alone: load [s]", b["ref_ms"] / 1e3, "a page with only the library"),
+            ("html: reference, plotly.js alone: renderer CPU [s]", b["ref_cpu_s"], "best of 3"),
+            ("html: load CPU / plotly.js alone", b["load_cpu_s"] / b["ref_cpu_s"],
+             "what the report adds to parsing the library"),
             ("html: 2 s zoom at the first onset, finer level drawn [s]", b["zoom_ms"] / 1e3,
              "first zoom: parses the levels document"),
             ("html: browser part of this benchmark [s]", time.perf_counter() - t0, "3 loads and zooms"),

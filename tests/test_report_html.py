@@ -35,9 +35,9 @@ def decode(b64: str, dtype: str) -> np.ndarray:
 
 
 def figures(text: str) -> dict[str, list[dict]]:
-    """The traces of each wheel figure, from the Plotly.newPlot calls of the page."""
+    """The traces of each wheel figure, from the page's calls of its plotting function."""
     out = {}
-    for m in re.finditer(r'Plotly\.newPlot\(\s*"(bgfdi-wheel-\w+)",\s*(\[.*?\]),\s*\{', text, re.S):
+    for m in re.finditer(r'bgfdiZoom\.plot\("(bgfdi-wheel-\w+)", (\[.*?\]), \{', text, re.S):
         out[m.group(1)] = json.loads(m.group(2))
     return out
 
@@ -89,7 +89,7 @@ def test_page_is_deterministic_offline_and_complete(synth, tmp_path):
     text = raw.decode("utf-8")
     # self-contained: no file is fetched (plotly.js is inlined: its text is in the page)
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)
-    assert "plotly.js v" in text[:20_000]
+    assert text.count("plotly.js v") >= 1 and text.index("plotly.js v") > text.index('id="fsm-table"')
     assert 'id="verdict">FAULT<' in text and "isolated at 60.200 s" in text
     # every alarm in the table, with its candidates
     assert text.count("<tr><td>rl</td><td>r1</td>") == 1 and "L_rl R_rl voltage_rl" in text
@@ -204,7 +204,7 @@ def test_diagnose_html_in_a_subprocess(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     text = (out / HTML_FILE).read_text(encoding="utf-8")
-    assert "Plotly.newPlot" in text and text.endswith("</body></html>\n")
+    assert 'bgfdiZoom.plot("bgfdi-wheel-rl"' in text and text.endswith("</body></html>\n")
 
 
 # -- the page in a real browser ----------------------------------------------------------------

@@ -1,11 +1,13 @@
 """The self-contained HTML report of a diagnosis: one file, plotly.js inlined, deterministic.
 
 Layout: the summary (verdict, conclusions, provenance, ground truth, alarms), one zoomable
-figure per wheel (:mod:`._figures`), the fault signature matrix (:mod:`._summary`), then the
-finer zoom levels as one JSON document (:mod:`._levels`), read by the page's script
-(:mod:`._script`) on the first zoom. Div ids are fixed (``bgfdi-wheel-<w>``), nothing carries a
-date, and every number is written from numpy arrays (base64) or rounded floats, so the same
-diagnosis gives the same bytes.
+figure per wheel (:mod:`._figures`), the fault signature matrix (:mod:`._summary`); then
+plotly.js, the figures' ``Plotly.newPlot`` calls, and the finer zoom levels as one JSON document
+(:mod:`._levels`), read by the page's script (:mod:`._script`) on the first zoom. The library
+comes after the text, so the summary and the matrix show while it is parsed. Div ids are fixed
+(``bgfdi-wheel-<w>``), nothing carries a date, the JSON is written by Python's own encoder
+(plotly's "json" engine: the same text whether or not orjson is installed) from base64 typed
+arrays and rounded floats, so the same diagnosis gives the same bytes.
 """
 
 from __future__ import annotations
@@ -54,20 +56,17 @@ def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
     level_budget, raw_budget : int
         Base64 bytes the whole-log levels may take; samples the raw windows may take.
     """
-    import plotly.io as pio
-
     levels = _levels.whole_log_levels(diag, n_bins, level_budget)
     windows = _levels.raw_windows(diag, levels[-1].k if levels else 1, raw_budget)
     title = f"bgfdi report — {Path(diag.log.provenance.path).name}"
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
            f"<title>{esc(title)}</title>", f"<style>{STYLE}</style>",
-           '<script type="text/javascript">', plotly_js(), "</script>",
-           f'<script type="text/javascript">{ZOOM_JS % {"target": TARGET_BINS}}</script>',
            "</head><body>",
            '<nav><a href="#summary">summary</a>' + "".join(
                f'<a href="#wheel-{w}">wheel {w}</a>' for w in WHEELS) + '<a href="#fsm">signature matrix</a></nav>',
            summary_html(diag)]
+    plots = []
     for w in WHEELS:
         out.append(f'<section id="wheel-{w}"><h2>Wheel {w}: residuals inside their adaptive envelopes ±a</h2>')
         out.append(_wheel_note(diag, w))
@@ -78,17 +77,27 @@ def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
         fid = div_id(w)
         out.append(f'<p class="level" id="{fid}-level"></p>')
         fig = wheel_figure(diag, w, lv0)
-        post = f"bgfdiZoom.attach(document.getElementById('{{plot_id}}'), {lv0.k}, {len(lv0.t)});"
-        out.append(pio.to_html(fig, config=PLOT_CONFIG, include_plotlyjs=False, full_html=False,
-                               validate=False, div_id=fid, post_script=post, default_height=None))
-        out.append("</section>")
+        out.append(f'<div id="{fid}" class="plotly-graph-div" style="height:{fig["layout"]["height"]}px; '
+                   'width:100%;"></div></section>')
+        plots.append(f'bgfdiZoom.plot("{fid}", {_json(fig["data"])}, {_json(fig["layout"])}, '
+                     f"{_json(PLOT_CONFIG)}, {lv0.k}, {len(lv0.t)});")
     out.append(fsm_html(diag))
+    out += ['<script type="text/javascript">', plotly_js(), "</script>",
+            f'<script type="text/javascript">{ZOOM_JS % {"target": TARGET_BINS}}</script>']
+    out += [f'<script type="text/javascript">{p}</script>' for p in plots]
     doc = {"levels": [_levels.encode_level(lv) for lv in levels],
            "windows": [_levels.encode_level(lv) for lv in windows]}
     out.append('<script type="application/json" id="bgfdi-levels">'
                + json.dumps(doc, separators=(",", ":"), sort_keys=True) + "</script>")
     out.append("</body></html>\n")
     return "\n".join(out)
+
+
+def _json(obj: Any) -> str:
+    """``obj`` as JSON for an inline script (Python's encoder; ``</`` escaped)."""
+    from plotly.io.json import to_json_plotly
+
+    return to_json_plotly(obj, engine="json").replace("</", "<\\/")
 
 
 def _wheel_note(diag: Diagnosis, wheel: str) -> str:

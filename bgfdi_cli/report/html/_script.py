@@ -8,7 +8,8 @@ after the range, decodes their base64 arrays (once per level, kept), and restyle
 and residual traces (``meta.series``, ``meta.role``). A reset of the axis (double-click,
 autorange) brings the overview back. The figure's ``data-level`` and ``data-k`` attributes and
 its caption say which level is drawn; ``window.bgfdiDrawn`` holds the time each figure was
-first drawn (``performance.now()``, ms from the start of navigation).
+first drawn (``performance.now()``, ms from the start of navigation: when its ``Plotly.newPlot``
+promise resolves, right after plotly's first ``plotly_afterplot``).
 """
 
 from __future__ import annotations
@@ -126,10 +127,13 @@ ZOOM_JS = r"""
     swap(gd, Math.min(x0, x1), Math.max(x0, x1));
   }
   window.bgfdiZoom = {
-    attach: function (gd, k0, bins0) {
-      window.bgfdiDrawn[gd.id] = performance.now();
-      show(gd, "level 0", k0, bins0);
-      gd.on("plotly_relayout", function (ev) { onRelayout(gd, ev); });
+    plot: function (id, data, layout, config, k0, bins0) {
+      var gd = document.getElementById(id);
+      return Plotly.newPlot(gd, data, layout, config).then(function () {
+        window.bgfdiDrawn[id] = performance.now();
+        show(gd, "level 0", k0, bins0);
+        gd.on("plotly_relayout", function (ev) { onRelayout(gd, ev); });
+      });
     }
   };
 })();
