@@ -222,8 +222,10 @@ def _browser_or_skip():
 
 
 @pytest.mark.slow
-def test_page_in_headless_chromium_draws_and_zooms(cli_out):
+def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
     browser = _browser_or_skip()
+    # a second page whose whole-log levels stop at 3 samples per bin: raw windows around the onsets
+    write_html_report(synth, cli_out / "windows.html", level_budget=600_000)
     text = (cli_out / HTML_FILE).read_text(encoding="utf-8")
     figs = figures(text)
     alarms_csv = (cli_out / "alarms.csv").read_text().splitlines()[1:]
@@ -257,4 +259,18 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out):
         page.evaluate(f"() => Plotly.relayout('{gd}', {{'xaxis.autorange': true}})")
         page.wait_for_function(f"() => document.getElementById('{gd}').dataset.level === 'level 0'")
         assert page.evaluate(state) == [level0, k0, n0]
+        assert visit.console_errors == [] and visit.page_errors == [] and visit.outside == []
+
+        page, visit = browser.open_page(ctx, url)
+        page.goto(url + "windows.html", wait_until="commit")
+        page.wait_for_function(browser.TRACES_JS)
+        gd = "bgfdi-wheel-rl"
+        page.evaluate(f"() => Plotly.relayout('{gd}', {{'xaxis.range': [59.5, 60.5]}})")  # the truth onset: 60 s
+        page.wait_for_function(f"() => document.getElementById('{gd}').dataset.level.startsWith('raw window')")
+        x, y = page.evaluate(f"() => {{ const t = document.getElementById('{gd}').data"
+                             ".find(t => t.meta.role === 'r'); return [Array.from(t.x), Array.from(t.y)]; }")
+        i0 = int(np.searchsorted(synth.time, x[0]))
+        np.testing.assert_array_equal(x, synth.time[i0:i0 + len(x)])  # every sample, as diagnosed
+        np.testing.assert_array_equal(np.float32(y), synth.residuals[i0:i0 + len(x), 0, 2].astype(np.float32))
+        assert x[0] < 59.5 and x[-1] > 60.5
         assert visit.console_errors == [] and visit.page_errors == [] and visit.outside == []
