@@ -118,7 +118,7 @@ def window_centres(diag: Diagnosis) -> list[float]:
 def raw_windows(diag: Diagnosis, finest_k: int, budget: int = RAW_BUDGET,
                 half_width: int = RAW_HALF_WIDTH) -> list[Level]:
     """One-sample-per-bin windows of ``±half_width`` samples around :func:`window_centres`
-    (overlapping ones merged), as many as fit in ``budget`` samples, in time order. None when
+    (overlapping ones merged), as many as fit in ``budget`` samples, in time order; none when
     the finest whole-log level already has one sample per bin."""
     t = diag.time
     if finest_k <= 1 or t.size == 0:
