@@ -179,12 +179,16 @@ def _run_logs(args: list[tuple[Any, ...]], jobs: int, address: str | None, out_d
 
     The Dask workers get absolute paths (a relative one is taken from this process's folder, which
     they must see at the same path); the lines, the JSON and the messages name the files as given.
-    Once every task has ended, the staging folders of workers killed mid-log are removed, and so
-    is an output folder this run created and left empty."""
+    A log whose workers all died is an internal error of its own (``lost``). Once every job has
+    ended, the staging folders of workers killed mid-log are removed, and so is an output folder
+    this run created and left empty."""
+    if address is None and (jobs <= 1 or len(args) <= 1):
+        return [run_one(*a) for a in _track(args, len(args))]
+    absolute = args if address is None else [_absolute(a) for a in args]
     if address is None:
-        return fleet.run_local(run_one, args, jobs, _track)
-    absolute = [_absolute(a) for a in args]
-    done = fleet.run_dask(run_one, absolute, address, _track)
+        done = fleet.run_local(run_one, args, jobs, _track)
+    else:
+        done = fleet.run_dask(run_one, absolute, address, _track)
     results = []
     for a, b, res in zip(args, absolute, done, strict=True):
         if isinstance(res, fleet.Lost):

@@ -5,7 +5,8 @@ Orchestration only, no computation: the caller passes the job (a picklable modul
 order of the tuples, so the command's lines and JSON do not depend on where the logs ran.
 
 * :func:`run_local` — in this process (one job at a time) or on ``jobs`` worker processes that
-  follow this process's cancellation (:mod:`bgfdi_cli.cancel`);
+  follow this process's cancellation (:mod:`bgfdi_cli.cancel`); the logs of a worker that died
+  are run once more, then come back as a :class:`Lost`;
 * :func:`run_dask` — one task per log on a ``distributed`` scheduler (imported only when called);
   a log whose workers died on every attempt comes back as a :class:`Lost`;
 * :func:`sweep` — the staging folders that a worker killed outright left in an output folder;
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING
 from bgfdi_cli._lazy import lazy_attributes
 
 _WHERE = {
-    "Lost": "_dask",
+    "Lost": "_local",
     "run_dask": "_dask",
     "run_local": "_local",
     "warm_once": "_local",
@@ -29,8 +30,8 @@ _WHERE = {
 }
 
 if TYPE_CHECKING:
-    from bgfdi_cli.fleet._dask import Lost, run_dask
-    from bgfdi_cli.fleet._local import run_local, warm_once
+    from bgfdi_cli.fleet._dask import run_dask
+    from bgfdi_cli.fleet._local import Lost, run_local, warm_once
     from bgfdi_cli.fleet._sweep import sweep
 
 

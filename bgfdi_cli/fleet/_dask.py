@@ -14,22 +14,14 @@ from __future__ import annotations
 import secrets
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from bgfdi_cli import cancel
 from bgfdi_cli.errors import BgfdiError
-from bgfdi_cli.fleet._local import POLL_S, Track, plain
+from bgfdi_cli.fleet._local import POLL_S, Lost, Track, plain
 
 T = TypeVar("T")
-
-
-@dataclass(frozen=True)
-class Lost:
-    """A log the cluster did not bring back a result for: ``reason``, phrased for the user."""
-
-    reason: str
 
 
 def _client(address: str) -> Any:

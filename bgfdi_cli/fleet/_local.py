@@ -7,6 +7,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FuturesTimeout
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from bgfdi_cli import cancel
@@ -43,27 +44,51 @@ def _worker_init(flag: cancel.SharedFlag) -> None:
     cancel.follow(flag)
 
 
+@dataclass(frozen=True)
+class Lost:
+    """A log no worker brought back a result for: ``reason``, phrased for the user."""
+
+    reason: str
+
+
 def run_local(job: Callable[..., T], args: Sequence[tuple[Any, ...]], jobs: int = 1,
-              track: Track = plain) -> list[T]:
+              track: Track = plain) -> list[T | Lost]:
     """``job(*a)`` for each ``a`` of ``args``, results in that order.
 
     ``jobs`` > 1 (and more than one log): on min(``jobs``, len(``args``)) worker processes, which
     live for the whole call, so each loads its imports and compiled kernels once. A cancellation
     (a signal here or in a worker) reaches every worker through a shared flag: each stops its log
     at its next checkpoint and skips the logs queued to it; this process waits for them (their
-    temporary files are their own to remove), then raises the interrupt. Otherwise the jobs run
-    here, one after the other. ``track`` wraps the iteration (a progress bar)."""
+    temporary files are their own to remove), then raises the interrupt. A worker that dies
+    without a signal (killed, out of memory) breaks the pool: the logs without a result are run
+    once more on a new pool, and those it cannot bring back either are :class:`Lost`. Otherwise
+    the jobs run here, one after the other. ``track`` wraps the iteration (a progress bar)."""
     if jobs <= 1 or len(args) <= 1:
         return [job(*a) for a in track(args, len(args))]
-    results: list[T] = []
+    results: dict[int, T | Lost] = {}
+    pending = list(range(len(args)))
+    for attempt in range(2):
+        pending = _pool(job, args, pending, jobs, results, track if attempt == 0 else plain)
+        if not pending:
+            break
+    for k in pending:
+        results[k] = Lost("the worker process diagnosing it died (twice); not diagnosed")
+    return [results[k] for k in range(len(args))]
+
+
+def _pool(job: Callable[..., T], args: Sequence[tuple[Any, ...]], todo: list[int], jobs: int,
+          results: dict[int, T | Lost], track: Track) -> list[int]:
+    """The jobs ``todo`` (indices into ``args``) on one pool, results into ``results``; returns the
+    indices left without a result when a worker died (none when the pool ended normally)."""
     flag = cancel.share()
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(args)), initializer=_worker_init, initargs=(flag,))
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), initializer=_worker_init, initargs=(flag,))
+    futures = {}
     try:
-        futures = [pool.submit(job, *a) for a in args]
-        for f in track(futures, len(futures)):
+        futures = {k: pool.submit(job, *args[k]) for k in todo}
+        for k in track(todo, len(todo)):
             while True:
                 try:
-                    results.append(f.result(timeout=POLL_S))
+                    results[k] = futures[k].result(timeout=POLL_S)
                     break
                 except FuturesTimeout:
                     cancel.checkpoint()
@@ -71,13 +96,16 @@ def run_local(job: Callable[..., T], args: Sequence[tuple[Any, ...]], jobs: int 
         cancel.request(cancel.signal_of(exc))  # the other workers stop too
         pool.shutdown(wait=True, cancel_futures=True)
         raise
-    except BrokenProcessPool:  # a worker ended at once: its second signal
+    except BrokenProcessPool:  # a worker ended at once: its second signal, or killed
         signum = cancel.requested()
-        if signum is None:
-            raise
         pool.shutdown(wait=True, cancel_futures=True)
-        raise cancel.interrupt(signum) from None
+        if signum is not None:
+            raise cancel.interrupt(signum) from None
+        for k, f in futures.items():  # the logs that finished before the pool broke keep their result
+            if k not in results and f.done() and not f.cancelled() and f.exception() is None:
+                results[k] = f.result()
+        return [k for k in todo if k not in results]
     finally:
         pool.shutdown(wait=True)
         cancel.unshare()
-    return results
+    return []
