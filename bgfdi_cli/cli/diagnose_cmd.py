@@ -157,6 +157,13 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
     return res
 
 
+def _warm_all() -> None:
+    """The engine's kernels (on a thread) and the report's imports, before a pool is forked."""
+    with in_background(warm_up_residuals) as engine_ready:
+        warm_up_report()
+        engine_ready()
+
+
 def _nothing() -> None:
     """No warm-up (``--no-report``)."""
 
@@ -186,7 +193,7 @@ def _run_logs(args: list[tuple[Any, ...]], jobs: int, address: str | None, out_d
         return [run_one(*a) for a in _track(args, len(args))]
     absolute = args if address is None else [_absolute(a) for a in args]
     if address is None:
-        done = fleet.run_local(run_one, args, jobs, _track)
+        done = fleet.run_local(run_one, args, jobs, _track, warm=_warm_all if args[0][5] else warm_up_residuals)
     else:
         done = fleet.run_dask(run_one, absolute, address, _track)
     results = []

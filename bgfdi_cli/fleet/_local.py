@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import multiprocessing
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FuturesTimeout
@@ -52,7 +53,7 @@ class Lost:
 
 
 def run_local(job: Callable[..., T], args: Sequence[tuple[Any, ...]], jobs: int = 1,
-              track: Track = plain) -> list[T | Lost]:
+              track: Track = plain, warm: Callable[[], None] | None = None) -> list[T | Lost]:
     """``job(*a)`` for each ``a`` of ``args``, results in that order.
 
     ``jobs`` > 1 (and more than one log): on min(``jobs``, len(``args``)) worker processes, which
@@ -62,9 +63,15 @@ def run_local(job: Callable[..., T], args: Sequence[tuple[Any, ...]], jobs: int 
     temporary files are their own to remove), then raises the interrupt. A worker that dies
     without a signal (killed, out of memory) breaks the pool: the logs without a result are run
     once more on a new pool, and those it cannot bring back either are :class:`Lost`. Otherwise
-    the jobs run here, one after the other. ``track`` wraps the iteration (a progress bar)."""
+    the jobs run here, one after the other. ``track`` wraps the iteration (a progress bar).
+
+    ``warm`` (imports, compiled kernels; made idempotent with :func:`warm_once`) runs here before
+    the workers are forked, where processes start by ``fork``: they inherit what it loaded
+    (shared copy-on-write pages) instead of each loading it with its first log."""
     if jobs <= 1 or len(args) <= 1:
         return [job(*a) for a in track(args, len(args))]
+    if warm is not None and multiprocessing.get_start_method() == "fork":
+        warm()
     results: dict[int, T | Lost] = {}
     pending = list(range(len(args)))
     for attempt in range(2):
@@ -81,7 +88,8 @@ def _pool(job: Callable[..., T], args: Sequence[tuple[Any, ...]], todo: list[int
     """The jobs ``todo`` (indices into ``args``) on one pool, results into ``results``; returns the
     indices left without a result when a worker died (none when the pool ended normally)."""
     flag = cancel.share()
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), initializer=_worker_init, initargs=(flag,))
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=multiprocessing.get_context(),
+                               initializer=_worker_init, initargs=(flag,))
     futures = {}
     try:
         futures = {k: pool.submit(job, *args[k]) for k in todo}
