@@ -197,3 +197,36 @@ def test_jobs_and_dask(logs, tmp_path):
              env={"BGFDI_DASK": "tcp://127.0.0.1:1"})
     assert r.exit_code == 0, r.output
     assert np.all([(tmp_path / "o" / f).is_file() for f in FILES])
+
+
+def _tree(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*")) if root.exists() else []
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_the_queued_logs_and_waits_for_the_running_ones(cluster, logs, tmp_path):
+    paths = logs[0] * 2  # six logs: some still queued when the first outputs are written
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "bgfdi_cli", "diagnose", *paths, "-o", str(out),
+                             "--dask", cluster.scheduler_address],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(out.glob("*/.bgfdi-*")) and time.monotonic() < deadline:
+            time.sleep(0.002)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "bgfdi: interrupted"
+    before = _tree(out)
+    time.sleep(3.0)  # nothing of this command is still running anywhere
+    assert _tree(out) == before
+    assert not [p for p in before if ".bgfdi-" in p]
+    folders = [p for p in out.iterdir()] if out.exists() else []
+    assert len(folders) < len(paths)  # the queued logs were not diagnosed
+    for f in folders:  # every folder there is whole
+        assert sorted(p.name for p in f.iterdir()) == sorted([*FILES, "report.pdf"])
+    cluster.wait_for_workers(2, timeout=120)

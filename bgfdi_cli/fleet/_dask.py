@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import secrets
 import threading
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -64,16 +65,36 @@ def _failed(future: Any) -> Lost:
     return Lost(f"on the Dask cluster: {type(exc).__name__}: {exc}")
 
 
+def running(token: str, dask_worker: Any) -> list[str]:
+    """On a worker (``Client.run`` passes it): the keys of the tasks of the command ``token`` it
+    is executing, those cancelled while they run included."""
+    state = dask_worker.state
+    return [str(ts.key) for ts in state.executing | state.long_running if str(ts.key).endswith(f"-{token}")]
+
+
+def _wait_running(client: Any, token: str) -> None:
+    """Until no worker executes a task of ``token`` (or the workers cannot be asked)."""
+    while True:
+        try:
+            busy = client.run(running, token)
+        except Exception:  # the scheduler or a worker is gone: nothing more to wait for
+            return
+        if not any(busy.values()):
+            return
+        time.sleep(POLL_S)
+
+
 def run_dask(job: Callable[..., T], args: Sequence[tuple[Any, ...]], address: str,
              track: Track = plain) -> list[T | Lost]:
     """``job(*a)`` for each ``a`` of ``args`` as tasks of the Dask scheduler at ``address``;
     the results (or :class:`Lost`) in the order of ``args``.
 
     Every task is submitted at once (``pure=False``: each runs, none is taken from a cache) under
-    the key ``bgfdi-diagnose-<k>-<token>`` (``k`` the log's index). On an interrupt the tasks not
-    yet finished are cancelled and the interrupt is raised; a task already running on a worker
-    runs to its end there (distributed does not stop a running task), and its outputs appear
-    whole or not at all. ``track`` wraps the iteration (a progress bar)."""
+    the key ``bgfdi-diagnose-<k>-<token>`` (``k`` the log's index). On an interrupt every task is
+    cancelled, and this call waits until no worker still runs one of them (distributed does not
+    stop a running task: the log at hand is finished, its outputs whole), then raises the
+    interrupt; a second signal ends the process at once, as always, and those logs then finish on
+    their workers after it. ``track`` wraps the iteration (a progress bar)."""
     from distributed.scheduler import KilledWorker
 
     client = _client(address)
@@ -88,6 +109,7 @@ def run_dask(job: Callable[..., T], args: Sequence[tuple[Any, ...]], address: st
             return [_outcome(f, ended[k], KilledWorker) for k, f in enumerate(track(futures, len(futures)))]
         except KeyboardInterrupt:
             client.cancel(futures)
+            _wait_running(client, token)
             raise
     finally:
         client.close()
