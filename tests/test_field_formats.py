@@ -42,7 +42,8 @@ def _parquet(log, path):
             v = getattr(log, stem)[:, j]
             cols[f"{stem}_{w}_raw"] = 1000.0 * v if stem == "current" else v
             m[f"{stem}_{w}"] = {"column": f"{stem}_{w}_raw", "unit": "mA"} if stem == "current" else f"{stem}_{w}_raw"
-    cols["speed"] = log.vehicle["speed"]
+    for name in sorted(log.vehicle):  # speed and yaw rate, as the CSV carries them
+        cols[name] = log.vehicle[name]
     pq.write_table(pa.table(cols), path, row_group_size=1000)
     return path, config_with({"csv": m})
 
@@ -111,8 +112,9 @@ def _readme_section() -> str:
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    start = text.index("### Your own logs")
-    return text[start:text.index("\n## ", start)]
+    start = text.index("### Your own logs\n")
+    ends = [i for i in (text.find("\n## ", start), text.find("\n### ", start + 1)) if i > 0]
+    return text[start:min(ends)]  # up to the next section (ROS 2 has its own)
 
 
 def test_readme_your_own_logs_walkthrough(tmp_path, monkeypatch):

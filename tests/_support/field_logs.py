@@ -72,14 +72,15 @@ def mdf_map() -> dict:
     m = {f"{stem}_{w}": name.format(W=w.upper()) for stem, (name, _, _) in MDF_CHANNELS.items()
          for w in WHEELS}
     m["speed"] = "VEH_SPEED"
+    m["yaw_rate"] = "VEH_YAW_RATE"
     return m
 
 
 def write_mdf(log: Log, path: Path, *, start_s: int = EPOCH_S, version: str = "4.10",
               vehicle_every: int = 4) -> Path:
     """``log`` as an MDF file written by asammdf's own writer: the traction channels (angles in
-    degrees, currents in mA) in group 0 at the log's rate, ``VEH_SPEED`` [km/h] in group 1 at a
-    quarter of it, start time ``start_s`` (UTC)."""
+    degrees, currents in mA) in group 0 at the log's rate, ``VEH_SPEED`` [km/h] and
+    ``VEH_YAW_RATE`` [deg/s] in group 1 at a quarter of it, start time ``start_s`` (UTC)."""
     import datetime as dt
 
     from asammdf import MDF, Signal
@@ -96,8 +97,12 @@ def write_mdf(log: Log, path: Path, *, start_s: int = EPOCH_S, version: str = "4
                                    unit=unit))
     mdf.append(traction, comment="traction")
     tv = t[::vehicle_every]
-    mdf.append([Signal(np.asarray(log.vehicle["speed"])[::vehicle_every] * 3.6, tv, name="VEH_SPEED",
-                       unit="km/h")], comment="vehicle")
+    vehicle = [Signal(np.asarray(log.vehicle["speed"])[::vehicle_every] * 3.6, tv, name="VEH_SPEED",
+                      unit="km/h")]
+    if "yaw_rate" in log.vehicle:  # in degrees per second, as loggers write it
+        vehicle.append(Signal(np.degrees(np.asarray(log.vehicle["yaw_rate"]))[::vehicle_every], tv,
+                              name="VEH_YAW_RATE", unit="deg/s"))
+    mdf.append(vehicle, comment="vehicle")
     mdf.start_time = dt.datetime.fromtimestamp(start_s, tz=dt.UTC)
     mdf.save(path, overwrite=True)
     mdf.close()
