@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pyarrow.csv as pacsv
 import pytest
 from click.testing import CliRunner
@@ -139,3 +140,44 @@ def test_damaged_file_is_just_its_error(tmp_path):
     assert r.exit_code == 2
     err = json.loads(r.stdout)["errors"][0]
     assert set(err) == {"log", "error"}
+
+
+def _joint_state_bag(tmp_path: Path) -> Path:
+    """A ROS 2 MCAP: one JointState per message (rosbags' own serializer), joints named per wheel."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    js, header, stamp = (store.types[t] for t in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
+                                                  "builtin_interfaces/msg/Time"))
+    text, _ = store.generate_msgdef("sensor_msgs/msg/JointState", ros_version=2)
+    names = [f"{kind}_{w}_joint" for kind in ("motor", "wheel") for w in WHEELS]
+    p = tmp_path / "robot.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", text.encode())
+        cid = w.register_channel("/joint_states", "cdr", sid)
+        for k in range(3):
+            msg = js(header=header(stamp=stamp(sec=k, nanosec=0), frame_id=""), name=names,
+                     position=np.arange(8.0) + k, velocity=np.zeros(8), effort=np.zeros(8))
+            data = bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+            w.add_message(cid, log_time=k * 10**6, publish_time=k * 10**6, data=data)
+        w.finish()
+    return p
+
+
+def test_joint_names_are_listed_and_drafted(tmp_path):
+    p = _joint_state_bag(tmp_path)
+    c = describe_file(str(p))
+    fields = c.streams[0].fields
+    assert "position[motor_fl_joint]" in fields and "effort[wheel_rr_joint]" in fields
+    assert "position[]" not in fields
+    out = tmp_path / "robot.toml"
+    r = CliRunner().invoke(main, ["config", "init", str(p), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    from bgfdi_cli.config import load_config
+
+    m = load_config(out).signals.mcap
+    for w in WHEELS:
+        assert m[f"motor_angle_{w}"] == ("/joint_states", f"position[motor_{w}_joint]")
+        assert m[f"wheel_angle_{w}"] == ("/joint_states", f"position[wheel_{w}_joint]")

@@ -126,6 +126,35 @@ def schema_fields(encoding: str, data: bytes) -> tuple[str, ...]:
     return ()
 
 
+def _joint_names(schema_name: str, text: bytes, payload: bytes | None) -> tuple[str, ...]:
+    """The ``name`` list of a message whose definition has ``string[] name`` (a JointState), from
+    one CDR payload decoded with rosbags; () when there is none or it cannot be decoded."""
+    if payload is None or not re.search(rb"^\s*string\[\]\s+name\s*$", text, flags=re.M):
+        return ()
+    try:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+        store = get_typestore(Stores.EMPTY)
+        store.register(get_types_from_msg(bytes(text).decode("utf-8"), schema_name))
+        names = store.deserialize_cdr(bytes(payload), schema_name).name  # type: ignore[attr-defined]
+    except Exception:  # noqa: BLE001 - a definition or payload rosbags cannot read: no names
+        return ()
+    return tuple(n for n in names if isinstance(n, str) and n) if isinstance(names, list) else ()
+
+
+def _with_names(fields: tuple[str, ...], names: tuple[str, ...]) -> tuple[str, ...]:
+    """Top-level numeric arrays indexed by joint name: ``position[]`` → ``position[wheel_fl]`` …"""
+    if not names:
+        return fields
+    out: list[str] = []
+    for f in fields:
+        if f.endswith("[]") and "." not in f:
+            out += [f"{f[:-2]}[{n}]" for n in names]
+        else:
+            out.append(f)
+    return tuple(out)
+
+
 def mcap_contents(path: str) -> FileContents:
     """The topics of an MCAP file: schema name and encoding, message count, numeric fields.
 
@@ -138,6 +167,7 @@ def mcap_contents(path: str) -> FileContents:
     schemas: dict[int, tuple[str, str, bytes]] = {}
     channels: dict[int, tuple[str, str, int]] = {}
     counts: dict[int, int] = {}
+    first: dict[int, bytes] = {}  # channel → its first payload (CDR channels: joint names)
     try:
         with open(path, "rb") as fh:
             summary = None
@@ -151,6 +181,7 @@ def mcap_contents(path: str) -> FileContents:
                 for ch in summary.channels.values():
                     channels[ch.id] = (ch.topic, ch.message_encoding, ch.schema_id)
                 counts = dict(summary.statistics.channel_message_counts)
+                first = _first_cdr_payloads(fh, summary.channels, schemas)
             else:
                 fh.seek(0)
                 try:
@@ -161,6 +192,7 @@ def mcap_contents(path: str) -> FileContents:
                             channels[rec.id] = (rec.topic, rec.message_encoding, rec.schema_id)
                         elif isinstance(rec, Message):
                             counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
+                            first.setdefault(rec.channel_id, bytes(rec.data))
                 except Exception as exc:  # noqa: BLE001 - a damaged file: what was read is listed
                     if not channels:
                         raise LogError(f"cannot read MCAP file: {exc}", path) from None
@@ -170,6 +202,28 @@ def mcap_contents(path: str) -> FileContents:
     for cid in sorted(channels, key=lambda c: (channels[c][0], c)):
         topic, enc, sid = channels[cid]
         name, senc, data = schemas.get(sid, ("", "", b""))
-        streams.append(Stream(name=topic, fields=schema_fields(senc, data),
+        fields = schema_fields(senc, data)
+        if enc == "cdr" and senc == "ros2msg":
+            fields = _with_names(fields, _joint_names(name, data, first.get(cid)))
+        streams.append(Stream(name=topic, fields=fields,
                               schema=f"{name} ({enc})" if name else enc, count=counts.get(cid, 0)))
     return FileContents(path=path, format="mcap", section="mcap", streams=tuple(streams))
+
+
+def _first_cdr_payloads(fh: Any, channels: Mapping[int, Any],
+                        schemas: Mapping[int, tuple[str, str, bytes]]) -> dict[int, bytes]:
+    """The first message of each CDR channel whose definition has ``string[] name``."""
+    from mcap.reader import SeekingReader
+
+    wanted = {c.topic: c.id for c in channels.values() if c.message_encoding == "cdr"
+              and re.search(rb"^\s*string\[\]\s+name\s*$", schemas.get(c.schema_id, ("", "", b""))[2],
+                            flags=re.M)}
+    out: dict[int, bytes] = {}
+    for topic, cid in sorted(wanted.items()):
+        try:
+            for _schema, _channel, message in SeekingReader(fh).iter_messages(topics=[topic]):
+                out[cid] = bytes(message.data)
+                break
+        except Exception:  # noqa: BLE001 - a damaged chunk: no names for this topic
+            continue
+    return out
