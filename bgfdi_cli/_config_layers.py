@@ -124,15 +124,39 @@ def layers(doc: Mapping[str, Any], path: str, read: Callable[[Path], dict[str, A
             raise ConfigError("not a table", label)
 
 
-def merge(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
-    """Deep merge: tables key by key, any other value of ``top`` replaces ``base``'s."""
+#: tables this many levels deep merge key by key (``[vehicle]``, ``[signals.csv]``,
+#: ``[uncertainty.delta]``); deeper ones are values (a map entry ``{ topic = …, field = … }``)
+MERGE_DEPTH = 2
+
+
+def merge(base: Mapping[str, Any], top: Mapping[str, Any], depth: int = 0) -> dict[str, Any]:
+    """Deep merge: tables (down to :data:`MERGE_DEPTH` levels) key by key, any other value of
+    ``top`` — a number, a string, an array, a map entry's inline table — replaces ``base``'s."""
     out: dict[str, Any] = dict(base)
     for k, v in top.items():
         b = out.get(k)
-        if isinstance(b, Mapping) and isinstance(v, Mapping):
-            out[k] = merge(b, v)
+        if isinstance(b, Mapping) and isinstance(v, Mapping) and depth < MERGE_DEPTH:
+            out[k] = merge(b, v, depth + 1)
         else:
             out[k] = v
+    return out
+
+
+def origins(chain: list[Layer]) -> dict[tuple[str, ...], str]:
+    """Which file of the chain (top first) gave each value of the resolved document: key path →
+    label (a table key's path when it is a value, see :func:`merge`)."""
+    out: dict[tuple[str, ...], str] = {}
+
+    def walk(doc: Mapping[str, Any], prefix: tuple[str, ...], label: str) -> None:
+        for k, v in doc.items():
+            path = (*prefix, str(k))
+            if isinstance(v, Mapping) and len(prefix) < MERGE_DEPTH:
+                walk(v, path, label)
+            else:
+                out[path] = label
+
+    for layer in reversed(chain):
+        walk({k: v for k, v in layer.doc.items() if k != "name" or layer is chain[0]}, (), layer.label)
     return out
 
 

@@ -36,10 +36,16 @@ def toml_value(v: Any) -> str:
     return tomli_w.dumps({"v": v}).strip()[len("v = "):]
 
 
-def dump_toml(doc: Mapping[str, Any]) -> str:
+def _one_line(text: str) -> str:
+    return " ".join(text.splitlines())
+
+
+def dump_toml(doc: Mapping[str, Any], notes: Mapping[tuple[str, ...], str] | None = None) -> str:
     """TOML text of ``doc`` in its own key order: tables one and two levels deep as sections
-    (``[vehicle]``, ``[signals.csv]``), deeper tables inline (``speed = { topic = …, field = … }``)."""
+    (``[vehicle]``, ``[signals.csv]``), deeper tables inline (``speed = { topic = …, field = … }``).
+    ``notes``: a comment for the line of a key path (``("vehicle", "mass")`` → ``"car.toml"``)."""
     lines: list[str] = []
+    notes = notes or {}
 
     def table(prefix: list[str], tbl: Mapping[str, Any]) -> None:
         plain = {k: v for k, v in tbl.items() if not (isinstance(v, Mapping) and len(prefix) < 2)}
@@ -49,7 +55,8 @@ def dump_toml(doc: Mapping[str, Any]) -> str:
                 lines.append("")
             lines.append(f"[{'.'.join(_key(p) for p in prefix)}]")
         for k, v in plain.items():
-            lines.append(f"{_key(str(k))} = {toml_value(v)}")
+            note = notes.get((*prefix, str(k)))
+            lines.append(f"{_key(str(k))} = {toml_value(v)}" + (f"   # {_one_line(note)}" if note else ""))
         for k, v in subs.items():
             table([*prefix, str(k)], v)
 
@@ -72,11 +79,25 @@ def resolved(path: str | Path | None) -> tuple[list[str], dict[str, Any], Vehicl
     return [layer.label for layer in chain], doc, cfg
 
 
-def show_text(path: str | Path | None) -> str:
-    """The text ``bgfdi config show`` prints: a header naming the chain, then the resolved TOML."""
+def _label(c: str) -> str:
+    return "builtin:robucar" if not c.startswith("builtin:") and Path(c) == DEFAULT_CONFIG else c
+
+
+def show_text(path: str | Path | None, *, with_origins: bool = False) -> str:
+    """The text ``bgfdi config show`` prints: a header naming the chain, then the resolved TOML;
+    ``with_origins``: each value's line ends with the file of the chain that gave it."""
+    from bgfdi_cli._config_layers import layers, origins
+    from bgfdi_cli._files import read_toml
+
     chain, doc, _ = resolved(path)
-    names = [("builtin:robucar" if Path(c) == DEFAULT_CONFIG else c) for c in chain]
-    source = " ".join(" → ".join(names).splitlines())  # a comment stays one line
+    names = [_label(c) for c in chain]
+    source = _one_line(" → ".join(names))  # a comment stays one line
+    notes = None
+    if with_origins:
+        p = Path(path) if path is not None else DEFAULT_CONFIG
+        layered = layers(read_toml(p, ConfigError), str(p), lambda q: read_toml(q, ConfigError))
+        notes = {k: _label(v) for k, v in origins(layered).items()}
+        notes[("name",)] = notes.get(("name",), "the file's name" if path is not None else names[0])
     head = [f"# resolved vehicle configuration {toml_value(doc['name'])}, from {source}",
             "# (every value bgfdi uses; --config reads this text back to the same configuration)"]
-    return "\n".join(head) + "\n" + dump_toml(doc)
+    return "\n".join(head) + "\n" + dump_toml(doc, notes)

@@ -159,3 +159,29 @@ def test_show_text_of_arrays_and_odd_keys_reads_back():
 
     doc = {"name": "a\nb", "t": {"x y": [1, {"k": "v"}], "sub": {"deep": {"z": 1.5}}}}
     assert tomllib.loads(dump_toml(doc)) == doc
+
+
+def test_map_entries_replace_whole_tables_merge():
+    from bgfdi_cli._config_layers import merge
+
+    base = {"signals": {"mdf": {"speed": {"channel": "V", "group": 2}, "x": "X"}}, "vehicle": {"a": 1, "b": 2}}
+    top = {"signals": {"mdf": {"speed": {"channel": "W"}}}, "vehicle": {"b": 3}}
+    assert merge(base, top) == {"signals": {"mdf": {"speed": {"channel": "W"}, "x": "X"}},
+                                "vehicle": {"a": 1, "b": 3}}
+
+
+def test_show_origins_names_the_file_of_each_value(tmp_path):
+    from click.testing import CliRunner
+
+    from bgfdi_cli.cli import main
+
+    _w(tmp_path / "base.toml", 'extend = "builtin:robucar"\n[chain]\nR = 0.4\n'
+                               '[signals.mcap]\nspeed = { topic = "/odom", field = "twist.x" }\n')
+    top = _w(tmp_path / "top.toml", 'extend = "base.toml"\n[signals.mcap]\nspeed = { topic = "/o2", field = "v" }\n')
+    r = CliRunner().invoke(main, ["config", "show", "--origins", "--config", str(top)])
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert f"R = 0.4   # {tmp_path / 'base.toml'}" in lines
+    assert f'speed = {{ topic = "/o2", field = "v" }}   # {top}' in lines
+    assert "L = 0.075   # builtin:robucar" in lines
+    assert load_config(_w(tmp_path / "shown.toml", r.stdout)).signals == load_config(top).signals

@@ -292,3 +292,18 @@ def test_schema_fields_never_raise(json_bytes, msg_text):
     for fields in (schema_fields("jsonschema", json_bytes), schema_fields("ros2msg", msg_text.encode()),
                    schema_fields("protobuf", json_bytes)):
         assert isinstance(fields, tuple) and all(isinstance(f, str) for f in fields)
+
+
+_TOML_SCALARS = st.one_of(st.booleans(), st.integers(-(2**63), 2**63 - 1), st.floats(allow_nan=False),
+                          st.text(max_size=8))
+_TOML_DOCS = st.recursive(
+    st.dictionaries(st.text(max_size=6), _TOML_SCALARS, max_size=3),
+    lambda kids: st.dictionaries(st.text(max_size=6), kids | _TOML_SCALARS | st.lists(_TOML_SCALARS, max_size=3)
+                                 | st.lists(kids, max_size=2), max_size=3),
+    max_leaves=12)
+
+
+@FUZZ
+@given(_TOML_DOCS)
+def test_config_show_writer_reads_back_any_document(doc):
+    assert tomllib.loads(dump_toml(doc)) == doc

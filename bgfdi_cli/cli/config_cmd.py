@@ -25,14 +25,16 @@ def command() -> None:
 
 @command.command("show")
 @config_option
-def show(config_path: str | None) -> None:
+@click.option("--origins", "with_origins", is_flag=True,
+              help="End each value's line with the file of the extend chain that gave it.")
+def show(config_path: str | None, with_origins: bool) -> None:
     """Print the resolved configuration (every ``extend`` merged) as TOML on stdout.
 
     The text is deterministic, and ``--config`` reads it back to the same configuration.
     """
     from bgfdi_cli._config_show import show_text
 
-    click.echo(show_text(config_path), nl=False)
+    click.echo(show_text(config_path, with_origins=with_origins), nl=False)
 
 
 def _reference_map(section: str) -> dict[str, Any]:
