@@ -181,3 +181,22 @@ def test_joint_names_are_listed_and_drafted(tmp_path):
     for w in WHEELS:
         assert m[f"motor_angle_{w}"] == ("/joint_states", f"position[motor_{w}_joint]")
         assert m[f"wheel_angle_{w}"] == ("/joint_states", f"position[wheel_{w}_joint]")
+
+
+@pytest.mark.parametrize("cut", [False, True])
+def test_mcap_without_statistics_or_cut_short_is_read_through(tmp_path, cut):
+    p = tmp_path / "plain.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh, use_statistics=False, use_chunking=False)
+        w.start()
+        sid = w.register_schema("v.S", "jsonschema", b'{"type":"object","properties":{"speed":{"type":"number"}}}')
+        cid = w.register_channel("/vehicle/state", "json", sid)
+        for k in range(7):
+            w.add_message(cid, log_time=k, publish_time=k, data=b'{"speed":1}')
+        w.finish()
+    if cut:  # a logger that died: no summary, no footer, the last message incomplete
+        data = p.read_bytes()
+        p.write_bytes(data[: data.rfind(b'{"speed":1}') + 4])
+    c = describe_file(str(p))
+    assert [(s.name, s.schema, s.fields) for s in c.streams] == [("/vehicle/state", "v.S (json)", ("speed",))]
+    assert c.streams[0].count == (6 if cut else 7)
