@@ -200,3 +200,16 @@ def test_mcap_without_statistics_or_cut_short_is_read_through(tmp_path, cut):
     c = describe_file(str(p))
     assert [(s.name, s.schema, s.fields) for s in c.streams] == [("/vehicle/state", "v.S (json)", ("speed",))]
     assert c.streams[0].count == (6 if cut else 7)
+
+
+def test_contents_flag_lists_the_contents_of_a_log_that_loads(tmp_path):
+    p = _csv(tmp_path, {"x": "pose_x"}, rows=400)
+    plain = CliRunner().invoke(main, ["inspect", str(p)])
+    r = CliRunner().invoke(main, ["inspect", "--contents", str(p)])
+    assert r.exit_code == 0 == plain.exit_code
+    assert r.stdout.startswith(plain.stdout.rstrip("\n"))  # the description, then the contents
+    assert "columns (22)" in r.stdout and "not found  1: x" in r.stdout
+    doc = json.loads(CliRunner().invoke(main, ["inspect", "--contents", "--json", str(p)]).stdout)
+    d = doc["logs"][0]
+    assert d["map"]["not_found"] == ["x"] and "pose_x" in d["contents"]["streams"][0]["fields"]
+    assert "text" not in d

@@ -19,10 +19,10 @@ if TYPE_CHECKING:
 log = logging.getLogger("bgfdi")
 
 
-def _contents_if_unmapped(path: str, cfg: VehicleConfig) -> dict[str, Any]:
-    """When the signal map does not find the time or a required signal in the log: what the log
-    holds and which canonical signals the map finds ({} when the map fits or the file cannot be
-    listed either)."""
+def _contents(path: str, cfg: VehicleConfig, *, always: bool = False) -> dict[str, Any]:
+    """What the log holds and which canonical signals the map finds there — when ``always``, or
+    when the map does not find the time or a required signal ({} otherwise, and when the file
+    cannot be listed either)."""
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.logs import (
         REQUIRED_SIGNALS,
@@ -46,7 +46,7 @@ def _contents_if_unmapped(path: str, cfg: VehicleConfig) -> dict[str, Any]:
         section_map = dict(getattr(cfg.signals, contents.section, {}) or {})
     coverage = map_coverage(contents, section_map)
     needed = {"time", *REQUIRED_SIGNALS}
-    if not any(s.split(" ", 1)[0] in needed for s in coverage["not_found"]):
+    if not always and not any(s.split(" ", 1)[0] in needed for s in coverage["not_found"]):
         return {}
     return {"contents": contents_json(contents), "map": coverage,
             "text": format_contents(contents, coverage)}
@@ -55,9 +55,12 @@ def _contents_if_unmapped(path: str, cfg: VehicleConfig) -> dict[str, Any]:
 @click.command("inspect")
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document (sorted keys) on stdout.")
+@click.option("--contents", "show_contents", is_flag=True,
+              help="Also list what each log holds and which canonical signals the map finds there.")
 @config_option
 @click.pass_context
-def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_path: str | None) -> int:
+def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, show_contents: bool,
+            config_path: str | None) -> int:
     """Show what the loader finds in each LOG: format, duration, sample rate per source, signals
     present and missing, residuals that will be unavailable and why, gaps and masked intervals,
     and the alignment done.
@@ -66,8 +69,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
     fails; each failure is one line on stderr (and an entry of ``errors`` with ``--json``).
     When the signal map does not fit a log, what the log holds is listed instead (its columns;
     its topics with schema, message count and fields) with the canonical signals the map found
-    and those it did not (``contents`` and ``map`` of the error with ``--json``).
-    Exit 0 when every log loads, 2 otherwise.
+    and those it did not (``contents`` and ``map`` of the error with ``--json``); ``--contents``
+    lists them for every log. Exit 0 when every log loads, 2 otherwise.
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
@@ -82,20 +85,21 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
         try:
             loaded = read_log(path, cfg)
         except BgfdiError as exc:
-            errors.append({"log": path, "error": str(exc), **_contents_if_unmapped(path, cfg)})
+            errors.append({"log": path, "error": str(exc), **_contents(path, cfg, always=show_contents)})
             continue
         log.info("%s: %d samples (%s) read in %.3f s", path, loaded.n, loaded.provenance.format,
                  time.perf_counter() - t0)
         for w in loaded.provenance.warnings:
             log.warning("%s: %s", path, w)
-        descriptions.append(describe_log(loaded))
+        descriptions.append({**describe_log(loaded), **(_contents(path, cfg, always=True) if show_contents
+                                                          else {})})
     if as_json:
-        doc: dict[str, object] = {"logs": descriptions}
+        doc: dict[str, object] = {"logs": [{k: v for k, v in d.items() if k != "text"} for d in descriptions]}
         if errors:
             doc["errors"] = [{k: v for k, v in e.items() if k != "text"} for e in errors]
         click.echo(json.dumps(doc, sort_keys=True, indent=2, allow_nan=False))
     else:
-        texts = [format_description(d) for d in descriptions]
+        texts = [format_description(d) + ("\n" + d["text"] if "text" in d else "") for d in descriptions]
         texts += [e["text"] for e in errors if "text" in e]
         if texts:
             click.echo("\n\n".join(texts))
