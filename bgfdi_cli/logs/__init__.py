@@ -27,17 +27,15 @@ from bgfdi_cli.config import (
 )
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import assemble
-from bgfdi_cli.logs._describe import (
+from bgfdi_cli.logs._contents import (
     FileContents,
     Stream,
     contents_json,
     describe_file,
-    describe_log,
     format_contents,
-    format_description,
     map_coverage,
-    unavailable_residuals,
 )
+from bgfdi_cli.logs._describe import describe_log, format_description, unavailable_residuals
 from bgfdi_cli.logs._formats import DECIMALS, FORMATS, REQUIRED_SIGNALS, detect_format
 from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
 from bgfdi_cli.logs._uniform import uniform_time_base
@@ -167,12 +165,6 @@ __all__ = [
     "MaskedInterval",
     "Provenance",
     "SourceInfo",
-    "FileContents",
-    "Stream",
-    "contents_json",
-    "describe_file",
-    "format_contents",
-    "map_coverage",
     "default_csv_map",
     "default_mcap_map",
     "describe_log",
@@ -184,4 +176,11 @@ __all__ = [
     "unavailable_residuals",
     "uniform_time_base",
     "write_log",
+    # what a file holds, without a signal map (logs/_describe.py)
+    "FileContents",
+    "Stream",
+    "contents_json",
+    "describe_file",
+    "format_contents",
+    "map_coverage",
 ]

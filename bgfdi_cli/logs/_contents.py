@@ -14,7 +14,17 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from bgfdi_cli.errors import LogError
-from bgfdi_cli.logs._describe import FileContents, Stream
+from bgfdi_cli.logs._describe import (  # re-exported: the package's names for file contents
+    FileContents,
+    Stream,
+    contents_json,
+    describe_file,
+    format_contents,
+    map_coverage,
+)
+
+__all__ = ["FileContents", "Stream", "contents_json", "csv_contents", "describe_file", "format_contents",
+           "map_coverage", "mcap_contents", "parquet_contents", "schema_fields"]
 
 _ROS_NUMBERS = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
                           "uint16", "int32", "uint32", "int64", "uint64"})
