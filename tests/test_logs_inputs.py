@@ -50,6 +50,6 @@ def test_inspect_and_diagnose_take_a_folder(tmp_path):
     r = CliRunner().invoke(main, ["diagnose", str(d / "*.csv"), str(d / "c.parquet"), "-o", str(out),
                                   "--no-report", "--exit-zero"], catch_exceptions=False)
     assert r.exit_code == 0, r.output
-    assert sorted(p.name for p in out.iterdir()) == ["b", "c"]
+    assert sorted(p.name for p in out.iterdir()) == ["b", "c", "fleet.csv", "fleet.parquet"]
     r = CliRunner().invoke(main, ["inspect", str(d / "*.xlsx")])
     assert r.exit_code == 2 and "no log matches the pattern" in r.output

@@ -30,17 +30,15 @@ from bgfdi_cli.config import (
 )
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import RawLog, assemble
-from bgfdi_cli.logs._describe import (
+from bgfdi_cli.logs._contents import (
     FileContents,
     Stream,
     contents_json,
     describe_file,
-    describe_log,
     format_contents,
-    format_description,
     map_coverage,
-    unavailable_residuals,
 )
+from bgfdi_cli.logs._describe import describe_log, format_description, unavailable_residuals
 from bgfdi_cli.logs._formats import DECIMALS, FORMAT_KINDS, FORMATS, REQUIRED_SIGNALS, detect_format
 from bgfdi_cli.logs._inputs import expand_inputs
 from bgfdi_cli.logs._scaling import apply_scaling
@@ -229,12 +227,6 @@ __all__ = [
     "MaskedInterval",
     "Provenance",
     "SourceInfo",
-    "FileContents",
-    "Stream",
-    "contents_json",
-    "describe_file",
-    "format_contents",
-    "map_coverage",
     "default_csv_map",
     "default_mcap_map",
     "describe_log",
@@ -247,4 +239,11 @@ __all__ = [
     "unavailable_residuals",
     "uniform_time_base",
     "write_log",
+    # what a file holds, without a signal map (logs/_describe.py)
+    "FileContents",
+    "Stream",
+    "contents_json",
+    "describe_file",
+    "format_contents",
+    "map_coverage",
 ]
