@@ -36,10 +36,10 @@ Examples:
   bgfdi inject run.mcap -s configs/scenarios/resistance-ramp-rl.toml -o run-R.mcap
   bgfdi inject run.csv.gz --fault 'current:fr:bias:start=10,value=3' -o run-bias.csv.gz --diagnose out/
   bgfdi inject run.csv --fault 'rho:rl:step:start=50,value=-0.02' -o punct.csv --trajectory-plot traj.pdf
-  bgfdi inject bag_0.mcap --config my_robot.toml --fault 'R:rl:ramp:start=20,rate=0.01' -o what-if.mcap
-
-MCAP: JSON and ROS 2 (CDR) topics are rewritten; a changed CDR number is re-encoded in place in its
-own type (every other byte kept); with [signals.mcap] time the faults apply at the header stamps.
+\b
+MCAP: JSON and ROS 2 (CDR) topics are rewritten (a ROS 2 bag: --config with its [signals.mcap] map);
+a changed CDR number is re-encoded in place in its own type, every other byte kept; with
+[signals.mcap] time the faults apply at the header stamps.
 """
 
 _FAULT_HELP = ("One-off fault, repeatable: TARGET[:WHEEL][:PROFILE|KIND][:KEY=VALUE,...], e.g. "
