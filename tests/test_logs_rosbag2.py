@@ -218,3 +218,14 @@ def test_inspect_shows_rosbag2_metadata_in_a_few_lines(tmp_path):
         "    rosbag2.version = 9",
     ]
     assert "time base 200 Hz" in r.stdout and "jitter 0 µs" in r.stdout  # stamps, not log_time
+
+
+def test_the_time_key_of_the_signal_map():
+    from bgfdi_cli.errors import ConfigError
+
+    assert drive_config("header.stamp").signals.mcap_time == "header.stamp"
+    assert drive_config("log_time").signals.mcap_time is None
+    assert drive_config().signals.mcap_time is None
+    for bad in (3, "header..stamp"):
+        with pytest.raises(ConfigError, match=r"signals\.mcap\.time: "):
+            drive_config(bad)
