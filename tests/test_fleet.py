@@ -32,6 +32,7 @@ def test_fleet_summary_one_row_per_log(tmp_path: Path) -> None:
     assert 50.0 < float(puncture["first_alarm_s"]) <= 53.0
     assert abs(float(puncture["delay_s"]) - (float(puncture["first_alarm_s"]) - 50.0)) < 1e-6
     assert "rho_rl" in puncture["candidates"].split(";")
+    assert (normal["out"], puncture["out"], broken["out"]) == ("normal", "puncture_rl", "")
     assert broken["verdict"] == "error" and "broken.csv" in broken["error"] and len(broken["sha256"]) == 64
     summary = json.loads((out / "puncture_rl" / "summary.json").read_text(encoding="utf-8"))
     assert summary["log"]["sha256"] == puncture["sha256"]

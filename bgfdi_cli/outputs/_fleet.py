@@ -2,7 +2,8 @@
 
 One row per log, in command-line order (:data:`FLEET_COLUMNS`): the log as given, its sha256,
 the verdict (``healthy``, ``fault``, or ``error``), the first alarm (raise time and residual),
-the candidates (sorted union over its alarms, ``;``-joined), the sub-folder of its outputs, and
+the candidates (sorted union over its alarms, ``;``-joined), the sub-folder of its outputs
+(relative to the output folder), and
 when the log has a ground truth its detection score (faults, detected, isolated, delay of the
 first fault); ``error`` holds the one-line message of a log that could not be diagnosed. Built
 from each log's ``summary.json`` (the diagnosis as written), so it says what the folders say.
@@ -36,9 +37,10 @@ def _summary(out: str | None) -> dict[str, Any] | None:
         return None
 
 
-def fleet_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+def fleet_rows(results: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike[str] | None = None) -> list[dict[str, Any]]:
     """The rows from ``diagnose``'s per-log results (``log``, ``out``, ``verdict``, ``error``) and
-    the ``summary.json`` each successful one wrote."""
+    the ``summary.json`` each successful one wrote; ``out`` relative to ``out_dir`` when given (the
+    sub-folder's name: the table stays right when the folder moves)."""
     rows = []
     for res in results:
         s = _summary(res.get("out")) if res.get("error") is None else None
@@ -49,7 +51,10 @@ def fleet_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             except OSError:
                 sha = None
         row: dict[str, Any] = {c: None for c in FLEET_COLUMNS}
-        row.update({"log": str(res["log"]), "sha256": sha, "out": res.get("out"), "error": res.get("error")})
+        sub = res.get("out")
+        if sub is not None and out_dir is not None:
+            sub = os.path.relpath(sub, out_dir)
+        row.update({"log": str(res["log"]), "sha256": sha, "out": sub, "error": res.get("error")})
         if s is None:
             row["verdict"] = "error" if res.get("error") is not None else res.get("verdict")
         else:
@@ -91,7 +96,7 @@ def write_fleet(out_dir: str | os.PathLike[str], results: Sequence[Mapping[str, 
 
     if all(res.get("error") is not None or res.get("verdict") is None for res in results):
         return []
-    rows = fleet_rows(results)
+    rows = fleet_rows(results, out_dir)
     out = Path(out_dir)
     ints = ("alarms", "detected", "isolated", "false_alarms")
     floats = ("first_alarm_s", "delay_s")
