@@ -150,7 +150,7 @@ def test_cli_several_logs_jobs_json_and_errors_per_log(files, tmp_path):
     res = json.loads(r.stdout)
     assert [x["verdict"] for x in res] == ["healthy", "fault", "healthy", None]
     assert "broken.csv" in res[3]["error"] and "broken.csv" in r.stderr
-    assert sorted(x.name for x in out.iterdir()) == ["faulty", "healthy", "nospeed"]
+    assert sorted(x.name for x in out.iterdir()) == ["faulty", "fleet.csv", "fleet.parquet", "healthy", "nospeed"]
     assert res[2]["unavailable"] == [f"r3_{w}" for w in WHEELS]
     s = json.loads((out / "faulty" / "summary.json").read_text())
     assert s["verdict"] == "fault"
