@@ -8,7 +8,8 @@ onsets and on every wheel, then diagnosed with parameters identified by ``bgfdi 
 shipped calibration logs. For each case: detected (an alarm at or after the onset), ranked first
 (the first candidate of the first alarm after the onset is the injected fault), and the relative
 error of its magnitude against the truth's mean over the estimation window ([onset of that alarm,
-+5 s], the window the estimate is the mean over). Then two simultaneous faults on two wheels.
++5 s], the window the estimate is the mean over). Two simultaneous faults on two wheels are a test
+(tests/test_ranking.py), not measured here.
 
     .venv/bin/python benchmarks/bench_isolation.py [--quick]
 
