@@ -123,6 +123,8 @@ class GroundTruth:
         tool), None for a simulated one
     true_parameters : wheel → parameter → healthy value of the simulated plant, None when not
         simulated
+    road : the road segments of a simulated field drive, each as in the scenario with its
+        Burckhardt set ``c`` and the time intervals ``active`` it was in force; None without
     """
 
     scenario: str
@@ -134,6 +136,7 @@ class GroundTruth:
     simulation: Mapping[str, Any] | None = None
     injection: Mapping[str, Any] | None = None
     true_parameters: Mapping[str, Mapping[str, float]] | None = None
+    road: tuple[Mapping[str, Any], ...] | None = None
 
     @classmethod
     def from_dict(cls, doc: Any, path: str | Path | None = None) -> GroundTruth:
@@ -158,6 +161,8 @@ class GroundTruth:
                 doc[key] = dict(block)
         if self.true_parameters is not None:
             doc["true_parameters"] = {w: dict(p) for w, p in self.true_parameters.items()}
+        if self.road is not None:
+            doc["road"] = [dict(r) for r in self.road]
         return doc
 
 
@@ -167,7 +172,7 @@ class GroundTruth:
 _FAULT_KEYS = ("name", "target", "wheel", "kind", "profile", "onset_s", "end_s", "in_log", "fields", "unit",
                "active", "magnitude")
 _REQUIRED = ("scenario", "description", "source", "log_span_s", "faults", "onsets_s")
-_OPTIONAL = ("simulation", "injection", "true_parameters")
+_OPTIONAL = ("simulation", "injection", "true_parameters", "road")
 _SCALARS = (str, int, float, bool, type(None))
 
 
@@ -273,7 +278,32 @@ class _Reader:
             simulation=None if doc.get("simulation") is None else self.obj(doc["simulation"], "simulation"),
             injection=None if doc.get("injection") is None else self.obj(doc["injection"], "injection"),
             true_parameters=tp,
+            road=None if doc.get("road") is None else self.road(doc["road"]),
         )
+
+    def road(self, v: Any) -> tuple[dict[str, Any], ...]:
+        """Road segments: objects of scalars, with ``c`` (three numbers) and ``active`` ([on, off or
+        null] pairs)."""
+        if not isinstance(v, list | tuple):
+            raise self.fail("road", f"expected a list, got {type(v).__name__}")
+        out = []
+        for i, seg in enumerate(v):
+            where = f"road[{i}]"
+            if not isinstance(seg, Mapping):
+                raise self.fail(where, "expected an object")
+            rest = self.obj({k: x for k, x in seg.items() if k not in ("c", "active")}, where)
+            if "c" in seg:
+                rest["c"] = list(self.numbers(seg["c"], f"{where}.c"))
+            if "active" in seg:
+                ivs = seg["active"]
+                if not isinstance(ivs, list | tuple) or not all(isinstance(iv, list | tuple) and len(iv) == 2
+                                                                 for iv in ivs):
+                    raise self.fail(f"{where}.active", "expected a list of [on_s, off_s] pairs")
+                rest["active"] = [[self.number(a, f"{where}.active"), self.number(b, f"{where}.active",
+                                                                                optional=True)]
+                                  for a, b in ivs]
+            out.append({k: rest[k] for k in seg})
+        return tuple(out)
 
 
 def read_ground_truth(log_path: str | Path) -> GroundTruth | None:

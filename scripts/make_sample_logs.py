@@ -47,7 +47,7 @@ RUNS: tuple[Run, ...] = (
     Run("current_bias_rl", "road", 78.0, seed=3, scenario="current-bias-rl.toml"),
     Run("speed_bias", "road", 78.0, seed=3, scenario="speed-bias.toml"),
     # bends, wet and snow, a climb, regeneration to a standstill, restart, reversing; 25 Hz speed
-    Run("field_drive", "road", 48.0, seed=4, profile="field", scenario="field.toml", folder="drives"),
+    Run("field_drive", "road", 19.0, seed=4, profile="field", scenario="field.toml", folder="drives"),
 )
 
 

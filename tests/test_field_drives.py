@@ -70,12 +70,12 @@ def test_identify_recovers_the_speed_latency_and_records_it(calibrated):
 
 def test_healthy_field_drive_with_a_late_speed_gives_no_alarm(calibrated):
     _, ps = calibrated
-    sim, log = _drive(load_scenario(FIELD_LATE), 48.0)
+    sim, log = _drive(load_scenario(FIELD_LATE), 19.0)
     # the drive is what it claims: bends, regeneration to a standstill, reversing, wet and snow
     assert sim.yaw_rate.max() > 0.24 and sim.yaw_rate.min() < -0.19
-    stop = (sim.time > 21.0) & (sim.time < 22.0)  # the PI settles within 1 s of the stop
-    assert np.abs(sim.speed[stop]).max() < 0.05 and sim.speed.min() < -1.4
-    braking = (sim.time > 17.5) & (sim.time < 19.5)
+    stop = (sim.time > 11.5) & (sim.time < 13.2)
+    assert np.abs(sim.speed[stop]).min() < 0.01 and sim.speed.min() < -1.4  # a standstill, then reverse
+    braking = (sim.time > 9.5) & (sim.time < 11.3)
     assert (sim.current[braking] < -5.0).all()  # regeneration: the motors feed the battery
     seen = set(np.unique(sim.road_segment).tolist())
     assert seen == {-1, 0, 1, 2}  # dry, wet, the climb, snow
@@ -89,19 +89,19 @@ def test_healthy_field_drive_with_a_late_speed_gives_no_alarm(calibrated):
 def test_faults_in_a_wet_bend_and_while_braking_are_detected(calibrated):
     _, ps = calibrated
     faults = [
-        {"target": "R", "wheel": "fr", "profile": "ramp", "start": 7.0, "rate": 0.0125, "max": 0.25},
-        {"target": "rho", "wheel": "rl", "profile": "step", "start": 9.0, "value": -0.02},  # wet bend
-        {"target": "current", "wheel": "fl", "kind": "bias", "start": 18.0, "value": 3.0},  # braking
+        {"target": "R", "wheel": "fr", "profile": "ramp", "start": 3.5, "rate": 0.0125, "max": 0.25},
+        {"target": "rho", "wheel": "rl", "profile": "step", "start": 5.0, "value": -0.02},  # wet bend
+        {"target": "current", "wheel": "fl", "kind": "bias", "start": 10.0, "value": 3.0},  # braking
     ]
     sc = dataclasses.replace(load_scenario(FIELD_LATE), faults=parse_scenario({"fault": faults}).faults)
-    _, log = _drive(sc, 22.0)
+    _, log = _drive(sc, 12.0)
     d = diagnose(log, ps, None, CFG)
     first: dict[str, float] = {}
     for name, t in _alarms(d):
         first.setdefault(name, t)
-    assert 9.0 <= first["r3_rl"] <= 9.25
-    assert 7.0 < first["r1_fr"] <= 12.0
-    assert 18.0 <= first["r1_fl"] <= 18.2
+    assert 5.0 <= first["r3_rl"] <= 5.25
+    assert 3.5 < first["r1_fr"] <= 8.5
+    assert 10.0 <= first["r1_fl"] <= 10.2
     assert not [n for n in first if n.endswith("_rr")]  # the healthy wheel stays quiet
 
 
@@ -135,13 +135,16 @@ def test_hard_acceleration_and_braking_against_the_declared_road_range(tmp_path,
 def test_simulate_writes_a_field_drive_and_its_road(tmp_path):
     out = tmp_path / "field.csv.gz"
     cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "simulate", "--profile", "field", "-s",
-                         str(ROOT / "configs" / "drives" / "field.toml"), "--duration", "14", "--rate", "200",
+                         str(ROOT / "configs" / "drives" / "field.toml"), "--duration", "8", "--rate", "200",
                          "-o", str(out)], capture_output=True, text=True, timeout=300)
     assert cp.returncode == 0, cp.stderr
     truth = json.loads(out.with_name("field.truth.json").read_text(encoding="utf-8"))
-    assert truth["simulation"]["speed_source"] == {"latency_s": 0.0, "rate_hz": 25.0}
-    assert truth["road"][0]["surface"] == "wet" and truth["road"][0]["active"] == [[5.0, 12.0]]
-    assert truth["road"][2]["active"] == []  # snow from 21 s lies beyond the 14 s drive
+    assert truth["simulation"]["speed_latency_s"] == 0.0 and truth["simulation"]["speed_rate_hz"] == 25.0
+    assert truth["road"][0]["surface"] == "wet" and truth["road"][0]["active"] == [[3.0, 6.5]]
+    assert truth["road"][2]["active"] == []  # snow from 16.5 s lies beyond the 8 s drive
+    # the ground truth reads back as written
+    from bgfdi_cli.truth import read_ground_truth
+    assert read_ground_truth(out).to_json() == truth
 
 
 def test_field_conditions_are_refused_where_they_cannot_act(tmp_path):

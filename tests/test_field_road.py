@@ -109,12 +109,12 @@ def test_the_speed_source_lags_and_has_its_own_rate():
 
 
 def test_field_profile_steers_with_the_models_kinematics():
-    t = np.arange(0.0, 48.0, 0.005)
+    t = np.arange(0.0, 19.0, 0.005)
     r_ref = yaw_reference("field", t)
     assert r_ref is not None and r_ref.max() == pytest.approx(0.25) and r_ref.min() == pytest.approx(-0.2)
     assert yaw_reference("cruise", t) is None
-    _, sim = _drive({"name": "x"}, "field", 12.0)
-    bend = (sim.time > 8.0) & (sim.time < 10.5)
+    _, sim = _drive({"name": "x"}, "field", 6.0)
+    bend = (sim.time > 5.0) & (sim.time < 5.5)  # 1 s after the set-point reached 0.25 rad/s (τ = 0.2 s)
     assert sim.yaw_rate[bend] == pytest.approx(0.25, abs=1e-3)
     # outer (right) wheels roll faster by track·r: vw = v ± (track/2)·r
     dv = PARAMS.rho()[1] * sim.wheel_speed[bend, 1] - PARAMS.rho()[0] * sim.wheel_speed[bend, 0]

@@ -165,7 +165,7 @@ def test_shipped_sample_logs_match_their_checksums():
 
     folder = ROOT / "sample_logs"
     sums = (folder / "SHA256SUMS").read_text().splitlines()
-    assert len(sums) == 24
+    assert len(sums) == 27
     total = 0
     for line in sums:
         digest, name = line.split("  ")

@@ -10,7 +10,7 @@ stretch of the drive, given in time or in travelled distance::
     # c1 = 0.857           # ... or the three coefficients given
     # c2 = 33.822
     # c3 = 0.347
-    grade = 0.05           # optional: rise/run [1], positive uphill in the direction of travel
+    grade = 0.05           # optional: rise/run [1], positive uphill ahead of the vehicle (the way it faces)
 
 Outside every segment the vehicle configuration's tire (``[tire]``) holds, on level ground; where
 segments overlap, the later one wins. An unknown surface name is an error listing the known ones.
@@ -48,7 +48,7 @@ class RoadSegment:
     by_distance : extent in metres of travelled distance (True) or seconds from the start (False);
     start, end : the extent, ``end`` None to the end of the drive (active on start ≤ x < end);
     surface : the surface's name, or None when ``c1..c3`` were given; c1, c2, c3 : Burckhardt set;
-    grade : rise/run [1] (positive uphill in the direction of travel).
+    grade : rise/run [1], positive uphill ahead of the vehicle (the way it faces).
     """
 
     by_distance: bool

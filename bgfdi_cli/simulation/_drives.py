@@ -45,19 +45,19 @@ PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
     ),
 }
 
-#: A field drive (docs/design.md §2.2), 48 s: a left bend at 3 m/s (0.25 rad/s) and a right one
-#: (0.2 rad/s), 4.5 m/s and regenerative braking at 1.5 m/s² to a standstill, a restart with a bend
-#: while accelerating, a stop, 1.5 m/s in reverse with a bend, a stop and off again forward.
-PROFILES["field"] = ((0.0, 0.0), (2.0, 0.0), (6.0, 3.0), (14.0, 3.0), (16.0, 4.5), (17.0, 4.5),
-                     (20.0, 0.0), (22.0, 0.0), (26.0, 3.0), (30.0, 3.0), (32.0, 0.0), (33.0, 0.0),
-                     (35.0, -1.5), (39.0, -1.5), (41.0, 0.0), (42.0, 0.0), (46.0, 3.0))
+#: A field drive (docs/design.md §2.2), 19.5 s: off at 1.2 m/s² with a left bend at 3 m/s
+#: (0.25 rad/s) and a right one (0.2 rad/s), 4 m/s and regenerative braking at 1.5 m/s² to a
+#: standstill, 1.5 m/s in reverse with a bend, a stop, and a restart with a bend while accelerating.
+PROFILES["field"] = ((0.0, 0.0), (1.0, 0.0), (3.5, 3.0), (7.5, 3.0), (8.5, 4.0), (9.0, 4.0),
+                     (11.7, 0.0), (13.2, 0.0), (14.2, -1.5), (15.2, -1.5), (16.2, 0.0), (16.7, 0.0),
+                     (19.0, 3.0))
 
 #: Yaw-rate set-points of the steered profiles: breakpoints (time [s], yaw rate [rad/s]), linear in
 #: between, last value held (left turns positive).
 YAW_PROFILES: dict[str, tuple[tuple[float, float], ...]] = {
-    "field": ((0.0, 0.0), (6.5, 0.0), (7.0, 0.25), (10.5, 0.25), (11.0, 0.0), (11.5, 0.0),
-              (12.0, -0.2), (13.0, -0.2), (13.5, 0.0), (23.0, 0.0), (23.5, 0.15), (27.5, 0.15),
-              (28.0, 0.0), (35.5, 0.0), (36.0, 0.2), (38.0, 0.2), (38.5, 0.0)),
+    "field": ((0.0, 0.0), (3.5, 0.0), (4.0, 0.25), (5.5, 0.25), (6.0, 0.0), (6.2, 0.0),
+              (6.5, -0.2), (7.0, -0.2), (7.5, 0.0), (14.3, 0.0), (14.5, 0.2), (15.0, 0.2),
+              (15.3, 0.0), (17.5, 0.0), (17.8, 0.15), (18.7, 0.15), (19.0, 0.0)),
 }
 
 #: Drives of ``bgfdi simulate``.

@@ -93,8 +93,8 @@ def truth_document(params: ParameterSet, scenario: Any, t: np.ndarray, *, drive:
     :func:`bgfdi_cli.scenario.ground_truth`), the healthy true parameters and how the run was made.
 
     With field conditions: ``road`` lists each segment as in the scenario with the time intervals
-    it was in force (``active``, from ``sim.road_segment``), and ``simulation.speed_source`` the
-    speed sensor's latency and rate."""
+    it was in force (``active``, from ``sim.road_segment``), and in ``simulation`` the
+    speed sensor's latency and rate (``speed_latency_s``, ``speed_rate_hz``)."""
     from bgfdi_cli.scenario import Scenario, ground_truth
 
     sc = scenario if scenario is not None else Scenario(name="normal", faults=())
@@ -110,8 +110,10 @@ def truth_document(params: ParameterSet, scenario: Any, t: np.ndarray, *, drive:
         "duration_s": float(duration),
         "config": config_name,
     }
-    if sc.speed_source is not None:
-        doc["simulation"]["speed_source"] = sc.speed_source.describe()
+    if sc.speed_source is not None:  # flat: the block holds scalars
+        doc["simulation"]["speed_latency_s"] = sc.speed_source.latency_s
+        if sc.speed_source.rate_hz is not None:
+            doc["simulation"]["speed_rate_hz"] = sc.speed_source.rate_hz
     if sc.road:
         doc["road"] = _road_truth(sc, t, sim)
     doc["true_parameters"] = true_parameters(params)
