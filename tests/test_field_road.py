@@ -3,6 +3,8 @@ segments and ``[speed_source]``, and what the simulator makes of them."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,23 @@ def test_lift_refuses_field_conditions():
     sc = parse_scenario({"name": "x", "road": [{"from_s": 0.0, "surface": "wet"}]}, "s.toml")
     with pytest.raises(ScenarioError, match="need a road drive"):
         simulate(PARAMS, "lift", duration=2.0, rate=200.0, scenario=sc)
+
+
+def test_simulate_takes_the_encoder_resolutions_from_the_config(tmp_path):
+    from click.testing import CliRunner
+
+    from bgfdi_cli.cli import main
+    from bgfdi_cli.logs import read_log
+
+    text = (Path(CFG.path)).read_text(encoding="utf-8")
+    text = text.replace("motor_counts_per_rev = 16384", "motor_counts_per_rev = 1000")
+    text = text.replace("wheel_counts_per_rev = 65536", "wheel_counts_per_rev = 3600")
+    (tmp_path / "coarse.toml").write_text(text, encoding="utf-8")
+    out = tmp_path / "coarse.csv.gz"
+    r = CliRunner().invoke(main, ["simulate", "--config", str(tmp_path / "coarse.toml"), "--profile", "field",
+                                  "--duration", "5", "--rate", "200", "-o", str(out)], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    log = read_log(out, load_config(tmp_path / "coarse.toml"))
+    for sig, counts in (("motor_angle", 1000), ("wheel_angle", 3600)):
+        k = np.asarray(getattr(log, sig)) / (2 * np.pi / counts)
+        assert np.allclose(k, np.round(k), atol=1e-3)  # the CSV keeps ~10 digits and len(np.unique(np.round(k[:, 0]))) > 10
