@@ -138,7 +138,7 @@ def _best(runs: list[dict]) -> dict:
     return dict(best, cpu=min(r["cpu"] for r in runs), others=sum(r["others"] for r in runs) / len(runs))
 
 
-def run(workdir: Path, repeat: int = 3) -> list[tuple[str, float, str]]:
+def run(workdir: Path, repeat: int = 2) -> list[tuple[str, float, str]]:
     """Measure; ``repeat`` rounds of the ways, interleaved, the best wall and processor time kept."""
     import dask
     from distributed import Client, LocalCluster
@@ -160,6 +160,9 @@ def run(workdir: Path, repeat: int = 3) -> list[tuple[str, float, str]]:
         for way in ("j2", "dask", "warm"):
             ok, n_files = _same_bytes(workdir / f"j1-{k}", workdir / f"{way}-{k}")
             same = same and ok
+        print(f"# round {k + 1}: " + "; ".join(  # on stderr as it goes: a round takes minutes on a busy machine
+            f"{w} wall {r[-1]['wall']:.1f} s, processor {r[-1]['cpu']:.1f} s, others {r[-1]['others']:.2f} cores"
+            for w, r in runs.items()) + f"; same bytes {same}", file=sys.stderr, flush=True)
     j1, j2, dk, dw = (_best(runs[w]) for w in ("j1", "j2", "dask", "dask warm"))
     rows: list[tuple[str, float, str]] = [
         ("fleet: 24 fresh pyarrow reads of the logs [s]", fresh_read,
@@ -188,7 +191,7 @@ if __name__ == "__main__":
     import tempfile
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3, help="rounds of the ways, interleaved; keep the best")
+    ap.add_argument("--repeat", type=int, default=2, help="rounds of the ways, interleaved; keep the best")
     a = ap.parse_args()
     print(time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), f"load average {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:

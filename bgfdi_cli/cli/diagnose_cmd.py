@@ -3,8 +3,10 @@
 One log: outputs directly in OUT_DIR. Several logs: one sub-folder per log, named by the log's
 stem (``run.csv.gz`` → ``run``; a repeated stem gets ``-2``, ``-3`` … in command-line order).
 Every log is processed even when another fails; each failure is reported on its own stderr line.
+The logs run here, on ``-j`` local processes or as tasks of a Dask cluster (``--dask``), through
+the same per-log runner :func:`run_one` (:mod:`bgfdi_cli.fleet` orchestrates).
 
-Exit code: 3 if any log hit an internal error, else 2 if any log could not be read or diagnosed
+Exit code: 3 if any log hit an internal error or was lost with its workers, else 2 if any log could not be read or diagnosed
 (input error), else 1 if any alarm was raised (0 with ``--exit-zero``), else 0.
 """
 
