@@ -230,3 +230,15 @@ def test_ctrl_c_cancels_the_queued_logs_and_waits_for_the_running_ones(cluster, 
     for f in folders:  # every folder there is whole
         assert sorted(p.name for p in f.iterdir()) == sorted([*FILES, "report.pdf"])
     cluster.wait_for_workers(2, timeout=120)
+
+
+def test_workers_of_another_bgfdi_are_refused_before_anything_is_written(cluster, logs, tmp_path, monkeypatch):
+    import bgfdi_cli
+
+    monkeypatch.setattr(bgfdi_cli, "__version__", "0.0.0-other")
+    r = _run(["diagnose", *logs[0], "-o", str(tmp_path / "o"), "--dask", cluster.scheduler_address])
+    assert r.exit_code == 2
+    line = r.stderr.strip()
+    assert line.startswith(f"bgfdi: error: {cluster.scheduler_address}: the Dask worker tcp://127.0.0.1:")
+    assert "(and 1 more) runs bgfdi " in line and "this command 0.0.0-other" in line
+    assert not (tmp_path / "o").exists()

@@ -65,6 +65,30 @@ def _failed(future: Any) -> Lost:
     return Lost(f"on the Dask cluster: {type(exc).__name__}: {exc}")
 
 
+def version() -> str:
+    """On a worker: the bgfdi it runs (its version)."""
+    from bgfdi_cli import __version__
+
+    return __version__
+
+
+def _check_workers(client: Any, address: str) -> None:
+    """Refuse a cluster whose workers cannot run bgfdi or run another version of it (its outputs
+    would then differ from this version's, ``summary.json`` names the tool): :class:`BgfdiError`
+    naming the workers. Workers that join later are not checked."""
+    from bgfdi_cli import __version__
+
+    found = client.run(version, on_error="return")
+    other = {w: v for w, v in found.items() if v != __version__}
+    if not other:
+        return
+    w, v = sorted(other.items())[0]
+    what = (f"cannot run bgfdi ({type(v).__name__}: {v})" if isinstance(v, BaseException)
+            else f"runs bgfdi {v}, this command {__version__}")
+    more = f" (and {len(other) - 1} more)" if len(other) > 1 else ""
+    raise BgfdiError(f"the Dask worker {w}{more} {what}; install the same bgfdi on every worker", address)
+
+
 def running(token: str, dask_worker: Any) -> list[str]:
     """On a worker (``Client.run`` passes it): the keys of the tasks of the command ``token`` it
     is executing, those cancelled while they run included."""
@@ -99,6 +123,7 @@ def run_dask(job: Callable[..., T], args: Sequence[tuple[Any, ...]], address: st
 
     client = _client(address)
     try:
+        _check_workers(client, address)
         token = secrets.token_hex(4)
         futures = [client.submit(job, *a, key=f"bgfdi-diagnose-{k}-{token}", pure=False)
                    for k, a in enumerate(args)]
