@@ -51,9 +51,11 @@ from bgfdi_cli.cli import main
 code = main({args!r}, standalone_mode=False)
 wall = time.perf_counter() - t0
 cpu = sum(os.times()[:4])
+own = sum(os.times()[:2])
 hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0].split()[1]
 child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-print(json.dumps({{"code": int(code), "wall": wall, "cpu": cpu, "maxrss_mib": max(int(hwm), child) / 1024}}))
+print(json.dumps({{"code": int(code), "wall": wall, "cpu": cpu, "own": own,
+                  "maxrss_mib": max(int(hwm), child) / 1024}}))
 """
 
 _FRESH_READ = r"""
@@ -135,7 +137,16 @@ def _same_bytes(a: Path, b: Path) -> tuple[bool, int]:
 
 def _best(runs: list[dict]) -> dict:
     best = min(runs, key=lambda r: r["wall"])
-    return dict(best, cpu=min(r["cpu"] for r in runs), others=sum(r["others"] for r in runs) / len(runs))
+    low = min(runs, key=lambda r: r["cpu"])
+    return dict(best, cpu=low["cpu"], own=low["own"], others=sum(r["others"] for r in runs) / len(runs))
+
+
+def _idle_wall(r: dict, workers: int) -> float:
+    """The wall time the way would take with the machine's cores to itself, estimated from its
+    processor time: the command's own part (imports, the warm-up before the fork, the results)
+    runs alone, the workers' part spreads over ``workers`` cores (an upper bound of the speed-up:
+    the logs are alike, so the two workers end within one log of each other)."""
+    return r["own"] + (r["cpu"] - r["own"]) / workers
 
 
 def run(workdir: Path, repeat: int = 2) -> list[tuple[str, float, str]]:
@@ -176,6 +187,10 @@ def run(workdir: Path, repeat: int = 2) -> list[tuple[str, float, str]]:
     rows += [
         ("fleet: throughput -j 2 / -j 1", j1["wall"] / j2["wall"],
          f"target ≥ 1.7; processor time -j 2 / -j 1 = {j2['cpu'] / j1['cpu']:.2f}"),
+        ("fleet: same, estimated for 2 idle cores", j1["cpu"] / _idle_wall(j2, 2),
+         f"from processor time (-j 2: {j2['own']:.1f} s in the command, the rest over 2 workers)"),
+        ("fleet: Dask (fresh workers) / -j 2, estimated for 2 idle cores",
+         _idle_wall(j2, 2) / _idle_wall(dk, 2), f"warm workers: {_idle_wall(j2, 2) / _idle_wall(dw, 2):.2f}"),
         ("fleet: throughput Dask (fresh workers) / -j 2", j2["wall"] / dk["wall"],
          f"target ≥ 0.85; processor time ratio {dk['cpu'] / j2['cpu']:.2f}"),
         ("fleet: throughput Dask (warm workers) / -j 2", j2["wall"] / dw["wall"],
