@@ -242,3 +242,11 @@ def test_workers_of_another_bgfdi_are_refused_before_anything_is_written(cluster
     assert line.startswith(f"bgfdi: error: {cluster.scheduler_address}: the Dask worker tcp://127.0.0.1:")
     assert "(and 1 more) runs bgfdi " in line and "this command 0.0.0-other" in line
     assert not (tmp_path / "o").exists()
+
+
+def test_a_scheduler_file_names_the_scheduler(cluster, logs, tmp_path):
+    sched = tmp_path / "scheduler.json"  # as `dask scheduler --scheduler-file` writes it
+    sched.write_text(json.dumps({"type": "Scheduler", "address": cluster.scheduler_address}))
+    r = _run(["diagnose", logs[0][0], "-o", str(tmp_path / "o"), "--no-report", "--dask", str(sched)])
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == sorted(FILES)
