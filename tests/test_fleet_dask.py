@@ -81,7 +81,7 @@ def test_dask_matches_jobs_1_byte_for_byte(cluster, logs, tmp_path):
     for k in range(3):
         for f in FILES:
             assert (tmp_path / "dask" / f"log{k}" / f).read_bytes() == (ref / f"log{k}" / f).read_bytes(), (k, f)
-    assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == ["log0", "log1", "log2"]
+    assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == ["fleet.csv", "fleet.parquet", "log0", "log1", "log2"]
     assert _leftovers(tmp_path) == []
     # the result lines too, from a run of the same logs through the same command frame
     r2 = _run(["diagnose", *paths, "-o", str(tmp_path / "lines"), "--no-report", "--dask", cluster.scheduler_address])
@@ -172,7 +172,7 @@ def test_a_log_whose_workers_all_die_is_reported_lost(cluster, logs, tmp_path):
     assert f"died {ALLOWED_FAILURES + 1} times" in res[1]["error"]
     assert f"bgfdi: error: {logs[0][1]}: the Dask workers diagnosing it died" in r.stderr
     assert "this is a bug" not in r.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["log0", "log2"]  # no folder for the lost log
+    assert sorted(p.name for p in out.iterdir()) == ["fleet.csv", "fleet.parquet", "log0", "log2"]  # no folder for the lost log
     assert all((out / n / "report.pdf").is_file() for n in ("log0", "log2"))
     assert _leftovers(tmp_path) == []
 
