@@ -102,6 +102,9 @@ def test_page_is_deterministic_offline_and_complete(synth, tmp_path):
     markers = [t for t in rl if t["meta"]["role"] == "alarms"]
     assert [t["x"] for t in markers] == [[60.0]] and "raised 60.200 s" in markers[0]["text"][0]
     assert "R_rl onset (truth)" in text
+    # no parameter file behind this diagnosis (the reference vehicle's values): said, as a warning
+    assert synth.params.origin["source"] == "reference"
+    assert '<strong class="warning">nominal reference values of configuration robucar' in text
 
 
 def test_overview_is_min_max_of_the_samples(synth):

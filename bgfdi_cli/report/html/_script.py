@@ -140,6 +140,7 @@ ZOOM_JS = r"""
 """
 
 STYLE = """
+.warning { color: #b00020; }
 body { font-family: Helvetica, Arial, sans-serif; margin: 0 24px 40px; color: #1a1a1a; }
 nav { position: sticky; top: 0; background: #fff; padding: 6px 0; border-bottom: 1px solid #ddd; z-index: 10; }
 nav a { margin-right: 14px; color: #1f4e9c; text-decoration: none; }

@@ -74,9 +74,18 @@ def summary_html(diag: Diagnosis) -> str:
     fault = bool(diag.alarms)
     dt = log.dt if log.n > 1 else 0.0
     rate = 1.0 / dt if dt > 0 else float("nan")
-    meta = diag.params.meta
-    psource = meta.get("source") or ", ".join(
-        str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "parameter file"
+    meta, origin = diag.params.meta, diag.params.origin
+    reference = origin.get("source") == "reference"
+    if origin.get("source") == "file":
+        psource = f"{origin['path']} (sha256 {origin['sha256'][:16]})" + "".join(
+            f", {s}" for s in (meta.get("method"), meta.get("created_utc")) if s)
+    elif reference:
+        psource = (f"nominal reference values of configuration {origin.get('configuration')}: no parameter "
+                   "file was given, and a vehicle that differs from them can read healthy; identify it "
+                   "(bgfdi identify) and pass -p")
+    else:
+        psource = meta.get("source") or ", ".join(
+            str(s) for s in (meta.get("method"), meta.get("created_utc")) if s) or "in memory"
     parts = [f'<section id="summary"><h1>bgfdi — fault detection and isolation report'
              f'<span class="verdict {"fault" if fault else "healthy"}" id="verdict">'
              f'{esc(diag.verdict.upper())}</span></h1>']
@@ -89,7 +98,7 @@ def summary_html(diag: Diagnosis) -> str:
         ("log", esc(prov.path)), ("format", esc(prov.format)), ("sha256", f"<code>{esc(prov.sha256)}</code>"),
         ("samples", f"{log.n} over {fmt(log.duration if log.n else 0.0, 2)} s at {fmt(rate, 1)} Hz"),
         ("vehicle signals", esc(", ".join(sorted(log.vehicle)) or "none")),
-        ("parameters", esc(psource)),
+        ("parameters", f'<strong class="warning">{esc(psource)}</strong>' if reference else esc(psource)),
         ("settings", esc(f"persistence {st.persistence_s} s, hold {st.hold_s} s, differentiator "
                          f"{diag.differentiator}, filter σ {fmt(diag.filter_s * 1e3, 2)} ms")),
     ]
