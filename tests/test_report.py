@@ -29,7 +29,7 @@ from bgfdi_cli.report._downsample import (
     minmax_downsample,
     runs,
 )
-from bgfdi_cli.report._style import PDF_METADATA, REPORT_RC, core_encodable, core_fonts_suffice
+from bgfdi_cli.report._style import PDF_METADATA, REPORT_RC
 
 
 def _page_count(pdf: bytes) -> int:
@@ -287,79 +287,19 @@ def test_many_short_alarms_draw_as_few_rectangles():
 
 
 # -- fonts and the reused wheel figure ---------------------------------------------------------
-def _shown_strings(pdf: bytes) -> list[str]:
-    """The strings the pages show in the PDF core fonts (operands of Tj), decoded from cp1252."""
-    import zlib
-
-    content = b""
-    for raw in re.findall(rb"stream\r?\n(.*?)\r?\nendstream", pdf, re.S):
-        try:
-            content += zlib.decompress(raw)
-        except zlib.error:  # not a zlib stream
-            continue
-    shown = re.findall(rb"\(((?:[^()\\]|\\.)*)\)\s*Tj", content)
-    return [re.sub(rb"\\(.)", rb"\1", s).decode("cp1252") for s in shown]
-
-
 def _no_font_warnings(caplog, record) -> None:
     assert [r.getMessage() for r in caplog.records if r.name.startswith("matplotlib")] == []
     assert [str(w.message) for w in record] == []
 
 
-def test_core_fonts_show_every_label(tmp_path, caplog):
-    d = synthetic_diagnosis(3000)
-    out = tmp_path / "r.pdf"
-    with caplog.at_level("WARNING"), warnings.catch_warnings(record=True) as record:
-        warnings.simplefilter("always")
-        write_report(d, out)
-    _no_font_warnings(caplog, record)
-    data = out.read_bytes()
-    assert b"/Type3" not in data and b"/FontFile" not in data  # nothing embedded
-    assert b"/BaseFont /Helvetica" in data and b"/BaseFont /Courier" in data
-    shown = _shown_strings(data)
-    for label in ("bgfdi — fault detection and isolation report", "r2 [N·m]", "envelope ±a",
-                  "r1 — electrical part (ARR1)", "Wheel rl: residuals inside their adaptive envelopes ±a",
-                  "Fault signature matrix and isolation", "R_rl onset", "time [s]"):
-        assert label in shown
-    assert not any("?" in s for s in shown)  # no character replaced (the report has no "?")
-    assert any(re.fullmatch(r"-\d+(\.\d+)?", s) for s in shown)  # negative tick labels, ASCII minus
-    assert any(s.startswith("  r1_rl   from ") and s.endswith("-> L_rl R_rl voltage_rl") for s in shown)
-
-
-def _summary_baselines(pdf: bytes) -> list[float]:
-    """y [pt] of the summary's first monospaced block (x = 0.04 page), core (``x y Td``) or
-    embedded (``1 0 -0 1 x y cm``) text."""
-    import zlib
-
-    first = zlib.decompress(re.findall(rb"stream\r?\n(.*?)\r?\nendstream", pdf, re.S)[0])
-    return [float(y) for y in re.findall(rb"\b33\.6672 ([\d.]+) (?:Td|cm)", first)]
-
-
-def test_text_blocks_keep_their_baselines_in_either_font(tmp_path):
+def test_every_font_is_embedded_truetype(tmp_path, caplog):
     import dataclasses
 
     d = synthetic_diagnosis(3000)
-    write_report(d, tmp_path / "core.pdf")
-    core = _summary_baselines((tmp_path / "core.pdf").read_bytes())
-    odd = dataclasses.replace(d, log=dataclasses.replace(  # θ: the summary page is embedded
-        d.log, provenance=dataclasses.replace(d.log.provenance, path="θ.csv")))
-    write_report(odd, tmp_path / "embedded.pdf")
-    embedded = _summary_baselines((tmp_path / "embedded.pdf").read_bytes())
-    # title, the 8 lines of the first block (7.5 pt, 9 pt apart), "Alarms (2)", the alarm table
-    assert len(core) == 13 and len(embedded) == 13
-    np.testing.assert_allclose(core, embedded, atol=1e-3)  # the same layout in either font
-    np.testing.assert_allclose(-np.diff(core[1:9]), 1.2 * 7.5, atol=1e-3)
-    np.testing.assert_allclose(-np.diff(core[10:]), 1.2 * 7.5, atol=1e-3)
-    assert abs(core[1] - (0.91 * 8.27 * 72 - 0.86 * 7.5)) < 1e-3
-
-
-def test_page_with_a_character_outside_the_core_fonts_is_embedded(tmp_path, caplog):
-    import dataclasses
-
-    d = synthetic_diagnosis(3000)
-    path = "/data/θρ→run.csv"
+    # a path and a truth name outside Latin-1: drawn from the same embedded fonts
     d = dataclasses.replace(d, log=dataclasses.replace(
-        d.log, provenance=dataclasses.replace(d.log.provenance, path=path)))
+        d.log, provenance=dataclasses.replace(d.log.provenance, path="/data/θρ→run.csv")),
+        ground_truth=ground_truth(truth_fault("R_rl", 9.0), truth_fault("θ_fl", 12.0)))
     out = tmp_path / "r.pdf"
     with caplog.at_level("WARNING"), warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
@@ -367,12 +307,12 @@ def test_page_with_a_character_outside_the_core_fonts_is_embedded(tmp_path, capl
     _no_font_warnings(caplog, record)
     data = out.read_bytes()
     assert _page_count(data) == 8
-    assert b"/Subtype /Type3" in data and b"DejaVuSansMono" in data  # the summary page, embedded
-    shown = _shown_strings(data)
-    assert not any("?" in s for s in shown) and not any("log" in s and "run.csv" in s for s in shown)
-    assert "Wheel fl: residuals inside their adaptive envelopes ±a" in shown  # other pages: core fonts
-    assert "bgfdi — fault detection and isolation report" not in shown  # drawn with DejaVu glyphs
-    assert core_encodable("±·—–…é") and not core_encodable(path) and not core_encodable("−")
+    fonts = set(re.findall(rb"/BaseFont /([A-Za-z0-9+-]+)", data))
+    assert fonts and all(f.split(b"+")[-1] in (b"DejaVuSans", b"DejaVuSansMono", b"DejaVuSans-Bold")
+                         for f in fonts), fonts
+    # every font program is embedded as TrueType: no Type 3, no viewer (base-14) fonts
+    assert data.count(b"/FontFile2") == len(re.findall(rb"/Type /FontDescriptor", data)) >= 2
+    assert b"/Subtype /Type3" not in data and b"/Helvetica" not in data and b"/Courier" not in data
 
 
 def _one_page_pdf(fig) -> bytes:
@@ -447,50 +387,6 @@ def test_timeline_rectangles_one_collection_per_kind():
     assert pre == sorted([(r1_rl.onset_s, r1_rl.start_s), (r2_fl.onset_s, r2_fl.start_s)])
     truth = ax.collections[3].get_paths()[0].vertices
     assert truth[:, 0].min() == d.ground_truth.faults[0].onset_s and truth[:, 1].min() == 12 - 0.4
-
-
-def test_core_font_check_sees_every_kind_of_text():
-    from matplotlib.figure import Figure
-
-    def page(**what):
-        fig = Figure()
-        ax = fig.add_subplot()
-        ax.set_yticks([0, 1], ["a", what.get("tick", "b")])
-        ax.set_xlabel(what.get("xlabel", "x"))
-        ax.set_title(what.get("title", "t"), loc="left")
-        ax.plot([0, 1], [0, 1], label=what.get("legend", "l"))
-        ax.legend()
-        ax.annotate(what.get("note", "n"), (0.5, 0.5))
-        fig.text(0.1, 0.1, what.get("fig", "f"))
-        return fig
-
-    import matplotlib
-
-    with matplotlib.rc_context(REPORT_RC):
-        assert core_fonts_suffice(page())
-        for where in ("tick", "xlabel", "title", "legend", "note", "fig"):
-            assert not core_fonts_suffice(page(**{where: "θ"})), where
-    with matplotlib.rc_context({"axes.unicode_minus": True}):
-        assert not core_fonts_suffice(page())  # U+2212 in the negative x tick labels
-
-
-def test_truth_name_outside_the_core_fonts(tmp_path, caplog):
-    import dataclasses
-
-    d = synthetic_diagnosis(3000)
-    d = dataclasses.replace(d, ground_truth=ground_truth(truth_fault("R_rl", 9.0), truth_fault("θ_fl", 12.0)))
-    out = tmp_path / "r.pdf"
-    with caplog.at_level("WARNING"), warnings.catch_warnings(record=True) as record:
-        warnings.simplefilter("always")
-        write_report(d, out)
-    _no_font_warnings(caplog, record)
-    data = out.read_bytes()
-    shown = _shown_strings(data)
-    assert _page_count(data) == 8 and b"/Subtype /Type3" in data and not any("?" in s for s in shown)
-    # the wheel pages of rl (only R_rl) and fr, rr stay in core fonts; fl, summary, timeline do not
-    assert "Wheel rl: residuals inside their adaptive envelopes ±a" in shown
-    assert "Wheel fl: residuals inside their adaptive envelopes ±a" not in shown
-    assert "Alarm timeline of the twelve residuals" not in shown
 
 
 # -- the public face -----------------------------------------------------------------------------

@@ -16,11 +16,11 @@ in the paper's Figs. 8–13, alarms shaded, masked spans hatched, fault onsets f
 truth; (6) alarm timeline of the twelve residuals; (7) fault signature matrix and the candidates
 of each alarm; (8) the vehicle trajectory, when the pose or speed with heading/yaw rate allows.
 One module per page (``_page_*``), the style once (``_style``: metadata, matplotlib settings,
-colours, fonts, the core-font probe), the binning in ``_binning`` and ``_downsample``.
+colours, fonts), the binning in ``_binning`` and ``_downsample``.
 
 Long logs are drawn from a min/max envelope per pixel column, so a 1,000,000-sample log draws
-quickly and no spike is lost. Text is set in the PDF core fonts (Helvetica, Courier; a page with
-a character they lack, outside cp1252, embeds DejaVu instead). Every file is written atomically
+quickly and no spike is lost. Text is set in DejaVu Sans and DejaVu Sans Mono, embedded as
+TrueType subsets; every page is A4 landscape. Every file is written atomically
 and its bytes are deterministic (no dates in the metadata, fixed compression and hash salt).
 Names are imported on first use (PEP 562): matplotlib loads when something is drawn.
 """

@@ -29,7 +29,7 @@ def axes(make: Callable[[], _T]) -> _T:
     then given the page's weight.
 
     A new axis's ScalarFormatter looks up a TrueType font with the current weight (a check for
-    cmr10); DejaVu has no "medium", the core fonts' regular weight (see
+    cmr10); DejaVu has no "medium" weight (see
     :data:`bgfdi_cli.report._style.REPORT_RC`), and matplotlib would log a warning for it.
     """
     import matplotlib
@@ -57,8 +57,7 @@ def rectangles(rects: Sequence[tuple[float, float, float, float]], **style: Any)
 
 def text_block(fig: Figure, x: float, y: float, lines: Sequence[str], **kw: Any) -> None:
     """Monospaced lines, the first one's top at (x, y), one text per line on baselines 1.2 em
-    apart: the same baselines in Courier (core fonts, 0.786 em high) as in DejaVu Sans Mono
-    (0.76 em ascent plus half its 0.2 em line gap above the first baseline, 1.2 em pitch)."""
+    apart (DejaVu Sans Mono: 0.76 em ascent plus half its 0.2 em line gap above the first baseline, 1.2 em pitch)."""
     font = {**MONO, **kw.pop("font", {})}
     em = font["size"] / (72.0 * fig.get_figheight())  # one em as a fraction of the page height
     for i, line in enumerate(lines):

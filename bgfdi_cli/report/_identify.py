@@ -17,7 +17,7 @@ import numpy as np
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli.model import CHAIN_KEYS
-from bgfdi_cli.report._style import A4_PORTRAIT, IDENTIFY_RC, PDF_METADATA
+from bgfdi_cli.report._style import A4_LANDSCAPE, IDENTIFY_RC, PDF_METADATA
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -31,7 +31,7 @@ _EQ = ("eq1  u = L·i' + R·i + ke·θ̇e  [V]", "eq2  i = (Je·θ̈e + fe·θ̇
 def _summary(res: IdentificationResult) -> Figure:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=A4_PORTRAIT)
+    fig = Figure(figsize=A4_LANDSCAPE)
     ax = fig.add_axes((0.04, 0.04, 0.92, 0.9))
     ax.axis("off")
     lines = [f"bgfdi identify — method {res.method}, filter σ = {1e3 * res.sigma_s:.1f} ms, "
@@ -70,7 +70,7 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
 
     r = res.wheels[w]
     tr = res.traces.get(w, {})
-    fig = Figure(figsize=A4_PORTRAIT)
+    fig = Figure(figsize=A4_LANDSCAPE)
     gs = fig.add_gridspec(7, 2, hspace=0.9, wspace=0.3, left=0.08, right=0.97, top=0.95, bottom=0.04)
     fig.suptitle(f"wheel {w}: estimates, fits and unknown inputs", fontsize=9)
     for k, key in enumerate(CHAIN_KEYS):

@@ -1,8 +1,7 @@
 """The PDF report of a diagnosis: its pages in order, written atomically with deterministic bytes.
 
-Text is set in the PDF core fonts; a page with a character they lack (outside cp1252) is drawn
-again with the embedded DejaVu fonts (:mod:`._style`). The four wheel pages are drawn on one
-reused figure (:class:`._page_wheel.WheelCanvas`).
+Text is set in DejaVu, embedded as TrueType subsets (:mod:`._style`). The four wheel pages are
+drawn on one reused figure (:class:`._page_wheel.WheelCanvas`).
 """
 
 from __future__ import annotations
@@ -51,7 +50,7 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
     import matplotlib
 
     from bgfdi_cli._atomic import atomic_path
-    from bgfdi_cli.report._style import PDF_METADATA, REPORT_RC, REPORT_RC_EMBEDDED, core_fonts_suffice
+    from bgfdi_cli.report._style import PDF_METADATA, REPORT_RC
 
     with matplotlib.rc_context(REPORT_RC):
         from matplotlib.backends.backend_pdf import PdfPages
@@ -62,7 +61,7 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
         path_xy = _page_trajectory.trajectory(diagnosis)
         binned = bin_diagnosis(diagnosis, n_bins)
         wheels = _page_wheel.WheelCanvas()  # one figure for the four wheel pages (axes and ticks made once)
-        # each page maker takes reuse=False to draw on a figure of its own (see REPORT_RC_EMBEDDED)
+        # each page maker takes reuse=False to draw on a figure of its own
         figures: list[Callable[[bool], Figure]] = [lambda reuse: _page_summary.page_summary(diagnosis)]
         figures += [lambda reuse, i=i: _page_wheel.page_wheel(diagnosis, i, binned, wheels if reuse else None)
                     for i in range(4)]
@@ -73,16 +72,12 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
         with atomic_path(Path(path)) as tmp:
             with PdfPages(tmp, metadata=PDF_METADATA) as pdf:
                 for make in figures:
-                    fig = make(True)
-                    if core_fonts_suffice(fig):
-                        pdf.savefig(fig)
-                        continue
-                    # beyond DejaVu too (CJK in a file name): such a character is drawn as an
-                    # empty box; matplotlib's warning about it is not for the user's terminal
-                    with matplotlib.rc_context(REPORT_RC_EMBEDDED), warnings.catch_warnings():
+                    # a character beyond DejaVu (CJK in a file name) is drawn as an empty box;
+                    # matplotlib's warning about it is not for the user's terminal
+                    with warnings.catch_warnings():
                         warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font",
                                                 category=UserWarning)
-                        pdf.savefig(make(False))
+                        pdf.savefig(make(True))
 
 
 def warm_up() -> None:
