@@ -180,14 +180,20 @@ def test_healthy_log_without_truth(tmp_path):
     assert _page_count((tmp_path / "r.pdf").read_bytes()) == 8
 
 
-def test_wheel_page_limits_ignore_masked_edges_but_keep_spikes():
+def test_wheel_page_limits_ignore_masked_edges_and_mark_clipped_spikes():
     d = synthetic_diagnosis(50_000, alarms=False, truth=False)
     d.residuals[:100, 1, 0] = 1e4  # differentiator edge transient, inside the masked edge
     d.residuals[30_000, 2, 0] = 7.5  # a one-sample spike in the valid part
     fig = _page_wheel.page_wheel(d, 0, _binning.bin_diagnosis(d, 1200))
     ax_r1, ax_r2, ax_r3 = fig.axes[:3]
     assert ax_r2.get_ylim()[1] < 5.0  # the masked 1e4 does not flatten r2
-    assert ax_r3.get_ylim()[1] >= 7.5  # the spike is inside the plot
+    # the spike (12 a) is beyond 2.5 a: clipped at the plot's edge and marked there at its time
+    top = ax_r3.get_ylim()[1]
+    assert top < 7.5
+    marks = [ln for ln in ax_r3.lines if ln.get_marker() == "^"]
+    assert len(marks) == 1 and abs(marks[0].get_xdata()[0] - d.time[30_000]) < 0.1
+    assert np.all(marks[0].get_ydata() == top)
+    assert any("clipped" in t.get_text() and "7.5" in t.get_text() for t in ax_r3.texts)
     lo, hi = ax_r1.get_ylim()
     assert lo < -0.6 and hi > 0.6  # the ±a envelope is visible
 
@@ -341,7 +347,7 @@ def test_wheel_page_on_a_used_canvas_is_the_page_on_a_fresh_one():
         lone_other = _one_page_pdf(_page_wheel.page_wheel(other, 3, b_other))
     assert reused == fresh
     assert pages[1] == lone_other and pages[0] != pages[1]
-    assert len(canvas.fig.axes) == 3 and sum(leg.get_visible() for leg in canvas.fig.legends) == 1
+    assert len(canvas.fig.axes) == 6 and sum(leg.get_visible() for leg in canvas.fig.legends) == 1
 
 
 def test_envelope_band_is_plus_minus_the_column_max_of_a():
@@ -359,6 +365,15 @@ def test_envelope_band_is_plus_minus_the_column_max_of_a():
         # oracle: the max of a over each column of k samples, by slicing the raw thresholds
         step = -(-d.time.size // 1200)
         a_col = np.array([d.thresholds[i:i + step, k, 1].max() for i in range(0, d.time.size, step)])
+        # a masked column (the differentiator's edges) shows the nearest unmasked column before it
+        ok = [not d.masked[i:i + step, k, 1].any() for i in range(0, d.time.size, step)]
+        first_ok = ok.index(True)
+        held = a_col.copy()
+        for j in range(a_col.size):
+            if not ok[j]:
+                prev = [i for i in range(j) if ok[i]]
+                held[j] = a_col[prev[-1]] if prev else a_col[first_ok]
+        a_col = held
         np.testing.assert_array_equal(xy[:m, 1], a_col)
         top = np.append(a_col, a_col[-1])  # the last column drawn to the last sample
         np.testing.assert_array_equal(xy[m + 1:2 * m + 2, 1], -top[::-1])

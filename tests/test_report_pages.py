@@ -48,3 +48,44 @@ def test_report_deterministic_with_embedded_fonts(tmp_path):
     assert data == (tmp_path / "b.pdf").read_bytes()
     assert len(re.findall(rb"/Type\s*/Page\b", data)) == 8
     assert b"/FontFile2" in data and b"/Type3" not in data
+
+
+def _texts_outside(fig) -> list[str]:
+    """What of ``fig`` is drawn outside the page (1 px slack): each visible axes with its tick
+    labels, title and labels (its tight bounding box), each figure text and legend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    renderer = fig.canvas.get_renderer()
+    fig.draw(renderer)  # ticks and their labels exist once drawn
+    page = fig.bbox
+
+    def outside(bb) -> bool:
+        return bb.x0 < page.x0 - 1 or bb.x1 > page.x1 + 1 or bb.y0 < page.y0 - 1 or bb.y1 > page.y1 + 1
+
+    out = [f"axes {ax.get_title(loc='left') or ax.get_ylabel()}" for ax in fig.axes
+           if ax.get_visible() and outside(ax.get_tightbbox(renderer))]
+    out += [t.get_text() for t in fig.texts if t.get_visible() and t.get_text().strip()
+            and outside(t.get_window_extent(renderer))]
+    out += ["legend" for leg in fig.legends if leg.get_visible() and outside(leg.get_window_extent(renderer))]
+    return out
+
+
+def test_no_text_runs_outside_its_page():
+    import matplotlib
+
+    from bgfdi_cli.report import _binning, _page_fsm, _page_timeline, _page_trajectory, _page_wheel
+    from bgfdi_cli.report._style import REPORT_RC
+
+    d = synthetic_diagnosis(4000)
+    long_path = "/data/" + "very_long_folder_name/" * 12 + "drive.csv"
+    d = dataclasses.replace(d, log=dataclasses.replace(
+        d.log, provenance=dataclasses.replace(d.log.provenance, path=long_path)))
+    with matplotlib.rc_context(REPORT_RC):
+        b = _binning.bin_diagnosis(d)
+        pages = [_page_summary.page_summary(d), *(_page_wheel.page_wheel(d, i, b) for i in range(4)),
+                 _page_timeline.page_timeline(d, b), _page_fsm.page_fsm(d)]
+        xy = _page_trajectory.trajectory(d)
+        pages.append(_page_trajectory.page_trajectory(d, xy, 1200))
+        for k, fig in enumerate(pages):
+            assert _texts_outside(fig) == [], k

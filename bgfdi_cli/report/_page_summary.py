@@ -98,6 +98,11 @@ def peak_ratios(diag: Diagnosis) -> np.ndarray:
     return out
 
 
+def _fit(line: str, width: int = 178) -> str:
+    """``line`` shortened in its middle to ``width`` characters (a long path keeps both ends)."""
+    return line if len(line) <= width else line[:60] + "…" + line[-(width - 61):]
+
+
 def _wrap(lines: list[str], width: int) -> list[str]:
     import textwrap
 
@@ -180,7 +185,7 @@ def page_summary(diag: Diagnosis) -> Figure:
     y -= 0.012
     fig.text(0.04, y, "Provenance", fontsize=11, weight="bold")
     y -= 0.012
-    lines = lines[:9]
+    lines = [_fit(line) for line in lines[:9]]
     text_block(fig, 0.04, y, lines)
     if warn:
         fig.texts[-(len(lines) - 3)].set_color(C_ALARM)  # the parameters line

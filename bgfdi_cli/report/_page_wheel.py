@@ -1,5 +1,10 @@
 """Pages 2–5 of the report: r1, r2, r3 of one wheel inside their ±a envelopes (paper Figs. 8–13),
-alarms shaded, masked spans hatched, ground-truth onsets marked."""
+alarm spans as bands along the time axis, masked spans hatched, ground-truth onsets marked.
+
+The y-limits come from the envelope: an excursion far outside it (a large fault) is clipped at
+the plot's edge and marked there, so the envelope is never squashed into a sliver. Beside each
+residual, an inset zooms on its first alarm (the excursion's onset, the persistence until the
+alarm is raised) or, without alarm, on its closest approach to the threshold."""
 
 from __future__ import annotations
 
@@ -40,16 +45,28 @@ class WheelCanvas:
         fig = Figure(figsize=PAGE_SIZE)
         self.fig = fig
         self.title = fig.suptitle("", fontsize=13, weight="bold", x=0.04, ha="left")
-        self.note = fig.text(0.04, 0.925, "", fontsize=7.5)
-        self.axes = axes(lambda: fig.subplots(3, 1, sharex=True, gridspec_kw={"hspace": 0.25}))
+        self.note = fig.text(0.04, 0.895, "", fontsize=7.5)
+        gs = fig.add_gridspec(3, 2, width_ratios=(3.4, 1.0), hspace=0.35, wspace=0.14, left=0.07, right=0.98,
+                              top=0.85, bottom=0.07)
+
+        def make() -> list[Any]:
+            main: list[Any] = []
+            for k in range(3):
+                main.append(fig.add_subplot(gs[k, 0], sharex=main[0] if main else None))
+            for ax in main[:-1]:
+                ax.tick_params(labelbottom=False)
+            return main
+
+        self.axes = axes(make)
+        self.insets = axes(lambda: [fig.add_subplot(gs[k, 1]) for k in range(3)])
         for ax, rk in zip(self.axes, RESIDUALS, strict=True):
             ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
             ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
         self.axes[-1].set_xlabel("time [s]")
         self.axes[-1].xaxis.set_major_locator(MaxNLocator(8, steps=NICE_STEPS))
         # one legend with and one without the fault-onset entry; the page shows one of them
-        self.legends = {truth: fig.legend(handles=_legend_handles(truth), loc="upper right", ncol=5,
-                                          frameon=False, fontsize=7, bbox_to_anchor=(0.9, 0.955))
+        self.legends = {truth: fig.legend(handles=_legend_handles(truth), loc="upper left", ncol=7,
+                                          frameon=False, fontsize=7, bbox_to_anchor=(0.035, 0.945))
                         for truth in (False, True)}
         self.drawn: list[Any] = []  # the data artists of the current page
 
@@ -58,10 +75,12 @@ class WheelCanvas:
         for artist in self.drawn:
             artist.remove()
         self.drawn.clear()
+        for ax in self.insets:
+            ax.cla()
 
 
 def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | None = None) -> Figure:
-    """r1, r2, r3 of one wheel inside their ±a envelopes (paper Figs. 8–13), alarms shaded.
+    """r1, r2, r3 of one wheel inside their ±a envelopes (paper Figs. 8–13), alarm bands, insets.
 
     ``canvas``: a :class:`WheelCanvas` to draw on (its previous page is cleared); a new one
     when None. Returns the canvas's Figure.
@@ -97,22 +116,29 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | Non
             ax.set_yticks([])
             ax.set_ylim(0.0, 1.0)
             continue
-        env = a_max[:, k]  # a ≥ 0, the max of a over each column
+        env = _hold_unmasked(a_max[:, k], m_bins[:, k])  # a ≥ 0, the max of a over each column
         drawn += _envelope(ax, t_bin, t_end, env)
-        x, y = interleave(t_bin, r_min[:, k], r_max[:, k], t_end)
+        # masked columns (differentiator edges, standstill) are hatched, not drawn: their
+        # transients would spike at the plot's edges
+        lo_k = np.where(m_bins[:, k], np.nan, r_min[:, k])
+        hi_k = np.where(m_bins[:, k], np.nan, r_max[:, k])
+        x, y = interleave(t_bin, lo_k, hi_k, t_end)
         drawn += ax.plot(x, y, color=C_RES, linewidth=0.6)
         alarms = [e for e in diag.alarms if e.wheel == wheel and e.residual == rk]
         if alarms:
-            drawn.append(ax.broken_barh(alarm_spans(alarms, t_end, pixel(b, float(t[0]))), (0, 1),
-                                        transform=ax.get_xaxis_transform(), facecolor=C_ALARM, alpha=0.25))
+            drawn.append(ax.broken_barh(alarm_spans(alarms, t_end, pixel(b, float(t[0]))), (0, 0.05),
+                                        transform=ax.get_xaxis_transform(), facecolor=C_ALARM, alpha=0.85))
         spans = mask_spans(t_bin, t_end, m_bins[:, k])
         if spans:
             drawn.append(ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), facecolor="none",
                                         edgecolor=C_MASK, hatch="///", linewidth=0))
         for _fname, onset in truth:
             drawn.append(ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=1.0))
-        ax.set_ylim(*_ylim(r_min[:, k], r_max[:, k], env, m_bins[:, k]))
+        bot, top = _ylim(r_min[:, k], r_max[:, k], env, m_bins[:, k])
+        ax.set_ylim(bot, top)
+        drawn += _clip_marks(ax, t_bin, lo_k, hi_k, bot, top, UNITS[rk])
         ax.yaxis.set_major_locator(MaxNLocator(5))
+        _inset(cv.insets[k], diag, w_idx, k, alarms, truth)
     for fname, onset in truth:
         drawn.append(axs[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
                                      xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH))
@@ -148,9 +174,14 @@ def _envelope(ax: Any, t_bin: np.ndarray, t_end: float, env: np.ndarray) -> list
     return [band]
 
 
+#: the residual is shown up to this many times the largest envelope; beyond it is clipped and marked
+CLIP_FACTOR = 2.5
+
+
 def _ylim(lo: np.ndarray, hi: np.ndarray, env: np.ndarray, masked: np.ndarray) -> tuple[float, float]:
     """y-limits from the columns without masked samples (edge transients of the differentiator
-    must not flatten the plot), covering the residual and ±a there, with a 5 % margin."""
+    must not flatten the plot), covering ±a and the residual up to :data:`CLIP_FACTOR` times the
+    largest a there (beyond it the residual is clipped, see :func:`_clip_marks`), 5 % margin."""
     keep = ~masked & ~np.isnan(lo)
     if not keep.any():
         keep = ~np.isnan(lo)
@@ -161,10 +192,98 @@ def _ylim(lo: np.ndarray, hi: np.ndarray, env: np.ndarray, masked: np.ndarray) -
     ups, downs = ups[np.isfinite(ups)], downs[np.isfinite(downs)]
     if ups.size == 0 or downs.size == 0:
         return -1.0, 1.0
-    top = min(float(ups.max()), 1e300)
-    bot = max(float(downs.min()), -1e300)
+    a_top = float(np.nanmax(env[keep][np.isfinite(env[keep])], initial=0.0))
+    cap = CLIP_FACTOR * a_top if a_top > 0 else np.inf
+    top = min(float(ups.max()), cap, 1e300)
+    bot = max(float(downs.min()), -cap, -1e300)
     span = top - bot if top > bot else max(abs(top), 1.0)
-    return bot - 0.05 * span, top + 0.05 * span
+    return bot - 0.1 * span, top + 0.05 * span  # room below for the alarm bands
+
+
+def _hold_unmasked(env: np.ndarray, masked: np.ndarray) -> np.ndarray:
+    """``env`` with each masked column given the value of the nearest unmasked column before it
+    (after it at the start): the differentiator's edge transients in a would spike at the edges."""
+    ok = ~masked
+    if ok.all() or not ok.any():
+        return env
+    idx = np.where(ok, np.arange(env.size), -1)
+    idx = np.maximum.accumulate(idx)
+    idx[idx < 0] = int(np.argmax(ok))
+    return env[idx]
+
+
+def _clip_marks(ax: Any, t_bin: np.ndarray, lo: np.ndarray, hi: np.ndarray, bot: float, top: float,
+                unit: str) -> list[Any]:
+    """Markers on the plot's edge where the residual runs beyond the y-limits, and a note of how
+    far it goes; the artists made."""
+    with np.errstate(invalid="ignore"):
+        over, under = hi > top, lo < bot
+    if not (over.any() or under.any()):
+        return []
+    made: list[Any] = []
+    if over.any():
+        made += ax.plot(t_bin[over], np.full(int(over.sum()), top), linestyle="none", marker="^", ms=3,
+                        color=C_ALARM, clip_on=False)
+    if under.any():
+        made += ax.plot(t_bin[under], np.full(int(under.sum()), bot), linestyle="none", marker="v", ms=3,
+                        color=C_ALARM, clip_on=False)
+    ext = [f"{float(np.nanmax(hi[over])):.3g}"] if over.any() else []
+    ext += [f"{float(np.nanmin(lo[under])):.3g}"] if under.any() else []
+    made.append(ax.text(0.995, 0.97, f"clipped (markers): r reaches {' and '.join(ext)} {unit}",
+                        transform=ax.transAxes, ha="right", va="top", fontsize=7, color=C_ALARM,
+                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1}))
+    return made
+
+
+def _inset(ax: Any, diag: Diagnosis, w_idx: int, k: int, alarms: list[Any],
+           truth: list[tuple[str, float]]) -> None:
+    """The residual at full resolution around its first alarm (onset, persistence, raised), or
+    without alarm around its largest |r|/a outside masked samples."""
+    t = diag.time
+    ax.tick_params(labelsize=6)
+    if t.size < 2 or np.isnan(diag.residuals[:, k, w_idx]).all():
+        ax.set_axis_off()
+        return
+    r, a, m = diag.residuals[:, k, w_idx], diag.thresholds[:, k, w_idx], diag.masked[:, k, w_idx]
+    if alarms:
+        first = min(alarms, key=lambda e: e.start_s)
+        pers = first.start_s - first.onset_s
+        pad = max(0.5, 2.0 * pers)
+        t0, t1 = first.onset_s - pad, first.start_s + pad
+        title = f"first alarm: onset {first.onset_s:.2f} s,\nraised {first.start_s:.2f} s ({pers:.2f} s persistence)"
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = np.abs(r) / a
+        q[m | ~np.isfinite(q)] = -1.0
+        i = int(np.argmax(q))
+        if q[i] < 0:
+            ax.set_axis_off()
+            return
+        t0, t1 = float(t[i]) - 1.0, float(t[i]) + 1.0
+        title = f"no alarm; closest approach:\n|r| = {q[i]:.2f}·a at {t[i]:.2f} s"
+    i0, i1 = int(np.searchsorted(t, t0)), int(np.searchsorted(t, t1, side="right"))
+    step = max(1, (i1 - i0) // 3000)  # at most ~3000 points: the inset is a few cm wide
+    ts, rs, as_ = t[i0:i1:step], r[i0:i1:step], a[i0:i1:step]
+    ax.fill_between(ts, -as_, as_, color=C_ENV, alpha=0.18, linewidth=0)
+    ax.plot(ts, as_, color=C_ENV, linewidth=0.7)
+    ax.plot(ts, -as_, color=C_ENV, linewidth=0.7)
+    ax.plot(ts, rs, color=C_RES, linewidth=0.7)
+    if alarms:
+        ax.axvspan(first.onset_s, first.start_s, color=C_ALARM, alpha=0.15, linewidth=0)
+        ax.axvline(first.onset_s, color=C_ALARM, linestyle=":", linewidth=0.9)
+        ax.axvline(first.start_s, color=C_ALARM, linewidth=1.0)
+    for _fname, onset in truth:
+        if t0 <= onset <= t1:
+            ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=0.9)
+    ax.set_xlim(float(ts[0]) if ts.size else t0, float(ts[-1]) if ts.size else t1)
+    fin = np.concatenate([rs[np.isfinite(rs)], as_[np.isfinite(as_)], -as_[np.isfinite(as_)]])
+    if fin.size:
+        lo, hi = float(fin.min()), float(fin.max())
+        span = hi - lo if hi > lo else 1.0
+        ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
+    ax.set_title(title, fontsize=6.5, loc="left")
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    ax.yaxis.set_major_locator(MaxNLocator(4))
 
 
 def _legend_handles(truth: bool) -> list[Any]:
@@ -173,7 +292,8 @@ def _legend_handles(truth: bool) -> list[Any]:
 
     h: list[Any] = [Line2D([], [], color=C_RES, linewidth=0.8, label="residual r (min/max per column)"),
                     Patch(facecolor=C_ENV, alpha=0.35, edgecolor=C_ENV, label="envelope ±a"),
-                    Patch(facecolor=C_ALARM, alpha=0.25, label="alarm"),
+                    Patch(facecolor=C_ALARM, alpha=0.85, label="alarm (band on the time axis)"),
+                    Line2D([], [], color=C_ALARM, marker="^", linestyle="none", ms=3, label="clipped"),
                     Patch(facecolor="none", edgecolor=C_MASK, hatch="///", label="masked")]
     if truth:
         h.append(Line2D([], [], color=C_TRUTH, linestyle="--", label="fault onset (truth)"))
