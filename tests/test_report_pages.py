@@ -89,3 +89,24 @@ def test_no_text_runs_outside_its_page():
         pages.append(_page_trajectory.page_trajectory(d, xy, 1200))
         for k, fig in enumerate(pages):
             assert _texts_outside(fig) == [], k
+
+
+def test_fsm_page_marks_the_observed_signature_and_frames_the_candidates():
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Rectangle
+
+    from bgfdi_cli import WHEELS
+    from bgfdi_cli.model import RESIDUALS
+    from bgfdi_cli.report import _page_fsm
+    from bgfdi_cli.report._style import C_ALARM
+
+    d = synthetic_diagnosis(3000)
+    ax = _page_fsm.page_fsm(d).axes[0]
+    rects = [p for p in ax.patches if isinstance(p, Rectangle)]
+    filled = sorted(int(round(p.get_x() + 0.5)) for p in rects if p.get_facecolor() == to_rgba(C_ALARM))
+    cols = [f"{rk}_{w}" for w in WHEELS for rk in RESIDUALS]
+    assert filled == sorted(cols.index(f"{a.residual}_{a.wheel}") for a in d.alarms)
+    framed = [p for p in rects if p.get_facecolor()[3] == 0]
+    assert len(framed) == len({c for a in d.alarms for c in a.candidates})  # one frame per candidate
+    healthy = _page_fsm.page_fsm(synthetic_diagnosis(3000, alarms=False, truth=False))
+    assert not healthy.axes[0].patches and any("no alarm" in t.get_text() for t in healthy.texts)
