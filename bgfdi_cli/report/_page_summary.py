@@ -78,7 +78,7 @@ def conclusions(diag: Diagnosis) -> list[str]:
             why = f"consistent with {', '.join(a.candidates[:4])}" + (" …" if len(a.candidates) > 4 else "")
         else:
             why = "no single fault of the signature matrix explains it"
-        out.append(f"{head}: {why}.")
+        out.append(f"{head}: {why}" + ("" if why.endswith("…") else "."))
     if len(alarms) > MAX_CONCLUSIONS:
         out.append(f"+{len(alarms) - MAX_CONCLUSIONS} more alarm episodes (the table below, alarms.csv)")
     return out
