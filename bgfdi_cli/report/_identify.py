@@ -24,6 +24,8 @@ if TYPE_CHECKING:
 
     from bgfdi_cli.identification import IdentificationResult
 
+_UNITS = {"L": "H", "R": "Ω", "ke": "V·s/rad", "Je": "kg·m²", "fe": "N·m·s/rad", "K": "N·m/rad",
+          "Js": "kg·m²", "fs": "N·m·s/rad"}
 _EQ = ("eq1  u = L·i' + R·i + ke·θ̇e  [V]", "eq2  i = (Je·θ̈e + fe·θ̇e + K·Δθ)/ke + c2  [A]",
        "eq3  N·Δθ = (Js·θ̈s + fs·θ̇s)/K + c3  [rad]")
 
@@ -71,10 +73,13 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
     r = res.wheels[w]
     tr = res.traces.get(w, {})
     fig = Figure(figsize=A4_LANDSCAPE)
-    gs = fig.add_gridspec(7, 2, hspace=0.9, wspace=0.3, left=0.08, right=0.97, top=0.95, bottom=0.04)
-    fig.suptitle(f"wheel {w}: estimates, fits and unknown inputs", fontsize=9)
+    outer = fig.add_gridspec(2, 1, hspace=0.28, left=0.06, right=0.98, top=0.91, bottom=0.07,
+                             height_ratios=(1.0, 1.0))
+    top = outer[0].subgridspec(2, 4, hspace=0.75, wspace=0.35)
+    low = outer[1].subgridspec(2, 3, hspace=0.75, wspace=0.25)
+    fig.suptitle(f"wheel {w}: estimates, fits and unknown inputs", fontsize=11, weight="bold", x=0.04, ha="left")
     for k, key in enumerate(CHAIN_KEYS):
-        ax = fig.add_subplot(gs[k // 2, k % 2])
+        ax = fig.add_subplot(top[k // 4, k % 4])
         nominal = getattr(r.params, key)
         if "trajectory" in tr:
             t, th = tr["trajectory"]
@@ -89,20 +94,21 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
         ax.axhspan(nominal * (1 - d), nominal * (1 + d), color="C1", alpha=0.2, label="±δ̄")
         lo, hi = nominal * (1 - 4 * d), nominal * (1 + 4 * d)
         ax.set_ylim(min(lo, hi), max(lo, hi))
-        ax.set_title(f"{key} = {nominal:.4g}")
-        ax.legend(loc="upper right")
+        ax.set_title(f"{key} = {nominal:.4g} {_UNITS.get(key, '')}")
+        ax.set_ylabel(_UNITS.get(key, ""))
+        ax.legend(loc="upper right", fontsize=5.5, framealpha=0.8)
     for eq, item in enumerate(tr.get("fit", [])):
         t, y, yh = item
-        ax = fig.add_subplot(gs[4 + eq // 2, eq % 2])
+        ax = fig.add_subplot(low[0, eq])
         ax.plot(t, y, lw=0.5, color="k", label="Υ")
         ax.plot(t, yh, lw=0.5, color="C3", ls="--", label="Ψ·Θ̂")
         ax.set_title(_EQ[eq])
         ax.set_xlabel("time [s]")
-        ax.legend(loc="upper right")
+        ax.legend(loc="upper right", fontsize=5.5, framealpha=0.8)
     if "observer" in tr:
         t, d = tr["observer"]
         for k, unit in enumerate(("V", "N·m", "N·m")):
-            ax = fig.add_subplot(gs[5 + (k + 1) // 2, (k + 1) % 2])
+            ax = fig.add_subplot(low[1, k])
             ax.plot(t, d[:, k], lw=0.5, color="C2")
             wk = r.unstructured[k]
             ax.axhline(wk, color="C3", lw=0.6)
