@@ -64,7 +64,7 @@ def write_trajectory_plot(healthy: Any, faulty: Any, path: str | os.PathLike[str
     with matplotlib.rc_context(TRAJECTORY_RC):
         fig = Figure(figsize=TRAJECTORY_SIZE)
         FigureCanvasAgg(fig)
-        ax = fig.add_subplot(2, 1, 1)
+        ax = fig.add_subplot(1, 2, 1)  # landscape: the path left, the deviation right
         if logged is not None:
             ax.plot(*_thin(*_xy(logged)), color="0.7", lw=0.8, label="logged")
         ax.plot(*_thin(*_xy(healthy)), color="tab:blue", lw=1.4, label="healthy (model)")
@@ -83,7 +83,7 @@ def write_trajectory_plot(healthy: Any, faulty: Any, path: str | os.PathLike[str
         # The deviation at a readable scale: over a few hundred metres a fault moves the vehicle
         # by metres, invisible on equal axes.
         fx, fy = _xy(faulty)
-        ax2 = fig.add_subplot(2, 1, 2)
+        ax2 = fig.add_subplot(1, 2, 2)
         if hx.size and fx.shape == hx.shape:
             dx, dy = fx - hx, fy - hy
             ax2.plot(*_thin(hx, np.hypot(dx, dy)), color="tab:red", lw=1.2,
@@ -92,6 +92,11 @@ def write_trajectory_plot(healthy: Any, faulty: Any, path: str | os.PathLike[str
             if onset is not None:
                 ax2.axvline(onset[0], color="k", lw=0.8, ls="--", label="fault onset")
             ax2.legend(loc="best")
+            if np.array_equal(fx, hx) and np.array_equal(fy, hy):
+                # a sensor fault changes what is measured, not how the vehicle moves
+                ax2.text(0.5, 0.5, "faulty path = healthy path:\nsensor faults change the measurements,\n"
+                         "they do not move the vehicle", transform=ax2.transAxes, ha="center",
+                         va="center", fontsize=9, bbox={"facecolor": "white", "edgecolor": "0.6"})
         ax2.set_xlabel("x of the healthy path [m]")
         ax2.set_ylabel("deviation [m]")
         ax2.grid(True, lw=0.3)
