@@ -23,6 +23,7 @@ def _contents(path: str, cfg: VehicleConfig, *, always: bool = False) -> dict[st
     """What the log holds and which canonical signals the map finds there — when ``always``, or
     when the map does not find the time or a required signal ({} otherwise, and when the file
     cannot be listed either)."""
+    from bgfdi_cli.config import CANONICAL_SIGNALS
     from bgfdi_cli.errors import BgfdiError
     from bgfdi_cli.logs import (
         REQUIRED_SIGNALS,
@@ -35,13 +36,20 @@ def _contents(path: str, cfg: VehicleConfig, *, always: bool = False) -> dict[st
     )
 
     try:
-        contents = describe_file(path)
+        can_map = cfg.signals.can
+        contents = describe_file(path, dbc=can_map.dbc if can_map is not None else None)
     except BgfdiError:
         return {}
     if contents.section == "mcap":
         section_map: dict[str, Any] = {**default_mcap_map(), **cfg.signals.mcap}
     elif contents.section == "csv":
         section_map = {**default_csv_map(), **cfg.signals.csv}
+    elif contents.section == "mdf":  # a canonical signal left out is looked up under its own name
+        section_map = {**{s: s for s in CANONICAL_SIGNALS},
+                       **{s: ch.channel for s, ch in cfg.signals.mdf.items()}}
+    elif contents.section == "can":
+        section_map = {**{s: s for s in CANONICAL_SIGNALS},  # unmapped: not found (no default names)
+                       **{s: (e.message, e.signal) for s, e in (can_map.signals.items() if can_map else ())}}
     else:  # a format whose map section the configuration does not have (yet)
         section_map = dict(getattr(cfg.signals, contents.section, {}) or {})
     coverage = map_coverage(contents, section_map)

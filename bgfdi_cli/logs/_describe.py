@@ -5,6 +5,7 @@ map does not fit and for ``bgfdi config init``."""
 from __future__ import annotations
 
 import importlib
+import inspect
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -149,28 +150,33 @@ class Stream:
     """One stream of a file: a CSV/Parquet table (``name`` ``"table"``), an MCAP topic, an MDF
     channel group, a CAN message. ``fields``: its columns / numeric field paths (arrays as
     ``"a[]"``) / channels / signals; ``schema``: its type in words; ``count``: rows or messages
-    when known cheaply; ``rate_hz`` when known."""
+    when known cheaply; ``rate_hz`` when known; ``units``: the unit of each field when the file
+    says them (MDF channels, DBC signals; "" for none), else ()."""
 
     name: str
     fields: tuple[str, ...]
     schema: str = ""
     count: int | None = None
     rate_hz: float | None = None
+    units: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
 class FileContents:
     """What a log file holds. ``section`` is the signal map's table for this format (``"csv"``
-    for CSV and Parquet, ``"mcap"``); ``streams`` in a deterministic order."""
+    for CSV and Parquet, ``"mcap"``); ``streams`` in a deterministic order; ``note``: what the
+    listing lacks and why (a CAN log without a DBC), or ""."""
 
     path: str
     format: str
     section: str
     streams: tuple[Stream, ...]
+    note: str = ""
 
     def candidates(self) -> list[tuple[str, Any]]:
         """(label, signal-map value) of every mappable field, in order: a column name, or
-        ``{topic, field}`` for a topic (section ``"mcap"``). Array fields (``"a[]"``) are left out."""
+        ``{topic, field}`` for a topic (section ``"mcap"``), ``{message, signal}`` for a CAN
+        message (section ``"can"``). Array fields (``"a[]"``) are left out."""
         out: list[tuple[str, Any]] = []
         for s in self.streams:
             for f in s.fields:
@@ -178,6 +184,8 @@ class FileContents:
                     continue
                 if self.section == "mcap":
                     out.append((f"{s.name} {f}", {"topic": s.name, "field": f}))
+                elif self.section == "can":
+                    out.append((f"{s.name}.{f}", {"message": s.name, "signal": f}))
                 else:
                     out.append((f, f))
         return out
@@ -194,6 +202,12 @@ CONTENT_READERS: dict[str, str] = {
     "csv": "bgfdi_cli.logs._contents:csv_contents",
     "parquet": "bgfdi_cli.logs._contents:parquet_contents",
     "mcap": "bgfdi_cli.logs._contents:mcap_contents",
+    "mf4": "bgfdi_cli.logs._mdf_contents:mdf_contents",
+    "mdf": "bgfdi_cli.logs._mdf_contents:mdf_contents",
+    "dat": "bgfdi_cli.logs._mdf_contents:mdf_contents",
+    "blf": "bgfdi_cli.logs._can_contents:can_contents",
+    "asc": "bgfdi_cli.logs._can_contents:can_contents",
+    "trc": "bgfdi_cli.logs._can_contents:can_contents",
 }
 
 
@@ -208,14 +222,18 @@ def _content_reader(path: str) -> Callable[[str], FileContents]:
     raise LogError(f"unknown log format (known: {', '.join('.' + f for f in CONTENT_READERS)})", path)
 
 
-def describe_file(path: str) -> FileContents:
+def describe_file(path: str, *, dbc: str | None = None) -> FileContents:
     """What the log at ``path`` holds (columns; topics with schema, message count, fields),
-    read without a signal map. Raises LogError for an unknown format or an unreadable file."""
+    read without a signal map; ``dbc``: the DBC that names a CAN log's messages and signals
+    (other formats ignore it). Raises LogError for an unknown format or an unreadable file."""
     from bgfdi_cli.errors import LogError
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    return _content_reader(path)(path)
+    reader = _content_reader(path)
+    if dbc is not None and "dbc" in inspect.signature(reader).parameters:
+        return reader(path, dbc=dbc)  # type: ignore[call-arg]
+    return reader(path)
 
 
 def map_coverage(contents: FileContents, section_map: Mapping[str, Any]) -> dict[str, list[str]]:
@@ -225,12 +243,14 @@ def map_coverage(contents: FileContents, section_map: Mapping[str, Any]) -> dict
     names: set[Any] = set()
     for s in contents.streams:
         for f in s.fields:
-            names.add((s.name, f) if contents.section == "mcap" else f)
+            names.add((s.name, f) if contents.section in ("mcap", "can") else f)
     found, not_found = [], []
     for sig, where in section_map.items():
         key = tuple(where) if isinstance(where, list | tuple) else where
         if contents.section == "mcap" and isinstance(where, Mapping):
             key = (where.get("topic"), where.get("field"))
+        if contents.section == "can" and isinstance(where, Mapping):
+            key = (where.get("message"), where.get("signal"))
         if isinstance(key, tuple) and len(key) == 2 and isinstance(key[1], str) and "[" in key[1]:
             # "position[wheel_fl]", "a[1].b": the schema says "position[]", "a[]"
             norm = re.sub(r"\[[^\]]*\]", "[]", key[1])
@@ -240,6 +260,8 @@ def map_coverage(contents: FileContents, section_map: Mapping[str, Any]) -> dict
                 continue
         if key in names:
             found.append(sig)
+        elif isinstance(key, tuple) and len(key) == 2 and contents.section == "can":
+            not_found.append(f"{sig} (message {key[0]} signal {key[1]})")
         elif isinstance(key, tuple) and len(key) == 2:
             not_found.append(f"{sig} (topic {key[0]} field {key[1]})")
         else:
@@ -250,24 +272,33 @@ def map_coverage(contents: FileContents, section_map: Mapping[str, Any]) -> dict
 def contents_json(contents: FileContents) -> dict[str, Any]:
     """A JSON-ready form of :class:`FileContents`."""
     return {"path": contents.path, "format": contents.format, "map_section": contents.section,
+            **({"note": contents.note} if contents.note else {}),
             "streams": [{"name": s.name, "schema": s.schema, "count": s.count, "rate_hz": s.rate_hz,
-                         "fields": list(s.fields)} for s in contents.streams]}
+                         "fields": list(s.fields), **({"units": list(s.units)} if s.units else {})}
+                        for s in contents.streams]}
+
+
+_COUNTED = {"csv": "rows", "mdf": "samples", "can": "frames"}
 
 
 def format_contents(contents: FileContents, coverage: Mapping[str, list[str]] | None = None,
                     *, max_fields: int = 40) -> str:
     """Human-readable text of a file's contents (and, given, of the map's coverage)."""
     lines = [f"{contents.path}", f"  format     {contents.format} (signal map [signals.{contents.section}])"]
+    if contents.note:
+        lines.append(f"  note       {contents.note}")
     for s in contents.streams:
         head = f"  {s.name}" if contents.section != "csv" else f"  columns ({len(s.fields)})"
         extra = [x for x in (s.schema, None if s.count is None else
-                             f"{s.count} {'rows' if contents.section == 'csv' else 'messages'}",
+                             f"{s.count} {_COUNTED.get(contents.section, 'messages')}",
                              None if s.rate_hz is None else f"{s.rate_hz:g} Hz") if x]
         lines.append(head + (f"   {', '.join(extra)}" if extra else ""))
-        shown = list(s.fields[:max_fields])
+        shown = [f"{f} [{u}]" if u else f for f, u in zip(s.fields, s.units or ("",) * len(s.fields),
+                                                            strict=True)][:max_fields]
         more = len(s.fields) - len(shown)
         text = ", ".join(shown) + (f", … {more} more (see --json)" if more else "")
-        lines.append(f"    {text if text else '(no numeric fields)'}")
+        empty = "(signals not named)" if contents.section == "can" else "(no numeric fields)"
+        lines.append(f"    {text if text else empty}")
     if coverage is not None:
         lines.append(f"  map finds  {len(coverage['found'])} signals: "
                      + (", ".join(coverage["found"]) if coverage["found"] else "none"))
