@@ -186,9 +186,11 @@ def _wrap(label: str, names: Sequence[str], width: int = 96) -> list[str]:
     return lines
 
 
-def template(name: str, section: str | None, draft: Draft | None, source: str | None) -> str:
+def template(name: str, section: str | None, draft: Draft | None, source: str | None, *,
+             head: Sequence[str] = ()) -> str:
     """The text of a new configuration: ``extend``, the physical values, the drafted map of
-    ``section`` (``"csv"``, ``"mcap"``; None without a log)."""
+    ``section`` (``"csv"``, ``"mcap"``, ``"mdf"``, ``"can"``; None without a log); ``head``: lines
+    the section starts with (a CAN map's ``dbc = "…"``)."""
     ref = _reference_sections()
     out = [
         "# Vehicle configuration for bgfdi (docs/design.md §2.1, §1.3)"
@@ -215,7 +217,7 @@ def template(name: str, section: str | None, draft: Draft | None, source: str | 
     signals = (("time",) if section == "csv" else ()) + CANONICAL_SIGNALS
     out += [f"# {len(draft.filled)} of {len(signals)} signals found; fill in the lines that start with '#'",
             "# (the 16 per-wheel signals are required; a signal left out is read from its canonical name)",
-            f"[signals.{section}]"]
+            f"[signals.{section}]", *head]
     for sig in signals:
         if sig in draft.filled:
             out.append(f"{sig} = {toml_value(draft.filled[sig])}   # {draft.how[sig]}")

@@ -108,3 +108,35 @@ def test_inspect_mdf_contents_in_a_fresh_process(tmp_path, window):
     assert r.returncode == 2
     assert "group 1   vehicle, 50 samples, 50 Hz" in r.stdout
     assert "missing required signals" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_config_init_drafts_the_mdf_map_from_channel_names(tmp_path, window):
+    p = write_mdf(window, tmp_path / "run.mf4")
+    out = tmp_path / "drafted.toml"
+    res = CliRunner().invoke(main, ["config", "init", str(p), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    text = out.read_text(encoding="utf-8")
+    assert "[signals.mdf]" in text
+    assert 'current_rl = "INV_RL_IDC"' in text and 'speed = "VEH_SPEED"' in text
+    assert "MOT_FL_ANGLE" in text  # listed among the names left unmapped
+    # the draft reads back: inspect with it finds the drafted signals
+    res = CliRunner().invoke(main, ["inspect", "--json", "--config", str(out), str(p)])
+    assert "current_rl" in json.loads(res.stdout)["errors"][0]["map"]["found"]
+
+
+def test_config_init_drafts_the_can_map_from_dbc_signal_names(tmp_path, window):
+    p = write_blf(window, tmp_path / "run.blf", tmp_path / "vehicle.dbc")
+    out = tmp_path / "drafted.toml"
+    res = CliRunner().invoke(main, ["config", "init", str(p), "-o", str(out)])
+    assert res.exit_code == 2 and "--dbc" in res.output and not out.exists()
+    res = CliRunner().invoke(main, ["config", "init", str(p), "--dbc", str(tmp_path / "vehicle.dbc"),
+                                    "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    text = out.read_text(encoding="utf-8")
+    assert 'dbc = "vehicle.dbc"' in text
+    assert 'wheel_angle_rr = { message = "MOT_RR_POS", signal = "WHEEL_ANGLE" }' in text
+    # the drafted configuration loads the log: every required signal and the vehicle's
+    res = CliRunner().invoke(main, ["inspect", "--json", "--config", str(out), str(p)])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)["logs"][0]
+    assert d["n_samples"] == 200 and {"speed", "yaw_rate"} <= set(d["signals"]["present"])

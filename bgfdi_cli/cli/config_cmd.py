@@ -3,6 +3,7 @@ drafted from a log."""
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,10 @@ def _reference_map(section: str) -> dict[str, Any]:
     if section == "mcap":
         pairs = {**default_mcap_map(), **ref.mcap}
         return {k: {"topic": t, "field": f} for k, (t, f) in pairs.items()}
+    if section in ("mdf", "can"):  # no reference channels or messages: every canonical name
+        from bgfdi_cli.config import CANONICAL_SIGNALS
+
+        return {s: s for s in CANONICAL_SIGNALS}
     return {**default_csv_map(), **ref.csv}
 
 
@@ -54,10 +59,13 @@ def _reference_map(section: str) -> dict[str, Any]:
               help="The configuration file to write (e.g. my_vehicle.toml).")
 @click.option("--name", default=None, help="The vehicle's name (default: the output file's stem).")
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-def init(log_path: str | None, output: str, name: str | None, force: bool) -> None:
+@click.option("--dbc", "dbc", default=None, type=click.Path(dir_okay=False),
+              help="The DBC of a CAN log: its signal names are matched, and [signals.can] dbc names it.")
+def init(log_path: str | None, output: str, name: str | None, force: bool, dbc: str | None) -> None:
     """Write a commented configuration to fill in: ``extend = "builtin:robucar"``, the physical
     values to replace (``[vehicle]``, ``[chain]``, ``[sensors]``), and a signal map drafted from
-    LOG's column names (CSV, Parquet) or topics and fields (MCAP).
+    LOG's column names (CSV, Parquet), topics and fields (MCAP), channel names (MDF) or the
+    signal names of ``--dbc`` for the messages a CAN log holds.
 
     Names that match a canonical signal exactly, up to case and separators, or by an obvious
     alias (``U_FL``, ``MotorPos_FrontLeft``) are filled in; the others are comment lines to
@@ -79,10 +87,22 @@ def init(log_path: str | None, output: str, name: str | None, force: bool) -> No
         raise BgfdiError("is the log itself; choose another output file", out)
     section = draft = None
     if log_path is not None:
-        contents = describe_file(log_path)
+        if dbc is not None and not Path(dbc).is_file():
+            raise BgfdiError("no such DBC file", dbc)
+        contents = describe_file(log_path, dbc=dbc)
         section = contents.section
         draft = draft_map(contents.candidates(), _reference_map(section), with_time=section == "csv")
-    text = template(name if name is not None else out.stem, section, draft, log_path)
+        if section == "can" and dbc is None:
+            raise BgfdiError("a CAN log's signals are named by its DBC: give it with --dbc FILE", log_path)
+    head = ()
+    if section == "can" and dbc is not None:  # relative to the configuration's folder when it can be
+        d = Path(dbc).resolve()
+        try:
+            d = d.relative_to(out.resolve().parent)
+        except ValueError:
+            pass
+        head = (f"dbc = {json.dumps(d.as_posix())}",)
+    text = template(name if name is not None else out.stem, section, draft, log_path, head=head)
     parse_config(tomllib.loads(text), str(out))  # the template is a valid configuration as it is
     with atomic_open(out, "w", encoding="utf-8") as fh:
         fh.write(text)
