@@ -216,7 +216,8 @@ def template(name: str, section: str | None, draft: Draft | None, source: str | 
         return "\n".join(out) + "\n"
     signals = (("time",) if section == "csv" else ()) + CANONICAL_SIGNALS
     out += [f"# {len(draft.filled)} of {len(signals)} signals found; fill in the lines that start with '#'",
-            "# (the 16 per-wheel signals are required; a signal left out is read from its canonical name)",
+            "# (the 16 per-wheel signals are required; " + ("a signal left out is not read)" if section == "can"
+                                                            else "a signal left out is read from its canonical name)"),
             f"[signals.{section}]", *head]
     for sig in signals:
         if sig in draft.filled:
