@@ -145,7 +145,7 @@ def test_real_process_version_and_success(good_log):
     (["diagnose", "--jobs", "0", "x.csv", "-o", "o"],
      "bgfdi: error: Invalid value for '-j' / '--jobs': 0 is not in the range x>=1. "
      "(see 'bgfdi diagnose --help')"),
-    (["diagnose", "x.csv"], "bgfdi: error: Missing option '-o' / '--out'. (see 'bgfdi diagnose --help')"),
+    (["diagnose", "x.csv"], "bgfdi: error: Missing option '-o' / '--output'. (see 'bgfdi diagnose --help')"),
     (["no-such-command"], "bgfdi: error: No such command 'no-such-command'. (see 'bgfdi --help')"),
     (["inspect", "-x.csv"], "bgfdi: error: No such option '-x'. (see 'bgfdi inspect --help')"),
 ])

@@ -476,7 +476,7 @@ def _check_helps(runner: CliRunner) -> None:
         assert res.exit_code == 0, res.output
         assert res.output.startswith("Usage:") and f" {name} " in res.output.splitlines()[0]
         for p in command(name).params:
-            if isinstance(p, click.Option):
+            if isinstance(p, click.Option) and not p.hidden:  # hidden: old spellings kept as aliases
                 assert p.opts[-1] in res.output, f"`bgfdi {name} --help` does not show {p.opts}"
 
 

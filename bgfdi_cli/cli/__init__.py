@@ -78,7 +78,7 @@ class BgfdiGroup(click.Group):
         mod = COMMANDS.get(cmd_name)
         if mod is None or importlib.util.find_spec(f"{__name__}.{mod}") is None:
             return None
-        return importlib.import_module(f"{__name__}.{mod}").command
+        return _with_global_options(importlib.import_module(f"{__name__}.{mod}").command)
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
@@ -155,6 +155,50 @@ class BgfdiGroup(click.Group):
         return rv if isinstance(rv, int) else ExitCode.OK
 
 
+def _set_global(ctx: click.Context, param: click.Parameter, value: Any) -> None:
+    """A global option given after the subcommand: it adds to (or sets) the group's settings."""
+    if not value or ctx.resilient_parsing:
+        return
+    settings = ctx.find_object(Settings)
+    if settings is None:
+        return
+    if param.name == "quiet":
+        settings.verbosity = -1
+    elif param.name == "verbose":
+        settings.verbosity = max(settings.verbosity, 0) + int(value)
+    elif param.name == "debug":
+        settings.debug = True
+    _configure_logging(settings.verbosity)
+
+
+def _with_global_options(cmd: click.Command) -> click.Command:
+    """``-q``, ``-v`` and ``--debug`` accepted after the subcommand too (``bgfdi identify … -v``)."""
+    if getattr(cmd, "_bgfdi_globals", False):
+        return cmd
+    cmd.params.extend([
+        click.Option(["-q", "--quiet"], is_flag=True, expose_value=False, callback=_set_global,
+                     help="Only errors on stderr (also before the command)."),
+        click.Option(["-v", "--verbose"], count=True, expose_value=False, callback=_set_global,
+                     help="-v: progress and timings per stage on stderr; -vv: per-stage detail."),
+        click.Option(["--debug"], is_flag=True, expose_value=False, callback=_set_global,
+                     help="Show tracebacks of internal errors."),
+    ])
+    cmd._bgfdi_globals = True  # type: ignore[attr-defined]
+    return cmd
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = logging.ERROR if verbosity < 0 else (logging.DEBUG if verbosity > 1 else
+                                                 logging.INFO if verbosity == 1 else logging.WARNING)
+    logger = logging.getLogger("bgfdi")
+    logger.handlers.clear()
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_Formatter())
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    logger.propagate = False
+
+
 class _Formatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
         return f"bgfdi: {record.levelname.lower()}: {record.getMessage()}"
@@ -163,7 +207,8 @@ class _Formatter(logging.Formatter):
 @click.group(cls=BgfdiGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="bgfdi")
 @click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr.")
-@click.option("-v", "--verbose", count=True, help="More detail on stderr (repeat for more).")
+@click.option("-v", "--verbose", count=True,
+              help="-v: progress and timings per stage on stderr; -vv: per-stage detail.")
 @click.option("--debug", is_flag=True, help="Show tracebacks of internal errors.")
 @click.pass_context
 def main(ctx: click.Context, quiet: bool, verbose: int, debug: bool) -> None:
@@ -183,12 +228,4 @@ def main(ctx: click.Context, quiet: bool, verbose: int, debug: bool) -> None:
     single_thread_blas()  # OpenBLAS's idle threads spin at start-up (bgfdi_cli/_memory.py)
     arrow_system_pool()  # pyarrow's mimalloc makes the first big read 3-6x slower (bgfdi_cli/_memory.py)
     no_hugepage_advice()  # first touches of big arrays stall in THP compaction (bgfdi_cli/_memory.py)
-    level = logging.ERROR if quiet else (logging.DEBUG if verbose > 1 else
-                                         logging.INFO if verbose == 1 else logging.WARNING)
-    logger = logging.getLogger("bgfdi")
-    logger.handlers.clear()
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(_Formatter())
-    logger.addHandler(handler)
-    logger.setLevel(level)
-    logger.propagate = False
+    _configure_logging(settings.verbosity)

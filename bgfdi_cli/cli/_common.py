@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
@@ -81,3 +83,62 @@ def in_background(fn: Callable[..., Any], *args: Any) -> Iterator[Callable[[], N
         yield wait
     finally:
         thread.join()
+
+
+def verbosity() -> int:
+    """The current command's verbosity (-1 quiet, 0 normal, 1 ``-v``, 2 ``-vv``)."""
+    ctx = click.get_current_context(silent=True)
+    settings = ctx.find_object(Settings) if ctx is not None else None
+    return 0 if settings is None else settings.verbosity
+
+
+@contextlib.contextmanager
+def stage(name: str) -> Iterator[None]:
+    """One stage of a command: ``-v`` says when it starts and how long it took, on stderr."""
+    log = logging.getLogger("bgfdi")
+    log.info("%s …", name)
+    t0 = time.perf_counter()
+    yield
+    log.info("%s: %.2f s", name, time.perf_counter() - t0)
+
+
+def warn_deprecated(old: str, new: str) -> Callable[[click.Context, click.Parameter, Any], Any]:
+    """A callback for a hidden alias: a deprecation note on stderr when ``old`` is used."""
+
+    def callback(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+        if value not in (None, (), False) and not ctx.resilient_parsing and verbosity() >= 0:
+            click.echo(f"bgfdi: warning: {old} is deprecated, use {new}", err=True)
+        return value
+
+    return callback
+
+
+def emit_json(doc: Any) -> None:
+    """A result document on stdout (sorted keys, stable)."""
+    import json
+
+    click.echo(json.dumps(doc, indent=2, sort_keys=True, allow_nan=False, default=str))
+
+
+def output_option(dest: str, path_type: click.Path, help: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``-o/--output`` (required), with the old spelling ``--out`` kept as a hidden alias that warns."""
+
+    def require(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+        if value is None and ctx.params.get(dest) is None and not ctx.resilient_parsing:
+            raise click.MissingParameter(ctx=ctx, param=param)
+        return value
+
+    warn = warn_deprecated("--out", "-o/--output")
+
+    def alias(ctx: click.Context, param: click.Parameter, value: Any) -> None:
+        if value is not None:
+            warn(ctx, param, value)
+            ctx.params[dest] = value
+
+    def decorate(f: Callable[..., Any]) -> Callable[..., Any]:
+        f = click.option("-o", "--output", dest, type=path_type, callback=require,
+                         help=f"{help}  [required]")(f)
+        return click.option("--out", f"{dest}_old_spelling", type=path_type, hidden=True, is_eager=True,
+                            expose_value=False, callback=alias)(f)
+
+    return decorate

@@ -22,7 +22,7 @@ import click
 from bgfdi_cli import cancel, fleet
 from bgfdi_cli._guards import folder_lock
 from bgfdi_cli.cli import REPORT_URL, ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, in_background, params_option, progress
+from bgfdi_cli.cli._common import config_option, in_background, output_option, params_option, progress, stage
 
 
 @fleet.warm_once
@@ -273,8 +273,8 @@ def _line(res: dict[str, Any]) -> str:
 @click.argument("logs", nargs=-1, required=True, type=click.Path())
 @params_option
 @config_option
-@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Output folder (one sub-folder per log when several are given).")
+@output_option("out_dir", click.Path(file_okay=False),
+               "Output folder (one sub-folder per log when several are given).")
 @click.option("--persistence", type=click.FloatRange(min=0.0), default=0.2, show_default=True,
               help="Seconds outside the envelope before an alarm is raised.")
 @click.option("--hold", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
@@ -322,7 +322,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     args = [(lp, str(o), params_path, config_path, settings, not no_report, not o.exists(), html)
             for lp, o in zip(logs, outs, strict=True)]
     address = _dask_address(ctx, dask_address)
-    with folder_lock(out_dir):  # one writer per output folder; removed again if left empty
+    with folder_lock(out_dir), stage(f"diagnosing {len(logs)} log(s)"):  # one writer per output folder
         results = _run_logs(args, jobs, address, out_dir)
         if len(logs) > 1:  # the fleet summary: one row per log (outputs/_fleet.py)
             from bgfdi_cli.outputs import write_fleet
@@ -331,7 +331,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
         for warning in res.get("warnings", ()):
-            click.echo(f"bgfdi: warning: {warning}", err=True)
+            if settings_obj.verbosity >= 0:
+                click.echo(f"bgfdi: warning: {warning}", err=True)
         if res["error"] is not None:
             if res["internal"] and not res.get("lost"):
                 if settings_obj.debug and res.get("traceback"):

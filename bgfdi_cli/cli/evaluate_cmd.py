@@ -21,7 +21,7 @@ import click
 from bgfdi_cli import __version__
 from bgfdi_cli._guards import folder_lock, refuse_overwrite
 from bgfdi_cli.cli import ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, params_option
+from bgfdi_cli.cli._common import config_option, output_option, params_option
 
 #: plain progress lines at most this often [s] (stderr not a terminal)
 _LINE_EVERY_S = 5.0
@@ -86,7 +86,7 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False), metavar="HEALTHY_LOG...")
 @params_option
 @config_option
-@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@output_option("out_dir", click.Path(file_okay=False), "Output folder.")
 @click.option("--catalogue", "catalogue_path", type=click.Path(dir_okay=False), default=None,
               help="Fault catalogue TOML (scenario faults with magnitudes and onsets lists; default: every "
                    "FSM column at the documented magnitudes).")

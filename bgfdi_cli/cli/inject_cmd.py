@@ -19,7 +19,7 @@ from typing import Any
 import click
 
 from bgfdi_cli import cancel
-from bgfdi_cli.cli._common import config_option, params_option
+from bgfdi_cli.cli._common import config_option, output_option, params_option
 from bgfdi_cli.cli._exit import ExitCode
 from bgfdi_cli.errors import BgfdiError
 
@@ -53,8 +53,8 @@ _FAULT_HELP = ("One-off fault, repeatable: TARGET[:WHEEL][:PROFILE|KIND][:KEY=VA
 @click.option("--fault", "faults", multiple=True, metavar="SPEC", help=_FAULT_HELP)
 @params_option
 @config_option
-@click.option("-o", "--out", "out_path", required=True, type=click.Path(dir_okay=False),
-              help="Faulty log to write, in the input's format (.csv/.csv.gz/.csv.zst or .mcap).")
+@output_option("out_path", click.Path(dir_okay=False),
+               "Faulty log to write, in the input's format (.csv/.csv.gz/.csv.zst or .mcap).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of injected sensor noise.")
 @click.option("--diagnose", "diagnose_dir", type=click.Path(file_okay=False), default=None,
               help="Diagnose the faulty log into this folder (as `bgfdi diagnose`).")
