@@ -1,0 +1,84 @@
+"""Rewrite the measured table of ``sample_logs/README.md`` from a real run (``--check``: compare only).
+
+Runs, as a user would (``python -m bgfdi_cli``): ``identify`` on the shipped lift and road
+calibration logs, then one ``diagnose --json`` over every shipped road log (``.mcap``) with
+those parameters, and writes the verdict, the residuals alarmed and the first alarm time per log
+between the ``<!-- measured:begin -->`` and ``<!-- measured:end -->`` markers. With ``--check``
+it writes nothing and exits 1 when the README differs from the run (the test suite does this).
+
+    python scripts/sample_logs_table.py [--check]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_logs"
+README = SAMPLES / "README.md"
+BEGIN, END = "<!-- measured:begin -->", "<!-- measured:end -->"
+#: road logs, in the README's order (the lift run is identification input, not diagnosed;
+#: field_drive's ground truth is not read by this version's diagnose, so it is not in the table)
+LOGS = ("road_calibration", "normal", "resistance_ramp_rl", "friction_ramp_rl", "puncture_rl",
+        "current_bias_rl", "speed_bias")
+
+
+def _bgfdi(*args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "SOURCE_DATE_EPOCH": "0"}
+    return subprocess.run([sys.executable, "-m", "bgfdi_cli", *args], capture_output=True, text=True,
+                          cwd=ROOT, env=env)
+
+
+def measured_table(work: Path) -> str:
+    """The table's Markdown, from identify + diagnose in ``work``."""
+    params = work / "params.toml"
+    cp = _bgfdi("identify", str(SAMPLES / "lift_calibration.csv.gz"), "--road",
+                str(SAMPLES / "road_calibration.csv.gz"), "-o", str(params), "-q")
+    if cp.returncode != 0:
+        raise SystemExit(f"identify failed: {cp.stderr.strip()}")
+    logs = [str(SAMPLES / f"{name}.mcap") for name in LOGS]
+    cp = _bgfdi("diagnose", *logs, "-p", str(params), "-o", str(work / "out"), "--no-report", "--json",
+                "--exit-zero", "-q")
+    if cp.returncode != 0:
+        raise SystemExit(f"diagnose failed: {cp.stderr.strip()}")
+    rows = ["| log | verdict | residuals alarmed | first alarm |", "|---|---|---|---|"]
+    for res in json.loads(cp.stdout):
+        name = Path(res["log"]).name.removesuffix(".mcap")
+        first = "—" if res["first_alarm_s"] is None else f"{res['first_alarm_s']:.2f} s"
+        rows.append(f"| `{name}` | {res['verdict']} | {' '.join(res['residuals']) or '—'} | {first} |")
+    return "\n".join(rows)
+
+
+def rewrite(text: str, table: str) -> str:
+    """``text`` with the block between the markers replaced by ``table``."""
+    head, sep, rest = text.partition(BEGIN)
+    _, sep2, tail = rest.partition(END)
+    if not sep or not sep2:
+        raise SystemExit(f"{README}: the {BEGIN} … {END} markers are missing")
+    return f"{head}{BEGIN}\n{table}\n{END}{tail}"
+
+
+def main(argv: list[str]) -> int:
+    check = "--check" in argv
+    with tempfile.TemporaryDirectory(prefix="bgfdi-sample-table-") as tmp:
+        table = measured_table(Path(tmp))
+    old = README.read_text(encoding="utf-8")
+    new = rewrite(old, table)
+    if check:
+        if new != old:
+            print(f"{README}: the measured table differs from a run:\n{table}", file=sys.stderr)
+            return 1
+        return 0
+    if new != old:
+        README.write_text(new, encoding="utf-8")
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
