@@ -102,3 +102,37 @@ def test_identify_in_a_real_process_prints_its_result(tmp_path):
     assert line.startswith(f"wrote {tmp_path / 'p.toml'} (method ls, worst relative standard error ")
     assert line.endswith(" s)") and "\n" not in line
     assert "bgfdi: info: identification: " in proc.stderr
+
+
+def test_every_help_has_an_example_and_the_summaries_are_whole():
+    top = run("--help").stdout
+    listing = top.split("Commands:")[1]
+    assert "..." not in listing and "Diagnose logs: " in listing
+    for name in ("config", "diagnose", "evaluate", "fsm", "identify", "inject", "inspect", "simulate"):
+        text = run(name, "--help").stdout
+        assert "Example" in text and f"  bgfdi {name}" in text, name
+    assert "``" not in run("inspect", "--help").stdout
+
+
+def test_inspect_says_how_long_a_masked_gap_is(tmp_path):
+    import dataclasses
+
+    import numpy as np
+
+    from bgfdi_cli.logs import read_log, write_log
+
+    lg = read_log(NORMAL)
+    v = lg.voltage.copy()
+    v[1000:1400, 0] = np.nan  # 2 s at 200 Hz
+    write_log(dataclasses.replace(lg, voltage=v), tmp_path / "gap.csv")
+    out = run("inspect", tmp_path / "gap.csv").stdout
+    assert "  masked     2.0 s in 1 interval (2.56 % of the samples)" in out
+
+
+def test_shell_completion_script_and_completions():
+    script = CliRunner().invoke(main, [], env={"_BGFDI_COMPLETE": "bash_source"}, prog_name="bgfdi")
+    assert script.exit_code == 0 and "_bgfdi_completion()" in script.stdout
+    assert "complete -o nosort -F _bgfdi_completion bgfdi" in script.stdout
+    words = CliRunner().invoke(main, [], prog_name="bgfdi", env={
+        "_BGFDI_COMPLETE": "bash_complete", "COMP_WORDS": "bgfdi diag", "COMP_CWORD": "1"})
+    assert words.stdout.split() == ["plain,diagnose"]

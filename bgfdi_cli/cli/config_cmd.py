@@ -14,12 +14,17 @@ from bgfdi_cli.cli._common import config_option
 log = logging.getLogger("bgfdi")
 
 
-@click.group("config")
+@click.group("config", short_help="Show the resolved vehicle configuration, or draft one from a log.")
 def command() -> None:
     """Vehicle configurations: show the resolved one, draft a new one from a log.
 
     A configuration may hold only what differs from another: ``extend = "builtin:robucar"`` (the
     reference vehicle) or ``extend = "other.toml"`` (relative to the file) at its top.
+
+    \b
+    Example:
+      bgfdi config show
+      bgfdi config init sample_logs/normal.mcap -o my_vehicle.toml
     """
 
 

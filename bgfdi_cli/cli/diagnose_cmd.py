@@ -269,7 +269,7 @@ def _line(res: dict[str, Any]) -> str:
             f"{' '.join(res['residuals'])} (candidates {cands}) → {res['out']}")
 
 
-@click.command("diagnose")
+@click.command("diagnose", short_help="Diagnose logs: residual envelopes, alarms, fault candidates.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path())
 @params_option
 @config_option
@@ -306,6 +306,11 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     Writes alarms.csv, alarms.parquet, residuals.parquet, summary.json and report.pdf per log.
     One command at a time writes into OUT_DIR: a second one is refused while the first runs.
     Exit 0 no alarm, 1 alarm raised, 2 input error, 3 internal error, 130/143 interrupted.
+
+    \b
+    Example:
+      bgfdi diagnose sample_logs/puncture_rl.mcap -p params.toml -o out/puncture
+      bgfdi diagnose sample_logs/*.mcap -p params.toml -o out/fleet -j 2 --json
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.diagnosis import DiagnoseSettings

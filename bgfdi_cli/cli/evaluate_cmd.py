@@ -82,7 +82,7 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
     return write
 
 
-@click.command("evaluate")
+@click.command("evaluate", short_help="Score the diagnosis on healthy logs with injected faults.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False), metavar="HEALTHY_LOG...")
 @params_option
 @config_option
@@ -114,6 +114,10 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
 
     Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf into OUT_DIR.
     Exit 0 every gate holds, 1 a gate failed, 2 input error, 3 internal error.
+
+    \b
+    Example:
+      bgfdi evaluate sample_logs/normal.mcap -p params.toml -o out/eval
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.diagnosis import DiagnoseSettings

@@ -90,7 +90,7 @@ def _in_scope(fault: str, wheel: str | None) -> bool:
     return wheel is None or fw is None or fw == wheel
 
 
-@click.command("fsm")
+@click.command("fsm", short_help="Print the ARRs and the fault signature matrix.")
 @click.option("--json", "as_json", is_flag=True, help="Print a stable JSON document instead of text.")
 @click.option("--wheel", type=click.Choice([*WHEELS, "all"]), default=None,
               help="One wheel's faults × r1 r2 r3, or `all` for the 12-residual matrix "
@@ -106,6 +106,11 @@ def command(as_json: bool, wheel: str | None, available: str | None) -> None:
     motor_angle wheel_angle) plus the vehicle-level `speed` and `yaw_rate`; columns are the
     residuals r1 r2 r3 of each wheel. Then the isolability groups (faults that share a
     signature and cannot be told apart) and the undetectable faults.
+
+    \b
+    Example:
+      bgfdi fsm
+      bgfdi fsm --json > fsm.json
     """
     names = _parse_available(available)
     fsm = build_fsm(names)

@@ -39,7 +39,7 @@ def _check_loadable(ps: Any, cfg: Any, logs: list[str]) -> None:
                                   "nothing written", ", ".join(logs)) from None
 
 
-@click.command("identify")
+@click.command("identify", short_help="Identify each wheel's parameters and bounds from calibration runs.")
 @click.argument("lift_logs", nargs=-1, required=True, type=click.Path(dir_okay=False),
                 metavar="LIFT_LOG...")
 @click.option("--road", "road_logs", multiple=True, type=click.Path(dir_okay=False),

@@ -46,7 +46,7 @@ _FAULT_HELP = ("One-off fault, repeatable: TARGET[:WHEEL][:PROFILE|KIND][:KEY=VA
                "'R:rl:ramp:start=50,rate=0.0125,max=0.2' or 'current:fr:bias:start=10,value=3'.")
 
 
-@click.command("inject", epilog=_EPILOG)
+@click.command("inject", short_help="Inject a scenario's faults into a healthy log (co-simulation).", epilog=_EPILOG)
 @click.argument("log", type=click.Path(dir_okay=False))
 @click.option("-s", "--scenario", "scenario_path", type=click.Path(dir_okay=False), default=None,
               help="Scenario TOML ([[fault]] tables; configs/scenarios/*.toml).")

@@ -52,7 +52,7 @@ def _contents_if_unmapped(path: str, cfg: VehicleConfig) -> dict[str, Any]:
             "text": format_contents(contents, coverage)}
 
 
-@click.command("inspect")
+@click.command("inspect", short_help="Show what the loader finds in each log: format, signals, gaps.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document (sorted keys) on stdout.")
 @config_option
@@ -64,11 +64,16 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, config_pat
 
     LOG is a .csv, .csv.gz, .csv.zst, .mcap, .parquet, MDF (.mf4, .mdf, .dat) or CAN (.blf, .asc,
     .trc) log, a folder (its logs) or a glob pattern. Every log is inspected even when another
-    fails; each failure is one line on stderr (and an entry of ``errors`` with ``--json``).
+    fails; each failure is one line on stderr (and an entry of 'errors' with --json).
     When the signal map does not fit a log, what the log holds is listed instead (its columns;
     its topics with schema, message count and fields) with the canonical signals the map found
-    and those it did not (``contents`` and ``map`` of the error with ``--json``).
+    and those it did not ('contents' and 'map' of the error with --json).
     Exit 0 when every log loads, 2 otherwise.
+
+    \b
+    Example:
+      bgfdi inspect sample_logs/field_drive.mcap
+      bgfdi inspect sample_logs/*.csv.gz --json
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError

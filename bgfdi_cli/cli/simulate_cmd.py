@@ -14,7 +14,7 @@ from bgfdi_cli.cli._common import config_option, params_option
 _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
 
 
-@click.command("simulate")
+@click.command("simulate", short_help="Simulate the vehicle: a synthetic log and its ground truth.")
 @click.option("--drive", type=click.Choice(["lift", "road"]), default="road", show_default=True,
               help="lift: wheels free (Fx = 0), per-wheel calibration excitation; road: speed "
                    "controller following --profile.")

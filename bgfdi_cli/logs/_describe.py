@@ -120,8 +120,9 @@ def format_description(d: dict[str, Any]) -> str:
     for note in d["accuracy_notes"]:
         lines.append(f"  note       {note}")
     if d["masked"]:
-        lines.append(f"  masked     {len(d['masked'])} intervals "
-                     f"({100.0 * d['masked_fraction']:.2f} % of samples invalid)")
+        n, span = len(d["masked"]), sum(m["end_s"] - m["start_s"] for m in d["masked"])
+        lines.append(f"  masked     {span:.1f} s in {n} interval{'' if n == 1 else 's'} "
+                     f"({100.0 * d['masked_fraction']:.2f} % of the samples)")
         shown = d["masked"][:20]
         for m in shown:
             lines.append(f"    {m['start_s']:>12.6f} … {m['end_s']:<12.6f} {m['reason']}")
