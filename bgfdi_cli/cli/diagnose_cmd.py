@@ -24,7 +24,7 @@ import click
 from bgfdi_cli import cancel, fleet
 from bgfdi_cli._guards import folder_lock
 from bgfdi_cli.cli import REPORT_URL, ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, in_background, params_option, progress
+from bgfdi_cli.cli._common import config_option, in_background, output_option, params_option, progress, stage
 
 
 @fleet.warm_once
@@ -271,12 +271,12 @@ def _line(res: dict[str, Any]) -> str:
             f"{' '.join(res['residuals'])} (candidates {cands}) → {res['out']}")
 
 
-@click.command("diagnose")
+@click.command("diagnose", short_help="Diagnose logs: residual envelopes, alarms, fault candidates.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path())
 @params_option
 @config_option
-@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Output folder (one sub-folder per log when several are given).")
+@output_option("out_dir", click.Path(file_okay=False),
+               "Output folder (one sub-folder per log when several are given).")
 @click.option("--persistence", type=click.FloatRange(min=0.0), default=0.2, show_default=True,
               help="Seconds outside the envelope before an alarm is raised.")
 @click.option("--hold", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
@@ -308,6 +308,11 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     Writes alarms.csv, alarms.parquet, residuals.parquet, summary.json and report.pdf per log.
     One command at a time writes into OUT_DIR: a second one is refused while the first runs.
     Exit 0 no alarm, 1 alarm raised, 2 input error, 3 internal error, 130/143 interrupted.
+
+    \b
+    Example:
+      bgfdi diagnose sample_logs/puncture_rl.mcap -p params.toml -o out/puncture
+      bgfdi diagnose sample_logs/*.mcap -p params.toml -o out/fleet -j 2 --json
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.diagnosis import DiagnoseSettings
@@ -324,7 +329,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     args = [(lp, str(o), params_path, config_path, settings, not no_report, not o.exists(), html)
             for lp, o in zip(logs, outs, strict=True)]
     address = _dask_address(ctx, dask_address)
-    with folder_lock(out_dir):  # one writer per output folder; removed again if left empty
+    with folder_lock(out_dir), stage(f"diagnosing {len(logs)} log(s)"):  # one writer per output folder
         results = _run_logs(args, jobs, address, out_dir)
         if len(logs) > 1:  # the fleet summary: one row per log (outputs/_fleet.py)
             from bgfdi_cli.outputs import write_fleet
@@ -333,7 +338,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     settings_obj = ctx.find_object(Settings) or Settings()
     for res in results:
         for warning in res.get("warnings", ()):
-            click.echo(f"bgfdi: warning: {warning}", err=True)
+            if settings_obj.verbosity >= 0:
+                click.echo(f"bgfdi: warning: {warning}", err=True)
         if res["error"] is not None:
             if res["internal"] and not res.get("lost"):
                 if settings_obj.debug and res.get("traceback"):

@@ -21,7 +21,7 @@ import click
 from bgfdi_cli import __version__
 from bgfdi_cli._guards import folder_lock, refuse_overwrite
 from bgfdi_cli.cli import ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, params_option
+from bgfdi_cli.cli._common import config_option, output_option, params_option
 
 #: plain progress lines at most this often [s] (stderr not a terminal)
 _LINE_EVERY_S = 5.0
@@ -82,11 +82,11 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
     return write
 
 
-@click.command("evaluate")
+@click.command("evaluate", short_help="Score the diagnosis on healthy logs with injected faults.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False), metavar="HEALTHY_LOG...")
 @params_option
 @config_option
-@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@output_option("out_dir", click.Path(file_okay=False), "Output folder.")
 @click.option("--catalogue", "catalogue_path", type=click.Path(dir_okay=False), default=None,
               help="Fault catalogue TOML (scenario faults with magnitudes and onsets lists; default: every "
                    "FSM column at the documented magnitudes).")
@@ -114,6 +114,10 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
 
     Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf into OUT_DIR.
     Exit 0 every gate holds, 1 a gate failed, 2 input error, 3 internal error.
+
+    \b
+    Example:
+      bgfdi evaluate sample_logs/normal.mcap -p params.toml -o out/eval
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.diagnosis import DiagnoseSettings

@@ -60,7 +60,7 @@ def _contents(path: str, cfg: VehicleConfig, *, always: bool = False) -> dict[st
             "text": format_contents(contents, coverage)}
 
 
-@click.command("inspect")
+@click.command("inspect", short_help="Show what the loader finds in each log: format, signals, gaps.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document (sorted keys) on stdout.")
 @click.option("--contents", "show_contents", is_flag=True,
@@ -75,11 +75,16 @@ def command(ctx: click.Context, logs: tuple[str, ...], as_json: bool, show_conte
 
     LOG is a .csv, .csv.gz, .csv.zst, .mcap, .parquet, MDF (.mf4, .mdf, .dat) or CAN (.blf, .asc,
     .trc) log, a folder (its logs) or a glob pattern. Every log is inspected even when another
-    fails; each failure is one line on stderr (and an entry of ``errors`` with ``--json``).
+    fails; each failure is one line on stderr (and an entry of 'errors' with --json).
     When the signal map does not fit a log, what the log holds is listed instead (its columns;
     its topics with schema, message count and fields) with the canonical signals the map found
-    and those it did not (``contents`` and ``map`` of the error with ``--json``); ``--contents``
-    lists them for every log. Exit 0 when every log loads, 2 otherwise.
+    and those it did not ('contents' and 'map' of the error with --json); --contents lists them
+    for every log. Exit 0 when every log loads, 2 otherwise.
+
+    \b
+    Example:
+      bgfdi inspect sample_logs/field_drive.mcap
+      bgfdi inspect sample_logs/*.csv.gz --json
     """
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
