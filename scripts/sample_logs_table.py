@@ -22,10 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_logs"
 README = SAMPLES / "README.md"
 BEGIN, END = "<!-- measured:begin -->", "<!-- measured:end -->"
-#: road logs, in the README's order (the lift run is identification input, not diagnosed;
-#: field_drive's ground truth is not read by this version's diagnose, so it is not in the table)
+#: road logs, in the README's order (the lift run is identification input, not diagnosed)
 LOGS = ("road_calibration", "normal", "resistance_ramp_rl", "friction_ramp_rl", "puncture_rl",
-        "current_bias_rl", "speed_bias")
+        "current_bias_rl", "speed_bias", "field_drive")
 
 
 def _bgfdi(*args: str) -> subprocess.CompletedProcess[str]:
