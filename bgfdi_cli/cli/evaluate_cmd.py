@@ -104,21 +104,29 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
               help="Seconds back inside before an alarm clears.")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes for the cases.")
+@click.option("--dask", "dask_address", envvar="BGFDI_DASK", default=None, metavar="ADDRESS",
+              help="Run the cases on a Dask cluster: one task per fault class and log, sent to the "
+                   "scheduler at ADDRESS (tcp://host:8786, or its scheduler file); default $BGFDI_DASK. "
+                   "The workers read the logs themselves: they must see these paths.")
 @click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
             out_dir: str, catalogue_path: str | None, truth: bool, sweep: bool, sweep_steps: int,
-            gates: tuple[str, ...], persistence: float, hold: float, jobs: int, no_report: bool) -> int:
+            gates: tuple[str, ...], persistence: float, hold: float, jobs: int, dask_address: str | None,
+            no_report: bool) -> int:
     """Evaluate the diagnosis on HEALTHY_LOG... : inject each catalogue fault at several onsets,
     diagnose, score; metrics, JUnit XML, report and CI gates.
 
     Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf into OUT_DIR.
-    Exit 0 every gate holds, 1 a gate failed, 2 input error, 3 internal error.
+    Exit 0 every gate holds, 1 a gate failed, 2 input error, 3 internal error (also: cases lost
+    with their Dask workers).
     """
+    from bgfdi_cli.cli.diagnose_cmd import _dask_address
     from bgfdi_cli.config import load_config
     from bgfdi_cli.diagnosis import DiagnoseSettings
     from bgfdi_cli.evaluation import (
         METRIC_NAMES,
+        CasesLost,
         RunSpec,
         campaign_cases,
         campaign_metrics,
@@ -137,6 +145,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
 
     if truth and (catalogue_path is not None or sweep):
         raise click.UsageError("--truth scores the logs as they are: --catalogue and --sweep do not apply")
+    address = _dask_address(ctx, dask_address)
     parsed = tuple(parse_gate(g, METRIC_NAMES) for g in gates)
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
@@ -152,17 +161,21 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
         try:
             if truth:
                 spec = RunSpec(tuple(logs), params_path, config_path, settings, None)
-                results, hashes = run_truth(logs, params, cfg, settings, progress, jobs, spec)
+                results, hashes = run_truth(logs, params, cfg, settings, progress, jobs, spec, dask=address)
             else:
                 assert catalogue is not None
                 spec = RunSpec(tuple(logs), params_path, config_path, settings, catalogue)
                 runner = make_runner(spec)
                 cases = campaign_cases(runner, catalogue)
-                results = run_cases(runner, spec, cases, jobs, progress)
+                results = run_cases(runner, spec, cases, jobs, progress, dask=address)
                 if sweep:
                     progress.restart("sweep")
-                    sweeps = run_sweep(runner, spec, catalogue, sweep_steps, jobs, progress)
+                    sweeps = run_sweep(runner, spec, catalogue, sweep_steps, jobs, progress, dask=address)
                 hashes = runner.hashes
+        except CasesLost as exc:  # nothing written: the campaign is all or none
+            progress.close()
+            click.echo(f"bgfdi: error: {exc}; nothing written", err=True)
+            ctx.exit(ExitCode.INTERNAL)
         finally:
             progress.close()
         order = [] if catalogue is None else [c.name for c in catalogue.classes]

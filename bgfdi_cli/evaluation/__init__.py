@@ -45,6 +45,7 @@ from bgfdi_cli.evaluation._metrics import (
     healthy_metrics,
 )
 from bgfdi_cli.evaluation._run import (
+    CasesLost,
     RunSpec,
     SweepResult,
     campaign_cases,
@@ -59,6 +60,7 @@ METRIC_NAMES: tuple[str, ...] = tuple(dict.fromkeys(
     (*FAULT_METRICS, *HEALTHY_METRICS, "false_alarms_healthy")))
 
 __all__ = [
+    "CasesLost",
     "DEFAULT_KINDS",
     "DEFAULT_ONSET_FRACTIONS",
     "FAULT_METRICS",

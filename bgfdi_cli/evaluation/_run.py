@@ -3,15 +3,21 @@
 Cases go to the workers grouped by log and fault class (one task = one class's magnitudes and
 onsets on one log), so each worker reads a log once and reuses its healthy replay; results come
 back in case order whatever the scheduling, so the tables are byte-identical for any ``jobs``.
+With a Dask scheduler's address (``dask``) the same tasks run on its workers through
+:func:`bgfdi_cli.fleet.run_dask` (``distributed`` imported only then); a task whose workers all
+died is :class:`CasesLost`, raised before anything is written.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import pickle
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FuturesTimeout
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import groupby
+from pathlib import Path
 from typing import Any
 
 from bgfdi_cli import cancel
@@ -28,6 +34,12 @@ from bgfdi_cli.evaluation._catalogue import Catalogue
 
 #: (cases done, cases in all) after each task
 Progress = Callable[[int, int], None]
+
+
+class CasesLost(Exception):
+    """Cases (or a ``--truth`` log) no Dask worker brought a result back for: every worker that
+    ran the task died (after the scheduler's retries), or the cluster could not run it. An
+    internal error (exit 3); raised before any output is written."""
 
 #: the runner of a worker process (set by its initializer; one per process)
 _worker_runner: CampaignRunner | None = None
@@ -71,16 +83,98 @@ def _tasks(cases: Sequence[Case]) -> list[list[tuple[int, Case]]]:
     indexed = list(enumerate(cases))
     return [list(g) for _, g in groupby(indexed, key=lambda kc: (kc[1].log, kc[1].fault_class))]
 
+# ----------------------------------------------------------------------------------------------
+# on a Dask cluster: the same tasks, each worker thread rebuilding its runner from the spec once
+
+#: per worker thread: (the pickled spec, its runner) of the last task it ran
+_dask_local = threading.local()
+
+
+def _spec_runner(spec: RunSpec) -> CampaignRunner:
+    """On a Dask worker: the runner of ``spec``, built on this thread's first task of that spec
+    and kept for the next (the logs read once, the healthy replays reused)."""
+    key = pickle.dumps(spec)
+    held = getattr(_dask_local, "held", None)
+    if held is None or held[0] != key:
+        held = (key, make_runner(spec))
+        _dask_local.held = held
+    return held[1]
+
+
+def dask_cases(spec: RunSpec, cases: list[tuple[int, Case]]) -> list[tuple[int, CaseResult]]:
+    """A Dask task: one group of cases (one class on one log) run on the worker."""
+    runner = _spec_runner(spec)
+    return [(k, runner.run(c)) for k, c in cases]
+
+
+def dask_truth(spec: RunSpec, path: str) -> tuple[list[CaseResult], str]:
+    """A Dask task: one ``--truth`` log diagnosed and scored on the worker."""
+    r = _spec_runner(spec)
+    return _truth_one(path, r.params, r.cfg, r.settings)
+
+
+def _absolute(spec: RunSpec) -> RunSpec:
+    """``spec`` with its paths absolute (a relative one taken from this process's folder, which the
+    workers must see at the same path)."""
+    def full(p: str | None) -> str | None:
+        return p if p is None or Path(p).is_absolute() else str(Path.cwd() / p)
+
+    return replace(spec, paths=tuple(str(full(p)) for p in spec.paths), params_path=full(spec.params_path),
+                   config_path=full(spec.config_path))
+
+
+def _on_dask(job: Callable[..., Any], spec: RunSpec, items: Sequence[Any], sizes: Sequence[int], address: str,
+             what: Callable[[int], str], progress: Progress | None, done: int, total: int) -> list[Any]:
+    """``job(absolute spec, item)`` for each item as tasks of the scheduler at ``address``, results in
+    item order; ``sizes[i]`` cases counted done when item ``i`` comes back. Any item lost:
+    :class:`CasesLost` naming it (``what(i)``) and why."""
+    from bgfdi_cli import fleet
+
+    def track(futures: Sequence[Any], n: int) -> Iterator[Any]:
+        count = done
+        for i, f in enumerate(futures):
+            cancel.checkpoint()
+            yield f
+            count += sizes[i]
+            if progress is not None:
+                progress(count, total)
+
+    full = _absolute(spec)
+    out = fleet.run_dask(job, [(full, item) for item in items], address, track)
+    lost = [(i, r) for i, r in enumerate(out) if isinstance(r, fleet.Lost)]
+    if lost:
+        i, r = lost[0]
+        more = f" (and {len(lost) - 1} more task(s))" if len(lost) > 1 else ""
+        raise CasesLost(f"{what(i)}: {r.reason}{more}")
+    return out
+
+
+def _as_given(r: CaseResult, spec: RunSpec) -> CaseResult:
+    """A worker's result naming its log as the command line gave it (in ``spec``)."""
+    back = dict(zip(_absolute(spec).paths, spec.paths, strict=True))
+    return replace(r, log=back.get(r.log, r.log))
+
 
 def run_cases(runner: CampaignRunner, spec: RunSpec, cases: Sequence[Case], jobs: int = 1,
-              progress: Progress | None = None, _done: int = 0, _total: int | None = None) -> list[CaseResult]:
+              progress: Progress | None = None, _done: int = 0, _total: int | None = None,
+              dask: str | None = None) -> list[CaseResult]:
     """Every case's result, in case order: in this process with ``runner`` (``jobs`` 1), else on
-    ``jobs`` worker processes each rebuilding its runner from ``spec``."""
+    ``jobs`` worker processes each rebuilding its runner from ``spec``, or (``dask``, a scheduler's
+    address) as tasks of that Dask cluster, whose workers rebuild it likewise (:class:`CasesLost`
+    when a task's workers all died)."""
     total = len(cases) if _total is None else _total
     tasks = _tasks(cases)
     results: list[CaseResult | None] = [None] * len(cases)
     done = _done
-    if jobs <= 1 or len(tasks) <= 1:
+    if dask is not None:
+        def what(i: int) -> str:
+            _, c = tasks[i][0]
+            return f"the cases of {c.fault_class} on {spec.paths[c.log]}"
+
+        for part in _on_dask(dask_cases, spec, tasks, [len(t) for t in tasks], dask, what, progress, done, total):
+            for k, r in part:
+                results[k] = _as_given(r, spec)
+    elif jobs <= 1 or len(tasks) <= 1:
         for task in tasks:
             for k, c in task:
                 cancel.checkpoint()
@@ -141,11 +235,13 @@ def _truth_task(path: str) -> tuple[list[CaseResult], str]:
 
 
 def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any, progress: Progress | None = None,
-              jobs: int = 1, spec: RunSpec | None = None) -> tuple[list[CaseResult], dict[int, str]]:
+              jobs: int = 1, spec: RunSpec | None = None,
+              dask: str | None = None) -> tuple[list[CaseResult], dict[int, str]]:
     """``evaluate --truth``: each log diagnosed as it is and scored against the ground truth beside
     it (``<stem>.truth.json``; a log without one is a LogError, exit 2, before any log is read).
     The rows (one per fault of each truth, a healthy row for a truth without fault) and each log's
-    sha256, in log order; on ``jobs`` worker processes (rebuilt from ``spec``) when ``jobs`` > 1."""
+    sha256, in log order; on ``jobs`` worker processes (rebuilt from ``spec``) when ``jobs`` > 1, or
+    as tasks of the Dask scheduler at ``dask`` (with ``spec``; :class:`CasesLost` as for the cases)."""
     from bgfdi_cli.errors import LogError
     from bgfdi_cli.truth import truth_path
 
@@ -153,7 +249,12 @@ def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any, progre
         if not truth_path(p).is_file():
             raise LogError(f"--truth: no ground truth {truth_path(p).name} beside the log", p)
     parts: list[tuple[list[CaseResult], str]] = []
-    if jobs <= 1 or len(paths) <= 1 or spec is None:
+    if dask is not None and spec is not None:
+        full = _absolute(spec).paths
+        got = _on_dask(dask_truth, spec, full, [1] * len(full), dask, lambda i: f"the log {paths[i]}",
+                       progress, 0, len(paths))
+        parts = [([_as_given(r, spec) for r in rows], sha) for rows, sha in got]
+    elif jobs <= 1 or len(paths) <= 1 or spec is None:
         for p in paths:
             cancel.checkpoint()
             parts.append(_truth_one(p, params, cfg, settings))
@@ -218,11 +319,11 @@ class SweepResult:
 
 
 def sweep(runner: CampaignRunner, spec: RunSpec, catalogue: Catalogue, steps: int = 6, jobs: int = 1,
-          progress: Progress | None = None) -> list[SweepResult]:
+          progress: Progress | None = None, dask: str | None = None) -> list[SweepResult]:
     """Per class with a magnitude: bisection between no fault and the class's largest magnitude
     (furthest from neutral) for the smallest magnitude detected in every case (every log × onset);
     ``steps`` halvings (resolution: largest / 2^steps). Classes run side by side, one bisection
-    step at a time, so the workers stay busy."""
+    step at a time, so the workers (``jobs`` processes, or the Dask cluster at ``dask``) stay busy."""
     spans = [runner.span(i) for i in range(len(runner.paths))]
     state: dict[str, dict[str, Any]] = {}
     for cls in catalogue.classes:
@@ -244,7 +345,7 @@ def sweep(runner: CampaignRunner, spec: RunSpec, catalogue: Catalogue, steps: in
             cs = _probe_cases(catalogue, s, spans)
             batch += cs
             owners += [s["cls"].name] * len(cs)
-        res = run_cases(runner, spec, batch, jobs, progress, done, total)
+        res = run_cases(runner, spec, batch, jobs, progress, done, total, dask=dask)
         done += len(batch)
         for s in active:
             mine = [r for r, o in zip(res, owners, strict=True) if o == s["cls"].name]
@@ -273,4 +374,4 @@ def _probe_cases(catalogue: Catalogue, s: dict[str, Any], spans: Sequence[tuple[
     return [c for i, span in enumerate(spans) for c in class_cases(catalogue, s["cls"], i, span, [s["probe"]])]
 
 
-__all__ = ["HEALTHY", "RunSpec", "SweepResult", "campaign_cases", "make_runner", "run_cases", "run_truth", "sweep"]
+__all__ = ["HEALTHY", "CasesLost", "RunSpec", "SweepResult", "campaign_cases", "make_runner", "run_cases", "run_truth", "sweep"]
