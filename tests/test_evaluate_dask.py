@@ -57,7 +57,7 @@ def cluster():
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
-    """Two 20 s healthy windows (200 Hz) cut from the shipped healthy drive, and the catalogue."""
+    """Two 20 s healthy windows (4000 rows at 200 Hz) cut from the shipped healthy drive, and the catalogue."""
     d = tmp_path_factory.mktemp("campaign")
     with gzip.open(SAMPLES / "normal.csv.gz", "rt") as fh:
         lines = fh.readlines()
@@ -80,6 +80,7 @@ def _same(a: Path, b: Path) -> None:
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
 
 
+@pytest.mark.slow
 def test_dask_campaign_matches_jobs_1_byte_for_byte(cluster, campaign, tmp_path):
     paths, cat = campaign
     ref = tmp_path / "j1"
@@ -96,6 +97,7 @@ def test_dask_campaign_matches_jobs_1_byte_for_byte(cluster, campaign, tmp_path)
     rows = (ref / "cases.csv").read_text(encoding="utf-8").splitlines()
     assert len(rows) == 1 + 2 * 3  # per log: the healthy case and the two faults
     assert all(r.startswith(tuple(paths)) for r in rows[1:])  # the logs as given, not as the workers saw them
+    assert ",puncture-rl," in rows[2] and ",true," in rows[2]  # the fault is detected: a campaign with content
 
 
 def test_dask_truth_campaign_matches_jobs_1(cluster, tmp_path):
