@@ -177,3 +177,15 @@ def test_a_task_whose_workers_all_die_exits_3_and_writes_nothing(cluster, campai
     assert f"died {ALLOWED_FAILURES + 1} times" in r.stderr and "nothing written" in r.stderr
     assert "this is a bug" not in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_plain_campaigns_do_not_import_distributed(campaign, tmp_path):
+    paths, cat = campaign
+    code = ("import sys; from bgfdi_cli.cli import main; "
+            f"c = main({['evaluate', paths[0], '--catalogue', cat, '-o', str(tmp_path / 'o'), '--no-report']!r}, "
+            "standalone_mode=False); print('distributed' in sys.modules, c)")
+    env = {k: v for k, v in os.environ.items() if k != "BGFDI_DASK"}
+    cp = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=180, check=False)
+    assert cp.returncode == 0, cp.stderr
+    assert cp.stdout.strip().splitlines()[-1] == "False 0"
+    assert (tmp_path / "o" / "cases.csv").is_file()
