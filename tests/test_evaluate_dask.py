@@ -1,12 +1,13 @@
 """`bgfdi evaluate --dask`: the campaign's cases as tasks of a distributed LocalCluster started here
 (two worker processes of one thread on 127.0.0.1), against `-j 1` — the same bytes of cases.csv,
-metrics.json, junit.xml and report.pdf; `--truth` likewise; a task whose workers all die is
+metrics.json, junit.xml and report.pdf; `--truth` and `--sweep` likewise; a task whose workers all die is
 reported (exit 3) and nothing is written; `-j` with `--dask` is a usage error, an explicit `-j`
 beats `BGFDI_DASK`."""
 
 from __future__ import annotations
 
 import gzip
+import json
 import os
 import signal
 import subprocess
@@ -189,3 +190,16 @@ def test_plain_campaigns_do_not_import_distributed(campaign, tmp_path):
     assert cp.returncode == 0, cp.stderr
     assert cp.stdout.strip().splitlines()[-1] == "False 0"
     assert (tmp_path / "o" / "cases.csv").is_file()
+
+
+@pytest.mark.slow
+def test_dask_sweep_matches_jobs_1(cluster, campaign, tmp_path):
+    paths, cat = campaign
+    args = ["evaluate", paths[0], "--catalogue", cat, "--sweep", "--sweep-steps", "2", "--no-report"]
+    r1 = _run([*args, "-o", str(tmp_path / "a")])
+    r2 = _run([*args, "-o", str(tmp_path / "b"), "--dask", cluster.scheduler_address])
+    assert r1.exit_code == r2.exit_code == 0, r2.output
+    for f in ("cases.csv", "metrics.json", "junit.xml"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    sweep = json.loads((tmp_path / "b" / "metrics.json").read_text(encoding="utf-8"))["sweep"]
+    assert len(sweep["puncture-rl"]["probes"]) == 3  # the largest magnitude, then two halvings
