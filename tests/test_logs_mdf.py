@@ -30,7 +30,7 @@ def test_mdf_reads_back_in_si(tmp_path, version):
     np.testing.assert_allclose(got.vehicle["speed"][inside], log.vehicle["speed"][inside], atol=2e-3)
     notes = " ".join(got.provenance.notes)
     assert "current_fl (mA → A)" in notes and "motor_angle_fl (deg → rad)" in notes
-    assert "speed from group 1" in notes
+    assert "speed, yaw_rate from group 1" in notes
 
 
 def test_mdf_map_unit_overrides_and_repeated_names(tmp_path):
