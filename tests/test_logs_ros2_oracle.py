@@ -1,4 +1,5 @@
-"""bgfdi's CDR decoders (per message and batch) against rosbags' serializer and deserializer.
+"""bgfdi's CDR decoders (per message and batch) against rosbags' serializer and deserializer, and
+against mcap-ros2-support's decoder (the one Foxglove's MCAP tools use) on the same payloads.
 
 Every message type of rosbags' ROS 2 Humble store and rosbag2's test_msgs (constants-only types,
 arrays of messages, bounded sequences) plus a custom type holding ``std_msgs/Empty``: payloads are
@@ -96,3 +97,44 @@ def test_batch_reader_on_every_type_equals_rosbags(tmp_path, chunked):
     assert not missing
     for sig, want in expected.items():
         np.testing.assert_array_equal(got[sig], want, err_msg=sig)
+
+
+def _attrs(o):
+    """mcap-ros2-support's decoded message as plain data (its messages are slotted objects)."""
+    if isinstance(o, list | tuple):
+        return [_attrs(x) for x in o]
+    if isinstance(o, bytes | bytearray):
+        return list(o)
+    if hasattr(o, "__slots__") and not isinstance(o, int | float | str):
+        return {k: _attrs(getattr(o, k)) for k in o.__slots__}
+    return o
+
+
+def _same_but_char_sign(a, b) -> bool:
+    """:func:`same`, except that mcap-ros2-support reads ROS 2 ``char`` as int8 where rosidl
+    defines it as uint8 (bgfdi and rosidl: 211, mcap-ros2-support: -45); any other difference
+    fails."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_but_char_sign(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_but_char_sign(x, y) for x, y in zip(a, b, strict=True))
+    if type(a) is int and type(b) is int and a != b:
+        return 128 <= a <= 255 and b == a - 256
+    return same(a, b)
+
+
+def test_every_type_decodes_as_mcap_ros2_support_decodes_it():
+    from mcap_ros2._dynamic import generate_dynamic
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for name in TYPES:
+        theirs = generate_dynamic(name, schema(TS, name))[name]
+        mine = make_decoder(name, schema(TS, name))
+        for k in range(3):
+            msg = message(TS, name, rng, random.Random(100 + k))
+            raw = bytes(TS.serialize_cdr(msg, name, little_endian=k != 1))
+            got, want = mine(raw), _attrs(theirs(raw))
+            assert _same_but_char_sign(got, want), (name, k, got, want)
+            checked += 1
+    assert checked == 3 * len(TYPES) and len(TYPES) > 150
