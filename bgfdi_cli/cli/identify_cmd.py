@@ -115,8 +115,11 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     with restore_on_failure([report_path, output]):  # both or neither
         if report_path is not None:
             from bgfdi_cli.report import write_identify_report
+            from bgfdi_cli.truth import read_ground_truth, truth_path
 
-            write_identify_report(res, report_path)
+            # the ground truth beside the first lift log (written by simulate): its true parameters compared
+            write_identify_report(res, report_path, truth=read_ground_truth(lift_logs[0]),
+                                  truth_source=truth_path(lift_logs[0]).name)
         write_params(ps, output)
     log.info("wrote %s (method %s, %d lift run(s), %d road drive(s))", output, method, len(lifts),
              len(roads))

@@ -4,7 +4,8 @@ Pages: (1) summary table — per wheel nominal values, δ̄, relative standard e
 observer/residual-engine candidates; (2–5) one page per wheel — convergence of the recursive
 estimate of each parameter (method ``rls`` or ``gradient``; the window estimates for ``ls``),
 the fit of each equation (Υ against Ψ·Θ̂ on the first run), and the super-twisting observer's
-unknown-input estimates d̂1..d̂3 with ±w̄. Written atomically with fixed metadata (no dates).
+unknown-input estimates d̂1..d̂3 with ±w̄; (6) with a ground truth that gives the simulated
+plant's true parameters, each identified value against its true one. Written atomically with fixed metadata (no dates).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from bgfdi_cli.identification import IdentificationResult
+    from bgfdi_cli.truth import GroundTruth
 
 _UNITS = {"L": "H", "R": "Ω", "ke": "V·s/rad", "Je": "kg·m²", "fe": "N·m·s/rad", "K": "N·m/rad",
           "Js": "kg·m²", "fs": "N·m·s/rad"}
@@ -118,9 +120,12 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
     return fig
 
 
-def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str]) -> None:
+def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str], *,
+                          truth: GroundTruth | None = None, truth_source: str = "") -> None:
     """Write the identification report of ``res`` to the PDF ``path`` atomically (deterministic
-    bytes): a summary page, then one page per wheel."""
+    bytes): a summary page, one page per wheel, and when ``truth`` (read from the file
+    ``truth_source``) carries the simulated plant's true parameters, their comparison with the
+    identified ones."""
     import matplotlib
 
     from bgfdi_cli._atomic import atomic_path
@@ -130,5 +135,11 @@ def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str
 
         with atomic_path(Path(path)) as tmp:
             with PdfPages(tmp, metadata=PDF_METADATA) as pdf:
-                for make in [lambda: _summary(res)] + [lambda w=w: _wheel_page(res, w) for w in WHEELS]:
+                pages = [lambda: _summary(res)] + [lambda w=w: _wheel_page(res, w) for w in WHEELS]
+                if truth is not None and truth.true_parameters:
+                    from bgfdi_cli.report._identify_truth import page_truth
+
+                    true = truth.true_parameters
+                    pages.append(lambda: page_truth(res, true, truth_source or "the ground truth"))
+                for make in pages:
                     pdf.savefig(make())

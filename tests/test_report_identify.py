@@ -1,0 +1,66 @@
+"""The identification report's comparison with a ground truth."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from types import SimpleNamespace
+
+import numpy as np
+from _support.diagnoses import ground_truth
+from _support.synthetic_lift import lift_run
+from click.testing import CliRunner
+
+from bgfdi_cli import WHEELS
+from bgfdi_cli.cli import main
+from bgfdi_cli.config import CHAIN_KEYS, load_config
+from bgfdi_cli.logs import write_log
+from bgfdi_cli.truth import write_truth
+
+CFG = load_config()
+
+
+def _result(scale: float):
+    """An identification result (duck-typed: what the page reads) whose every value is
+    ``scale`` × the nominal one, δ̄ 2 % everywhere."""
+    nominal = CFG.chain
+    params = nominal.from_array(nominal.as_array() * scale)
+    delta = nominal.from_array(np.full(8, 0.02))
+    wheels = {w: SimpleNamespace(params=params, delta=delta, rho=None, delta_rho=None) for w in WHEELS}
+    return SimpleNamespace(wheels=wheels)
+
+
+def test_truth_rows_and_page_say_which_true_values_lie_inside_the_band():
+    import matplotlib
+
+    from bgfdi_cli.report._identify_truth import page_truth, truth_rows
+    from bgfdi_cli.report._style import IDENTIFY_RC
+
+    true = {w: {k: float(getattr(CFG.chain, k)) for k in CHAIN_KEYS} for w in WHEELS}
+    rows = truth_rows(_result(1.01), true)
+    assert len(rows) == 32 and all(abs(e - 1.0) < 1e-9 and d == 2.0 for *_, e, d in rows)
+    rows = truth_rows(_result(1.03), true)
+    assert all(abs(e - 3.0) < 1e-9 for *_, e, _d in rows)
+    with matplotlib.rc_context(IDENTIFY_RC):
+        fig = page_truth(_result(1.03), true, "lift.truth.json")
+    texts = [t.get_text() for t in fig.texts]
+    assert any(t.startswith("0 of 32 true values inside") for t in texts)
+    assert sum("OUTSIDE" in t for t in texts) == 32
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == list(CHAIN_KEYS)
+    assert ax.get_ylabel().startswith("(identified − true)")
+
+
+def test_identify_report_compares_with_the_truth_beside_the_lift_log(tmp_path):
+    rng = np.random.default_rng(7)
+    true = {w: CFG.chain.from_array(CFG.chain.as_array() * (1 + rng.uniform(-0.1, 0.1, 8))) for w in WHEELS}
+    lift = tmp_path / "lift.csv"
+    write_log(lift_run(CFG, true, duration=8.0, seed=3), lift)
+    gt = dataclasses.replace(ground_truth(), true_parameters={
+        w: {k: float(getattr(true[w], k)) for k in CHAIN_KEYS} for w in WHEELS})
+    write_truth(lift, gt.to_json())
+    r = CliRunner().invoke(main, ["identify", str(lift), "-o", str(tmp_path / "b.toml"), "--report",
+                                  str(tmp_path / "b.pdf")], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    # summary, four wheels, and the comparison (five pages without a ground truth)
+    assert len(re.findall(rb"/Type\s*/Page\b", (tmp_path / "b.pdf").read_bytes())) == 6
