@@ -64,3 +64,27 @@ def test_identify_report_compares_with_the_truth_beside_the_lift_log(tmp_path):
     assert r.exit_code == 0, r.output
     # summary, four wheels, and the comparison (five pages without a ground truth)
     assert len(re.findall(rb"/Type\s*/Page\b", (tmp_path / "b.pdf").read_bytes())) == 6
+
+
+def test_road_page_names_the_drive_and_each_estimate_with_the_truth():
+    import matplotlib
+
+    from bgfdi_cli.report._identify_road import has_road, page_road
+    from bgfdi_cli.report._style import IDENTIFY_RC
+
+    res = _result(1.0)
+    for j, w in enumerate(WHEELS):
+        res.wheels[w].rho, res.wheels[w].delta_rho = 0.28 + 0.001 * j, 0.004
+    res.sources = (("lift", "/d/lift.csv", "a" * 64), ("road", "/d/road.csv.gz", "b" * 64))
+    res.speed_uncertainty, res.speed_latency = 0.02, 0.05
+    assert has_road(res) and not has_road(SimpleNamespace(sources=res.sources[:1]))
+    true = {w: {"rho": 0.28} for w in WHEELS}
+    with matplotlib.rc_context(IDENTIFY_RC):
+        fig = page_road(res, true)
+    texts = [t.get_text() for t in fig.texts]
+    assert any("road.csv.gz  sha256 bbbbbbbbbbbb" in t for t in texts)
+    assert any(t.strip().startswith("ρ_rr = 283.000 mm  ± 0.40 %   true 280.000 mm, error +1.071 %") for t in texts)
+    assert any("δv = 0.0200 m/s" in t for t in texts) and any("L = 50.0 ms" in t for t in texts)
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "rolling radius ρ [mm]"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["true ρ (ground truth)", "ρw ± δ̄ρ·ρw"]

@@ -5,7 +5,8 @@ observer/residual-engine candidates; (2–5) one page per wheel — convergence 
 estimate of each parameter (method ``rls`` or ``gradient``; the window estimates for ``ls``),
 the fit of each equation (Υ against Ψ·Θ̂ on the first run), and the super-twisting observer's
 unknown-input estimates d̂1..d̂3 with ±w̄; (6) with a ground truth that gives the simulated
-plant's true parameters, each identified value against its true one. Written atomically with fixed metadata (no dates).
+plant's true parameters, each identified value against its true one; with road drives, before
+it, the road calibration (ρw ± δ̄ρ, δv, the speed latency and what each came from). Written atomically with fixed metadata (no dates).
 """
 
 from __future__ import annotations
@@ -133,13 +134,18 @@ def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str
     with matplotlib.rc_context(IDENTIFY_RC):
         from matplotlib.backends.backend_pdf import PdfPages
 
+        from bgfdi_cli.report._identify_road import has_road, page_road
+
         with atomic_path(Path(path)) as tmp:
             with PdfPages(tmp, metadata=PDF_METADATA) as pdf:
                 pages = [lambda: _summary(res)] + [lambda w=w: _wheel_page(res, w) for w in WHEELS]
+                true = truth.true_parameters if truth is not None else None
+                if has_road(res):
+                    pages.append(lambda: page_road(res, true))
                 if truth is not None and truth.true_parameters:
                     from bgfdi_cli.report._identify_truth import page_truth
 
-                    true = truth.true_parameters
-                    pages.append(lambda: page_truth(res, true, truth_source or "the ground truth"))
+                    pages.append(lambda: page_truth(res, true or {},
+                                                    truth_source or "the ground truth"))
                 for make in pages:
                     pdf.savefig(make())
