@@ -88,3 +88,19 @@ def test_road_page_names_the_drive_and_each_estimate_with_the_truth():
     ax = fig.axes[0]
     assert ax.get_ylabel() == "rolling radius ρ [mm]"
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["true ρ (ground truth)", "ρw ± δ̄ρ·ρw"]
+
+
+def test_window_estimates_outside_the_band_are_marked_and_none_is_clipped():
+    from matplotlib.figure import Figure
+
+    from bgfdi_cli.report._identify import _windows
+
+    ax = Figure().add_subplot()
+    est = 2.0 * np.array([1.0, 1.01, 1.05, 1.5, 0.7])
+    _windows(ax, est, 2.0, 0.02, (2.0 * 0.92, 2.0 * 1.08))
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert list(lines["window LS, inside ±δ̄"].get_xdata()) == [0, 1]
+    assert list(lines["window outside ±δ̄"].get_xdata()) == [2]
+    beyond = [ln for ln in ax.get_lines() if ln.get_label() == "window outside ±δ̄, beyond the axis"]
+    assert sorted((int(ln.get_xdata()[0]), float(ln.get_ydata()[0])) for ln in beyond) == [(3, 2.16), (4, 1.84)]
+    assert all(not ln.get_clip_on() for ln in beyond)

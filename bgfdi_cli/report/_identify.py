@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -88,18 +88,16 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
             t, th = tr["trajectory"]
             ax.plot(t, th[:, k], lw=0.6, color="C0", label=res.method)
             ax.set_xlabel("time [s]")
-        else:
-            ax.plot(np.arange(r.window_estimates.shape[0]), r.window_estimates[:, k], "o", ms=3,
-                    color="C0", label="window LS")
-            ax.set_xlabel("window")
         d = getattr(r.delta, key)
+        lo, hi = sorted((nominal * (1 - 4 * d), nominal * (1 + 4 * d)))
+        if "trajectory" not in tr:
+            _windows(ax, r.window_estimates[:, k], nominal, d, (lo, hi))
+            ax.set_xlabel("window")
         ax.axhline(nominal, color="k", lw=0.6)
         ax.axhspan(nominal * (1 - d), nominal * (1 + d), color="C1", alpha=0.2, label="±δ̄")
-        lo, hi = nominal * (1 - 4 * d), nominal * (1 + 4 * d)
-        ax.set_ylim(min(lo, hi), max(lo, hi))
+        ax.set_ylim(lo, hi)
         ax.set_title(f"{key} = {nominal:.4g} {_UNITS.get(key, '')}")
         ax.set_ylabel(_UNITS.get(key, ""))
-        ax.legend(loc="upper right", fontsize=5.5, framealpha=0.8)
     for eq, item in enumerate(tr.get("fit", [])):
         t, y, yh = item
         ax = fig.add_subplot(low[0, eq])
@@ -107,7 +105,6 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
         ax.plot(t, yh, lw=0.5, color="C3", ls="--", label="Ψ·Θ̂")
         ax.set_title(_EQ[eq])
         ax.set_xlabel("time [s]")
-        ax.legend(loc="upper right", fontsize=5.5, framealpha=0.8)
     if "observer" in tr:
         t, d = tr["observer"]
         for k, unit in enumerate(("V", "N·m", "N·m")):
@@ -118,7 +115,32 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
             ax.axhline(-wk, color="C3", lw=0.6)
             ax.set_title(f"super-twisting d̂{k + 1} [{unit}], ±w̄{k + 1} = {wk:.3g}")
             ax.set_xlabel("time [s]")
+    # one legend for the page, above the axes: none over the data
+    seen: dict[str, object] = {}
+    for a in fig.axes:
+        for h, lab in zip(*a.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="upper right", bbox_to_anchor=(0.98, 0.995), ncol=len(seen),
+                   frameon=False, fontsize=6.5)
     return fig
+
+
+def _windows(ax: Any, est: np.ndarray, nominal: float, d: float, ylim: tuple[float, float]) -> None:
+    """Window estimates: filled inside the ±δ̄ band, hollow red outside it, and beyond the axis
+    drawn at its edge as a triangle pointing out (none lost, none clipped)."""
+    x = np.arange(est.shape[0])
+    inside = np.abs(est - nominal) <= abs(d * nominal) * (1 + 1e-12)
+    beyond = (est < ylim[0]) | (est > ylim[1])
+    out = ~inside & ~beyond
+    ax.plot(x[inside], est[inside], "o", ms=3, color="C0", label="window LS, inside ±δ̄")
+    if out.any():
+        ax.plot(x[out], est[out], "o", ms=4, color="C3", markerfacecolor="none", label="window outside ±δ̄")
+    for sel, y, m in ((beyond & (est > ylim[1]), ylim[1], "^"), (beyond & (est < ylim[0]), ylim[0], "v")):
+        if sel.any():
+            ax.plot(x[sel], np.full(int(sel.sum()), y), m, ms=4, color="C3", clip_on=False,
+                    label="window outside ±δ̄, beyond the axis")
+    ax.set_xlim(-0.5, max(est.shape[0] - 0.5, 0.5))
 
 
 def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str], *,
