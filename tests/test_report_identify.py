@@ -104,3 +104,25 @@ def test_window_estimates_outside_the_band_are_marked_and_none_is_clipped():
     beyond = [ln for ln in ax.get_lines() if ln.get_label() == "window outside ±δ̄, beyond the axis"]
     assert sorted((int(ln.get_xdata()[0]), float(ln.get_ydata()[0])) for ln in beyond) == [(3, 2.16), (4, 1.84)]
     assert all(not ln.get_clip_on() for ln in beyond)
+
+
+def test_summary_page_gives_units_and_the_bounds_as_a_heat_map():
+    import matplotlib
+
+    from bgfdi_cli.report._identify import _summary
+    from bgfdi_cli.report._style import IDENTIFY_RC
+
+    res = _result(1.0)
+    for w in WHEELS:
+        r = res.wheels[w]
+        r.rel_se, r.unstructured = r.delta, (0.1, 0.02, 0.2)
+        r.w_observer = r.w_residual = r.w_quantization = (0.0, 0.0, 0.0)
+    res.method, res.sigma_s, res.settings, res.notes = "ls", 0.0125, SimpleNamespace(margin=1.5), ()
+    res.sources, res.speed_uncertainty, res.speed_latency = (("lift", "/d/lift.csv", "a" * 64),), None, None
+    with matplotlib.rc_context(IDENTIFY_RC):
+        fig = _summary(res)
+    texts = [t.get_text() for t in fig.texts]
+    assert any(t.startswith("R") and "Ω" in t and "± 2.00%" in t for t in texts)
+    assert any(t.startswith("Je") and "kg·m²" in t for t in texts)
+    (heat,) = fig.axes
+    assert heat.get_title(loc="left") == "structured bounds δ̄ [%]" and len(heat.texts) == 32

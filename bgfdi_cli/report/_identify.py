@@ -1,12 +1,14 @@
 """PDF report of an identification (``bgfdi identify --report``); reads the result object only.
 
-Pages: (1) summary table — per wheel nominal values, δ̄, relative standard errors, w̄ and their
-observer/residual-engine candidates; (2–5) one page per wheel — convergence of the recursive
-estimate of each parameter (method ``rls`` or ``gradient``; the window estimates for ``ls``),
-the fit of each equation (Υ against Ψ·Θ̂ on the first run), and the super-twisting observer's
-unknown-input estimates d̂1..d̂3 with ±w̄; (6) with a ground truth that gives the simulated
-plant's true parameters, each identified value against its true one; with road drives, before
-it, the road calibration (ρw ± δ̄ρ, δv, the speed latency and what each came from). Written atomically with fixed metadata (no dates).
+Pages: (1) summary — the sources, a table of the parameters with units per wheel (value, δ̄,
+relative standard error), w̄ and their candidates, δ̄ as a heat map, the road estimates, notes;
+(2–5) one page per wheel — convergence of the recursive estimate of each parameter (method
+``rls`` or ``gradient``; the window estimates for ``ls``, those outside ±δ̄ marked), the fit of
+each equation (Υ against Ψ·Θ̂ on the first run), and the super-twisting observer's unknown-input
+estimates d̂1..d̂3 with ±w̄; then with road drives the road calibration (ρw ± δ̄ρ, δv, the speed
+latency and what each came from), and with a ground truth that gives the simulated plant's true
+parameters each identified value against its true one. Written atomically with fixed metadata
+(no dates).
 """
 
 from __future__ import annotations
@@ -34,39 +36,57 @@ _EQ = ("eq1  u = L·i' + R·i + ke·θ̇e  [V]", "eq2  i = (Je·θ̈e + fe·θ̇
 
 
 def _summary(res: IdentificationResult) -> Figure:
+    """Page 1: how the run was made, the parameters per wheel with units, δ̄ and standard errors
+    as a table, δ̄ as a heat map, the unstructured bounds, the road estimates and the notes."""
+    import textwrap
+
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=A4_LANDSCAPE)
-    ax = fig.add_axes((0.04, 0.04, 0.92, 0.9))
-    ax.axis("off")
-    lines = [f"bgfdi identify — method {res.method}, filter σ = {1e3 * res.sigma_s:.1f} ms, "
-             f"margin {res.settings.margin:g}", ""]
-    for role, p, h in res.sources:
-        lines.append(f"{role}: {Path(p).name}  sha256 {h[:16]}…")
-    lines.append("")
-    for w in WHEELS:
-        r = res.wheels[w]
-        lines.append(f"wheel {w}")
-        lines.append("  " + "  ".join(f"{k}={getattr(r.params, k):.4g}" for k in CHAIN_KEYS))
-        lines.append("  delta % " + "  ".join(f"{k}={100 * getattr(r.delta, k):.2f}" for k in CHAIN_KEYS))
-        lines.append("  s.e. %  " + "  ".join(f"{k}={100 * getattr(r.rel_se, k):.3f}" for k in CHAIN_KEYS))
-        lines.append("  w1..w3 = " + ", ".join(f"{x:.4g}" for x in r.unstructured)
-                     + "   (observer " + ", ".join(f"{x:.3g}" for x in r.w_observer)
-                     + "; residual engine " + ", ".join(f"{x:.3g}" for x in r.w_residual)
-                     + "; encoders " + ", ".join(f"{x:.3g}" for x in r.w_quantization) + ")")
-        if r.rho is not None:
-            lines.append(f"  ρ = {r.rho:.5f} m, δ̄ρ = {100 * (r.delta_rho or 0):.2f} %")
-        lines.append("")
-    if res.speed_uncertainty is not None:
-        lines.append(f"speed uncertainty δv = {res.speed_uncertainty:.4f} m/s (road calibration)")
-    if getattr(res, "speed_latency", None) is not None:
-        lines.append(f"speed latency L = {1000 * res.speed_latency:.1f} ms (road calibration; diagnose compensates it)")
-    if res.notes:
-        import textwrap
+    from bgfdi_cli.report._draw import text_block
 
-        lines += ["", "notes:"] + [ln for n in res.notes for ln in textwrap.wrap(n, 110, initial_indent="- ",
+    fig = Figure(figsize=A4_LANDSCAPE)
+    fig.suptitle(f"bgfdi identify — method {res.method}, filter σ = {1e3 * res.sigma_s:.1f} ms, "
+                 f"margin {res.settings.margin:g}", fontsize=11, weight="bold", x=0.04, ha="left")
+    head = [f"{role}: {Path(p).name}  sha256 {h[:16]}…" for role, p, h in res.sources]
+    wheels = [w for w in WHEELS if w in res.wheels]
+    table = [f"{'':4}{'unit':>10}" + "".join(f"{w:>27}" for w in wheels), ""]
+    for k in CHAIN_KEYS:
+        cells = "".join(f"{getattr(res.wheels[w].params, k):>11.5g} ±{100 * getattr(res.wheels[w].delta, k):5.2f}%"
+                        f" ({100 * getattr(res.wheels[w].rel_se, k):.2f})".rjust(27) for w in wheels)
+        table.append(f"{k:4}{_UNITS.get(k, ''):>10}{cells}")
+    if any(res.wheels[w].rho is not None for w in wheels):
+        table.append(f"{'ρ':4}{'m':>10}" + "".join(
+            (f"{res.wheels[w].rho:>11.5g} ±{100 * (res.wheels[w].delta_rho or 0):5.2f}%" if res.wheels[w].rho
+             is not None else "—").rjust(27) for w in wheels))
+    table += ["", "value ±δ̄ (relative standard error, %)", ""]
+    for n, unit in enumerate(("V", "N·m", "N·m")):
+        # "w̄" is two code points, one column wide: pad to the 14 columns of the labels above
+        table.append(f"w̄{n + 1} [{unit}]".ljust(15) + "".join(f"{res.wheels[w].unstructured[n]:>27.4g}" for w in wheels))
+    table.append("  candidates per wheel (observer, residual engine, encoders):")
+    for w in wheels:
+        r = res.wheels[w]
+        table.append(f"  {w}: " + "; ".join(", ".join(f"{x:.3g}" for x in c)
+                                           for c in (r.w_observer, r.w_residual, r.w_quantization)))
+    text_block(fig, 0.04, 0.93, head, font={"size": 7})
+    text_block(fig, 0.04, 0.86, table, font={"size": 7})
+    ax = fig.add_axes((0.72, 0.5, 0.24, 0.36))
+    dmat = np.array([[100 * getattr(res.wheels[w].delta, k) for w in wheels] for k in CHAIN_KEYS])
+    ax.imshow(dmat, cmap="Oranges", aspect="auto", vmin=0.0)
+    for (a, b), v in np.ndenumerate(dmat):
+        ax.text(b, a, f"{v:.2f}", ha="center", va="center", fontsize=6.5,
+                color="white" if v > 0.6 * dmat.max() else "k")
+    ax.set_xticks(range(len(wheels)), wheels)
+    ax.set_yticks(range(len(CHAIN_KEYS)), CHAIN_KEYS)
+    ax.set_title("structured bounds δ̄ [%]", loc="left")
+    extra: list[str] = []
+    if res.speed_uncertainty is not None:
+        extra.append(f"speed uncertainty δv = {res.speed_uncertainty:.4f} m/s (road calibration)")
+    if getattr(res, "speed_latency", None) is not None:
+        extra.append(f"speed latency L = {1000 * res.speed_latency:.1f} ms (road calibration; diagnose compensates it)")
+    if res.notes:
+        extra += ["", "notes:"] + [ln for n in res.notes for ln in textwrap.wrap(n, 150, initial_indent="- ",
                                                                                  subsequent_indent="  ")]
-    ax.text(0, 1, "\n".join(lines), va="top", ha="left", family="DejaVu Sans Mono", fontsize=6.5)
+    text_block(fig, 0.04, 0.4, extra[:24], font={"size": 7})
     return fig
 
 
