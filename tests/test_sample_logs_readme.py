@@ -16,4 +16,6 @@ def test_sample_logs_readme_table_matches_a_real_run():
     text = (ROOT / "sample_logs" / "README.md").read_text(encoding="utf-8")
     block = text.split("<!-- measured:begin -->")[1].split("<!-- measured:end -->")[0]
     rows = [r for r in block.strip().splitlines() if r.startswith("| `")]
-    assert len(rows) == 7 and any("| fault | r2_rl |" in r for r in rows)
+    # every road log of the folder (the lift run is identification input), the friction ramp on r2
+    assert len(rows) == 8 and any("| fault | r2_rl |" in r for r in rows)
+    assert "| `field_drive` | healthy |" in block
