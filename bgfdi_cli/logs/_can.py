@@ -13,8 +13,9 @@ are its frames' timestamps, interpolated onto the time base of the message that 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,29 +40,38 @@ def _load_dbc(dbc: str, path: str) -> object:
         raise LogError(f"cannot read the DBC {dbc}: {one_line(exc)}", path) from None
 
 
-def _frames(path: str, ids: set[int]) -> dict[tuple[int, str], tuple[list[float], list[bytes]]]:
-    """(arbitration id, channel) → (timestamps, payloads) of the data frames with a mapped id."""
+def data_frames(path: str) -> Iterator[Any]:
+    """The data frames of a CAN log, in file order (python-can's reader; error and remote frames
+    left out). Any failure of the reader is a one-line LogError naming the file; the reader is
+    stopped however the iteration ends."""
     import can
 
-    out: dict[tuple[int, str], tuple[list[float], list[bytes]]] = {}
     try:
         reader = can.LogReader(path)
     except Exception as exc:  # noqa: BLE001 - python-can's readers raise many kinds
         raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
     try:
         for msg in reader:
-            if msg.is_error_frame or msg.is_remote_frame or msg.arbitration_id not in ids:
-                continue
-            key = (msg.arbitration_id, "" if msg.channel is None else str(msg.channel))
-            ts, data = out.setdefault(key, ([], []))
-            ts.append(msg.timestamp)
-            data.append(bytes(msg.data))
+            if not (msg.is_error_frame or msg.is_remote_frame):
+                yield msg
     except Exception as exc:  # noqa: BLE001
         raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
     finally:
         stop = getattr(reader, "stop", None)
         if stop is not None:
             stop()
+
+
+def _frames(path: str, ids: set[int]) -> dict[tuple[int, str], tuple[list[float], list[bytes]]]:
+    """(arbitration id, channel) → (timestamps, payloads) of the data frames with a mapped id."""
+    out: dict[tuple[int, str], tuple[list[float], list[bytes]]] = {}
+    for msg in data_frames(path):
+        if msg.arbitration_id not in ids:
+            continue
+        key = (msg.arbitration_id, "" if msg.channel is None else str(msg.channel))
+        ts, data = out.setdefault(key, ([], []))
+        ts.append(msg.timestamp)
+        data.append(bytes(msg.data))
     return out
 
 

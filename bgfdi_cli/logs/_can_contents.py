@@ -9,10 +9,8 @@ names). The frames are read once with python-can; their payloads are not decoded
 
 from __future__ import annotations
 
-from bgfdi_cli.errors import LogError
-from bgfdi_cli.logs._can import _load_dbc
+from bgfdi_cli.logs._can import _load_dbc, data_frames
 from bgfdi_cli.logs._describe import FileContents, Stream
-from bgfdi_cli.logs._text import one_line
 
 #: the note of a CAN log listed without a DBC
 NO_DBC = ("no DBC: the messages are listed by arbitration id only; a DBC is needed to name them and "
@@ -21,27 +19,12 @@ NO_DBC = ("no DBC: the messages are listed by arbitration id only; a DBC is need
 
 def _frames(path: str) -> dict[tuple[int, bool, str], tuple[int, float, float]]:
     """(arbitration id, extended, channel) → (frame count, first, last timestamp) of the data frames."""
-    import can
-
     out: dict[tuple[int, bool, str], tuple[int, float, float]] = {}
-    try:
-        reader = can.LogReader(path)
-    except Exception as exc:  # noqa: BLE001 - python-can's readers raise many kinds
-        raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
-    try:
-        for msg in reader:
-            if msg.is_error_frame or msg.is_remote_frame:
-                continue
-            key = (int(msg.arbitration_id), bool(msg.is_extended_id),
-                   "" if msg.channel is None else str(msg.channel))
-            n, t0, t1 = out.get(key, (0, msg.timestamp, msg.timestamp))
-            out[key] = (n + 1, min(t0, msg.timestamp), max(t1, msg.timestamp))
-    except Exception as exc:  # noqa: BLE001
-        raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
-    finally:
-        stop = getattr(reader, "stop", None)
-        if stop is not None:
-            stop()
+    for msg in data_frames(path):
+        key = (int(msg.arbitration_id), bool(msg.is_extended_id),
+               "" if msg.channel is None else str(msg.channel))
+        n, t0, t1 = out.get(key, (0, msg.timestamp, msg.timestamp))
+        out[key] = (n + 1, min(t0, msg.timestamp), max(t1, msg.timestamp))
     return out
 
 
