@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _support.cluster import local_cluster
 from click.testing import CliRunner
 
 from bgfdi_cli.cli import main
@@ -31,9 +32,7 @@ ALLOWED_FAILURES = 1
 
 @pytest.fixture(scope="module")
 def cluster():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, scheduler_kwargs={"allowed_failures": ALLOWED_FAILURES},
-                                  env={"OPENBLAS_NUM_THREADS": "1"}) as c:
+    with local_cluster(ALLOWED_FAILURES) as c:
         yield c
 
 
