@@ -8,13 +8,13 @@ bytes.
 
 from __future__ import annotations
 
-import dataclasses
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 import tomli_w
+from _support.logs import log_window
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap, write_rosbag2
 from click.testing import CliRunner
 from mcap.reader import make_reader
@@ -28,24 +28,12 @@ TS = typestore()
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 
-def _window(log, t_a: float, t_b: float):
-    i, j = np.searchsorted(log.time, [t_a, t_b])
-    changes = {}
-    for f in dataclasses.fields(log):
-        v = getattr(log, f.name)
-        if isinstance(v, np.ndarray) and v.shape[:1] == (log.n,):
-            changes[f.name] = v[i:j]
-        elif f.name in ("vehicle", "vehicle_valid"):
-            changes[f.name] = {k: a[i:j] for k, a in v.items()}
-    changes["time"] = np.round(log.time[i:j] - log.time[i], 9)
-    changes["masked"] = ()
-    return dataclasses.replace(log, **changes)
 
 
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory):
     d = tmp_path_factory.mktemp("inject_ros2")
-    log = _window(read_log(SAMPLES / "normal.csv.gz"), 30.0, 38.0)
+    log = log_window(read_log(SAMPLES / "normal.csv.gz"), 30.0, 38.0)
     write_log(log, d / "drive.csv")
     doc = tomllib.loads(DEFAULT_CONFIG.read_text())
     doc["signals"]["mcap"] = drive_signal_map("header.stamp")

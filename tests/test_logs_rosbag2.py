@@ -6,13 +6,12 @@ Bags are written by rosbags (its rosbag2 ``Writer`` or its CDR serializer framed
 
 from __future__ import annotations
 
-import dataclasses
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from _support.logs import synthetic_log
+from _support.logs import log_window, synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap, write_rosbag2
 from numpy.testing import assert_allclose
 
@@ -65,19 +64,6 @@ def test_a_damaged_zstd_payload_names_its_message(tmp_path):
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 
-def window(log, t_a: float, t_b: float):
-    """The samples of ``log`` in [t_a, t_b), every per-sample array cut alike, time from 0."""
-    i, j = np.searchsorted(log.time, [t_a, t_b])
-    changes = {}
-    for f in dataclasses.fields(log):
-        v = getattr(log, f.name)
-        if isinstance(v, np.ndarray) and v.shape[:1] == (log.n,):
-            changes[f.name] = v[i:j]
-        elif f.name in ("vehicle", "vehicle_valid"):
-            changes[f.name] = {k: a[i:j] for k, a in v.items()}
-    changes["time"] = np.round(log.time[i:j] - log.time[i], 9)
-    changes["masked"] = ()
-    return dataclasses.replace(log, **changes)
 
 
 @pytest.mark.parametrize("scenario", ["normal", "current_bias_rl"])
@@ -88,7 +74,7 @@ def test_header_stamps_with_receive_jitter_diagnose_as_the_csv(tmp_path, scenari
     if any, from 50 s: 15 s into the window)."""
     cfg = load_config()
     ps = ParameterSet.from_config(cfg)
-    log = window(read_log(SAMPLES / f"{scenario}.csv.gz", cfg), 35.0, 60.0)
+    log = log_window(read_log(SAMPLES / f"{scenario}.csv.gz", cfg), 35.0, 60.0)
     csv = tmp_path / f"{scenario}.csv"
     write_log(log, csv)
     topics, msgs = drive_messages(TS, log, t0_ns=T0_NS, jitter_ns=1_000_000, seed=9, odom_every=1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 import numpy as np
@@ -44,3 +45,18 @@ def synthetic_log(
         provenance=Provenance(path="<synthetic>", sha256="", format="synthetic"),
         **default,
     )
+
+
+def log_window(log, t_a: float, t_b: float):
+    """The samples of ``log`` in [t_a, t_b), every per-sample array cut alike, time from 0."""
+    i, j = np.searchsorted(log.time, [t_a, t_b])
+    changes = {}
+    for f in dataclasses.fields(log):
+        v = getattr(log, f.name)
+        if isinstance(v, np.ndarray) and v.shape[:1] == (log.n,):
+            changes[f.name] = v[i:j]
+        elif f.name in ("vehicle", "vehicle_valid"):
+            changes[f.name] = {k: a[i:j] for k, a in v.items()}
+    changes["time"] = np.round(log.time[i:j] - log.time[i], 9)
+    changes["masked"] = ()
+    return dataclasses.replace(log, **changes)
