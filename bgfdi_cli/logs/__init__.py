@@ -46,9 +46,11 @@ from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance, SourceInfo
 from bgfdi_cli.logs._uniform import uniform_time_base
 
 #: the rewriters load on first use (pyarrow's CSV module, the compiled MCAP scanner)
-_WHERE = {"rewrite_csv": "_csv_rewrite", "rewrite_mcap": "mcap.rewrite"}
+_WHERE = {"rewrite_csv": "_csv_rewrite", "rewrite_mcap": "mcap.rewrite", "open_blocks": "_blocks",
+          "BlockedLog": "_blocks", "LogBlock": "_blocks", "StreamUnsupported": "_blocks"}
 
 if TYPE_CHECKING:
+    from bgfdi_cli.logs._blocks import BlockedLog, LogBlock, StreamUnsupported, open_blocks
     from bgfdi_cli.logs._csv_rewrite import rewrite_csv
     from bgfdi_cli.logs.mcap.rewrite import rewrite_mcap
 
@@ -220,6 +222,7 @@ def write_log(log: Log, path: str | os.PathLike[str], *,
 
 
 __all__ = [
+    "BlockedLog",
     "DECIMALS",
     "FORMATS",
     "REQUIRED_SIGNALS",
@@ -233,9 +236,12 @@ __all__ = [
     "detect_format",
     "expand_inputs",
     "format_description",
+    "LogBlock",
+    "open_blocks",
     "read_log",
     "rewrite_csv",
     "rewrite_mcap",
+    "StreamUnsupported",
     "unavailable_residuals",
     "uniform_time_base",
     "write_log",

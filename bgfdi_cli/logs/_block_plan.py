@@ -1,0 +1,222 @@
+"""The first pass of the block reader (:mod:`._blocks`): from the time column and the places of
+the missing values, what :func:`~bgfdi_cli.logs._assemble.assemble` and
+:func:`~bgfdi_cli.logs.uniform_time_base` decide for the whole log — fills, ``valid``, masked
+intervals, notes, the uniform grid — by the same rules (reusing the loader's ``_missing``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from bgfdi_cli.config import VEHICLE_SIGNALS, ProcessingConfig
+from bgfdi_cli.logs._assemble import _missing, _runs
+from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
+from bgfdi_cli.logs._types import MaskedInterval, Provenance
+
+
+class StreamUnsupported(Exception):
+    """The log cannot be read in blocks (the reason is the message): read it whole."""
+
+
+@dataclass
+class _Fill:
+    """How one signal's missing samples are filled (the loader's ``_missing``)."""
+
+    sparse: bool  # interpolated in time between its own samples (else in index)
+    nonfinite: np.ndarray  # (n,) bool: the samples to fill
+    bad: np.ndarray  # (n,) bool: the samples the loader marks invalid
+    at: np.ndarray  # anchors: index (dense) or time (sparse) of finite samples next to missing ones
+    values: np.ndarray
+    slopes: bool  # the whole-log np.interp tabulated its slopes (see _interp)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the first pass decided (see :func:`assemble_plan`)."""
+
+    columns: dict[str, str]  # canonical signal → CSV column, the signals kept
+    fills: dict[str, _Fill]
+    valid: np.ndarray  # (n,) bool on the source time base
+    vehicle_bad: dict[str, np.ndarray]  # vehicle signal → (n,) bool, where it is invalid
+    vehicle: tuple[str, ...]
+    masked: tuple[MaskedInterval, ...]
+    provenance: Provenance
+    grid: _Grid | None
+
+
+def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
+                  nonfinite: dict[str, list], count: dict[str, int], anchors: dict[str, list],
+                  raw: object, proc: ProcessingConfig, sha256: str) -> Plan:
+    """Steps 3 and 4 of :func:`~bgfdi_cli.logs._assemble.assemble` on the masks of pass 1."""
+    from bgfdi_cli.errors import LogError
+    from bgfdi_cli.logs import _with_epoch
+    from bgfdi_cli.logs._assemble import _source_info
+
+    n = t.shape[0]
+    period = float(np.median(np.diff(t)))
+    notes = list(raw.notes)  # type: ignore[attr-defined]
+    warnings: list[str] = []
+    fills: dict[str, _Fill] = {}
+
+    def fill_of(s: str) -> tuple[np.ndarray, np.ndarray, float | None]:
+        """(non-finite (n,), bad (n,), sparse rate) of signal s, by the loader's own rule."""
+        nf = _mask(nonfinite[s], n)
+        fake = np.where(nf, np.nan, 0.0)
+        _, bad, rate = _missing(t, fake, period, proc.gap_periods)
+        at = np.concatenate([a for a, _ in anchors[s]])
+        vals = np.concatenate([v for _, v in anchors[s]])
+        ok = np.isfinite(vals)
+        at, vals = at[ok], vals[ok]
+        if int(np.count_nonzero(~nf)) < 2:
+            raise StreamUnsupported(f"{s} has fewer than two finite samples")
+        nfin = n - int(np.count_nonzero(nf))
+        # the loader's np.interp: over all t (sparse), or at the missing samples (dense)
+        slopes = nfin <= n if rate is not None else nfin <= n - nfin
+        fills[s] = _Fill(rate is not None, nf, bad, t[at] if rate is not None else at.astype(float), vals,
+                         slopes)
+        return nf, bad, rate
+
+    valid = np.ones(n, dtype=bool)
+    runs_by_span: dict[tuple[int, int], list[str]] = {}
+    sparse: dict[str, float] = {}
+    for s in REQUIRED_SIGNALS:
+        if count[s] == 0:
+            continue
+        _, bad, rate = fill_of(s)
+        nbad = int(np.count_nonzero(bad))
+        if rate is not None:
+            sparse[s] = rate
+        if nbad == 0:
+            continue
+        if nbad > proc.mostly_missing * n or nbad == n:
+            raise LogError(
+                f"required signal {s} is missing (empty, NaN or inf) in {nbad} of {n} samples "
+                f"({100.0 * nbad / n:.0f} %, limit {100.0 * proc.mostly_missing:.0f} %)", path)
+        valid &= ~bad
+        for span in _runs(bad):
+            runs_by_span.setdefault(span, []).append(s)
+    vehicle: list[str] = []
+    for s in VEHICLE_SIGNALS:
+        if s not in count:
+            continue
+        if count[s] == n:
+            warnings.append(f"{s} has no value in the log; treated as not logged")
+            continue
+        vehicle.append(s)
+        if count[s] == 0:
+            continue
+        _, bad, rate = fill_of(s)
+        if rate is not None:
+            sparse[s] = rate
+        nbad = int(np.count_nonzero(bad))
+        if nbad:
+            if nbad > proc.mostly_missing * n:
+                warnings.append(f"{s} is missing in {nbad} of {n} samples ({100.0 * nbad / n:.0f} %)")
+            for span in _runs(bad):
+                runs_by_span.setdefault(span, []).append(s)
+    by_rate: dict[str, list[str]] = {}
+    for s, rate in sparse.items():
+        by_rate.setdefault(f"{rate:.4g}", []).append(s)
+    for rate, sigs in by_rate.items():
+        notes.append(f"{', '.join(sigs)}: logged in only some rows (~{rate} Hz); interpolated "
+                     f"linearly between the logged values")
+    masked = [MaskedInterval(float(t[i0]), float(t[i1]), "nan " + ", ".join(sigs))
+              for (i0, i1), sigs in runs_by_span.items()]
+    if runs_by_span:
+        nreq = int(np.count_nonzero(~valid))
+        nrun = len(runs_by_span)
+        notes.append(f"{nrun} run{'s' if nrun > 1 else ''} of missing values (empty, NaN, inf, or "
+                     f"outside a topic's span) masked and filled by linear interpolation "
+                     f"({nreq} samples of required signals invalid)")
+    dt = np.diff(t)
+    gaps = np.flatnonzero(dt > proc.gap_periods * period)
+    for i in gaps.tolist():
+        masked.append(MaskedInterval(float(t[i]), float(t[i + 1]), "gap"))
+    if gaps.size:
+        valid[gaps] = False
+        valid[gaps + 1] = False
+        notes.append(f"{gaps.size} gap{'s' if gaps.size > 1 else ''} in time longer than "
+                     f"{proc.gap_periods:g} sample periods ({proc.gap_periods * period * 1e3:.3g} ms) "
+                     f"masked; longest {float(dt[gaps].max()):.6g} s")
+    masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
+    del dt
+    signals = tuple(s for s in wanted if s != "time" and (s in REQUIRED_SIGNALS or s in vehicle))
+    info = _source_info(_TimeOnly("csv", t), signals)
+    prov = Provenance(path=path, sha256=sha256, format=fmt, sources=(info,), notes=tuple(notes),
+                      warnings=tuple(warnings), metadata={}, start_ns=raw.start_ns)  # type: ignore[attr-defined]
+    prov = _with_epoch(_ProvOnly(prov)).provenance  # type: ignore[arg-type]
+    vbad = {s: fills[s].bad for s in vehicle if s in fills and fills[s].bad.any()}
+    grid = _uniform_grid(t, valid, vbad, prov)
+    columns = {s: c for s, c in wanted.items() if s in REQUIRED_SIGNALS or s in vehicle}
+    return Plan(columns, fills, valid, vbad, tuple(vehicle), tuple(masked), prov, grid)
+
+
+@dataclass
+class _Grid:
+    """The uniform time base of :func:`~bgfdi_cli.logs.uniform_time_base` (for stamps that jitter
+    or step over missing periods): output sample u lies in (t[hi[u] − 1], t[hi[u]]]."""
+
+    time: np.ndarray  # (m,) t0 + k·dt
+    hi: np.ndarray  # (m,) int
+    valid: np.ndarray  # (m,) bool
+    vehicle_valid: dict[str, np.ndarray]  # resampled vehicle_valid, each (m,) bool
+    provenance: Provenance  # with the resampling note
+
+
+def _uniform_grid(t: np.ndarray, valid: np.ndarray, vbad: dict[str, np.ndarray],
+                  prov: Provenance) -> _Grid | None:
+    """The loader's resampling onto a uniform grid (logs/_uniform.py), or None when not needed."""
+    from bgfdi_cli.logs._uniform import JITTER_TOLERANCE
+
+    n = t.shape[0]
+    if n < 3:
+        return None
+    d = np.diff(t)
+    dt = float(np.median(d))
+    dev = np.abs(d - dt)
+    del d
+    if float(dev.max()) <= JITTER_TOLERANCE * dt:
+        return None
+    # the same arithmetic as uniform_time_base, on the time column only
+    near = dev < 0.5 * dt
+    jitter = float(dev[near].max()) if near.any() else 0.0
+    long_steps = int(np.count_nonzero(~near))
+    del dev, near
+    m = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
+    tu = t[0] + np.arange(m) * dt
+    hi = np.clip(np.searchsorted(t, tu, side="left"), 1, n - 1)
+    vu = valid[hi] & valid[hi - 1] & (t[hi] - t[hi - 1] <= 2.0 * dt)
+    vv = {s: ~b[hi] & ~b[hi - 1] for s, b in vbad.items()}
+    what = []
+    if jitter > JITTER_TOLERANCE * dt:
+        what.append(f"time stamps jitter by up to {jitter * 1e3:.3g} ms ({jitter / dt:.1%} of the "
+                    f"{dt * 1e3:.4g} ms period)")
+    if long_steps:
+        what.append(f"{long_steps} step{'s' if long_steps > 1 else ''} of 1.5 periods or more "
+                    "(missing samples or gaps)")
+    note = f"{' and '.join(what)}: resampled linearly onto a uniform {1 / dt:.6g} Hz grid ({m} samples)"
+    return _Grid(tu, hi, vu, vv, dataclasses.replace(prov, notes=(*prov.notes, note)))
+
+
+def _mask(chunks: list, n: int) -> np.ndarray:
+    """The per-batch non-finite masks ((rows, mask or None when all finite)) as one (n,) bool array."""
+    out = np.zeros(n, dtype=bool)
+    i = 0
+    for m, c in chunks:
+        if c is not None:
+            out[i:i + m] = c
+        i += m
+    return out
+
+
+@dataclass
+class _TimeOnly:
+    name: str
+    time: np.ndarray
+
+
+@dataclass(frozen=True)
+class _ProvOnly:
+    provenance: Provenance

@@ -1,0 +1,109 @@
+"""The block reader (logs/_blocks.py) against the whole-log loader on its uniform time base
+(``uniform_time_base(read_log(path))``): the same rows, bit for bit."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _support.logs import synthetic_log
+
+from bgfdi_cli.logs import StreamUnsupported, open_blocks, read_log, uniform_time_base, write_log
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+def _assert_same(path: Path, rows: int, overlap: int, read_bytes: int) -> int:
+    whole = uniform_time_base(read_log(path))
+    blocked = open_blocks(path, read_bytes=read_bytes)
+    assert blocked.n == whole.n and blocked.dt == whole.dt
+    assert np.array_equal(blocked.time, whole.time)
+    assert blocked.provenance == whole.provenance
+    assert blocked.masked == whole.masked
+    assert blocked.vehicle == tuple(whole.vehicle)
+    parts: dict[str, list[np.ndarray]] = {}
+    count = 0
+    end = 0
+    for b in blocked.blocks(rows, overlap):
+        count += 1
+        lg = b.log
+        assert b.lo == end and b.start == max(0, b.lo - overlap)
+        assert b.start + lg.n == min(whole.n, b.hi + overlap)
+        assert lg.dt == whole.dt
+        end = b.hi
+        window = slice(b.start, b.start + lg.n)
+        for name in ("time", "voltage", "current", "motor_angle", "wheel_angle", "valid"):
+            np.testing.assert_array_equal(getattr(lg, name), getattr(whole, name)[window], err_msg=name)
+        for s, v in whole.vehicle.items():
+            np.testing.assert_array_equal(lg.vehicle[s], v[window], err_msg=s)
+            ok = whole.vehicle_valid.get(s)
+            got = lg.vehicle_valid.get(s)
+            if ok is None:
+                assert got is None
+            else:
+                np.testing.assert_array_equal(got if got is not None else True, ok[window], err_msg=s)
+        for name in ("current", "wheel_angle"):
+            parts.setdefault(name, []).append(getattr(lg, name)[b.inner])
+    assert end == whole.n
+    for name, chunks in parts.items():
+        np.testing.assert_array_equal(np.concatenate(chunks), getattr(whole, name))
+    return count
+
+
+@pytest.mark.parametrize("name", ["normal.csv.gz", "speed_bias.csv.gz"])
+def test_sample_logs_in_blocks_equal_the_whole_log(name: str) -> None:
+    assert _assert_same(SAMPLES / name, rows=3000, overlap=400, read_bytes=1 << 16) >= 5
+
+
+def _gappy(tmp_path: Path, suffix: str) -> Path:
+    """A CSV with NaN runs across reader batches, a 50 Hz speed column, an empty heading, a gap."""
+    n = 12000
+    t = np.arange(n) / 1000.0
+    t[7000:] += 0.5  # a gap of 0.5 s
+    log = synthetic_log(n, time=t, seed=3)
+    cur = log.current.copy()
+    cur[2990:3110, 2] = np.nan  # a run crossing several small batches
+    cur[5, 0] = np.nan
+    cur[-3:, 1] = np.nan  # held at the end
+    volt = log.voltage.copy()
+    volt[:4, 3] = np.nan  # held at the start
+    speed = np.full(n, np.nan)
+    speed[::20] = np.round(2.0 + np.sin(t[::20]), 4)
+    speed[8000:8400] = np.nan  # a hole in the sparse signal: masked
+    yaw = log.vehicle["yaw_rate"].copy()
+    yaw[100:130] = np.nan
+    log = dataclasses.replace(log, current=cur, voltage=volt,
+                              vehicle={"speed": speed, "yaw_rate": yaw, "heading": np.full(n, np.nan)})
+    path = tmp_path / f"gappy{suffix}"
+    write_log(log, path)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".csv.zst"])
+def test_missing_values_sparse_signals_and_gaps_equal_the_whole_log(tmp_path: Path, suffix: str) -> None:
+    path = _gappy(tmp_path, suffix)
+    whole = read_log(path)
+    assert any(m.reason == "gap" for m in whole.masked) and "speed" in whole.vehicle_valid
+    assert "heading" not in whole.vehicle and whole.provenance.warnings
+    assert uniform_time_base(whole).n > whole.n  # the gap is resampled onto the uniform grid
+    assert _assert_same(path, rows=1000, overlap=250, read_bytes=1 << 15) >= 12
+    assert _assert_same(path, rows=5000, overlap=0, read_bytes=1 << 20) >= 3
+
+
+def test_jittered_stamps_are_resampled_as_the_whole_log(tmp_path: Path) -> None:
+    t = np.arange(6000) / 1000.0 + np.random.default_rng(1).uniform(0, 3e-4, 6000)
+    path = tmp_path / "jitter.csv"
+    write_log(synthetic_log(time=np.round(t, 6)), path)
+    assert "jitter" in uniform_time_base(read_log(path)).provenance.notes[-1]
+    assert _assert_same(path, rows=700, overlap=100, read_bytes=1 << 14) >= 9
+
+
+def test_logs_read_whole_say_why(tmp_path: Path) -> None:
+    shutil.copy(SAMPLES / "normal.mcap", tmp_path / "a.mcap")
+    with pytest.raises(StreamUnsupported, match="mcap"):
+        open_blocks(tmp_path / "a.mcap")
+    with pytest.raises(ValueError, match="overlap"):
+        next(open_blocks(SAMPLES / "normal.csv.gz").blocks(100, 200))
