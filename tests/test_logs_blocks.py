@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 from _support.logs import synthetic_log
+from _support.stream_logs import gappy_csv
 
 from bgfdi_cli.logs import StreamUnsupported, open_blocks, read_log, uniform_time_base, write_log
 
@@ -58,33 +58,9 @@ def test_sample_logs_in_blocks_equal_the_whole_log(name: str) -> None:
     assert _assert_same(SAMPLES / name, rows=3000, overlap=400, read_bytes=1 << 16) >= 5
 
 
-def _gappy(tmp_path: Path, suffix: str) -> Path:
-    """A CSV with NaN runs across reader batches, a 50 Hz speed column, an empty heading, a gap."""
-    n = 12000
-    t = np.arange(n) / 1000.0
-    t[7000:] += 0.5  # a gap of 0.5 s
-    log = synthetic_log(n, time=t, seed=3)
-    cur = log.current.copy()
-    cur[2990:3110, 2] = np.nan  # a run crossing several small batches
-    cur[5, 0] = np.nan
-    cur[-3:, 1] = np.nan  # held at the end
-    volt = log.voltage.copy()
-    volt[:4, 3] = np.nan  # held at the start
-    speed = np.full(n, np.nan)
-    speed[::20] = np.round(2.0 + np.sin(t[::20]), 4)
-    speed[8000:8400] = np.nan  # a hole in the sparse signal: masked
-    yaw = log.vehicle["yaw_rate"].copy()
-    yaw[100:130] = np.nan
-    log = dataclasses.replace(log, current=cur, voltage=volt,
-                              vehicle={"speed": speed, "yaw_rate": yaw, "heading": np.full(n, np.nan)})
-    path = tmp_path / f"gappy{suffix}"
-    write_log(log, path)
-    return path
-
-
 @pytest.mark.parametrize("suffix", [".csv", ".csv.zst"])
 def test_missing_values_sparse_signals_and_gaps_equal_the_whole_log(tmp_path: Path, suffix: str) -> None:
-    path = _gappy(tmp_path, suffix)
+    path = gappy_csv(tmp_path, suffix)
     whole = read_log(path)
     assert any(m.reason == "gap" for m in whole.masked) and "speed" in whole.vehicle_valid
     assert "heading" not in whole.vehicle and whole.provenance.warnings

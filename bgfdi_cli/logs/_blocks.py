@@ -78,8 +78,9 @@ class LogBlock:
 
 
 class BlockedLog:
-    """A log read in blocks (:meth:`blocks`); ``n``, ``dt``, ``time``, ``masked`` and
-    ``provenance`` are the whole log's, as :func:`~bgfdi_cli.logs.read_log` gives them."""
+    """A log read in blocks (:meth:`blocks`); ``n``, ``dt``, ``time``, ``valid``, ``vehicle_valid``,
+    ``masked`` and ``provenance`` are the whole log's, as ``uniform_time_base(read_log(path))``
+    gives them (``vehicle``: the names of its vehicle signals)."""
 
     def __init__(self, path: str, fmt: str, header: list[str], columns: dict[str, str],
                  time: np.ndarray, fills: dict[str, _Fill], valid: np.ndarray,
@@ -109,6 +110,16 @@ class BlockedLog:
         self.masked = masked
         self._scaling = scaling
         self._read_bytes = read_bytes
+
+    @property
+    def valid(self) -> np.ndarray:
+        """The whole log's ``valid``, shape (n,) bool (as :attr:`Log.valid`)."""
+        return self._valid
+
+    @property
+    def vehicle_valid(self) -> dict[str, np.ndarray]:
+        """The whole log's ``vehicle_valid`` (as :attr:`Log.vehicle_valid`), each shape (n,) bool."""
+        return dict(self._vehicle_valid)
 
     def _rows(self) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
         """(first row, canonical signal → values) per batch, on the log's time base."""

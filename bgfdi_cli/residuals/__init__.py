@@ -19,6 +19,7 @@ _WHERE = {
     "Differentiator": "_differentiators",
     "default_filter_s": "_differentiators",
     "R1_SCALE": "_inputs",
+    "Origins": "_inputs",
     "ResidualSet": "_result",
     "compensate_latency": "_latency",
     "evaluate": "_engine",
@@ -29,7 +30,7 @@ _WHERE = {
 if TYPE_CHECKING:
     from bgfdi_cli.residuals._differentiators import DIFFERENTIATORS, Differentiator, default_filter_s
     from bgfdi_cli.residuals._engine import evaluate
-    from bgfdi_cli.residuals._inputs import R1_SCALE
+    from bgfdi_cli.residuals._inputs import R1_SCALE, Origins
     from bgfdi_cli.residuals._latency import compensate_latency
     from bgfdi_cli.residuals._masks import runs
     from bgfdi_cli.residuals._result import ResidualSet
@@ -43,6 +44,7 @@ __all__ = [
     "DIFFERENTIATORS",
     "R1_SCALE",
     "Differentiator",
+    "Origins",
     "ResidualSet",
     "compensate_latency",
     "default_filter_s",

@@ -88,15 +88,17 @@ class Differentiator:
             return 0.0
         return prefilter_lag(self.dt, self.filter_s)
 
-    def apply(self, x: np.ndarray, orders: tuple[int, ...] = (0, 1, 2)) -> tuple[np.ndarray, ...]:
+    def apply(self, x: np.ndarray, orders: tuple[int, ...] = (0, 1, 2), *,
+              origin: float | None = None) -> tuple[np.ndarray, ...]:
         """Filtered signal and derivatives ``dᵏx/dtᵏ`` for k in ``orders`` (k ≤ 2).
 
         x : shape (n,) or (n, m), uniformly sampled with period ``dt``; each output has x's shape
-        [unit of x / sᵏ].
+        [unit of x / sᵏ]. origin : gaussian, x of shape (n,): the value the FIR subtracts first
+        (default x[0]; see :func:`bgfdi_cli.filters.smooth_derivatives`).
         """
         x = np.asarray(x, dtype=float)
         if self.name == "gaussian":
-            return smooth_derivatives(x, self.dt, self.filter_s, orders)
+            return smooth_derivatives(x, self.dt, self.filter_s, orders, origin=origin)
         if self.name == "savgol":
             from scipy.signal import savgol_filter  # lazy: scipy.signal costs ~1 s to import
 

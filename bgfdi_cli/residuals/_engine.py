@@ -65,13 +65,13 @@ from bgfdi_cli.logs import Log
 from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.residuals._combine import combine
 from bgfdi_cli.residuals._differentiators import Differentiator, default_filter_s
-from bgfdi_cli.residuals._inputs import R1_SCALE, WheelInputs, supports, time_scales
+from bgfdi_cli.residuals._inputs import R1_SCALE, Origins, WheelInputs, supports, time_scales
 from bgfdi_cli.residuals._latency import compensate_latency
 from bgfdi_cli.residuals._masks import VehicleMasks, assemble_masks, vehicle_masks
 from bgfdi_cli.residuals._result import ResidualSet
 from bgfdi_cli.residuals._tire import road_sets, torque_terms
 
-__all__ = ["R1_SCALE", "ResidualSet", "evaluate"]
+__all__ = ["R1_SCALE", "Origins", "ResidualSet", "evaluate"]
 
 #: The ARRs containing the voltage u (masked where the supply saturates) and the tire term.
 _WITH_VOLTAGE = tuple(k for k, a in enumerate(model.ARRS) if "voltage" in model.signals(a))
@@ -118,6 +118,7 @@ def evaluate(
     differentiator: str = "gaussian",
     filter_s: float | None = None,
     structured: bool = True,
+    origins: Origins | None = None,
 ) -> ResidualSet:
     """Residuals r1..r3 and thresholds a1..a3 of every wheel over the whole log (vectorized).
 
@@ -132,6 +133,9 @@ def evaluate(
     structured : bool — keep ``a_structured`` (a without w̄; identification needs it). False saves
         one (n, 3, 4) array: the passes then write a_structured + w̄ straight into ``a`` (as they
         do when every w̄ is 0, where ``a_structured`` is ``a`` itself)
+    origins : Origins, optional — for a log evaluated in overlapping blocks (gaussian only): the
+        value each filter subtracts first, recorded on the first block and reused on the others,
+        so that each block's rows beyond the overlap are those of the whole log, bit for bit
 
     Returns
     -------
@@ -190,11 +194,11 @@ def evaluate(
     else:
         v_raw = np.asarray(speed, dtype=float)
         v, bad_v = _fill_nonfinite(v_raw)
-        (v0,) = F.apply(v, (0,))
+        (v0,) = F.apply(v, (0,), origin=None if origins is None else origins(("speed",), v))
         yaw0 = None
         if log.yaw_rate is not None:
             yaw, _bad_y = _fill_nonfinite(log.yaw_rate)
-            (yaw0,) = F.apply(yaw, (0,))
+            (yaw0,) = F.apply(yaw, (0,), origin=None if origins is None else origins(("yaw_rate",), yaw))
         veh = vehicle_masks(log, v_raw, bad_v, cfg.processing.min_speed, max(sup[k] for k in _WITH_TIRE))
         vw_all = model.wheel_ground_speed(v0, yaw0, params.vehicle.track)  # (n, 4) F0·vw [m/s]
         del v, v_raw
@@ -212,7 +216,11 @@ def evaluate(
             raw[sig], bad_s = _fill_nonfinite(np.ascontiguousarray(getattr(log, sig)[:, w]))
             bad |= bad_s
         sat_w = np.abs(raw["voltage"]) >= (1.0 - cfg.processing.saturation_margin) * supply
-        x = WheelInputs(raw, E, F, N)
+        def origin(key: tuple, row: np.ndarray, w: int = w) -> float:
+            assert origins is not None
+            return origins((w, *key), row)
+
+        x = WheelInputs(raw, E, F, N, origin if origins is not None else None)
         for k, arr in enumerate(model.ARRS):
             if available[k, w]:
                 tire = None
@@ -221,9 +229,11 @@ def evaluate(
                     (omega,) = x.filtered("F", "wheel_angle", (1,)).values()  # F1·θs [rad/s]
                     rhoF, dev = _tire_torque(w, omega, vw_all, params, roads)
                     del omega
-                    (T,) = F.apply(rhoF, (0,))  # F0·(ρn·Fx)
-                    (A,) = F.apply(np.abs(rhoF), (0,))  # F0·|ρn·Fx|
-                    (D,) = F.apply(dev, (0,))  # F0·D
+                    absF = np.abs(rhoF)
+                    (T,) = F.apply(rhoF, (0,), origin=x.origin("rhoF", rhoF))  # F0·(ρn·Fx)
+                    (A,) = F.apply(absF, (0,), origin=x.origin("|rhoF|", absF))  # F0·|ρn·Fx|
+                    (D,) = F.apply(dev, (0,), origin=x.origin("D", dev))  # F0·D
+                    del absF
                     del rhoF, dev
                     tire = (float(arr.tire.sign), T, D, A, float(params.delta_Fx))
                 # rk = Σ c·x [+ s·T],  ak = Σ |δ̄θ·θ·x| [+ F0·D + δ̄Fx·F0·|ρn·Fx|] + w̄k

@@ -16,7 +16,7 @@ the F₀ outputs that a later G needs, and dropping each raw or filtered signal 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Hashable, Mapping
 
 import numpy as np
 
@@ -28,6 +28,30 @@ R1_SCALE = 4.0
 
 #: Filter level of each ARR's linear terms: "E", "F" or "G" (module docstring).
 LEVELS: Mapping[str, str] = {"r1": "E", "r2": "F", "r3": "G"}
+
+
+class Origins:
+    """The value each filtered signal's FIR subtracts first, by name (see
+    :func:`bgfdi_cli.filters.smooth_derivatives`): recorded from the first block of a log (which
+    starts at the log's first sample, so the value is the whole log's x[0]) and reused for every
+    later block, whose filtered rows are then the whole log's bit for bit away from its ends.
+    Called as ``origins(key, row) -> float``; thread-safe for distinct keys."""
+
+    def __init__(self) -> None:
+        self._values: dict[Hashable, float] = {}
+
+    def __call__(self, key: Hashable, row: np.ndarray) -> float:
+        v = self._values.get(key)
+        if v is None:
+            v = self._values[key] = float(row[0])
+        return v
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
+#: ``origin(key, row)`` of one wheel's signals, or None (each row's own first sample)
+OriginOf = Callable[[Hashable, np.ndarray], float] | None
 
 
 def _uses(arr: model.ARR) -> set[tuple[str, str]]:
@@ -53,8 +77,10 @@ class WheelInputs:
     one signal so that two large unwrapped angles do not cancel after filtering).
     """
 
-    def __init__(self, raw: dict[str, np.ndarray], E: Differentiator, F: Differentiator, N: float) -> None:
+    def __init__(self, raw: dict[str, np.ndarray], E: Differentiator, F: Differentiator, N: float,
+                 origin: OriginOf = None) -> None:
         self._raw = raw
+        self._origin = origin
         self._filters = {"E": E, "F": F}
         self._N = N
         self._f0: dict[str, np.ndarray] = {}  # F₀·x kept for a later G
@@ -66,15 +92,25 @@ class WheelInputs:
             return self._raw["twist"]
         return self._raw[name]
 
+    def origin(self, name: str, row: np.ndarray) -> float | None:
+        """The origin of another filtered row of this wheel (None: the row's own first sample)."""
+        return None if self._origin is None else self._origin(("tire", name), row)
+
+    def _apply(self, level: str, key: tuple[str, str], x: np.ndarray, orders: tuple[int, ...]) -> tuple:
+        o = self._origin
+        return self._filters[level].apply(x, orders, origin=None if o is None else o(key, x))
+
     def filtered(self, level: str, signal: str, orders: tuple[int, ...]) -> dict[int, np.ndarray]:
         """``{k: level_k·signal}`` for k in ``orders``, every order of one level in one call."""
         if level == "G":
             f0 = self._f0.get(signal)
             if f0 is None:
-                (f0,) = self._filters["F"].apply(self._signal(signal), (0,))
+                x = self._signal(signal)
+                (f0,) = self._apply("F", ("F", signal), x, (0,))
                 self._f0[signal] = f0
-            return dict(zip(orders, self._filters["F"].apply(f0, orders), strict=True))
-        out = dict(zip(orders, self._filters[level].apply(self._signal(signal), orders), strict=True))
+            return dict(zip(orders, self._apply("F", ("G", signal), f0, orders), strict=True))
+        x = self._signal(signal)
+        out = dict(zip(orders, self._apply(level, (level, signal), x, orders), strict=True))
         if level == "F" and 0 in orders:
             self._f0[signal] = out[0]
         return out

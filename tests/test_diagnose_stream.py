@@ -1,0 +1,93 @@
+"""The streamed diagnosis (diagnosis/_stream.py) against the whole-log one: the same Diagnosis."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _support.stream_logs import gappy_csv
+
+from bgfdi_cli.config import load_config
+from bgfdi_cli.diagnosis import diagnose
+from bgfdi_cli.diagnosis._alarm_stream import EpisodeTracker, tolerance
+from bgfdi_cli.diagnosis._alarms import episodes
+from bgfdi_cli.diagnosis._stream import diagnose_blocks
+from bgfdi_cli.filters import smooth_derivatives
+from bgfdi_cli.logs import open_blocks, read_log
+from bgfdi_cli.params import load_params
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+def assert_same_diagnosis(whole, streamed) -> None:
+    """Every field of two Diagnosis objects equal (arrays bit for bit, NaN = NaN)."""
+    for f in dataclasses.fields(whole):
+        x, y = getattr(whole, f.name), getattr(streamed, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype != bool), f.name
+        elif f.name == "log":
+            for g in ("time", "voltage", "current", "motor_angle", "wheel_angle", "valid"):
+                np.testing.assert_array_equal(getattr(x, g), getattr(y, g), err_msg=g)
+            assert list(x.vehicle) == list(y.vehicle) and list(x.vehicle_valid) == list(y.vehicle_valid)
+            for k in x.vehicle:
+                np.testing.assert_array_equal(x.vehicle[k], y.vehicle[k], err_msg=k)
+            for k in x.vehicle_valid:
+                np.testing.assert_array_equal(x.vehicle_valid[k], y.vehicle_valid[k], err_msg=k)
+            assert (x.provenance, x.masked, x.dt, x.n) == (y.provenance, y.masked, y.dt, y.n)
+        elif f.name == "fsm":
+            assert (x is None) == (y is None)
+            if x is not None:
+                assert x.residuals == y.residuals and list(x.faults) == list(y.faults)
+        else:
+            assert x == y, f.name
+
+
+def _both(path: Path, rows: int):
+    cfg = load_config()
+    params = load_params(None, cfg)
+    return (diagnose(read_log(path, cfg), params, None, cfg),
+            diagnose_blocks(open_blocks(path, cfg), params, None, cfg, rows=rows))
+
+
+def test_streamed_diagnosis_of_a_sample_log_is_the_whole_logs() -> None:
+    whole, streamed = _both(SAMPLES / "puncture_rl.csv.gz", rows=1500)
+    assert whole.alarms and whole.alarms[0].candidates  # ranked on the spilled windows
+    assert_same_diagnosis(whole, streamed)
+
+
+def test_streamed_diagnosis_with_gaps_and_missing_values_is_the_whole_logs(tmp_path: Path) -> None:
+    whole, streamed = _both(gappy_csv(tmp_path), rows=1000)
+    assert whole.alarms and any(m[3] == "invalid data" for m in whole.mask_intervals)
+    assert_same_diagnosis(whole, streamed)
+
+
+def test_filter_origin_makes_a_block_the_whole_signals_interior() -> None:
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.normal(40.0, 3.0, 20000)) * 1e-3 + 300.0  # an unwrapped angle far from 0 [rad]
+    whole = smooth_derivatives(x, 1e-3, 5e-3)
+    s0, s1, k = 7001, 15000, 30
+    own = smooth_derivatives(x[s0:s1], 1e-3, 5e-3, origin=float(x[0]))
+    for w, b in zip(whole, own, strict=True):
+        np.testing.assert_array_equal(b[k:-k], w[s0 + k:s1 - k])
+    mine = smooth_derivatives(x[s0:s1], 1e-3, 5e-3)  # its own first sample: not the same bits
+    assert not np.array_equal(mine[0][k:-k], whole[0][s0 + k:s1 - k])
+
+
+@pytest.mark.parametrize("block", [1, 7, 64, 500])
+def test_alarm_state_carried_across_blocks_gives_the_episodes(block: int) -> None:
+    rng = np.random.default_rng(block)
+    for _ in range(40):
+        n = int(rng.integers(50, 2000))
+        t = np.arange(n) * 0.01
+        r = np.repeat(rng.normal(0, 1.2, n // 10 + 1), 10)[:n] + rng.normal(0, 0.3, n)
+        a = np.ones(n)
+        m = np.repeat(rng.random(n // 25 + 1) < 0.15, 25)[:n]
+        r[rng.integers(0, n, 3)] = np.nan
+        pers, hold = float(rng.choice([0, 0.05, 0.2, 0.6])), float(rng.choice([0, 0.1, 0.5]))
+        tracker = EpisodeTracker(pers, hold, tolerance(t[0], t[-1]))
+        for i0 in range(0, n, block):
+            sl = slice(i0, i0 + block)
+            tracker.feed(i0, t[sl], r[sl], a[sl], m[sl])
+        assert tracker.finish() == episodes(t, r, a, m, pers, hold)
