@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -91,3 +92,66 @@ def test_alarm_state_carried_across_blocks_gives_the_episodes(block: int) -> Non
             sl = slice(i0, i0 + block)
             tracker.feed(i0, t[sl], r[sl], a[sl], m[sl])
         assert tracker.finish() == episodes(t, r, a, m, pers, hold)
+
+
+_FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
+
+
+def _cli(log: Path, out: Path, stream: str) -> None:
+    from click.testing import CliRunner
+
+    from bgfdi_cli.cli import main
+
+    res = CliRunner().invoke(main, ["-q", "diagnose", str(log), "-o", str(out)],
+                             env={"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": stream})
+    assert res.exit_code in (0, 1), res.output
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("which", ["puncture_rl", "gappy"])
+def test_diagnose_command_streamed_writes_the_whole_log_bytes(tmp_path: Path, monkeypatch, which: str) -> None:
+    """Every output file, the PDF report included, byte for byte (blocks of 2000 rows)."""
+    import bgfdi_cli.diagnosis._stream as stream
+
+    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)  # many block edges
+    log = SAMPLES / "puncture_rl.csv.gz" if which == "puncture_rl" else gappy_csv(tmp_path)
+    _cli(log, tmp_path / "whole", "0")
+    _cli(log, tmp_path / "blocks", "1")
+    for f in _FILES:
+        assert (tmp_path / "whole" / f).read_bytes() == (tmp_path / "blocks" / f).read_bytes(), f
+
+
+def test_residuals_parquet_in_row_groups_is_one_write_table(tmp_path: Path, monkeypatch) -> None:
+    import pyarrow.parquet as pq
+
+    import bgfdi_cli.outputs._residuals as residuals
+    from bgfdi_cli.outputs import residual_table, write_residuals
+    from bgfdi_cli.outputs._arrow import write_float_parquet
+
+    d = diagnose(read_log(SAMPLES / "normal.csv.gz"), load_params(None))
+    write_float_parquet(residual_table(d), tmp_path / "one.parquet", ["time"])
+    write_residuals(d, tmp_path / "groups.parquet")
+    assert (tmp_path / "one.parquet").read_bytes() == (tmp_path / "groups.parquet").read_bytes()
+    monkeypatch.setattr(residuals, "ROW_GROUP", 4096)
+    write_residuals(d, tmp_path / "small.parquet")
+    f = pq.ParquetFile(tmp_path / "small.parquet")
+    assert f.metadata.num_row_groups == -(-d.log.n // 4096)
+    assert f.read().equals(pq.read_table(tmp_path / "one.parquet"))
+
+
+def test_a_long_csv_is_streamed_by_the_command(tmp_path: Path, monkeypatch) -> None:
+    """A real process: above the size threshold the log is read in blocks (forced here by the
+    variable), the outputs the same; the streaming path spills into the temporary folder."""
+    import subprocess
+
+    env = {"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": "1", "TMPDIR": str(tmp_path / "tmp"),
+           "PATH": "/usr/bin:/bin"}
+    (tmp_path / "tmp").mkdir()
+    log = SAMPLES / "puncture_rl.csv.gz"
+    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "-q", "diagnose", str(log), "-o", str(tmp_path / "s"),
+                         "--no-report"], env=env, capture_output=True, text=True, check=False)
+    assert cp.returncode == 1, cp.stderr  # the puncture alarms
+    _cli(log, tmp_path / "w", "0")
+    for f in _FILES[:4]:
+        assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "w" / f).read_bytes(), f
+    assert not list((tmp_path / "tmp").iterdir())  # the spill folder removed

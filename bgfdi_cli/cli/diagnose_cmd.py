@@ -109,7 +109,7 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
     """run_one's body: fills ``res`` (the error, or the verdict and alarms) and returns it."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError, find_in_chain
-    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.logs import open_log
     from bgfdi_cli.params import load_params
     from bgfdi_cli.truth import read_truth
 
@@ -117,7 +117,7 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
         with in_background(warm_up_residuals) as engine_ready:
             cfg = load_config(config_path)
             params = load_params(params_path, cfg)
-            log = read_log(log_path, cfg)
+            log = open_log(log_path, cfg)  # in blocks when long (bounded memory)
             res["warnings"] = [f"{log_path}: {w}" for w in log.provenance.warnings]
             if params.origin.get("source") == "reference":
                 res["warnings"].insert(0, f"{log_path}: no parameter file (-p): diagnosed with the nominal "

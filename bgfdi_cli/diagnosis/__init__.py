@@ -1,6 +1,7 @@
 """Diagnosis (docs/design.md §3, §4): residuals → alarm episodes → candidate faults.
 
-Public face: :func:`diagnose` → :class:`Diagnosis` (computes, writes nothing); the alarm logic
+Public face: :func:`diagnose` → :class:`Diagnosis` (computes, writes nothing), and
+:func:`diagnose_blocks`, the same for a log read in blocks (bounded memory); the alarm logic
 :func:`episodes`, :func:`assign_candidates`; the result types; the scoring of a diagnosis against
 its ground truth, :func:`score` → :class:`DetectionScore`.
 
@@ -23,6 +24,7 @@ _WHERE = {
     "episodes": "_alarms",
     "assign_candidates": "_diagnose",
     "diagnose": "_diagnose",
+    "diagnose_blocks": "_stream",
     "DetectionScore": "_scoring",
     "FaultScore": "_scoring",
     "score": "_scoring",
@@ -46,6 +48,7 @@ if TYPE_CHECKING:
         Unavailable,
     )
     from bgfdi_cli.diagnosis._scoring import DetectionScore, FaultScore, score
+    from bgfdi_cli.diagnosis._stream import diagnose_blocks
 
 
 __getattr__, __dir__ = lazy_attributes(__name__, _WHERE, globals())
@@ -62,6 +65,7 @@ __all__ = [
     "Unavailable",
     "assign_candidates",
     "diagnose",
+    "diagnose_blocks",
     "episodes",
     "rank_alarms",
     "score",

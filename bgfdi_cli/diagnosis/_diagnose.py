@@ -24,6 +24,7 @@ from bgfdi_cli.truth import GroundTruth, truth_path
 
 if TYPE_CHECKING:
     from bgfdi_cli.isolation import FaultSignatureMatrix
+    from bgfdi_cli.logs import BlockedLog
 
 
 def _check_settings(settings: DiagnoseSettings, path: str) -> None:
@@ -84,7 +85,7 @@ def assign_candidates(alarms: list[AlarmEpisode], fsm: FaultSignatureMatrix | No
 
 
 def diagnose(
-    log: Log,
+    log: Log | BlockedLog,
     params: ParameterSet,
     settings: DiagnoseSettings | None = None,
     cfg: VehicleConfig | None = None,
@@ -96,7 +97,9 @@ def diagnose(
 
     Parameters
     ----------
-    log : Log
+    log : Log, or a BlockedLog (:func:`bgfdi_cli.logs.open_log`): then diagnosed block by block
+        in bounded memory (:func:`diagnose_blocks`, the same result), or read whole when the
+        settings need the whole log
     params : ParameterSet — from ``bgfdi identify`` or the reference vehicle
     settings : DiagnoseSettings, optional — persistence, hold [s], differentiator, filter time scale
     cfg : VehicleConfig, optional — processing limits (default: the reference configuration)
@@ -109,7 +112,15 @@ def diagnose(
     Diagnosis — residuals and thresholds shape (n, 3, 4), alarms sorted by raise time.
     """
     from bgfdi_cli.isolation import build_fsm
+    from bgfdi_cli.logs import BlockedLog, StreamUnsupported
 
+    if isinstance(log, BlockedLog):
+        from bgfdi_cli.diagnosis._stream import diagnose_blocks
+
+        try:
+            return diagnose_blocks(log, params, settings, cfg, ground_truth=ground_truth)
+        except StreamUnsupported:
+            log = log.read_whole()
     cfg = cfg if cfg is not None else load_config()
     settings = settings if settings is not None else DiagnoseSettings()
     if ground_truth is not None and not isinstance(ground_truth, GroundTruth):

@@ -142,6 +142,24 @@ class Diagnosis:
         """Sample time [s], shape (n,)."""
         return self.log.time
 
+    def peak_ratios(self, rows: int = 1 << 18) -> np.ndarray:
+        """max |r|/a of each residual, shape (3, 4), over its unmasked samples with a finite
+        |r|/a; NaN where there is none. Read ``rows`` rows at a time (the arrays of a streamed
+        diagnosis are memory maps, released after each chunk)."""
+        from bgfdi_cli._spill import release
+
+        out = np.full(self.residuals.shape[1:], np.nan)
+        for i in range(0, self.residuals.shape[0], rows):
+            r, a = self.residuals[i:i + rows], self.thresholds[i:i + rows]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                q = np.abs(r) / a
+            q[self.masked[i:i + rows] | ~np.isfinite(q)] = np.nan
+            ok = ~np.isnan(q).all(axis=0)
+            out[ok] = np.fmax(out[ok], np.nanmax(q[:, ok], axis=0))
+            del r, a, q
+            release(self.residuals, self.thresholds, self.masked)
+        return out
+
     @property
     def verdict(self) -> str:
         """``"fault"`` when any alarm was raised, else ``"healthy"``."""

@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bgfdi_cli import WHEELS
+from bgfdi_cli._spill import Spill, trim_heap
 from bgfdi_cli.config import VehicleConfig, load_config
 from bgfdi_cli.diagnosis._alarm_stream import EpisodeTracker, tolerance
 from bgfdi_cli.diagnosis._diagnose import _check_calibration, _check_settings, assign_candidates
 from bgfdi_cli.diagnosis._ranking import rank_alarms
 from bgfdi_cli.diagnosis._result import AlarmEpisode, DiagnoseSettings, Diagnosis, Unavailable
-from bgfdi_cli.diagnosis._spill import Spill
 from bgfdi_cli.logs import Log
 from bgfdi_cli.model import RESIDUALS
 from bgfdi_cli.params import ParameterSet
@@ -90,11 +90,11 @@ def diagnose_blocks(
     cfg: VehicleConfig | None = None,
     *,
     ground_truth: GroundTruth | Mapping[str, Any] | None = None,
-    rows: int = BLOCK_ROWS,
+    rows: int | None = None,
     spill_dir: str | None = None,
 ) -> Diagnosis:
     """:func:`~bgfdi_cli.diagnosis.diagnose` of a log read in blocks of ``rows`` rows: the same
-    :class:`Diagnosis` (its arrays memory maps of files in a folder under ``spill_dir``, default the
+    :class:`Diagnosis` (``rows`` default :data:`BLOCK_ROWS`; its arrays memory maps of files in a folder under ``spill_dir``, default the
     system's temporary folder, removed before returning: the maps stay readable).
 
     Raises StreamUnsupported (:mod:`bgfdi_cli.logs`) for a differentiator other than gaussian (the
@@ -113,6 +113,7 @@ def diagnose_blocks(
     if settings.differentiator != "gaussian":
         raise StreamUnsupported(f"the {settings.differentiator} differentiator runs on the whole log")
     n, dt = blocked.n, blocked.dt
+    rows = rows if rows is not None else BLOCK_ROWS
     _check_calibration(settings, params, path, 1.0 / dt if n > 1 else None)
     sigma = float(settings.filter_s) if settings.filter_s is not None else \
         default_filter_s(dt, cfg.sensors.motor_counts_per_rev)
@@ -149,7 +150,8 @@ def diagnose_blocks(
                 spill.write(sig, b.lo, getattr(b.log, sig)[own])
             for s in blocked.vehicle:
                 spill.write(f"v_{s}", b.lo, b.log.vehicle[s][own])
-            del rs, r, a, m
+            del rs, r, a, m, b
+            trim_heap()  # the block's arrays are freed: give their pages back
         spill.close()
         assert first is not None
         shape = (n, len(RESIDUALS), len(WHEELS))

@@ -47,10 +47,10 @@ from bgfdi_cli.logs._uniform import uniform_time_base
 
 #: the rewriters load on first use (pyarrow's CSV module, the compiled MCAP scanner)
 _WHERE = {"rewrite_csv": "_csv_rewrite", "rewrite_mcap": "mcap.rewrite", "open_blocks": "_blocks",
-          "BlockedLog": "_blocks", "LogBlock": "_blocks", "StreamUnsupported": "_blocks"}
+          "BlockedLog": "_blocks", "LogBlock": "_blocks", "StreamUnsupported": "_blocks", "open_log": "_blocks"}
 
 if TYPE_CHECKING:
-    from bgfdi_cli.logs._blocks import BlockedLog, LogBlock, StreamUnsupported, open_blocks
+    from bgfdi_cli.logs._blocks import BlockedLog, LogBlock, StreamUnsupported, open_blocks, open_log
     from bgfdi_cli.logs._csv_rewrite import rewrite_csv
     from bgfdi_cli.logs.mcap.rewrite import rewrite_mcap
 
@@ -238,6 +238,7 @@ __all__ = [
     "format_description",
     "LogBlock",
     "open_blocks",
+    "open_log",
     "read_log",
     "rewrite_csv",
     "rewrite_mcap",

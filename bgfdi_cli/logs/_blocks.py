@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from bgfdi_cli import WHEELS
+from bgfdi_cli._spill import trim_heap
 from bgfdi_cli.config import ProcessingConfig, SignalMap, VehicleConfig
 from bgfdi_cli.logs._block_plan import StreamUnsupported, _Fill, _Grid, assemble_plan
 from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
@@ -35,6 +36,10 @@ from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance
 
 #: bytes of CSV text per batch of pyarrow's streaming reader (the blocks are re-cut from them)
 READ_BYTES = 1 << 22
+#: :func:`open_log` reads a CSV log in blocks from this size on [bytes of the file]
+STREAM_MIN_BYTES = 256 << 20
+#: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
+STREAM_ENV = "BGFDI_STREAM"
 
 
 def _interp(x: np.ndarray, xp: np.ndarray, fp: np.ndarray, slopes: bool) -> np.ndarray:
@@ -110,6 +115,15 @@ class BlockedLog:
         self.masked = masked
         self._scaling = scaling
         self._read_bytes = read_bytes
+        self._cfg: VehicleConfig | None = None
+        self._signal_map: SignalMap | None = None
+
+    def read_whole(self) -> Log:
+        """The whole log, as :func:`~bgfdi_cli.logs.read_log` reads it (for a computation that
+        cannot run in blocks)."""
+        from bgfdi_cli.logs import read_log
+
+        return read_log(self.path, self._cfg, signal_map=self._signal_map)
 
     @property
     def valid(self) -> np.ndarray:
@@ -261,8 +275,33 @@ def open_blocks(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, 
     tspec = smap.time.get("csv")
     time_unit = tspec.unit if tspec else "s"
     epoch = tspec.epoch if tspec else None
-    return _plan(p, fmt, {**default_csv_map(), **smap.csv}, smap.scaling.get("csv", {}), time_unit, epoch,
-                 cfg.processing, read_bytes)
+    blocked = _plan(p, fmt, {**default_csv_map(), **smap.csv}, smap.scaling.get("csv", {}), time_unit, epoch,
+                    cfg.processing, read_bytes)
+    blocked._cfg, blocked._signal_map = cfg, signal_map
+    return blocked
+
+
+def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
+             signal_map: SignalMap | None = None) -> Log | BlockedLog:
+    """The log whole (:func:`~bgfdi_cli.logs.read_log`), or in blocks (:func:`open_blocks`) when
+    it is a CSV of at least :data:`STREAM_MIN_BYTES` that can be read so. The environment
+    variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
+    from bgfdi_cli.logs import read_log
+    from bgfdi_cli.logs._formats import detect_format
+
+    force = os.environ.get(STREAM_ENV, "").strip()
+    p = str(path)
+    if force != "0" and detect_format(p) in ("csv", "csv.gz", "csv.zst"):
+        try:
+            big = Path(p).stat().st_size >= STREAM_MIN_BYTES
+        except OSError:
+            big = False  # read_log names the problem
+        if big or force == "1":
+            try:
+                return open_blocks(p, cfg, signal_map=signal_map)
+            except StreamUnsupported:
+                pass
+    return read_log(p, cfg, signal_map=signal_map)
 
 
 def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, time_unit: str,
@@ -323,6 +362,8 @@ def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, tim
             anchors[s].append((i0 + idx, cols[s][idx]))
             prev_bad[s] = not fin[-1]
         i0 += m
+        del cols
+        trim_heap()
     n = i0
     if n == 0:
         raise StreamUnsupported("no data rows")
@@ -340,5 +381,6 @@ def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, tim
     plan = assemble_plan(path, fmt, wanted, t, nonfinite, count, anchors, raw, proc, sha256_file(path))
     return BlockedLog(path, fmt, header, plan.columns, t, plan.fills, plan.valid, plan.vehicle_bad, plan.vehicle,
                       plan.masked, plan.provenance, scaling, read_bytes, plan.grid)
+
 
 

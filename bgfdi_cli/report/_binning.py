@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bgfdi_cli.report._downsample import DEFAULT_BINS, any_downsample, max_downsample, minmax_downsample, runs
+from bgfdi_cli._spill import release
+from bgfdi_cli.report._downsample import DEFAULT_BINS, _bins, _reduce_bins, runs
 
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis import AlarmEpisode, Diagnosis
@@ -31,12 +32,42 @@ class Binned:
     masked: np.ndarray
 
 
+#: rows read at a time by :func:`bin_diagnosis` (whole bins)
+_CHUNK_ROWS = 1 << 18
+
+
+def _per_bin(y: np.ndarray, n_bins: int, ufunc: np.ufunc, dtype: type) -> np.ndarray:
+    """``ufunc`` over the bins of :func:`~._downsample.minmax_downsample` (the same bins, the same
+    pairwise reduction of each), read a chunk of whole bins at a time: the arrays of a streamed
+    diagnosis are memory maps, released after each chunk."""
+    n = y.shape[0]
+    if n == 0:
+        return np.empty((0, *y.shape[1:]), dtype)
+    k, m = _bins(n, n_bins)
+    if k == 1:
+        return np.array(y, dtype=dtype)
+    per = max(1, _CHUNK_ROWS // k)  # bins per chunk
+    out = np.empty((m, *y.shape[1:]), dtype)
+    for b0 in range(0, m, per):
+        b1 = min(m, b0 + per)
+        rows = np.ascontiguousarray(y[b0 * k:min(n, b1 * k)], dtype=dtype)
+        out[b0:b1] = _reduce_bins(rows, k, b1 - b0, ufunc)
+        del rows
+        release(y)
+    return out
+
+
 def bin_diagnosis(diag: Diagnosis, n_bins: int = DEFAULT_BINS) -> Binned:
-    """Downsample residuals, thresholds and mask of ``diag`` to at most ``n_bins`` columns."""
-    t = diag.time
-    t_bin, r_min, r_max = minmax_downsample(t, diag.residuals, n_bins)
-    a_max = max_downsample(diag.thresholds, n_bins)  # a ≥ 0: the envelope is ±a
-    masked = any_downsample(diag.masked, n_bins)
+    """Downsample residuals, thresholds and mask of ``diag`` to at most ``n_bins`` columns
+    (min/max and any per bin: associative, so bins are reduced a chunk of rows at a time)."""
+    t = np.asarray(diag.time, dtype=float)
+    k, _ = _bins(t.shape[0], n_bins)
+    t_bin = t[::k] if t.size else np.empty(0)
+    # fmin/fmax ignore NaN (a bin of only NaN stays NaN); a ≥ 0: the envelope is ±a
+    r_min = _per_bin(diag.residuals, n_bins, np.fmin, float)
+    r_max = _per_bin(diag.residuals, n_bins, np.fmax, float)
+    a_max = _per_bin(diag.thresholds, n_bins, np.fmax, float)
+    masked = _per_bin(diag.masked, n_bins, np.logical_or, bool)
     return Binned(t_bin, float(t[-1]) if t.size else 0.0, r_min, r_max, a_max, masked)
 
 

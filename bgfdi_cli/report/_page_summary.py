@@ -86,6 +86,8 @@ def conclusions(diag: Diagnosis) -> list[str]:
 
 def peak_ratios(diag: Diagnosis) -> np.ndarray:
     """max |r|/a of each residual (3, 4) over its unmasked samples; NaN when none."""
+    if hasattr(diag, "peak_ratios"):  # the same maxima, a chunk of rows at a time (memory maps)
+        return diag.peak_ratios()
     r, a = diag.residuals, diag.thresholds
     out = np.full((3, 4), np.nan)
     if r.size == 0:

@@ -50,6 +50,7 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
     import matplotlib
 
     from bgfdi_cli._atomic import atomic_path
+    from bgfdi_cli._spill import release
     from bgfdi_cli.report._style import PDF_METADATA, REPORT_RC
 
     with matplotlib.rc_context(REPORT_RC):
@@ -78,6 +79,8 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
                         warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font",
                                                 category=UserWarning)
                         pdf.savefig(make(True))
+                    # a streamed diagnosis's memory maps: the pages one page read leave the resident set
+                    release(diagnosis.residuals, diagnosis.thresholds, diagnosis.masked, *diagnosis.log.vehicle.values())
 
 
 def warm_up() -> None:

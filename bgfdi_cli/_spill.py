@@ -74,3 +74,25 @@ def release(*arrays: object) -> None:
         mm = getattr(base, "_mmap", None)
         if isinstance(mm, mmap.mmap) and hasattr(mm, "madvise"):
             mm.madvise(mmap.MADV_DONTNEED)
+
+
+def _libc_trim():  # noqa: ANN202 - the C function, or None
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        return libc.malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
+_TRIM = _libc_trim()
+
+
+def trim_heap() -> None:
+    """Give the free memory of the C heap back to the system (glibc's ``malloc_trim(0)``; no-op
+    elsewhere). A long log read in blocks frees each block's arrays while a few small ones (a
+    batch's time stamps) stay: without this the freed pages between them stay resident."""
+    if _TRIM is not None:
+        _TRIM(0)

@@ -1,0 +1,45 @@
+"""A long CSV log made of copies of a shorter one, end to end (benchmarks of long logs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def tile_csv(src: Path, dst: Path, copies: int, gear_ratio: float) -> int:
+    """``copies`` copies of the CSV log ``src`` one after the other in ``dst``; returns the rows.
+
+    Each copy's time continues the last one's by one period, its wheel angles continue from the
+    last one's end, and its motor angles so that the twist θe − N·θs (``gear_ratio`` N) continues
+    too: the joins are continuous in time, angle and shaft torque (the other signals jump from
+    the end state to the start state of the drive: for a drive that starts and ends at rest,
+    hardly at all). Written by pyarrow's CSV writer.
+    """
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    table = pacsv.read_csv(src)
+    t = table.column("time").to_numpy()
+    period = float(np.median(np.diff(t)))
+    span = float(t[-1] - t[0]) + period
+    angles = [c for c in table.column_names if c.startswith(("motor_angle_", "wheel_angle_"))]
+    base = {c: table.column(c).to_numpy() for c in ["time", *angles]}
+    step = {}
+    for c in angles:
+        if c.startswith("wheel_angle_"):
+            v = base[c]
+            step[c] = float(v[-1] - v[0]) + float(v[-1] - v[-2])
+    for c in angles:
+        if c.startswith("motor_angle_"):
+            wc = "wheel_angle_" + c.removeprefix("motor_angle_")
+            e, s = base[c], base[wc]
+            twist_end, twist_0 = float(e[-1] - gear_ratio * s[-1]), float(e[0] - gear_ratio * s[0])
+            step[c] = gear_ratio * step[wc] + twist_end - twist_0
+    with pacsv.CSVWriter(dst, table.schema) as writer:
+        for k in range(copies):
+            cols = {"time": base["time"] + k * span, **{c: base[c] + k * step[c] for c in angles}}
+            tk = table
+            for c, v in cols.items():
+                tk = tk.set_column(tk.schema.get_field_index(c), c, pa.array(v))
+            writer.write_table(tk)
+    return copies * table.num_rows
