@@ -8,11 +8,11 @@ from pathlib import Path
 def tile_csv(src: Path, dst: Path, copies: int, gear_ratio: float) -> int:
     """``copies`` copies of the CSV log ``src`` one after the other in ``dst``; returns the rows.
 
-    Each copy's time continues the last one's by one period, its wheel angles continue from the
-    last one's end, and its motor angles so that the twist θe − N·θs (``gear_ratio`` N) continues
-    too: the joins are continuous in time, angle and shaft torque (the other signals jump from
-    the end state to the start state of the drive: for a drive that starts and ends at rest,
-    hardly at all). Written by pyarrow's CSV writer.
+    Each copy's time continues the last one's by one period and its wheel angles continue from
+    the last one's end; its motor angles move by ``gear_ratio`` N times as much, so each copy
+    keeps its own shaft twist θe − N·θs (an offset carried into the next copy would read as a
+    twist of the shaft for the whole copy). At a join the drive's end state jumps to its start
+    state (for a drive that ends at speed: a short alarm there). Written by pyarrow's CSV writer.
     """
     import numpy as np
     import pyarrow as pa
@@ -32,9 +32,7 @@ def tile_csv(src: Path, dst: Path, copies: int, gear_ratio: float) -> int:
     for c in angles:
         if c.startswith("motor_angle_"):
             wc = "wheel_angle_" + c.removeprefix("motor_angle_")
-            e, s = base[c], base[wc]
-            twist_end, twist_0 = float(e[-1] - gear_ratio * s[-1]), float(e[0] - gear_ratio * s[0])
-            step[c] = gear_ratio * step[wc] + twist_end - twist_0
+            step[c] = gear_ratio * step[wc]
     with pacsv.CSVWriter(dst, table.schema) as writer:
         for k in range(copies):
             cols = {"time": base["time"] + k * span, **{c: base[c] + k * step[c] for c in angles}}

@@ -36,7 +36,9 @@ from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance
 
 #: bytes of CSV text per batch of pyarrow's streaming reader (the blocks are re-cut from them)
 READ_BYTES = 1 << 22
-#: :func:`open_log` reads a CSV log in blocks from this size on [bytes of the file]
+#: :func:`open_log` reads a CSV log in blocks from this size on [bytes of CSV text; a compressed
+#: file counts 4× its size]: about 1.2M rows of 22 columns, where the whole-log path (faster by
+#: ~15 % of processor time at 1M rows) would peak at about 1.5 GiB
 STREAM_MIN_BYTES = 256 << 20
 #: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
 STREAM_ENV = "BGFDI_STREAM"
@@ -284,7 +286,8 @@ def open_blocks(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, 
 def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
              signal_map: SignalMap | None = None) -> Log | BlockedLog:
     """The log whole (:func:`~bgfdi_cli.logs.read_log`), or in blocks (:func:`open_blocks`) when
-    it is a CSV of at least :data:`STREAM_MIN_BYTES` that can be read so. The environment
+    it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it) that can be
+    read so. The environment
     variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.logs._formats import detect_format
@@ -293,7 +296,8 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     p = str(path)
     if force != "0" and detect_format(p) in ("csv", "csv.gz", "csv.zst"):
         try:
-            big = Path(p).stat().st_size >= STREAM_MIN_BYTES
+            size = Path(p).stat().st_size * (1 if detect_format(p) == "csv" else 4)
+            big = size >= STREAM_MIN_BYTES
         except OSError:
             big = False  # read_log names the problem
         if big or force == "1":
