@@ -175,9 +175,11 @@ def _conv_pair(x: np.ndarray, ha: np.ndarray, hb: np.ndarray, sa: float, sb: flo
     return ya, yb
 
 
-def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tuple[int, ...]) -> list[np.ndarray]:
-    """Every order of one contiguous row (shape (n,)) through :func:`_conv_sym`."""
-    x0 = float(row[0])
+def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tuple[int, ...],
+                origin: float | None = None) -> list[np.ndarray]:
+    """Every order of one contiguous row (shape (n,)) through :func:`_conv_sym` (``origin``: the
+    value subtracted before filtering, default the row's first sample)."""
+    x0 = float(row[0]) if origin is None else float(origin)
     if x0 != 0.0 or math.copysign(1.0, x0) < 0.0:  # x − (+0.0) is x, bit for bit
         # filter x − x[0] and add x[0] back to the smoothed signal (d/dt of a constant is 0): an
         # unwrapped angle of hundreds of rad keeps its derivatives' rounding at the signal's scale
@@ -191,7 +193,8 @@ def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tu
 
 
 def smooth_derivatives(
-    x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2), axis: int = 0
+    x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2), axis: int = 0,
+    origin: np.ndarray | None = None,
 ) -> tuple[np.ndarray, ...]:
     """Gaussian-filtered signal(s) and consistent first and second derivatives.
 
@@ -206,6 +209,11 @@ def smooth_derivatives(
         least half a sample.
     orders : tuple of int
         Derivative orders wanted, each 0, 1 or 2.
+    origin : ndarray, optional
+        Per signal (the shape of ``x`` without ``axis``), the value subtracted before filtering and
+        added back to the smoothed signal; default each signal's first sample. A block of a longer
+        signal filtered with the whole signal's first samples gives, at least :func:`edge` samples
+        from the block's ends, the whole signal's outputs bit for bit.
 
     Returns
     -------
@@ -220,11 +228,14 @@ def smooth_derivatives(
     M = w[0].shape[0] // 2
     halves = [wk[M::-1].copy() for wk in w]  # h[k] = w[−k], k = 0..M (convolution form)
     if x.ndim == 1:  # one signal: the kernel's outputs are the result (no copy)
-        return tuple(_filter_row(np.ascontiguousarray(x), halves, dt, orders))
+        return tuple(_filter_row(np.ascontiguousarray(x), halves, dt, orders,
+                                 None if origin is None else float(np.asarray(origin))))
     xt = np.moveaxis(x, axis, -1)
     rows = xt.reshape(-1, xt.shape[-1])
+    org = None if origin is None else np.asarray(origin, dtype=float).reshape(-1)
     out = np.empty((len(orders), *rows.shape))
     for j in range(rows.shape[0]):
-        for o, y in enumerate(_filter_row(np.ascontiguousarray(rows[j]), halves, dt, orders)):
+        for o, y in enumerate(_filter_row(np.ascontiguousarray(rows[j]), halves, dt, orders,
+                                          None if org is None else org[j])):
             out[o, j] = y
     return tuple(np.ascontiguousarray(np.moveaxis(o.reshape(xt.shape), -1, axis)) for o in out)

@@ -121,6 +121,5 @@ def check_lift(log: Log, regs: LiftRun, st: IdentifySettings) -> None:
 
 def excited(regs: LiftRun, j: int) -> bool:
     """Whether wheel j's motor turns in this run: RMS filtered motor speed θ̇e above 1 rad/s."""
-    e1 = regs.f("motor_angle", 1)[j, regs.sel]
-    return bool(np.sqrt(np.mean(e1 * e1)) > 1.0)
+    return bool(regs.motor_rms[j] > 1.0)
 

@@ -182,7 +182,7 @@ def _structured(fits: Sequence[WheelFit], cfg: VehicleConfig, st: IdentifySettin
             theta, delta, trace["trajectory"] = rec[j]
         # fits of the first run used (for the report)
         r0 = fit.runs[0]
-        rows = slice(None, None, max(1, r0.m // 4000))
+        rows = r0.trace_rows()
         trace["fit"] = [(r0.time[rows], r0.lhs(eq, j)[rows], r0.psi(eq, j, rows) @ f.theta)
                         for eq, f in enumerate(fit.fits)]
         traces[w] = trace

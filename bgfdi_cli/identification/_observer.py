@@ -120,7 +120,8 @@ def sto1_batch(x: np.ndarray, a: np.ndarray, c: float, lam: float, alpha: float,
 
 @njit(cache=True, nogil=True)
 def _three_observers(x: tuple, v: tuple, a: tuple, c: np.ndarray, J: np.ndarray, seg: np.ndarray,
-                     gains: np.ndarray, h: float, tau: float, substeps: int, d: np.ndarray, j: int) -> None:
+                     gains: np.ndarray, h: float, tau: float, substeps: int, d: np.ndarray, j: int,
+                     fresh: np.ndarray, state: np.ndarray) -> None:
     """One first-order and two second-order observers of one wheel over every segment
     [seg[q, 0], seg[q, 1]) of kept samples (restarting at each), writing d̂ = J·d̃ into d[:, :, j]
     (d shape (n, 3, 4)): the operations of :func:`_sto1_update` / :func:`_sto2_update` with the
@@ -130,7 +131,12 @@ def _three_observers(x: tuple, v: tuple, a: tuple, c: np.ndarray, J: np.ndarray,
     x : the measured signals tracked (n,) each — the first absolute (the current), the others
     angles, shifted to 0 at each segment's start (only their rate enters); v : the filtered rates
     of the two angles (n,), their observers' initial x̂2; a : the known inputs a_k (n,);
-    c (3,) : −damping/J; J (3,) : inertias; gains[k] = (λ, α) of observer k."""
+    c (3,) : −damping/J; J (3,) : inertias; gains[k] = (λ, α) of observer k.
+
+    In blocks: ``fresh[q]`` False continues segment q from ``state`` (11,) — the observers' nine
+    states and the two angles at the segment's start — instead of starting it, its first sample's
+    previous one at index seg[q, 0] − 1; the state after the last segment is written back to
+    ``state``. The same operations as over the whole run in one call (fresh all True)."""
     beta = h / tau
     bl = min(beta, 1.0)
     c1, c2, c3 = c[0], c[1], c[2]
@@ -147,12 +153,18 @@ def _three_observers(x: tuple, v: tuple, a: tuple, c: np.ndarray, J: np.ndarray,
     inv = 1.0 / substeps
     for q in range(seg.shape[0]):
         b0, b1 = seg[q, 0], seg[q, 1]
-        xh, z, d1 = xa[b0], 0.0, 0.0
-        y1, y2, d2 = 0.0, vb[b0], 0.0
-        w1, w2, d3 = 0.0, vc[b0], 0.0
-        xb0, xc0 = xb[b0], xc[b0]
+        if fresh[q]:
+            xh, z, d1 = xa[b0], 0.0, 0.0
+            y1, y2, d2 = 0.0, vb[b0], 0.0
+            w1, w2, d3 = 0.0, vc[b0], 0.0
+            xb0, xc0 = xb[b0], xc[b0]
+            first = b0
+        else:  # continued from the previous block
+            xh, z, d1, y1, y2, d2 = state[0], state[1], state[2], state[3], state[4], state[5]
+            w1, w2, d3, xb0, xc0 = state[6], state[7], state[8], state[9], state[10]
+            first = b0 - 1
         for k in range(b0, b1):
-            kp = k - 1 if k > b0 else b0
+            kp = k - 1 if k > first else b0
             a1, a2, a3 = aa[k], ab[k], ac[k]
             xp, xk = xa[kp], xa[k]
             ep, ek = xb[kp] - xb0, xb[k] - xb0
@@ -193,3 +205,5 @@ def _three_observers(x: tuple, v: tuple, a: tuple, c: np.ndarray, J: np.ndarray,
             d[k, 0, j] = J1 * d1
             d[k, 1, j] = J2 * d2
             d[k, 2, j] = J3 * d3
+        state[0], state[1], state[2], state[3], state[4], state[5] = xh, z, d1, y1, y2, d2
+        state[6], state[7], state[8], state[9], state[10] = w1, w2, d3, xb0, xc0

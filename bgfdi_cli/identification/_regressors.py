@@ -140,21 +140,42 @@ def _thread_jobs() -> tuple[tuple[tuple[str, tuple[int, ...]], ...], ...]:
     return tuple(tuple(j) for j in jobs)
 
 
-def filter_signals(log: Log, sigma_s: float, N: float) -> FilteredSignals:
-    """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once; N gear ratio."""
+def _wheel_major(log: Log, name: str, N: float) -> np.ndarray:
+    """Signal ``name`` of ``log`` (or the twist Δθ = θe − N·θs), wheel-major (4, n), contiguous."""
+    if name == "twist":  # Δθ = θe − N·θs, wheel-major, in one compiled pass
+        x = np.empty((log.motor_angle.shape[1], log.n))
+        _twist_rows(np.asarray(log.motor_angle, dtype=float), np.asarray(log.wheel_angle, dtype=float), float(N), x)
+        return x
+    return np.ascontiguousarray(np.asarray(getattr(log, name), dtype=float).T)
+
+
+def filter_origins(log: Log, N: float) -> dict[str, np.ndarray]:
+    """Signal of :data:`FILTERED` → its first sample per wheel (4,): what :func:`filter_signals`
+    subtracts before filtering (of the whole log: pass a block holding its first row). The twist's
+    is θe − N·θs of that row, the operations of ``_twist_rows``."""
+    first = {s: np.asarray(getattr(log, s), dtype=float)[0].copy() for s in FILTERED if s != "twist"}
+    if "twist" in FILTERED:
+        first["twist"] = (np.asarray(log.motor_angle, dtype=float)[0]
+                          - float(N) * np.asarray(log.wheel_angle, dtype=float)[0])
+    return first
+
+
+def filter_signals(log: Log, sigma_s: float, N: float,
+                   origins: Mapping[str, np.ndarray] | None = None) -> FilteredSignals:
+    """Filter every signal of ``log`` by the same Gaussian (σ = ``sigma_s`` [s]) once; N gear ratio.
+
+    ``origins`` (:func:`filter_origins` of the whole log): filter a block of a longer log as the
+    whole log is filtered, bit for bit at least :func:`~bgfdi_cli.filters.edge` samples from
+    the block's ends (default: the block's own first samples)."""
     dt = log.dt
 
     def run(jobs: tuple[tuple[str, tuple[int, ...]], ...]) -> dict[tuple[str, int], np.ndarray]:
         out = {}
         for name, orders in jobs:
-            if name == "twist":  # Δθ = θe − N·θs, wheel-major, in one compiled pass
-                x = np.empty((log.motor_angle.shape[1], log.n))
-                _twist_rows(np.asarray(log.motor_angle, dtype=float),
-                            np.asarray(log.wheel_angle, dtype=float), float(N), x)
-            else:
-                x = np.ascontiguousarray(np.asarray(getattr(log, name), dtype=float).T)
-            out.update(zip(((name, o) for o in orders), smooth_derivatives(x, dt, sigma_s, orders, axis=-1),
-                           strict=True))
+            x = _wheel_major(log, name, N)
+            org = None if origins is None else origins[name]
+            out.update(zip(((name, o) for o in orders),
+                           smooth_derivatives(x, dt, sigma_s, orders, axis=-1, origin=org), strict=True))
         return out
 
     # the compiled filters release the GIL: two threads of about equal work

@@ -108,6 +108,55 @@ def known_input(form: ObserverForm, theta: Mapping[str, float], N: float, raw: C
     return np.ascontiguousarray(acc / form.inertia.coefficient(theta, N))
 
 
+class WheelObserver:
+    """The three observers of wheel j on one log (or block of it): x the wheel's filtered signals
+    ``(signal, order)`` → (n,), the raw measurements from ``log``, rfx = ρ·Fx (n,)."""
+
+    def __init__(self, ps: ParameterSet, j: int, x: Callable[[str, int], np.ndarray], log: Log,
+                 rfx: np.ndarray) -> None:
+        self.N = N = float(ps.vehicle.N)
+        self.theta = theta = {k: float(ps.nominal(k)[j]) for k in CHAIN_KEYS}
+        self.j, self.x, self.log, self.rfx = j, x, log, rfx
+        self.J = np.array([o.inertia.coefficient(theta, N) for o in OBSERVERS])
+        self.c = np.array([-o.damping.coefficient(theta, N) / o.inertia.coefficient(theta, N) for o in OBSERVERS])
+
+    def raw(self, signal: str) -> np.ndarray:
+        return np.ascontiguousarray(raw_signal(self.log, signal, self.N, self.j))
+
+    def residual_peaks(self, keep: np.ndarray) -> np.ndarray:
+        """Peaks (3,) of the consistent-filter residuals of the nominal model over the kept samples
+        (docs/design.md §3): they bound the unknown input."""
+        return _residual_peaks(*peak_terms(self.theta, self.N, self.x, self.rfx), keep, len(OBSERVERS))
+
+    def gains(self, peaks: np.ndarray | None) -> np.ndarray:
+        """(λ, α) of each observer (3, 2) from the bound F = 2·peak/J (α = 1.1·F, λ = 1.5·√F);
+        peaks None (no kept sample): F = 1."""
+        gains = np.zeros((len(OBSERVERS), 2))
+        for k in range(len(OBSERVERS)):
+            F = 2.0 * float(peaks[k]) / self.J[k] if peaks is not None else 1.0
+            gains[k] = sto_gains(F)
+        return gains
+
+    def run(self, seg: np.ndarray, fresh: np.ndarray, state: np.ndarray, gains: np.ndarray, dt: float,
+            tau_s: float, d: np.ndarray) -> None:
+        """The observers over the segments seg (see :func:`~._observer._three_observers`) into d."""
+        tracked = tuple(self.raw(o.inertia.signal) for o in OBSERVERS)
+        rates = tuple(self.x(o.inertia.signal, 1) for o in OBSERVERS[1:])  # initial x̂2 of the angles
+        a = tuple(known_input(o, self.theta, self.N, self.raw, self.x, self.rfx) for o in OBSERVERS)
+        _three_observers(tracked, rates, a, self.c, self.J, seg, gains, dt, tau_s, SUBSTEPS, d, self.j,
+                         fresh, state)
+
+
+#: sub-steps of the observers' Euler integration per sample period
+SUBSTEPS = 4
+
+
+def settle_samples(dt: float, tau_s: float) -> int:
+    """Samples dropped at each segment's start: the injection reaches the unknown input within
+    (max|d|/J)/α ≤ 1/2.2 s (α = 1.1·F, F = 2·max|d|/J), then the low-pass settles in 5τ."""
+    return int(np.ceil((0.5 + 5 * tau_s) / dt))
+
+
 def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
                        rho: np.ndarray | None = None,
                        filtered: FilteredSignals | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -143,27 +192,9 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     any_keep = bool(keep.any())
 
     def wheel(j: int) -> None:
-        theta = {k: float(ps.nominal(k)[j]) for k in CHAIN_KEYS}
-        x = f.wheel(j)
-        rfx = np.ascontiguousarray(rho_w[j] * fx[j])
-
-        def raw(signal: str) -> np.ndarray:
-            return np.ascontiguousarray(raw_signal(log, signal, N, j))
-
-        # peaks of the consistent-filter residuals of the nominal model (docs/design.md §3): they
-        # bound the unknown input
-        peaks = _residual_peaks(*peak_terms(theta, N, x, rfx), keep, len(OBSERVERS))
-        J = np.array([o.inertia.coefficient(theta, N) for o in OBSERVERS])
-        c = np.array([-o.damping.coefficient(theta, N) / o.inertia.coefficient(theta, N) for o in OBSERVERS])
-        gains = np.zeros((len(OBSERVERS), 2))
-        for k in range(len(OBSERVERS)):
-            # bound F for the gains (α = 1.1·F, λ = 1.5·√F), from the peak of the residual
-            F = 2.0 * float(peaks[k]) / J[k] if any_keep else 1.0
-            gains[k] = sto_gains(F)
-        tracked = tuple(raw(o.inertia.signal) for o in OBSERVERS)
-        rates = tuple(x(o.inertia.signal, 1) for o in OBSERVERS[1:])  # initial x̂2 of the angles
-        a = tuple(known_input(o, theta, N, raw, x, rfx) for o in OBSERVERS)
-        _three_observers(tracked, rates, a, c, J, seg, gains, dt, tau_s, 4, d, j)
+        ob = WheelObserver(ps, j, f.wheel(j), log, np.ascontiguousarray(rho_w[j] * fx[j]))
+        gains = ob.gains(ob.residual_peaks(keep) if any_keep else None)
+        ob.run(seg, np.ones(seg.shape[0], dtype=np.bool_), np.zeros(11), gains, dt, tau_s, d)
 
     # the wheels' observers release the GIL: two at a time
     with ThreadPoolExecutor(2) as pool:
@@ -171,7 +202,7 @@ def observer_estimates(log: Log, ps: ParameterSet, sigma_s: float, tau_s: float,
     # the observers start at each segment's first sample: drop their transient. The injection
     # reaches the unknown input within (max|d|/J)/α ≤ 1/2.2 s (α = 1.1·F, F = 2·max|d|/J), then
     # the low-pass settles in 5τ
-    settle = int(np.ceil((0.5 + 5 * tau_s) / dt))
+    settle = settle_samples(dt, tau_s)
     for b0, b1 in segments:
         keep[b0:min(b0 + settle, b1)] = False
     return d, keep

@@ -47,23 +47,34 @@ def _window_grams(ys: tuple, gains: np.ndarray, x1: tuple, x2: tuple, x3: tuple,
     ys : the three left-hand sides' signals (n,), y = gains[e]·ys[e]; x1, x2, x3 : the regressor
     columns (n,) of each regression, in order (3, 3 and 2; an intercept column of ones follows
     each). G (nw + 1, 3, 4, 4), b (nw + 1, 3, 4), yy (nw + 1, 3); row nw holds the third regression
-    over all kept samples in one sum (the wheel-side check). Every sum in the order of
+    over all kept samples in one sum (the wheel-side check). The sums continue from the values in
+    G, b, yy (zeros for one pass over a whole run; a run in blocks carries them from block to
+    block, the windows' bounds then local to the block: the same sums in the same order, the same
+    bits). Every sum in the order of
     :func:`~._estimators._gram` on the stacked Ψ of :func:`lift_regressors` over the same samples,
     so the statistics are bit for bit its (the intercept column is exactly 1)."""
     nw = bounds.shape[0] - 1
-    f00 = f01 = f11 = fb0 = fb1 = fb2 = fyy = f02 = f12 = f22 = 0.0
+    # the sums continue from G, b, yy (zeros for a whole run; a block's carries the sums so far)
+    f00, f01, f02, f11, f12, f22 = G[nw, 2, 0, 0], G[nw, 2, 0, 1], G[nw, 2, 0, 2], G[nw, 2, 1, 1], \
+        G[nw, 2, 1, 2], G[nw, 2, 2, 2]
+    fb0, fb1, fb2, fyy = b[nw, 2, 0], b[nw, 2, 1], b[nw, 2, 2], yy[nw, 2]
     ya, yc, yd = ys[0], ys[1], ys[2]
     ga, gc, gd = gains[0], gains[1], gains[2]
     xa0, xa1, xa2 = x1[0], x1[1], x1[2]
     xc0, xc1, xc2 = x2[0], x2[1], x2[2]
     xd0, xd1 = x3[0], x3[1]
     for w in range(nw):
-        a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
-        ab0 = ab1 = ab2 = ab3 = ayy = 0.0
-        c00 = c01 = c02 = c03 = c11 = c12 = c13 = c22 = c23 = c33 = 0.0
-        cb0 = cb1 = cb2 = cb3 = cyy = 0.0
-        d00 = d01 = d02 = d11 = d12 = d22 = 0.0
-        db0 = db1 = db2 = dyy = 0.0
+        if bounds[w + 1] <= bounds[w]:
+            continue  # no sample of this window here: its sums as they are
+        A, C, D = G[w, 0], G[w, 1], G[w, 2]
+        a00, a01, a02, a03, a11, a12, a13, a22, a23, a33 = A[0, 0], A[0, 1], A[0, 2], A[0, 3], A[1, 1], \
+            A[1, 2], A[1, 3], A[2, 2], A[2, 3], A[3, 3]
+        ab0, ab1, ab2, ab3, ayy = b[w, 0, 0], b[w, 0, 1], b[w, 0, 2], b[w, 0, 3], yy[w, 0]
+        c00, c01, c02, c03, c11, c12, c13, c22, c23, c33 = C[0, 0], C[0, 1], C[0, 2], C[0, 3], C[1, 1], \
+            C[1, 2], C[1, 3], C[2, 2], C[2, 3], C[3, 3]
+        cb0, cb1, cb2, cb3, cyy = b[w, 1, 0], b[w, 1, 1], b[w, 1, 2], b[w, 1, 3], yy[w, 1]
+        d00, d01, d02, d11, d12, d22 = D[0, 0], D[0, 1], D[0, 2], D[1, 1], D[1, 2], D[2, 2]
+        db0, db1, db2, dyy = b[w, 2, 0], b[w, 2, 1], b[w, 2, 2], yy[w, 2]
         for q in range(bounds[w], bounds[w + 1]):
             k = idx[q]
             one = 1.0
@@ -162,7 +173,9 @@ class LiftRun:
     :class:`LSStats`) and of the wheel-side regression over the whole run (``eq3[j]``).
 
     ``column(eq, c, j)`` / ``lhs(eq, j)`` give a column of Ψ / Υ of wheel j over the kept samples
-    (the values :func:`lift_regressors` stacks)."""
+    (the values :func:`lift_regressors` stacks). A run identified in blocks keeps only every
+    ``step``-th kept sample of ``time`` and the filtered signals (the report's fit traces);
+    ``motor_rms`` (4,) is each wheel's RMS filtered motor speed θ̇e over the kept samples [rad/s]."""
 
     time: np.ndarray
     f: FilteredSignals
@@ -173,11 +186,19 @@ class LiftRun:
     corr_samples: float
     windows: tuple[tuple[tuple[LSStats, ...], ...], ...]
     eq3: tuple[LSStats, ...]
+    motor_rms: np.ndarray
+    kept: int
+    step: int = 1
 
     @property
     def m(self) -> int:
         """Number of kept samples."""
-        return int(self.time.shape[0])
+        return self.kept
+
+    def trace_rows(self, points: int = 4000) -> slice:
+        """The rows of ``time`` / ``column`` of the report's fit traces: every ⌊m / points⌋-th kept
+        sample (a run in blocks holds just those)."""
+        return slice(None, None, max(1, self.m // points) // self.step)
 
     def column(self, eq: int, c: int, j: int) -> np.ndarray:
         """Column c of Ψ of regression eq (0-based) for wheel j, shape (m,) (a view when possible;
@@ -206,25 +227,53 @@ def lift_run_stats(log: Log, N: float, sigma_s: float, filtered: FilteredSignals
     """:class:`LiftRun` of one lift run: kept samples as :func:`lift_regressors` keeps them, the
     window statistics (``n_windows(m)`` equal windows of the m kept samples, bounds
     ``linspace(0, m, nw + 1)``) from one compiled pass per wheel, the wheels on two threads."""
-    whole = _check_gram_shape()
     f = filtered
     keep, idx, sel = kept_selection(log, sigma_s)
     m = int(idx.size)
-    nw = n_windows(m)
-    bounds = np.linspace(0, m, nw + 1).astype(np.int64)
-    G = np.zeros((4, nw + 1, 3, 4, 4))
-    b = np.zeros((4, nw + 1, 3, 4))
-    yy = np.zeros((4, nw + 1, 3))
-    gains = np.array([float(N) if r.lhs.geared else 1.0 for r in REGRESSIONS])
+    bounds = np.linspace(0, m, n_windows(m) + 1).astype(np.int64)
+    sums = GramSums(len(bounds) - 1, N)
+    sums.add(f, idx, bounds)
+    e1 = f("motor_angle", 1)
+    rms = np.array([np.sqrt(np.mean(e1[j, sel] * e1[j, sel])) for j in range(4)])
+    return sums.run(log.time[keep], f, sel, N, log.dt, sigma_s, bounds, rms)
 
-    def wheel(j: int) -> None:
-        x = f.wheel(j)
-        ys = tuple(x(r.lhs.signal, r.lhs.order) for r in REGRESSIONS)
-        cols = [tuple(x(t.signal, t.order) for t in r.columns) for r in REGRESSIONS]
-        _window_grams(ys, gains, *cols, idx, bounds, G[j], b[j], yy[j])
 
-    with ThreadPoolExecutor(2) as pool:
-        list(pool.map(wheel, range(4)))
+class GramSums:
+    """The window statistics of one run's four wheels (:func:`_window_grams`), summed over the
+    kept samples in one pass or block after block."""
+
+    def __init__(self, nw: int, N: float) -> None:
+        _check_gram_shape()
+        self.G = np.zeros((4, nw + 1, 3, 4, 4))
+        self.b = np.zeros((4, nw + 1, 3, 4))
+        self.yy = np.zeros((4, nw + 1, 3))
+        self.gains = np.array([float(N) if r.lhs.geared else 1.0 for r in REGRESSIONS])
+
+    def add(self, f: FilteredSignals, idx: np.ndarray, bounds: np.ndarray) -> None:
+        """Add the kept samples idx (indices into f's columns, in order) cut by bounds (nw + 1,)
+        (positions in idx; a block's bounds are the run's less the kept samples before it,
+        clipped to [0, idx.size]); the wheels on two threads."""
+        def wheel(j: int) -> None:
+            x = f.wheel(j)
+            ys = tuple(x(r.lhs.signal, r.lhs.order) for r in REGRESSIONS)
+            cols = [tuple(x(t.signal, t.order) for t in r.columns) for r in REGRESSIONS]
+            _window_grams(ys, self.gains, *cols, idx, bounds, self.G[j], self.b[j], self.yy[j])
+
+        with ThreadPoolExecutor(2) as pool:
+            list(pool.map(wheel, range(4)))
+
+    def run(self, time: np.ndarray, f: FilteredSignals, sel: slice | np.ndarray, N: float, dt: float,
+            sigma_s: float, bounds: np.ndarray, motor_rms: np.ndarray, step: int = 1) -> LiftRun:
+        """The :class:`LiftRun` of these sums (windows cut at ``bounds``)."""
+        return _lift_run(self.G, self.b, self.yy, bounds, time, f, sel, N, dt, sigma_s, motor_rms, step)
+
+
+def _lift_run(G: np.ndarray, b: np.ndarray, yy: np.ndarray, bounds: np.ndarray, time: np.ndarray,
+              f: FilteredSignals, sel: slice | np.ndarray, N: float, dt: float, sigma_s: float,
+              motor_rms: np.ndarray, step: int) -> LiftRun:
+    whole = _check_gram_shape()
+    nw = len(bounds) - 1
+    m = int(bounds[-1])
     sizes = np.diff(bounds)
     P = tuple(len(r.columns) + 1 for r in REGRESSIONS)
 
@@ -235,5 +284,6 @@ def lift_run_stats(log: Log, N: float, sigma_s: float, filtered: FilteredSignals
     windows = tuple(tuple(tuple(stats(j, w, eq, int(sizes[w])) for eq in range(len(P))) for w in range(nw))
                     for j in range(4))
     eq3 = tuple(stats(j, nw, whole, m) for j in range(4))
-    return LiftRun(time=log.time[keep], f=f, sel=sel, N=float(N), dt=log.dt, sigma_s=sigma_s,
-                   corr_samples=2.0 * np.sqrt(np.pi) * sigma_s / log.dt, windows=windows, eq3=eq3)
+    return LiftRun(time=time, f=f, sel=sel, N=float(N), dt=dt, sigma_s=sigma_s,
+                   corr_samples=2.0 * np.sqrt(np.pi) * sigma_s / dt, windows=windows, eq3=eq3,
+                   motor_rms=motor_rms, kept=m, step=step)
