@@ -30,6 +30,7 @@ ke, Je, K, Js; 50 % for fe, fs) or its estimate is not positive: not enough exci
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -57,6 +58,14 @@ from bgfdi_cli.identification._results import (
     parameter_set,
 )
 from bgfdi_cli.identification._road import check_radius, road_radius
+from bgfdi_cli.identification._streamed import (
+    BLOCK_ROWS,
+    STREAM_ROWS,
+    can_stream,
+    lift_run_blocks,
+    slice_blocks,
+    unstructured_blocks,
+)
 from bgfdi_cli.identification._structured import WheelFit, fit_wheel, n_windows, structured_bounds
 from bgfdi_cli.identification._unstructured import quantization_bounds, unstructured_bounds
 from bgfdi_cli.identification._windows import lift_run_stats
@@ -96,12 +105,21 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
     check_filter_width(lifts, dt, sigma)
-    filt = {id(log): filter_signals(log, sigma, N) for log in (*lifts, *roads) if same_period(log, dt)}
+    # long lift runs in blocks (bounded memory, ._streamed); the others whole
+    blocked = {id(log): slice_blocks(log) for orig, log in zip(lift_logs, lifts, strict=True)
+               if _in_blocks(orig, log, st)}
+    filt = {id(log): filter_signals(log, sigma, N) for log in (*lifts, *roads)
+            if same_period(log, dt) and id(log) not in blocked}
+    origins: dict[int, Any] = {}
     regs = []
     for log in lifts:
         path = log.provenance.path
         check_period(log, dt)
-        r = lift_run_stats(log, N, sigma, filt[id(log)], lambda m, path=path: n_windows(m, dt, st.windows, path))
+        nw = functools.partial(_windows_of, dt=dt, windows=st.windows, path=path)
+        if id(log) in blocked:
+            r, origins[id(log)] = lift_run_blocks(log, blocked[id(log)], N, sigma, nw, _rows(st))
+        else:
+            r = lift_run_stats(log, N, sigma, filt[id(log)], nw)
         check_lift(log, r, st)
         regs.append(r)
     for log in roads:
@@ -138,9 +156,19 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
 
     # unstructured bounds: observer and residual-engine candidates over all calibration data
     persistence = st.persistence
+    ps_zero = parameter_set(cfg, wheels, dv, w=np.zeros((4, 3)))
+    whole = [(log, raw) for log, raw in zip([*lifts, *roads], [*lift_raw, *road_raw], strict=True)
+             if id(log) not in blocked]
     w_obs, w_res, (t_obs, d_obs) = unstructured_bounds(
-        [*lifts, *roads], [*lift_raw, *road_raw], ps0, parameter_set(cfg, wheels, dv, w=np.zeros((4, 3))),
-        cfg, st.margin, st.sto_tau_s, sigma, filt, persistence)
+        [a for a, _ in whole], [b for _, b in whole], ps0, ps_zero, cfg, st.margin, st.sto_tau_s, sigma, filt,
+        persistence)
+    for k, log in enumerate(lifts):
+        if id(log) in blocked:
+            wo, wr, tr = unstructured_blocks(log, blocked[id(log)], ps0, ps_zero, cfg, st.margin, st.sto_tau_s,
+                                             sigma, origins[id(log)], persistence, _rows(st))
+            w_obs, w_res = np.maximum(w_obs, wo), np.maximum(w_res, wr)
+            if k == 0:  # the first log's observer trace
+                t_obs, d_obs = tr
     for j, w in enumerate(WHEELS):
         traces[w]["observer"] = (t_obs, d_obs[:, :, j])
     w_q = quantization_bounds(ps0, cfg)
@@ -156,6 +184,23 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                                 speed_uncertainty=dv, settings=st, traces=traces,
                                 notes=tuple(notes), persistence_s=persistence,
                                 rate_hz=round(1.0 / dt, 9), speed_latency=latency)
+
+
+def _windows_of(m: int, dt: float, windows: int | None, path: str) -> int:
+    return n_windows(m, dt, windows, path)
+
+
+def _rows(st: IdentifySettings) -> int:
+    return int(st.block_rows) if st.block_rows else BLOCK_ROWS
+
+
+def _in_blocks(orig: Log, log: Log, st: IdentifySettings) -> bool:
+    """Whether a lift run is identified in blocks: longer than STREAM_ROWS (or block_rows given),
+    and one the block path takes (ls, no speed; ``log``, what identification sees, is ``orig``: no
+    repaired samples, a uniform time base)."""
+    if st.block_rows == 0 or not (st.block_rows or log.n > STREAM_ROWS):
+        return False
+    return log is orig and can_stream(log, st.method)
 
 
 def _structured(fits: Sequence[WheelFit], cfg: VehicleConfig, st: IdentifySettings,

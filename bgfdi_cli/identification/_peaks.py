@@ -78,6 +78,32 @@ def _max_of_running_min(x: np.ndarray, w: int) -> np.ndarray:
     return out
 
 
+class RunningPeak:
+    """:func:`sustained_peak` of columns (m, C) fed block after block: the largest level a column
+    holds for ``window`` consecutive samples. The last window − 1 samples are carried, so every
+    window of the whole signal lies in one block with that tail: the same maxima and minima, the
+    same value. −inf samples break a stretch; a NaN makes its column's peak NaN."""
+
+    def __init__(self, columns: int, window: int) -> None:
+        self.w = max(int(window), 1)
+        self.tail = np.empty((0, columns))
+        self.out = np.full(columns, -np.inf)
+
+    def add(self, x: np.ndarray) -> None:
+        """Feed the next samples x (m, C)."""
+        buf = np.concatenate([self.tail, x]) if self.tail.shape[0] else np.asarray(x, dtype=float)
+        for c in range(buf.shape[1]):
+            col = np.ascontiguousarray(buf[:, c])
+            v = np.nan if np.isnan(col).any() else _max_run_min_1d(col, self.w)
+            if v > self.out[c] or v != v:
+                self.out[c] = v
+        self.tail = buf[max(buf.shape[0] - (self.w - 1), 0):].copy() if self.w > 1 else buf[:0]
+
+    def peak(self) -> np.ndarray:
+        """The peaks so far, shape (C,)."""
+        return self.out.copy()
+
+
 def _all_columns(r: np.ndarray) -> np.ndarray:
     """(residual, wheel) of every column of r (n, K, 4), shape (K·4, 2)."""
     return np.array([(k, j) for k in range(r.shape[1]) for j in range(r.shape[2])], dtype=np.int64)

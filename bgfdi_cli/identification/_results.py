@@ -34,6 +34,8 @@ class IdentifySettings:
     max_lift_speed : largest 99th-percentile speed of a lift run [m/s]
     max_unexplained : largest relative RMS residual of the wheel-side regression on the lift
     persistence_s : alarm persistence the w̄ are sized for [s]; None: :data:`DEFAULT_PERSISTENCE_S`
+    block_rows : rows per block of the lift runs identified in blocks (bounded memory,
+        docs/design.md §8); None: runs over 1.5 million rows, in blocks of 65,536 rows; 0: none
     """
 
     method: str = "ls"
@@ -46,6 +48,7 @@ class IdentifySettings:
     max_lift_speed: float = 0.1
     max_unexplained: float = 0.2
     persistence_s: float | None = None
+    block_rows: int | None = None
 
     @property
     def persistence(self) -> float:
