@@ -61,3 +61,25 @@ def single_thread_blas() -> None:
     chosen = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
     if "numpy" not in sys.modules and not any(k in os.environ for k in chosen):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+def release_free_heap() -> None:
+    """Give the C heap's free pages back to the system (glibc's ``malloc_trim``; elsewhere nothing).
+
+    Not a setting: nothing is allocated differently afterwards. Freed buffers of a large read
+    (pyarrow's table on the system pool) otherwise stay resident, and so do the per-thread arenas'
+    freed blocks. Measured before identifying a 3,000,001-row lift log in blocks: resident 1224 MiB
+    after ``read_log`` (the log's arrays are 390 MiB of it) → 639 MiB, and the identification's
+    peak 1406 → 844 MiB. Takes a few milliseconds.
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return
+    try:
+        trim = ctypes.CDLL(name).malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return
+    trim(0)

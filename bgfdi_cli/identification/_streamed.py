@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bgfdi_cli._memory import release_free_heap
 from bgfdi_cli.config import VehicleConfig
 from bgfdi_cli.filters import edge
 from bgfdi_cli.identification._peaks import RunningPeak, window_samples
@@ -98,6 +99,7 @@ def lift_run_blocks(log: Log, blocks: Blocks, N: float, sigma_s: float, n_window
                     rows: int = BLOCK_ROWS) -> tuple[LiftRun, Mapping[str, np.ndarray]]:
     """:func:`~._windows.lift_run_stats` of a run in blocks, and the run's filter origins.
     ``log`` gives the run's time base and validity (its signals are not read)."""
+    release_free_heap()  # what the reader freed, before the blocks are allocated
     dt = log.dt
     E = edge(dt, sigma_s)
     keep = kept_samples(np.asarray(log.valid, dtype=bool), E)
@@ -154,6 +156,7 @@ def unstructured_blocks(log: Log, blocks: Blocks, ps: ParameterSet, ps_zero: Par
     observer trace, as :func:`~._unstructured.unstructured_bounds` gives them for the run."""
     from bgfdi_cli.residuals import evaluate
 
+    release_free_heap()
     dt = log.dt
     N = float(ps.vehicle.N)
     K = len(ARRS)
@@ -200,6 +203,7 @@ def unstructured_blocks(log: Log, blocks: Blocks, ps: ParameterSet, ps_zero: Par
     t_tr: list[np.ndarray] = []
     d_tr: list[np.ndarray] = []
     c0 = 0
+    release_free_heap()
     for blk in blocks(rows, max(E, 1)):
         f = filter_signals(blk.log, sigma_s, N, origins)
         inside = seg[(seg[:, 1] > blk.lo) & (seg[:, 0] < blk.hi)]

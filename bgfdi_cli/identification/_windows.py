@@ -205,7 +205,7 @@ class LiftRun:
         the last column is the intercept's ones)."""
         cols = REGRESSIONS[eq].columns
         if c == len(cols):
-            return np.ones(self.m)
+            return np.ones(self.time.shape[0])
         return self.f(cols[c].signal, cols[c].order)[j, self.sel]
 
     def lhs(self, eq: int, j: int) -> np.ndarray:
