@@ -3,15 +3,77 @@ time pyarrow takes to read the same CSV (target: at most 5×), the accuracy it r
 the regressor choice buys against plain Savitzky–Golay differentiation.
 
 The lift logs come from the package's own simulator (:mod:`bgfdi_cli.simulation`, the ``lift``
-drive), each wheel's chain drawn ±10 % around the configured one (seeded)."""
+drive), each wheel's chain drawn ±10 % around the configured one (seeded).
+
+Also, as the scale targets have it (fresh processes, processor time, best of 3):
+
+* ``bgfdi identify`` of that 300,001-row log against a fresh process that reads it with pyarrow
+  (target ≤ 2.5×), and the floor under it: a fresh process that imports the identification and
+  loads its compiled kernels (numba's start-up, no log);
+* ``bgfdi identify`` of a 3,000,001-row lift log (50 min at 1 kHz), identified in blocks: peak
+  resident memory (target ≤ 1.5 GiB) and time."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from _timing import pyarrow_read_time
+
+# a command in a fresh interpreter: wall from before the imports, processor time of the process,
+# peak memory from /proc (VmHWM: getrusage's ru_maxrss would report the forked parent)
+_CHILD = r"""
+import json, os, time
+t0 = time.perf_counter()
+{body}
+cpu = sum(os.times()[:2])
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0].split()[1]
+print(json.dumps({{"wall": time.perf_counter() - t0, "cpu": cpu, "rss_mib": int(hwm) / 1024}}))
+"""
+_IDENTIFY = "from bgfdi_cli.cli import main\nassert main({args!r}, standalone_mode=False) == 0"
+_READ = ("os.environ.setdefault('ARROW_DEFAULT_MEMORY_POOL', 'system')\nimport pyarrow.csv\n"
+         "pyarrow.csv.read_csv({log!r})")
+# the fixed cost: the CLI's process settings, the identification's imports and kernels, no log
+_KERNELS = ("from bgfdi_cli._memory import arrow_system_pool, no_hugepage_advice, single_thread_blas\n"
+            "single_thread_blas(); arrow_system_pool(); no_hugepage_advice()\n"
+            "from bgfdi_cli.identification import warm_up\nwarm_up('ls', road=False)")
+
+
+def _fresh(body: str, repeat: int = 3) -> dict:
+    """Best of ``repeat`` fresh processes by processor time (with that run's wall and memory)."""
+    best: dict = {}
+    for _ in range(repeat):
+        cp = subprocess.run([sys.executable, "-c", _CHILD.format(body=body)], capture_output=True, text=True,
+                            check=False)
+        if cp.returncode != 0:
+            raise RuntimeError(cp.stderr.strip()[-2000:])
+        out = json.loads(cp.stdout.strip().splitlines()[-1])
+        if not best or out["cpu"] < best["cpu"]:
+            best = out
+    return best
+
+
+def _fresh_rows(log: Path, log_3m: Path, out: Path) -> list[tuple[str, float, str]]:
+    """The scale targets' rows (module docstring)."""
+    args = ["-q", "identify", str(log), "-o", str(out)]
+    t_id, t_rd, t_k = _fresh(_IDENTIFY.format(args=args)), _fresh(_READ.format(log=str(log))), _fresh(_KERNELS)
+    rows = [
+        ("identify: 300k-row lift log, fresh process [s CPU]", t_id["cpu"],
+         f"wall {t_id['wall']:.2f} s, peak {t_id['rss_mib']:.0f} MiB (best of 3 by processor time)"),
+        ("identify: fresh process / fresh pyarrow read, CPU", t_id["cpu"] / t_rd["cpu"],
+         f"pyarrow {t_rd['cpu']:.2f} s CPU, {t_rd['wall']:.2f} s wall; wall ratio "
+         f"{t_id['wall'] / t_rd['wall']:.2f}; target ≤ 2.5"),
+        ("identify: floor, imports + kernels, no log [s CPU]", t_k["cpu"],
+         f"wall {t_k['wall']:.2f} s = {t_k['cpu'] / t_rd['cpu']:.2f} × the fresh read's CPU (numba's start-up)"),
+    ]
+    t_3m = _fresh(_IDENTIFY.format(args=["-q", "identify", str(log_3m), "-o", str(out)]), 1)
+    rows.append(("identify: 3M-row lift log in blocks, peak memory [GiB]", t_3m["rss_mib"] / 1024,
+                 f"{t_3m['cpu']:.1f} s CPU, {t_3m['wall']:.1f} s wall, one run; target ≤ 1.5"))
+    return rows
 
 
 def _best(fn, repeat: int) -> tuple[float, object]:
@@ -101,6 +163,11 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
                          f"({100 * t_ev / t_id:.0f} % of identify)"))
         rows.append((f"identify {method}: worst rel. error L,R,ke,Je,K,Js [%]", 100 * err,
                      f"fe, fs worst {100 * err_f:.2f} %"))
+    # the scale targets: fresh processes on this log, and a 3M-row log in blocks
+    long = workdir / "lift_50min_1kHz.csv"
+    write_log(lift_log(cfg, true, duration=3000.0, rate=1000.0, seed=4), long)
+    rows += _fresh_rows(path, long, workdir / "fresh.toml")
+    long.unlink()
     # the regressor choice: plain Savitzky–Golay differentiation on a 1 kHz run, wheel fl
     short = lift_log(cfg, true, duration=30.0, rate=1000.0, seed=3)
     ref = true["fl"].as_array()
