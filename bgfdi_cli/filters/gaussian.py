@@ -177,8 +177,8 @@ def _conv_pair(x: np.ndarray, ha: np.ndarray, hb: np.ndarray, sa: float, sb: flo
 
 def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tuple[int, ...],
                 origin: float | None = None) -> list[np.ndarray]:
-    """Every order of one contiguous row (shape (n,)) through :func:`_conv_sym` (``origin``: the
-    value subtracted before filtering, default the row's first sample)."""
+    """Every order of one contiguous row (shape (n,)) through :func:`_conv_sym`; ``origin``: the
+    value subtracted first (default the row's first sample)."""
     x0 = float(row[0]) if origin is None else float(origin)
     if x0 != 0.0 or math.copysign(1.0, x0) < 0.0:  # x − (+0.0) is x, bit for bit
         # filter x − x[0] and add x[0] back to the smoothed signal (d/dt of a constant is 0): an
@@ -194,7 +194,7 @@ def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tu
 
 def smooth_derivatives(
     x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2), axis: int = 0,
-    origin: np.ndarray | None = None,
+    *, origin: float | np.ndarray | None = None,
 ) -> tuple[np.ndarray, ...]:
     """Gaussian-filtered signal(s) and consistent first and second derivatives.
 
@@ -209,11 +209,12 @@ def smooth_derivatives(
         least half a sample.
     orders : tuple of int
         Derivative orders wanted, each 0, 1 or 2.
-    origin : ndarray, optional
-        Per signal (the shape of ``x`` without ``axis``), the value subtracted before filtering and
-        added back to the smoothed signal; default each signal's first sample. A block of a longer
-        signal filtered with the whole signal's first samples gives, at least :func:`edge` samples
-        from the block's ends, the whole signal's outputs bit for bit.
+    origin : float or ndarray, optional
+        The value subtracted before filtering and added back to the smoothed signal, default each
+        signal's first sample: a float for one signal (x 1-D), else one value per signal (the shape
+        of ``x`` without ``axis``). A block of a longer signal filtered with the whole signal's
+        first samples gives the whole signal's outputs bit for bit at least :func:`edge` samples
+        from the block's ends.
 
     Returns
     -------
