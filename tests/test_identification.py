@@ -638,7 +638,15 @@ def test_interleaved_observers_equal_the_step_kernels():
     j = 2
     for substeps in (4, 3):
         d = np.zeros((n, 3, 4))
-        _three_observers((i, te, ts), (e1, s1), a, c, J, seg, gains, dt, tau, substeps, d, j)
+        _three_observers((i, te, ts), (e1, s1), a, c, J, seg, gains, dt, tau, substeps, d, j,
+                         np.ones(2, dtype=bool), np.zeros(11))
+        # in two blocks split inside the first segment, the state carried: the same numbers
+        db, state, cut = np.zeros((n, 3, 4)), np.zeros(11), 150
+        _three_observers((i, te, ts), (e1, s1), a, c, J, np.array([[5, cut]]), gains, dt, tau, substeps, db,
+                         j, np.ones(1, dtype=bool), state)
+        _three_observers((i, te, ts), (e1, s1), a, c, J, np.array([[cut, 300], [320, 590]]), gains, dt, tau,
+                         substeps, db, j, np.array([False, True]), state)
+        assert np.array_equal(db, d), substeps
         ref = np.zeros((n, 3, 4))
         beta = dt / tau
         for b0, b1 in seg:

@@ -1,9 +1,8 @@
 """Identification of a lift run in blocks (bounded memory) against the same run identified whole.
 
-Everything but the residual engine's candidate w̄ must be bit for bit the whole run's: the window
-sums continue from block to block, the filters see the run's origins, the observers carry their
-state, and the sustained peaks carry their last window. The engine filters each block with the
-block's own first samples: its candidate agrees to rounding (bound below, docs/design.md §8).
+Every number must be bit for bit the whole run's: the window sums continue from block to block,
+the filters (identification's and the residual engine's) see the run's origins, the observers
+carry their state, and the sustained peaks carry their last window (docs/design.md §8).
 """
 
 from __future__ import annotations
@@ -21,19 +20,12 @@ from bgfdi_cli.logs import read_log
 
 CFG = load_config()
 LIFT = Path(__file__).resolve().parents[1] / "sample_logs" / "lift_calibration.csv.gz"
-#: the engine's candidate w̄ in blocks, relative to the largest of its ARR over the wheels: its
-#: filters subtract each block's first sample, so an unwrapped angle's rounding (ulp of ~10² rad)
-#: goes through the second-derivative filter (÷ dt²) into Je·θ̈e; measured ≤ 1.2e-9 on this log
-#: in blocks of 1000–4096 rows
-ENGINE_RTOL = 1e-8
-
-
 @pytest.fixture(scope="module")
 def lift():
     return read_log(LIFT, CFG)
 
 
-def _same(a, b, engine_rtol: float = ENGINE_RTOL) -> None:
+def _same(a, b) -> None:
     for w in WHEELS:
         A, B = a.wheels[w], b.wheels[w]
         for f in ("params", "delta", "rel_se"):
@@ -41,9 +33,8 @@ def _same(a, b, engine_rtol: float = ENGINE_RTOL) -> None:
         assert np.array_equal(A.window_estimates, B.window_estimates), w
         assert np.array_equal(A.window_rel_se, B.window_rel_se), w
         assert A.w_observer == B.w_observer, w
-    ra = np.array([a.wheels[w].w_residual for w in WHEELS])
-    rb = np.array([b.wheels[w].w_residual for w in WHEELS])
-    assert np.all(np.abs(ra - rb) <= engine_rtol * np.max(np.abs(ra), axis=0)), (ra, rb)
+        assert A.w_residual == B.w_residual, w
+        assert A.unstructured == B.unstructured, w
     for w in WHEELS:
         ta, tb = a.traces[w], b.traces[w]
         assert all(np.array_equal(x, y) for x, y in zip(ta["observer"], tb["observer"], strict=True))
@@ -57,9 +48,6 @@ def test_blocks_equal_the_whole_run(lift, rows):
     whole = identify([lift], CFG, IdentifySettings(block_rows=0))
     blocks = identify([lift], CFG, IdentifySettings(block_rows=rows))
     _same(whole, blocks)
-    # and the written w̄ (the largest candidate) is the whole run's here
-    for w in WHEELS:
-        assert whole.wheels[w].unstructured == blocks.wheels[w].unstructured
 
 
 def test_gap_across_a_block_edge(lift):
@@ -75,12 +63,14 @@ def test_gap_across_a_block_edge(lift):
 
 
 def test_recursive_methods_stay_whole(lift):
-    # the recursive estimators need the run's whole trajectory: block_rows is ignored for them
-    # (in blocks the engine's candidate would differ in its last bits)
+    # the recursive estimators need the run's whole trajectory: they run on the whole run whatever
+    # block_rows says, with the same result
     a = identify([lift], CFG, IdentifySettings(method="rls", block_rows=0))
     b = identify([lift], CFG, IdentifySettings(method="rls", block_rows=1000))
+    _same(a, b)
     for w in WHEELS:
-        assert a.wheels[w].w_residual == b.wheels[w].w_residual
+        assert all(np.array_equal(x, y) for x, y in zip(a.traces[w]["trajectory"], b.traces[w]["trajectory"],
+                                                        strict=True))
 
 
 def test_lift_run_in_blocks_with_a_road_drive_whole(lift):

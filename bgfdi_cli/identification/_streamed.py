@@ -16,11 +16,13 @@ The whole-run computations of :mod:`._windows` and :mod:`._unstructured`, block 
    (:func:`~._observer._three_observers`), their sustained peaks carried as in 2.
 
 What scales with the run is one byte a row (the kept-sample masks) and its time stamps. Every
-number is the whole-run path's bit for bit except the residual engine's candidate w̄ (its filters
-subtract each block's first sample, not the run's: the excess peaks agree to rounding, measured
-≤ 1e-12 relative on the shipped lift run in blocks of 2¹² rows). Not in blocks (the whole-run
-path): the recursive estimators (their trajectories are the run's length), runs with a speed
-signal, runs with non-finite samples or a jittering time base.
+number is the whole-run path's bit for bit (the residual engine too: its filter origins are the
+run's, :class:`bgfdi_cli.residuals.Origins`). Not in blocks (the whole-run path): the recursive
+estimators (their trajectories are the run's length), runs with a speed signal, runs with
+non-finite samples or a jittering time base.
+
+The blocks come from a log in memory (:func:`slice_blocks`) or from the block reader
+(:func:`bgfdi_cli.logs.open_blocks`, :func:`reader_blocks`), which never holds the raw log whole.
 """
 
 from __future__ import annotations
@@ -154,7 +156,7 @@ def unstructured_blocks(log: Log, blocks: Blocks, ps: ParameterSet, ps_zero: Par
                         ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """The observer and residual-engine candidates of w̄ (4, 3) of one lift run in blocks and its
     observer trace, as :func:`~._unstructured.unstructured_bounds` gives them for the run."""
-    from bgfdi_cli.residuals import evaluate
+    from bgfdi_cli.residuals import Origins, evaluate
 
     release_free_heap()
     dt = log.dt
@@ -168,9 +170,10 @@ def unstructured_blocks(log: Log, blocks: Blocks, ps: ParameterSet, ps_zero: Par
     # pass 1: the residuals' peaks (the observers' gains) and the engine's excess peaks
     peaks = np.zeros((4, K))
     excess = RunningPeak(K * 4, w_win)
+    engine_origins = Origins()  # the engine's filter origins, the run's (recorded on its first block)
     for blk in blocks(rows, max(E, engine_overlap(dt, cfg))):
         with ThreadPoolExecutor(1) as engine:
-            fut = engine.submit(evaluate, blk.log, ps_zero, cfg)
+            fut = engine.submit(evaluate, blk.log, ps_zero, cfg, origins=engine_origins)
             try:
                 f = filter_signals(blk.log, sigma_s, N, origins)
                 k_loc = np.zeros(blk.log.n, dtype=bool)
