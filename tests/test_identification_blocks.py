@@ -115,3 +115,17 @@ def test_running_peak_equals_the_whole_signal(window):
             rp.add(x[k:k + m])
             k += m
         assert np.array_equal(rp.peak(), ref), sizes
+
+
+def test_lift_run_from_the_block_reader(lift):
+    from bgfdi_cli.identification import BlockedRun, open_lift_run
+
+    run = open_lift_run(LIFT, CFG, min_rows=1000)  # the shipped run is 6001 rows
+    assert isinstance(run, BlockedRun)
+    assert run.n == lift.n and np.array_equal(run.time, lift.time)
+    whole = identify([lift], CFG, IdentifySettings(block_rows=0))
+    _same(whole, identify([run], CFG, IdentifySettings(block_rows=1000)))
+    assert whole.sources == identify([run], CFG, IdentifySettings(block_rows=2000)).sources
+    # short, or a method that needs the run in memory: read whole
+    assert not isinstance(open_lift_run(LIFT, CFG), BlockedRun)
+    assert not isinstance(open_lift_run(LIFT, CFG, "rls", min_rows=1000), BlockedRun)

@@ -4,6 +4,8 @@ Public face:
 
 * :func:`identify` (lift runs, optional road drives → :class:`IdentificationResult`), its
   :class:`IdentifySettings`, :data:`METHODS` and :data:`DEFAULT_PERSISTENCE_S`;
+* :func:`open_lift_run` — a lift run from a file, read in blocks (:class:`BlockedRun`, bounded
+  memory) when it is long, else whole;
 * :func:`warm_up` — compile (or load from numba's cache) the kernels :func:`identify` runs;
 * :func:`created_utc` — the timestamp written to the parameter file (``SOURCE_DATE_EPOCH``);
 * the building blocks: :func:`lift_regressors`, :func:`smooth_derivatives`, :func:`least_squares`,
@@ -16,7 +18,8 @@ filtered), ``_windows`` (a lift run's window statistics), ``_estimators`` (LS, R
 ``_chain`` (Θ from the regressions), ``_structured`` and ``_recursive`` (structured bounds),
 ``_observer`` and ``_unstructured`` (super-twisting observers, unstructured bounds), ``_peaks``
 (sustained peaks), ``_road`` (road calibration), ``_checks`` (input repairs and refusals),
-``_identify`` (the pipeline), ``_warmup`` (the kernels compiled ahead).
+``_identify`` (the pipeline), ``_streamed`` (long lift runs in blocks), ``_warmup`` (the kernels
+compiled ahead).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from bgfdi_cli.identification._results import (
     IdentifySettings,
     WheelResult,
 )
+from bgfdi_cli.identification._streamed import BlockedRun, open_lift_run
 from bgfdi_cli.identification._structured import structured_bounds
 from bgfdi_cli.identification._unstructured import observer_estimates, quantization_bounds
 from bgfdi_cli.identification._warmup import warm_up
@@ -62,6 +66,7 @@ def created_utc() -> str:
 
 __all__ = [
     "DEFAULT_PERSISTENCE_S",
+    "BlockedRun",
     "EQ_COLUMNS",
     "MAX_REL_SE",
     "METHODS",
@@ -81,6 +86,7 @@ __all__ = [
     "least_squares",
     "lift_regressors",
     "observer_estimates",
+    "open_lift_run",
     "quantization_bounds",
     "rls_batch",
     "rls_step",

@@ -61,6 +61,7 @@ from bgfdi_cli.identification._road import check_radius, road_radius
 from bgfdi_cli.identification._streamed import (
     BLOCK_ROWS,
     STREAM_ROWS,
+    BlockedRun,
     can_stream,
     lift_run_blocks,
     slice_blocks,
@@ -74,13 +75,14 @@ from bgfdi_cli.logs import Log, uniform_time_base
 __all__ = ["IdentificationResult", "identify"]
 
 
-def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySettings | None = None,
+def identify(lift_logs: Sequence[Log | BlockedRun], cfg: VehicleConfig, settings: IdentifySettings | None = None,
              road_logs: Sequence[Log] = ()) -> IdentificationResult:
     """Identify every wheel's chain and its uncertainty bounds from lift runs (and road drives).
 
     Parameters
     ----------
-    lift_logs : sequence of Log — calibration runs on the lift (Fx = 0), signals (n, 4)
+    lift_logs : sequence of Log — calibration runs on the lift (Fx = 0), signals (n, 4); or of
+        :func:`open_lift_run`'s results (a long run read in blocks, in bounded memory)
     cfg : VehicleConfig — gear ratio N, floors of δ̄, defaults
     settings : IdentifySettings
     road_logs : sequence of Log — healthy road drives with ``speed`` (optional)
@@ -97,17 +99,18 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     if not lift_logs:
         raise IdentificationError("no lift run given")
     # the residual engine sees the logs as diagnose will; the identification a uniform time base
-    lift_raw = [sanitize(log) for log in lift_logs]
+    # (a run read in blocks, BlockedRun, is already what identification sees: uniform, filled)
+    lift_raw = [log if isinstance(log, BlockedRun) else sanitize(log) for log in lift_logs]
     road_raw = [sanitize(log) for log in road_logs]
-    lifts = [uniform_time_base(log) for log in lift_raw]
+    lifts = [log if isinstance(log, BlockedRun) else uniform_time_base(log) for log in lift_raw]
     roads = [uniform_time_base(log) for log in road_raw]
     dt = lifts[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
     check_filter_width(lifts, dt, sigma)
     # long lift runs in blocks (bounded memory, ._streamed); the others whole
-    blocked = {id(log): slice_blocks(log) for orig, log in zip(lift_logs, lifts, strict=True)
-               if _in_blocks(orig, log, st)}
+    blocked = {id(log): log.blocks if isinstance(log, BlockedRun) else slice_blocks(log)
+               for orig, log in zip(lift_logs, lifts, strict=True) if _in_blocks(orig, log, st)}
     filt = {id(log): filter_signals(log, sigma, N) for log in (*lifts, *roads)
             if same_period(log, dt) and id(log) not in blocked}
     origins: dict[int, Any] = {}
@@ -198,6 +201,11 @@ def _in_blocks(orig: Log, log: Log, st: IdentifySettings) -> bool:
     """Whether a lift run is identified in blocks: longer than STREAM_ROWS (or block_rows given),
     and one the block path takes (ls, no speed; ``log``, what identification sees, is ``orig``: no
     repaired samples, a uniform time base)."""
+    if isinstance(log, BlockedRun):  # read in blocks: identified so (open_lift_run checked the rest)
+        if st.method != "ls":
+            raise IdentificationError(f"method {st.method} needs the run in memory: open it with "
+                                      "open_lift_run(path, cfg, method)", log.provenance.path)
+        return True
     if st.block_rows == 0 or not (st.block_rows or log.n > STREAM_ROWS):
         return False
     return log is orig and can_stream(log, st.method)

@@ -22,12 +22,13 @@ estimators (their trajectories are the run's length), runs with a speed signal, 
 non-finite samples or a jittering time base.
 
 The blocks come from a log in memory (:func:`slice_blocks`) or from the block reader
-(:func:`bgfdi_cli.logs.open_blocks`, :func:`reader_blocks`), which never holds the raw log whole.
+(:func:`open_lift_run`, :func:`bgfdi_cli.logs.open_blocks`), which never holds the raw log whole.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -41,10 +42,13 @@ from bgfdi_cli.identification._peaks import RunningPeak, window_samples
 from bgfdi_cli.identification._regressors import FilteredSignals, filter_origins, filter_signals, kept_samples
 from bgfdi_cli.identification._unstructured import WheelObserver, settle_samples
 from bgfdi_cli.identification._windows import GramSums, LiftRun
-from bgfdi_cli.logs import Log
+from bgfdi_cli.logs import Log, Provenance
 from bgfdi_cli.model import ARRS
 from bgfdi_cli.params import ParameterSet
 
+#: time stamps off the median period by more than this fraction of it: the log is resampled
+#: (:func:`bgfdi_cli.logs.uniform_time_base`), and so read whole
+JITTER_TOLERANCE = 0.01
 #: rows per block of a run identified in blocks
 BLOCK_ROWS = 1 << 16
 #: runs longer than this are identified in blocks (shorter ones whole: faster, same result)
@@ -90,6 +94,47 @@ def slice_blocks(log: Log) -> Blocks:
             yield Block(start=s0, lo=lo, hi=hi, log=part)
 
     return blocks
+
+
+@dataclass(frozen=True)
+class BlockedRun:
+    """A lift run read in blocks (:func:`open_lift_run`): what identification needs of the whole
+    run — its time base, validity and provenance — and its rows on demand (``blocks``). It has no
+    speed signal (a run with one is read whole)."""
+
+    time: np.ndarray
+    valid: np.ndarray
+    dt: float
+    provenance: Provenance
+    blocks: Blocks
+    speed: None = None
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.time.shape[0])
+
+
+def open_lift_run(path: str | os.PathLike[str], cfg: VehicleConfig, method: str = "ls",
+                  min_rows: int = STREAM_ROWS) -> Log | BlockedRun:
+    """A lift run for :func:`~bgfdi_cli.identification.identify`: read in blocks
+    (:func:`bgfdi_cli.logs.open_blocks`, the raw log never whole in memory) when it has over
+    ``min_rows`` rows, ``method`` is ``ls``, the block reader takes the file, its time base is
+    uniform and it has no speed signal; else :func:`bgfdi_cli.logs.read_log` (the same result)."""
+    from bgfdi_cli.logs import StreamUnsupported, open_blocks, read_log
+
+    if method == "ls":
+        try:
+            b = open_blocks(path, cfg)
+        except StreamUnsupported:
+            pass
+        else:
+            t = np.asarray(b.time, dtype=float)
+            uniform = b.n >= 3 and float(np.max(np.abs(np.diff(t) - b.dt))) <= JITTER_TOLERANCE * b.dt
+            if b.n > min_rows and uniform and "speed" not in b.vehicle:
+                return BlockedRun(time=b.time, valid=np.asarray(b.valid, dtype=bool), dt=b.dt,
+                                  provenance=b.provenance, blocks=b.blocks)
+    return read_log(path, cfg)
 
 
 def can_stream(log: Log, method: str) -> bool:
