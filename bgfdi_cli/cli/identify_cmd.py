@@ -103,7 +103,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
     from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
-    from bgfdi_cli.identification import IdentifySettings, created_utc, identify
+    from bgfdi_cli.identification import IdentifySettings, created_utc, identify, open_lift_run
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.params import write_params
 
@@ -125,7 +125,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     with stage("reading logs"), \
             in_background(warm_up, method, bool(road_logs)) as kernels_ready:  # numba's start-up while the logs are read
         cfg = load_config(config_path)
-        lifts = [read_log(p, cfg) for p in progress(lift_logs, "reading lift runs")]
+        lifts = [open_lift_run(p, cfg, method) for p in progress(lift_logs, "reading lift runs")]  # long: in blocks
         roads = [read_log(p, cfg) for p in progress(road_logs, "reading road drives")]
         kernels_ready()
     for lg in lifts + roads:

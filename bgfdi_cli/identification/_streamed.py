@@ -32,6 +32,7 @@ import os
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -123,7 +124,7 @@ def open_lift_run(path: str | os.PathLike[str], cfg: VehicleConfig, method: str 
     uniform and it has no speed signal; else :func:`bgfdi_cli.logs.read_log` (the same result)."""
     from bgfdi_cli.logs import StreamUnsupported, open_blocks, read_log
 
-    if method == "ls":
+    if method == "ls" and _may_exceed(path, min_rows):
         try:
             b = open_blocks(path, cfg)
         except StreamUnsupported:
@@ -135,6 +136,28 @@ def open_lift_run(path: str | os.PathLike[str], cfg: VehicleConfig, method: str 
                 return BlockedRun(time=b.time, valid=np.asarray(b.valid, dtype=bool), dt=b.dt,
                                   provenance=b.provenance, blocks=b.blocks)
     return read_log(path, cfg)
+
+
+#: fewest bytes a compressed CSV row of the chain signals takes (sixteen noisy numbers; the shipped
+#: lift run takes 71): a smaller file has fewer rows than its size / this
+MIN_COMPRESSED_ROW_BYTES = 16
+
+
+def _may_exceed(path: str | os.PathLike[str], rows: int) -> bool:
+    """Whether the file may hold more than ``rows`` rows, from its size (a plain CSV: its size over
+    the mean length of its first lines; compressed: :data:`MIN_COMPRESSED_ROW_BYTES` a row), so that
+    a short log is not read twice (the block reader's first pass, then the whole-log reader)."""
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if p.name.lower().endswith(".csv"):
+            with p.open("rb") as fh:
+                head = fh.read(1 << 16).split(b"\n")[1:-1]  # the header and a partial last line out
+            per_row = sum(len(x) + 1 for x in head) / len(head) if head else 1.0
+            return size / per_row > rows
+    except OSError:
+        return True  # the reader says what is wrong
+    return size > rows * MIN_COMPRESSED_ROW_BYTES
 
 
 def can_stream(log: Log, method: str) -> bool:
