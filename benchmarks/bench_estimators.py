@@ -7,7 +7,8 @@ reason it is kept: ≥ 1.5×):
 * the window statistics ``_window_grams`` (three regressions of 3, 3, 2 columns fused in one pass)
   against a general kernel over the model's term lists (columns and accumulators in arrays,
   written here), and against ``ls_stats`` (the general Gram kernel) on the stacked Ψ of each
-  window;
+  window; and the fused kernel in blocks of 65,536 samples, its sums continued from block to
+  block (identify's path for long runs), against one pass over the run;
 * the normalized gradient unrolled for p = 4 and p = 3 against ``gradient_batch``;
 * RLS unrolled for p = 4 and p = 3 straight from the columns (``_rls_unrolled``) against what
   identify would run without them: the normalized copy of Ψ, ``rls_batch``, the trajectory by
@@ -134,7 +135,27 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     G = np.zeros((nw + 1, 3, 4, 4))
     b = np.zeros((nw + 1, 3, 4))
     yy = np.zeros((nw + 1, 3))
-    t_fused = _best(lambda: _window_grams(ys, gains, *cols, idx, bounds, G, b, yy))
+    def fused() -> None:  # the sums continue from G, b, yy: from zeros for one pass over the run
+        for a in (G, b, yy):
+            a.fill(0.0)
+        _window_grams(ys, gains, *cols, idx, bounds, G, b, yy)
+
+    t_fused = _best(fused)
+
+    # the same sums in blocks of 65,536 kept samples, continued from block to block (identify's
+    # path for long runs): the same bits, the cost of the cuts
+    Gk, bk, yk = np.zeros_like(G), np.zeros_like(b), np.zeros_like(yy)
+
+    def in_blocks() -> None:
+        for a in (Gk, bk, yk):
+            a.fill(0.0)
+        for q0 in range(0, m, 1 << 16):
+            part = idx[q0:q0 + (1 << 16)]
+            _window_grams(ys, gains, *cols, part, np.clip(bounds - q0, 0, part.size), Gk, bk, yk)
+
+    in_blocks()  # compile the slice signature
+    t_blocks = _best(in_blocks)
+    same_blocks = np.array_equal(G, Gk) and np.array_equal(b, bk) and np.array_equal(yy, yk)
     keys = sorted({(t.signal, t.order) for r in regs for t in (r.lhs, *r.columns)})
     src = tuple(x(*k) for k in keys)
     P = max(len(r.columns) for r in regs) + 1
@@ -162,6 +183,8 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     rows.append(("estimators: window Gram, general / fused kernel", t_general / t_fused,
                  f"fused {1e3 * t_fused:.1f} ms, general {1e3 * t_general:.1f} ms (bit-identical: {same}); "
                  f"{where}; kept if ≥ 1.5"))
+    rows.append(("estimators: window Gram in blocks of 65,536 / whole run", t_blocks / t_fused,
+                 f"blocks {1e3 * t_blocks:.1f} ms, whole {1e3 * t_fused:.1f} ms (bit-identical: {same_blocks})"))
     rows.append(("estimators: window Gram, ls_stats on stacked Ψ / fused", t_stacked / t_fused,
                  f"stacking Ψ and the general Gram kernel per window {1e3 * t_stacked:.1f} ms"))
 
