@@ -129,3 +129,20 @@ def test_lift_run_from_the_block_reader(lift):
     # short, or a method that needs the run in memory: read whole
     assert not isinstance(open_lift_run(LIFT, CFG), BlockedRun)
     assert not isinstance(open_lift_run(LIFT, CFG, "rls", min_rows=1000), BlockedRun)
+
+
+def test_block_reader_giving_up_part_way_falls_back_to_the_whole_log(lift, monkeypatch):
+    from bgfdi_cli.identification import open_lift_run
+    from bgfdi_cli.logs import BlockedLog, StreamUnsupported
+
+    blocks = BlockedLog.blocks
+
+    def gives_up(self, rows, overlap=0):
+        for k, blk in enumerate(blocks(self, rows, overlap)):
+            if k == 2:
+                raise StreamUnsupported("a row the block reader does not take")
+            yield blk
+
+    monkeypatch.setattr(BlockedLog, "blocks", gives_up)
+    run = open_lift_run(LIFT, CFG, min_rows=1000)
+    _same(identify([lift], CFG, IdentifySettings(block_rows=0)), identify([run], CFG, IdentifySettings(block_rows=1000)))

@@ -134,8 +134,32 @@ def open_lift_run(path: str | os.PathLike[str], cfg: VehicleConfig, method: str 
             uniform = b.n >= 3 and float(np.max(np.abs(np.diff(t) - b.dt))) <= JITTER_TOLERANCE * b.dt
             if b.n > min_rows and uniform and "speed" not in b.vehicle:
                 return BlockedRun(time=b.time, valid=np.asarray(b.valid, dtype=bool), dt=b.dt,
-                                  provenance=b.provenance, blocks=b.blocks)
+                                  provenance=b.provenance, blocks=_or_whole(b.blocks, lambda: read_log(path, cfg)))
     return read_log(path, cfg)
+
+
+def _or_whole(blocks: Blocks, read: Callable[[], Log]) -> Blocks:
+    """``blocks``, but when the block reader gives up on the file part way (StreamUnsupported), the
+    rest from the log read whole (the same rows, bit for bit), and every later pass from it too."""
+    from bgfdi_cli.logs import StreamUnsupported
+
+    whole: list[Log] = []
+
+    def out(rows: int, overlap: int) -> Iterator[Block]:
+        done = 0
+        if not whole:
+            try:
+                for blk in blocks(rows, overlap):
+                    yield blk
+                    done += 1
+                return
+            except StreamUnsupported:
+                whole.append(read())
+        for k, blk in enumerate(slice_blocks(whole[0])(rows, overlap)):
+            if k >= done:
+                yield blk
+
+    return out
 
 
 #: fewest bytes a compressed CSV row of the chain signals takes (sixteen noisy numbers; the shipped
