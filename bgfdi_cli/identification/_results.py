@@ -35,7 +35,7 @@ class IdentifySettings:
     max_unexplained : largest relative RMS residual of the wheel-side regression on the lift
     persistence_s : alarm persistence the w̄ are sized for [s]; None: :data:`DEFAULT_PERSISTENCE_S`
     block_rows : rows per block of the lift runs identified in blocks (bounded memory,
-        docs/design.md §8); None: runs over 1.5 million rows, in blocks of 65,536 rows; 0: none
+        docs/design.md §8); None: runs over a million rows, in blocks of 65,536 rows; 0: none
     """
 
     method: str = "ls"

@@ -52,8 +52,9 @@ from bgfdi_cli.params import ParameterSet
 JITTER_TOLERANCE = 0.01
 #: rows per block of a run identified in blocks
 BLOCK_ROWS = 1 << 16
-#: runs longer than this are identified in blocks (shorter ones whole: faster, same result)
-STREAM_ROWS = 1_500_000
+#: runs longer than this are identified in blocks (shorter ones whole: one read and one filtering
+#: pass instead of three, the same result; whole, a run peaks at about 1.1 GiB a million rows)
+STREAM_ROWS = 1_000_000
 
 
 @dataclass(frozen=True)
