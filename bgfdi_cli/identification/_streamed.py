@@ -15,7 +15,8 @@ The whole-run computations of :mod:`._windows` and :mod:`._unstructured`, block 
 3. **observers**: the super-twisting observers' state carried from block to block
    (:func:`~._observer._three_observers`), their sustained peaks carried as in 2.
 
-What scales with the run is one byte a row (the kept-sample masks) and its time stamps. Every
+What scales with the run is a few bytes a row (the validity and kept-sample masks) and its time
+stamps. Every
 number is the whole-run path's bit for bit (the residual engine too: its filter origins are the
 run's, :class:`bgfdi_cli.residuals.Origins`). Not in blocks (the whole-run path): the recursive
 estimators (their trajectories are the run's length), runs with a speed signal, runs with
