@@ -194,7 +194,7 @@ def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tu
 
 def smooth_derivatives(
     x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2), axis: int = 0,
-    *, origin: float | None = None,
+    *, origin: float | np.ndarray | None = None,
 ) -> tuple[np.ndarray, ...]:
     """Gaussian-filtered signal(s) and consistent first and second derivatives.
 
@@ -209,10 +209,12 @@ def smooth_derivatives(
         least half a sample.
     orders : tuple of int
         Derivative orders wanted, each 0, 1 or 2.
-    origin : float, optional
-        One signal (x 1-D) only: the value subtracted before filtering and added back to the
-        smoothed signal, default x[0]. A block of a longer signal filtered with the whole
-        signal's x[0] gives the whole signal's outputs bit for bit away from the block's ends.
+    origin : float or ndarray, optional
+        The value subtracted before filtering and added back to the smoothed signal, default each
+        signal's first sample: a float for one signal (x 1-D), else one value per signal (the shape
+        of ``x`` without ``axis``). A block of a longer signal filtered with the whole signal's
+        first samples gives the whole signal's outputs bit for bit at least :func:`edge` samples
+        from the block's ends.
 
     Returns
     -------
@@ -227,13 +229,14 @@ def smooth_derivatives(
     M = w[0].shape[0] // 2
     halves = [wk[M::-1].copy() for wk in w]  # h[k] = w[−k], k = 0..M (convolution form)
     if x.ndim == 1:  # one signal: the kernel's outputs are the result (no copy)
-        return tuple(_filter_row(np.ascontiguousarray(x), halves, dt, orders, origin))
-    if origin is not None:
-        raise ValueError("origin is for one signal (x of one dimension)")
+        return tuple(_filter_row(np.ascontiguousarray(x), halves, dt, orders,
+                                 None if origin is None else float(np.asarray(origin))))
     xt = np.moveaxis(x, axis, -1)
     rows = xt.reshape(-1, xt.shape[-1])
+    org = None if origin is None else np.asarray(origin, dtype=float).reshape(-1)
     out = np.empty((len(orders), *rows.shape))
     for j in range(rows.shape[0]):
-        for o, y in enumerate(_filter_row(np.ascontiguousarray(rows[j]), halves, dt, orders)):
+        for o, y in enumerate(_filter_row(np.ascontiguousarray(rows[j]), halves, dt, orders,
+                                          None if org is None else org[j])):
             out[o, j] = y
     return tuple(np.ascontiguousarray(np.moveaxis(o.reshape(xt.shape), -1, axis)) for o in out)

@@ -30,6 +30,7 @@ ke, Je, K, Js; 50 % for fe, fs) or its estimate is not positive: not enough exci
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -57,6 +58,15 @@ from bgfdi_cli.identification._results import (
     parameter_set,
 )
 from bgfdi_cli.identification._road import check_radius, road_radius
+from bgfdi_cli.identification._streamed import (
+    BLOCK_ROWS,
+    STREAM_ROWS,
+    BlockedRun,
+    can_stream,
+    lift_run_blocks,
+    slice_blocks,
+    unstructured_blocks,
+)
 from bgfdi_cli.identification._structured import WheelFit, fit_wheel, n_windows, structured_bounds
 from bgfdi_cli.identification._unstructured import quantization_bounds, unstructured_bounds
 from bgfdi_cli.identification._windows import lift_run_stats
@@ -65,13 +75,14 @@ from bgfdi_cli.logs import Log, uniform_time_base
 __all__ = ["IdentificationResult", "identify"]
 
 
-def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySettings | None = None,
+def identify(lift_logs: Sequence[Log | BlockedRun], cfg: VehicleConfig, settings: IdentifySettings | None = None,
              road_logs: Sequence[Log] = ()) -> IdentificationResult:
     """Identify every wheel's chain and its uncertainty bounds from lift runs (and road drives).
 
     Parameters
     ----------
-    lift_logs : sequence of Log — calibration runs on the lift (Fx = 0), signals (n, 4)
+    lift_logs : sequence of Log — calibration runs on the lift (Fx = 0), signals (n, 4); or of
+        :func:`open_lift_run`'s results (a long run read in blocks, in bounded memory)
     cfg : VehicleConfig — gear ratio N, floors of δ̄, defaults
     settings : IdentifySettings
     road_logs : sequence of Log — healthy road drives with ``speed`` (optional)
@@ -88,20 +99,30 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
     if not lift_logs:
         raise IdentificationError("no lift run given")
     # the residual engine sees the logs as diagnose will; the identification a uniform time base
-    lift_raw = [sanitize(log) for log in lift_logs]
+    # (a run read in blocks, BlockedRun, is already what identification sees: uniform, filled)
+    lift_raw = [log if isinstance(log, BlockedRun) else sanitize(log) for log in lift_logs]
     road_raw = [sanitize(log) for log in road_logs]
-    lifts = [uniform_time_base(log) for log in lift_raw]
+    lifts = [log if isinstance(log, BlockedRun) else uniform_time_base(log) for log in lift_raw]
     roads = [uniform_time_base(log) for log in road_raw]
     dt = lifts[0].dt
     sigma = st.sigma_s if st.sigma_s is not None else default_sigma(dt)
     N = cfg.vehicle.N
     check_filter_width(lifts, dt, sigma)
-    filt = {id(log): filter_signals(log, sigma, N) for log in (*lifts, *roads) if same_period(log, dt)}
+    # long lift runs in blocks (bounded memory, ._streamed); the others whole
+    blocked = {id(log): log.blocks if isinstance(log, BlockedRun) else slice_blocks(log)
+               for orig, log in zip(lift_logs, lifts, strict=True) if _in_blocks(orig, log, st)}
+    filt = {id(log): filter_signals(log, sigma, N) for log in (*lifts, *roads)
+            if same_period(log, dt) and id(log) not in blocked}
+    origins: dict[int, Any] = {}
     regs = []
     for log in lifts:
         path = log.provenance.path
         check_period(log, dt)
-        r = lift_run_stats(log, N, sigma, filt[id(log)], lambda m, path=path: n_windows(m, dt, st.windows, path))
+        nw = functools.partial(_windows_of, dt=dt, windows=st.windows, path=path)
+        if id(log) in blocked:
+            r, origins[id(log)] = lift_run_blocks(log, blocked[id(log)], N, sigma, nw, _rows(st))
+        else:
+            r = lift_run_stats(log, N, sigma, filt[id(log)], nw)
         check_lift(log, r, st)
         regs.append(r)
     for log in roads:
@@ -138,9 +159,19 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
 
     # unstructured bounds: observer and residual-engine candidates over all calibration data
     persistence = st.persistence
+    ps_zero = parameter_set(cfg, wheels, dv, w=np.zeros((4, 3)))
+    whole = [(log, raw) for log, raw in zip([*lifts, *roads], [*lift_raw, *road_raw], strict=True)
+             if id(log) not in blocked]
     w_obs, w_res, (t_obs, d_obs) = unstructured_bounds(
-        [*lifts, *roads], [*lift_raw, *road_raw], ps0, parameter_set(cfg, wheels, dv, w=np.zeros((4, 3))),
-        cfg, st.margin, st.sto_tau_s, sigma, filt, persistence)
+        [a for a, _ in whole], [b for _, b in whole], ps0, ps_zero, cfg, st.margin, st.sto_tau_s, sigma, filt,
+        persistence)
+    for k, log in enumerate(lifts):
+        if id(log) in blocked:
+            wo, wr, tr = unstructured_blocks(log, blocked[id(log)], ps0, ps_zero, cfg, st.margin, st.sto_tau_s,
+                                             sigma, origins[id(log)], persistence, _rows(st))
+            w_obs, w_res = np.maximum(w_obs, wo), np.maximum(w_res, wr)
+            if k == 0:  # the first log's observer trace
+                t_obs, d_obs = tr
     for j, w in enumerate(WHEELS):
         traces[w]["observer"] = (t_obs, d_obs[:, :, j])
     w_q = quantization_bounds(ps0, cfg)
@@ -156,6 +187,28 @@ def identify(lift_logs: Sequence[Log], cfg: VehicleConfig, settings: IdentifySet
                                 speed_uncertainty=dv, settings=st, traces=traces,
                                 notes=tuple(notes), persistence_s=persistence,
                                 rate_hz=round(1.0 / dt, 9), speed_latency=latency)
+
+
+def _windows_of(m: int, dt: float, windows: int | None, path: str) -> int:
+    return n_windows(m, dt, windows, path)
+
+
+def _rows(st: IdentifySettings) -> int:
+    return int(st.block_rows) if st.block_rows else BLOCK_ROWS
+
+
+def _in_blocks(orig: Log, log: Log, st: IdentifySettings) -> bool:
+    """Whether a lift run is identified in blocks: longer than STREAM_ROWS (or block_rows given),
+    and one the block path takes (ls, no speed; ``log``, what identification sees, is ``orig``: no
+    repaired samples, a uniform time base)."""
+    if isinstance(log, BlockedRun):  # read in blocks: identified so (open_lift_run checked the rest)
+        if st.method != "ls":
+            raise IdentificationError(f"method {st.method} needs the run in memory: open it with "
+                                      "open_lift_run(path, cfg, method)", log.provenance.path)
+        return True
+    if st.block_rows == 0 or not (st.block_rows or log.n > STREAM_ROWS):
+        return False
+    return log is orig and can_stream(log, st.method)
 
 
 def _structured(fits: Sequence[WheelFit], cfg: VehicleConfig, st: IdentifySettings,
@@ -182,7 +235,7 @@ def _structured(fits: Sequence[WheelFit], cfg: VehicleConfig, st: IdentifySettin
             theta, delta, trace["trajectory"] = rec[j]
         # fits of the first run used (for the report)
         r0 = fit.runs[0]
-        rows = slice(None, None, max(1, r0.m // 4000))
+        rows = r0.trace_rows()
         trace["fit"] = [(r0.time[rows], r0.lhs(eq, j)[rows], r0.psi(eq, j, rows) @ f.theta)
                         for eq, f in enumerate(fit.fits)]
         traces[w] = trace
