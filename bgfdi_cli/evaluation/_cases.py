@@ -9,7 +9,7 @@ replays, the M faulty replays from each onset and N·(M + 1) diagnoses: no file 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -98,23 +98,27 @@ class CaseResult:
         return "pass"
 
 
-def generate_cases(catalogue: Catalogue, spans: Sequence[tuple[float, float]]) -> list[Case]:
+def generate_cases(catalogue: Catalogue, spans: Sequence[tuple[float, float]],
+                   excited: Sequence[Mapping[str, tuple[float, ...]]] | None = None) -> list[Case]:
     """Every case of ``catalogue`` on logs of these spans (first, last sample time [s]): per log,
     its healthy case, then each class × magnitude × onset, in catalogue order. Onsets past a
-    log's last sample are left out (they would test nothing)."""
+    log's last sample are left out (they would test nothing). ``excited``: per log, the
+    excited-time onsets of its classes (:meth:`CampaignRunner.excited`)."""
     cases: list[Case] = []
     for i, span in enumerate(spans):
         cases.append(Case(i, HEALTHY))
         for cls in catalogue.classes:
-            cases.extend(class_cases(catalogue, cls, i, span))
+            cases.extend(class_cases(catalogue, cls, i, span, excited=None if excited is None else excited[i]))
     return cases
 
 
 def class_cases(catalogue: Catalogue, cls: FaultClass, log: int, span: tuple[float, float],
-                magnitudes: Sequence[float | None] | None = None) -> list[Case]:
+                magnitudes: Sequence[float | None] | None = None,
+                excited: Mapping[str, tuple[float, ...]] | None = None) -> list[Case]:
     """The cases of one class on one log (``magnitudes``: others than the class's own)."""
     mags = cls.magnitudes if magnitudes is None else tuple(magnitudes)
-    return [Case(log, cls.name, m, t) for m in mags for t in catalogue.onsets_for(cls, span) if t < span[1]]
+    onsets = catalogue.onsets_for(cls, span, excited)
+    return [Case(log, cls.name, m, t) for m in mags for t in onsets if t < span[1]]
 
 
 @dataclass
@@ -156,6 +160,15 @@ class CampaignRunner:
     def span(self, i: int) -> tuple[float, float]:
         t = self.loaded(i).log.time
         return float(t[0]), float(t[-1])
+
+    def excited(self, i: int) -> dict[str, tuple[float, ...]] | None:
+        """Log ``i``'s onsets per class at the catalogue's fractions of the time the log excites
+        that class (None unless the catalogue's onset basis is ``excitation``)."""
+        if self.catalogue.onset_basis != "excitation":
+            return None
+        from bgfdi_cli.evaluation._excitation import class_onsets
+
+        return class_onsets(self.loaded(i).log, self.catalogue.classes, self.catalogue.onset_fractions)
 
     def run(self, case: Case) -> CaseResult:
         """Inject (in memory), diagnose and score one case."""

@@ -28,8 +28,11 @@ from bgfdi_cli.scenario import (
 
 #: the sensor fault kinds of the default catalogue, in this order
 DEFAULT_KINDS: tuple[str, ...] = ("bias", "gain", "stuck", "drift")
-#: default onsets, as fractions of each log's span (first to last sample)
+#: default onsets, as fractions of each log's span (first to last sample), or of its excited time
 DEFAULT_ONSET_FRACTIONS: tuple[float, ...] = (0.4, 0.65)
+#: what ``onset_fractions`` are fractions of: the log's span (``time``) or, per class, the part of
+#: it where the log excites that fault (``excitation``, :mod:`bgfdi_cli.evaluation._excitation`)
+ONSET_BASES: tuple[str, ...] = ("time", "excitation")
 
 #: Magnitudes of the default catalogue on the reference vehicle (configs/robucar.toml), with why.
 #: Parameter and force faults are steps (additive, SI unit of the target); sensor faults per kind:
@@ -114,6 +117,8 @@ class Catalogue:
     onsets_s : onsets [s] from each log's first sample, or None
     onset_fractions : onsets as fractions of each log's span (used when ``onsets_s`` is None)
     source : where it came from (``default``, a file path)
+    onset_basis : ``time`` (fractions of the span) or ``excitation`` (fractions of the time the
+        log excites each class, :func:`bgfdi_cli.evaluation._excitation.class_onsets`)
     """
 
     name: str
@@ -121,13 +126,19 @@ class Catalogue:
     onsets_s: tuple[float, ...] | None
     onset_fractions: tuple[float, ...] = DEFAULT_ONSET_FRACTIONS
     source: str = "default"
+    onset_basis: str = "time"
 
-    def onsets_for(self, cls: FaultClass, span: tuple[float, float]) -> tuple[float, ...]:
-        """The onsets [s] of ``cls`` on a log spanning ``span`` = (first, last) sample time."""
+    def onsets_for(self, cls: FaultClass, span: tuple[float, float],
+                   excited: Mapping[str, tuple[float, ...]] | None = None) -> tuple[float, ...]:
+        """The onsets [s] of ``cls`` on a log spanning ``span`` = (first, last) sample time;
+        ``excited``: that log's excited-time onsets per class (used with the ``excitation``
+        basis; a class not in it gets the span's fractions)."""
         if cls.onsets is not None:
             return cls.onsets
         if self.onsets_s is not None:
             return self.onsets_s
+        if self.onset_basis == "excitation" and excited is not None and cls.name in excited:
+            return excited[cls.name]
         t0, t1 = span
         return tuple(round(t0 + f * (t1 - t0), 6) for f in self.onset_fractions)
 
@@ -140,7 +151,7 @@ class Catalogue:
     def to_json(self) -> dict[str, Any]:
         return {"name": self.name, "source": self.source,
                 "onsets_s": None if self.onsets_s is None else list(self.onsets_s),
-                "onset_fractions": list(self.onset_fractions),
+                "onset_fractions": list(self.onset_fractions), "onset_basis": self.onset_basis,
                 "classes": [c.to_json() for c in self.classes]}
 
 
@@ -209,7 +220,8 @@ def _sig(x: float) -> float:
 def default_catalogue(params: Any, reference: Any = None) -> Catalogue:
     """Every fault of the fault signature matrix (:func:`bgfdi_cli.isolation.build_fsm`) at the
     magnitudes of :data:`REFERENCE_MAGNITUDES`, scaled to the vehicle of ``params``
-    (:func:`scale_factors`, 4 significant digits), at :data:`DEFAULT_ONSET_FRACTIONS` of each log.
+    (:func:`scale_factors`, 4 significant digits), at :data:`DEFAULT_ONSET_FRACTIONS` of the time
+    each log excites each class (the ``excitation`` onset basis).
 
     A fault column whose target has no reference magnitude (a target a new ARR term brought in)
     raises ValueError: the catalogue never silently leaves a column out.
@@ -249,14 +261,14 @@ def default_catalogue(params: Any, reference: Any = None) -> Catalogue:
             key = amplitude_key(doc)
             mag = None if key is None else float(doc[key])
             classes.append(FaultClass(class_name(fault), name, fault, key, (mag,), None, str(ref["why"])))
-    return Catalogue("default", tuple(classes), None, DEFAULT_ONSET_FRACTIONS, "default")
+    return Catalogue("default", tuple(classes), None, DEFAULT_ONSET_FRACTIONS, "default", "excitation")
 
 
 # ----------------------------------------------------------------------------------------------
 # one's own: TOML
 
 _CLASS_KEYS = ("name", "magnitudes", "onsets")
-_TOP_KEYS = ("name", "description", "fault", "onsets", "onset_fractions")
+_TOP_KEYS = ("name", "description", "fault", "onsets", "onset_fractions", "onset_basis")
 
 
 def _numbers(v: Any, where: str, path: str, *, positive: bool = False) -> tuple[float, ...]:
@@ -288,6 +300,11 @@ def parse_catalogue(doc: Mapping[str, Any], path: str = "<catalogue>") -> Catalo
         fractions = _numbers(doc["onset_fractions"], "onset_fractions", path, positive=True)
         if any(f >= 1 for f in fractions):
             raise ScenarioError("onset_fractions: each must be in [0, 1)", path)
+    basis = doc.get("onset_basis", "time")
+    if basis not in ONSET_BASES:
+        raise ScenarioError(f"onset_basis: must be one of {', '.join(ONSET_BASES)}, got {basis!r}", path)
+    if basis != "time" and onsets is not None:
+        raise ScenarioError("onset_basis: applies to onset_fractions, not to onsets [s]", path)
     raw = doc.get("fault", [])
     if not isinstance(raw, list | tuple) or not raw:
         raise ScenarioError("fault: needs at least one [[fault]] table", path)
@@ -330,7 +347,7 @@ def parse_catalogue(doc: Mapping[str, Any], path: str = "<catalogue>") -> Catalo
     cname = doc.get("name", Path(path).stem if not path.startswith("<") else "catalogue")
     if not isinstance(cname, str) or not cname:
         raise ScenarioError(f"name: must be a non-empty string, got {cname!r}", path)
-    return Catalogue(cname, tuple(classes), onsets, fractions, path)
+    return Catalogue(cname, tuple(classes), onsets, fractions, path, basis)
 
 
 def load_catalogue(path: str | Path) -> Catalogue:

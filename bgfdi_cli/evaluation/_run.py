@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pickle
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FuturesTimeout
 from dataclasses import dataclass, replace
@@ -212,7 +212,8 @@ def run_cases(runner: CampaignRunner, spec: RunSpec, cases: Sequence[Case], jobs
 
 def campaign_cases(runner: CampaignRunner, catalogue: Catalogue) -> list[Case]:
     """The cases of ``catalogue`` on the runner's logs (each log is read here to learn its span)."""
-    return generate_cases(catalogue, [runner.span(i) for i in range(len(runner.paths))])
+    n = len(runner.paths)
+    return generate_cases(catalogue, [runner.span(i) for i in range(n)], [runner.excited(i) or {} for i in range(n)])
 
 
 def _truth_one(path: str, params: Any, cfg: Any, settings: Any) -> tuple[list[CaseResult], str]:
@@ -325,6 +326,7 @@ def sweep(runner: CampaignRunner, spec: RunSpec, catalogue: Catalogue, steps: in
     ``steps`` halvings (resolution: largest / 2^steps). Classes run side by side, one bisection
     step at a time, so the workers (``jobs`` processes, or the Dask cluster at ``dask``) stay busy."""
     spans = [runner.span(i) for i in range(len(runner.paths))]
+    excited = [runner.excited(i) or {} for i in range(len(runner.paths))]
     state: dict[str, dict[str, Any]] = {}
     for cls in catalogue.classes:
         if cls.key is None:
@@ -333,7 +335,7 @@ def sweep(runner: CampaignRunner, spec: RunSpec, catalogue: Catalogue, steps: in
         hi = max((m for m in cls.magnitudes if m is not None), key=lambda m: abs(m - neutral))
         state[cls.name] = {"cls": cls, "neutral": neutral, "lo": neutral, "hi": float(hi), "probe": float(hi),
                            "probes": {}, "ok": None}
-    total = sum(len(_probe_cases(catalogue, s, spans)) for s in state.values()) * (steps + 1)
+    total = sum(len(_probe_cases(catalogue, s, spans, excited)) for s in state.values()) * (steps + 1)
     done = 0
     for step in range(steps + 1):
         active = [s for s in state.values() if step == 0 or s["ok"]]
@@ -342,7 +344,7 @@ def sweep(runner: CampaignRunner, spec: RunSpec, catalogue: Catalogue, steps: in
         batch: list[Case] = []
         owners: list[str] = []
         for s in active:
-            cs = _probe_cases(catalogue, s, spans)
+            cs = _probe_cases(catalogue, s, spans, excited)
             batch += cs
             owners += [s["cls"].name] * len(cs)
         res = run_cases(runner, spec, batch, jobs, progress, done, total, dask=dask)
@@ -370,8 +372,10 @@ def _sig(x: float) -> float:
     return float(f"{x:.6g}")
 
 
-def _probe_cases(catalogue: Catalogue, s: dict[str, Any], spans: Sequence[tuple[float, float]]) -> list[Case]:
-    return [c for i, span in enumerate(spans) for c in class_cases(catalogue, s["cls"], i, span, [s["probe"]])]
+def _probe_cases(catalogue: Catalogue, s: dict[str, Any], spans: Sequence[tuple[float, float]],
+                 excited: Sequence[Mapping[str, tuple[float, ...]]]) -> list[Case]:
+    return [c for i, span in enumerate(spans)
+            for c in class_cases(catalogue, s["cls"], i, span, [s["probe"]], excited[i])]
 
 
 __all__ = ["HEALTHY", "CasesLost", "RunSpec", "SweepResult", "campaign_cases", "make_runner", "run_cases", "run_truth", "sweep"]
