@@ -12,7 +12,16 @@ from click.testing import CliRunner
 
 from bgfdi_cli.cli import main
 from bgfdi_cli.config import load_config
-from bgfdi_cli.evaluation import CampaignRunner, default_catalogue, generate_cases, parse_catalogue
+from bgfdi_cli.evaluation import (
+    METRIC_NAMES,
+    CampaignRunner,
+    CaseResult,
+    campaign_metrics,
+    default_catalogue,
+    generate_cases,
+    parse_catalogue,
+    parse_gate,
+)
 from bgfdi_cli.evaluation._excitation import excitation, excited_onsets
 from bgfdi_cli.params import ParameterSet
 
@@ -92,3 +101,21 @@ def test_stuck_speed_missed_in_the_cruise_is_caught_at_the_excited_onsets(tmp_pa
     assert [row["detected"] for row in rows["time"]] == ["false"]  # frozen at the value it reads anyway
     assert len(rows["excitation"]) == 2
     assert all(row["detected"] == "true" and float(row["onset_s"]) < 12.0 for row in rows["excitation"])
+
+
+def _row(cls: str, **kw: object) -> CaseResult:
+    base = dict(log="a.csv", fault_class=cls, fault=cls.split(":")[0], target="R", kind=None, wheel="rl",
+                magnitude=0.1, onset_s=10.0, detected=True, delay_s=1.0, first_residual="r1_rl", right_wheel=True,
+                candidates=("R_rl",), isolated=True, rank=1, n_candidates=1, false_alarms=0, duration_s=72.0)
+    base.update(kw)
+    return CaseResult(**base)  # type: ignore[arg-type]
+
+
+def test_columns_detected_count_the_right_wheel_only() -> None:
+    rows = [_row("R_rl"), _row("R_rl", detected=False, delay_s=None),           # R_rl: detected once
+            _row("L_rl", detected=False, delay_s=None),                         # L_rl: missed
+            _row("Js_rl", right_wheel=False),                                   # Js_rl: another wheel
+            _row("speed:stuck", wheel=None), _row("speed:bias", wheel=None)]    # speed: one column
+    o = campaign_metrics(rows, [])["overall"]
+    assert (o["columns"], o["columns_detected"], o["columns_missed"]) == (4, 2, 2)
+    assert parse_gate("columns_missed==0", METRIC_NAMES).check(campaign_metrics(rows, [])).passed is False

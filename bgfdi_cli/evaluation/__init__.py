@@ -35,6 +35,7 @@ from bgfdi_cli.evaluation._catalogue import (
 )
 from bgfdi_cli.evaluation._gates import Gate, GateError, GateResult, check_gates, parse_gate
 from bgfdi_cli.evaluation._metrics import (
+    COLUMN_METRICS,
     FAULT_METRICS,
     HEALTHY_METRICS,
     MISSED,
@@ -57,9 +58,10 @@ from bgfdi_cli.evaluation._run import (
 
 #: every metric name a gate may use
 METRIC_NAMES: tuple[str, ...] = tuple(dict.fromkeys(
-    (*FAULT_METRICS, *HEALTHY_METRICS, "false_alarms_healthy")))
+    (*FAULT_METRICS, *HEALTHY_METRICS, "false_alarms_healthy", *COLUMN_METRICS)))
 
 __all__ = [
+    "COLUMN_METRICS",
     "CasesLost",
     "DEFAULT_KINDS",
     "DEFAULT_ONSET_FRACTIONS",

@@ -32,6 +32,9 @@ FAULT_METRICS: tuple[str, ...] = ("cases", "detected", "tdr", "missed_rate", "de
                                   "ranked_first_rate", "false_alarms")
 #: the metric names of the healthy logs
 HEALTHY_METRICS: tuple[str, ...] = ("false_alarms", "hours", "false_alarms_per_hour", "logs")
+#: the overall-only names: FSM columns with faulty cases, those detected on the right wheel in at
+#: least one case, and the others
+COLUMN_METRICS: tuple[str, ...] = ("columns", "columns_detected", "columns_missed")
 MISSED = "missed"
 #: the confusion column of a detected case whose alarm names no candidate
 NO_CANDIDATE = "none"
@@ -93,7 +96,9 @@ def campaign_metrics(rows: Sequence[CaseResult], class_order: Sequence[str]) -> 
 
     ``overall``: the faulty-case metrics over every case, with the healthy logs' false alarms
     (``false_alarms``: alarms of the healthy logs plus pre-onset alarms of the faulty cases;
-    ``false_alarms_healthy``, ``false_alarms_per_hour`` of the healthy logs); ``classes``: per
+    ``false_alarms_healthy``, ``false_alarms_per_hour`` of the healthy logs; ``columns``,
+    ``columns_detected``, ``columns_missed``: FSM columns with cases, detected on the right wheel
+    in at least one, the others); ``classes``: per
     fault class (in catalogue order); ``faults``: per FSM column; ``logs``: per healthy log
     (by stem); ``confusion``.
     """
@@ -106,10 +111,14 @@ def campaign_metrics(rows: Sequence[CaseResult], class_order: Sequence[str]) -> 
     overall["false_alarms_per_hour"] = h["false_alarms_per_hour"]
     overall["hours"] = h["hours"]
     overall["logs"] = h["logs"]
+    cols = sorted({r.fault for r in faulty})
+    hit = {r.fault for r in faulty if r.detected and r.right_wheel}
+    overall["columns"] = len(cols)
+    overall["columns_detected"] = len(hit)
+    overall["columns_missed"] = len(cols) - len(hit)
     seen = [c for c in class_order if any(r.fault_class == c for r in faulty)]
     seen += sorted({r.fault_class for r in faulty} - set(seen))
     classes = {c: fault_metrics(r for r in faulty if r.fault_class == c) for c in seen}
-    cols = sorted({r.fault for r in faulty})
     faults = {f: fault_metrics(r for r in faulty if r.fault == f) for f in cols}
     logs: dict[str, Any] = {}
     for r in healthy:

@@ -51,6 +51,8 @@ def _summary_pages(pdf: Any, doc: dict[str, Any]) -> None:
             f"{_fmt(o['mean_candidates'], 2)}   ranked first {_fmt(o['ranked_first_rate'])}",
             f"false alarms: {o['false_alarms_healthy']} on the healthy logs ({_fmt(o['false_alarms_per_hour'], 2)}/h), "
             f"{o['false_alarms'] - o['false_alarms_healthy']} before an onset",
+            *([f"FSM columns detected on the right wheel: {o['columns_detected']} of {o['columns']}"]
+              if "columns" in o else []),
             ""]
     for g in doc.get("gates", []):
         head.append(("PASS " if g["passed"] else "FAIL ") + g["message"])
