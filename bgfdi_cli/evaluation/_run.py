@@ -3,9 +3,10 @@
 Cases go to the workers grouped by log and fault class (one task = one class's magnitudes and
 onsets on one log), so each worker reads a log once and reuses its healthy replay; results come
 back in case order whatever the scheduling, so the tables are byte-identical for any ``jobs``.
-With a Dask scheduler's address (``dask``) the same tasks run on its workers through
-:func:`bgfdi_cli.fleet.run_dask` (``distributed`` imported only then); a task whose workers all
-died is :class:`CasesLost`, raised before anything is written.
+The worker processes of ``jobs`` > 1 are :func:`bgfdi_cli.fleet.run_local`'s (they follow this
+process's cancellation); with a Dask scheduler's address (``dask``) the same tasks run on its
+workers through :func:`bgfdi_cli.fleet.run_dask` (``distributed`` imported only then). A task
+whose workers all died is :class:`CasesLost`, raised before anything is written.
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ from __future__ import annotations
 import pickle
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import TimeoutError as FuturesTimeout
 from dataclasses import dataclass, replace
 from itertools import groupby
 from pathlib import Path
@@ -41,10 +40,6 @@ class CasesLost(Exception):
     ran the task died (after the scheduler's retries), or the cluster could not run it. An
     internal error (exit 3); raised before any output is written."""
 
-#: the runner of a worker process (set by its initializer; one per process)
-_worker_runner: CampaignRunner | None = None
-
-
 @dataclass(frozen=True)
 class RunSpec:
     """What a worker needs to rebuild the campaign's runner (picklable: file paths, not objects)."""
@@ -64,35 +59,21 @@ def make_runner(spec: RunSpec) -> CampaignRunner:
     return CampaignRunner(spec.paths, load_params(spec.params_path, cfg), cfg, spec.settings, spec.catalogue)
 
 
-def _init(spec: RunSpec, flag: cancel.SharedFlag) -> None:
-    global _worker_runner
-    cancel.follow(flag)
-    _worker_runner = make_runner(spec)
-
-
-def _task(cases: list[tuple[int, Case]]) -> list[tuple[int, CaseResult]]:
-    assert _worker_runner is not None
-    out = []
-    for k, c in cases:
-        cancel.checkpoint()
-        out.append((k, _worker_runner.run(c)))
-    return out
-
-
 def _tasks(cases: Sequence[Case]) -> list[list[tuple[int, Case]]]:
     indexed = list(enumerate(cases))
     return [list(g) for _, g in groupby(indexed, key=lambda kc: (kc[1].log, kc[1].fault_class))]
 
 # ----------------------------------------------------------------------------------------------
-# on a Dask cluster: the same tasks, each worker thread rebuilding its runner from the spec once
+# on worker processes (fleet.run_local) or a Dask cluster (fleet.run_dask): the same tasks, each
+# worker (thread) rebuilding its runner from the spec once
 
 #: per worker thread: (the pickled spec, its runner) of the last task it ran
 _dask_local = threading.local()
 
 
 def _spec_runner(spec: RunSpec) -> CampaignRunner:
-    """On a Dask worker: the runner of ``spec``, built on this thread's first task of that spec
-    and kept for the next (the logs read once, the healthy replays reused)."""
+    """On a worker: the runner of ``spec``, built on this thread's first task of that spec and
+    kept for the next (the logs read once, the healthy replays reused)."""
     key = pickle.dumps(spec)
     held = getattr(_dask_local, "held", None)
     if held is None or held[0] != key:
@@ -102,13 +83,19 @@ def _spec_runner(spec: RunSpec) -> CampaignRunner:
 
 
 def dask_cases(spec: RunSpec, cases: list[tuple[int, Case]]) -> list[tuple[int, CaseResult]]:
-    """A Dask task: one group of cases (one class on one log) run on the worker."""
+    """A worker's task: one group of cases (one class on one log), a cancellation checkpoint
+    before each."""
     runner = _spec_runner(spec)
-    return [(k, runner.run(c)) for k, c in cases]
+    out = []
+    for k, c in cases:
+        cancel.checkpoint()
+        out.append((k, runner.run(c)))
+    return out
 
 
 def dask_truth(spec: RunSpec, path: str) -> tuple[list[CaseResult], str]:
-    """A Dask task: one ``--truth`` log diagnosed and scored on the worker."""
+    """A worker's task: one ``--truth`` log diagnosed and scored."""
+    cancel.checkpoint()
     r = _spec_runner(spec)
     return _truth_one(path, r.params, r.cfg, r.settings)
 
@@ -123,11 +110,14 @@ def _absolute(spec: RunSpec) -> RunSpec:
                    config_path=full(spec.config_path))
 
 
-def _on_dask(job: Callable[..., Any], spec: RunSpec, items: Sequence[Any], sizes: Sequence[int], address: str,
-             what: Callable[[int], str], progress: Progress | None, done: int, total: int) -> list[Any]:
-    """``job(absolute spec, item)`` for each item as tasks of the scheduler at ``address``, results in
-    item order; ``sizes[i]`` cases counted done when item ``i`` comes back. Any item lost:
-    :class:`CasesLost` naming it (``what(i)``) and why."""
+def _on_workers(job: Callable[..., Any], spec: RunSpec, items: Sequence[Any], sizes: Sequence[int],
+                address: str | None, jobs: int, what: Callable[[int], str], progress: Progress | None,
+                done: int, total: int) -> list[Any]:
+    """``job(spec, item)`` for each item as tasks of the Dask scheduler at ``address`` (the spec's
+    paths made absolute), or with ``address`` None on ``jobs`` local worker processes
+    (:func:`bgfdi_cli.fleet.run_local`: they follow this process's cancellation), results in item
+    order; ``sizes[i]`` cases counted done when item ``i`` comes back. Any item lost (its workers
+    died): :class:`CasesLost` naming it (``what(i)``) and why."""
     from bgfdi_cli import fleet
 
     def track(futures: Sequence[Any], n: int) -> Iterator[Any]:
@@ -139,8 +129,11 @@ def _on_dask(job: Callable[..., Any], spec: RunSpec, items: Sequence[Any], sizes
             if progress is not None:
                 progress(count, total)
 
-    full = _absolute(spec)
-    out = fleet.run_dask(job, [(full, item) for item in items], address, track)
+    if address is None:
+        out = fleet.run_local(job, [(spec, item) for item in items], jobs, track)
+    else:
+        full = _absolute(spec)
+        out = fleet.run_dask(job, [(full, item) for item in items], address, track)
     lost = [(i, r) for i, r in enumerate(out) if isinstance(r, fleet.Lost)]
     if lost:
         i, r = lost[0]
@@ -166,15 +159,16 @@ def run_cases(runner: CampaignRunner, spec: RunSpec, cases: Sequence[Case], jobs
     tasks = _tasks(cases)
     results: list[CaseResult | None] = [None] * len(cases)
     done = _done
-    if dask is not None:
+    if dask is not None or (jobs > 1 and len(tasks) > 1):
         def what(i: int) -> str:
             _, c = tasks[i][0]
             return f"the cases of {c.fault_class} on {spec.paths[c.log]}"
 
-        for part in _on_dask(dask_cases, spec, tasks, [len(t) for t in tasks], dask, what, progress, done, total):
+        parts = _on_workers(dask_cases, spec, tasks, [len(t) for t in tasks], dask, jobs, what, progress, done, total)
+        for part in parts:
             for k, r in part:
-                results[k] = _as_given(r, spec)
-    elif jobs <= 1 or len(tasks) <= 1:
+                results[k] = _as_given(r, spec) if dask is not None else r
+    else:
         for task in tasks:
             for k, c in task:
                 cancel.checkpoint()
@@ -182,30 +176,6 @@ def run_cases(runner: CampaignRunner, spec: RunSpec, cases: Sequence[Case], jobs
             done += len(task)
             if progress is not None:
                 progress(done, total)
-    else:
-        flag = cancel.share()
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_init, initargs=(spec, flag))
-        try:
-            futures = [pool.submit(_task, t) for t in tasks]
-            for f in futures:
-                while True:
-                    try:
-                        part = f.result(timeout=0.05)
-                        break
-                    except FuturesTimeout:
-                        cancel.checkpoint()
-                for k, r in part:
-                    results[k] = r
-                done += len(part)
-                if progress is not None:
-                    progress(done, total)
-        except KeyboardInterrupt as exc:
-            cancel.request(cancel.signal_of(exc))
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        finally:
-            pool.shutdown(wait=True)
-            cancel.unshare()
     assert all(r is not None for r in results)
     return [r for r in results if r is not None]
 
@@ -228,13 +198,6 @@ def _truth_one(path: str, params: Any, cfg: Any, settings: Any) -> tuple[list[Ca
     return truth_results(path, d, log), log.provenance.sha256
 
 
-def _truth_task(path: str) -> tuple[list[CaseResult], str]:
-    assert _worker_runner is not None
-    cancel.checkpoint()
-    r = _worker_runner
-    return _truth_one(path, r.params, r.cfg, r.settings)
-
-
 def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any, progress: Progress | None = None,
               jobs: int = 1, spec: RunSpec | None = None,
               dask: str | None = None) -> tuple[list[CaseResult], dict[int, str]]:
@@ -250,37 +213,17 @@ def run_truth(paths: Sequence[str], params: Any, cfg: Any, settings: Any, progre
         if not truth_path(p).is_file():
             raise LogError(f"--truth: no ground truth {truth_path(p).name} beside the log", p)
     parts: list[tuple[list[CaseResult], str]] = []
-    if dask is not None and spec is not None:
-        full = _absolute(spec).paths
-        got = _on_dask(dask_truth, spec, full, [1] * len(full), dask, lambda i: f"the log {paths[i]}",
-                       progress, 0, len(paths))
-        parts = [([_as_given(r, spec) for r in rows], sha) for rows, sha in got]
-    elif jobs <= 1 or len(paths) <= 1 or spec is None:
+    if spec is not None and (dask is not None or (jobs > 1 and len(paths) > 1)):
+        items = _absolute(spec).paths if dask is not None else spec.paths
+        got = _on_workers(dask_truth, spec, items, [1] * len(items), dask, jobs, lambda i: f"the log {paths[i]}",
+                          progress, 0, len(paths))
+        parts = [([_as_given(r, spec) for r in rows], sha) for rows, sha in got] if dask is not None else got
+    else:
         for p in paths:
             cancel.checkpoint()
             parts.append(_truth_one(p, params, cfg, settings))
             if progress is not None:
                 progress(len(parts), len(paths))
-    else:
-        flag = cancel.share()
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(paths)), initializer=_init, initargs=(spec, flag))
-        try:
-            for f in [pool.submit(_truth_task, p) for p in paths]:
-                while True:
-                    try:
-                        parts.append(f.result(timeout=0.05))
-                        break
-                    except FuturesTimeout:
-                        cancel.checkpoint()
-                if progress is not None:
-                    progress(len(parts), len(paths))
-        except KeyboardInterrupt as exc:
-            cancel.request(cancel.signal_of(exc))
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        finally:
-            pool.shutdown(wait=True)
-            cancel.unshare()
     rows = [r for part, _ in parts for r in part]
     return rows, {i: sha for i, (_, sha) in enumerate(parts)}
 
