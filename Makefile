@@ -28,7 +28,8 @@ lint: $(STAMP)
 
 # Campaigns of `bgfdi evaluate` (docs/design.md §9), into out/evaluate/: the README's claims on the
 # shipped healthy drive (configs/catalogues/scenarios.toml, with gates), the default catalogue
-# (every FSM column) on it, and a vehicle bgfdi has never seen (tests/data/vehicles/other.toml:
+# (every FSM column) on both shipped healthy drives (the cruise and the field drive; 46 of the 58
+# columns detected, README), and a vehicle bgfdi has never seen (tests/data/vehicles/other.toml:
 # simulated, identified and evaluated through the command line only, on an urban drive).
 EV := out/evaluate
 UNSEEN := tests/data/vehicles/other.toml
@@ -40,8 +41,9 @@ evaluate: $(STAMP)
 		--catalogue configs/catalogues/scenarios.toml --require 'resistance-ramp-rl.delay_max_s<=20' \
 		--require 'puncture-rl.delay_max_s<=3' --require 'tdr>=1' --require 'false_alarms==0' \
 		--require 'correct_wheel_rate>=1'
-	$(BIN)/bgfdi evaluate sample_logs/normal.mcap -p $(EV)/params.toml -o $(EV)/default -j 2 \
-		--require 'false_alarms==0' --require 'correct_wheel_rate>=1'
+	$(BIN)/bgfdi evaluate sample_logs/normal.mcap sample_logs/field_drive.mcap -p $(EV)/params.toml \
+		-o $(EV)/default -j 2 --require 'false_alarms==0' --require 'correct_wheel_rate>=1' \
+		--require 'columns_detected>=46'
 	$(BIN)/bgfdi simulate --config $(UNSEEN) --drive lift --duration 30 --rate 200 --seed 11 -o $(EV)/unseen/lift.csv.gz
 	$(BIN)/bgfdi simulate --config $(UNSEEN) --profile calibration --duration 80 --rate 200 --seed 12 \
 		-o $(EV)/unseen/road.csv.gz
