@@ -1,8 +1,11 @@
-"""Onsets drawn from where a log excites each fault (evaluation._excitation, docs/design.md §9.1)."""
+"""Campaigns: onsets where a log excites each fault (evaluation._excitation, docs/design.md §9.1), the
+FSM column counts, the cases of dead local workers."""
 
 from __future__ import annotations
 
 import csv
+import multiprocessing
+import os
 from pathlib import Path
 
 import numpy as np
@@ -13,14 +16,19 @@ from click.testing import CliRunner
 from bgfdi_cli.cli import main
 from bgfdi_cli.config import load_config
 from bgfdi_cli.evaluation import (
+    HEALTHY,
     METRIC_NAMES,
     CampaignRunner,
+    Case,
     CaseResult,
+    CasesLost,
+    RunSpec,
     campaign_metrics,
     default_catalogue,
     generate_cases,
     parse_catalogue,
     parse_gate,
+    run_cases,
 )
 from bgfdi_cli.evaluation._excitation import excitation, excited_onsets
 from bgfdi_cli.params import ParameterSet
@@ -119,3 +127,17 @@ def test_columns_detected_count_the_right_wheel_only() -> None:
     o = campaign_metrics(rows, [])["overall"]
     assert (o["columns"], o["columns_detected"], o["columns_missed"]) == (4, 2, 2)
     assert parse_gate("columns_missed==0", METRIC_NAMES).check(campaign_metrics(rows, [])).passed is False
+
+
+def _die(spec: object, cases: object) -> None:
+    os._exit(3)  # a worker killed outright (out of memory, kill -9)
+
+
+@pytest.mark.skipif(multiprocessing.get_start_method() != "fork", reason="the patched task reaches the workers by fork")
+def test_cases_of_dead_local_workers_are_lost_not_written(monkeypatch: pytest.MonkeyPatch) -> None:
+    from bgfdi_cli.evaluation import _run
+
+    monkeypatch.setattr(_run, "dask_cases", _die)
+    spec = RunSpec(("a.csv", "b.csv"), None, None, None, None)
+    with pytest.raises(CasesLost, match=r"the cases of healthy on a\.csv: the worker process .* died \(twice\)"):
+        run_cases(None, spec, [Case(0, HEALTHY), Case(1, HEALTHY)], jobs=2)  # type: ignore[arg-type]
