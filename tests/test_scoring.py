@@ -79,3 +79,37 @@ def test_default_truth_is_the_diagnosis_own():
     assert sc.false_alarms == (d.alarms[1],)
     with pytest.raises(ValueError, match="no ground truth"):
         score(dataclasses.replace(d, ground_truth=None))
+
+
+LONG = synthetic_diagnosis(20_000, alarms=False, truth=False)  # 100 s at 200 Hz, base filter support 21
+
+
+def _estimated(onset, fault, **alarm):
+    a = dataclasses.replace(_alarm("rl", "r1", onset + 0.4, ["R_rl", "voltage_rl"]), onset_s=onset + 0.2, **alarm)
+    return score(dataclasses.replace(LONG, alarms=(a,), ground_truth=ground_truth(fault))).faults[0]
+
+
+def test_estimate_against_a_step_s_truth():
+    s = _estimated(50.0, truth_fault("R_rl", 50.0), magnitude=1.1)
+    assert s.true_magnitude == pytest.approx(1.0) and s.estimate == 1.1
+    assert s.estimate_error == pytest.approx(0.1)
+
+
+def test_estimate_of_a_ramp_against_its_mean_over_the_fit_window():
+    from bgfdi_cli.truth import Magnitude
+
+    ramp = dataclasses.replace(truth_fault("R_rl", 50.0), profile="ramp",
+                               magnitude=Magnitude((0.0, 50.0, 100.0), (0.0, 0.0, 5.0)))  # 0.1 Ω/s
+    s = _estimated(50.0, ramp, magnitude=0.3)
+    # window: onset 50.2 s + r1's settle (ceil(4·21) + 1 = 85 samples, 0.425 s) to onset + 5 s;
+    # the ramp's mean over 50.625 … 55.195 s is 0.1·(0.625 + 5.195)/2
+    assert s.true_magnitude == pytest.approx(0.1 * (0.625 + 5.195) / 2, rel=1e-9)
+    assert s.estimate_error == pytest.approx(0.3 / 0.291 - 1.0, rel=1e-6)
+
+
+def test_no_estimate_unless_named_first_or_for_a_gain():
+    second = _estimated(50.0, truth_fault("voltage_rl", 50.0), magnitude=1.0)
+    assert second.rank == 2 and second.estimate is None and second.estimate_error is None
+    gain = dataclasses.replace(truth_fault("R_rl", 50.0), kind="gain")
+    s = _estimated(50.0, gain, magnitude=1.0)
+    assert s.rank == 1 and s.true_magnitude is None and s.estimate is None

@@ -1,9 +1,10 @@
 """Ranked isolation with fault estimates (docs/design.md §4): each alarm's candidates fitted to its
 window, most likely first, and the minimal diagnoses when no single fault explains the alarms.
 
-For an alarm episode, the *pattern* is every residual with an episode overlapping it in time; the
-*window* starts at its onset (after the widest filter's support, where a step's transient has
-passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is first.
+For an alarm episode, the *window* starts at its onset (after the widest filter's support, where a
+step's transient has passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is
+first; the *pattern* is every residual with an episode overlapping [onset, window end] (an episode
+that starts later, while this one is still active, is not evidence of what raised this one).
 
 * Single fault: the candidates are the faults whose FSM signature contains the pattern (exact
   signatures first: the FSM prunes), each fitted on the window against every available residual
@@ -167,6 +168,22 @@ def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
                                magnitude_low=e.low, magnitude_high=e.high, explained=e.explained, unit=e.unit)
 
 
+def fit_window(alarm: AlarmEpisode, time: np.ndarray, support: int) -> tuple[int, int]:
+    """The samples [lo, hi) of ``time`` an episode's candidates are fitted on: from its onset plus
+    the widest filter's settle time (r1's, from the base filter's ``support`` [samples]) to its end
+    or onset + :data:`WINDOW_S`, whichever is first; from the onset itself when the rest would be
+    shorter than the shortest window worth a fit. hi − lo < 8 samples: not fitted."""
+    from bgfdi_cli.residuals import R1_SCALE
+
+    n = time.shape[0]
+    settle = int(np.ceil(R1_SCALE * support)) + 1  # the widest filter (r1's) has passed the onset
+    i0 = int(np.searchsorted(time, alarm.onset_s))
+    i_end = n if alarm.end_s is None else int(np.searchsorted(time, alarm.end_s))
+    hi = min(i_end, int(np.searchsorted(time, alarm.onset_s + WINDOW_S)), n)
+    lo = i0 + settle if hi - (i0 + settle) >= _MIN_SAMPLES else i0
+    return lo, hi
+
+
 def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None, log: Log,
                 params: ParameterSet, cfg: VehicleConfig, *, differentiator: str, filter_s: float,
                 support: int) -> tuple[list[AlarmEpisode], list[FaultDiagnosis]]:
@@ -185,17 +202,16 @@ def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None
     margin = 2 * settle + 2 * support
     lo_t = np.array([a.onset_s for a in alarms])
     hi_t = np.array([np.inf if a.end_s is None else a.end_s for a in alarms])
+    span_t = np.minimum(hi_t, lo_t + WINDOW_S)  # each episode's fit window ends here at the latest
     names = [f"{a.residual}_{a.wheel}" for a in alarms]
     windows: dict[tuple[frozenset[str], int, int], _Window] = {}
     out: list[AlarmEpisode] = []
     multi: dict[tuple[str, ...], FaultDiagnosis] = {}
     for j, a in enumerate(alarms):
-        overlap = (lo_t <= hi_t[j]) & (hi_t >= lo_t[j])
+        overlap = (lo_t <= span_t[j]) & (hi_t >= lo_t[j])
         pattern = {names[q] for q in np.flatnonzero(overlap)} & set(fsm.residuals)
         i0 = int(np.searchsorted(time, a.onset_s))
-        i_end = n if a.end_s is None else int(np.searchsorted(time, a.end_s))
-        hi = min(i_end, int(np.searchsorted(time, a.onset_s + WINDOW_S)), n)
-        lo = i0 + settle if hi - (i0 + settle) >= _MIN_SAMPLES else i0
+        lo, hi = fit_window(a, time, support)
         if hi - lo < _MIN_SAMPLES or not pattern:
             out.append(a)
             continue

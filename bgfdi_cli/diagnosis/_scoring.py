@@ -7,15 +7,19 @@ after its onset (``start_s ≥ onset_s``) ordered by raise time:
   ``start_s − onset_s`` the detection delay, and it is on the right wheel when its wheel is the
   fault's (a vehicle-level fault, ``speed``, has no wheel: any wheel is right);
 * **isolated** when one of those alarms names the fault among its candidates; the first such is
-  the *isolating* alarm (its delay, and the fault's rank among its candidates, 1 = named first).
+  the *isolating* alarm (its delay, and the fault's rank among its candidates, 1 = named first);
+* **estimated** when the isolating alarm names it first: its magnitude against the truth's mean
+  over that alarm's fit window (docs/design.md §4.1; a ramp's estimate is its mean there), for a
+  parameter, a force or a sensor bias or drift (a gain, a stuck sensor or noise has no such size).
 
 Alarms raised before the first onset (every alarm, when the truth has no fault) are false alarms.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from bgfdi_cli.diagnosis._result import AlarmEpisode, Diagnosis
 from bgfdi_cli.truth import GroundTruth, TruthFault
@@ -29,6 +33,9 @@ class FaultScore:
     onset_s : its onset [s]
     detecting : the first alarm raised at or after the onset, None when missed
     isolating : the first alarm raised at or after the onset whose candidates name the fault
+    true_magnitude : the fault's true magnitude, its mean over the isolating alarm's fit window
+        [unit of the fault]; None when not isolated or the fault's size is not a bias (a gain,
+        ``stuck``, noise)
     """
 
     fault: str
@@ -36,6 +43,7 @@ class FaultScore:
     onset_s: float
     detecting: AlarmEpisode | None
     isolating: AlarmEpisode | None
+    true_magnitude: float | None = None
 
     @property
     def detected(self) -> bool:
@@ -75,6 +83,23 @@ class FaultScore:
         """Position of the fault among the isolating alarm's candidates (1 = named first)."""
         return None if self.isolating is None else self.isolating.candidates.index(self.fault) + 1
 
+    @property
+    def estimate(self) -> float | None:
+        """The isolating alarm's estimated magnitude when it names the fault first [unit of the
+        fault], else None."""
+        a = self.isolating
+        if a is None or self.rank != 1 or a.magnitude is None or self.true_magnitude is None:
+            return None
+        return float(a.magnitude)
+
+    @property
+    def estimate_error(self) -> float | None:
+        """(estimate − true magnitude) / |true magnitude| [1], None without an estimate."""
+        m = self.estimate
+        if m is None or not self.true_magnitude:
+            return None
+        return (m - self.true_magnitude) / abs(self.true_magnitude)
+
 
 @dataclass(frozen=True)
 class DetectionScore:
@@ -93,11 +118,30 @@ class DetectionScore:
         return min((f.onset_s for f in self.faults), default=None)
 
 
-def _score_fault(f: TruthFault, alarms: Sequence[AlarmEpisode]) -> FaultScore:
-    after = sorted((a for a in alarms if a.start_s >= f.onset_s), key=lambda a: a.start_s)
+#: sensor fault kinds whose magnitude is an offset of the signal, as the fit estimates it
+_OFFSET_KINDS = (None, "bias", "drift")
+
+
+def _true_magnitude(f: TruthFault, a: AlarmEpisode | None, diagnosis: Diagnosis) -> float | None:
+    """The truth's mean magnitude over the fit window of alarm ``a`` (None: no alarm, a fault
+    whose size is not an offset, a window too short to be fitted)."""
+    from bgfdi_cli.diagnosis._ranking import fit_window
+
+    if a is None or f.kind not in _OFFSET_KINDS or not f.magnitude.time:
+        return None
+    t = diagnosis.time
+    lo, hi = fit_window(a, t, diagnosis.support)
+    if hi <= lo:
+        return None
+    return float(np.mean(np.interp(t[lo:hi], f.magnitude.time, f.magnitude.value)))
+
+
+def _score_fault(f: TruthFault, diagnosis: Diagnosis) -> FaultScore:
+    after = sorted((a for a in diagnosis.alarms if a.start_s >= f.onset_s), key=lambda a: a.start_s)
     named = [a for a in after if f.name in a.candidates]
-    return FaultScore(f.name, f.wheel, float(f.onset_s), after[0] if after else None,
-                      named[0] if named else None)
+    iso = named[0] if named else None
+    return FaultScore(f.name, f.wheel, float(f.onset_s), after[0] if after else None, iso,
+                      _true_magnitude(f, iso, diagnosis))
 
 
 def score(diagnosis: Diagnosis, truth: GroundTruth | None = None) -> DetectionScore:
@@ -109,7 +153,7 @@ def score(diagnosis: Diagnosis, truth: GroundTruth | None = None) -> DetectionSc
     if truth is None:
         raise ValueError("no ground truth to score the diagnosis against")
     faults = sorted(truth.faults, key=lambda f: (f.onset_s, f.name))
-    scores = tuple(_score_fault(f, diagnosis.alarms) for f in faults)
+    scores = tuple(_score_fault(f, diagnosis) for f in faults)
     first = min((f.onset_s for f in faults), default=None)
     false = tuple(a for a in diagnosis.alarms if first is None or a.start_s < first)
     return DetectionScore(scores, false)

@@ -52,6 +52,8 @@ class CaseResult:
     n_candidates : the size of that alarm's candidate set (the detecting alarm's when not isolated)
     false_alarms : alarms raised before the onset (every alarm of a healthy case)
     duration_s : the log's span [s]
+    estimate, estimate_error : the isolating alarm's estimated magnitude when it names the fault
+        first [unit of the fault], and its error relative to the truth over the fit window [1]
     """
 
     log: str
@@ -72,6 +74,8 @@ class CaseResult:
     n_candidates: int | None
     false_alarms: int
     duration_s: float
+    estimate: float | None = None
+    estimate_error: float | None = None
 
     @property
     def healthy(self) -> bool:
@@ -224,7 +228,7 @@ def score_case(path: str, d: Any, class_name: str, magnitude: float | None, log:
         first_residual=None if det is None else f"{det.residual}_{det.wheel}", right_wheel=fs.right_wheel,
         candidates=() if det is None else tuple(det.candidates), isolated=fs.isolated, rank=fs.rank,
         n_candidates=None if named is None else len(named.candidates), false_alarms=len(s.false_alarms),
-        duration_s=float(t[-1] - t[0]))
+        duration_s=float(t[-1] - t[0]), estimate=fs.estimate, estimate_error=fs.estimate_error)
 
 
 def truth_results(path: str, d: Any, log: Any) -> list[CaseResult]:

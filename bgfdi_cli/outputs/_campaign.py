@@ -25,7 +25,7 @@ from bgfdi_cli.outputs._provenance import json_text, jsonable
 CASE_COLUMNS: tuple[str, ...] = (
     "log", "fault_class", "fault", "wheel", "kind", "magnitude", "onset_s", "detected", "delay_s",
     "first_residual", "right_wheel", "candidates", "isolated", "rank", "n_candidates", "false_alarms",
-    "outcome")
+    "outcome", "estimate", "estimate_error")
 #: the files of an evaluate output folder, in the order they are renamed into place
 CAMPAIGN_FILES: tuple[str, ...] = ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf")
 
@@ -37,6 +37,10 @@ def _r6(x: float | None) -> float | None:
     return None if x is None else round(float(x), 6)
 
 
+def _g6(x: float | None) -> float | None:
+    return None if x is None else float(f"{float(x):.6g}")
+
+
 def case_rows(results: Sequence[Any]) -> list[dict[str, Any]]:
     """One dict per case (:data:`CASE_COLUMNS`), times rounded to 1 µs, candidates ``;``-joined."""
     return [{
@@ -44,7 +48,7 @@ def case_rows(results: Sequence[Any]) -> list[dict[str, Any]]:
         "magnitude": r.magnitude, "onset_s": _r6(r.onset_s), "detected": r.detected, "delay_s": _r6(r.delay_s),
         "first_residual": r.first_residual or "", "right_wheel": r.right_wheel, "candidates": ";".join(r.candidates),
         "isolated": r.isolated, "rank": r.rank, "n_candidates": r.n_candidates, "false_alarms": r.false_alarms,
-        "outcome": r.outcome,
+        "outcome": r.outcome, "estimate": _g6(r.estimate), "estimate_error": _g6(r.estimate_error),
     } for r in results]
 
 
@@ -74,7 +78,7 @@ def write_cases_parquet(rows: Sequence[dict[str, Any]], path: Path, meta: dict[s
 
     types = {"magnitude": pa.float64(), "onset_s": pa.float64(), "delay_s": pa.float64(), "detected": pa.bool_(),
              "right_wheel": pa.bool_(), "isolated": pa.bool_(), "rank": pa.int32(), "n_candidates": pa.int32(),
-             "false_alarms": pa.int32()}
+             "false_alarms": pa.int32(), "estimate": pa.float64(), "estimate_error": pa.float64()}
     cols = {c: pa.array([r[c] for r in rows], type=types.get(c, pa.string())) for c in CASE_COLUMNS}
     table = pa.table(cols).replace_schema_metadata({"bgfdi": json_text(jsonable(meta))})
     write_parquet(table, path)
