@@ -52,6 +52,15 @@ evaluate: $(STAMP)
 	$(BIN)/bgfdi evaluate --config $(UNSEEN) $(EV)/unseen/drive.csv.gz -p $(EV)/unseen/ident.toml \
 		-o $(EV)/unseen/campaign -j 2 --require 'false_alarms==0'
 
+# The field campaign (scripts/field_campaign.py, into out/field/): 20 simulated vehicles (every chain
+# parameter ±10 % off the reference) simulated, identified and evaluated on the field drive through the
+# command line, healthy and with configs/catalogues/field.toml; then the minimal detectable faults of
+# the reference vehicle on a dry and a snowy drive (out/sweep-road/). Both rewrite their README tables.
+.PHONY: evaluate-field
+evaluate-field: $(STAMP)
+	nice -n 5 $(BIN)/python scripts/field_campaign.py -o out/field --readme
+	nice -n 5 $(BIN)/python scripts/field_campaign.py --sweeps -o out/sweep-road --readme
+
 # The property tests (marker fuzz) with a long example budget.
 fuzz: $(STAMP)
 	BGFDI_FUZZ_EXAMPLES=2000 $(BIN)/python -m pytest -q -m fuzz -p no:cacheprovider

@@ -64,7 +64,8 @@ def test_several_faults_by_onset_then_name_and_no_fault():
     alarms = [_alarm("rl", "r1", 40.0, ["R_rl"]), _alarm("fl", "r2", 60.0, ["fe_fl"])]
     sc = _scored(alarms, truth_fault("fe_fl", 55.0), truth_fault("R_rl", 30.0), truth_fault("K_fr", 55.0))
     assert [(s.fault, s.onset_s) for s in sc.faults] == [("R_rl", 30.0), ("K_fr", 55.0), ("fe_fl", 55.0)]
-    assert [s.delay_s for s in sc.faults] == [10.0, 5.0, 5.0]
+    # K_fr: the only alarm after its onset is on fl, the wheel of fe_fl — that one's, not K_fr's
+    assert [s.delay_s for s in sc.faults] == [10.0, None, 5.0]
     assert [s.isolated for s in sc.faults] == [True, False, True] and sc.false_alarms == ()
     healthy = _scored(alarms)  # no fault in the truth: every alarm is a false alarm
     assert healthy.faults == () and healthy.false_alarms == tuple(alarms) and healthy.first_onset_s is None
@@ -113,3 +114,14 @@ def test_no_estimate_unless_named_first_or_for_a_gain():
     gain = dataclasses.replace(truth_fault("R_rl", 50.0), kind="gain")
     s = _estimated(50.0, gain, magnitude=1.0)
     assert s.rank == 1 and s.true_magnitude is None and s.estimate is None
+
+
+def test_two_faults_on_two_wheels_each_scored_on_its_own_wheel():
+    alarms = [_alarm("fr", "r1", 4.1, ["current_fr", "ke_fr"]), _alarm("rl", "r3", 4.2, ["rho_rl", "Fx_rl"])]
+    cur, rho = _scored(alarms, truth_fault("current_fr", 4.0), truth_fault("rho_rl", 4.0)).faults
+    assert cur.detecting == alarms[0] and cur.right_wheel and cur.rank == 1
+    assert rho.detecting == alarms[1] and rho.right_wheel and rho.rank == 1
+    assert rho.delay_s == pytest.approx(0.2)
+    # with one fault in the truth, an alarm on another wheel is still its (wrong-wheel) detection
+    (alone,) = _scored(alarms, truth_fault("rho_rl", 4.0)).faults
+    assert alone.detecting == alarms[0] and alone.right_wheel is False

@@ -92,10 +92,15 @@ class _Window:
         return self._fits[key]
 
     def ranked(self, part: set[str]) -> tuple[Estimate, ...]:
+        """The single faults of ``part`` (the pattern, or one wheel's share of it), fitted and
+        ranked; the pattern's alarmed residuals outside ``part`` are another fault's and stay out
+        of the cost (a vehicle-level candidate touches every wheel: another wheel's fault would
+        otherwise weigh the same on every candidate and tie them all)."""
         cover, exact = _covering(self.fsm, part)
         if not cover:
             return ()
-        return rank(self.fitter(part, _involved(self.fsm, part, cover)), cover, exact)
+        involved = _involved(self.fsm, part, cover) - (self.pattern - part)
+        return rank(self.fitter(part, involved), cover, exact)
 
 
 def _diagnoses(win: _Window, onset_s: float) -> list[FaultDiagnosis]:

@@ -1,7 +1,8 @@
 """Scoring a diagnosis against its ground truth: detected or missed, delay, wheel, isolation.
 
 For each fault of the ground truth (in order of onset, then name), with the alarms raised at or
-after its onset (``start_s ≥ onset_s``) ordered by raise time:
+after its onset (``start_s ≥ onset_s``) ordered by raise time — leaving out, when the truth has
+several faults, the alarms on the wheels of the others (but its own), which are theirs:
 
 * **detected** when there is such an alarm; the first one is the *detecting* alarm, its delay
   ``start_s − onset_s`` the detection delay, and it is on the right wheel when its wheel is the
@@ -136,8 +137,10 @@ def _true_magnitude(f: TruthFault, a: AlarmEpisode | None, diagnosis: Diagnosis)
     return float(np.mean(np.interp(t[lo:hi], f.magnitude.time, f.magnitude.value)))
 
 
-def _score_fault(f: TruthFault, diagnosis: Diagnosis) -> FaultScore:
-    after = sorted((a for a in diagnosis.alarms if a.start_s >= f.onset_s), key=lambda a: a.start_s)
+def _score_fault(f: TruthFault, diagnosis: Diagnosis, truth: GroundTruth) -> FaultScore:
+    others = {g.wheel for g in truth.faults if g is not f and g.wheel is not None} - {f.wheel}
+    after = sorted((a for a in diagnosis.alarms if a.start_s >= f.onset_s and a.wheel not in others),
+                   key=lambda a: a.start_s)
     named = [a for a in after if f.name in a.candidates]
     iso = named[0] if named else None
     return FaultScore(f.name, f.wheel, float(f.onset_s), after[0] if after else None, iso,
@@ -153,7 +156,7 @@ def score(diagnosis: Diagnosis, truth: GroundTruth | None = None) -> DetectionSc
     if truth is None:
         raise ValueError("no ground truth to score the diagnosis against")
     faults = sorted(truth.faults, key=lambda f: (f.onset_s, f.name))
-    scores = tuple(_score_fault(f, diagnosis) for f in faults)
+    scores = tuple(_score_fault(f, diagnosis, truth) for f in faults)
     first = min((f.onset_s for f in faults), default=None)
     false = tuple(a for a in diagnosis.alarms if first is None or a.start_s < first)
     return DetectionScore(scores, false)
