@@ -13,7 +13,11 @@ field-late.toml). Then, each a subprocess ``python -m bgfdi_cli``:
 3. ``evaluate --config … -p ident.toml`` of the field drive with configs/catalogues/field.toml
    (the healthy drive is the false-alarm case; onsets while cornering, braking, cruising);
 4. ``inject`` the two-fault scenario configs/scenarios/two-faults-field.toml (two wheels at once)
-   into the field drive, and ``evaluate --truth`` of the result.
+   into the field drive, and ``evaluate --truth`` of the result;
+5. ``simulate`` the field drive again (its seed) with a puncture and an R ramp of the rear-left
+   wheel in the plant itself, at each onset, and ``evaluate --truth`` of those: the same faults
+   without the co-simulation's open-loop replay (which knows neither the drive's grade nor its
+   surfaces nor its steering).
 
 The tables (Markdown) are written to OUT/field_campaign.md from the cases.csv files; with
 ``--readme`` they replace the block between ``<!-- field-campaign:begin -->`` and
@@ -117,6 +121,12 @@ def prepare(out: Path, k: int, seed: int) -> None:
     bgfdi("identify", *cfg, d / "lift.csv.gz", "--road", d / "road.csv.gz", "-o", d / "ident.toml")
 
 
+#: faults simulated in the plant itself (``simulate --fault``, the field drive's seed), scored with
+#: ``evaluate --truth``: the same faults as injected, without the co-simulation's open-loop replay
+PLANT = (("puncture-rl", "rho:rl:step:start={t},value=-0.02"),
+         ("R-ramp-rl", "R:rl:ramp:start={t},rate=0.0125,max=0.25"))
+
+
 def evaluate(out: Path, k: int) -> None:
     """Vehicle k's campaigns: the catalogue on its field drive, the two-fault log scored."""
     d = out / f"vehicle-{k:02d}"
@@ -128,6 +138,18 @@ def evaluate(out: Path, k: int) -> None:
         if not (d / "two_faults.csv.gz").exists():
             bgfdi("inject", *cfg, d / "field.csv.gz", "-s", TWO_FAULTS, "-o", d / "two_faults.csv.gz")
         bgfdi("evaluate", *cfg, "--truth", d / "two_faults.csv.gz", "-o", d / "two-faults", "--no-report")
+    if not (d / "plant" / "cases.csv").exists():
+        late = k % 2 == 1
+        logs = []
+        for name, spec in PLANT:
+            for t in PHASES:
+                log = d / f"plant-{name}-{t:g}.csv.gz"
+                if not log.exists():
+                    bgfdi("simulate", "--config", d / "vehicle.toml", "--profile", "field", "-s", DRIVES[late],
+                          "--duration", FIELD_S, "--rate", RATE, "--seed", 1000 * (k + 1) + 3,
+                          "--fault", spec.format(t=t), "-o", log)
+                logs.append(log)
+        bgfdi("evaluate", *cfg, "--truth", *logs, "-o", d / "plant", "-j", "2", "--no-report")
 
 
 def run_campaign(out: Path, n: int, seed: int) -> dict[str, float]:
@@ -212,6 +234,27 @@ def campaign_tables(out: Path, n: int) -> str:
     lines.append(f"Two faults at once ({faults}, configs/scenarios/two-faults-field.toml): both detected on "
                  f"their own wheel and named in {sum(ok)}/{len(two)} vehicles, both named first in "
                  f"{sum(first2)}/{len(two)}.")
+    lines.append("")
+    lines.append(plant_table(out, n))
+    return "\n".join(lines)
+
+
+def plant_table(out: Path, n: int) -> str:
+    """The same faults injected (co-simulation) and simulated in the plant, side by side."""
+    lines = ["| rear-left fault, onset | injected: ranked 1st | \\|error\\| max | in the plant: ranked 1st | \\|error\\| max |",
+             "|---|---|---|---|---|"]
+    for name, _ in PLANT:
+        fault = "rho_rl" if name.startswith("puncture") else "R_rl"
+        for onset, phase in PHASES.items():
+            cells = []
+            for sub in ("campaign", "plant"):
+                rs = [r for k in range(n) for r in _rows(out / f"vehicle-{k:02d}" / sub / "cases.csv")
+                      if r["fault"] == fault and r["onset_s"] and float(r["onset_s"]) == onset]
+                det = [r for r in rs if r["detected"] == "true"]
+                errs = [abs(float(r["estimate_error"])) for r in det if r["rank"] == "1" and r["estimate_error"]]
+                cells += [f"{sum(r['rank'] == '1' for r in det)}/{len(rs)}", f"{100 * max(errs):.1f} %" if errs else "–"]
+            label = dict((p, lab) for p, lab, _ in KINDS)[_kind(name)]
+            lines.append(f"| {label}, {onset:g} s ({phase}) | {' | '.join(cells)} |")
     return "\n".join(lines)
 
 
@@ -237,6 +280,20 @@ def run_sweeps(out: Path) -> dict[str, float]:
                   "-o", drive)
         if not (out / road / "metrics.json").exists():
             bgfdi("evaluate", drive, "-p", params, "-o", out / road, "--sweep", "-j", "2", "--no-report")
+    # the cost and benefit of declaring the road dry: the punctures swept on the dry drive, and the
+    # snow drive's false alarms, with [uncertainty] road = ["dry"]
+    dry_only = out / "dry-only.toml"
+    dry_only.write_text('extend = "builtin:robucar"\nname = "robucar-dry-only"\n\n[uncertainty]\nroad = ["dry"]\n',
+                        encoding="utf-8")
+    punctures = out / "punctures.toml"
+    punctures.write_text('name = "punctures"\n' + "".join(
+        f'\n[[fault]]\ntarget = "rho"\nwheel = "{w}"\nvalue = -0.02\n' for w in ("fl", "fr", "rl", "rr")),
+        encoding="utf-8")
+    for road, sweep in (("dry", True), ("snow", False)):
+        dest = out / f"{road}-declared-dry"
+        if not (dest / "metrics.json").exists():
+            bgfdi("evaluate", out / f"{road}.csv.gz", "--config", dry_only, "-p", params, "--catalogue", punctures,
+                  "-o", dest, "-j", "2", "--no-report", *(["--sweep"] if sweep else []))
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     return {"wall_s": round(time.monotonic() - t0, 1), "cpu_s": round(ru.ru_utime + ru.ru_stime, 1),
             "load_average": [round(x, 2) for x in os.getloadavg()]}
@@ -264,6 +321,8 @@ def sweep_table(out: Path) -> str:
             key = f"{target} {kind}".strip()
             groups.setdefault(key, {"dry": [], "snow": []})[road].append(sw["minimal_magnitude"])
     lines = ["| fault | dry | snow |", "|---|---|---|"]
+    declared = {road: json.loads((out / f"{road}-declared-dry" / "metrics.json").read_text(encoding="utf-8"))
+                for road in ("dry", "snow")}
     for key, by in groups.items():
         target, _, kind = key.partition(" ")
         unit = "×" if kind == "gain" else (units[target] + ("/s" if kind == "drift" else ""))
@@ -272,6 +331,14 @@ def sweep_table(out: Path) -> str:
             v = by[road]
             cells.append("missed somewhere" if any(x is None for x in v) or not v else _range([float(x) for x in v], unit))
         lines.append(f"| `{key}` | {cells[0]} | {cells[1]} |")
+    rho = [float(sw["minimal_magnitude"]) for sw in declared["dry"]["sweep"].values() if sw["minimal_magnitude"]]
+    snow = declared["snow"]["metrics"]["overall"]
+    snow_false = snow.get("false_alarms_healthy", snow["false_alarms"])
+    lines.append("")
+    lines.append(f"Declaring the road dry (`[uncertainty] road = [\"dry\"]`) instead of the default dry to snow: "
+                 f"the smallest puncture detected on the dry drive is {_range(rho, 'm')} "
+                 f"({100 * min(rho, key=abs) / 0.28:+.2f} … {100 * max(rho, key=abs) / 0.28:+.2f} % of ρ); "
+                 f"the healthy snow drive then raises {snow_false} false alarm(s).")
     return "\n".join(lines)
 
 

@@ -143,9 +143,11 @@ def _physical(win: _Window, fault: str, m: float) -> bool:
 def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[], Stretch],
                  step_times: np.ndarray) -> tuple[Estimate, ...]:
     """The leading tie (costs within :data:`TIE` of the best) fitted again as steps on the onset
-    window (:func:`onset_cost`); when a sensor fault fits the onset better than every other by more
-    than :data:`TIE` (and by more than one envelope width², J > 1), it leads; otherwise the order
-    stays (a parameter's step is only approximated: its steady change, through each ARR's filter). A constant encoder bias on the motor
+    window (:func:`onset_cost`); a sensor fault that fits the onset best leads when the steady
+    leader is a sensor fault too (both steps are modelled exactly: the likelier one leads, where
+    the FSM's order would be arbitrary), or when it is better than every other by more than
+    :data:`TIE` (and by more than one envelope width², J > 1); otherwise the order stays (a
+    parameter's step is only approximated: its steady change, through each ARR's filter). A constant encoder bias on the motor
     (−N·b) and on the wheel (b) give the same twist, but only the wheel's step moves θ̇s, hence
     the slip and r3, at its onset, and only the motor's moves θ̈e."""
     if len(ranked) < 2:
@@ -160,9 +162,17 @@ def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[],
     top = ranked[order[0]].fault
     clear = cost[order[0]] * (1.0 + TIE) < cost[order[1]] and cost[order[1]] - cost[order[0]] > 1.0
     # only a sensor's step is modelled exactly (through the engine); a parameter's is approximated
-    if not clear or order[0] == lead[0] or fault_model.effect(split_fault(top)[0]).kind != "sensor":
+    if order[0] == lead[0] or not _sensor(top):
+        return ranked
+    # over another sensor fault (both steps exact), the better onset fit leads: the FSM's order
+    # would be arbitrary; over a parameter only when clearly better
+    if not clear and not _sensor(ranked[lead[0]].fault):
         return ranked
     return (ranked[order[0]], *(e for k, e in enumerate(ranked) if k != order[0]))
+
+
+def _sensor(fault: str) -> bool:
+    return fault_model.effect(split_fault(fault)[0]).kind == "sensor"
 
 
 def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
