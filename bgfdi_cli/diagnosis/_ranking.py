@@ -1,9 +1,10 @@
 """Ranked isolation with fault estimates (docs/design.md §4): each alarm's candidates fitted to its
 window, most likely first, and the minimal diagnoses when no single fault explains the alarms.
 
-For an alarm episode, the *pattern* is every residual with an episode overlapping it in time; the
-*window* starts at its onset (after the widest filter's support, where a step's transient has
-passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is first.
+For an alarm episode, the *window* starts at its onset (after the widest filter's support, where a
+step's transient has passed) and ends at the episode's end or after :data:`WINDOW_S`, whichever is
+first; the *pattern* is every residual with an episode overlapping [onset, window end] (an episode
+that starts later, while this one is still active, is not evidence of what raised this one).
 
 * Single fault: the candidates are the faults whose FSM signature contains the pattern (exact
   signatures first: the FSM prunes), each fitted on the window against every available residual
@@ -91,10 +92,15 @@ class _Window:
         return self._fits[key]
 
     def ranked(self, part: set[str]) -> tuple[Estimate, ...]:
+        """The single faults of ``part`` (the pattern, or one wheel's share of it), fitted and
+        ranked; the pattern's alarmed residuals outside ``part`` are another fault's and stay out
+        of the cost (a vehicle-level candidate touches every wheel: another wheel's fault would
+        otherwise weigh the same on every candidate and tie them all)."""
         cover, exact = _covering(self.fsm, part)
         if not cover:
             return ()
-        return rank(self.fitter(part, _involved(self.fsm, part, cover)), cover, exact)
+        involved = _involved(self.fsm, part, cover) - (self.pattern - part)
+        return rank(self.fitter(part, involved), cover, exact)
 
 
 def _diagnoses(win: _Window, onset_s: float) -> list[FaultDiagnosis]:
@@ -137,9 +143,11 @@ def _physical(win: _Window, fault: str, m: float) -> bool:
 def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[], Stretch],
                  step_times: np.ndarray) -> tuple[Estimate, ...]:
     """The leading tie (costs within :data:`TIE` of the best) fitted again as steps on the onset
-    window (:func:`onset_cost`); when a sensor fault fits the onset better than every other by more
-    than :data:`TIE` (and by more than one envelope width², J > 1), it leads; otherwise the order
-    stays (a parameter's step is only approximated: its steady change, through each ARR's filter). A constant encoder bias on the motor
+    window (:func:`onset_cost`); a sensor fault that fits the onset best leads when the steady
+    leader is a sensor fault too (both steps are modelled exactly: the likelier one leads, where
+    the FSM's order would be arbitrary), or when it is better than every other by more than
+    :data:`TIE` (and by more than one envelope width², J > 1); otherwise the order stays (a
+    parameter's step is only approximated: its steady change, through each ARR's filter). A constant encoder bias on the motor
     (−N·b) and on the wheel (b) give the same twist, but only the wheel's step moves θ̇s, hence
     the slip and r3, at its onset, and only the motor's moves θ̈e."""
     if len(ranked) < 2:
@@ -154,9 +162,17 @@ def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[],
     top = ranked[order[0]].fault
     clear = cost[order[0]] * (1.0 + TIE) < cost[order[1]] and cost[order[1]] - cost[order[0]] > 1.0
     # only a sensor's step is modelled exactly (through the engine); a parameter's is approximated
-    if not clear or order[0] == lead[0] or fault_model.effect(split_fault(top)[0]).kind != "sensor":
+    if order[0] == lead[0] or not _sensor(top):
+        return ranked
+    # over another sensor fault (both steps exact), the better onset fit leads: the FSM's order
+    # would be arbitrary; over a parameter only when clearly better
+    if not clear and not _sensor(ranked[lead[0]].fault):
         return ranked
     return (ranked[order[0]], *(e for k, e in enumerate(ranked) if k != order[0]))
+
+
+def _sensor(fault: str) -> bool:
+    return fault_model.effect(split_fault(fault)[0]).kind == "sensor"
 
 
 def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
@@ -165,6 +181,22 @@ def _with_estimate(a: AlarmEpisode, ranked: Sequence[Estimate]) -> AlarmEpisode:
     e = ranked[0]
     return dataclasses.replace(a, candidates=tuple(x.fault for x in ranked), magnitude=e.magnitude,
                                magnitude_low=e.low, magnitude_high=e.high, explained=e.explained, unit=e.unit)
+
+
+def fit_window(alarm: AlarmEpisode, time: np.ndarray, support: int) -> tuple[int, int]:
+    """The samples [lo, hi) of ``time`` an episode's candidates are fitted on: from its onset plus
+    the widest filter's settle time (r1's, from the base filter's ``support`` [samples]) to its end
+    or onset + :data:`WINDOW_S`, whichever is first; from the onset itself when the rest would be
+    shorter than the shortest window worth a fit. hi − lo < 8 samples: not fitted."""
+    from bgfdi_cli.residuals import R1_SCALE
+
+    n = time.shape[0]
+    settle = int(np.ceil(R1_SCALE * support)) + 1  # the widest filter (r1's) has passed the onset
+    i0 = int(np.searchsorted(time, alarm.onset_s))
+    i_end = n if alarm.end_s is None else int(np.searchsorted(time, alarm.end_s))
+    hi = min(i_end, int(np.searchsorted(time, alarm.onset_s + WINDOW_S)), n)
+    lo = i0 + settle if hi - (i0 + settle) >= _MIN_SAMPLES else i0
+    return lo, hi
 
 
 def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None, log: Log,
@@ -185,17 +217,16 @@ def rank_alarms(alarms: Sequence[AlarmEpisode], fsm: FaultSignatureMatrix | None
     margin = 2 * settle + 2 * support
     lo_t = np.array([a.onset_s for a in alarms])
     hi_t = np.array([np.inf if a.end_s is None else a.end_s for a in alarms])
+    span_t = np.minimum(hi_t, lo_t + WINDOW_S)  # each episode's fit window ends here at the latest
     names = [f"{a.residual}_{a.wheel}" for a in alarms]
     windows: dict[tuple[frozenset[str], int, int], _Window] = {}
     out: list[AlarmEpisode] = []
     multi: dict[tuple[str, ...], FaultDiagnosis] = {}
     for j, a in enumerate(alarms):
-        overlap = (lo_t <= hi_t[j]) & (hi_t >= lo_t[j])
+        overlap = (lo_t <= span_t[j]) & (hi_t >= lo_t[j])
         pattern = {names[q] for q in np.flatnonzero(overlap)} & set(fsm.residuals)
         i0 = int(np.searchsorted(time, a.onset_s))
-        i_end = n if a.end_s is None else int(np.searchsorted(time, a.end_s))
-        hi = min(i_end, int(np.searchsorted(time, a.onset_s + WINDOW_S)), n)
-        lo = i0 + settle if hi - (i0 + settle) >= _MIN_SAMPLES else i0
+        lo, hi = fit_window(a, time, support)
         if hi - lo < _MIN_SAMPLES or not pattern:
             out.append(a)
             continue
