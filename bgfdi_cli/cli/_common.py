@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
 from typing import Any, TypeVar
 
 import click
@@ -118,6 +120,22 @@ def emit_json(doc: Any) -> None:
     import json
 
     click.echo(json.dumps(doc, indent=2, sort_keys=True, allow_nan=False, default=str))
+
+
+def file_record(path: str | os.PathLike[str] | None) -> dict[str, Any] | None:
+    """A written file as the ``--json`` documents name it: ``{"path", "sha256", "bytes"}`` (None
+    for no file)."""
+    if path is None:
+        return None
+    from bgfdi_cli._atomic import sha256_file
+
+    return {"path": str(path), "sha256": sha256_file(path), "bytes": Path(path).stat().st_size}
+
+
+#: ``--json`` option of the commands that write files: one result document on stdout
+json_option = click.option("--json", "as_json", is_flag=True,
+                           help="Print the result as one JSON document on stdout (files written with "
+                                "their sha256, counts, verdicts) instead of the result line.")
 
 
 def output_option(dest: str, path_type: click.Path, help: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:

@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from bgfdi_cli.cli._common import config_option
+from bgfdi_cli.cli._common import config_option, emit_json, file_record, json_option
 
 log = logging.getLogger("bgfdi")
 
@@ -33,11 +33,31 @@ def command() -> None:
 @config_option
 @click.option("--origins", "with_origins", is_flag=True,
               help="End each value's line with the file of the extend chain that gave it.")
-def show(config_path: str | None, with_origins: bool) -> None:
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the resolved configuration as one JSON document instead of TOML: "
+                   "name, chain (the extend chain, top first), config (the resolved tables) and, "
+                   "with --origins, origins (key path → file).")
+def show(config_path: str | None, with_origins: bool, as_json: bool) -> None:
     """Print the resolved configuration (every ``extend`` merged) as TOML on stdout.
 
     The text is deterministic, and ``--config`` reads it back to the same configuration.
     """
+    if as_json:
+        from bgfdi_cli._config_show import resolved
+
+        chain, doc, _ = resolved(config_path)
+        out: dict[str, Any] = {"name": doc["name"], "chain": chain, "config": doc}
+        if with_origins:
+            from bgfdi_cli._config_layers import layers, origins
+            from bgfdi_cli._files import read_toml
+            from bgfdi_cli.config import DEFAULT_CONFIG
+            from bgfdi_cli.errors import ConfigError
+
+            p = Path(config_path) if config_path is not None else DEFAULT_CONFIG
+            layered = layers(read_toml(p, ConfigError), str(p), lambda q: read_toml(q, ConfigError))
+            out["origins"] = {".".join(k): v for k, v in sorted(origins(layered).items())}
+        emit_json(out)
+        return
     from bgfdi_cli._config_show import show_text
 
     click.echo(show_text(config_path, with_origins=with_origins), nl=False)
@@ -66,7 +86,9 @@ def _reference_map(section: str) -> dict[str, Any]:
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
 @click.option("--dbc", "dbc", default=None, type=click.Path(dir_okay=False),
               help="The DBC of a CAN log: its signal names are matched, and [signals.can] dbc names it.")
-def init(log_path: str | None, output: str, name: str | None, force: bool, dbc: str | None) -> None:
+@json_option
+def init(log_path: str | None, output: str, name: str | None, force: bool, dbc: str | None,
+         as_json: bool) -> None:
     """Write a commented configuration to fill in: ``extend = "builtin:robucar"``, the physical
     values to replace (``[vehicle]``, ``[chain]``, ``[sensors]``), and a signal map drafted from
     LOG's column names (CSV, Parquet), topics and fields (MCAP), channel names (MDF) or the
@@ -111,11 +133,16 @@ def init(log_path: str | None, output: str, name: str | None, force: bool, dbc: 
     parse_config(tomllib.loads(text), str(out))  # the template is a valid configuration as it is
     with atomic_open(out, "w", encoding="utf-8") as fh:
         fh.write(text)
+    missing = [] if draft is None else [s for s in _reference_map(section) if s not in draft.filled]
+    required = [s for s in missing if s not in VEHICLE_SIGNALS and s != "time"]
+    if as_json:
+        emit_json({"output": file_record(out), "log": log_path, "section": section,
+                   "mapped": None if draft is None else dict(draft.filled),
+                   "missing": missing, "missing_required": required})
+        return
     if draft is None:
         click.echo(f"bgfdi: wrote {out}", err=True)
         return
-    missing = [s for s in _reference_map(section) if s not in draft.filled]
-    required = [s for s in missing if s not in VEHICLE_SIGNALS and s != "time"]
     click.echo(f"bgfdi: wrote {out}: {len(draft.filled)} signals of {log_path} mapped"
                + (f"; complete the commented lines under [signals.{section}] ({len(required)} required "
                   f"signals not found: {', '.join(required)})" if required else ""), err=True)

@@ -21,7 +21,14 @@ import click
 from bgfdi_cli import __version__
 from bgfdi_cli._guards import folder_lock, refuse_overwrite
 from bgfdi_cli.cli import ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, output_option, params_option
+from bgfdi_cli.cli._common import (
+    config_option,
+    emit_json,
+    file_record,
+    json_option,
+    output_option,
+    params_option,
+)
 
 #: plain progress lines at most this often [s] (stderr not a terminal)
 _LINE_EVERY_S = 5.0
@@ -109,11 +116,12 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
                    "scheduler at ADDRESS (tcp://host:8786, or its scheduler file); default $BGFDI_DASK. "
                    "The workers read the logs themselves: they must see these paths.")
 @click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
+@json_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
             out_dir: str, catalogue_path: str | None, truth: bool, sweep: bool, sweep_steps: int,
             gates: tuple[str, ...], persistence: float, hold: float, jobs: int, dask_address: str | None,
-            no_report: bool) -> int:
+            no_report: bool, as_json: bool) -> int:
     """Evaluate the diagnosis on HEALTHY_LOG... : inject each catalogue fault at several onsets,
     diagnose, score; metrics, JUnit XML, report and CI gates.
 
@@ -124,6 +132,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     \b
     Example:
       bgfdi evaluate sample_logs/normal.mcap -p params.toml -o out/eval
+      bgfdi evaluate --truth sample_logs/puncture_rl.mcap -o out/eval-truth --require 'tdr>=1' --json
     """
     from bgfdi_cli.cli.diagnose_cmd import _dask_address
     from bgfdi_cli.config import load_config
@@ -199,13 +208,18 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
         rows = case_rows(results)
         write_campaign(out_dir, results, doc, order, report=None if no_report else _report_writer(rows, doc))
     o = metrics["overall"]
-    if obj.verbosity >= 0:
+    failed = [g for g in gate_results if not g.passed]
+    if as_json:
+        emit_json({"out": out_dir, "mode": doc["settings"]["mode"], "logs": doc["provenance"]["logs"],
+                   "files": [file_record(Path(out_dir) / f) for f in CAMPAIGN_FILES if (Path(out_dir) / f).is_file()],
+                   "cases": o["cases"], "metrics": metrics, "gates": doc["gates"], "passed": not failed,
+                   "sweep": doc["sweep"]})
+    elif obj.verbosity >= 0:
         click.echo(f"{len(logs)} log(s), {o['cases']} faulty case(s): TDR {_f(o['tdr'])}, delay median "
                    f"{_f(o['delay_median_s'])} s (p90 {_f(o['delay_p90_s'])} s), correct wheel "
                    f"{_f(o['correct_wheel_rate'])}, FIA {_f(o['fia'])}, false alarms {o['false_alarms']} → {out_dir}")
-    failed = [g for g in gate_results if not g.passed]
     for g in gate_results:
-        if g.passed and obj.verbosity >= 0:
+        if g.passed and obj.verbosity >= 0 and not as_json:
             click.echo(f"gate held: {g.message}")
     for g in failed:
         click.echo(f"bgfdi: gate failed: {g.message}", err=True)

@@ -19,7 +19,14 @@ from typing import Any
 import click
 
 from bgfdi_cli import cancel
-from bgfdi_cli.cli._common import config_option, output_option, params_option
+from bgfdi_cli.cli._common import (
+    config_option,
+    emit_json,
+    file_record,
+    json_option,
+    output_option,
+    params_option,
+)
 from bgfdi_cli.cli._exit import ExitCode
 from bgfdi_cli.errors import BgfdiError
 
@@ -62,10 +69,12 @@ _FAULT_HELP = ("One-off fault, repeatable: TARGET[:WHEEL][:PROFILE|KIND][:KEY=VA
 @click.option("--exit-zero", is_flag=True, help="With --diagnose: exit 0 even when an alarm is raised.")
 @click.option("--trajectory-plot", "plot_path", type=click.Path(dir_okay=False), default=None,
               help="Draw the vehicle path healthy and faulty (paper Figs. 10, 12, 14): .pdf, .png or .svg.")
+@json_option
 @click.pass_context
 def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tuple[str, ...],
             params_path: str | None, config_path: str | None, out_path: str, seed: int,
-            diagnose_dir: str | None, no_report: bool, exit_zero: bool, plot_path: str | None) -> int:
+            diagnose_dir: str | None, no_report: bool, exit_zero: bool, plot_path: str | None,
+            as_json: bool) -> int:
     """Inject the faults of a scenario into LOG: co-simulation with real data.
 
     The log's voltages drive the model healthy and faulty; the difference is added to the logged
@@ -122,7 +131,7 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
             res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
             cancel.checkpoint()
             code = _after(ctx, res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report,
-                          exit_zero)
+                          exit_zero, as_json, seed)
     if code:
         ctx.exit(code)
     return code
@@ -156,7 +165,8 @@ def _step(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
 
 
 def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenario_name: str, plot_path: str | None,
-           diagnose_dir: str | None, no_report: bool, exit_zero: bool) -> int:
+           diagnose_dir: str | None, no_report: bool, exit_zero: bool, as_json: bool = False,
+           seed: int = 0) -> int:
     """Report, plot and diagnose an injection that has been written."""
     quiet = ctx.find_root().params.get("quiet", False)
     active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
@@ -179,8 +189,15 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
                                          logged=tr.logged)
 
         _step("--trajectory-plot", trajectory_plot, res, params, plot_path)
+    doc = {"input": log, "scenario": scenario_name, "seed": seed, "output": file_record(res.output),
+           "truth": file_record(res.truth), "trajectory_plot": file_record(plot_path), "changed": res.changed,
+           "faults_in_log": active, "diagnosis": None,
+           "faults": [{k: f.get(k) for k in ("name", "target", "wheel", "kind", "profile", "onset_s", "end_s",
+                                             "in_log")} for f in res.truth_doc["faults"]]}
     if diagnose_dir is None:
-        if not quiet:  # said once every step has succeeded: a failed run reports no output
+        if as_json:
+            emit_json(doc)
+        elif not quiet:  # said once every step has succeeded: a failed run reports no output
             click.echo(done)
         return ExitCode.OK
     from bgfdi_cli.diagnosis import diagnose
@@ -195,10 +212,20 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
     else:
         from bgfdi_cli.report import write_report as writer
     _step("--diagnose", write_outputs, d, diagnose_dir, report=writer)
-    if not quiet:
+    names = list(dict.fromkeys(c for a in d.alarms for c in a.candidates))  # most likely first
+    code = ExitCode.ALARM if d.alarms and not exit_zero else ExitCode.OK
+    if as_json:
+        from bgfdi_cli.outputs import OUTPUT_FILES
+
+        written = [Path(diagnose_dir) / n for n in OUTPUT_FILES if (Path(diagnose_dir) / n).is_file()]
+        doc["diagnosis"] = {"out": diagnose_dir, "verdict": d.verdict, "alarms": len(d.alarms),
+                            "first_alarm_s": min((a.start_s for a in d.alarms), default=None),
+                            "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
+                            "candidates": names, "files": [file_record(f) for f in written]}
+        emit_json(doc)
+    elif not quiet:
         click.echo(done)
-        names = list(dict.fromkeys(c for a in d.alarms for c in a.candidates))  # most likely first
         click.echo(f"{res.output}: {d.verdict}"
                    + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
                    + f" → {diagnose_dir}")
-    return ExitCode.ALARM if d.alarms and not exit_zero else ExitCode.OK
+    return code

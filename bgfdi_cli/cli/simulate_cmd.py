@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import click
 
 from bgfdi_cli import cancel
 from bgfdi_cli.cli import ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, params_option
+from bgfdi_cli.cli._common import config_option, emit_json, file_record, json_option, params_option
 
 #: default durations [s] per drive
 _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
@@ -40,11 +41,12 @@ _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="Log to write: .csv, .csv.gz, .csv.zst or .mcap; the ground truth goes beside "
                    "it as <stem>.truth.json.")
+@json_option
 @click.pass_context
 def command(ctx: click.Context, drive: str, duration: float | None, rate: float | None, seed: int,
             profile: str, controller: str, scenario_path: str | None, faults: tuple[str, ...],
             params_path: str | None,
-            config_path: str | None, output: str) -> int:
+            config_path: str | None, output: str, as_json: bool) -> int:
     """Simulate the four traction chains and the vehicle, and write a log plus its ground truth.
 
     \b
@@ -53,6 +55,7 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
       bgfdi simulate --profile calibration --duration 120 -o road.mcap
       bgfdi simulate -s configs/scenarios/resistance-ramp-rl.toml -o r_ramp.csv.gz
       bgfdi simulate --fault Fx:fl:step:start=20,value=300 --duration 40 -o obstacle.mcap
+      bgfdi simulate --drive lift --duration 30 -o lift.csv.gz --json
     """
     from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
     from bgfdi_cli.config import load_config
@@ -94,6 +97,9 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
         log_path, truth_file = write_simulated(log, output, truth,
                                                      vehicle_rate=vehicle_rate(cfg.sensors, scenario))
     settings = ctx.find_object(Settings)
+    if as_json:
+        emit_json(_result_doc(log_path, truth_file, truth, sim.n, params_path, scenario_path))
+        return ExitCode.OK
     if settings is None or settings.verbosity >= 0:
         faults = ", ".join(f"{f['name']} from {f['onset_s']:g} s" for f in truth["faults"]) or "none"
         click.echo(f"bgfdi: wrote {log_path} ({sim.n} samples, {duration:g} s, drive {drive}; "
@@ -101,3 +107,17 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
         if settings is not None and settings.verbosity > 0:
             click.echo(json.dumps(truth["simulation"], sort_keys=True), err=True)
     return ExitCode.OK
+
+
+def _result_doc(log_path: Any, truth_file: Any, truth: dict[str, Any], n: int, params_path: str | None,
+                scenario_path: str | None) -> dict[str, Any]:
+    """``--json``: the files written (with their sha256), the samples and the faults simulated."""
+    sim = truth["simulation"]
+    return {
+        "output": file_record(log_path), "truth": file_record(truth_file), "samples": n,
+        "duration_s": sim["duration_s"], "rate_hz": sim["rate_hz"], "drive": sim["drive"],
+        "profile": sim["profile"], "controller": sim["controller"], "seed": sim["seed"],
+        "config": sim["config"], "params": params_path, "scenario": scenario_path,
+        "faults": [{k: f.get(k) for k in ("name", "target", "wheel", "kind", "profile", "onset_s", "end_s",
+                                          "in_log")} for f in truth["faults"]],
+    }
