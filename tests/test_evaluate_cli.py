@@ -192,7 +192,8 @@ def test_outputs_are_deterministic_and_quiet_means_quiet(tmp_path: Path) -> None
     r2 = CliRunner().invoke(main, ["-q", *args, "-o", str(tmp_path / "b")])
     assert r1.exit_code == r2.exit_code == 0, r1.output
     assert "bgfdi: evaluate: 2/2 cases (100 %)" in r1.stderr  # plain lines: stderr is no terminal
-    assert r2.stderr == "" and r2.stdout == ""
+    # -q quiets stderr only: the result line stays on stdout
+    assert r2.stderr == "" and r2.stdout == r1.stdout.replace(str(tmp_path / "a"), str(tmp_path / "b"))
     for name in ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     rows = _cases(tmp_path / "a")

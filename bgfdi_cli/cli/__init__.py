@@ -175,9 +175,14 @@ def _with_global_options(cmd: click.Command) -> click.Command:
     """``-q``, ``-v`` and ``--debug`` accepted after the subcommand too (``bgfdi identify … -v``)."""
     if getattr(cmd, "_bgfdi_globals", False):
         return cmd
+    if isinstance(cmd, click.Group):  # `bgfdi config init … -q`: on each subcommand
+        for sub in cmd.commands.values():
+            _with_global_options(sub)
+        cmd._bgfdi_globals = True  # type: ignore[attr-defined]
+        return cmd
     cmd.params.extend([
         click.Option(["-q", "--quiet"], is_flag=True, expose_value=False, callback=_set_global,
-                     help="Only errors on stderr (also before the command)."),
+                     help="Only errors on stderr; results still go to stdout (also before the command)."),
         click.Option(["-v", "--verbose"], count=True, expose_value=False, callback=_set_global,
                      help="-v: progress and timings per stage on stderr; -vv: per-stage detail."),
         click.Option(["--debug"], is_flag=True, expose_value=False, callback=_set_global,
@@ -206,7 +211,7 @@ class _Formatter(logging.Formatter):
 
 @click.group(cls=BgfdiGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="bgfdi")
-@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr.")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr; results still go to stdout.")
 @click.option("-v", "--verbose", count=True,
               help="-v: progress and timings per stage on stderr; -vv: per-stage detail.")
 @click.option("--debug", is_flag=True, help="Show tracebacks of internal errors.")

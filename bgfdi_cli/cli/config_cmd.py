@@ -141,8 +141,9 @@ def init(log_path: str | None, output: str, name: str | None, force: bool, dbc: 
                    "missing": missing, "missing_required": required})
         return
     if draft is None:
-        click.echo(f"bgfdi: wrote {out}", err=True)
+        click.echo(f"wrote {out}")
         return
-    click.echo(f"bgfdi: wrote {out}: {len(draft.filled)} signals of {log_path} mapped"
-               + (f"; complete the commented lines under [signals.{section}] ({len(required)} required "
-                  f"signals not found: {', '.join(required)})" if required else ""), err=True)
+    click.echo(f"wrote {out}: {len(draft.filled)} signals of {log_path} mapped")
+    if required:  # what is left to do: a message, on stderr
+        log.warning(f"{out}: complete the commented lines under [signals.{section}] ({len(required)} "
+                    f"required signals not found: {', '.join(required)})")

@@ -214,12 +214,12 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
                    "files": [file_record(Path(out_dir) / f) for f in CAMPAIGN_FILES if (Path(out_dir) / f).is_file()],
                    "cases": o["cases"], "metrics": metrics, "gates": doc["gates"], "passed": not failed,
                    "sweep": doc["sweep"]})
-    elif obj.verbosity >= 0:
+    else:  # the result, on stdout whatever the verbosity (-q quiets stderr)
         click.echo(f"{len(logs)} log(s), {o['cases']} faulty case(s): TDR {_f(o['tdr'])}, delay median "
                    f"{_f(o['delay_median_s'])} s (p90 {_f(o['delay_p90_s'])} s), correct wheel "
                    f"{_f(o['correct_wheel_rate'])}, FIA {_f(o['fia'])}, false alarms {o['false_alarms']} → {out_dir}")
     for g in gate_results:
-        if g.passed and obj.verbosity >= 0 and not as_json:
+        if g.passed and not as_json:
             click.echo(f"gate held: {g.message}")
     for g in failed:
         click.echo(f"bgfdi: gate failed: {g.message}", err=True)

@@ -168,7 +168,6 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
            diagnose_dir: str | None, no_report: bool, exit_zero: bool, as_json: bool = False,
            seed: int = 0) -> int:
     """Report, plot and diagnose an injection that has been written."""
-    quiet = ctx.find_root().params.get("quiet", False)
     active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
     if not active or res.changed == 0:
         import logging
@@ -197,7 +196,7 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
     if diagnose_dir is None:
         if as_json:
             emit_json(doc)
-        elif not quiet:  # said once every step has succeeded: a failed run reports no output
+        else:  # said once every step has succeeded: a failed run reports no output
             click.echo(done)
         return ExitCode.OK
     from bgfdi_cli.diagnosis import diagnose
@@ -223,7 +222,7 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
                             "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
                             "candidates": names, "files": [file_record(f) for f in written]}
         emit_json(doc)
-    elif not quiet:
+    else:
         click.echo(done)
         click.echo(f"{res.output}: {d.verdict}"
                    + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+import logging
 from typing import Any
 
 import click
 
 from bgfdi_cli import cancel
-from bgfdi_cli.cli import ExitCode, Settings
+from bgfdi_cli.cli import ExitCode
 from bgfdi_cli.cli._common import config_option, emit_json, file_record, json_option, params_option
 
 #: default durations [s] per drive
@@ -96,16 +97,14 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     with restore_on_failure([output, truth_path(output)]):  # both or neither
         log_path, truth_file = write_simulated(log, output, truth,
                                                      vehicle_rate=vehicle_rate(cfg.sensors, scenario))
-    settings = ctx.find_object(Settings)
+    logging.getLogger("bgfdi").info("simulation: %s", json.dumps(truth["simulation"], sort_keys=True))
     if as_json:
         emit_json(_result_doc(log_path, truth_file, truth, sim.n, params_path, scenario_path))
         return ExitCode.OK
-    if settings is None or settings.verbosity >= 0:
-        faults = ", ".join(f"{f['name']} from {f['onset_s']:g} s" for f in truth["faults"]) or "none"
-        click.echo(f"bgfdi: wrote {log_path} ({sim.n} samples, {duration:g} s, drive {drive}; "
-                   f"faults: {faults}) and {truth_file}", err=True)
-        if settings is not None and settings.verbosity > 0:
-            click.echo(json.dumps(truth["simulation"], sort_keys=True), err=True)
+    # the result, on stdout (as identify's): what was written
+    faults = ", ".join(f"{f['name']} from {f['onset_s']:g} s" for f in truth["faults"]) or "none"
+    click.echo(f"wrote {log_path} ({sim.n} samples, {duration:g} s, drive {drive}; "
+               f"faults: {faults}) and {truth_file}")
     return ExitCode.OK
 
 
