@@ -8,6 +8,7 @@ progress, ``-v`` timings, errors, a failed gate — go to stderr, and ``-q`` lea
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -69,6 +70,7 @@ def test_results_on_stdout_messages_on_stderr(logs, tmp_path, name):
     assert cp.returncode == code, cp.stderr
     assert cp.stdout.startswith(out_head), cp.stdout
     assert "bgfdi:" not in cp.stdout  # no message on stdout
+    assert not re.search(r"[\x00-\x08\x0b-\x1f\x7f]", cp.stderr)  # no progress bar off a terminal
     if err_has:
         assert err_has in cp.stderr, cp.stderr
     else:

@@ -1,23 +1,20 @@
-"""Helpers shared by the command modules: progress bars, background warm-ups, options."""
+"""Helpers shared by the command modules: background warm-ups, stages, options, JSON results
+(progress bars: :mod:`._progress`)."""
 
 from __future__ import annotations
 
 import contextlib
 import logging
 import os
-import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import click
 
-from bgfdi_cli import cancel
 from bgfdi_cli.cli import Settings
-
-T = TypeVar("T")
 
 #: ``--config`` option shared by every command that needs the vehicle configuration.
 config_option = click.option(
@@ -37,24 +34,6 @@ params_option = click.option(
     default=None,
     help="Parameter file from `bgfdi identify` (default: the reference vehicle).",
 )
-
-
-def progress(items: Iterable[T], label: str, length: int | None = None) -> Iterator[T]:
-    """Iterate with a progress bar on stderr when it is a terminal and not quieted.
-
-    Before each item it stops at a requested cancellation (:func:`bgfdi_cli.cancel.checkpoint`):
-    the commands' per-log loops go through here."""
-    ctx = click.get_current_context(silent=True)
-    settings = ctx.find_object(Settings) if ctx is not None else None
-    if settings is None or not settings.progress:
-        for item in items:
-            cancel.checkpoint()
-            yield item
-        return
-    with click.progressbar(items, label=label, length=length, file=sys.stderr) as bar:
-        for item in bar:
-            cancel.checkpoint()
-            yield item
 
 
 @contextlib.contextmanager
@@ -115,11 +94,16 @@ def warn_deprecated(old: str, new: str) -> Callable[[click.Context, click.Parame
     return callback
 
 
-def emit_json(doc: Any) -> None:
-    """A result document on stdout (sorted keys, stable)."""
+def json_text(doc: Any) -> str:
+    """A result document's text (sorted keys, stable)."""
     import json
 
-    click.echo(json.dumps(doc, indent=2, sort_keys=True, allow_nan=False, default=str))
+    return json.dumps(doc, indent=2, sort_keys=True, allow_nan=False, default=str)
+
+
+def emit_json(doc: Any) -> None:
+    """A result document on stdout (sorted keys, stable)."""
+    click.echo(json_text(doc))
 
 
 def file_record(path: str | os.PathLike[str] | None) -> dict[str, Any] | None:

@@ -24,7 +24,8 @@ import click
 from bgfdi_cli import cancel, fleet
 from bgfdi_cli._guards import folder_lock
 from bgfdi_cli.cli import REPORT_URL, ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, in_background, output_option, params_option, progress, stage
+from bgfdi_cli.cli._common import config_option, in_background, output_option, params_option, stage
+from bgfdi_cli.cli._progress import progress
 
 
 @fleet.warm_once

@@ -10,8 +10,6 @@ bad input.
 
 from __future__ import annotations
 
-import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -29,55 +27,7 @@ from bgfdi_cli.cli._common import (
     output_option,
     params_option,
 )
-
-#: plain progress lines at most this often [s] (stderr not a terminal)
-_LINE_EVERY_S = 5.0
-
-
-class _Progress:
-    """Campaign progress on stderr: click's bar on a terminal, a plain line every few seconds
-    otherwise, nothing when quiet. Called with (cases done, cases in all)."""
-
-    def __init__(self, settings: Settings, label: str) -> None:
-        self.enabled = settings.verbosity >= 0
-        self.tty = sys.stderr.isatty()
-        self.label = label
-        self.bar: Any = None
-        self.shown = 0
-        self.t0 = time.monotonic()
-        self.last = self.t0
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
-            return
-        if self.tty:
-            if self.bar is None or self.bar.length != total:
-                self.close()
-                self.bar = click.progressbar(length=total, label=self.label, file=sys.stderr, show_eta=True)
-                self.bar.__enter__()
-                self.shown = 0
-            self.bar.update(done - self.shown)
-            self.shown = done
-            return
-        now = time.monotonic()
-        if done < total and now - self.last < _LINE_EVERY_S:
-            return
-        self.last = now
-        el = now - self.t0
-        eta = f", about {el / done * (total - done):.0f} s left" if 0 < done < total else ""
-        click.echo(f"bgfdi: {self.label}: {done}/{total} cases ({100 * done / max(total, 1):.0f} %), "
-                   f"{el:.0f} s{eta}", err=True)
-
-    def restart(self, label: str) -> None:
-        """A new phase (the sweep): its own bar, its own clock."""
-        self.close()
-        self.label = label
-        self.t0 = self.last = time.monotonic()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
-            self.bar = None
+from bgfdi_cli.cli._progress import Progress
 
 
 def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[[Path], None]:
@@ -168,7 +118,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     catalogue = None if truth else (load_catalogue(catalogue_path) if catalogue_path is not None
                                     else default_catalogue(params))
     obj = ctx.find_object(Settings) or Settings()
-    progress = _Progress(obj, "evaluate")
+    progress = Progress("evaluate", "cases", settings=obj)
     sweeps: list[Any] = []
     with folder_lock(out_dir):
         try:

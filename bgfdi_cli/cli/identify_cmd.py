@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Any
 
 import click
@@ -12,11 +13,11 @@ from bgfdi_cli.cli._common import (
     config_option,
     emit_json,
     in_background,
-    progress,
     stage,
     warn_deprecated,
 )
 from bgfdi_cli.cli._exit import ExitCode
+from bgfdi_cli.cli._progress import steps
 from bgfdi_cli.identification import warm_up
 
 log = logging.getLogger("bgfdi")
@@ -101,10 +102,7 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
         raise click.BadParameter("the report is a PDF: the file name must end in .pdf", param_hint="--report")
 
     from bgfdi_cli._guards import refuse_overwrite, restore_on_failure
-    from bgfdi_cli.config import load_config
     from bgfdi_cli.errors import BgfdiError
-    from bgfdi_cli.identification import IdentifySettings, created_utc, identify
-    from bgfdi_cli.logs import read_log
     from bgfdi_cli.params import write_params
 
     if filter_s is not None and filter_ms is not None:
@@ -122,39 +120,22 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
     if persistence is not None and not persistence >= 0:
         raise BgfdiError(f"--persistence must be ≥ 0 s, got {persistence}")
     refuse_overwrite([output, report_path], [*lift_logs, *road_logs, config_path])
-    with stage("reading logs"), \
-            in_background(warm_up, method, bool(road_logs)) as kernels_ready:  # numba's start-up while the logs are read
-        cfg = load_config(config_path)
-        lifts = [read_log(p, cfg) for p in progress(lift_logs, "reading lift runs")]
-        roads = [read_log(p, cfg) for p in progress(road_logs, "reading road drives")]
-        kernels_ready()
-    for lg in lifts + roads:
-        log.debug("%s: %d samples, %s", lg.provenance.path, len(lg.time), lg.provenance.format)
-    cancel.checkpoint()
-    for lg in lifts + roads:
-        for w in lg.provenance.warnings:
-            log.warning("%s: %s", lg.provenance.path, w)
-    settings = IdentifySettings(method=method, sigma_s=sigma_s,
-                                windows=windows, margin=margin, persistence_s=persistence)
-    with stage("identification"):
-        res = identify(lifts, cfg, settings, roads)
-    worst = _worst_rel_se(res)
-    for wheel, name, value in worst["per_wheel"]:
-        log.debug("wheel %s: worst relative standard error %.3g %% (%s)", wheel, 100 * value, name)
-    for note in res.notes:
-        log.warning("%s", note)
-    ps = res.to_parameter_set(cfg, created_utc())
-    _check_loadable(ps, cfg, [*lift_logs, *road_logs])
-    cancel.checkpoint()
-    with stage("writing outputs"), restore_on_failure([report_path, output]):  # both or neither
-        if report_path is not None:
-            from bgfdi_cli.report import write_identify_report
-            from bgfdi_cli.truth import read_ground_truth, truth_path
+    names = [f"reading {Path(p).name}" for p in (*lift_logs, *road_logs)]
+    names += ["identifying", *(["writing the report"] if report_path is not None else []), "writing the parameters"]
+    with steps("identify", names) as step:
+        ps, res, worst, lifts, roads = _identify(step, lift_logs, road_logs, config_path, method, sigma_s,
+                                                 windows, margin, persistence)
+        with stage("writing outputs"), restore_on_failure([report_path, output]):  # both or neither
+            if report_path is not None:
+                step("writing the report")
+                from bgfdi_cli.report import write_identify_report
+                from bgfdi_cli.truth import read_ground_truth, truth_path
 
-            # the ground truth beside the first lift log (written by simulate): its true parameters compared
-            write_identify_report(res, report_path, truth=read_ground_truth(lift_logs[0]),
-                                  truth_source=truth_path(lift_logs[0]).name)
-        write_params(ps, output)
+                # the ground truth beside the first lift log (written by simulate): its true parameters compared
+                write_identify_report(res, report_path, truth=read_ground_truth(lift_logs[0]),
+                                      truth_source=truth_path(lift_logs[0]).name)
+            step("writing the parameters")
+            write_params(ps, output)
     elapsed = time.perf_counter() - t_start
     log.info("%d lift run(s), %d road drive(s)", len(lifts), len(roads))
     if as_json:
@@ -170,6 +151,45 @@ def command(lift_logs: tuple[str, ...], road_logs: tuple[str, ...], output: str,
         click.echo(f"wrote {output} (method {method}, {worst_txt}, {elapsed:.1f} s)"
                    + (f" and {report_path}" if report_path else ""))
     return ExitCode.OK
+
+
+def _identify(step: Any, lift_logs: tuple[str, ...], road_logs: tuple[str, ...], config_path: str | None,
+              method: str, sigma_s: float | None, windows: int | None, margin: float,
+              persistence: float | None) -> tuple[Any, Any, dict[str, Any], list[Any], list[Any]]:
+    """Read the logs and identify: (parameter set, result, worst standard error, lifts, roads)."""
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.identification import IdentifySettings, created_utc, identify
+    from bgfdi_cli.logs import read_log
+
+    with stage("reading logs"), \
+            in_background(warm_up, method, bool(road_logs)) as kernels_ready:  # numba's start-up while the logs are read
+        cfg = load_config(config_path)
+        lifts, roads = [], []
+        for paths, into in ((lift_logs, lifts), (road_logs, roads)):
+            for p in paths:
+                step(f"reading {Path(p).name}")
+                into.append(read_log(p, cfg))
+        kernels_ready()
+    for lg in lifts + roads:
+        log.debug("%s: %d samples, %s", lg.provenance.path, len(lg.time), lg.provenance.format)
+    cancel.checkpoint()
+    for lg in lifts + roads:
+        for w in lg.provenance.warnings:
+            log.warning("%s: %s", lg.provenance.path, w)
+    settings = IdentifySettings(method=method, sigma_s=sigma_s,
+                                windows=windows, margin=margin, persistence_s=persistence)
+    step("identifying")
+    with stage("identification"):
+        res = identify(lifts, cfg, settings, roads)
+    worst = _worst_rel_se(res)
+    for wheel, name, value in worst["per_wheel"]:
+        log.debug("wheel %s: worst relative standard error %.3g %% (%s)", wheel, 100 * value, name)
+    for note in res.notes:
+        log.warning("%s", note)
+    ps = res.to_parameter_set(cfg, created_utc())
+    _check_loadable(ps, cfg, [*lift_logs, *road_logs])
+    cancel.checkpoint()
+    return ps, res, worst, lifts, roads
 
 
 def _worst_rel_se(res: Any) -> dict[str, Any]:

@@ -21,13 +21,14 @@ import click
 from bgfdi_cli import cancel
 from bgfdi_cli.cli._common import (
     config_option,
-    emit_json,
     file_record,
     json_option,
+    json_text,
     output_option,
     params_option,
 )
 from bgfdi_cli.cli._exit import ExitCode
+from bgfdi_cli.cli._progress import steps
 from bgfdi_cli.errors import BgfdiError
 
 _EPILOG = """\b
@@ -128,10 +129,15 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
             held.enter_context(folder_lock(diagnose_dir))
         with restore_on_failure([Path(out_path), truth_path(out_path),
                                   *([Path(plot_path)] if plot_path is not None else [])]):
-            res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
-            cancel.checkpoint()
-            code = _after(ctx, res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report,
-                          exit_zero, as_json, seed)
+            names = ["injecting", *(["drawing the trajectories"] if plot_path is not None else []),
+                     *(["diagnosing", "writing the diagnosis"] if diagnose_dir is not None else [])]
+            with steps("inject", names) as step:
+                step("injecting")
+                res = inject_file(log, out_path, scenario, params, cfg, seed=seed, params_source=psrc)
+                cancel.checkpoint()
+                code, result = _after(res, params, cfg, log, scenario.name, plot_path, diagnose_dir, no_report,
+                                      exit_zero, as_json, seed, step)
+            click.echo(result)  # once every step has succeeded (a failed run reports no output), after the bar
     if code:
         ctx.exit(code)
     return code
@@ -164,10 +170,12 @@ def _step(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
         raise type(exc)(f"{what} failed: {exc.message} (the faulty log is not written)", exc.path) from None
 
 
-def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenario_name: str, plot_path: str | None,
+def _after(res: Any, params: Any, cfg: Any, log: str, scenario_name: str, plot_path: str | None,
            diagnose_dir: str | None, no_report: bool, exit_zero: bool, as_json: bool = False,
-           seed: int = 0) -> int:
-    """Report, plot and diagnose an injection that has been written."""
+           seed: int = 0, step: Any = None) -> tuple[int, str]:
+    """Plot and diagnose an injection that has been written: (exit code, the result's text).
+    ``step(name)``: the progress of :func:`bgfdi_cli.cli._progress.steps`."""
+    step = step if step is not None else (lambda name: None)
     active = [f["name"] for f in res.truth_doc["faults"] if f["in_log"]]
     if not active or res.changed == 0:
         import logging
@@ -187,6 +195,7 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
             return write_trajectory_plot(tr.healthy, tr.faulty, path, title=tr.title, onset=tr.onset,
                                          logged=tr.logged)
 
+        step("drawing the trajectories")
         _step("--trajectory-plot", trajectory_plot, res, params, plot_path)
     doc = {"input": log, "scenario": scenario_name, "seed": seed, "output": file_record(res.output),
            "truth": file_record(res.truth), "trajectory_plot": file_record(plot_path), "changed": res.changed,
@@ -194,15 +203,12 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
            "faults": [{k: f.get(k) for k in ("name", "target", "wheel", "kind", "profile", "onset_s", "end_s",
                                              "in_log")} for f in res.truth_doc["faults"]]}
     if diagnose_dir is None:
-        if as_json:
-            emit_json(doc)
-        else:  # said once every step has succeeded: a failed run reports no output
-            click.echo(done)
-        return ExitCode.OK
+        return ExitCode.OK, json_text(doc) if as_json else done
     from bgfdi_cli.diagnosis import diagnose
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.outputs import write_outputs
 
+    step("diagnosing")
     d = _step("--diagnose", lambda: diagnose(read_log(res.output, cfg), params, None, cfg,
                                              ground_truth=res.truth_doc))
     cancel.checkpoint()
@@ -210,6 +216,7 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
         writer = None
     else:
         from bgfdi_cli.report import write_report as writer
+    step("writing the diagnosis")
     _step("--diagnose", write_outputs, d, diagnose_dir, report=writer)
     names = list(dict.fromkeys(c for a in d.alarms for c in a.candidates))  # most likely first
     code = ExitCode.ALARM if d.alarms and not exit_zero else ExitCode.OK
@@ -221,10 +228,7 @@ def _after(ctx: click.Context, res: Any, params: Any, cfg: Any, log: str, scenar
                             "first_alarm_s": min((a.start_s for a in d.alarms), default=None),
                             "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
                             "candidates": names, "files": [file_record(f) for f in written]}
-        emit_json(doc)
-    else:
-        click.echo(done)
-        click.echo(f"{res.output}: {d.verdict}"
-                   + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
-                   + f" → {diagnose_dir}")
-    return code
+        return code, json_text(doc)
+    return code, (f"{done}\n{res.output}: {d.verdict}"
+                  + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
+                  + f" → {diagnose_dir}")

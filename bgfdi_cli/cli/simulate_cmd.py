@@ -11,6 +11,7 @@ import click
 from bgfdi_cli import cancel
 from bgfdi_cli.cli import ExitCode
 from bgfdi_cli.cli._common import config_option, emit_json, file_record, json_option, params_option
+from bgfdi_cli.cli._progress import steps
 
 #: default durations [s] per drive
 _DEFAULT_DURATION = {"lift": 60.0, "road": 80.0}
@@ -83,20 +84,24 @@ def command(ctx: click.Context, drive: str, duration: float | None, rate: float 
     scenario = scenario_from_options(scenario_path, faults)
     duration = _DEFAULT_DURATION[drive] if duration is None else duration
     rate = cfg.sensors.rate if rate is None else rate
-    sim = simulate(params, drive, duration=duration, rate=rate, seed=seed, scenario=scenario,
-                   profile=profile, controller=controller)
-    cancel.checkpoint()
-    check_finite(sim, scenario)
-    log = measure(sim, cfg.sensors, seed, scenario=scenario)
-    cancel.checkpoint()
-    truth = truth_document(params, scenario, sim.time, drive=drive, seed=seed, rate=rate,
-                           duration=duration, profile=profile, controller=controller,
-                           config_name=cfg.name, sim=sim)
-    truth["simulation"]["scenario_file"] = scenario_path
-    truth["simulation"]["params_file"] = params_path
-    with restore_on_failure([output, truth_path(output)]):  # both or neither
-        log_path, truth_file = write_simulated(log, output, truth,
-                                                     vehicle_rate=vehicle_rate(cfg.sensors, scenario))
+    with steps("simulate", ["simulating the drive", "measuring", "writing the log"]) as step:
+        step("simulating the drive")
+        sim = simulate(params, drive, duration=duration, rate=rate, seed=seed, scenario=scenario,
+                       profile=profile, controller=controller)
+        cancel.checkpoint()
+        check_finite(sim, scenario)
+        step("measuring")
+        log = measure(sim, cfg.sensors, seed, scenario=scenario)
+        cancel.checkpoint()
+        truth = truth_document(params, scenario, sim.time, drive=drive, seed=seed, rate=rate,
+                               duration=duration, profile=profile, controller=controller,
+                               config_name=cfg.name, sim=sim)
+        truth["simulation"]["scenario_file"] = scenario_path
+        truth["simulation"]["params_file"] = params_path
+        step("writing the log")
+        with restore_on_failure([output, truth_path(output)]):  # both or neither
+            log_path, truth_file = write_simulated(log, output, truth,
+                                                   vehicle_rate=vehicle_rate(cfg.sensors, scenario))
     logging.getLogger("bgfdi").info("simulation: %s", json.dumps(truth["simulation"], sort_keys=True))
     if as_json:
         emit_json(_result_doc(log_path, truth_file, truth, sim.n, params_path, scenario_path))
