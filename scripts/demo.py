@@ -13,7 +13,10 @@ Steps (each one a call of the real ``bgfdi`` command, as a user would type it):
 Prints one table (scenario, verdict, first alarm, residuals alarmed, candidates, fault onset from
 the ground truth) per part. Exits 0 when the demo ran, even though faulty scenarios exit 1;
 exits 2 when a step failed. ``BGFDI_DEMO_OUT`` names another output folder than ``out/demo``
-(the tests run the demo into a temporary one).
+(the tests run the demo into a temporary one). ``--no-report``: no report.pdf and no trajectory
+plot (the same tables, sooner; ``scripts/demo_table.py`` quotes them in the README).
+
+    python scripts/demo.py [--no-report]
 """
 
 from __future__ import annotations
@@ -89,7 +92,18 @@ def _row(name: str, res: dict, truth: dict) -> list[str]:
             " ".join(res.get("residuals") or []) or "-", ";".join(res.get("candidates") or []) or "-"]
 
 
-def main() -> int:
+def tables_text(rows: list[list[str]], whatif: list[list[str]], params: Path, normal_name: str | None) -> str:
+    """The demo's two tables with their titles (what the README quotes)."""
+    head = ["scenario", "verdict", "first alarm (s)", "fault onset (s)", "residuals alarmed", "candidates"]
+    parts = [f"Diagnosis of the shipped scenarios (parameters identified: {_shown(params)})", _table(rows, head)]
+    if whatif:
+        parts += ["", f"What-if: each scenario injected into {normal_name} (bgfdi inject --diagnose)",
+                  _table(whatif, head)]
+    return "\n".join(parts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    no_report = "--no-report" in (sys.argv[1:] if argv is None else argv)
     if OUT.exists():
         shutil.rmtree(OUT)
     OUT.mkdir(parents=True)
@@ -107,19 +121,19 @@ def main() -> int:
     for name, log, truth in scenario_logs():
         if not truth.get("faults"):
             normal_log = log
-        cp = bgfdi("diagnose", str(log), "-p", str(params), "-o", str(OUT / name), "--json")
+        cp = bgfdi("diagnose", str(log), "-p", str(params), "-o", str(OUT / name), "--json",
+                   *(["--no-report"] if no_report else []))
         if cp.returncode not in (0, 1):
             return _fail(f"diagnose {log.name}", cp)
         rows.append(_row(name, json.loads(cp.stdout)[0], truth))
-    head = ["scenario", "verdict", "first alarm (s)", "fault onset (s)", "residuals alarmed", "candidates"]
     whatif = []
     if normal_log is not None:
         for sc in sorted(SCENARIOS.glob("*.toml")):
             wdir = OUT / "what-if" / sc.stem
             wdir.mkdir(parents=True, exist_ok=True)
+            plot = [] if no_report else ["--trajectory-plot", str(wdir / "trajectory.pdf")]
             cp = bgfdi("inject", str(normal_log), "-s", str(sc), "-p", str(params), "-o", str(wdir / "faulty.csv.gz"),
-                       "--trajectory-plot", str(wdir / "trajectory.pdf"), "--diagnose", str(wdir / "diagnosis"),
-                       "--no-report")
+                       *plot, "--diagnose", str(wdir / "diagnosis"), "--no-report")
             if cp.returncode not in (0, 1):
                 print(f"demo: inject {sc.name} failed (exit {cp.returncode}): {cp.stderr.strip()}", file=sys.stderr)
                 continue
@@ -130,16 +144,12 @@ def main() -> int:
                    "residuals": summ["residuals_alarmed"], "candidates": summ["candidates"]}
             whatif.append(_row(sc.stem, res, truth))
     print()
-    print(f"Diagnosis of the shipped scenarios (parameters identified: {_shown(params)})")
-    print(_table(rows, head))
-    if whatif:
-        print()
-        print(f"What-if: each scenario injected into {normal_log.name} (bgfdi inject; trajectories in "
-              f"{_shown(OUT / 'what-if')}/<scenario>/trajectory.pdf)")
-        print(_table(whatif, head))
+    print(tables_text(rows, whatif, params, None if normal_log is None else normal_log.name))
     print()
-    print(f"outputs: {_shown(OUT)}/<scenario>/ (alarms.csv, alarms.parquet, residuals.parquet, "
-          "summary.json, report.pdf)")
+    print(f"outputs: {_shown(OUT)}/<scenario>/ (alarms.csv, alarms.parquet, residuals.parquet, summary.json"
+          + ("" if no_report else ", report.pdf") + ")")
+    if whatif and not no_report:
+        print(f"trajectories: {_shown(OUT / 'what-if')}/<scenario>/trajectory.pdf")
     return 0
 
 
