@@ -39,6 +39,15 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
     return write
 
 
+def _html_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[[Path], None]:
+    def write(path: Path) -> None:
+        from bgfdi_cli.report.html import write_campaign_html
+
+        write_campaign_html(path, rows, doc)
+
+    return write
+
+
 @click.command("evaluate", short_help="Score the diagnosis on healthy logs with injected faults.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False), metavar="HEALTHY_LOG...")
 @params_option
@@ -66,16 +75,20 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
                    "scheduler at ADDRESS (tcp://host:8786, or its scheduler file); default $BGFDI_DASK. "
                    "The workers read the logs themselves: they must see these paths.")
 @click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
+@click.option("--html", "html", is_flag=True,
+              help="Also write report.html: the campaign in one self-contained page (works offline): "
+                   "detection against magnitude, delays per class, the confusion table, the worst cases.")
 @json_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
             out_dir: str, catalogue_path: str | None, truth: bool, sweep: bool, sweep_steps: int,
             gates: tuple[str, ...], persistence: float, hold: float, jobs: int, dask_address: str | None,
-            no_report: bool, as_json: bool) -> int:
+            no_report: bool, as_json: bool, html: bool = False) -> int:
     """Evaluate the diagnosis on HEALTHY_LOG... : inject each catalogue fault at several onsets,
     diagnose, score; metrics, JUnit XML, report and CI gates.
 
-    Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf into OUT_DIR.
+    Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf (and with --html
+    report.html) into OUT_DIR.
     Exit 0 every gate holds, 1 a gate failed, 2 input error, 3 internal error (also: cases lost
     with their Dask workers).
 
@@ -156,7 +169,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
                            "logs": [{"path": p, "sha256": hashes.get(i)} for i, p in enumerate(logs)]},
         }
         rows = case_rows(results)
-        write_campaign(out_dir, results, doc, order, report=None if no_report else _report_writer(rows, doc))
+        write_campaign(out_dir, results, doc, order, report=None if no_report else _report_writer(rows, doc),
+                       html=_html_writer(rows, doc) if html else None)
     o = metrics["overall"]
     failed = [g for g in gate_results if not g.passed]
     if as_json:

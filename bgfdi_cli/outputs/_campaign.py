@@ -27,7 +27,8 @@ CASE_COLUMNS: tuple[str, ...] = (
     "first_residual", "right_wheel", "candidates", "isolated", "rank", "n_candidates", "false_alarms",
     "outcome")
 #: the files of an evaluate output folder, in the order they are renamed into place
-CAMPAIGN_FILES: tuple[str, ...] = ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf")
+CAMPAIGN_FILES: tuple[str, ...] = ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf",
+                                   "report.html")
 
 _FAILURE = {"missed": "fault not detected", "wrong_wheel": "first alarm on another wheel",
             "misisolated": "fault never among the candidates", "false_alarm": "false alarm"}
@@ -139,10 +140,11 @@ CampaignReportWriter = Callable[[Path], None]
 
 
 def write_campaign(out_dir: str | os.PathLike[str], results: Sequence[Any], metrics_doc: dict[str, Any],
-                   class_order: Sequence[str], *, report: CampaignReportWriter | None = None) -> list[Path]:
+                   class_order: Sequence[str], *, report: CampaignReportWriter | None = None,
+                   html: CampaignReportWriter | None = None) -> list[Path]:
     """Write every file of a campaign into ``out_dir`` (created): staged, then renamed into place
     together (nothing new is left on an error or interrupt). ``report`` writes ``report.pdf``;
-    None removes a stale one from an earlier run."""
+    None removes a stale one from an earlier run; ``html`` the same for ``report.html``."""
     out = Path(out_dir)
     rows = case_rows(results)
     with staging_folder(out) as tmp:
@@ -154,8 +156,11 @@ def write_campaign(out_dir: str | os.PathLike[str], results: Sequence[Any], metr
         (tmp / "junit.xml").write_bytes(junit_xml(results, class_order))
         if report is not None:
             report(tmp / "report.pdf")
+        if html is not None:
+            html(tmp / "report.html")
         written = commit((tmp / f, out / f) for f in CAMPAIGN_FILES if (tmp / f).exists())
-    if report is None:
-        with contextlib.suppress(FileNotFoundError):
-            (out / "report.pdf").unlink()
+    for name, writer in (("report.pdf", report), ("report.html", html)):
+        if writer is None:
+            with contextlib.suppress(FileNotFoundError):
+                (out / name).unlink()
     return written

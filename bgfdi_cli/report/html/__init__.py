@@ -3,7 +3,9 @@
 
 * :func:`write_html_report` — one self-contained, offline file (plotly.js inlined), deterministic
   bytes; :func:`render_html` its text;
-* :data:`HTML_FILE` — its name in an output folder.
+* :data:`HTML_FILE` — its name in an output folder;
+* :func:`write_campaign_html` — the report of an evaluation campaign (``evaluate --html``) from
+  its case rows and metrics document, :func:`render_campaign_html` its text.
 
 The page holds the summary (verdict, conclusions, provenance, ground truth scored, alarm table),
 one figure per wheel with r1, r2, r3 inside their ±a envelopes (zoom and hover; alarm spans,
@@ -25,13 +27,16 @@ HTML_FILE = "report.html"
 _WHERE = {
     "render_html": "_page",
     "write_html_report": "_page",
+    "render_campaign_html": "_campaign",
+    "write_campaign_html": "_campaign",
 }
 
 if TYPE_CHECKING:
+    from bgfdi_cli.report.html._campaign import render_campaign_html, write_campaign_html
     from bgfdi_cli.report.html._page import render_html, write_html_report
 
 
 __getattr__, __dir__ = lazy_attributes(__name__, _WHERE, globals())
 
 
-__all__ = ["HTML_FILE", "render_html", "write_html_report"]
+__all__ = ["HTML_FILE", "render_campaign_html", "render_html", "write_campaign_html", "write_html_report"]

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 from bgfdi_cli import WHEELS
 from bgfdi_cli.report.html import _levels
 from bgfdi_cli.report.html._figures import wheel_figure
-from bgfdi_cli.report.html._script import STYLE, TARGET_BINS, ZOOM_JS
+from bgfdi_cli.report.html._script import PLOT_JS, STYLE, TARGET_BINS, ZOOM_JS
 from bgfdi_cli.report.html._summary import esc, fsm_html, summary_html
 
 if TYPE_CHECKING:
@@ -93,11 +93,22 @@ def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
     return "\n".join(out)
 
 
-def _json(obj: Any) -> str:
+def json_for_script(obj: Any) -> str:
     """``obj`` as JSON for an inline script (Python's encoder; ``</`` escaped)."""
     from plotly.io.json import to_json_plotly
 
     return to_json_plotly(obj, engine="json").replace("</", "<\\/")
+
+
+_json = json_for_script
+
+
+def figure_scripts(calls: list[str]) -> list[str]:
+    """The scripts at the end of a page: plotly.js, ``bgfdiPlot`` (:data:`._script.PLOT_JS`), then
+    the figures' calls (``bgfdiPlot("id", data, layout, config);``)."""
+    return ['<script type="text/javascript">', plotly_js(), "</script>",
+            f'<script type="text/javascript">{PLOT_JS}</script>',
+            *(f'<script type="text/javascript">{c}</script>' for c in calls)]
 
 
 def _wheel_note(diag: Diagnosis, wheel: str) -> str:

@@ -17,6 +17,16 @@ from __future__ import annotations
 #: bins a zoomed view shows at least (about one per pixel column of the plot)
 TARGET_BINS = 1000
 
+#: ``bgfdiPlot(id, data, layout, config)``: draw a figure; ``window.bgfdiDrawn[id]`` records when
+PLOT_JS = r"""
+window.bgfdiDrawn = window.bgfdiDrawn || {};
+window.bgfdiPlot = function (id, data, layout, config) {
+  return Plotly.newPlot(document.getElementById(id), data, layout, config).then(function () {
+    window.bgfdiDrawn[id] = performance.now();
+  });
+};
+"""
+
 ZOOM_JS = r"""
 (function () {
   "use strict";
