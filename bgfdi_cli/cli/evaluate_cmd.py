@@ -10,8 +10,6 @@ bad input.
 
 from __future__ import annotations
 
-import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,56 +19,15 @@ import click
 from bgfdi_cli import __version__
 from bgfdi_cli._guards import folder_lock, refuse_overwrite
 from bgfdi_cli.cli import ExitCode, Settings
-from bgfdi_cli.cli._common import config_option, output_option, params_option
-
-#: plain progress lines at most this often [s] (stderr not a terminal)
-_LINE_EVERY_S = 5.0
-
-
-class _Progress:
-    """Campaign progress on stderr: click's bar on a terminal, a plain line every few seconds
-    otherwise, nothing when quiet. Called with (cases done, cases in all)."""
-
-    def __init__(self, settings: Settings, label: str) -> None:
-        self.enabled = settings.verbosity >= 0
-        self.tty = sys.stderr.isatty()
-        self.label = label
-        self.bar: Any = None
-        self.shown = 0
-        self.t0 = time.monotonic()
-        self.last = self.t0
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
-            return
-        if self.tty:
-            if self.bar is None or self.bar.length != total:
-                self.close()
-                self.bar = click.progressbar(length=total, label=self.label, file=sys.stderr, show_eta=True)
-                self.bar.__enter__()
-                self.shown = 0
-            self.bar.update(done - self.shown)
-            self.shown = done
-            return
-        now = time.monotonic()
-        if done < total and now - self.last < _LINE_EVERY_S:
-            return
-        self.last = now
-        el = now - self.t0
-        eta = f", about {el / done * (total - done):.0f} s left" if 0 < done < total else ""
-        click.echo(f"bgfdi: {self.label}: {done}/{total} cases ({100 * done / max(total, 1):.0f} %), "
-                   f"{el:.0f} s{eta}", err=True)
-
-    def restart(self, label: str) -> None:
-        """A new phase (the sweep): its own bar, its own clock."""
-        self.close()
-        self.label = label
-        self.t0 = self.last = time.monotonic()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
-            self.bar = None
+from bgfdi_cli.cli._common import (
+    config_option,
+    emit_json,
+    file_record,
+    json_option,
+    output_option,
+    params_option,
+)
+from bgfdi_cli.cli._progress import Progress
 
 
 def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[[Path], None]:
@@ -78,6 +35,15 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
         from bgfdi_cli.report import write_evaluate_report
 
         write_evaluate_report(path, rows, doc)
+
+    return write
+
+
+def _html_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[[Path], None]:
+    def write(path: Path) -> None:
+        from bgfdi_cli.report.html import write_campaign_html
+
+        write_campaign_html(path, rows, doc)
 
     return write
 
@@ -109,21 +75,27 @@ def _report_writer(rows: list[dict[str, Any]], doc: dict[str, Any]) -> Callable[
                    "scheduler at ADDRESS (tcp://host:8786, or its scheduler file); default $BGFDI_DASK. "
                    "The workers read the logs themselves: they must see these paths.")
 @click.option("--no-report", is_flag=True, help="Do not write report.pdf.")
+@click.option("--html", "html", is_flag=True,
+              help="Also write report.html: the campaign in one self-contained page (works offline): "
+                   "detection against magnitude, delays per class, the confusion table, the worst cases.")
+@json_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, config_path: str | None,
             out_dir: str, catalogue_path: str | None, truth: bool, sweep: bool, sweep_steps: int,
             gates: tuple[str, ...], persistence: float, hold: float, jobs: int, dask_address: str | None,
-            no_report: bool) -> int:
+            no_report: bool, as_json: bool, html: bool = False) -> int:
     """Evaluate the diagnosis on HEALTHY_LOG... : inject each catalogue fault at several onsets,
     diagnose, score; metrics, JUnit XML, report and CI gates.
 
-    Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf into OUT_DIR.
+    Writes cases.csv, cases.parquet, metrics.json, junit.xml and report.pdf (and with --html
+    report.html) into OUT_DIR.
     Exit 0 every gate holds, 1 a gate failed, 2 input error, 3 internal error (also: cases lost
     with their Dask workers).
 
     \b
     Example:
       bgfdi evaluate sample_logs/normal.mcap -p params.toml -o out/eval
+      bgfdi evaluate --truth sample_logs/puncture_rl.mcap -o out/eval-truth --require 'tdr>=1' --json
     """
     from bgfdi_cli.cli.diagnose_cmd import _dask_address
     from bgfdi_cli.config import load_config
@@ -159,7 +131,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
     catalogue = None if truth else (load_catalogue(catalogue_path) if catalogue_path is not None
                                     else default_catalogue(params))
     obj = ctx.find_object(Settings) or Settings()
-    progress = _Progress(obj, "evaluate")
+    progress = Progress("evaluate", "cases", settings=obj)
     sweeps: list[Any] = []
     with folder_lock(out_dir):
         try:
@@ -197,15 +169,21 @@ def command(ctx: click.Context, logs: tuple[str, ...], params_path: str | None, 
                            "logs": [{"path": p, "sha256": hashes.get(i)} for i, p in enumerate(logs)]},
         }
         rows = case_rows(results)
-        write_campaign(out_dir, results, doc, order, report=None if no_report else _report_writer(rows, doc))
+        write_campaign(out_dir, results, doc, order, report=None if no_report else _report_writer(rows, doc),
+                       html=_html_writer(rows, doc) if html else None)
     o = metrics["overall"]
-    if obj.verbosity >= 0:
+    failed = [g for g in gate_results if not g.passed]
+    if as_json:
+        emit_json({"out": out_dir, "mode": doc["settings"]["mode"], "logs": doc["provenance"]["logs"],
+                   "files": [file_record(Path(out_dir) / f) for f in CAMPAIGN_FILES if (Path(out_dir) / f).is_file()],
+                   "cases": o["cases"], "metrics": metrics, "gates": doc["gates"], "passed": not failed,
+                   "sweep": doc["sweep"]})
+    else:  # the result, on stdout whatever the verbosity (-q quiets stderr)
         click.echo(f"{len(logs)} log(s), {o['cases']} faulty case(s): TDR {_f(o['tdr'])}, delay median "
                    f"{_f(o['delay_median_s'])} s (p90 {_f(o['delay_p90_s'])} s), correct wheel "
                    f"{_f(o['correct_wheel_rate'])}, FIA {_f(o['fia'])}, false alarms {o['false_alarms']} → {out_dir}")
-    failed = [g for g in gate_results if not g.passed]
     for g in gate_results:
-        if g.passed and obj.verbosity >= 0:
+        if g.passed and not as_json:
             click.echo(f"gate held: {g.message}")
     for g in failed:
         click.echo(f"bgfdi: gate failed: {g.message}", err=True)
