@@ -56,6 +56,7 @@ def _rows(d: Diagnosis, sl: slice, avail: np.ndarray) -> tuple[list[str], list[p
     """The column names and the arrays of rows ``sl``."""
     import pyarrow as pa
 
+    from bgfdi_cli._spill import release
     from bgfdi_cli.outputs._arrow import bools, numeric
 
     n = len(range(*sl.indices(d.log.n)))
@@ -67,12 +68,14 @@ def _rows(d: Diagnosis, sl: slice, avail: np.ndarray) -> tuple[list[str], list[p
                 names.append(f"{sym}_{wn}")
                 if avail[k, w]:
                     arrays.append(numeric(arr[sl, k, w], pa.float32()))
+                    release(arr)  # a memory map's pages: one column's float64 at a time
                 else:
                     arrays.append(pa.nulls(n, pa.float32()))
     for w, wn in enumerate(WHEELS):
         for k, rk in enumerate(RESIDUALS):
             names.append(f"masked_{rk}_{wn}")
             arrays.append(bools(d.masked[sl, k, w]))
+    release(d.masked)
     return names, arrays
 
 
