@@ -308,36 +308,10 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     return read_log(p, cfg, signal_map=signal_map)
 
 
-def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, time_unit: str,
-          epoch: bool | None, proc: ProcessingConfig, read_bytes: int) -> BlockedLog:
-    from bgfdi_cli._atomic import sha256_file
-    from bgfdi_cli.errors import LogError
-    from bgfdi_cli.logs import _timebase
-    from bgfdi_cli.logs._assemble import RawLog, RawSource
-    from bgfdi_cli.logs._csv import _header, _is_number
-    from bgfdi_cli.logs._scaling import apply_scaling
-
-    if not Path(path).is_file():
-        raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    head = _header(path, fmt, lines=2)
-    cut = head.index(None) if None in head else len(head)
-    header, first = head[:cut], head[cut + 1:]
-    present = {c for c in header if c}
-    tcol = csv_map.get("time", "time")
-    if tcol not in present or any(header.count(c) > 1 for c in set(csv_map.values()) if c in present):
-        raise StreamUnsupported("the header needs the whole-log reader's checks")
-    wanted = {k: v for k, v in csv_map.items() if v in present}
-    if any(s not in wanted for s in REQUIRED_SIGNALS):
-        raise StreamUnsupported("required signals missing")
-    cell = first[header.index(tcol)] if len(first) > header.index(tcol) else None
-    from bgfdi_cli.logs._timebase import EPOCH_MIN_S, TIME_UNITS
-
-    # the loader parses an epoch (or ISO-8601 text) exactly from the text, on the whole column
-    if not cell or not _is_number(cell) or epoch is True or (
-            epoch is None and abs(float(cell)) * TIME_UNITS[time_unit] * 1e-9 >= EPOCH_MIN_S):
-        raise StreamUnsupported("time stamps as text or an epoch are parsed on the whole log")
-
-    # ---- pass 1: time, non-finite samples, fill anchors
+def _pass1(path: str, fmt: str, header: list[str], wanted: dict[str, str], scaling: Mapping,
+           read_bytes: int) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
+    """Pass 1 (module docstring): the time column per batch, and per signal its non-finite
+    samples per batch, their count and the anchors of the fill; and the number of rows."""
     times: list[np.ndarray] = []
     nonfinite: dict[str, list] = {s: [] for s in wanted if s != "time"}
     count = dict.fromkeys(nonfinite, 0)
@@ -368,7 +342,48 @@ def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, tim
         i0 += m
         del cols
         trim_heap()
-    n = i0
+    return times, nonfinite, count, anchors, i0
+
+
+def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, time_unit: str,
+          epoch: bool | None, proc: ProcessingConfig, read_bytes: int) -> BlockedLog:
+    from bgfdi_cli._atomic import sha256_file
+    from bgfdi_cli.errors import LogError
+    from bgfdi_cli.logs import _timebase
+    from bgfdi_cli.logs._assemble import RawLog, RawSource
+    from bgfdi_cli.logs._csv import _header, _is_number
+    from bgfdi_cli.logs._scaling import apply_scaling
+
+    if not Path(path).is_file():
+        raise LogError("no such file" if not Path(path).exists() else "not a file", path)
+    head = _header(path, fmt, lines=2)
+    cut = head.index(None) if None in head else len(head)
+    header, first = head[:cut], head[cut + 1:]
+    present = {c for c in header if c}
+    tcol = csv_map.get("time", "time")
+    if tcol not in present or any(header.count(c) > 1 for c in set(csv_map.values()) if c in present):
+        raise StreamUnsupported("the header needs the whole-log reader's checks")
+    wanted = {k: v for k, v in csv_map.items() if v in present}
+    if any(s not in wanted for s in REQUIRED_SIGNALS):
+        raise StreamUnsupported("required signals missing")
+    cell = first[header.index(tcol)] if len(first) > header.index(tcol) else None
+    from bgfdi_cli.logs._timebase import EPOCH_MIN_S, TIME_UNITS
+
+    # the loader parses an epoch (or ISO-8601 text) exactly from the text, on the whole column
+    if not cell or not _is_number(cell) or epoch is True or (
+            epoch is None and abs(float(cell)) * TIME_UNITS[time_unit] * 1e-9 >= EPOCH_MIN_S):
+        raise StreamUnsupported("time stamps as text or an epoch are parsed on the whole log")
+
+    # ---- pass 1 (the file's sha256 on a thread meanwhile, as read_log does)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        digest = pool.submit(sha256_file, path)
+        times, nonfinite, count, anchors, n = _pass1(path, fmt, header, wanted, scaling, read_bytes)
+        try:
+            sha256 = digest.result()
+        except OSError as exc:
+            raise LogError(f"cannot read: {exc.strerror}", path) from None
     if n == 0:
         raise StreamUnsupported("no data rows")
     tb = _timebase.from_float(np.concatenate(times), time_unit, epoch)
@@ -382,7 +397,7 @@ def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, tim
                  sources=[RawSource("csv", t[:0], {s: np.empty(0) for s in nonfinite})],
                  expected={}, notes=[tb.note] if tb.note else [], start_ns=tb.start_ns)
     apply_scaling(raw, scaling)  # the loader's note on the conversions
-    plan = assemble_plan(path, fmt, wanted, t, nonfinite, count, anchors, raw, proc, sha256_file(path))
+    plan = assemble_plan(path, fmt, wanted, t, nonfinite, count, anchors, raw, proc, sha256)
     return BlockedLog(path, fmt, header, plan.columns, t, plan.fills, plan.valid, plan.vehicle_bad, plan.vehicle,
                       plan.masked, plan.provenance, scaling, read_bytes, plan.grid)
 
