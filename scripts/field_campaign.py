@@ -14,8 +14,8 @@ field-late.toml). Then, each a subprocess ``python -m bgfdi_cli``:
    (the healthy drive is the false-alarm case; onsets while cornering, braking, cruising);
 4. ``inject`` the two-fault scenario configs/scenarios/two-faults-field.toml (two wheels at once)
    into the field drive, and ``evaluate --truth`` of the result;
-5. ``simulate`` the field drive again (its seed) with a puncture and an R ramp of the rear-left
-   wheel in the plant itself, at each onset, and ``evaluate --truth`` of those: the same faults
+5. for the first 5 vehicles, ``simulate`` the field drive again (its seed) with a puncture and an
+   R ramp of the rear-left wheel in the plant itself, at each onset, and ``evaluate --truth`` of those: the same faults
    without the co-simulation's open-loop replay (which knows neither the drive's grade nor its
    surfaces nor its steering).
 
@@ -123,6 +123,8 @@ def prepare(out: Path, k: int, seed: int) -> None:
 
 #: faults simulated in the plant itself (``simulate --fault``, the field drive's seed), scored with
 #: ``evaluate --truth``: the same faults as injected, without the co-simulation's open-loop replay
+#: vehicles (the first ones) whose faults are also simulated in the plant
+PLANT_VEHICLES = 5
 PLANT = (("puncture-rl", "rho:rl:step:start={t},value=-0.02"),
          ("R-ramp-rl", "R:rl:ramp:start={t},rate=0.0125,max=0.25"))
 
@@ -138,7 +140,7 @@ def evaluate(out: Path, k: int) -> None:
         if not (d / "two_faults.csv.gz").exists():
             bgfdi("inject", *cfg, d / "field.csv.gz", "-s", TWO_FAULTS, "-o", d / "two_faults.csv.gz")
         bgfdi("evaluate", *cfg, "--truth", d / "two_faults.csv.gz", "-o", d / "two-faults", "--no-report")
-    if not (d / "plant" / "cases.csv").exists():
+    if k < PLANT_VEHICLES and not (d / "plant" / "cases.csv").exists():
         late = k % 2 == 1
         logs = []
         for name, spec in PLANT:
@@ -157,8 +159,8 @@ def run_campaign(out: Path, n: int, seed: int) -> dict[str, float]:
     with ThreadPoolExecutor(2) as pool:  # two single-process commands at a time
         list(pool.map(lambda k: prepare(out, k, seed), range(n)))
     t1 = time.monotonic()
-    for k in range(n):
-        evaluate(out, k)
+    with ThreadPoolExecutor(2) as pool:  # two vehicles at a time, each evaluate on -j 2
+        list(pool.map(lambda k: evaluate(out, k), range(n)))
     t2 = time.monotonic()
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     return {"wall_prepare_s": round(t1 - t0, 1), "wall_evaluate_s": round(t2 - t1, 1),
@@ -235,6 +237,9 @@ def campaign_tables(out: Path, n: int) -> str:
                  f"their own wheel and named in {sum(ok)}/{len(two)} vehicles, both named first in "
                  f"{sum(first2)}/{len(two)}.")
     lines.append("")
+    lines.append(f"The same rear-left faults of the first {min(n, PLANT_VEHICLES)} vehicles, injected "
+                 "(co-simulation, the table above) and simulated in the plant itself:")
+    lines.append("")
     lines.append(plant_table(out, n))
     return "\n".join(lines)
 
@@ -248,7 +253,7 @@ def plant_table(out: Path, n: int) -> str:
         for onset, phase in PHASES.items():
             cells = []
             for sub in ("campaign", "plant"):
-                rs = [r for k in range(n) for r in _rows(out / f"vehicle-{k:02d}" / sub / "cases.csv")
+                rs = [r for k in range(min(n, PLANT_VEHICLES)) for r in _rows(out / f"vehicle-{k:02d}" / sub / "cases.csv")
                       if r["fault"] == fault and r["onset_s"] and float(r["onset_s"]) == onset]
                 det = [r for r in rs if r["detected"] == "true"]
                 errs = [abs(float(r["estimate_error"])) for r in det if r["rank"] == "1" and r["estimate_error"]]
@@ -313,23 +318,31 @@ def sweep_table(out: Path) -> str:
     units = {"R": "Ω", "L": "H", "ke": "V·s/rad", "Je": "kg·m²", "fe": "N·m·s/rad", "K": "N·m/rad", "Js": "kg·m²",
              "fs": "N·m·s/rad", "rho": "m", "Fx": "N", "voltage": "V", "current": "A", "motor_angle": "rad",
              "wheel_angle": "rad", "speed": "m/s", "yaw_rate": "rad/s"}
-    groups: dict[str, dict[str, list[float | None]]] = {}
+    groups: dict[str, dict[str, list]] = {}
     for road, doc in docs.items():
         for cls, sw in doc["sweep"].items():
             fault, _, kind = cls.partition(":")
             target = fault if fault in ("speed", "yaw_rate") else fault.rpartition("_")[0]
             key = f"{target} {kind}".strip()
             groups.setdefault(key, {"dry": [], "snow": []})[road].append(sw["minimal_magnitude"])
+            groups[key][road + "-limited"] = groups[key].get(road + "-limited", []) + [bool(sw["resolution_limited"])]
     lines = ["| fault | dry | snow |", "|---|---|---|"]
     declared = {road: json.loads((out / f"{road}-declared-dry" / "metrics.json").read_text(encoding="utf-8"))
                 for road in ("dry", "snow")}
-    for key, by in groups.items():
+    order = ("R", "L", "ke", "Je", "fe", "K", "Js", "fs", "rho", "Fx", "voltage", "current", "motor_angle",
+             "wheel_angle", "speed", "yaw_rate")
+    kinds = ("", "bias", "gain", "drift")
+    for key, by in sorted(groups.items(), key=lambda kv: (order.index(kv[0].partition(" ")[0]),
+                                                         kinds.index(kv[0].partition(" ")[2]))):
         target, _, kind = key.partition(" ")
         unit = "×" if kind == "gain" else (units[target] + ("/s" if kind == "drift" else ""))
         cells = []
         for road in ("dry", "snow"):
             v = by[road]
-            cells.append("missed somewhere" if any(x is None for x in v) or not v else _range([float(x) for x in v], unit))
+            if any(x is None for x in v) or not v:
+                cells.append("missed somewhere")
+            else:  # every probe detected: the minimum is at most the smallest probe
+                cells.append(("≤ " if any(by[road + "-limited"]) else "") + _range([float(x) for x in v], unit))
         lines.append(f"| `{key}` | {cells[0]} | {cells[1]} |")
     rho = [float(sw["minimal_magnitude"]) for sw in declared["dry"]["sweep"].values() if sw["minimal_magnitude"]]
     snow = declared["snow"]["metrics"]["overall"]
