@@ -48,14 +48,19 @@ print(json.dumps({{"first": first, "first_cpu": first_cpu, "warm": min(warm), "w
 """
 
 
-def _reference_page(folder: Path) -> str:
-    """A page with plotly.js inlined and nothing else: the reference of the load times."""
-    from plotly.offline import get_plotlyjs
-
-    (folder / "plotly-only.html").write_text(
-        f"<!DOCTYPE html><html><head><script>{get_plotlyjs()}</script></head><body>"
+def _reference_page(folder: Path, full: bool = False) -> str:
+    """A page with plotly.js inlined and nothing else: the reference of the load times — the
+    bundle the reports inline (bgfdi_cli/report/html/_bundle.py), or (``full``) the full bundle
+    shipped with the plotly package, which the reports inlined before."""
+    if full:
+        from plotly.offline import get_plotlyjs as js
+    else:
+        from bgfdi_cli.report.html._bundle import plotly_bundle as js
+    name = "plotly-full-only.html" if full else "plotly-only.html"
+    (folder / name).write_text(
+        f"<!DOCTYPE html><html><head><script>{js()}</script></head><body>"
         "<script>window.bgfdiDrawn = {only: performance.now()};</script></body></html>", encoding="utf-8")
-    return "plotly-only.html"
+    return name
 
 
 def browser_times(folder: Path, name: str, wheel: str, onset: float, repeat: int = 3) -> dict[str, float] | None:
@@ -75,28 +80,32 @@ def browser_times(folder: Path, name: str, wheel: str, onset: float, repeat: int
         wait();
       }});
     }})"""
-    best = {k: float("inf") for k in ("paint_ms", "load_ms", "load_cpu_s", "zoom_ms", "ref_ms", "ref_cpu_s")}
-    ref = _reference_page(folder)
+    best = {k: float("inf") for k in ("paint_ms", "first_ms", "load_ms", "load_cpu_s", "zoom_ms", "ref_ms",
+                                      "ref_cpu_s", "full_ms", "full_cpu_s")}
+    refs = {"ref": _reference_page(folder), "full": _reference_page(folder, full=True)}
     with browser.serve(folder) as url, browser.browser() as (b, ctx):
         for _ in range(repeat):
-            page, _visit = browser.open_page(ctx, url)
-            cpu0 = browser.renderer_cpu_s(b)
-            page.goto(url + ref, wait_until="commit")
-            page.wait_for_function("() => document.readyState === 'complete'")
-            best["ref_cpu_s"] = min(best["ref_cpu_s"], browser.renderer_cpu_s(b) - cpu0)
-            best["ref_ms"] = min(best["ref_ms"], page.evaluate("() => window.bgfdiDrawn.only"))
-            page.close()
+            for key, ref in refs.items():
+                page, _visit = browser.open_page(ctx, url)
+                cpu0 = browser.renderer_cpu_s(b)
+                page.goto(url + ref, wait_until="commit")
+                page.wait_for_function("() => document.readyState === 'complete'")
+                best[f"{key}_cpu_s"] = min(best[f"{key}_cpu_s"], browser.renderer_cpu_s(b) - cpu0)
+                best[f"{key}_ms"] = min(best[f"{key}_ms"], page.evaluate("() => window.bgfdiDrawn.only"))
+                page.close()
             page, visit = browser.open_page(ctx, url)
             cpu0 = browser.renderer_cpu_s(b)
             page.goto(url + name, wait_until="commit")
             page.wait_for_function(browser.TRACES_JS)
             cpu = browser.renderer_cpu_s(b) - cpu0
             load = page.evaluate("() => Math.max(...Object.values(window.bgfdiDrawn))")
+            first = page.evaluate("() => Math.min(...Object.values(window.bgfdiDrawn))")
             paint = page.evaluate("() => performance.getEntriesByName('first-contentful-paint')[0].startTime")
             zoom = page.evaluate(zoom_js)
             if visit.console_errors or visit.page_errors or visit.outside:
                 raise RuntimeError(f"the page reported errors: {visit}")
             best.update({"paint_ms": min(best["paint_ms"], paint), "load_ms": min(best["load_ms"], load),
+                         "first_ms": min(best["first_ms"], first),
                          "load_cpu_s": min(best["load_cpu_s"], cpu), "zoom_ms": min(best["zoom_ms"], zoom)})
             page.close()
     return best
@@ -113,7 +122,7 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     same = out.read_bytes() == out2.read_bytes()
     rows = [
         (f"html: report.html of {N_ROWS:,} rows [MB]", out.stat().st_size / 1e6,
-         "plotly.js inlined (4.7 MB) + overview + finer levels + raw windows"),
+         "plotly.js cartesian bundle inlined (1.5 MB) + overview + finer levels + raw windows"),
         ("html: write incl. plotly import [s]", m["first"], "one `diagnose --html` run"),
         ("html: same, CPU time [s]", m["first_cpu"], "less sensitive to other load"),
         ("html: write, warm [s]", m["warm"], "best of 3"),
@@ -125,12 +134,16 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     if b is not None:
         rows += [
             ("html: load in Chromium, first paint (the summary) [s]", b["paint_ms"] / 1e3, "best of 3, headless"),
+            ("html: load in Chromium, to the first figure drawn [s]", b["first_ms"] / 1e3, "best of 3, headless"),
             ("html: load in Chromium, to the last figure drawn [s]", b["load_ms"] / 1e3, "best of 3, headless"),
             ("html: renderer CPU time over that load [s]", b["load_cpu_s"], "best of 3"),
             ("html: reference, plotly.js alone: load [s]", b["ref_ms"] / 1e3, "a page with only the library"),
             ("html: reference, plotly.js alone: renderer CPU [s]", b["ref_cpu_s"], "best of 3"),
             ("html: load CPU / plotly.js alone", b["load_cpu_s"] / b["ref_cpu_s"],
              "what the report adds to parsing the library"),
+            ("html: the full plotly.js bundle alone: load [s]", b["full_ms"] / 1e3,
+             "4.7 MB, shipped with the plotly package"),
+            ("html: the full plotly.js bundle alone: renderer CPU [s]", b["full_cpu_s"], "best of 3"),
             ("html: 2 s zoom at the first onset, finer level drawn [s]", b["zoom_ms"] / 1e3,
              "first zoom: parses the levels document"),
             ("html: browser part of this benchmark [s]", time.perf_counter() - t0, "3 loads and zooms"),

@@ -18,7 +18,7 @@ from click.testing import CliRunner
 
 from bgfdi_cli import WHEELS
 from bgfdi_cli.cli import main
-from bgfdi_cli.report.html import HTML_FILE, render_html, write_html_report
+from bgfdi_cli.report.html import HTML_FILE, _bundle, render_html, write_html_report
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 RES = ("r1", "r2", "r3")
@@ -89,7 +89,10 @@ def test_page_is_deterministic_offline_and_complete(synth, tmp_path):
     text = raw.decode("utf-8")
     # self-contained: no file is fetched (plotly.js is inlined: its text is in the page)
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)
-    assert text.count("plotly.js v") >= 1 and text.index("plotly.js v") > text.index('id="fsm-table"')
+    # the pinned partial bundle, checked against its sha256, after the text
+    banner = f"* plotly.js (cartesian - minified) v{_bundle.VERSION}"
+    assert text.count(banner) == 1 and text.index(banner) > text.index('id="fsm-table"')
+    assert _bundle.plotly_bundle() in text
     assert 'id="verdict">FAULT<' in text and "isolated at 60.200 s" in text
     # every alarm in the table, with its candidates
     assert text.count("<tr><td>rl</td><td>r1</td>") == 1 and "L_rl R_rl voltage_rl" in text
@@ -277,3 +280,20 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
         np.testing.assert_array_equal(np.float32(y), synth.residuals[i0:i0 + len(x), 0, 2].astype(np.float32))
         assert x[0] < 59.5 and x[-1] > 60.5
         assert visit.console_errors == [] and visit.page_errors == [] and visit.outside == []
+
+
+def test_the_inlined_bundle_is_the_pinned_one(monkeypatch, tmp_path):
+    """The kept plotly.js is the pinned file (sha256), and a changed one is refused, naming it."""
+    import hashlib
+
+    assert hashlib.sha256(_bundle.BUNDLE.read_bytes()).hexdigest() == _bundle.SHA256
+    assert (_bundle.BUNDLE.parent / "LICENSE").read_text(encoding="utf-8").startswith("MIT License")
+    bad = tmp_path / "plotly-cartesian.min.js"
+    bad.write_bytes(_bundle.BUNDLE.read_bytes() + b"\n")
+    monkeypatch.setattr(_bundle, "BUNDLE", bad)
+    _bundle.plotly_bundle.cache_clear()
+    try:
+        with pytest.raises(RuntimeError, match="plotly-cartesian.min.js: sha256 .* expected"):
+            _bundle.plotly_bundle()
+    finally:
+        _bundle.plotly_bundle.cache_clear()

@@ -6,8 +6,9 @@ any zoom:
 
 * level 0, the overview: ``n_bins`` bins over the whole log (``k0 = ceil(n / n_bins)`` samples
   per bin), drawn when the page opens;
-* levels 1, 2, …: bins 4× shorter each (``k0 / 4``, ``k0 / 16``, …, down to one sample per bin),
-  over the whole log, as long as the levels so far fit in ``budget_bytes``;
+* levels 1, 2, …: level 1 of :data:`ZOOM_BINS` bins (twice the overview's), then bins 4× shorter
+  each, down to one sample per bin, over the whole log, as long as the levels so far fit in
+  ``budget_bytes``;
 * when the finest whole-log level still has several samples per bin: raw windows (one sample per
   bin) of ``±window`` samples around the first alarm onset of each residual and around each
   ground-truth onset, as many as fit in ``raw_budget`` samples, earliest first.
@@ -33,8 +34,12 @@ from bgfdi_cli.report._downsample import any_downsample, max_downsample, minmax_
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis import Diagnosis
 
-#: bins of the overview (the plot is ~1200 px wide: ~2 bins per pixel column)
-OVERVIEW_BINS = 2000
+#: bins of the overview, drawn on opening: about one per pixel column of the plot (~1200 px wide);
+#: each is a min/max, so no spike is lost (2000 bins drew twice the points for nothing visible)
+OVERVIEW_BINS = 1000
+#: bins of the first finer level: twice the overview's, so that a first zoom ×2 still shows the
+#: zoom script's TARGET_BINS; the next levels divide its bin size by FACTOR each
+ZOOM_BINS = 2000
 #: base64 bytes the whole-log levels may take together (the overview included)
 LEVEL_BUDGET = 9_000_000
 #: samples the raw windows may take together, and the half-width of one window [samples]
@@ -79,8 +84,10 @@ def level_sizes(n: int, n_bins: int = OVERVIEW_BINS, budget: int = LEVEL_BUDGET)
     k = max(1, -(-n // max(1, n_bins)))
     ks = [k]
     total = _size(n, k)
+    first = max(1, -(-n // max(1, 2 * n_bins, ZOOM_BINS)))
     while k > 1:
-        k = max(1, -(-k // FACTOR))
+        k = first if first < k else max(1, -(-k // FACTOR))
+        first = k
         total += _size(n, k)
         if total > budget:
             break

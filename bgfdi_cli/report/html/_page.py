@@ -37,10 +37,10 @@ def div_id(wheel: str) -> str:
 
 
 def plotly_js() -> str:
-    """The plotly.js bundle shipped with the installed plotly package (inlined in the page)."""
-    from plotly.offline import get_plotlyjs
+    """The plotly.js bundle inlined in the page: the pinned partial bundle of :mod:`._bundle`."""
+    from bgfdi_cli.report.html._bundle import plotly_bundle
 
-    return get_plotlyjs()
+    return plotly_bundle()
 
 
 def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
@@ -82,9 +82,7 @@ def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
         plots.append(f'bgfdiZoom.plot("{fid}", {_json(fig["data"])}, {_json(fig["layout"])}, '
                      f"{_json(PLOT_CONFIG)}, {lv0.k}, {len(lv0.t)});")
     out.append(fsm_html(diag))
-    out += ['<script type="text/javascript">', plotly_js(), "</script>",
-            f'<script type="text/javascript">{ZOOM_JS % {"target": TARGET_BINS}}</script>']
-    out += [f'<script type="text/javascript">{p}</script>' for p in plots]
+    out += figure_scripts(plots, ZOOM_JS % {"target": TARGET_BINS})
     doc = {"levels": [_levels.encode_level(lv) for lv in levels],
            "windows": [_levels.encode_level(lv) for lv in windows]}
     out.append('<script type="application/json" id="bgfdi-levels">'
@@ -103,11 +101,11 @@ def json_for_script(obj: Any) -> str:
 _json = json_for_script
 
 
-def figure_scripts(calls: list[str]) -> list[str]:
-    """The scripts at the end of a page: plotly.js, ``bgfdiPlot`` (:data:`._script.PLOT_JS`), then
-    the figures' calls (``bgfdiPlot("id", data, layout, config);``)."""
+def figure_scripts(calls: list[str], extra_js: str = "") -> list[str]:
+    """The scripts at the end of a page: plotly.js, ``bgfdiPlot`` (:data:`._script.PLOT_JS`) and
+    ``extra_js``, then the figures' calls (``bgfdiPlot("id", data, layout, config);``)."""
     return ['<script type="text/javascript">', plotly_js(), "</script>",
-            f'<script type="text/javascript">{PLOT_JS}</script>',
+            f'<script type="text/javascript">{PLOT_JS}{extra_js}</script>',
             *(f'<script type="text/javascript">{c}</script>' for c in calls)]
 
 

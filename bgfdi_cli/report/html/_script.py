@@ -9,7 +9,8 @@ and residual traces (``meta.series``, ``meta.role``). A reset of the axis (doubl
 autorange) brings the overview back. The figure's ``data-level`` and ``data-k`` attributes and
 its caption say which level is drawn; ``window.bgfdiDrawn`` holds the time each figure was
 first drawn (``performance.now()``, ms from the start of navigation: when its ``Plotly.newPlot``
-promise resolves, right after plotly's first ``plotly_afterplot``).
+promise resolves, right after plotly's first ``plotly_afterplot``). The figures are drawn through
+:data:`PLOT_JS`'s queue, which comes first on the page.
 """
 
 from __future__ import annotations
@@ -17,14 +18,38 @@ from __future__ import annotations
 #: bins a zoomed view shows at least (about one per pixel column of the plot)
 TARGET_BINS = 1000
 
-#: ``bgfdiPlot(id, data, layout, config)``: draw a figure; ``window.bgfdiDrawn[id]`` records when
+#: ``bgfdiPlot(id, data, layout, config[, after])``: queue a figure to be drawn. The figures are
+#: drawn one at a time, the browser free to paint and scroll between two: first those near the
+#: viewport (an IntersectionObserver, 300 px ahead), then the others in page order. When one is
+#: drawn, ``window.bgfdiDrawn[id]`` records when (``performance.now()``) and ``after(gd)`` runs.
 PLOT_JS = r"""
-window.bgfdiDrawn = window.bgfdiDrawn || {};
-window.bgfdiPlot = function (id, data, layout, config) {
-  return Plotly.newPlot(document.getElementById(id), data, layout, config).then(function () {
-    window.bgfdiDrawn[id] = performance.now();
-  });
-};
+(function () {
+  "use strict";
+  window.bgfdiDrawn = window.bgfdiDrawn || {};
+  var pending = [], busy = false, near = {};
+  var io = "IntersectionObserver" in window ? new IntersectionObserver(function (entries) {
+    entries.forEach(function (e) { if (e.isIntersecting) near[e.target.id] = true; });
+    next();
+  }, {rootMargin: "300px 0px"}) : null;
+  function next() {
+    if (busy || !pending.length) return;
+    var k = 0;
+    for (var i = 0; i < pending.length; i++) if (near[pending[i].id]) { k = i; break; }
+    var job = pending.splice(k, 1)[0];
+    busy = true;
+    if (io) io.unobserve(job.el);
+    Plotly.newPlot(job.el, job.data, job.layout, job.config).then(function () {
+      window.bgfdiDrawn[job.id] = performance.now();
+      if (job.after) job.after(job.el);
+    }).finally(function () { busy = false; setTimeout(next, 0); });
+  }
+  window.bgfdiPlot = function (id, data, layout, config, after) {
+    var el = document.getElementById(id);
+    pending.push({id: id, el: el, data: data, layout: layout, config: config, after: after});
+    if (io) io.observe(el);
+    next();  // the first figure at once, before the parser reaches the rest of the page
+  };
+})();
 """
 
 ZOOM_JS = r"""
@@ -32,7 +57,6 @@ ZOOM_JS = r"""
   "use strict";
   var TARGET = %(target)d;
   var doc = null;
-  window.bgfdiDrawn = window.bgfdiDrawn || {};
   function levels() {
     if (doc === null) {
       var el = document.getElementById("bgfdi-levels");
@@ -138,9 +162,7 @@ ZOOM_JS = r"""
   }
   window.bgfdiZoom = {
     plot: function (id, data, layout, config, k0, bins0) {
-      var gd = document.getElementById(id);
-      return Plotly.newPlot(gd, data, layout, config).then(function () {
-        window.bgfdiDrawn[id] = performance.now();
+      window.bgfdiPlot(id, data, layout, config, function (gd) {
         show(gd, "level 0", k0, bins0);
         gd.on("plotly_relayout", function (ev) { onRelayout(gd, ev); });
       });
