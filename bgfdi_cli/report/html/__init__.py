@@ -11,7 +11,7 @@ The page holds the summary (verdict, conclusions, provenance, ground truth score
 one figure per wheel with r1, r2, r3 inside their ±a envelopes (zoom and hover; alarm spans,
 onsets and ground-truth onsets marked) and the fault signature matrix with the observed
 signature highlighted. Residuals are kept at several resolutions (docs/design.md, "HTML
-report"): a min/max envelope of ~2000 bins drawn on opening, finer whole-log levels and raw
+report"): a min/max envelope of ~1000 bins drawn on opening, finer whole-log levels and raw
 windows around the onsets swapped in by the page's script as the time axis is zoomed.
 Names are imported on first use (PEP 562): plotly loads when a page is rendered.
 """
