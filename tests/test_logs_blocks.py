@@ -69,6 +69,17 @@ def test_missing_values_sparse_signals_and_gaps_equal_the_whole_log(tmp_path: Pa
     assert _assert_same(path, rows=5000, overlap=0, read_bytes=1 << 20) >= 3
 
 
+def test_parquet_in_row_groups_equals_the_whole_log(tmp_path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    src = gappy_csv(tmp_path, ".parquet")  # bgfdi's writer: one row group
+    path = tmp_path / "groups.parquet"
+    pq.write_table(pq.read_table(src), path, row_group_size=1000)  # 12 row groups
+    assert pq.ParquetFile(path).metadata.num_row_groups == 12
+    assert uniform_time_base(read_log(path)).provenance.format == "parquet"
+    assert _assert_same(path, rows=1500, overlap=300, read_bytes=0) >= 8
+
+
 def test_jittered_stamps_are_resampled_as_the_whole_log(tmp_path: Path) -> None:
     t = np.arange(6000) / 1000.0 + np.random.default_rng(1).uniform(0, 3e-4, 6000)
     path = tmp_path / "jitter.csv"

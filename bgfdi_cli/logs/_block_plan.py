@@ -143,7 +143,7 @@ def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
     masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
     del dt
     signals = tuple(s for s in wanted if s != "time" and (s in REQUIRED_SIGNALS or s in vehicle))
-    info = _source_info(_TimeOnly("csv", t), signals)
+    info = _source_info(_TimeOnly("parquet" if fmt == "parquet" else "csv", t), signals)
     prov = Provenance(path=path, sha256=sha256, format=fmt, sources=(info,), notes=tuple(notes),
                       warnings=tuple(warnings), metadata={}, start_ns=raw.start_ns)  # type: ignore[attr-defined]
     prov = _with_epoch(_ProvOnly(prov)).provenance  # type: ignore[arg-type]

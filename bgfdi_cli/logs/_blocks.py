@@ -1,6 +1,6 @@
 """A log in blocks of rows, in bounded memory: :func:`open_blocks` → :class:`BlockedLog`.
 
-The blocks hold what :func:`~bgfdi_cli.logs.read_log` would return for their rows, bit for bit:
+The blocks hold what ``uniform_time_base(read_log(path))`` would return for their rows, bit for bit:
 the same time base, the same fill of missing values, the same ``valid`` / ``vehicle_valid``, the
 same masked intervals and provenance. Two passes over the file:
 
@@ -11,11 +11,14 @@ same masked intervals and provenance. Two passes over the file:
    samples gives the whole-log value, docs/design.md §1).
 
 Read this way: CSV, ``.csv.gz``, ``.csv.zst`` (pyarrow's streaming CSV reader on a decompressing
-input stream), with float time stamps that are not an epoch (seconds or another unit).
-Everything else — other formats, ISO-8601 time text, a file with a defect the loader reports or
-salvages, time stamps that jitter (the uniform resampling is done on the whole log), a signal with
-a single finite sample — raises :class:`StreamUnsupported` with the reason; the caller then reads
-the whole log.
+input stream), with float time stamps that are not an epoch (seconds or another unit); Parquet
+one row group at a time (:mod:`._blocks_parquet`; any time column type, the whole time column
+read in the first pass).
+Stamps that jitter or step over missing periods are resampled onto the uniform grid of
+:func:`~bgfdi_cli.logs.uniform_time_base`, decided in the first pass. Everything else — MCAP, MDF
+and CAN logs, a CSV whose time is ISO-8601 text or an epoch, a file with a defect the loader
+reports or salvages, a signal with a single finite sample — raises :class:`StreamUnsupported`
+with the reason; the caller then reads the whole log.
 """
 
 from __future__ import annotations
@@ -225,8 +228,14 @@ class BlockedLog:
 
 
 def _batches(path: str, fmt: str, header: list[str], columns: dict[str, str],
-             scaling: Mapping, read_bytes: int) -> Iterator[dict[str, np.ndarray]]:
-    """Canonical signal → float64 values (nulls NaN, scaled to SI) per batch of the CSV stream."""
+             scaling: Mapping, read_bytes: int, tparts: list | None = None) -> Iterator[dict[str, np.ndarray]]:
+    """Canonical signal → float64 values (nulls NaN, scaled to SI) per batch of the CSV stream,
+    or per row group of a Parquet file (its time column's chunks appended to ``tparts``)."""
+    if fmt == "parquet":
+        from bgfdi_cli.logs._blocks_parquet import parquet_batches
+
+        yield from parquet_batches(path, columns, scaling, tparts)
+        return
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
@@ -270,33 +279,60 @@ def open_blocks(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, 
 
     p = str(path)
     fmt = detect_format(p)
-    if fmt not in ("csv", "csv.gz", "csv.zst"):
+    if fmt not in ("csv", "csv.gz", "csv.zst", "parquet"):
         raise StreamUnsupported(f"{fmt} logs are read whole")
     cfg = cfg if cfg is not None else load_config()
     smap = signal_map if signal_map is not None else cfg.signals
     tspec = smap.time.get("csv")
     time_unit = tspec.unit if tspec else "s"
     epoch = tspec.epoch if tspec else None
-    blocked = _plan(p, fmt, {**default_csv_map(), **smap.csv}, smap.scaling.get("csv", {}), time_unit, epoch,
-                    cfg.processing, read_bytes)
+    plan = _plan
+    if fmt == "parquet":
+        from bgfdi_cli.logs._blocks_parquet import plan_parquet as plan
+    blocked = plan(p, fmt, {**default_csv_map(), **smap.csv}, smap.scaling.get("csv", {}), time_unit, epoch,
+                   cfg.processing, read_bytes)
     blocked._cfg, blocked._signal_map = cfg, signal_map
     return blocked
+
+
+def finish_plan(path: str, fmt: str, header: list[str], wanted: dict[str, str], tb: object,
+                nonfinite: dict[str, list], count: dict[str, int], anchors: dict[str, list],
+                proc: ProcessingConfig, scaling: Mapping, read_bytes: int, sha256: str) -> BlockedLog:
+    """After pass 1 (``tb``: the whole time column's TimeBase): the whole log's decisions
+    (:func:`~._block_plan.assemble_plan`) and the :class:`BlockedLog`."""
+    from bgfdi_cli.logs._assemble import RawLog, RawSource
+    from bgfdi_cli.logs._scaling import apply_scaling
+
+    t = tb.time  # type: ignore[attr-defined]
+    if not np.all(np.isfinite(t)) or not np.all(np.diff(t) > 0):
+        raise StreamUnsupported("time not strictly increasing: reported by the whole-log reader")
+    if t.shape[0] < max(proc.min_samples, 2):
+        raise StreamUnsupported("too few samples")
+    raw = RawLog(path=path, sha256="", format=fmt,
+                 sources=[RawSource("csv", t[:0], {s: np.empty(0) for s in nonfinite})],
+                 expected={}, notes=[tb.note] if tb.note else [],  # type: ignore[attr-defined]
+                 start_ns=tb.start_ns)  # type: ignore[attr-defined]
+    apply_scaling(raw, scaling)  # the loader's note on the conversions
+    plan = assemble_plan(path, fmt, wanted, t, nonfinite, count, anchors, raw, proc, sha256)
+    return BlockedLog(path, fmt, header, plan.columns, t, plan.fills, plan.valid, plan.vehicle_bad, plan.vehicle,
+                      plan.masked, plan.provenance, scaling, read_bytes, plan.grid)
 
 
 def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
              signal_map: SignalMap | None = None) -> Log | BlockedLog:
     """The log whole (:func:`~bgfdi_cli.logs.read_log`), or in blocks (:func:`open_blocks`) when
-    it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it) that can be
-    read so. The environment
+    it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it; Parquet: half)
+    that can be read so. The environment
     variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.logs._formats import detect_format
 
     force = os.environ.get(STREAM_ENV, "").strip()
     p = str(path)
-    if force != "0" and detect_format(p) in ("csv", "csv.gz", "csv.zst"):
+    fmt = detect_format(p)
+    if force != "0" and fmt in ("csv", "csv.gz", "csv.zst", "parquet"):
         try:
-            size = Path(p).stat().st_size * (1 if detect_format(p) == "csv" else 4)
+            size = Path(p).stat().st_size * {"csv": 1, "parquet": 2}.get(fmt, 4)
             big = size >= STREAM_MIN_BYTES
         except OSError:
             big = False  # read_log names the problem
@@ -309,7 +345,7 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
 
 
 def _pass1(path: str, fmt: str, header: list[str], wanted: dict[str, str], scaling: Mapping,
-           read_bytes: int) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
+           read_bytes: int, tparts: list | None = None) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
     """Pass 1 (module docstring): the time column per batch, and per signal its non-finite
     samples per batch, their count and the anchors of the fill; and the number of rows."""
     times: list[np.ndarray] = []
@@ -318,9 +354,10 @@ def _pass1(path: str, fmt: str, header: list[str], wanted: dict[str, str], scali
     anchors: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in nonfinite}
     i0 = 0
     prev_bad: dict[str, bool] = dict.fromkeys(nonfinite, False)
-    for cols in _batches(path, fmt, header, wanted, scaling, read_bytes):
-        m = cols["time"].shape[0]
-        times.append(cols["time"])
+    for cols in _batches(path, fmt, header, wanted, scaling, read_bytes, tparts):
+        m = next(iter(cols.values())).shape[0]
+        if "time" in cols:
+            times.append(cols["time"])
         for s in nonfinite:
             fin = np.isfinite(cols[s])
             nb = m - int(np.count_nonzero(fin))
@@ -350,9 +387,7 @@ def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, tim
     from bgfdi_cli._atomic import sha256_file
     from bgfdi_cli.errors import LogError
     from bgfdi_cli.logs import _timebase
-    from bgfdi_cli.logs._assemble import RawLog, RawSource
     from bgfdi_cli.logs._csv import _header, _is_number
-    from bgfdi_cli.logs._scaling import apply_scaling
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
@@ -388,18 +423,7 @@ def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, tim
         raise StreamUnsupported("no data rows")
     tb = _timebase.from_float(np.concatenate(times), time_unit, epoch)
     del times
-    t = tb.time
-    if not np.all(np.isfinite(t)) or not np.all(np.diff(t) > 0):
-        raise StreamUnsupported("time not strictly increasing: reported by the whole-log reader")
-    if n < max(proc.min_samples, 2):
-        raise StreamUnsupported("too few samples")
-    raw = RawLog(path=path, sha256="", format=fmt,
-                 sources=[RawSource("csv", t[:0], {s: np.empty(0) for s in nonfinite})],
-                 expected={}, notes=[tb.note] if tb.note else [], start_ns=tb.start_ns)
-    apply_scaling(raw, scaling)  # the loader's note on the conversions
-    plan = assemble_plan(path, fmt, wanted, t, nonfinite, count, anchors, raw, proc, sha256)
-    return BlockedLog(path, fmt, header, plan.columns, t, plan.fills, plan.valid, plan.vehicle_bad, plan.vehicle,
-                      plan.masked, plan.provenance, scaling, read_bytes, plan.grid)
+    return finish_plan(path, fmt, header, wanted, tb, nonfinite, count, anchors, proc, scaling, read_bytes, sha256)
 
 
 
