@@ -155,3 +155,32 @@ def test_a_long_csv_is_streamed_by_the_command(tmp_path: Path, monkeypatch) -> N
     for f in _FILES[:4]:
         assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "w" / f).read_bytes(), f
     assert not list((tmp_path / "tmp").iterdir())  # the spill folder removed
+
+
+def test_streamed_parquet_diagnosis_is_the_whole_logs(tmp_path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    src = gappy_csv(tmp_path, ".parquet")
+    path = tmp_path / "groups.parquet"
+    pq.write_table(pq.read_table(src), path, row_group_size=2500)
+    whole, streamed = _both(path, rows=1800)
+    assert streamed.log.provenance.format == "parquet"
+    assert_same_diagnosis(whole, streamed)
+
+
+def test_an_interrupt_between_blocks_leaves_no_spill(tmp_path: Path, monkeypatch) -> None:
+    from bgfdi_cli import cancel
+
+    calls = {"n": 0}
+
+    def interrupt_third() -> None:
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cancel, "checkpoint", interrupt_third)
+    cfg = load_config()
+    with pytest.raises(KeyboardInterrupt):
+        diagnose_blocks(open_blocks(SAMPLES / "normal.csv.gz", cfg), load_params(None, cfg), None, cfg,
+                        rows=2000, spill_dir=str(tmp_path))
+    assert calls["n"] == 3 and not list(tmp_path.iterdir())

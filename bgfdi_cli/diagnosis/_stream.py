@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from bgfdi_cli import WHEELS
+from bgfdi_cli import WHEELS, cancel
 from bgfdi_cli._spill import Spill, trim_heap
 from bgfdi_cli.config import VehicleConfig, load_config
 from bgfdi_cli.diagnosis._alarm_stream import EpisodeTracker, tolerance
@@ -132,6 +132,7 @@ def diagnose_blocks(
         intervals = _Intervals()
         first = None
         for b in blocked.blocks(rows, ov):
+            cancel.checkpoint()  # a safe point between blocks (Ctrl-C: the spill folder is removed)
             rs = evaluate(b.log, params, cfg, differentiator=settings.differentiator, filter_s=sigma,
                           structured=False, origins=origins)
             first = first or rs
