@@ -14,6 +14,7 @@ Memory: the time column and the loader's per-row masks (~20 bytes a row) plus on
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 import tempfile
@@ -135,7 +136,9 @@ def diagnose_blocks(
             cancel.checkpoint()  # a safe point between blocks (Ctrl-C: the spill folder is removed)
             rs = evaluate(b.log, params, cfg, differentiator=settings.differentiator, filter_s=sigma,
                           structured=False, origins=origins)
-            first = first or rs
+            if first is None:  # what every block has alike (not its arrays)
+                first = dataclasses.replace(rs, time=rs.time[:0].copy(), r=rs.r[:0].copy(), a_structured=None,
+                                            a=rs.a[:0].copy(), masked=rs.masked[:0].copy(), mask_intervals=())
             own = b.inner
             t = b.log.time[own]
             r, a, m = rs.r[own], rs.a[own], rs.masked[own]
@@ -177,6 +180,7 @@ def diagnose_blocks(
     alarms, diagnoses = rank_alarms(assign_candidates(raw, fsm), fsm, log, params, cfg,
                                     differentiator=first.differentiator, filter_s=first.filter_s,
                                     support=first.support)
+    trim_heap()
     return Diagnosis(
         log=log, residuals=r_all, thresholds=a_all, masked=m_all, mask_intervals=intervals.finish(),
         alarms=tuple(alarms), unavailable=tuple(Unavailable(nm, why) for nm, why in sorted(first.reasons.items())),
