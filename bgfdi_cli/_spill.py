@@ -18,6 +18,14 @@ from pathlib import Path
 import numpy as np
 
 
+def _pwrite(fd: int, data: bytes, off: int) -> int:
+    """``os.pwrite`` (seek and write where the platform has none, e.g. Windows)."""
+    if hasattr(os, "pwrite"):
+        return os.pwrite(fd, data, off)
+    os.lseek(fd, off, os.SEEK_SET)
+    return os.write(fd, data)
+
+
 class Spill:
     """Arrays of ``n`` rows on disk, each made of ``cols`` contiguous columns.
 
@@ -33,7 +41,8 @@ class Spill:
     def create(self, name: str, cols: int, dtype: type = np.float64) -> None:
         """A new array of ``cols`` columns of ``n`` rows, filled by :meth:`write`."""
         dt = np.dtype(dtype)
-        fd = os.open(self.folder / f"{name}.bin", os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o600)
+        fd = os.open(self.folder / f"{name}.bin", os.O_RDWR | os.O_CREAT | os.O_TRUNC | getattr(os, "O_BINARY", 0),
+                     0o600)
         os.ftruncate(fd, max(1, cols * self.n * dt.itemsize))
         self._fd[name] = (fd, cols, dt)
 
@@ -45,7 +54,7 @@ class Spill:
             data = np.ascontiguousarray(b[:, c]).tobytes()
             off = (c * self.n + lo) * dt.itemsize
             while data:
-                k = os.pwrite(fd, data, off)
+                k = _pwrite(fd, data, off)
                 data, off = data[k:], off + k
 
     def open(self, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
