@@ -81,7 +81,8 @@ def test_sigint_in_the_simulation_kernel_exits_130(tmp_path):
 def test_sigterm_while_writing_a_log_removes_the_temporary_file(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
-    proc = _start(["-m", "bgfdi_cli", "simulate", "--duration", "120", "-o", str(out / "s.csv.gz")])
+    # -q: no progress line (a slow machine prints one per step after 5 s); the interrupt is still said
+    proc = _start(["-m", "bgfdi_cli", "-q", "simulate", "--duration", "120", "-o", str(out / "s.csv.gz")])
     # the log's own temporary file (~1.5 s of writing), not the truth's brief one after it
     _wait_for(proc, lambda: any(p.name.endswith(".tmp") for p in out.iterdir())
               and not (out / "s.csv.gz").exists())
@@ -208,7 +209,8 @@ def test_jobs_stop_when_only_the_command_is_signalled(tmp_path):
         write_log(synthetic_log(n=60_000, seed=k), p)
         logs.append(str(p))
     out = tmp_path / "out"
-    proc = _start(["-m", "bgfdi_cli", "diagnose", *logs, "-j", "2", "--no-report", "-o", str(out)])
+    # -q: no progress line (one every 5 s on a slow machine); the interrupt is still said
+    proc = _start(["-m", "bgfdi_cli", "-q", "diagnose", *logs, "-j", "2", "--no-report", "-o", str(out)])
     _wait_for(proc, lambda: bool(list(out.glob("*/summary.json"))))
     proc.send_signal(signal.SIGINT)
     t_int = time.monotonic()
