@@ -225,6 +225,20 @@ def campaign_tables(out: Path, n: int) -> str:
                  f"({100 * len(first) / max(len(det), 1):.0f} %) | {100 * np.median(errs):.1f} % / "
                  f"{100 * errs.max():.1f} % | {int(np.sum(errs <= 0.2))}/{errs.size} |")
     lines.append("")
+    lines.append("Detection delay max (p90) per drive phase, for the faults with a delay target:")
+    lines.append("")
+    lines.append("| fault | target | " + " | ".join(f"{p} ({t:g} s)" for t, p in PHASES.items()) + " |")
+    lines.append("|---|---|" + "---|" * len(PHASES))
+    for prefix, label, target in KINDS:
+        if target is None:
+            continue
+        cells = []
+        for onset in PHASES:
+            dl = np.array([float(r["delay_s"]) for r in faulty if _kind(r["fault_class"]) == prefix
+                           and float(r["onset_s"]) == onset and r["detected"] == "true"])
+            cells.append(f"{_s(dl.max())} ({_s(float(np.percentile(dl, 90)))}) s" if dl.size else "–")
+        lines.append(f"| {label} | ≤ {target:g} s | {' | '.join(cells)} |")
+    lines.append("")
     lines.append(f"Healthy field drives: {healthy}, false alarms: **{false}** (also none before any onset "
                  f"of the {len(faulty)} faulty cases)." if false == 0 else
                  f"Healthy field drives: {healthy}, false alarms: **{false}** (healthy drives and before the onsets).")
@@ -306,8 +320,8 @@ def run_sweeps(out: Path) -> dict[str, float]:
 
 def _range(values: list[float], unit: str) -> str:
     lo, hi = min(values, key=abs), max(values, key=abs)
-    g = (lambda v: f"×{v:.4g}") if unit == "×" else (lambda v: f"{v:+.2g}")
-    txt = g(lo) if f"{lo:.2g}" == f"{hi:.2g}" else f"{g(lo)} … {g(hi)}"
+    g = (lambda v: f"×{v:.6g}") if unit == "×" else (lambda v: f"{v:+.2g}".replace("-", "−"))
+    txt = g(lo) if g(lo) == g(hi) else f"{g(lo)} … {g(hi)}"
     return txt + ("" if unit == "×" else f" {unit}")
 
 
@@ -335,7 +349,7 @@ def sweep_table(out: Path) -> str:
     for key, by in sorted(groups.items(), key=lambda kv: (order.index(kv[0].partition(" ")[0]),
                                                          kinds.index(kv[0].partition(" ")[2]))):
         target, _, kind = key.partition(" ")
-        unit = "×" if kind == "gain" else (units[target] + ("/s" if kind == "drift" else ""))
+        unit = "×" if kind == "gain" else (units[target] + ("/s" if kind == "drift" else "")).replace("/s/s", "/s²")
         cells = []
         for road in ("dry", "snow"):
             v = by[road]
@@ -350,8 +364,8 @@ def sweep_table(out: Path) -> str:
     lines.append("")
     lines.append(f"Declaring the road dry (`[uncertainty] road = [\"dry\"]`) instead of the default dry to snow: "
                  f"the smallest puncture detected on the dry drive is {_range(rho, 'm')} "
-                 f"({100 * min(rho, key=abs) / 0.28:+.2f} … {100 * max(rho, key=abs) / 0.28:+.2f} % of ρ); "
-                 f"the healthy snow drive then raises {snow_false} false alarm(s).")
+                 f"({100 * max(rho, key=abs) / 0.28:.2f} % of ρ = 0.28 m; default range: the `rho` row); "
+                 f"the healthy snow drive (the same cruise) then raises {snow_false} false alarm(s).")
     return "\n".join(lines)
 
 
