@@ -10,8 +10,8 @@ Steps (each one a call of the real ``bgfdi`` command, as a user would type it):
 3. the what-if: each fault scenario injected into the healthy ``normal`` log with ``bgfdi inject
    --trajectory-plot … --diagnose …`` into ``out/demo/what-if/<scenario>/``.
 
-Prints one table (scenario, verdict, first alarm, residuals alarmed, candidates, fault onset from
-the ground truth) per part. Exits 0 when the demo ran, even though faulty scenarios exit 1;
+Prints one table (scenario, verdict, first alarm, fault onset from the ground truth, residuals
+alarmed, most likely fault(s), candidates) per part. Exits 0 when the demo ran, even though faulty scenarios exit 1;
 exits 2 when a step failed. ``BGFDI_DEMO_OUT`` names another output folder than ``out/demo``
 (the tests run the demo into a temporary one). ``--no-report``: no report.pdf and no trajectory
 plot (the same tables, sooner; ``scripts/demo_table.py`` quotes them in the README).
@@ -89,12 +89,14 @@ def _table(rows: list[list[str]], head: list[str]) -> str:
 def _row(name: str, res: dict, truth: dict) -> list[str]:
     fa = res.get("first_alarm_s")
     return [name, res.get("verdict") or "error", "-" if fa is None else f"{fa:.2f}", _onset(truth),
-            " ".join(res.get("residuals") or []) or "-", ";".join(res.get("candidates") or []) or "-"]
+            " ".join(res.get("residuals") or []) or "-", " + ".join(res.get("most_likely") or []) or "-",
+            ";".join(res.get("candidates") or []) or "-"]
 
 
 def tables_text(rows: list[list[str]], whatif: list[list[str]], params: Path, normal_name: str | None) -> str:
     """The demo's two tables with their titles (what the README quotes)."""
-    head = ["scenario", "verdict", "first alarm (s)", "fault onset (s)", "residuals alarmed", "candidates"]
+    head = ["scenario", "verdict", "first alarm (s)", "fault onset (s)", "residuals alarmed", "most likely",
+            "candidates"]
     parts = [f"Diagnosis of the shipped scenarios (parameters identified: {_shown(params)})", _table(rows, head)]
     if whatif:
         parts += ["", f"What-if: each scenario injected into {normal_name} (bgfdi inject --diagnose)",
@@ -133,15 +135,14 @@ def main(argv: list[str] | None = None) -> int:
             wdir.mkdir(parents=True, exist_ok=True)
             plot = [] if no_report else ["--trajectory-plot", str(wdir / "trajectory.pdf")]
             cp = bgfdi("inject", str(normal_log), "-s", str(sc), "-p", str(params), "-o", str(wdir / "faulty.csv.gz"),
-                       *plot, "--diagnose", str(wdir / "diagnosis"), "--no-report")
+                       *plot, "--diagnose", str(wdir / "diagnosis"), "--no-report", "--json")
             if cp.returncode not in (0, 1):
                 print(f"demo: inject {sc.name} failed (exit {cp.returncode}): {cp.stderr.strip()}", file=sys.stderr)
                 continue
-            summ = json.loads((wdir / "diagnosis" / "summary.json").read_text(encoding="utf-8"))
+            found = json.loads(cp.stdout)["diagnosis"]
             truth_p = wdir / "faulty.truth.json"
             truth = json.loads(truth_p.read_text(encoding="utf-8")) if truth_p.exists() else {}
-            res = {"verdict": summ["verdict"], "first_alarm_s": summ["first_alarm_s"],
-                   "residuals": summ["residuals_alarmed"], "candidates": summ["candidates"]}
+            res = {k: found[k] for k in ("verdict", "first_alarm_s", "residuals", "most_likely", "candidates")}
             whatif.append(_row(sc.stem, res, truth))
     print()
     print(tables_text(rows, whatif, params, None if normal_log is None else normal_log.name))

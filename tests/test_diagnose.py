@@ -165,7 +165,7 @@ def test_cli_real_process(files, tmp_path):
                          str(files / "params.toml"), "-o", str(out), "--no-report"],
                         capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert cp.returncode == 1, cp.stderr
-    assert "r1_rl" in cp.stdout and "(candidates R_rl;" in cp.stdout  # most likely first
+    assert "r1_rl" in cp.stdout and "(most likely R_rl; candidates R_rl;" in cp.stdout  # most likely first
     row = Path(out / "alarms.csv").read_text(encoding="utf-8").splitlines()[1].split(",")
     assert row[6].split(";")[0] == "R_rl" and float(row[7]) == pytest.approx(0.15, rel=0.1)
 

@@ -211,17 +211,18 @@ def _tables(stdout: str) -> dict[str, list[dict[str, str]]]:
 
 def _check_row(row: dict[str, str], truth: dict[str, Any], cols: list[str]) -> None:
     """A table row says what the diagnosis found, against the log's ground truth."""
-    scenario, verdict, first, onset, residuals, candidates = (row[c] for c in cols)
+    scenario, verdict, first, onset, residuals, likely, candidates = (row[c] for c in cols)
     onsets = dict(truth.get("onsets_s") or {})
     for f in truth.get("faults") or []:
         onsets.setdefault(f["name"], f["onset_s"])
     if not onsets:
-        assert (verdict, first, onset, residuals, candidates) == ("healthy", "-", "-", "-", "-"), row
+        assert (verdict, first, onset, residuals, likely, candidates) == ("healthy", "-", "-", "-", "-", "-"), row
         return
     assert verdict == "fault", row
     assert onset == ", ".join(f"{n}@{t:g}" for n, t in sorted(onsets.items(), key=lambda kv: kv[1])), row
     assert float(first) >= min(onsets.values()), row  # no alarm before the fault
     assert set(onsets) <= set(candidates.split(";")), row  # the true fault among the candidates
+    assert set(likely.split(" + ")) == set(onsets), row  # and named: one fault per fault, no union
     assert re.fullmatch(r"r[123]_\w+( r[123]_\w+)*", residuals), row
 
 

@@ -159,6 +159,7 @@ def _run_one(res: dict[str, Any], log_path: str, out: str, params_path: str | No
         "alarms": len(d.alarms),
         "first_alarm_s": min((a.start_s for a in d.alarms), default=None),
         "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
+        "most_likely": list(d.most_likely),
         "candidates": list(dict.fromkeys(c for a in d.alarms for c in a.candidates)),  # most likely first
         "unavailable": [u.residual for u in d.unavailable],
     })
@@ -268,8 +269,9 @@ def _line(res: dict[str, Any]) -> str:
     if res["verdict"] == "healthy":
         return f"{res['log']}: healthy → {res['out']}"
     cands = ";".join(res["candidates"]) or "-"
+    likely = " + ".join(res["most_likely"]) or "-"
     return (f"{res['log']}: fault — first alarm at {res['first_alarm_s']:.3f} s, "
-            f"{' '.join(res['residuals'])} (candidates {cands}) → {res['out']}")
+            f"{' '.join(res['residuals'])} (most likely {likely}; candidates {cands}) → {res['out']}")
 
 
 @click.command("diagnose", short_help="Diagnose logs: residual envelopes, alarms, fault candidates.")

@@ -227,8 +227,10 @@ def _after(res: Any, params: Any, cfg: Any, log: str, scenario_name: str, plot_p
         doc["diagnosis"] = {"out": diagnose_dir, "verdict": d.verdict, "alarms": len(d.alarms),
                             "first_alarm_s": min((a.start_s for a in d.alarms), default=None),
                             "residuals": sorted({f"{a.residual}_{a.wheel}" for a in d.alarms}),
-                            "candidates": names, "files": [file_record(f) for f in written]}
+                            "most_likely": list(d.most_likely), "candidates": names,
+                            "files": [file_record(f) for f in written]}
         return code, json_text(doc)
     return code, (f"{done}\n{res.output}: {d.verdict}"
-                  + (f" — {len(d.alarms)} alarm(s), candidates {';'.join(names) or '-'}" if d.alarms else "")
+                  + (f" — {len(d.alarms)} alarm(s), most likely {' + '.join(d.most_likely) or '-'}, "
+                     f"candidates {';'.join(names) or '-'}" if d.alarms else "")
                   + f" → {diagnose_dir}")

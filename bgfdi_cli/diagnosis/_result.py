@@ -161,6 +161,16 @@ class Diagnosis:
         return out
 
     @property
+    def most_likely(self) -> tuple[str, ...]:
+        """The diagnosis in fault names: the best several-fault explanation when no single
+        fault explains the alarms (one fault per wheel involved, never a union of candidates),
+        else the first alarm's first-ranked candidate; empty on a healthy log."""
+        if self.diagnoses:
+            return tuple(self.diagnoses[0].faults)
+        first = next((a for a in self.alarms if a.candidates), None)
+        return () if first is None else (first.candidates[0],)
+
+    @property
     def verdict(self) -> str:
         """``"fault"`` when any alarm was raised, else ``"healthy"``."""
         return "fault" if self.alarms else "healthy"
