@@ -55,6 +55,15 @@ def cluster():
         yield c
 
 
+@pytest.fixture
+def doomed_cluster():
+    """A cluster of its own for a test that SIGKILLs workers: distributed may close a nanny whose
+    worker is killed again right after its restart, which must not leave the other tests with one
+    worker."""
+    with local_cluster(ALLOWED_FAILURES) as c:
+        yield c
+
+
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     """Two 20 s healthy windows (4000 rows at 200 Hz) cut from the shipped healthy drive, and the catalogue."""
@@ -160,8 +169,9 @@ class _Killer(threading.Thread):
 
 
 @pytest.mark.slow
-def test_a_task_whose_workers_all_die_exits_3_and_writes_nothing(cluster, campaign, tmp_path):
+def test_a_task_whose_workers_all_die_exits_3_and_writes_nothing(doomed_cluster, campaign, tmp_path):
     paths, cat = campaign
+    cluster = doomed_cluster
     killer = _Killer(cluster.scheduler_address, ALLOWED_FAILURES + 1)
     killer.start()
     try:
@@ -170,7 +180,6 @@ def test_a_task_whose_workers_all_die_exits_3_and_writes_nothing(cluster, campai
     finally:
         killer.stop.set()
         killer.join(30)
-    cluster.wait_for_workers(2, timeout=120)  # the nannies restart the killed workers
     assert killer.kills == ALLOWED_FAILURES + 1
     assert r.exit_code == 3, r.output
     assert f"bgfdi: error: the cases of {HEALTHY} on {paths[0]}: the Dask workers" in r.stderr

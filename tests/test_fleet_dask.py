@@ -36,6 +36,15 @@ def cluster():
         yield c
 
 
+@pytest.fixture
+def doomed_cluster():
+    """A cluster of its own for a test that SIGKILLs workers: distributed may close a nanny whose
+    worker is killed again right after its restart, which must not leave the other tests with one
+    worker."""
+    with local_cluster(ALLOWED_FAILURES) as c:
+        yield c
+
+
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
     """Three short CSV logs cut from the sample logs (10 s at 200 Hz; the second from 45 s, across
@@ -140,13 +149,12 @@ def _with_killer(cluster, logs, out: Path, times: int):
     finally:
         killer.stop.set()
         killer.join(30)
-    cluster.wait_for_workers(2, timeout=120)  # the nannies restart the killed workers
     return r, killer.kills
 
 
 @pytest.mark.slow
-def test_a_worker_killed_mid_log_is_retried(cluster, logs, tmp_path):
-    r, kills = _with_killer(cluster, logs, tmp_path / "out", times=1)
+def test_a_worker_killed_mid_log_is_retried(doomed_cluster, logs, tmp_path):
+    r, kills = _with_killer(doomed_cluster, logs, tmp_path / "out", times=1)
     assert kills == 1
     assert r.exit_code == 1, r.output  # log1 alarms; every log was diagnosed
     res = json.loads(r.stdout)
@@ -160,9 +168,9 @@ def test_a_worker_killed_mid_log_is_retried(cluster, logs, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_log_whose_workers_all_die_is_reported_lost(cluster, logs, tmp_path):
+def test_a_log_whose_workers_all_die_is_reported_lost(doomed_cluster, logs, tmp_path):
     out = tmp_path / "out"
-    r, kills = _with_killer(cluster, logs, out, times=ALLOWED_FAILURES + 1)
+    r, kills = _with_killer(doomed_cluster, logs, out, times=ALLOWED_FAILURES + 1)
     assert kills == ALLOWED_FAILURES + 1
     assert r.exit_code == 3, r.output  # per the contract: a log not diagnosed for a reason not in the input
     res = json.loads(r.stdout)
