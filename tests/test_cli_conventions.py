@@ -20,12 +20,7 @@ NORMAL = ROOT / "sample_logs" / "normal.csv.gz"
 ENV = {"SOURCE_DATE_EPOCH": "1700000000"}
 
 
-@pytest.fixture(autouse=True)
-def _logger():
-    logger = logging.getLogger("bgfdi")
-    saved = logger.handlers[:], logger.level, logger.propagate
-    yield
-    logger.handlers[:], logger.level, logger.propagate = saved[0], saved[1], saved[2]
+pytestmark = pytest.mark.usefixtures("restore_bgfdi_logger")
 
 
 def run(*args: str | Path):

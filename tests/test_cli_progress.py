@@ -3,7 +3,6 @@ periodic lines without control characters otherwise, nothing with -q; stdout unt
 
 from __future__ import annotations
 
-import logging
 import os
 import re
 import select
@@ -20,12 +19,7 @@ ENV = {**os.environ, "SOURCE_DATE_EPOCH": "1700000000", "COLUMNS": "120"}
 CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")  # anything but \t and \n
 
 
-@pytest.fixture(autouse=True)
-def _logger():
-    logger = logging.getLogger("bgfdi")
-    saved = logger.handlers[:], logger.level, logger.propagate
-    yield
-    logger.handlers[:], logger.level, logger.propagate = saved[0], saved[1], saved[2]
+pytestmark = pytest.mark.usefixtures("restore_bgfdi_logger")
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from _support.cluster import local_cluster
+from _support.cluster import ALLOWED_FAILURES
 from click.testing import CliRunner
 
 from bgfdi_cli.cli import main
@@ -27,8 +27,6 @@ distributed = pytest.importorskip("distributed")
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 FILES = ("cases.csv", "cases.parquet", "metrics.json", "junit.xml", "report.pdf")
-#: the attempts the test cluster allows a task whose workers die: one retry
-ALLOWED_FAILURES = 1
 
 # two faults of configs/catalogues/scenarios.toml, at one onset inside the 20 s windows below
 CATALOGUE = """name = "two"
@@ -47,21 +45,6 @@ wheel = "rl"
 kind = "bias"
 value = 5.0
 """
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with local_cluster(ALLOWED_FAILURES) as c:
-        yield c
-
-
-@pytest.fixture
-def doomed_cluster():
-    """A cluster of its own for a test that SIGKILLs workers: distributed may close a nanny whose
-    worker is killed again right after its restart, which must not leave the other tests with one
-    worker."""
-    with local_cluster(ALLOWED_FAILURES) as c:
-        yield c
 
 
 @pytest.fixture(scope="module")

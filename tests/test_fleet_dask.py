@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _support.cluster import local_cluster
+from _support.cluster import ALLOWED_FAILURES
 from click.testing import CliRunner
 
 from bgfdi_cli.cli import main
@@ -26,23 +26,6 @@ distributed = pytest.importorskip("distributed")
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json")
-#: the attempts the test cluster allows a task whose workers die: one retry
-ALLOWED_FAILURES = 1
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with local_cluster(ALLOWED_FAILURES) as c:
-        yield c
-
-
-@pytest.fixture
-def doomed_cluster():
-    """A cluster of its own for a test that SIGKILLs workers: distributed may close a nanny whose
-    worker is killed again right after its restart, which must not leave the other tests with one
-    worker."""
-    with local_cluster(ALLOWED_FAILURES) as c:
-        yield c
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+#: the attempts the test clusters allow a task whose workers die: one retry
+ALLOWED_FAILURES = 1
+
 
 @contextmanager
 def local_cluster(allowed_failures: int) -> Iterator[Any]:
