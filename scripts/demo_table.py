@@ -19,6 +19,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _readme_block import replace_block, update  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 BEGIN, END = "<!-- demo:begin -->", "<!-- demo:end -->"
@@ -42,31 +45,26 @@ def demo_tables(work: Path) -> str:
     return block.replace(str(out), "out/demo")
 
 
+def _indented(tables: str) -> str:
+    """The tables as the README's code block: indented 4 spaces, a blank line around."""
+    body = "\n".join(("    " + line) if line else "" for line in tables.splitlines())
+    return f"\n{body}\n"
+
+
 def rewrite(text: str, tables: str) -> str:
     """``text`` with the block between the markers replaced by ``tables`` (indented 4 spaces)."""
-    head, sep, rest = text.partition(BEGIN)
-    _, sep2, tail = rest.partition(END)
-    if not sep or not sep2:
-        raise SystemExit(f"{README}: the {BEGIN} … {END} markers are missing")
-    body = "\n".join(("    " + line) if line else "" for line in tables.splitlines())
-    return f"{head}{BEGIN}\n\n{body}\n\n{END}{tail}"
+    return replace_block(text, BEGIN, END, _indented(tables), README)
 
 
 def main(argv: list[str]) -> int:
     check = "--check" in argv
     with tempfile.TemporaryDirectory(prefix="bgfdi-demo-table-") as tmp:
         tables = demo_tables(Path(tmp))
-    old = README.read_text(encoding="utf-8")
-    new = rewrite(old, tables)
-    if check:
-        if new != old:
-            print(f"{README}: the demo tables differ from a run of scripts/demo.py:\n{tables}", file=sys.stderr)
-            return 1
-        return 0
-    if new != old:
-        README.write_text(new, encoding="utf-8")
-    print(tables)
-    return 0
+    code = update(README, BEGIN, END, _indented(tables), check=check,
+                  what="the demo tables (from a run of scripts/demo.py)")
+    if not check:
+        print(tables)
+    return code
 
 
 if __name__ == "__main__":

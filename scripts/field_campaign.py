@@ -50,6 +50,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _readme_block import update  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 CATALOGUE = ROOT / "configs" / "catalogues" / "field.toml"
@@ -372,15 +375,6 @@ def sweep_table(out: Path) -> str:
 # ---------------------------------------------------------------------------------------------
 
 
-def rewrite(text: str, block: str, which: str) -> str:
-    begin, end = BLOCKS[which]
-    head, sep, rest = text.partition(begin)
-    _, sep2, tail = rest.partition(end)
-    if not sep or not sep2:
-        raise SystemExit(f"README.md: markers {begin} … {end} not found")
-    return f"{head}{begin}\n{block}\n{end}{tail}"
-
-
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", type=Path, default=None)
@@ -401,16 +395,8 @@ def main(argv: list[str]) -> int:
     block = sweep_table(out) if a.sweeps else campaign_tables(out, a.vehicles)
     (out / f"{which}.md").write_text(block + "\n", encoding="utf-8")
     print(block)
-    text = README.read_text(encoding="utf-8")
-    new = rewrite(text, block, which)
-    if a.check:
-        if new != text:
-            print(f"README.md: the {which} block differs from this run", file=sys.stderr)
-            return 1
-        return 0
-    if a.readme:
-        README.write_text(new, encoding="utf-8")
-    return 0
+    begin, end = BLOCKS[which]
+    return update(README, begin, end, block, check=a.check, what=f"the {which} block", write=a.readme)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _readme_block import update  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_logs"
 README = SAMPLES / "README.md"
@@ -53,30 +56,14 @@ def measured_table(work: Path) -> str:
     return "\n".join(rows)
 
 
-def rewrite(text: str, table: str) -> str:
-    """``text`` with the block between the markers replaced by ``table``."""
-    head, sep, rest = text.partition(BEGIN)
-    _, sep2, tail = rest.partition(END)
-    if not sep or not sep2:
-        raise SystemExit(f"{README}: the {BEGIN} … {END} markers are missing")
-    return f"{head}{BEGIN}\n{table}\n{END}{tail}"
-
-
 def main(argv: list[str]) -> int:
     check = "--check" in argv
     with tempfile.TemporaryDirectory(prefix="bgfdi-sample-table-") as tmp:
         table = measured_table(Path(tmp))
-    old = README.read_text(encoding="utf-8")
-    new = rewrite(old, table)
-    if check:
-        if new != old:
-            print(f"{README}: the measured table differs from a run:\n{table}", file=sys.stderr)
-            return 1
-        return 0
-    if new != old:
-        README.write_text(new, encoding="utf-8")
-    print(table)
-    return 0
+    code = update(README, BEGIN, END, table, check=check, what="the measured table")
+    if not check:
+        print(table)
+    return code
 
 
 if __name__ == "__main__":
