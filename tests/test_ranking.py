@@ -3,12 +3,15 @@ on simulated drives (one fault ranked first with its size; two faults on two whe
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 import pytest
 
 from bgfdi_cli import model
 from bgfdi_cli.config import load_config
 from bgfdi_cli.diagnosis import diagnose
-from bgfdi_cli.isolation import build_fsm, describe, minimal_diagnoses, minimal_hitting_sets
+from bgfdi_cli.isolation import Estimate, build_fsm, describe, minimal_diagnoses, minimal_hitting_sets, rank
 from bgfdi_cli.model import faults as fault_model
 from bgfdi_cli.params import ParameterSet
 from bgfdi_cli.scenario import parse_scenario
@@ -114,3 +117,45 @@ def test_estimates_in_the_files(two_faults, tmp_path):
     s = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
     assert set(s["diagnoses"][0]["faults"]) == {"R_rl", "rho_fr"}
     assert s["candidates"][0] in ("R_rl", "rho_fr")  # most likely first, not sorted
+
+
+class _Fits:
+    """A fitter whose fits are given: fault → (cost J(m̂), explained); J(0) is ``base``."""
+
+    def __init__(self, fits: dict[str, tuple[float, float]], base: float) -> None:
+        self.fits, self.base = fits, base
+
+    def fit(self, fault: str) -> Estimate:
+        cost, explained = self.fits[fault]
+        return Estimate(fault, 1.0, 0.5, 1.5, explained, cost, "1", base=self.base)
+
+
+def test_ties_keep_the_order_given_when_the_best_explains_most_of_the_cost():
+    fits = {"a": (12.0, 0.99), "b": (10.0, 0.99), "c": (40.0, 0.9)}  # a and b: one constant offset
+    assert [e.fault for e in rank(_Fits(fits, 1000.0), ["a", "b", "c"])] == ["a", "b", "c"]
+    assert [e.fault for e in rank(_Fits(fits, 1000.0), ["c", "b", "a"])] == ["b", "a", "c"]
+
+
+def test_a_candidate_that_explains_nothing_never_ties_with_the_one_that_explains_the_alarm():
+    # most of J(0) is noise of residuals not in alarm: costs all lie within 25 % of each other
+    fits = {"Js": (26899.8, 0.0), "rho": (25652.2, 0.996), "Fx": (25647.2, 1.0), "K": (24000.0, 0.0)}
+    ranked = rank(_Fits(fits, 26899.9), ["Js", "rho", "Fx", "K"])
+    assert [e.fault for e in ranked] == ["rho", "Fx", "K", "Js"]  # K lowers the cost by fitting noise only
+
+
+def test_receive_jitter_of_the_stamps_does_not_change_the_named_fault():
+    """Angles and currents sampled up to 1 ms before their stamps (a log's receive times, read
+    onto its time base): the noise of the differentiated angles in residuals not in alarm must not
+    let a candidate that explains nothing of r3_rl be named for a puncture."""
+    log = _drive([{"target": "rho", "wheel": "rl", "profile": "step", "start": 12.0, "value": -0.02}], 3)
+    rng = np.random.default_rng(7)
+
+    def early(x: np.ndarray) -> np.ndarray:
+        u = rng.uniform(0.2e-3, 1.0e-3, size=x.shape)
+        return np.stack([np.interp(log.time - u[:, w], log.time, x[:, w]) for w in range(x.shape[1])], axis=1)
+
+    jittered = dataclasses.replace(log, motor_angle=early(log.motor_angle), wheel_angle=early(log.wheel_angle),
+                                   current=early(log.current))
+    a = diagnose(jittered, PARAMS, cfg=CFG).alarms[0]
+    assert (a.wheel, a.residual, a.candidates[0]) == ("rl", "r3", "rho_rl")
+    assert a.magnitude == pytest.approx(-0.02, rel=0.1) and a.explained > 0.9

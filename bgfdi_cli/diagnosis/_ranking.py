@@ -32,11 +32,13 @@ from bgfdi_cli.config import VehicleConfig
 from bgfdi_cli.diagnosis._result import AlarmEpisode, FaultDiagnosis
 from bgfdi_cli.errors import BgfdiError
 from bgfdi_cli.isolation import (
+    EXPLAINS,
     TIE,
     Estimate,
     FaultSignatureMatrix,
     Fitter,
     Stretch,
+    leading,
     minimal_diagnoses,
     onset_cost,
     rank,
@@ -51,7 +53,7 @@ from bgfdi_cli.params import ParameterSet
 WINDOW_S = 5.0
 #: Below this explained share of its best single fault, an alarm pattern also gets its minimal
 #: diagnoses of several faults.
-EXPLAINED_MIN = 0.5
+EXPLAINED_MIN = EXPLAINS
 #: Diagnoses fitted at most per alarm pattern (the minimal ones, fewest faults first).
 MAX_DIAGNOSES = 12
 #: Alarm windows fitted at most per log; later episodes keep the FSM's candidates, unestimated
@@ -142,7 +144,7 @@ def _physical(win: _Window, fault: str, m: float) -> bool:
 
 def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[], Stretch],
                  step_times: np.ndarray) -> tuple[Estimate, ...]:
-    """The leading tie (costs within :data:`TIE` of the best) fitted again as steps on the onset
+    """The leading tie (:func:`bgfdi_cli.isolation.leading`) fitted again as steps on the onset
     window (:func:`onset_cost`); a sensor fault that fits the onset best leads when the steady
     leader is a sensor fault too (both steps are modelled exactly: the likelier one leads, where
     the FSM's order would be arbitrary), or when it is better than every other by more than
@@ -152,8 +154,7 @@ def _onset_order(ranked: tuple[Estimate, ...], win: _Window, onset: Callable[[],
     the slip and r3, at its onset, and only the motor's moves θ̈e."""
     if len(ranked) < 2:
         return ranked
-    best = ranked[0].cost
-    lead = [k for k, e in enumerate(ranked) if e.cost <= best * (1.0 + TIE) + 1e-12]
+    lead = leading(ranked)
     if len(lead) < 2:
         return ranked
     fit = Fitter(onset(), win.pattern, _involved(win.fsm, win.pattern, [ranked[k].fault for k in lead]))

@@ -25,12 +25,15 @@ from bgfdi_cli.isolation._names import (
     vehicle_targets,
     wheel_targets,
 )
-from bgfdi_cli.isolation._rank import TIE, Estimate, Fitter, onset_cost, rank
+from bgfdi_cli.isolation._rank import EXPLAINS, TIE, Estimate, Fitter, leading, onset_cost, rank, tied
 from bgfdi_cli.isolation._signatures import Stretch
 from bgfdi_cli.isolation._words import WHEEL_WORDS, describe, estimate_lines
 
 __all__ = [
+    "EXPLAINS",
     "TIE",
+    "leading",
+    "tied",
     "WHEEL_WORDS",
     "Estimate",
     "FaultSignatureMatrix",

@@ -55,6 +55,7 @@ class Estimate:
     cost: float
     unit: str
     slope: float = 0.0
+    base: float = float("nan")  # J(0): the cost of the same residuals without the fault [1]
 
 
 def residual_index(name: str) -> tuple[int, int]:
@@ -169,7 +170,8 @@ class Fitter:
         delta = float(np.sqrt(n_p / gp)) if gp > 0 and n_p else np.inf
         e0p = float(np.sum(self.e0[p] ** 2))
         explained = float(np.clip(1.0 - float(np.sum(e[p] ** 2)) / e0p, 0.0, 1.0)) if e0p > 0 else 0.0
-        return Estimate(fault, m, m - delta, m + delta, explained, float(np.sum(e * e)), unit, slope)
+        return Estimate(fault, m, m - delta, m + delta, explained, float(np.sum(e * e)), unit, slope,
+                        float(np.sum(self.e0 * self.e0)))
 
     def fit_joint(self, faults: Sequence[str], start: Sequence[Estimate]) -> tuple[tuple[float, ...], float, float]:
         """One magnitude per fault of a multiple-fault diagnosis, jointly (linearised at each
@@ -199,21 +201,49 @@ class Fitter:
 TIE = 0.25
 
 
+def tied(e: Estimate, best: Estimate) -> bool:
+    """Whether the data cannot tell ``e`` from ``best`` (the least-cost estimate of the same fit):
+    its cost is within :data:`TIE` of the best one's, and it removes at least 1 − TIE of the cost
+    the best one removes, J(0) − J(m̂). The second condition matters only when the best candidate
+    leaves more than half of J(0) unexplained — residuals of the cost that are not in alarm but
+    noisy (a time base from jittered receive stamps) — where costs within TIE of each other would
+    tie a candidate that explains nothing with the one that explains the alarm."""
+    if e.cost > best.cost * (1.0 + TIE) + 1e-12:
+        return False
+    gain = best.base - best.cost
+    return not gain > 0.0 or e.base - e.cost >= (1.0 - TIE) * gain - 1e-12
+
+
+#: A candidate that explains at least this share of the alarmed residuals' energy explains the
+#: alarm; such candidates lead over those that only lower the cost elsewhere (by fitting the noise
+#: of residuals that are not in alarm).
+EXPLAINS = 0.5
+
+
+def leading(est: Sequence[Estimate]) -> list[int]:
+    """The indices of the estimates that lead: those :func:`tied` with the least-cost one among
+    the candidates that explain the alarm (``explained`` ≥ :data:`EXPLAINS`; every candidate when
+    none does)."""
+    pool = [k for k, e in enumerate(est) if e.explained >= EXPLAINS] or list(range(len(est)))
+    best = est[min(pool, key=lambda k: est[k].cost)]
+    return [k for k in pool if tied(est[k], best)]
+
+
 def rank(fitter: Fitter, candidates: Sequence[str], exact: Iterable[str] = ()) -> tuple[Estimate, ...]:
-    """Every candidate fitted, most likely first: least cost J(m̂); the candidates within
-    :data:`TIE` of the best lead in the order given (``exact``: the candidates whose signature
-    equals the alarm pattern, before the others)."""
+    """Every candidate fitted, most likely first: the :func:`leading` ones in the order given
+    (``exact``: the candidates whose signature equals the alarm pattern, before the others), then
+    those that explain the alarm by least cost J(m̂), then the others by least cost."""
     est = [fitter.fit(f) for f in candidates]
     if not est:
         return ()
-    best = min(e.cost for e in est)
+    lead = set(leading(est))
     exact = set(exact)
 
     def key(i: int) -> tuple:
         e = est[i]
-        if e.cost <= best * (1.0 + TIE) + 1e-12:
+        if i in lead:
             return (0, e.fault not in exact, i, 0.0)
-        return (1, 0, 0, e.cost, i)
+        return (1, e.explained < EXPLAINS, 0, e.cost, i)
 
     return tuple(est[i] for i in sorted(range(len(est)), key=key))
 
