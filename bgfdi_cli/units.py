@@ -3,7 +3,8 @@
 One :class:`pint.UnitRegistry` per process, built on first use (~0.2 s); each (unit, signal)
 conversion is reduced once to an affine map ``SI = a + b·raw`` and applied to whole arrays, so no
 Python runs per sample. pint counts the radian as dimensionless: ``deg`` → ``rad`` converts,
-and so would a bare number; ``mA`` for an angle is an error.
+and so would ``count`` or ``percent``, which are refused for an angle (only a unit with an angle in
+it, or a bare number, is taken); ``mA`` for an angle is an error.
 """
 
 from __future__ import annotations
@@ -62,7 +63,21 @@ def affine(unit: str, signal: str) -> tuple[float, float]:
     except (pint.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError, TypeError,
             ValueError, SyntaxError, KeyError) as exc:
         raise ValueError(f"unknown unit {unit!r} ({exc})") from None
+    if name not in _BARE and _angle_power(ureg, name) != _angle_power(ureg, target):
+        hint = ("; encoder counts need unit = \"rad\" and scale = 2π / (counts per revolution) in the map"
+                if "count" in name else "")
+        raise ValueError(f"unit {unit!r} is not an angle unit like {target} (the unit of {signal}); pint "
+                         f"would take it as a bare number{hint}")
     return float(v[0]), float(v[1] - v[0])
+
+
+#: unit spellings of a bare number: taken in the signal's SI unit
+_BARE = frozenset({"dimensionless"})
+
+
+def _angle_power(ureg, name: str) -> int:  # noqa: ANN001 - pint's registry type
+    """The power of the radian in ``name``'s root units (``deg/s`` → 1, ``count`` → 0)."""
+    return int(ureg.get_root_units(name)[1]._units.get("radian", 0))
 
 
 def check_unit(unit: str, signal: str) -> None:
