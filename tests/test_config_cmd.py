@@ -191,3 +191,15 @@ def test_init_bad_log_is_exit_2(tmp_path, bad):
     assert not (tmp_path / "o.toml").exists()
 
 
+
+
+def test_init_drafts_the_whole_map_of_a_field_mdf4(tmp_path):
+    """The README's MDF4 example (INV_FL_UDC, INV_FL_IDC, MOT_FL_ANGLE, WHL_FL_ANGLE per wheel,
+    VEH_SPEED and VEH_YAW_RATE in a slower group), written by asammdf: every signal drafted."""
+    from tests._support.field_logs import mdf_map, scenario_window, write_mdf
+
+    mf4 = write_mdf(scenario_window("normal", 30.0, 31.0), tmp_path / "run.mf4")
+    r = _run("config", "init", str(mf4), "-o", str(tmp_path / "v.toml"))
+    assert r.exit_code == 0, r.output
+    drafted = tomllib.loads((tmp_path / "v.toml").read_text(encoding="utf-8"))["signals"]["mdf"]
+    assert {k: v for k, v in drafted.items() if k != "time"} == mdf_map()
