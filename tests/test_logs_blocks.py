@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -89,8 +88,8 @@ def test_jittered_stamps_are_resampled_as_the_whole_log(tmp_path: Path) -> None:
 
 
 def test_logs_read_whole_say_why(tmp_path: Path) -> None:
-    shutil.copy(SAMPLES / "normal.mcap", tmp_path / "a.mcap")
-    with pytest.raises(StreamUnsupported, match="mcap"):
-        open_blocks(tmp_path / "a.mcap")
+    (tmp_path / "a.mf4").write_bytes(b"")
+    with pytest.raises(StreamUnsupported, match="mf4 logs are read whole"):
+        open_blocks(tmp_path / "a.mf4")
     with pytest.raises(ValueError, match="overlap"):
         next(open_blocks(SAMPLES / "normal.csv.gz").blocks(100, 200))

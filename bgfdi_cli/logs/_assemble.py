@@ -124,13 +124,29 @@ def _same_time(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
     return a.shape == b.shape and bool(np.all(np.abs(a - b) <= tol))
 
 
-def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
-    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+@dataclass
+class Alignment:
+    """Steps 1 and 2 decided from the sources' time stamps alone (no values read): the time base
+    and, per source feeding signals, whether its values are taken as they are or interpolated."""
+
+    t: np.ndarray  # (n,) the time base [s]
+    base: RawSource  # the source of voltage_fl
+    keep: np.ndarray | None  # (base samples,) bool: base samples in the time base; None = all
+    period: float  # median step of t [s]
+    owner: dict[str, RawSource]  # canonical signal → the source feeding it
+    #: (source, the signals it feeds, None when its samples are the time base's, else the (n,)
+    #: bool mask of time-base samples outside its span or in its gaps: NaN there)
+    feeds: list[tuple[RawSource, list[str], np.ndarray | None]]
+    notes: list[str]  # the reader's notes, then the trimming and the interpolations, in words
+
+
+def align(raw: RawLog, proc: ProcessingConfig) -> Alignment:
+    """Steps 1 and 2 of :func:`assemble` on the sources' ``time`` and signal names only.
 
     Raises
     ------
     LogError
-        Missing required signals (all named), too few samples, a required signal mostly missing.
+        Missing required signals (all named), no common span, too few samples.
     """
     path = raw.path
     owner: dict[str, RawSource] = {}
@@ -146,7 +162,6 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     base = owner["voltage_fl"]
     t = base.time
     notes = list(raw.notes)
-    warnings = list(raw.warnings)
     # the time base covers only the span where every required source has data (a truncated
     # MCAP can end with a sample on /traction/fl whose fr/rl/rr messages were lost); within half
     # a period of that span the nearest value is held
@@ -177,15 +192,13 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     tol = 0.01 * period
 
     # ---- 2. alignment onto the base time base
-    values: dict[str, np.ndarray] = {}
+    feeds: list[tuple[RawSource, list[str], np.ndarray | None]] = []
     for src in raw.sources:
         sigs = [s for s in src.signals if owner[s] is src]
         if not sigs:
             continue
         if src is base or _same_time(src.time, t, tol):
-            for s in sigs:
-                v = np.asarray(src.signals[s], dtype=float)
-                values[s] = v[keep] if src is base and keep is not None else v
+            feeds.append((src, sigs, None))
             continue
         # within one of the source's own periods beyond its span the end value is held (np.interp);
         # farther out there is no data: NaN, masked below
@@ -201,10 +214,7 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
                 seg = np.clip(np.searchsorted(src.time, t, side="right") - 1, 0, ds.shape[0] - 1)
                 in_gap = sgap[seg] & (t > src.time[seg] + tol) & (t < src.time[seg + 1] - tol)
                 out |= in_gap
-        for s in sigs:
-            v = np.interp(t, src.time, src.signals[s])
-            v[out] = np.nan
-            values[s] = v
+        feeds.append((src, sigs, out))
         outside = int(np.count_nonzero(out & ~in_gap))
         what = (f"{', '.join(sigs)} from {src.name} ({src.time.shape[0]} samples at "
                 f"{_rate(src.time):.4g} Hz) interpolated linearly onto {base.name}'s time base "
@@ -217,6 +227,39 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
         if in_gap.any():
             what += f"; {int(np.count_nonzero(in_gap))} samples fall in gaps of {src.name}, not interpolated"
         notes.append(what)
+    return Alignment(t, base, keep, period, owner, feeds, notes)
+
+
+def source_infos(sources: list[RawSource], owner: Mapping[str, RawSource],
+                 kept: set[str] | frozenset[str]) -> tuple[SourceInfo, ...]:
+    """The provenance's description of each source, with the signals it feeds among ``kept``."""
+    return tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and s in kept))
+                 for src in sources)
+
+
+def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
+    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+
+    Raises
+    ------
+    LogError
+        Missing required signals (all named), too few samples, a required signal mostly missing.
+    """
+    path = raw.path
+    al = align(raw, proc)
+    t, keep, owner, period, notes = al.t, al.keep, al.owner, al.period, al.notes
+    n = t.shape[0]
+    warnings = list(raw.warnings)
+    values: dict[str, np.ndarray] = {}
+    for src, sigs, out in al.feeds:
+        for s in sigs:
+            if out is None:
+                v = np.asarray(src.signals[s], dtype=float)
+                values[s] = v[keep] if src is al.base and keep is not None else v
+            else:
+                v = np.interp(t, src.time, src.signals[s])
+                v[out] = np.nan
+                values[s] = v
 
     # ---- 3. NaN/inf runs
     valid = np.ones(n, dtype=bool)
@@ -306,9 +349,7 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
             out[:, j] = c
         return out
 
-    sources = tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and
-                                            (s in REQUIRED_SIGNALS or s in vehicle)))
-                    for src in raw.sources)
+    sources = source_infos(raw.sources, owner, {*REQUIRED_SIGNALS, *vehicle})
     return Log(
         time=np.ascontiguousarray(t, dtype=float),
         voltage=stack("voltage"),

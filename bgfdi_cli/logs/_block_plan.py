@@ -49,15 +49,19 @@ class Plan:
 def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
                   nonfinite: dict[str, list], count: dict[str, int], anchors: dict[str, list],
                   raw: object, proc: ProcessingConfig, sha256: str) -> Plan:
-    """Steps 3 and 4 of :func:`~bgfdi_cli.logs._assemble.assemble` on the masks of pass 1."""
+    """Steps 3 and 4 of :func:`~bgfdi_cli.logs._assemble.assemble` on the masks of pass 1.
+
+    ``raw``: a :class:`~bgfdi_cli.logs._assemble.RawLog` whose sources carry their full time
+    stamps and the names of their signals (no values); its notes (the reader's and step 2's),
+    warnings, metadata and ``start_ns`` go to the provenance."""
     from bgfdi_cli.errors import LogError
     from bgfdi_cli.logs import _with_epoch
-    from bgfdi_cli.logs._assemble import _source_info
+    from bgfdi_cli.logs._assemble import source_infos
 
     n = t.shape[0]
     period = float(np.median(np.diff(t)))
     notes = list(raw.notes)  # type: ignore[attr-defined]
-    warnings: list[str] = []
+    warnings: list[str] = list(raw.warnings)  # type: ignore[attr-defined]
     fills: dict[str, _Fill] = {}
 
     def fill_of(s: str) -> tuple[np.ndarray, np.ndarray, float | None]:
@@ -142,10 +146,15 @@ def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
                      f"masked; longest {float(dt[gaps].max()):.6g} s")
     masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
     del dt
-    signals = tuple(s for s in wanted if s != "time" and (s in REQUIRED_SIGNALS or s in vehicle))
-    info = _source_info(_TimeOnly("parquet" if fmt == "parquet" else "csv", t), signals)
-    prov = Provenance(path=path, sha256=sha256, format=fmt, sources=(info,), notes=tuple(notes),
-                      warnings=tuple(warnings), metadata={}, start_ns=raw.start_ns)  # type: ignore[attr-defined]
+    sources = raw.sources  # type: ignore[attr-defined]
+    owner: dict[str, object] = {}
+    for src in sources:
+        for sig in src.signals:
+            owner.setdefault(sig, src)
+    infos = source_infos(sources, owner, {*REQUIRED_SIGNALS, *vehicle})  # type: ignore[arg-type]
+    prov = Provenance(path=path, sha256=sha256, format=fmt, sources=infos, notes=tuple(notes),
+                      warnings=tuple(warnings), metadata=dict(raw.metadata),  # type: ignore[attr-defined]
+                      start_ns=raw.start_ns)  # type: ignore[attr-defined]
     prov = _with_epoch(_ProvOnly(prov)).provenance  # type: ignore[arg-type]
     vbad = {s: fills[s].bad for s in vehicle if s in fills and fills[s].bad.any()}
     grid = _uniform_grid(t, valid, vbad, prov)
@@ -209,12 +218,6 @@ def _mask(chunks: list, n: int) -> np.ndarray:
             out[i:i + m] = c
         i += m
     return out
-
-
-@dataclass
-class _TimeOnly:
-    name: str
-    time: np.ndarray
 
 
 @dataclass(frozen=True)

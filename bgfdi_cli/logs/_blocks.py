@@ -23,8 +23,9 @@ with the reason; the caller then reads the whole log.
 
 from __future__ import annotations
 
+import logging
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +44,11 @@ READ_BYTES = 1 << 22
 #: file counts 4× its size]: about 1.2M rows of 22 columns, where the whole-log path (faster by
 #: ~15 % of processor time at 1M rows) would peak at about 1.5 GiB
 STREAM_MIN_BYTES = 256 << 20
+#: :func:`open_log` reads an MCAP log in blocks from this many messages on the topic of
+#: ``voltage_fl`` (its summary's statistics): the rows of a CSV of :data:`STREAM_MIN_BYTES`
+STREAM_MIN_SAMPLES = 1_200_000
+#: the formats :func:`open_blocks` can read in blocks
+_STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap")
 #: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
 STREAM_ENV = "BGFDI_STREAM"
 
@@ -122,6 +128,9 @@ class BlockedLog:
         self._read_bytes = read_bytes
         self._cfg: VehicleConfig | None = None
         self._signal_map: SignalMap | None = None
+        #: the batches of the second pass when they do not come from re-reading a CSV or
+        #: Parquet file (an MCAP log's rows as its first pass put them aside, :mod:`.mcap.blocks`)
+        self._source_batches: Callable[[], Iterator[dict[str, np.ndarray]]] | None = None
 
     def read_whole(self) -> Log:
         """The whole log, as :func:`~bgfdi_cli.logs.read_log` reads it (for a computation that
@@ -169,8 +178,9 @@ class BlockedLog:
     def _source_rows(self) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
         """(first row, canonical signal → values) per batch, filled as the loader fills."""
         i0 = 0
-        for cols in _batches(self.path, self._fmt, self._header, self._columns, self._scaling,
-                             self._read_bytes):
+        batches = self._source_batches() if self._source_batches is not None else _batches(
+            self.path, self._fmt, self._header, self._columns, self._scaling, self._read_bytes)
+        for cols in batches:
             m = next(iter(cols.values())).shape[0]
             out = {}
             for s, v in cols.items():
@@ -279,10 +289,16 @@ def open_blocks(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, 
 
     p = str(path)
     fmt = detect_format(p)
-    if fmt not in ("csv", "csv.gz", "csv.zst", "parquet"):
+    if fmt not in _STREAMED:
         raise StreamUnsupported(f"{fmt} logs are read whole")
     cfg = cfg if cfg is not None else load_config()
     smap = signal_map if signal_map is not None else cfg.signals
+    if fmt == "mcap":
+        from bgfdi_cli.logs.mcap.blocks import plan_mcap
+
+        blocked = plan_mcap(p, cfg, smap)
+        blocked._cfg, blocked._signal_map = cfg, signal_map
+        return blocked
     tspec = smap.time.get("csv")
     time_unit = tspec.unit if tspec else "s"
     epoch = tspec.epoch if tspec else None
@@ -309,7 +325,8 @@ def finish_plan(path: str, fmt: str, header: list[str], wanted: dict[str, str], 
     if t.shape[0] < max(proc.min_samples, 2):
         raise StreamUnsupported("too few samples")
     raw = RawLog(path=path, sha256="", format=fmt,
-                 sources=[RawSource("csv", t[:0], {s: np.empty(0) for s in nonfinite})],
+                 sources=[RawSource("parquet" if fmt == "parquet" else "csv", t,
+                                    {s: np.empty(0) for s in nonfinite})],
                  expected={}, notes=[tb.note] if tb.note else [],  # type: ignore[attr-defined]
                  start_ns=tb.start_ns)  # type: ignore[attr-defined]
     apply_scaling(raw, scaling)  # the loader's note on the conversions
@@ -324,37 +341,49 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it; Parquet: half)
     that can be read so. The environment
     variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
+    from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import read_log
     from bgfdi_cli.logs._formats import detect_format
 
     force = os.environ.get(STREAM_ENV, "").strip()
     p = str(path)
     fmt = detect_format(p)
-    if force != "0" and fmt in ("csv", "csv.gz", "csv.zst", "parquet"):
-        try:
-            size = Path(p).stat().st_size * {"csv": 1, "parquet": 2}.get(fmt, 4)
-            big = size >= STREAM_MIN_BYTES
-        except OSError:
-            big = False  # read_log names the problem
+    if force != "0" and fmt in _STREAMED:
+        if fmt == "mcap":
+            from bgfdi_cli.logs.mcap.blocks import base_samples
+
+            cfg = cfg if cfg is not None else load_config()
+            big = (base_samples(p, (signal_map or cfg.signals)) or 0) >= STREAM_MIN_SAMPLES
+        else:
+            try:
+                size = Path(p).stat().st_size * {"csv": 1, "parquet": 2}.get(fmt, 4)
+                big = size >= STREAM_MIN_BYTES
+            except OSError:
+                big = False  # read_log names the problem
         if big or force == "1":
             try:
                 return open_blocks(p, cfg, signal_map=signal_map)
-            except StreamUnsupported:
-                pass
+            except StreamUnsupported as exc:
+                logging.getLogger("bgfdi").info("%s: read whole, not in blocks: %s", p, exc)
     return read_log(p, cfg, signal_map=signal_map)
 
 
-def _pass1(path: str, fmt: str, header: list[str], wanted: dict[str, str], scaling: Mapping,
-           read_bytes: int, tparts: list | None = None) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
+def _pass1(path: str, fmt: str, header: list[str], wanted: Mapping[str, object], scaling: Mapping,
+           read_bytes: int, tparts: list | None = None,
+           batches: Iterable[dict[str, np.ndarray]] | None = None,
+           ) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
     """Pass 1 (module docstring): the time column per batch, and per signal its non-finite
-    samples per batch, their count and the anchors of the fill; and the number of rows."""
+    samples per batch, their count and the anchors of the fill; and the number of rows.
+    ``batches``: the rows on the time base, when not the file's (:func:`_batches`)."""
     times: list[np.ndarray] = []
     nonfinite: dict[str, list] = {s: [] for s in wanted if s != "time"}
     count = dict.fromkeys(nonfinite, 0)
     anchors: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in nonfinite}
     i0 = 0
     prev_bad: dict[str, bool] = dict.fromkeys(nonfinite, False)
-    for cols in _batches(path, fmt, header, wanted, scaling, read_bytes, tparts):
+    if batches is None:
+        batches = _batches(path, fmt, header, wanted, scaling, read_bytes, tparts)  # type: ignore[arg-type]
+    for cols in batches:
         m = next(iter(cols.values())).shape[0]
         if "time" in cols:
             times.append(cols["time"])

@@ -18,7 +18,7 @@ source each (:mod:`.streams`).
 from __future__ import annotations
 
 import zlib
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any, BinaryIO
 
 from bgfdi_cli.errors import LogError
@@ -102,26 +102,29 @@ def _add_metadata(out: dict[str, str], name: str, data: Mapping[str, str]) -> No
         out[f"{name}.{k}"] = str(data[k])
 
 
-def _read_fast(fh: BinaryIO, acc: Topics) -> None:
-    """Indexed read (summary → chunk indexes → chunks in file order) into ``acc``.
-
-    Raises :class:`_NoIndex` (saying why) when the summary cannot be used, :class:`LogError` for
-    content errors, and anything else on damaged bytes; the caller then reads sequentially.
-    """
-    from mcap.data_stream import ReadDataStream
+def open_summary(fh: BinaryIO) -> tuple[Any, Any]:
+    """mcap's ``SeekingReader`` on ``fh`` and the file's summary; :class:`_NoIndex` when it has
+    no summary or no chunk index."""
     from mcap.reader import SeekingReader
-    from mcap.records import Chunk, Metadata
-    from mcap.stream_reader import StreamReader
 
     fh.seek(0)
     reader = SeekingReader(fh)
     summary = reader.get_summary()
     if summary is None or not summary.chunk_indexes:
         raise _NoIndex("no summary or chunk index")
-    for sc in summary.schemas.values():
-        acc.add_schema(sc.id, sc.name, sc.encoding, sc.data)
-    for ch in summary.channels.values():
-        acc.add_channel(ch.id, ch.topic, ch.message_encoding, ch.schema_id)
+    return reader, summary
+
+
+def indexed_chunks(fh: BinaryIO, summary: Any) -> Iterator[tuple[Any, bytes | memoryview | BaseException]]:
+    """The chunks the summary indexes, in file order: (its ChunkIndex record, its records
+    decompressed and checked against the chunk's CRC — or the exception that made them unreadable).
+
+    Raises :class:`_NoIndex` when an index points at no chunk; a chunk record that cannot be
+    parsed raises what mcap raises.
+    """
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
+
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         fh.seek(ci.chunk_start_offset)
         head = fh.read(9)
@@ -130,9 +133,45 @@ def _read_fast(fh: BinaryIO, acc: Topics) -> None:
         chunk = Chunk.read(ReadDataStream(fh))
         try:
             records = _records(chunk)
-        except _BROKEN as exc:  # one damaged chunk (CRC, compression): skip it, keep reading
+        except _BROKEN as exc:  # one damaged chunk (CRC, compression)
+            yield ci, exc
+            continue
+        yield ci, records
+
+
+def read_metadata(fh: BinaryIO, reader: Any, summary: Any, out: dict[str, str]) -> None:
+    """The file's metadata records into ``out`` (:func:`_add_metadata`): through the summary's
+    metadata index when it indexes every record, else a pass over the file that skips chunks."""
+    from mcap.records import Metadata
+    from mcap.stream_reader import StreamReader
+
+    stats = summary.statistics
+    n_idx = len(summary.metadata_indexes)
+    if (stats.metadata_count == n_idx) if stats is not None else n_idx > 0:
+        for rec in reader.iter_metadata():
+            _add_metadata(out, rec.name, rec.metadata)
+    else:  # metadata not indexed: a cheap pass that skips over chunks
+        fh.seek(0)
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, Metadata):
+                _add_metadata(out, rec.name, rec.metadata)
+
+
+def _read_fast(fh: BinaryIO, acc: Topics) -> None:
+    """Indexed read (summary → chunk indexes → chunks in file order) into ``acc``.
+
+    Raises :class:`_NoIndex` (saying why) when the summary cannot be used, :class:`LogError` for
+    content errors, and anything else on damaged bytes; the caller then reads sequentially.
+    """
+    reader, summary = open_summary(fh)
+    for sc in summary.schemas.values():
+        acc.add_schema(sc.id, sc.name, sc.encoding, sc.data)
+    for ch in summary.channels.values():
+        acc.add_channel(ch.id, ch.topic, ch.message_encoding, ch.schema_id)
+    for ci, records in indexed_chunks(fh, summary):
+        if isinstance(records, BaseException):  # one damaged chunk: skip it, keep reading
             acc.damaged.append((ci.message_start_time, ci.message_end_time,
-                                f"at byte {ci.chunk_start_offset}: {_why(exc)}"))
+                                f"at byte {ci.chunk_start_offset}: {_why(records)}"))
             continue
         acc.add_chunk(records)
     stats = summary.statistics
@@ -140,15 +179,7 @@ def _read_fast(fh: BinaryIO, acc: Topics) -> None:
     if stats is not None and stats.message_count != acc.total and not acc.damaged:
         raise _NoIndex(f"summary inconsistent (statistics count {stats.message_count} messages, "
                        f"the chunks hold {acc.total})")
-    n_idx = len(summary.metadata_indexes)
-    if (stats.metadata_count == n_idx) if stats is not None else n_idx > 0:
-        for rec in reader.iter_metadata():
-            _add_metadata(acc.metadata, rec.name, rec.metadata)
-    else:  # metadata not indexed: a cheap pass that skips over chunks
-        fh.seek(0)
-        for rec in StreamReader(fh, emit_chunks=True).records:
-            if isinstance(rec, Metadata):
-                _add_metadata(acc.metadata, rec.name, rec.metadata)
+    read_metadata(fh, reader, summary, acc.metadata)
 
 
 def _why(exc: BaseException) -> str:

@@ -1,0 +1,435 @@
+"""MCAP logs in blocks (:mod:`bgfdi_cli.logs._blocks`): chunk by chunk, in bounded memory.
+
+The chunks are read in file order through the summary's chunk indexes (mcap's ``SeekingReader``
+and ``Chunk`` records, as the whole-log reader's indexed read, :func:`.reader.indexed_chunks`):
+
+0. the message headers only (each chunk decompressed and scanned, no payload decoded): every
+   mapped topic's log times (int64), hence ``t0``, the sources' time stamps and what the loader
+   decides from them alone (:func:`~bgfdi_cli.logs._assemble.align`: the time base, its trimming,
+   which topics are taken as they are and which are interpolated, and where they have no data);
+1. the chunks decoded as the whole-log reader decodes them (one :class:`.topics.Topics` fed one
+   chunk at a time), each topic's rows put onto the time base as soon as the samples that bracket
+   them are read (np.interp on those samples gives the whole-log value, as :mod:`._blocks` fills),
+   in batches that go to the block reader's first pass (missing values, fills, masks:
+   :func:`~bgfdi_cli.logs._block_plan.assemble_plan`) and to an unlinked temporary file;
+2. the block reader's second pass reads the batches back from that file: decoding a JSON log
+   costs ~7 µs of processor time a row, reading its rows back a copy.
+
+Read so: the time base from ``log_time``; every mapped topic's messages in increasing log time in
+file order; the joints a topic's messages name the same in every message (one stream per topic);
+a summary whose statistics agree with the chunks, no damaged chunk, a data section whose CRC
+matches. Anything else (``[signals.mcap] time``, unchunked files, per-driver JointStates, a file
+the whole-log reader salvages or reports) raises :class:`StreamUnsupported` with the reason: the
+log is then read whole.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any, BinaryIO
+
+import numpy as np
+
+from bgfdi_cli.config import SignalMap, VehicleConfig
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._assemble import Alignment, RawLog, RawSource, align
+from bgfdi_cli.logs._block_plan import StreamUnsupported
+
+if TYPE_CHECKING:
+    from bgfdi_cli.logs._blocks import BlockedLog
+
+#: rows of the time base per batch of the first pass (and of the temporary file)
+BATCH_ROWS = 1 << 16
+_EMPTY = np.empty(0)
+
+
+def _topic_fields(mcap_map: Mapping[str, tuple[str, str]]) -> tuple[dict[str, list[tuple[str, str]]],
+                                                                     dict[str, list[str]]]:
+    """(topic → [(signal, field)] in the map's order, topic → its fields sorted), as the reader."""
+    by_topic: dict[str, list[tuple[str, str]]] = {}
+    for sig, (topic, fld) in mcap_map.items():
+        by_topic.setdefault(topic, []).append((sig, fld))
+    return by_topic, {t: sorted({f for _, f in pairs}) for t, pairs in by_topic.items()}
+
+
+def base_samples(path: str, smap: SignalMap) -> int | None:
+    """Messages on the topic of ``voltage_fl`` by the file's summary statistics (None when it has
+    none): how long the log is, without reading it."""
+    from bgfdi_cli.logs import default_mcap_map
+    from bgfdi_cli.logs.mcap.reader import open_summary
+
+    topic = {**default_mcap_map(), **smap.mcap}["voltage_fl"][0]
+    try:
+        with open(path, "rb") as fh:
+            _, summary = open_summary(fh)
+    except Exception:  # noqa: BLE001 - no usable summary: the whole-log reader decides
+        return None
+    stats = summary.statistics
+    if stats is None:
+        return None
+    return sum(stats.channel_message_counts.get(c.id, 0) for c in summary.channels.values() if c.topic == topic)
+
+
+def plan_mcap(path: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
+    """Passes 0 and 1 over an MCAP log (module docstring): its :class:`~._blocks.BlockedLog`.
+
+    Raises :class:`StreamUnsupported` for a log to read whole (every error the whole-log reader
+    would report included: it reports them), :class:`LogError` for a file that is not there.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from bgfdi_cli._atomic import sha256_file
+
+    if not Path(path).is_file():
+        raise LogError("no such file" if not Path(path).exists() else "not a file", path)
+    if smap.mcap_time is not None:
+        raise StreamUnsupported(f"time from the messages' {smap.mcap_time} is read on the whole log")
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        digest = pool.submit(sha256_file, path)
+        try:
+            with open(path, "rb") as fh:
+                blocked = _plan(fh, path, cfg, smap)
+        except StreamUnsupported:
+            raise
+        except LogError as exc:
+            raise StreamUnsupported(f"{exc} (reported by the whole-log reader)") from None
+        except Exception as exc:  # noqa: BLE001 - damaged bytes: the whole-log reader salvages or reports
+            raise StreamUnsupported(f"the file needs the whole-log reader ({type(exc).__name__}: {exc})") from None
+        try:
+            sha256 = digest.result()
+        except OSError as exc:
+            raise LogError(f"cannot read: {exc.strerror}", path) from None
+    blocked.provenance = _with_sha(blocked.provenance, sha256)
+    return blocked
+
+
+def _with_sha(prov: Any, sha256: str) -> Any:
+    import dataclasses
+
+    return dataclasses.replace(prov, sha256=sha256)
+
+
+def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
+    from bgfdi_cli.logs import default_mcap_map
+    from bgfdi_cli.logs._block_plan import assemble_plan
+    from bgfdi_cli.logs._blocks import BlockedLog, _pass1
+    from bgfdi_cli.logs._scaling import apply_scaling
+    from bgfdi_cli.logs.mcap.reader import _data_section_crc, open_summary, read_metadata
+    from bgfdi_cli.logs.mcap.records import MAGIC
+
+    proc = cfg.processing
+    mcap_map = {**default_mcap_map(), **smap.mcap}
+    by_topic, fields = _topic_fields(mcap_map)
+    scaling = smap.scaling.get("mcap", {})
+    if fh.read(8) != MAGIC:
+        raise StreamUnsupported("not an MCAP file (the whole-log reader says so)")
+    reader, summary = open_summary(fh)
+    stamps, total = _stamps(fh, summary, set(fields))
+    stats = summary.statistics
+    if stats is not None and stats.message_count != total:
+        raise StreamUnsupported("summary statistics disagree with the chunks")
+    if _data_section_crc(fh) is not None:
+        raise StreamUnsupported("data section CRC mismatch")
+    if not stamps:
+        raise StreamUnsupported("no message on any mapped topic")
+    for topic, lt in stamps.items():
+        if lt.shape[0] > 1 and not np.all(np.diff(lt) > 0):
+            raise StreamUnsupported(f"the messages of {topic} are not in increasing log time in file order")
+    t0 = min(int(lt[0]) for lt in stamps.values())
+    times = _seconds(stamps, t0)
+    del stamps
+    expected = {sig: f"topic {t} field {f}" for sig, (t, f) in mcap_map.items()}
+
+    def raw_log(signals: Mapping[str, list[str]], notes: list[str]) -> RawLog:
+        """The sources with their time stamps and signal names (no values), as the reader's."""
+        sources = [RawSource(topic, times[topic], dict.fromkeys(signals[topic], _EMPTY))
+                   for topic in sorted(times) if signals[topic]]
+        return RawLog(path=path, sha256="", format="mcap", sources=sources, expected=expected,
+                      notes=notes, start_ns=t0)
+
+    # every mapped field of a topic with messages, until pass 1 says which have values
+    assumed = raw_log({t: [s for s, _ in by_topic[t]] for t in times}, [])
+    apply_scaling(assumed, scaling)
+    first = align(assumed, proc)
+    rows = _Rows(first, fields, by_topic, scaling)
+    spill = _RowFile()
+    acc = _decoder(summary, fields, path)
+    try:
+        _, nonfinite, count, anchors, n = _pass1(path, "mcap", [], dict.fromkeys(rows.signals), scaling, 0,
+                                                 batches=spill.tee(rows.batches(fh, summary, acc)))
+    except OSError as exc:
+        raise StreamUnsupported(f"no room for the decoded rows in the temporary folder ({exc})") from None
+    if n != first.t.shape[0]:
+        raise StreamUnsupported("the chunks changed between passes")
+    # which fields had values (the reader's streams): the alignment again on those
+    seen = rows.seen(acc)
+    final = raw_log({t: [s for s, f in by_topic[t] if f in seen[t]] for t in times}, acc.fallback_notes())
+    apply_scaling(final, scaling)
+    if min(float(src.time[0]) for src in final.sources) != 0.0:
+        raise StreamUnsupported("a topic with messages but no mapped value sets the time origin")
+    second = align(final, proc)
+    if not _same_alignment(first, second):
+        raise StreamUnsupported("topics without values change the alignment")
+    kept = {s for _, sigs, _ in second.feeds for s in sigs}
+    wanted = {s: s for s in rows.signals if s in kept}
+    metadata: dict[str, str] = {}
+    read_metadata(fh, reader, summary, metadata)
+    final.metadata = metadata
+    final.notes = second.notes
+    plan = assemble_plan(path, "mcap", wanted, second.t, {s: nonfinite[s] for s in wanted},
+                         {s: count[s] for s in wanted}, {s: anchors[s] for s in wanted}, final, proc, "")
+    blocked = BlockedLog(path, "mcap", [], plan.columns, second.t, plan.fills, plan.valid, plan.vehicle_bad,
+                         plan.vehicle, plan.masked, plan.provenance, scaling, 0, plan.grid)
+    blocked._source_batches = spill.reader(list(plan.columns))
+    return blocked
+
+
+def _stamps(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, np.ndarray], int]:
+    """Pass 0: each mapped topic's log times [ns] (int64, in file order, the reader's order within
+    a chunk: channel by channel), and the number of messages of every channel."""
+    from bgfdi_cli.logs.mcap.reader import indexed_chunks
+    from bgfdi_cli.logs.mcap.records import OP_MESSAGE
+    from bgfdi_cli.logs.mcap.scan import message_headers, scan_records
+
+    chan = {c.id: c.topic for c in summary.channels.values()}
+    parts: dict[str, list[np.ndarray]] = {}
+    total = 0
+    for ci, records in indexed_chunks(fh, summary):
+        if isinstance(records, BaseException):
+            raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset} (the whole-log reader skips it)")
+        buf, ops, starts, _, stop = scan_records(records)
+        if stop != len(records):
+            raise StreamUnsupported(f"chunk records overrun the chunk at byte {ci.chunk_start_offset}")
+        ms = starts[ops == OP_MESSAGE]
+        if ms.size == 0:
+            continue
+        total += int(ms.size)
+        cid, lt = message_headers(buf, ms)
+        ids = np.unique(cid).tolist()
+        for c in ids:
+            if c not in chan:
+                raise StreamUnsupported(f"message on channel {c}, which the summary does not list")
+            if chan[c] in topics:
+                parts.setdefault(chan[c], []).append(lt if len(ids) == 1 else lt[cid == c])
+        del buf, records
+    return {t: np.concatenate(p) for t, p in parts.items()}, total
+
+
+def _seconds(stamps: dict[str, np.ndarray], t0: int) -> dict[str, np.ndarray]:
+    """Each topic's time [s] from t0, as the reader computes it; topics with the same stamps
+    share one array."""
+    out: dict[str, np.ndarray] = {}
+    done: list[tuple[np.ndarray, np.ndarray]] = []
+    for topic in sorted(stamps):
+        lt = stamps[topic]
+        same = next((s for ns, s in done if np.array_equal(ns, lt)), None)
+        out[topic] = same if same is not None else (lt - t0) / 1e9
+        if same is None:
+            done.append((lt, out[topic]))
+    return out
+
+
+def _same_alignment(a: Alignment, b: Alignment) -> bool:
+    """Whether two alignments put the same values on the same time base."""
+    if a.base.name != b.base.name or not np.array_equal(a.t, b.t) or (a.keep is None) != (b.keep is None):
+        return False
+    if a.keep is not None and not np.array_equal(a.keep, b.keep):  # type: ignore[arg-type]
+        return False
+    how = {src.name: out for src, _, out in a.feeds}
+    for src, _, out in b.feeds:
+        if src.name not in how or (how[src.name] is None) != (out is None):
+            return False
+        if out is not None and not np.array_equal(how[src.name], out):  # type: ignore[arg-type]
+            return False
+    return True
+
+
+def _decoder(summary: Any, fields: Mapping[str, list[str]], path: str) -> Any:
+    from bgfdi_cli.logs.mcap.topics import Topics
+
+    acc = Topics(fields, path)
+    for sc in summary.schemas.values():
+        acc.add_schema(sc.id, sc.name, sc.encoding, sc.data)
+    for ch in summary.channels.values():
+        acc.add_channel(ch.id, ch.topic, ch.message_encoding, ch.schema_id)
+    return acc
+
+
+class _Feed:
+    """One topic's rows on their way to the time base: the decoded values read so far (from
+    source row ``b0`` on), and how the loader aligns them (``out`` None: taken as they are)."""
+
+    def __init__(self, src: RawSource, sigs: list[str], out: np.ndarray | None, offset: int,
+                 columns: list[int], scaling: Mapping) -> None:
+        self.src, self.sigs, self.out, self.offset = src, sigs, out, offset
+        self.columns = columns  # the column of each signal in the topic's decoded table
+        self.scaling = [scaling.get(s) for s in sigs]
+        self.parts: list[np.ndarray] = []  # (m, len(sigs)) decoded, scaled
+        self.b0 = 0  # source row of the first buffered row
+        self.read = 0  # source rows read
+
+    def add(self, table: np.ndarray) -> None:
+        from bgfdi_cli.logs._scaling import to_si
+
+        part = table[:, self.columns]
+        for j, sc in enumerate(self.scaling):
+            if sc is not None:
+                part[:, j] = to_si(part[:, j], self.sigs[j], sc.unit, sc.scale, sc.offset)
+        self.parts.append(part)
+        self.read += part.shape[0]
+
+    def ready(self, t: np.ndarray) -> int:
+        """Rows of the time base whose values this topic's rows read so far give."""
+        m = self.src.time.shape[0]
+        if self.out is None:
+            return max(0, min(t.shape[0], self.read - self.offset))
+        if self.read == m:
+            return t.shape[0]
+        # np.interp at x reads the samples bracketing it: both read while x < the last one read
+        return 0 if self.read == 0 else int(np.searchsorted(t, self.src.time[self.read - 1], side="left"))
+
+    def take(self, t: np.ndarray, u0: int, u1: int) -> list[np.ndarray]:
+        """The values of rows [u0, u1) of the time base, one array per signal."""
+        from bgfdi_cli.logs._blocks import _interp
+
+        buf = np.concatenate(self.parts) if len(self.parts) > 1 else self.parts[0]
+        self.parts = [buf]
+        if self.out is None:
+            a = u0 + self.offset - self.b0
+            vals = [np.ascontiguousarray(buf[a:a + u1 - u0, j]) for j in range(len(self.sigs))]
+            drop = u1 + self.offset
+        else:
+            x = t[u0:u1]
+            xp = self.src.time
+            j0 = max(0, int(np.searchsorted(xp, x[0], side="right")) - 1)
+            j1 = min(xp.shape[0], int(np.searchsorted(xp, x[-1], side="left")) + 1)
+            slopes = xp.shape[0] <= t.shape[0]  # as the whole log's np.interp(t, src.time, v)
+            out = self.out[u0:u1]
+            vals = []
+            for j in range(len(self.sigs)):
+                v = _interp(x, xp[j0:j1], np.ascontiguousarray(buf[j0 - self.b0:j1 - self.b0, j]), slopes)
+                v[out] = np.nan
+                vals.append(v)
+            drop = max(0, int(np.searchsorted(xp, t[u1], side="right")) - 1) if u1 < t.shape[0] else self.read
+        drop = min(max(drop, self.b0), self.read)
+        self.parts = [buf[drop - self.b0:]]
+        self.b0 = drop
+        return vals
+
+
+class _Rows:
+    """Pass 1's batches: the decoded chunks' rows on the time base of an :class:`Alignment`."""
+
+    def __init__(self, al: Alignment, fields: Mapping[str, list[str]],
+                 by_topic: Mapping[str, list[tuple[str, str]]], scaling: Mapping) -> None:
+        self.al = al
+        self.fields = fields
+        self.feeds: dict[str, _Feed] = {}
+        for src, sigs, out in al.feeds:
+            fld = dict(by_topic[src.name])
+            offset = int(np.argmax(al.keep)) if src is al.base and al.keep is not None else 0
+            self.feeds[src.name] = _Feed(src, sigs, out, offset, [fields[src.name].index(fld[s]) for s in sigs],
+                                         scaling)
+        self.signals = [s for f in self.feeds.values() for s in f.sigs]
+        self._full: dict[str, np.ndarray] = {}  # joint-named field → present in every message so far
+
+    def batches(self, fh: BinaryIO, summary: Any, acc: Any) -> Iterator[dict[str, np.ndarray]]:
+        from bgfdi_cli.logs.mcap.reader import indexed_chunks
+
+        t = self.al.t
+        n = t.shape[0]
+        u0 = 0
+        for ci, records in indexed_chunks(fh, summary):
+            if isinstance(records, BaseException):
+                raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset}")
+            acc.add_chunk(records)
+            del records
+            for topic in self.fields:
+                if not acc.times[topic]:
+                    continue
+                present = np.concatenate(acc.present[topic])
+                full = present.all(axis=0)
+                self._full[topic] = full if topic not in self._full else self._full[topic] & full
+                feed = self.feeds.get(topic)
+                if feed is not None:
+                    for table in acc.values[topic]:
+                        feed.add(table)
+                acc.times[topic].clear()
+                acc.values[topic].clear()
+                acc.present[topic].clear()
+            u1 = min(f.ready(t) for f in self.feeds.values())
+            if u1 - u0 >= BATCH_ROWS or (u1 == n and u1 > u0):
+                yield self._take(u0, u1)
+                u0 = u1
+        if u0 < n:
+            raise StreamUnsupported("the chunks changed between passes")
+
+    def _take(self, u0: int, u1: int) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for f in self.feeds.values():
+            out.update(zip(f.sigs, f.take(self.al.t, u0, u1), strict=True))
+        return out
+
+    def seen(self, acc: Any) -> dict[str, set[str]]:
+        """Topic → the fields with a value somewhere, as the reader's streams hold them; a field
+        named by joint that some messages lack (several streams on one topic) is read whole."""
+        from bgfdi_cli.logs.mcap.streams import _joints
+
+        out: dict[str, set[str]] = {}
+        for topic, fields in self.fields.items():
+            seen = acc.seen[topic]
+            full = self._full.get(topic)
+            for j, f in enumerate(fields):
+                if f in seen and _joints(f) and full is not None and not full[j]:
+                    raise StreamUnsupported(f"topic {topic}: field {f} is not in every message "
+                                            f"(one stream per set of joints is read whole)")
+            out[topic] = set(seen)
+        return out
+
+
+class _RowFile:
+    """Pass 1's batches in an unlinked temporary file (``$TMPDIR``), read back in pass 2."""
+
+    def __init__(self) -> None:
+        self._fh: IO[bytes] = tempfile.TemporaryFile(prefix="bgfdi-rows-")
+        self._index: list[tuple[int, int]] = []  # (byte offset, rows) per batch
+        self._names: list[str] = []
+        self._end = 0
+
+    def tee(self, batches: Iterator[dict[str, np.ndarray]]) -> Iterator[dict[str, np.ndarray]]:
+        for b in batches:
+            if not self._names:
+                self._names = list(b)
+            m = next(iter(b.values())).shape[0]
+            block = np.empty((len(self._names), m))
+            for j, s in enumerate(self._names):
+                block[j] = b[s]
+            self._fh.write(memoryview(block).cast("B"))
+            self._index.append((self._end, m))
+            self._end += block.nbytes
+            yield b
+        self._fh.flush()
+
+    def reader(self, names: list[str]) -> Any:
+        """A callable giving the batches again (only the signals ``names``); it keeps the file
+        open (and so alive) as long as it lives."""
+        cols = [self._names.index(s) for s in names]
+        k = len(self._names)
+        fh, index = self._fh, self._index
+
+        def batches() -> Iterator[dict[str, np.ndarray]]:
+            for off, m in index:
+                block = np.empty((k, m))
+                view = memoryview(block).cast("B")
+                fh.seek(off)
+                got = 0
+                while got < block.nbytes:
+                    k_read = fh.readinto(view[got:])
+                    if not k_read:
+                        raise StreamUnsupported("the temporary file of the decoded rows was cut short")
+                    got += k_read
+                yield {s: block[j] for s, j in zip(names, cols, strict=True)}
+
+        return batches
