@@ -1,0 +1,257 @@
+"""MCAP logs read in blocks (logs/mcap/blocks.py) against the whole-log loader on its uniform time
+base (``uniform_time_base(read_log(path))``): the same rows bit for bit, the same provenance; and
+``bgfdi diagnose`` writing the same bytes streamed (``BGFDI_STREAM=1``) and whole (``0``).
+
+Files come from bgfdi's writer (``write_log``, which frames them as mcap's Writer does), from
+mcap's own ``mcap.writer.Writer`` (JSON channels at their own rates and stamps), and from rosbags'
+CDR serializer framed by mcap's Writer (:mod:`_support.ros2`), as the ROS 2 tests write them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _support.logs import synthetic_log
+from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap
+from _support.stream_logs import gappy_csv
+
+import bgfdi_cli.logs.mcap.blocks as mcap_blocks
+from bgfdi_cli import WHEELS
+from bgfdi_cli.config import DEFAULT_CONFIG, parse_config
+from bgfdi_cli.logs import (
+    BlockedLog,
+    Log,
+    StreamUnsupported,
+    open_blocks,
+    open_log,
+    read_log,
+    uniform_time_base,
+    write_log,
+)
+from bgfdi_cli.logs.mcap.canonical import T0_NS
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+@pytest.fixture(autouse=True)
+def _small_batches(monkeypatch) -> None:
+    monkeypatch.setattr(mcap_blocks, "BATCH_ROWS", 900)  # many batches, not one per log
+
+
+def assert_blocks_are_the_whole_log(path: Path, cfg=None, rows: int = 1700, overlap: int = 250) -> BlockedLog:
+    whole = uniform_time_base(read_log(path, cfg))
+    blocked = open_blocks(path, cfg)
+    assert blocked.n == whole.n and blocked.dt == whole.dt
+    np.testing.assert_array_equal(blocked.time, whole.time)
+    assert blocked.provenance == whole.provenance
+    assert blocked.masked == whole.masked
+    assert blocked.vehicle == tuple(whole.vehicle)
+    end = 0
+    for b in blocked.blocks(rows, overlap):
+        lg = b.log
+        assert b.lo == end and lg.dt == whole.dt
+        end = b.hi
+        window = slice(b.start, b.start + lg.n)
+        for name in ("time", "voltage", "current", "motor_angle", "wheel_angle", "valid"):
+            np.testing.assert_array_equal(getattr(lg, name), getattr(whole, name)[window], err_msg=name)
+        for s, v in whole.vehicle.items():
+            np.testing.assert_array_equal(lg.vehicle[s], v[window], err_msg=s)
+            ok = whole.vehicle_valid.get(s)
+            got = lg.vehicle_valid.get(s)
+            assert (ok is None) == (got is None), s
+            if ok is not None:
+                np.testing.assert_array_equal(got, ok[window], err_msg=s)
+    assert end == whole.n
+    return blocked
+
+
+def gappy_mcap(tmp_path: Path) -> Path:
+    """bgfdi's MCAP of the gappy CSV log (NaN runs as missing fields, a gap in time, a 50 Hz speed
+    on a 1 kHz /vehicle/state, an empty heading), /vehicle/state decimated to 100 Hz."""
+    log = read_log(gappy_csv(tmp_path))
+    nan = dataclasses.replace(log, current=np.where(log.valid[:, None], log.current, np.nan))
+    path = tmp_path / "gappy.mcap"
+    write_log(nan, path, vehicle_rate=100.0, metadata={"drive": {"driver": "test"}})
+    return path
+
+
+@pytest.mark.parametrize("name", ["puncture_rl.mcap", "field_drive.mcap"])
+def test_sample_mcap_logs_in_blocks_equal_the_whole_log(name: str) -> None:
+    assert_blocks_are_the_whole_log(SAMPLES / name)
+
+
+def test_gaps_missing_values_and_a_decimated_topic_in_blocks(tmp_path: Path) -> None:
+    path = gappy_mcap(tmp_path)
+    blocked = assert_blocks_are_the_whole_log(path, rows=1100, overlap=300)
+    notes = " ".join(blocked.provenance.notes)
+    assert "interpolated linearly onto /traction/fl's time base" in notes and "gap" in notes
+    assert any(m.reason.startswith("nan current") for m in blocked.masked)
+    assert blocked.provenance.metadata == {"drive.driver": "test"}
+    assert "heading" not in blocked.vehicle  # never logged: not a signal of the log
+
+
+def _json_writer_log(path: Path, n: int = 9000, rr_from: int = 40, lost: tuple[int, int] = (5000, 5040),
+                     shuffle_rr: bool = False) -> None:
+    """Four traction topics and a vehicle topic through ``mcap.writer.Writer``: each wheel's
+    messages stamped with its own offset (0, 0.2, 0.4, 0.6 ms at 1 kHz), /traction/rr starting
+    ``rr_from`` samples late and losing messages ``lost``, /vehicle/state at 50 Hz with jitter;
+    64 KiB chunks; a metadata record. ``shuffle_rr``: two of /traction/rr's chunks' worth of
+    messages swapped in the file (not in time order across chunks)."""
+    from mcap.writer import CompressionType, Writer
+
+    log = synthetic_log(n, seed=11)
+    rng = np.random.default_rng(4)
+    base = T0_NS + np.arange(n, dtype=np.int64) * 1_000_000
+    schema = json.dumps({"type": "object"}).encode()
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD, chunk_size=1 << 16)
+        w.start(profile="", library="test")
+        sid = w.register_schema("bgfdi.TractionSample", "jsonschema", schema)
+        chans = [w.register_channel(f"/traction/{wh}", "json", sid) for wh in WHEELS]
+        vch = w.register_channel("/vehicle/state", "json", w.register_schema("bgfdi.VehicleState", "jsonschema", schema))
+        msgs = []
+        for j, ch in enumerate(chans):
+            for k in range(n):
+                if j == 3 and (k < rr_from or lost[0] <= k < lost[1]):
+                    continue
+                body = {s: float(getattr(log, s)[k, j]) for s in ("voltage", "current", "motor_angle", "wheel_angle")}
+                msgs.append((int(base[k]) + 200_000 * j, ch, json.dumps(body).encode()))
+        for k in range(0, n, 20):
+            t = int(base[k]) + int(rng.integers(0, 300_000))
+            msgs.append((t, vch, json.dumps({"speed": float(log.vehicle["speed"][k]),
+                                             "yaw_rate": float(log.vehicle["yaw_rate"][k])}).encode()))
+        msgs.sort(key=lambda m: m[0])
+        if shuffle_rr:
+            rr = [i for i, m in enumerate(msgs) if m[1] == chans[3]]
+            a, b = rr[1000:1500], rr[4000:4500]
+            for i, j in zip(a, b, strict=True):
+                msgs[i], msgs[j] = msgs[j], msgs[i]
+        for t, ch, data in msgs:
+            w.add_message(ch, t, data, t)
+        w.add_metadata("vehicle", {"name": "test rig"})
+        w.finish()
+
+
+def test_a_file_of_mcaps_own_writer_with_topics_at_their_own_stamps(tmp_path: Path) -> None:
+    path = tmp_path / "writer.mcap"
+    _json_writer_log(path)
+    blocked = assert_blocks_are_the_whole_log(path, rows=2000, overlap=100)
+    notes = " ".join(blocked.provenance.notes)
+    assert "time base trimmed" in notes and "fall in gaps of /traction/rr" in notes
+    assert "resampled linearly onto a uniform" not in notes  # the time base is /traction/fl's own
+    assert [s.name for s in blocked.provenance.sources][-1] == "/vehicle/state"
+
+
+def test_a_ros2_bag_with_receive_jitter_in_blocks(tmp_path: Path) -> None:
+    """JointState by joint name, a stamped array of voltages and a 50 Hz Odometry, each topic
+    with its own receive delays: the voltages' log times are the (jittered) time base, resampled
+    onto a uniform grid, the other topics interpolated onto it."""
+    ts = typestore()
+    log = synthetic_log(n=2400, rate=200.0, seed=6)
+    topics, msgs = drive_messages(ts, log, t0_ns=T0_NS, jitter_ns=600_000, seed=3, odom_every=4)
+    path = tmp_path / "drive.mcap"
+    write_mcap(path, ts, topics, msgs, chunk_size=1 << 15)
+    blocked = assert_blocks_are_the_whole_log(path, _ros2_cfg(), rows=600, overlap=90)
+    assert "jitter by up to 0.5" in blocked.provenance.notes[-1]
+    assert "resampled linearly onto a uniform 199.9" in blocked.provenance.notes[-1]
+
+
+def _ros2_cfg(time: str | None = None):
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text())
+    doc["signals"]["mcap"] = drive_signal_map(time)
+    return parse_config(doc, "ros2.toml")
+
+
+def test_logs_that_cannot_be_streamed_say_why_and_are_read_whole(tmp_path: Path, monkeypatch) -> None:
+    ts = typestore()
+    log = synthetic_log(n=300, rate=200.0, seed=6)
+    topics, msgs = drive_messages(ts, log, t0_ns=T0_NS, per_wheel=True, jitter_ns=900_000, seed=1)
+    drivers = tmp_path / "drivers.mcap"
+    write_mcap(drivers, ts, topics, msgs, chunk_size=1 << 14)
+    with pytest.raises(StreamUnsupported, match=r"field effort\[motor_fl\] is not in every message"):
+        open_blocks(drivers, _ros2_cfg())
+    unchunked = tmp_path / "unchunked.mcap"
+    write_mcap(unchunked, ts, *drive_messages(ts, log, t0_ns=T0_NS), use_chunking=False)
+    with pytest.raises(StreamUnsupported, match="no summary or chunk index"):
+        open_blocks(unchunked, _ros2_cfg())
+    shuffled = tmp_path / "shuffled.mcap"
+    _json_writer_log(shuffled, shuffle_rr=True)
+    with pytest.raises(StreamUnsupported, match="/traction/rr are not in increasing log time"):
+        open_blocks(shuffled)
+    monkeypatch.setenv("BGFDI_STREAM", "1")
+    for path, cfg in ((drivers, _ros2_cfg()), (shuffled, None)):
+        got = open_log(path, cfg)
+        assert isinstance(got, Log)
+        want = read_log(path, cfg)
+        assert got.provenance == want.provenance
+        np.testing.assert_array_equal(got.current, want.current)
+
+
+def test_open_log_streams_a_long_mcap_by_its_summary(tmp_path: Path, monkeypatch) -> None:
+    import bgfdi_cli.logs._blocks as blocks
+
+    monkeypatch.delenv("BGFDI_STREAM", raising=False)
+    path = SAMPLES / "normal.mcap"  # 15,601 messages on /traction/fl
+    monkeypatch.setattr(blocks, "STREAM_MIN_SAMPLES", 15_602)
+    assert isinstance(open_log(path), Log)
+    monkeypatch.setattr(blocks, "STREAM_MIN_SAMPLES", 15_601)
+    assert isinstance(open_log(path), BlockedLog)
+    monkeypatch.setenv("BGFDI_STREAM", "0")
+    assert isinstance(open_log(path), Log)
+
+
+_FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
+
+
+def _diagnose(args: list[str], stream: str):
+    from click.testing import CliRunner
+
+    from bgfdi_cli.cli import main
+
+    res = CliRunner().invoke(main, args, env={"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": stream})
+    assert res.exit_code in (0, 1), res.output
+    return res
+
+
+def test_diagnose_streamed_mcap_writes_the_whole_log_bytes(tmp_path: Path, monkeypatch) -> None:
+    """Every output file, the PDF report included, byte for byte (blocks of 2000 rows)."""
+    import bgfdi_cli.diagnosis._stream as stream
+
+    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)
+    log = gappy_mcap(tmp_path)
+    _diagnose(["-q", "diagnose", str(log), "-o", str(tmp_path / "whole")], "0")
+    _diagnose(["-q", "diagnose", str(log), "-o", str(tmp_path / "blocks")], "1")
+    for f in _FILES:
+        assert (tmp_path / "whole" / f).read_bytes() == (tmp_path / "blocks" / f).read_bytes(), f
+
+
+def test_diagnose_says_on_v_that_an_mcap_is_read_whole(tmp_path: Path) -> None:
+    path = tmp_path / "shuffled.mcap"
+    _json_writer_log(path, n=3000, shuffle_rr=False, lost=(0, 0))
+    ok = _diagnose(["-v", "diagnose", str(path), "-o", str(tmp_path / "a"), "--no-report"], "1")
+    assert "read whole" not in ok.stderr
+    _json_writer_log(path, n=6000, shuffle_rr=True, lost=(0, 0))
+    res = _diagnose(["-v", "diagnose", str(path), "-o", str(tmp_path / "b"), "--no-report"], "1")
+    assert f"{path}: read whole, not in blocks: the messages of /traction/rr are not in increasing" in res.stderr
+
+
+def test_a_streamed_mcap_diagnosis_in_a_real_process(tmp_path: Path) -> None:
+    env = {"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": "1", "TMPDIR": str(tmp_path / "tmp"),
+           "PATH": "/usr/bin:/bin"}
+    (tmp_path / "tmp").mkdir()
+    log = SAMPLES / "puncture_rl.mcap"
+    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "-v", "diagnose", str(log), "-o", str(tmp_path / "s"),
+                         "--no-report"], env=env, capture_output=True, text=True, check=False)
+    assert cp.returncode == 1, cp.stderr  # the puncture alarms
+    assert "read whole" not in cp.stderr
+    _diagnose(["-q", "diagnose", str(log), "-o", str(tmp_path / "w"), "--no-report"], "0")
+    for f in _FILES[:4]:
+        assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "w" / f).read_bytes(), f
+    assert not list((tmp_path / "tmp").iterdir())  # the temporary files unlinked
