@@ -149,18 +149,24 @@ def test_a_file_of_mcaps_own_writer_with_topics_at_their_own_stamps(tmp_path: Pa
     assert [s.name for s in blocked.provenance.sources][-1] == "/vehicle/state"
 
 
-def test_a_ros2_bag_with_receive_jitter_in_blocks(tmp_path: Path) -> None:
+@pytest.mark.parametrize("time", [None, "header.stamp"])
+def test_a_ros2_bag_with_receive_jitter_in_blocks(tmp_path: Path, time: str | None) -> None:
     """JointState by joint name, a stamped array of voltages and a 50 Hz Odometry, each topic
-    with its own receive delays: the voltages' log times are the (jittered) time base, resampled
-    onto a uniform grid, the other topics interpolated onto it."""
+    with its own receive delays. By log_time, the voltages' (jittered) times are the time base,
+    resampled onto a uniform grid, the other topics interpolated onto it; by ``header.stamp``
+    every topic has the sample times."""
     ts = typestore()
     log = synthetic_log(n=2400, rate=200.0, seed=6)
     topics, msgs = drive_messages(ts, log, t0_ns=T0_NS, jitter_ns=600_000, seed=3, odom_every=4)
     path = tmp_path / "drive.mcap"
     write_mcap(path, ts, topics, msgs, chunk_size=1 << 15)
-    blocked = assert_blocks_are_the_whole_log(path, _ros2_cfg(), rows=600, overlap=90)
-    assert "jitter by up to 0.5" in blocked.provenance.notes[-1]
-    assert "resampled linearly onto a uniform 199.9" in blocked.provenance.notes[-1]
+    blocked = assert_blocks_are_the_whole_log(path, _ros2_cfg(time), rows=600, overlap=90)
+    notes = blocked.provenance.notes
+    if time is None:
+        assert "jitter by up to 0.5" in notes[-1] and "resampled linearly onto a uniform 199.9" in notes[-1]
+    else:
+        assert not any("resampled" in n for n in notes)
+        assert "speed, yaw_rate from /odom (600 samples at 50 Hz) interpolated" in " ".join(notes)
 
 
 def _ros2_cfg(time: str | None = None):

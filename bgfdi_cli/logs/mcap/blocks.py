@@ -4,7 +4,8 @@ The chunks are read in file order through the summary's chunk indexes (mcap's ``
 and ``Chunk`` records, as the whole-log reader's indexed read, :func:`.reader.indexed_chunks`):
 
 0. the message headers only (each chunk decompressed and scanned, no payload decoded): every
-   mapped topic's log times (int64), hence ``t0``, the sources' time stamps and what the loader
+   mapped topic's log times (int64; with ``[signals.mcap] time``, the stamps of that field, the
+   only one decoded), hence ``t0``, the sources' time stamps and what the loader
    decides from them alone (:func:`~bgfdi_cli.logs._assemble.align`: the time base, its trimming,
    which topics are taken as they are and which are interpolated, and where they have no data);
 1. the chunks decoded as the whole-log reader decodes them (one :class:`.topics.Topics` fed one
@@ -15,11 +16,11 @@ and ``Chunk`` records, as the whole-log reader's indexed read, :func:`.reader.in
 2. the block reader's second pass reads the batches back from that file: decoding a JSON log
    costs ~7 µs of processor time a row, reading its rows back a copy.
 
-Read so: the time base from ``log_time``; every mapped topic's messages in increasing log time in
+Read so: every mapped topic's messages in increasing time (``log_time``, or ``[signals.mcap] time``) in
 file order; the joints a topic's messages name the same in every message (one stream per topic);
 a summary whose statistics agree with the chunks, no damaged chunk, a data section whose CRC
-matches. Anything else (``[signals.mcap] time``, unchunked files, per-driver JointStates, a file
-the whole-log reader salvages or reports) raises :class:`StreamUnsupported` with the reason: the
+matches. Anything else (unchunked files, one JointState per wheel driver, a file the whole-log
+reader salvages or reports) raises :class:`StreamUnsupported` with the reason: the
 log is then read whole.
 """
 
@@ -45,13 +46,17 @@ BATCH_ROWS = 1 << 16
 _EMPTY = np.empty(0)
 
 
-def _topic_fields(mcap_map: Mapping[str, tuple[str, str]]) -> tuple[dict[str, list[tuple[str, str]]],
-                                                                     dict[str, list[str]]]:
-    """(topic → [(signal, field)] in the map's order, topic → its fields sorted), as the reader."""
+def _topic_fields(mcap_map: Mapping[str, tuple[str, str]], time_field: str | None,
+                  ) -> tuple[dict[str, list[tuple[str, str]]], dict[str, list[str]]]:
+    """(topic → [(signal, field)] in the map's order, topic → the fields to decode, sorted), as
+    :func:`.reader.read_mcap_raw` makes them."""
+    from bgfdi_cli.logs.mcap.streams import time_fields
+
     by_topic: dict[str, list[tuple[str, str]]] = {}
     for sig, (topic, fld) in mcap_map.items():
         by_topic.setdefault(topic, []).append((sig, fld))
-    return by_topic, {t: sorted({f for _, f in pairs}) for t, pairs in by_topic.items()}
+    return by_topic, {t: sorted({f for _, f in pairs} | set(time_fields(time_field)))
+                      for t, pairs in by_topic.items()}
 
 
 def base_samples(path: str, smap: SignalMap) -> int | None:
@@ -84,8 +89,6 @@ def plan_mcap(path: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    if smap.mcap_time is not None:
-        raise StreamUnsupported(f"time from the messages' {smap.mcap_time} is read on the whole log")
     with ThreadPoolExecutor(max_workers=1) as pool:
         digest = pool.submit(sha256_file, path)
         try:
@@ -121,12 +124,16 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
 
     proc = cfg.processing
     mcap_map = {**default_mcap_map(), **smap.mcap}
-    by_topic, fields = _topic_fields(mcap_map)
+    time_field = smap.mcap_time
+    by_topic, fields = _topic_fields(mcap_map, time_field)
     scaling = smap.scaling.get("mcap", {})
     if fh.read(8) != MAGIC:
         raise StreamUnsupported("not an MCAP file (the whole-log reader says so)")
     reader, summary = open_summary(fh)
-    stamps, total = _stamps(fh, summary, set(fields))
+    if time_field is None:
+        stamps, total = _log_times(fh, summary, set(fields))
+    else:
+        stamps, total = _field_times(fh, summary, sorted(fields), time_field, path)
     stats = summary.statistics
     if stats is not None and stats.message_count != total:
         raise StreamUnsupported("summary statistics disagree with the chunks")
@@ -136,7 +143,8 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
         raise StreamUnsupported("no message on any mapped topic")
     for topic, lt in stamps.items():
         if lt.shape[0] > 1 and not np.all(np.diff(lt) > 0):
-            raise StreamUnsupported(f"the messages of {topic} are not in increasing log time in file order")
+            raise StreamUnsupported(f"the messages of {topic} are not in increasing "
+                                    f"{time_field or 'log time'} in file order")
     t0 = min(int(lt[0]) for lt in stamps.values())
     times = _seconds(stamps, t0)
     del stamps
@@ -186,7 +194,7 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
     return blocked
 
 
-def _stamps(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, np.ndarray], int]:
+def _log_times(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, np.ndarray], int]:
     """Pass 0: each mapped topic's log times [ns] (int64, in file order, the reader's order within
     a chunk: channel by channel), and the number of messages of every channel."""
     from bgfdi_cli.logs.mcap.reader import indexed_chunks
@@ -215,6 +223,32 @@ def _stamps(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, np.
                 parts.setdefault(chan[c], []).append(lt if len(ids) == 1 else lt[cid == c])
         del buf, records
     return {t: np.concatenate(p) for t, p in parts.items()}, total
+
+
+def _field_times(fh: BinaryIO, summary: Any, topics: list[str], time_field: str,
+                 path: str) -> tuple[dict[str, np.ndarray], int]:
+    """Pass 0 with ``[signals.mcap] time``: each mapped topic's sample times [ns] from the
+    messages' ``builtin_interfaces/Time`` (decoding only that field, as the reader decodes it),
+    in file order; and the number of messages of every channel."""
+    from bgfdi_cli.logs.mcap.reader import indexed_chunks
+    from bgfdi_cli.logs.mcap.streams import _stamps, time_fields
+
+    tf = sorted(time_fields(time_field))
+    acc = _decoder(summary, dict.fromkeys(topics, tf), path)
+    parts: dict[str, list[np.ndarray]] = {}
+    for ci, records in indexed_chunks(fh, summary):
+        if isinstance(records, BaseException):
+            raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset} (the whole-log reader skips it)")
+        acc.add_chunk(records)
+        del records
+        for topic in topics:
+            if acc.times[topic]:
+                lt, table, present = (np.concatenate(x[topic]) for x in (acc.times, acc.values, acc.present))
+                seen = [f for f in tf if f in acc.seen[topic]]
+                parts.setdefault(topic, []).append(_stamps(topic, lt, table, present, tf, seen, time_field, path))
+                for x in (acc.times, acc.values, acc.present):
+                    x[topic].clear()
+    return {t: np.concatenate(p) for t, p in parts.items()}, acc.total
 
 
 def _seconds(stamps: dict[str, np.ndarray], t0: int) -> dict[str, np.ndarray]:

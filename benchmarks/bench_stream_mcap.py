@@ -1,0 +1,105 @@
+"""Benchmark of `bgfdi diagnose` (report included) on a 10,000,010-sample MCAP log, read in blocks.
+
+The 1M-row road drive of ``bench_diagnose.py`` (simulated into the work folder) is written as
+bgfdi's MCAP (``write_log``: four 1 kHz traction topics and /vehicle/state, JSON, zstd chunks),
+and copied ten times end to end (``_tile.tile_csv``) into a 10M-row CSV that a child process reads
+and writes as MCAP (~2 GB; the CSV is then deleted). Measured, each in a fresh process as
+``bench_diagnose.py`` measures diagnose: wall and processor time and peak resident memory (VmHWM)
+of
+
+* diagnose of the 1M-sample MCAP, whole (the default at that length) and in blocks
+  (``BGFDI_STREAM=1``), outputs compared byte for byte;
+* diagnose of the 10M-sample MCAP (in blocks: over ``STREAM_MIN_SAMPLES``);
+* ``read_log`` of the 1M-sample MCAP alone in a fresh process (the decoding's share).
+
+Targets: 10M samples in ≤ 1.5 GiB, in ≤ 10× the 1M-sample time. Processor time is the fairer
+comparison on a shared machine. ``--mcap1``/``--mcap10`` reuse files made by an earlier run
+(``--keep DIR`` keeps them).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from _tile import tile_csv
+from bench_diagnose import make_log
+from bench_stream import _best, _child, _diagnose
+
+# read_log alone in a fresh process, timed from before the imports as _CHILD times diagnose
+_READ = r"""
+import json, os, time
+t0 = time.perf_counter()
+from bgfdi_cli.logs import read_log
+read_log({log!r})
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM:")][0].split()[1]
+print(json.dumps({{"wall": time.perf_counter() - t0, "cpu": sum(os.times()[:2]), "maxrss_mib": int(hwm) / 1024}}))
+"""
+
+_CONVERT = r"""
+from bgfdi_cli.logs import read_log, write_log
+write_log(read_log({src!r}), {dst!r})
+"""
+
+
+def make_mcaps(workdir: Path, csv: Path | None = None) -> tuple[Path, Path]:
+    """The 1M-sample MCAP and the 10M-sample MCAP (from ``csv``, else a simulated 1M-row CSV)."""
+    from bgfdi_cli.params import load_params
+
+    if csv is None:
+        csv = workdir / "long.csv"
+        make_log(csv)
+    one, ten = workdir / "one.mcap", workdir / "ten.mcap"
+    subprocess.run([sys.executable, "-c", _CONVERT.format(src=str(csv), dst=str(one))], check=True)
+    big = workdir / "ten.csv"
+    tile_csv(csv, big, 10, float(load_params(None).vehicle.N))
+    subprocess.run([sys.executable, "-c", _CONVERT.format(src=str(big), dst=str(ten))], check=True)
+    big.unlink()
+    return one, ten
+
+
+def run(workdir: Path, mcap1: Path | None = None, mcap10: Path | None = None,
+        repeat: int = 2) -> list[tuple[str, float, str]]:
+    """Measure (the MCAP logs made in ``workdir`` unless both are given)."""
+    if mcap1 is None or mcap10 is None:
+        mcap1, mcap10 = make_mcaps(workdir)
+    whole = _best([_diagnose(mcap1, workdir / f"w{k}", None) for k in range(repeat)])
+    blocks = _best([_diagnose(mcap1, workdir / f"b{k}", "1") for k in range(repeat)])
+    ten = _diagnose(mcap10, workdir / "ten", None)  # one run: a few minutes of processor time
+    read1 = _best([_child(_READ.format(log=str(mcap1))) for _ in range(repeat)])
+    same = all((workdir / "w0" / f).read_bytes() == (workdir / "b0" / f).read_bytes()
+               for f in ("alarms.csv", "residuals.parquet", "summary.json", "report.pdf"))
+    size = mcap10.stat().st_size / 2**30
+    return [
+        ("mcap: diagnose 1M samples whole, CPU [s]", whole["cpu"],
+         f"wall {whole['wall']:.2f} s, peak {whole['maxrss_mib']:.0f} MiB (default below 1.2M samples)"),
+        ("mcap: diagnose 1M samples in blocks, CPU [s]", blocks["cpu"],
+         f"wall {blocks['wall']:.2f} s, peak {blocks['maxrss_mib']:.0f} MiB; outputs identical: {same}"),
+        ("mcap: read_log of the 1M-sample MCAP alone, CPU [s]", read1["cpu"],
+         f"wall {read1['wall']:.2f} s, peak {read1['maxrss_mib']:.0f} MiB"),
+        ("mcap: diagnose 10M samples in blocks, CPU [s]", ten["cpu"],
+         f"{size:.2f} GiB file, wall {ten['wall']:.1f} s, exit {ten['code']}"),
+        ("mcap: diagnose 10M samples, peak resident memory [MiB]", ten["maxrss_mib"], "target ≤ 1536"),
+        ("mcap: 10M / 1M diagnose processor time", ten["cpu"] / whole["cpu"],
+         f"target ≤ 10 (wall {ten['wall'] / whole['wall']:.1f})"),
+    ]
+
+
+if __name__ == "__main__":
+    import argparse
+    import tempfile
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mcap1", type=Path, default=None, help="existing 1M-sample MCAP to reuse")
+    ap.add_argument("--mcap10", type=Path, default=None, help="existing 10M-sample MCAP to reuse")
+    ap.add_argument("--csv", type=Path, default=None, help="existing 1M-row CSV to make the MCAPs from")
+    ap.add_argument("--keep", type=Path, default=None, help="make the MCAPs here and keep them")
+    ap.add_argument("--repeat", type=int, default=2, help="runs of the 1M-sample measurements, best kept")
+    a = ap.parse_args()
+    if a.keep is not None and (a.mcap1 is None or a.mcap10 is None):
+        a.keep.mkdir(parents=True, exist_ok=True)
+        a.mcap1, a.mcap10 = make_mcaps(a.keep, a.csv)
+    with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
+        for row in run(Path(tmp), a.mcap1, a.mcap10, a.repeat):
+            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}")
