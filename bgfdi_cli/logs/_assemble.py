@@ -16,7 +16,7 @@ What happens here, in order (docs/design.md §1):
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -237,69 +237,72 @@ def source_infos(sources: list[RawSource], owner: Mapping[str, RawSource],
                  for src in sources)
 
 
-def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
-    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+@dataclass
+class Masks:
+    """Steps 3 and 4 of :func:`assemble`: where the signals are invalid, in words too."""
+
+    valid: np.ndarray  # (n,) bool: every required signal valid, not next to a gap
+    vehicle: list[str]  # the vehicle signals with a value somewhere, in VEHICLE_SIGNALS order
+    vehicle_bad: dict[str, np.ndarray]  # vehicle signal → (n,) bool where invalid (those with any)
+    masked: list[MaskedInterval]  # sorted
+    notes: list[str]
+    warnings: list[str]
+
+
+#: what a signal's missing samples are: (bad (n,) bool or None for none, the sparse rate [Hz] or
+#: None), or None for a vehicle signal with no value at all (see :func:`_missing`)
+Judge = Callable[[str], "tuple[np.ndarray | None, float | None] | None"]
+
+
+def mask_missing(t: np.ndarray, period: float, proc: ProcessingConfig, path: str, judge: Judge,
+                 vehicle_signals: list[str]) -> Masks:
+    """Steps 3 and 4 of :func:`assemble` from each signal's missing samples (``judge``): the
+    required signals' NaN/inf runs and gaps in ``t`` make ``valid`` False, the vehicle signals'
+    their own ``vehicle_bad``; the masked intervals and the notes and warnings that say so.
 
     Raises
     ------
     LogError
-        Missing required signals (all named), too few samples, a required signal mostly missing.
+        A required signal mostly missing (``proc.mostly_missing``).
     """
-    path = raw.path
-    al = align(raw, proc)
-    t, keep, owner, period, notes = al.t, al.keep, al.owner, al.period, al.notes
     n = t.shape[0]
-    warnings = list(raw.warnings)
-    values: dict[str, np.ndarray] = {}
-    for src, sigs, out in al.feeds:
-        for s in sigs:
-            if out is None:
-                v = np.asarray(src.signals[s], dtype=float)
-                values[s] = v[keep] if src is al.base and keep is not None else v
-            else:
-                v = np.interp(t, src.time, src.signals[s])
-                v[out] = np.nan
-                values[s] = v
-
-    # ---- 3. NaN/inf runs
+    notes: list[str] = []
+    warnings: list[str] = []
     valid = np.ones(n, dtype=bool)
     runs_by_span: dict[tuple[int, int], list[str]] = {}
     sparse: dict[str, float] = {}
     for s in REQUIRED_SIGNALS:
-        filled, bad, rate = _missing(t, values[s], period, proc.gap_periods)
-        nbad = int(np.count_nonzero(bad))
+        bad, rate = judge(s)  # type: ignore[misc]
+        nbad = 0 if bad is None else int(np.count_nonzero(bad))
         if rate is not None:
             sparse[s] = rate
         if nbad == 0:
-            values[s] = filled
             continue
         if nbad > proc.mostly_missing * n or nbad == n:
             raise LogError(
                 f"required signal {s} is missing (empty, NaN or inf) in {nbad} of {n} samples "
                 f"({100.0 * nbad / n:.0f} %, limit {100.0 * proc.mostly_missing:.0f} %)", path)
-        values[s] = filled
-        valid &= ~bad
-        for span in _runs(bad):
+        valid &= ~bad  # type: ignore[operator]
+        for span in _runs(bad):  # type: ignore[arg-type]
             runs_by_span.setdefault(span, []).append(s)
-    vehicle: dict[str, np.ndarray] = {}
-    vehicle_valid: dict[str, np.ndarray] = {}
-    for s in VEHICLE_SIGNALS:
-        if s not in values:
-            continue
-        if not np.isfinite(values[s]).any():
+    vehicle: list[str] = []
+    vehicle_bad: dict[str, np.ndarray] = {}
+    for s in vehicle_signals:
+        got = judge(s)
+        if got is None:
             warnings.append(f"{s} has no value in the log; treated as not logged")
             continue
-        v, bad, rate = _missing(t, values[s], period, proc.gap_periods)
+        vehicle.append(s)
+        bad, rate = got
         if rate is not None:
             sparse[s] = rate
-        nbad = int(np.count_nonzero(bad))
+        nbad = 0 if bad is None else int(np.count_nonzero(bad))
         if nbad:
             if nbad > proc.mostly_missing * n:
                 warnings.append(f"{s} is missing in {nbad} of {n} samples ({100.0 * nbad / n:.0f} %)")
-            vehicle_valid[s] = ~bad
-            for span in _runs(bad):
+            vehicle_bad[s] = bad  # type: ignore[assignment]
+            for span in _runs(bad):  # type: ignore[arg-type]
                 runs_by_span.setdefault(span, []).append(s)
-        vehicle[s] = v
     by_rate: dict[str, list[str]] = {}
     for s, rate in sparse.items():
         by_rate.setdefault(f"{rate:.4g}", []).append(s)
@@ -328,6 +331,46 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
                      f"{proc.gap_periods:g} sample periods ({proc.gap_periods * period * 1e3:.3g} ms) "
                      f"masked; longest {longest:.6g} s")
     masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
+    return Masks(valid, vehicle, vehicle_bad, masked, notes, warnings)
+
+
+def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
+    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+
+    Raises
+    ------
+    LogError
+        Missing required signals (all named), too few samples, a required signal mostly missing.
+    """
+    path = raw.path
+    al = align(raw, proc)
+    t, keep, owner, period, notes = al.t, al.keep, al.owner, al.period, al.notes
+    n = t.shape[0]
+    warnings = list(raw.warnings)
+    values: dict[str, np.ndarray] = {}
+    for src, sigs, out in al.feeds:
+        for s in sigs:
+            if out is None:
+                v = np.asarray(src.signals[s], dtype=float)
+                values[s] = v[keep] if src is al.base and keep is not None else v
+            else:
+                v = np.interp(t, src.time, src.signals[s])
+                v[out] = np.nan
+                values[s] = v
+
+    # ---- 3. NaN/inf runs, 4. gaps in time
+    def judge(s: str) -> tuple[np.ndarray, float | None] | None:
+        if s in VEHICLE_SIGNALS and not np.isfinite(values[s]).any():
+            return None
+        values[s], bad, rate = _missing(t, values[s], period, proc.gap_periods)
+        return bad, rate
+
+    mk = mask_missing(t, period, proc, path, judge, [s for s in VEHICLE_SIGNALS if s in values])
+    valid, masked = mk.valid, mk.masked
+    notes += mk.notes
+    warnings += mk.warnings
+    vehicle = {s: values[s] for s in mk.vehicle}
+    vehicle_valid = {s: ~b for s, b in mk.vehicle_bad.items()}
 
     def stack(stem: str) -> np.ndarray:
         """The four wheels' columns as one column-major (n, 4) array: every wheel's column is

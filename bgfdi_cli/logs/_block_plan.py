@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bgfdi_cli.config import VEHICLE_SIGNALS, ProcessingConfig
-from bgfdi_cli.logs._assemble import _missing, _runs
+from bgfdi_cli.logs._assemble import _missing, mask_missing
 from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
 from bgfdi_cli.logs._types import MaskedInterval, Provenance
 
@@ -54,7 +54,6 @@ def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
     ``raw``: a :class:`~bgfdi_cli.logs._assemble.RawLog` whose sources carry their full time
     stamps and the names of their signals (no values); its notes (the reader's and step 2's),
     warnings, metadata and ``start_ns`` go to the provenance."""
-    from bgfdi_cli.errors import LogError
     from bgfdi_cli.logs import _with_epoch
     from bgfdi_cli.logs._assemble import source_infos
 
@@ -82,70 +81,18 @@ def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
                          slopes)
         return nf, bad, rate
 
-    valid = np.ones(n, dtype=bool)
-    runs_by_span: dict[tuple[int, int], list[str]] = {}
-    sparse: dict[str, float] = {}
-    for s in REQUIRED_SIGNALS:
+    def judge(s: str) -> tuple[np.ndarray | None, float | None] | None:
+        if s in VEHICLE_SIGNALS and count[s] == n:
+            return None
         if count[s] == 0:
-            continue
+            return None, None
         _, bad, rate = fill_of(s)
-        nbad = int(np.count_nonzero(bad))
-        if rate is not None:
-            sparse[s] = rate
-        if nbad == 0:
-            continue
-        if nbad > proc.mostly_missing * n or nbad == n:
-            raise LogError(
-                f"required signal {s} is missing (empty, NaN or inf) in {nbad} of {n} samples "
-                f"({100.0 * nbad / n:.0f} %, limit {100.0 * proc.mostly_missing:.0f} %)", path)
-        valid &= ~bad
-        for span in _runs(bad):
-            runs_by_span.setdefault(span, []).append(s)
-    vehicle: list[str] = []
-    for s in VEHICLE_SIGNALS:
-        if s not in count:
-            continue
-        if count[s] == n:
-            warnings.append(f"{s} has no value in the log; treated as not logged")
-            continue
-        vehicle.append(s)
-        if count[s] == 0:
-            continue
-        _, bad, rate = fill_of(s)
-        if rate is not None:
-            sparse[s] = rate
-        nbad = int(np.count_nonzero(bad))
-        if nbad:
-            if nbad > proc.mostly_missing * n:
-                warnings.append(f"{s} is missing in {nbad} of {n} samples ({100.0 * nbad / n:.0f} %)")
-            for span in _runs(bad):
-                runs_by_span.setdefault(span, []).append(s)
-    by_rate: dict[str, list[str]] = {}
-    for s, rate in sparse.items():
-        by_rate.setdefault(f"{rate:.4g}", []).append(s)
-    for rate, sigs in by_rate.items():
-        notes.append(f"{', '.join(sigs)}: logged in only some rows (~{rate} Hz); interpolated "
-                     f"linearly between the logged values")
-    masked = [MaskedInterval(float(t[i0]), float(t[i1]), "nan " + ", ".join(sigs))
-              for (i0, i1), sigs in runs_by_span.items()]
-    if runs_by_span:
-        nreq = int(np.count_nonzero(~valid))
-        nrun = len(runs_by_span)
-        notes.append(f"{nrun} run{'s' if nrun > 1 else ''} of missing values (empty, NaN, inf, or "
-                     f"outside a topic's span) masked and filled by linear interpolation "
-                     f"({nreq} samples of required signals invalid)")
-    dt = np.diff(t)
-    gaps = np.flatnonzero(dt > proc.gap_periods * period)
-    for i in gaps.tolist():
-        masked.append(MaskedInterval(float(t[i]), float(t[i + 1]), "gap"))
-    if gaps.size:
-        valid[gaps] = False
-        valid[gaps + 1] = False
-        notes.append(f"{gaps.size} gap{'s' if gaps.size > 1 else ''} in time longer than "
-                     f"{proc.gap_periods:g} sample periods ({proc.gap_periods * period * 1e3:.3g} ms) "
-                     f"masked; longest {float(dt[gaps].max()):.6g} s")
-    masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
-    del dt
+        return bad, rate
+
+    mk = mask_missing(t, period, proc, path, judge, [s for s in VEHICLE_SIGNALS if s in count])
+    valid, vehicle, masked = mk.valid, mk.vehicle, mk.masked
+    notes += mk.notes
+    warnings += mk.warnings
     sources = raw.sources  # type: ignore[attr-defined]
     owner: dict[str, object] = {}
     for src in sources:
@@ -156,7 +103,7 @@ def assemble_plan(path: str, fmt: str, wanted: dict[str, str], t: np.ndarray,
                       warnings=tuple(warnings), metadata=dict(raw.metadata),  # type: ignore[attr-defined]
                       start_ns=raw.start_ns)  # type: ignore[attr-defined]
     prov = _with_epoch(_ProvOnly(prov)).provenance  # type: ignore[arg-type]
-    vbad = {s: fills[s].bad for s in vehicle if s in fills and fills[s].bad.any()}
+    vbad = mk.vehicle_bad
     grid = _uniform_grid(t, valid, vbad, prov)
     columns = {s: c for s, c in wanted.items() if s in REQUIRED_SIGNALS or s in vehicle}
     return Plan(columns, fills, valid, vbad, tuple(vehicle), tuple(masked), prov, grid)
@@ -177,36 +124,17 @@ class _Grid:
 def _uniform_grid(t: np.ndarray, valid: np.ndarray, vbad: dict[str, np.ndarray],
                   prov: Provenance) -> _Grid | None:
     """The loader's resampling onto a uniform grid (logs/_uniform.py), or None when not needed."""
-    from bgfdi_cli.logs._uniform import JITTER_TOLERANCE
+    from bgfdi_cli.logs._uniform import grid_valid, uniform_grid
 
-    n = t.shape[0]
-    if n < 3:
+    if t.shape[0] < 3:
         return None
-    d = np.diff(t)
-    dt = float(np.median(d))
-    dev = np.abs(d - dt)
-    del d
-    if float(dev.max()) <= JITTER_TOLERANCE * dt:
+    dt = float(np.median(np.diff(t)))
+    grid = uniform_grid(t, dt)  # on the time column only, as uniform_time_base does on the log
+    if grid is None:
         return None
-    # the same arithmetic as uniform_time_base, on the time column only
-    near = dev < 0.5 * dt
-    jitter = float(dev[near].max()) if near.any() else 0.0
-    long_steps = int(np.count_nonzero(~near))
-    del dev, near
-    m = int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1
-    tu = t[0] + np.arange(m) * dt
-    hi = np.clip(np.searchsorted(t, tu, side="left"), 1, n - 1)
-    vu = valid[hi] & valid[hi - 1] & (t[hi] - t[hi - 1] <= 2.0 * dt)
+    tu, hi, note = grid
     vv = {s: ~b[hi] & ~b[hi - 1] for s, b in vbad.items()}
-    what = []
-    if jitter > JITTER_TOLERANCE * dt:
-        what.append(f"time stamps jitter by up to {jitter * 1e3:.3g} ms ({jitter / dt:.1%} of the "
-                    f"{dt * 1e3:.4g} ms period)")
-    if long_steps:
-        what.append(f"{long_steps} step{'s' if long_steps > 1 else ''} of 1.5 periods or more "
-                    "(missing samples or gaps)")
-    note = f"{' and '.join(what)}: resampled linearly onto a uniform {1 / dt:.6g} Hz grid ({m} samples)"
-    return _Grid(tu, hi, vu, vv, dataclasses.replace(prov, notes=(*prov.notes, note)))
+    return _Grid(tu, hi, grid_valid(t, hi, dt, valid), vv, dataclasses.replace(prov, notes=(*prov.notes, note)))
 
 
 def _mask(chunks: list, n: int) -> np.ndarray:
