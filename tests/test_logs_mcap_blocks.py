@@ -22,7 +22,7 @@ from _support.logs import synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap
 from _support.stream_logs import gappy_csv
 
-import bgfdi_cli.logs.mcap.blocks as mcap_blocks
+import bgfdi_cli.logs.mcap.block_rows as block_rows
 from bgfdi_cli import WHEELS
 from bgfdi_cli.config import DEFAULT_CONFIG, parse_config
 from bgfdi_cli.logs import (
@@ -42,7 +42,7 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 @pytest.fixture(autouse=True)
 def _small_batches(monkeypatch) -> None:
-    monkeypatch.setattr(mcap_blocks, "BATCH_ROWS", 900)  # many batches, not one per log
+    monkeypatch.setattr(block_rows, "BATCH_ROWS", 900)  # many batches, not one per log
 
 
 def assert_blocks_are_the_whole_log(path: Path, cfg=None, rows: int = 1700, overlap: int = 250) -> BlockedLog:

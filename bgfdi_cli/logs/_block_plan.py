@@ -6,10 +6,12 @@ intervals, notes, the uniform grid — by the same rules (reusing the loader's `
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from bgfdi_cli._spill import trim_heap
 from bgfdi_cli.config import VEHICLE_SIGNALS, ProcessingConfig
 from bgfdi_cli.logs._assemble import _missing, mask_missing
 from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
@@ -151,3 +153,48 @@ def _mask(chunks: list, n: int) -> np.ndarray:
 @dataclass(frozen=True)
 class _ProvOnly:
     provenance: Provenance
+
+
+def _pass1(path: str, fmt: str, header: list[str], wanted: Mapping[str, object], scaling: Mapping,
+           read_bytes: int, tparts: list | None = None,
+           batches: Iterable[dict[str, np.ndarray]] | None = None,
+           ) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
+    """Pass 1 (:mod:`._blocks`' docstring): the time column per batch, and per signal its non-finite
+    samples per batch, their count and the anchors of the fill; and the number of rows.
+    ``batches``: the rows on the time base, when not the file's (:func:`_batches`)."""
+    times: list[np.ndarray] = []
+    nonfinite: dict[str, list] = {s: [] for s in wanted if s != "time"}
+    count = dict.fromkeys(nonfinite, 0)
+    anchors: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in nonfinite}
+    i0 = 0
+    prev_bad: dict[str, bool] = dict.fromkeys(nonfinite, False)
+    if batches is None:
+        from bgfdi_cli.logs._blocks import _batches
+
+        batches = _batches(path, fmt, header, wanted, scaling, read_bytes, tparts)  # type: ignore[arg-type]
+    for cols in batches:
+        m = next(iter(cols.values())).shape[0]
+        if "time" in cols:
+            times.append(cols["time"])
+        for s in nonfinite:
+            fin = np.isfinite(cols[s])
+            nb = m - int(np.count_nonzero(fin))
+            nonfinite[s].append((m, None if nb == 0 else ~fin))
+            count[s] += nb
+            if nb == 0 and not prev_bad[s]:
+                anchors[s].append((np.array([i0, i0 + m - 1]), cols[s][[0, m - 1]]))
+                continue
+            # finite samples next to a missing one (and each batch's ends): the fill's brackets
+            near = np.zeros(m, dtype=bool)
+            near[:-1] |= ~fin[1:]
+            near[1:] |= ~fin[:-1]
+            near[[0, m - 1]] = True
+            if prev_bad[s]:
+                near[0] = True
+            idx = np.flatnonzero(near & fin)
+            anchors[s].append((i0 + idx, cols[s][idx]))
+            prev_bad[s] = not fin[-1]
+        i0 += m
+        del cols
+        trim_heap()
+    return times, nonfinite, count, anchors, i0

@@ -25,16 +25,15 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from bgfdi_cli import WHEELS
-from bgfdi_cli._spill import trim_heap
 from bgfdi_cli.config import ProcessingConfig, SignalMap, VehicleConfig
-from bgfdi_cli.logs._block_plan import StreamUnsupported, _Fill, _Grid, assemble_plan
+from bgfdi_cli.logs._block_plan import StreamUnsupported, _Fill, _Grid, _pass1, assemble_plan
 from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
 from bgfdi_cli.logs._types import Log, MaskedInterval, Provenance
 
@@ -366,49 +365,6 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
             except StreamUnsupported as exc:
                 logging.getLogger("bgfdi").info("%s: read whole, not in blocks: %s", p, exc)
     return read_log(p, cfg, signal_map=signal_map)
-
-
-def _pass1(path: str, fmt: str, header: list[str], wanted: Mapping[str, object], scaling: Mapping,
-           read_bytes: int, tparts: list | None = None,
-           batches: Iterable[dict[str, np.ndarray]] | None = None,
-           ) -> tuple[list[np.ndarray], dict[str, list], dict[str, int], dict[str, list], int]:
-    """Pass 1 (module docstring): the time column per batch, and per signal its non-finite
-    samples per batch, their count and the anchors of the fill; and the number of rows.
-    ``batches``: the rows on the time base, when not the file's (:func:`_batches`)."""
-    times: list[np.ndarray] = []
-    nonfinite: dict[str, list] = {s: [] for s in wanted if s != "time"}
-    count = dict.fromkeys(nonfinite, 0)
-    anchors: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in nonfinite}
-    i0 = 0
-    prev_bad: dict[str, bool] = dict.fromkeys(nonfinite, False)
-    if batches is None:
-        batches = _batches(path, fmt, header, wanted, scaling, read_bytes, tparts)  # type: ignore[arg-type]
-    for cols in batches:
-        m = next(iter(cols.values())).shape[0]
-        if "time" in cols:
-            times.append(cols["time"])
-        for s in nonfinite:
-            fin = np.isfinite(cols[s])
-            nb = m - int(np.count_nonzero(fin))
-            nonfinite[s].append((m, None if nb == 0 else ~fin))
-            count[s] += nb
-            if nb == 0 and not prev_bad[s]:
-                anchors[s].append((np.array([i0, i0 + m - 1]), cols[s][[0, m - 1]]))
-                continue
-            # finite samples next to a missing one (and each batch's ends): the fill's brackets
-            near = np.zeros(m, dtype=bool)
-            near[:-1] |= ~fin[1:]
-            near[1:] |= ~fin[:-1]
-            near[[0, m - 1]] = True
-            if prev_bad[s]:
-                near[0] = True
-            idx = np.flatnonzero(near & fin)
-            anchors[s].append((i0 + idx, cols[s][idx]))
-            prev_bad[s] = not fin[-1]
-        i0 += m
-        del cols
-        trim_heap()
-    return times, nonfinite, count, anchors, i0
 
 
 def _plan(path: str, fmt: str, csv_map: Mapping[str, str], scaling: Mapping, time_unit: str,
