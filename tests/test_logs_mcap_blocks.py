@@ -24,7 +24,7 @@ from _support.stream_logs import gappy_csv
 
 import bgfdi_cli.logs.mcap.block_rows as block_rows
 from bgfdi_cli import WHEELS
-from bgfdi_cli.config import DEFAULT_CONFIG, parse_config
+from bgfdi_cli.config import DEFAULT_CONFIG, load_config, parse_config
 from bgfdi_cli.logs import (
     BlockedLog,
     Log,
@@ -261,3 +261,18 @@ def test_a_streamed_mcap_diagnosis_in_a_real_process(tmp_path: Path) -> None:
     for f in _FILES[:4]:
         assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "w" / f).read_bytes(), f
     assert not list((tmp_path / "tmp").iterdir())  # the temporary files unlinked
+
+
+def test_identify_a_lift_run_mcap_in_blocks_writes_the_whole_runs_parameter_file(tmp_path: Path) -> None:
+    """identify reads a long lift run through the block reader: an MCAP one now too."""
+    from bgfdi_cli.identification import BlockedRun, IdentifySettings, identify, open_lift_run
+    from bgfdi_cli.params import write_params
+
+    cfg = load_config()
+    path = SAMPLES / "lift_calibration.mcap"  # 6001 rows
+    run = open_lift_run(path, cfg, min_rows=1000)
+    assert isinstance(run, BlockedRun)
+    for name, got in (("whole", read_log(path, cfg)), ("blocks", run)):
+        res = identify([got], cfg, IdentifySettings(block_rows=0 if name == "whole" else 1500))
+        write_params(res.to_parameter_set(cfg, "2026-12-25T00:00:00Z"), tmp_path / f"{name}.toml")
+    assert (tmp_path / "whole.toml").read_bytes() == (tmp_path / "blocks.toml").read_bytes()
