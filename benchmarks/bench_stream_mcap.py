@@ -7,9 +7,9 @@ and writes as MCAP (~2 GB; the CSV is then deleted). Measured, each in a fresh p
 ``bench_diagnose.py`` measures diagnose: wall and processor time and peak resident memory (VmHWM)
 of
 
-* diagnose of the 1M-sample MCAP, whole (the default at that length) and in blocks
-  (``BGFDI_STREAM=1``), outputs compared byte for byte;
-* diagnose of the 10M-sample MCAP (in blocks: over ``STREAM_MIN_SAMPLES``);
+* diagnose of the 1M-sample MCAP whole (``BGFDI_STREAM=0``) and in blocks (the default over
+  ``STREAM_MIN_SAMPLES``), outputs compared byte for byte;
+* diagnose of the 10M-sample MCAP (in blocks);
 * ``read_log`` of the 1M-sample MCAP alone in a fresh process (the decoding's share).
 
 Targets: 10M samples in ≤ 1.5 GiB, in ≤ 10× the 1M-sample time. Processor time is the fairer
@@ -19,6 +19,7 @@ comparison on a shared machine. ``--mcap1``/``--mcap10`` reuse files made by an 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -64,8 +65,8 @@ def run(workdir: Path, mcap1: Path | None = None, mcap10: Path | None = None,
     """Measure (the MCAP logs made in ``workdir`` unless both are given)."""
     if mcap1 is None or mcap10 is None:
         mcap1, mcap10 = make_mcaps(workdir)
-    whole = _best([_diagnose(mcap1, workdir / f"w{k}", None) for k in range(repeat)])
-    blocks = _best([_diagnose(mcap1, workdir / f"b{k}", "1") for k in range(repeat)])
+    whole = _best([_diagnose(mcap1, workdir / f"w{k}", "0") for k in range(repeat)])
+    blocks = _best([_diagnose(mcap1, workdir / f"b{k}", None) for k in range(repeat)])
     ten = _diagnose(mcap10, workdir / "ten", None)  # one run: a few minutes of processor time
     read1 = _best([_child(_READ.format(log=str(mcap1))) for _ in range(repeat)])
     same = all((workdir / "w0" / f).read_bytes() == (workdir / "b0" / f).read_bytes()
@@ -73,7 +74,7 @@ def run(workdir: Path, mcap1: Path | None = None, mcap10: Path | None = None,
     size = mcap10.stat().st_size / 2**30
     return [
         ("mcap: diagnose 1M samples whole, CPU [s]", whole["cpu"],
-         f"wall {whole['wall']:.2f} s, peak {whole['maxrss_mib']:.0f} MiB (default below 1.2M samples)"),
+         f"wall {whole['wall']:.2f} s, peak {whole['maxrss_mib']:.0f} MiB (BGFDI_STREAM=0)"),
         ("mcap: diagnose 1M samples in blocks, CPU [s]", blocks["cpu"],
          f"wall {blocks['wall']:.2f} s, peak {blocks['maxrss_mib']:.0f} MiB; outputs identical: {same}"),
         ("mcap: read_log of the 1M-sample MCAP alone, CPU [s]", read1["cpu"],
@@ -81,8 +82,8 @@ def run(workdir: Path, mcap1: Path | None = None, mcap10: Path | None = None,
         ("mcap: diagnose 10M samples in blocks, CPU [s]", ten["cpu"],
          f"{size:.2f} GiB file, wall {ten['wall']:.1f} s, exit {ten['code']}"),
         ("mcap: diagnose 10M samples, peak resident memory [MiB]", ten["maxrss_mib"], "target ≤ 1536"),
-        ("mcap: 10M / 1M diagnose processor time", ten["cpu"] / whole["cpu"],
-         f"target ≤ 10 (wall {ten['wall'] / whole['wall']:.1f})"),
+        ("mcap: 10M / 1M diagnose processor time (both in blocks)", ten["cpu"] / blocks["cpu"],
+         f"target ≤ 10 (wall {ten['wall'] / blocks['wall']:.1f}); against 1M whole: {ten['cpu'] / whole['cpu']:.2f}"),
     ]
 
 
@@ -100,6 +101,8 @@ if __name__ == "__main__":
     if a.keep is not None and (a.mcap1 is None or a.mcap10 is None):
         a.keep.mkdir(parents=True, exist_ok=True)
         a.mcap1, a.mcap10 = make_mcaps(a.keep, a.csv)
+    print(f"load average {os.getloadavg()}", flush=True)
     with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
         for row in run(Path(tmp), a.mcap1, a.mcap10, a.repeat):
-            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}")
+            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}", flush=True)
+    print(f"load average {os.getloadavg()}")

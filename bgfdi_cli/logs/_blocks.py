@@ -13,12 +13,13 @@ same masked intervals and provenance. Two passes over the file:
 Read this way: CSV, ``.csv.gz``, ``.csv.zst`` (pyarrow's streaming CSV reader on a decompressing
 input stream), with float time stamps that are not an epoch (seconds or another unit); Parquet
 one row group at a time (:mod:`._blocks_parquet`; any time column type, the whole time column
-read in the first pass).
+read in the first pass); MCAP chunk by chunk (:mod:`.mcap.blocks`: the topics' time stamps
+first, the first pass's rows kept in a temporary file for the second).
 Stamps that jitter or step over missing periods are resampled onto the uniform grid of
-:func:`~bgfdi_cli.logs.uniform_time_base`, decided in the first pass. Everything else — MCAP, MDF
-and CAN logs, a CSV whose time is ISO-8601 text or an epoch, a file with a defect the loader
-reports or salvages, a signal with a single finite sample — raises :class:`StreamUnsupported`
-with the reason; the caller then reads the whole log.
+:func:`~bgfdi_cli.logs.uniform_time_base`, decided in the first pass. Everything else — MDF
+and CAN logs, a CSV whose time is ISO-8601 text or an epoch, an MCAP variant :mod:`.mcap.blocks`
+names, a file with a defect the loader reports or salvages, a signal with a single finite
+sample — raises :class:`StreamUnsupported` with the reason; the caller then reads the whole log.
 """
 
 from __future__ import annotations
@@ -44,8 +45,11 @@ READ_BYTES = 1 << 22
 #: ~15 % of processor time at 1M rows) would peak at about 1.5 GiB
 STREAM_MIN_BYTES = 256 << 20
 #: :func:`open_log` reads an MCAP log in blocks from this many messages on the topic of
-#: ``voltage_fl`` (its summary's statistics): the rows of a CSV of :data:`STREAM_MIN_BYTES`
-STREAM_MIN_SAMPLES = 1_200_000
+#: ``voltage_fl`` (its summary's statistics). Decoding dominates either way: at 1M samples of
+#: bgfdi's layout the block path took the whole path's processor time (13.9 against 14.3 s for a
+#: diagnose with its report, best of two at load 7–10) and under half its memory (448 against
+#: 1032 MiB), benchmarks/bench_stream_mcap.py
+STREAM_MIN_SAMPLES = 500_000
 #: the formats :func:`open_blocks` can read in blocks
 _STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap")
 #: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
@@ -337,8 +341,9 @@ def finish_plan(path: str, fmt: str, header: list[str], wanted: dict[str, str], 
 def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
              signal_map: SignalMap | None = None) -> Log | BlockedLog:
     """The log whole (:func:`~bgfdi_cli.logs.read_log`), or in blocks (:func:`open_blocks`) when
-    it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it; Parquet: half)
-    that can be read so. The environment
+    it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it; Parquet: half),
+    or an MCAP of at least :data:`STREAM_MIN_SAMPLES` samples, that can be read so (when it
+    cannot, the reason is logged at level INFO: ``bgfdi -v``). The environment
     variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import read_log
