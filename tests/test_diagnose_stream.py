@@ -139,18 +139,21 @@ def test_residuals_parquet_in_row_groups_is_one_write_table(tmp_path: Path, monk
     assert f.read().equals(pq.read_table(tmp_path / "one.parquet"))
 
 
-def test_a_long_csv_is_streamed_by_the_command(tmp_path: Path, monkeypatch) -> None:
+@pytest.mark.parametrize("name", ["puncture_rl.csv.gz", "puncture_rl.mcap"])
+def test_a_long_log_is_streamed_by_the_command(tmp_path: Path, monkeypatch, name: str) -> None:
     """A real process: above the size threshold the log is read in blocks (forced here by the
-    variable), the outputs the same; the streaming path spills into the temporary folder."""
+    variable), the outputs the same; the streaming path spills into the temporary folder (and
+    the MCAP block reader's rows file is unlinked)."""
     import subprocess
 
     env = {"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": "1", "TMPDIR": str(tmp_path / "tmp"),
            "PATH": "/usr/bin:/bin"}
     (tmp_path / "tmp").mkdir()
-    log = SAMPLES / "puncture_rl.csv.gz"
-    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "-q", "diagnose", str(log), "-o", str(tmp_path / "s"),
+    log = SAMPLES / name
+    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "-v", "diagnose", str(log), "-o", str(tmp_path / "s"),
                          "--no-report"], env=env, capture_output=True, text=True, check=False)
     assert cp.returncode == 1, cp.stderr  # the puncture alarms
+    assert "read whole" not in cp.stderr  # in blocks indeed
     _cli(log, tmp_path / "w", "0")
     for f in _FILES[:4]:
         assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "w" / f).read_bytes(), f

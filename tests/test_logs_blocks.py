@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _support.logs import synthetic_log
-from _support.stream_logs import gappy_csv
+from _support.stream_logs import assert_blocks_are_the_whole_log, gappy_csv
 
 from bgfdi_cli.logs import StreamUnsupported, open_blocks, read_log, uniform_time_base, write_log
 
@@ -16,40 +16,8 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 
 def _assert_same(path: Path, rows: int, overlap: int, read_bytes: int) -> int:
-    whole = uniform_time_base(read_log(path))
-    blocked = open_blocks(path, read_bytes=read_bytes)
-    assert blocked.n == whole.n and blocked.dt == whole.dt
-    assert np.array_equal(blocked.time, whole.time)
-    assert blocked.provenance == whole.provenance
-    assert blocked.masked == whole.masked
-    assert blocked.vehicle == tuple(whole.vehicle)
-    parts: dict[str, list[np.ndarray]] = {}
-    count = 0
-    end = 0
-    for b in blocked.blocks(rows, overlap):
-        count += 1
-        lg = b.log
-        assert b.lo == end and b.start == max(0, b.lo - overlap)
-        assert b.start + lg.n == min(whole.n, b.hi + overlap)
-        assert lg.dt == whole.dt
-        end = b.hi
-        window = slice(b.start, b.start + lg.n)
-        for name in ("time", "voltage", "current", "motor_angle", "wheel_angle", "valid"):
-            np.testing.assert_array_equal(getattr(lg, name), getattr(whole, name)[window], err_msg=name)
-        for s, v in whole.vehicle.items():
-            np.testing.assert_array_equal(lg.vehicle[s], v[window], err_msg=s)
-            ok = whole.vehicle_valid.get(s)
-            got = lg.vehicle_valid.get(s)
-            if ok is None:
-                assert got is None
-            else:
-                np.testing.assert_array_equal(got if got is not None else True, ok[window], err_msg=s)
-        for name in ("current", "wheel_angle"):
-            parts.setdefault(name, []).append(getattr(lg, name)[b.inner])
-    assert end == whole.n
-    for name, chunks in parts.items():
-        np.testing.assert_array_equal(np.concatenate(chunks), getattr(whole, name))
-    return count
+    return assert_blocks_are_the_whole_log(uniform_time_base(read_log(path)), open_blocks(path, read_bytes=read_bytes),
+                                           rows, overlap)
 
 
 @pytest.mark.parametrize("name", ["normal.csv.gz", "speed_bias.csv.gz"])

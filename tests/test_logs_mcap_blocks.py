@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -20,7 +18,7 @@ import numpy as np
 import pytest
 from _support.logs import synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap
-from _support.stream_logs import gappy_csv
+from _support.stream_logs import assert_blocks_are_the_whole_log, gappy_csv
 
 import bgfdi_cli.logs.mcap.block_rows as block_rows
 from bgfdi_cli import WHEELS
@@ -45,30 +43,9 @@ def _small_batches(monkeypatch) -> None:
     monkeypatch.setattr(block_rows, "BATCH_ROWS", 900)  # many batches, not one per log
 
 
-def assert_blocks_are_the_whole_log(path: Path, cfg=None, rows: int = 1700, overlap: int = 250) -> BlockedLog:
-    whole = uniform_time_base(read_log(path, cfg))
+def assert_blocks_are_whole(path: Path, cfg=None, rows: int = 1700, overlap: int = 250) -> BlockedLog:
     blocked = open_blocks(path, cfg)
-    assert blocked.n == whole.n and blocked.dt == whole.dt
-    np.testing.assert_array_equal(blocked.time, whole.time)
-    assert blocked.provenance == whole.provenance
-    assert blocked.masked == whole.masked
-    assert blocked.vehicle == tuple(whole.vehicle)
-    end = 0
-    for b in blocked.blocks(rows, overlap):
-        lg = b.log
-        assert b.lo == end and lg.dt == whole.dt
-        end = b.hi
-        window = slice(b.start, b.start + lg.n)
-        for name in ("time", "voltage", "current", "motor_angle", "wheel_angle", "valid"):
-            np.testing.assert_array_equal(getattr(lg, name), getattr(whole, name)[window], err_msg=name)
-        for s, v in whole.vehicle.items():
-            np.testing.assert_array_equal(lg.vehicle[s], v[window], err_msg=s)
-            ok = whole.vehicle_valid.get(s)
-            got = lg.vehicle_valid.get(s)
-            assert (ok is None) == (got is None), s
-            if ok is not None:
-                np.testing.assert_array_equal(got, ok[window], err_msg=s)
-    assert end == whole.n
+    assert assert_blocks_are_the_whole_log(uniform_time_base(read_log(path, cfg)), blocked, rows, overlap) > 1
     return blocked
 
 
@@ -84,12 +61,12 @@ def gappy_mcap(tmp_path: Path) -> Path:
 
 @pytest.mark.parametrize("name", ["puncture_rl.mcap", "field_drive.mcap"])
 def test_sample_mcap_logs_in_blocks_equal_the_whole_log(name: str) -> None:
-    assert_blocks_are_the_whole_log(SAMPLES / name)
+    assert_blocks_are_whole(SAMPLES / name)
 
 
 def test_gaps_missing_values_and_a_decimated_topic_in_blocks(tmp_path: Path) -> None:
     path = gappy_mcap(tmp_path)
-    blocked = assert_blocks_are_the_whole_log(path, rows=1100, overlap=300)
+    blocked = assert_blocks_are_whole(path, rows=1100, overlap=300)
     notes = " ".join(blocked.provenance.notes)
     assert "interpolated linearly onto /traction/fl's time base" in notes and "gap" in notes
     assert any(m.reason.startswith("nan current") for m in blocked.masked)
@@ -142,7 +119,7 @@ def _json_writer_log(path: Path, n: int = 9000, rr_from: int = 40, lost: tuple[i
 def test_a_file_of_mcaps_own_writer_with_topics_at_their_own_stamps(tmp_path: Path) -> None:
     path = tmp_path / "writer.mcap"
     _json_writer_log(path)
-    blocked = assert_blocks_are_the_whole_log(path, rows=2000, overlap=100)
+    blocked = assert_blocks_are_whole(path, rows=2000, overlap=100)
     notes = " ".join(blocked.provenance.notes)
     assert "time base trimmed" in notes and "fall in gaps of /traction/rr" in notes
     assert "resampled linearly onto a uniform" not in notes  # the time base is /traction/fl's own
@@ -160,7 +137,7 @@ def test_a_ros2_bag_with_receive_jitter_in_blocks(tmp_path: Path, time: str | No
     topics, msgs = drive_messages(ts, log, t0_ns=T0_NS, jitter_ns=600_000, seed=3, odom_every=4)
     path = tmp_path / "drive.mcap"
     write_mcap(path, ts, topics, msgs, chunk_size=1 << 15)
-    blocked = assert_blocks_are_the_whole_log(path, _ros2_cfg(time), rows=600, overlap=90)
+    blocked = assert_blocks_are_whole(path, _ros2_cfg(time), rows=600, overlap=90)
     notes = blocked.provenance.notes
     if time is None:
         assert "jitter by up to 0.5" in notes[-1] and "resampled linearly onto a uniform 199.9" in notes[-1]
@@ -246,21 +223,6 @@ def test_diagnose_says_on_v_that_an_mcap_is_read_whole(tmp_path: Path) -> None:
     _json_writer_log(path, n=6000, shuffle_rr=True, lost=(0, 0))
     res = _diagnose(["-v", "diagnose", str(path), "-o", str(tmp_path / "b"), "--no-report"], "1")
     assert f"{path}: read whole, not in blocks: the messages of /traction/rr are not in increasing" in res.stderr
-
-
-def test_a_streamed_mcap_diagnosis_in_a_real_process(tmp_path: Path) -> None:
-    env = {"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": "1", "TMPDIR": str(tmp_path / "tmp"),
-           "PATH": "/usr/bin:/bin"}
-    (tmp_path / "tmp").mkdir()
-    log = SAMPLES / "puncture_rl.mcap"
-    cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "-v", "diagnose", str(log), "-o", str(tmp_path / "s"),
-                         "--no-report"], env=env, capture_output=True, text=True, check=False)
-    assert cp.returncode == 1, cp.stderr  # the puncture alarms
-    assert "read whole" not in cp.stderr
-    _diagnose(["-q", "diagnose", str(log), "-o", str(tmp_path / "w"), "--no-report"], "0")
-    for f in _FILES[:4]:
-        assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "w" / f).read_bytes(), f
-    assert not list((tmp_path / "tmp").iterdir())  # the temporary files unlinked
 
 
 def test_identify_a_lift_run_mcap_in_blocks_writes_the_whole_runs_parameter_file(tmp_path: Path) -> None:

@@ -1,4 +1,5 @@
-"""A CSV log with every kind of hole the loader handles, for the block reader and streamed diagnosis."""
+"""A CSV log with every kind of hole the loader handles, for the block reader and streamed diagnosis;
+and the check that a block reader's blocks are the whole log's rows."""
 
 from __future__ import annotations
 
@@ -33,3 +34,41 @@ def gappy_csv(tmp_path: Path, suffix: str = ".csv") -> Path:
     path = tmp_path / f"gappy{suffix}"
     write_log(log, path)
     return path
+
+
+def assert_blocks_are_the_whole_log(whole, blocked, rows: int, overlap: int) -> int:
+    """Every block of ``blocked`` (a BlockedLog) holds the rows of ``whole`` (the log on its
+    uniform time base) bit for bit, and the whole log's time base, masks and provenance; returns
+    the number of blocks."""
+    assert blocked.n == whole.n and blocked.dt == whole.dt
+    assert np.array_equal(blocked.time, whole.time)
+    assert blocked.provenance == whole.provenance
+    assert blocked.masked == whole.masked
+    assert blocked.vehicle == tuple(whole.vehicle)
+    parts: dict[str, list[np.ndarray]] = {}
+    count = 0
+    end = 0
+    for b in blocked.blocks(rows, overlap):
+        count += 1
+        lg = b.log
+        assert b.lo == end and b.start == max(0, b.lo - overlap)
+        assert b.start + lg.n == min(whole.n, b.hi + overlap)
+        assert lg.dt == whole.dt
+        end = b.hi
+        window = slice(b.start, b.start + lg.n)
+        for name in ("time", "voltage", "current", "motor_angle", "wheel_angle", "valid"):
+            np.testing.assert_array_equal(getattr(lg, name), getattr(whole, name)[window], err_msg=name)
+        for s, v in whole.vehicle.items():
+            np.testing.assert_array_equal(lg.vehicle[s], v[window], err_msg=s)
+            ok = whole.vehicle_valid.get(s)
+            got = lg.vehicle_valid.get(s)
+            if ok is None:
+                assert got is None
+            else:
+                np.testing.assert_array_equal(got if got is not None else True, ok[window], err_msg=s)
+        for name in ("current", "wheel_angle"):
+            parts.setdefault(name, []).append(getattr(lg, name)[b.inner])
+    assert end == whole.n
+    for name, chunks in parts.items():
+        np.testing.assert_array_equal(np.concatenate(chunks), getattr(whole, name))
+    return count
