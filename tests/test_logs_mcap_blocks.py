@@ -126,6 +126,20 @@ def test_a_file_of_mcaps_own_writer_with_topics_at_their_own_stamps(tmp_path: Pa
     assert [s.name for s in blocked.provenance.sources][-1] == "/vehicle/state"
 
 
+def test_units_and_scaling_of_the_signal_map_in_blocks(tmp_path: Path) -> None:
+    """Topic values converted to SI before they are interpolated onto the time base, as the
+    whole-log reader converts its sources (mA and a sign on a wheel's current, km/h on the speed
+    of the 50 Hz vehicle topic)."""
+    path = tmp_path / "writer.mcap"
+    _json_writer_log(path, n=4000)
+    doc = tomllib.loads(DEFAULT_CONFIG.read_text())
+    doc["signals"]["mcap"] = {"current_fr": {"topic": "/traction/fr", "field": "current", "unit": "mA", "scale": -1},
+                              "speed": {"topic": "/vehicle/state", "field": "speed", "unit": "km/h"}}
+    blocked = assert_blocks_are_whole(path, parse_config(doc, "units.toml"))
+    assert any(n.startswith("converted to SI as the signal map says: current_fr (mA → A, ·-1), speed (km/h")
+               for n in blocked.provenance.notes)
+
+
 @pytest.mark.parametrize("time", [None, "header.stamp"])
 def test_a_ros2_bag_with_receive_jitter_in_blocks(tmp_path: Path, time: str | None) -> None:
     """JointState by joint name, a stamped array of voltages and a 50 Hz Odometry, each topic
