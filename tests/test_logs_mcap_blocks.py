@@ -191,6 +191,25 @@ def test_logs_that_cannot_be_streamed_say_why_and_are_read_whole(tmp_path: Path,
         np.testing.assert_array_equal(got.current, want.current)
 
 
+def test_times_that_the_chunks_do_not_hold_are_not_streamed(tmp_path: Path, monkeypatch) -> None:
+    """The first pass takes the log times from the message index records (the sample logs have
+    none: their chunks are scanned); the second checks them against every decoded message."""
+    from bgfdi_cli.logs.mcap import blocks as mcap_blocks
+
+    path = tmp_path / "writer.mcap"
+    _json_writer_log(path, n=3000)
+    index_times = mcap_blocks._index_times
+
+    def one_off(fh, summary, topics):
+        stamps, total = index_times(fh, summary, topics)
+        stamps["/traction/rl"][2000] += 1000  # 1 µs off, still in time order
+        return stamps, total
+
+    monkeypatch.setattr(mcap_blocks, "_index_times", one_off)
+    with pytest.raises(StreamUnsupported, match="messages on /traction/rl are not those their index"):
+        open_blocks(path)
+
+
 def test_open_log_streams_a_long_mcap_by_its_summary(tmp_path: Path, monkeypatch) -> None:
     import bgfdi_cli.logs._blocks as blocks
 

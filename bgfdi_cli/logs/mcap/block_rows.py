@@ -10,7 +10,7 @@ those samples, by the path the whole-log call takes (``_blocks._interp``), is th
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import IO, Any, BinaryIO
 
 import numpy as np
@@ -85,11 +85,15 @@ class _Feed:
 
 
 class Rows:
-    """Pass 1's batches: the decoded chunks' rows on the time base of an :class:`Alignment`."""
+    """Pass 1's batches: the decoded chunks' rows on the time base of an :class:`Alignment`, each
+    topic's sample times checked against those pass 0 read."""
 
     def __init__(self, al: Alignment, fields: Mapping[str, list[str]],
-                 by_topic: Mapping[str, list[tuple[str, str]]], scaling: Mapping) -> None:
+                 by_topic: Mapping[str, list[tuple[str, str]]], scaling: Mapping, t0: int,
+                 time_of: Callable[[str, np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> None:
         self.al = al
+        self.t0 = t0  # [ns]: time 0
+        self.time_of = time_of  # (topic, log times, table, present) → the sample times [ns]
         self.fields = fields
         self.feeds: dict[str, _Feed] = {}
         for src, sigs, out in al.feeds:
@@ -118,9 +122,15 @@ class Rows:
                 full = present.all(axis=0)
                 self._full[topic] = full if topic not in self._full else self._full[topic] & full
                 feed = self.feeds.get(topic)
-                if feed is not None:
-                    for table in acc.values[topic]:
-                        feed.add(table)
+                table = np.concatenate(acc.values[topic]) if len(acc.values[topic]) > 1 else acc.values[topic][0]
+                # the rows are those whose times pass 0 read (a file changed, or message indexes
+                # that disagree with their chunks, are read whole)
+                ns = self.time_of(topic, np.concatenate(acc.times[topic]), table, present)
+                if feed is None or not np.array_equal((ns - self.t0) / 1e9,
+                                                      feed.src.time[feed.read:feed.read + ns.shape[0]]):
+                    raise StreamUnsupported(f"the chunks' messages on {topic} are not those their index or an "
+                                            "earlier read gave")
+                feed.add(table)
                 acc.times[topic].clear()
                 acc.values[topic].clear()
                 acc.present[topic].clear()

@@ -129,7 +129,8 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
         raise StreamUnsupported("not an MCAP file (the whole-log reader says so)")
     reader, summary = open_summary(fh)
     if time_field is None:
-        stamps, total = _log_times(fh, summary, set(fields))
+        got = _index_times(fh, summary, set(fields))
+        stamps, total = got if got is not None else _log_times(fh, summary, set(fields))
     else:
         stamps, total = _field_times(fh, summary, sorted(fields), time_field, path)
     stats = summary.statistics
@@ -159,7 +160,7 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
     assumed = raw_log({t: [s for s, _ in by_topic[t]] for t in times}, [])
     apply_scaling(assumed, scaling)
     first = align(assumed, proc)
-    rows = Rows(first, fields, by_topic, scaling)
+    rows = Rows(first, fields, by_topic, scaling, t0, _time_of(time_field, fields, path))
     spill = RowFile()
     acc = _decoder(summary, fields, path)
     try:
@@ -190,6 +191,52 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
                          plan.vehicle, plan.masked, plan.provenance, scaling, 0, plan.grid)
     blocked._source_batches = spill.reader(list(plan.columns))
     return blocked
+
+
+def _time_of(time_field: str | None, fields: Mapping[str, list[str]], path: str) -> Any:
+    """(topic, log times, decoded table, present) → the sample times [ns], as the reader's streams."""
+    from bgfdi_cli.logs.mcap.streams import _stamps
+
+    if time_field is None:
+        return lambda topic, lt, table, present: lt
+    return lambda topic, lt, table, present: _stamps(topic, lt, table, present, fields[topic], fields[topic],
+                                                     time_field, path)
+
+
+def _index_times(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, np.ndarray], int] | None:
+    """Pass 0 from the chunks' message index records, no chunk decompressed: what
+    :func:`_log_times` gives (file order within a chunk is the order of the messages' offsets),
+    or None when a chunk has no message index (files written without them: scanned instead).
+    Pass 1 checks these times against the messages it decodes."""
+    from bgfdi_cli.logs.mcap.records import OP_MESSAGE_INDEX
+
+    chan = {c.id: c.topic for c in summary.channels.values()}
+    parts: dict[str, list[np.ndarray]] = {}
+    total = 0
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        offsets = ci.message_index_offsets
+        if not offsets:
+            return None
+        start = min(offsets.values())
+        fh.seek(start)
+        data = fh.read(ci.message_index_length)
+        for c in sorted(offsets):
+            at = offsets[c] - start
+            head = data[at:at + 15]
+            if len(head) < 15 or head[0] != OP_MESSAGE_INDEX or int.from_bytes(head[9:11], "little") != c:
+                raise StreamUnsupported(f"the message index of channel {c} in the chunk at byte "
+                                        f"{ci.chunk_start_offset} is not where the chunk index says")
+            size = int.from_bytes(head[11:15], "little")
+            if size % 16 or at + 15 + size > len(data):
+                raise StreamUnsupported(f"a message index overruns the chunk at byte {ci.chunk_start_offset}")
+            pairs = np.frombuffer(data, dtype="<u8", count=size // 8, offset=at + 15).reshape(-1, 2)
+            total += pairs.shape[0]
+            if c not in chan:
+                raise StreamUnsupported(f"message on channel {c}, which the summary does not list")
+            if chan[c] in topics and pairs.shape[0]:
+                order = np.argsort(pairs[:, 1], kind="stable")
+                parts.setdefault(chan[c], []).append(pairs[order, 0].astype(np.int64))
+    return {t: np.concatenate(p) for t, p in parts.items()}, total
 
 
 def _log_times(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, np.ndarray], int]:
