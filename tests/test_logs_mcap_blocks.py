@@ -210,6 +210,24 @@ def test_times_that_the_chunks_do_not_hold_are_not_streamed(tmp_path: Path, monk
         open_blocks(path)
 
 
+def test_an_interrupt_while_decoding_leaves_no_file(tmp_path: Path, monkeypatch) -> None:
+    from bgfdi_cli import cancel
+
+    calls = {"n": 0}
+
+    def interrupt_fifth() -> None:
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise KeyboardInterrupt
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr("tempfile.tempdir", None)  # $TMPDIR read again
+    monkeypatch.setattr(cancel, "checkpoint", interrupt_fifth)
+    with pytest.raises(KeyboardInterrupt):
+        open_blocks(SAMPLES / "puncture_rl.mcap")
+    assert calls["n"] == 5 and not list(tmp_path.iterdir())
+
+
 def test_open_log_streams_a_long_mcap_by_its_summary(tmp_path: Path, monkeypatch) -> None:
     import bgfdi_cli.logs._blocks as blocks
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bgfdi_cli import cancel
 from bgfdi_cli._spill import trim_heap
 from bgfdi_cli.config import VEHICLE_SIGNALS, ProcessingConfig
 from bgfdi_cli.logs._assemble import _missing, mask_missing
@@ -173,6 +174,7 @@ def _pass1(path: str, fmt: str, header: list[str], wanted: Mapping[str, object],
 
         batches = _batches(path, fmt, header, wanted, scaling, read_bytes, tparts)  # type: ignore[arg-type]
     for cols in batches:
+        cancel.checkpoint()  # Ctrl-C stops a long first pass between batches
         m = next(iter(cols.values())).shape[0]
         if "time" in cols:
             times.append(cols["time"])

@@ -15,6 +15,7 @@ from typing import IO, Any, BinaryIO
 
 import numpy as np
 
+from bgfdi_cli import cancel
 from bgfdi_cli.logs._assemble import Alignment, RawSource
 from bgfdi_cli.logs._block_plan import StreamUnsupported
 
@@ -111,6 +112,7 @@ class Rows:
         n = t.shape[0]
         u0 = 0
         for ci, records in indexed_chunks(fh, summary):
+            cancel.checkpoint()  # Ctrl-C stops the decoding between chunks
             if isinstance(records, BaseException):
                 raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset}")
             acc.add_chunk(records)

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
+from bgfdi_cli import cancel
 from bgfdi_cli.config import SignalMap, VehicleConfig
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._assemble import Alignment, RawLog, RawSource, align
@@ -250,6 +251,7 @@ def _log_times(fh: BinaryIO, summary: Any, topics: set[str]) -> tuple[dict[str, 
     parts: dict[str, list[np.ndarray]] = {}
     total = 0
     for ci, records in indexed_chunks(fh, summary):
+        cancel.checkpoint()
         if isinstance(records, BaseException):
             raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset} (the whole-log reader skips it)")
         buf, ops, starts, _, stop = scan_records(records)
@@ -282,6 +284,7 @@ def _field_times(fh: BinaryIO, summary: Any, topics: list[str], time_field: str,
     acc = _decoder(summary, dict.fromkeys(topics, tf), path)
     parts: dict[str, list[np.ndarray]] = {}
     for ci, records in indexed_chunks(fh, summary):
+        cancel.checkpoint()
         if isinstance(records, BaseException):
             raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset} (the whole-log reader skips it)")
         acc.add_chunk(records)
