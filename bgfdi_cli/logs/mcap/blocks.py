@@ -168,7 +168,8 @@ def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> Block
         _, nonfinite, count, anchors, n = _pass1(path, "mcap", [], dict.fromkeys(rows.signals), scaling, 0,
                                                  batches=spill.tee(rows.batches(fh, summary, acc)))
     except OSError as exc:
-        raise StreamUnsupported(f"no room for the decoded rows in the temporary folder ({exc})") from None
+        raise StreamUnsupported(f"reading the log or writing its decoded rows to the temporary folder failed "
+                                f"({exc})") from None
     if n != first.t.shape[0]:
         raise StreamUnsupported("the chunks changed between passes")
     # which fields had values (the reader's streams): the alignment again on those
