@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _support.stream_logs import gappy_csv
+from _support.stream_logs import gappy_csv, interrupt_at
 
 from bgfdi_cli.config import load_config
 from bgfdi_cli.diagnosis import diagnose
@@ -174,14 +174,8 @@ def test_streamed_parquet_diagnosis_is_the_whole_logs(tmp_path: Path) -> None:
 def test_an_interrupt_between_blocks_leaves_no_spill(tmp_path: Path, monkeypatch) -> None:
     from bgfdi_cli import cancel
 
-    calls = {"n": 0}
-
-    def interrupt_third() -> None:
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(cancel, "checkpoint", interrupt_third)
+    checkpoint, calls = interrupt_at(3)
+    monkeypatch.setattr(cancel, "checkpoint", checkpoint)
     cfg = load_config()
     with pytest.raises(KeyboardInterrupt):
         diagnose_blocks(open_blocks(SAMPLES / "normal.csv.gz", cfg), load_params(None, cfg), None, cfg,

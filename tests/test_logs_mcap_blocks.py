@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from _support.logs import synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap
-from _support.stream_logs import assert_blocks_are_the_whole_log, gappy_csv
+from _support.stream_logs import assert_blocks_are_the_whole_log, gappy_csv, interrupt_at
 
 import bgfdi_cli.logs.mcap.block_rows as block_rows
 from bgfdi_cli import WHEELS
@@ -213,16 +213,10 @@ def test_times_that_the_chunks_do_not_hold_are_not_streamed(tmp_path: Path, monk
 def test_an_interrupt_while_decoding_leaves_no_file(tmp_path: Path, monkeypatch) -> None:
     from bgfdi_cli import cancel
 
-    calls = {"n": 0}
-
-    def interrupt_fifth() -> None:
-        calls["n"] += 1
-        if calls["n"] == 5:
-            raise KeyboardInterrupt
-
+    checkpoint, calls = interrupt_at(5)
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setattr("tempfile.tempdir", None)  # $TMPDIR read again
-    monkeypatch.setattr(cancel, "checkpoint", interrupt_fifth)
+    monkeypatch.setattr(cancel, "checkpoint", checkpoint)
     with pytest.raises(KeyboardInterrupt):
         open_blocks(SAMPLES / "puncture_rl.mcap")
     assert calls["n"] == 5 and not list(tmp_path.iterdir())

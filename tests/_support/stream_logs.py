@@ -4,6 +4,7 @@ and the check that a block reader's blocks are the whole log's rows."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -72,3 +73,16 @@ def assert_blocks_are_the_whole_log(whole, blocked, rows: int, overlap: int) -> 
     for name, chunks in parts.items():
         np.testing.assert_array_equal(np.concatenate(chunks), getattr(whole, name))
     return count
+
+
+def interrupt_at(k: int) -> tuple[Callable[[], None], dict[str, int]]:
+    """A stand-in for ``cancel.checkpoint`` that raises KeyboardInterrupt at its ``k``-th call,
+    and the count of its calls (``calls["n"]``)."""
+    calls = {"n": 0}
+
+    def checkpoint() -> None:
+        calls["n"] += 1
+        if calls["n"] == k:
+            raise KeyboardInterrupt
+
+    return checkpoint, calls
