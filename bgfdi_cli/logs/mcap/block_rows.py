@@ -180,12 +180,10 @@ class RowFile:
             if not self._names:
                 self._names = list(b)
             m = next(iter(b.values())).shape[0]
-            block = np.empty((len(self._names), m))
-            for j, s in enumerate(self._names):
-                block[j] = b[s]
-            self._fh.write(memoryview(block).cast("B"))
+            for s in self._names:  # signal after signal: the (signals, m) block the reader reads
+                self._fh.write(memoryview(np.ascontiguousarray(b[s], dtype=np.float64)).cast("B"))
             self._index.append((self._end, m))
-            self._end += block.nbytes
+            self._end += 8 * m * len(self._names)
             yield b
         self._fh.flush()
 
