@@ -46,9 +46,9 @@ READ_BYTES = 1 << 22
 STREAM_MIN_BYTES = 256 << 20
 #: :func:`open_log` reads an MCAP log in blocks from this many messages on the topic of
 #: ``voltage_fl`` (its summary's statistics). Decoding dominates either way: at 1M samples of
-#: bgfdi's layout the block path took the whole path's processor time (13.9 against 14.3 s for a
-#: diagnose with its report, best of two at load 7–10) and under half its memory (448 against
-#: 1032 MiB), benchmarks/bench_stream_mcap.py
+#: bgfdi's layout a diagnose with its report took the whole path's processor time within ±10 %
+#: in blocks (13.9, 15.1, 14.0 s against 14.3, 14.9, 12.7 s whole in three runs at load 6–11) and
+#: under half its memory (0.43–0.44 against 1.0 GiB), benchmarks/bench_stream_mcap.py
 STREAM_MIN_SAMPLES = 500_000
 #: the formats :func:`open_blocks` can read in blocks
 _STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap")
