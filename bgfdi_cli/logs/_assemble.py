@@ -16,7 +16,7 @@ What happens here, in order (docs/design.md §1):
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -124,13 +124,29 @@ def _same_time(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
     return a.shape == b.shape and bool(np.all(np.abs(a - b) <= tol))
 
 
-def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
-    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+@dataclass
+class Alignment:
+    """Steps 1 and 2 decided from the sources' time stamps alone (no values read): the time base
+    and, per source feeding signals, whether its values are taken as they are or interpolated."""
+
+    t: np.ndarray  # (n,) the time base [s]
+    base: RawSource  # the source of voltage_fl
+    keep: np.ndarray | None  # (base samples,) bool: base samples in the time base; None = all
+    period: float  # median step of t [s]
+    owner: dict[str, RawSource]  # canonical signal → the source feeding it
+    #: (source, the signals it feeds, None when its samples are the time base's, else the (n,)
+    #: bool mask of time-base samples outside its span or in its gaps: NaN there)
+    feeds: list[tuple[RawSource, list[str], np.ndarray | None]]
+    notes: list[str]  # the reader's notes, then the trimming and the interpolations, in words
+
+
+def align(raw: RawLog, proc: ProcessingConfig) -> Alignment:
+    """Steps 1 and 2 of :func:`assemble` on the sources' ``time`` and signal names only.
 
     Raises
     ------
     LogError
-        Missing required signals (all named), too few samples, a required signal mostly missing.
+        Missing required signals (all named), no common span, too few samples.
     """
     path = raw.path
     owner: dict[str, RawSource] = {}
@@ -146,7 +162,6 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     base = owner["voltage_fl"]
     t = base.time
     notes = list(raw.notes)
-    warnings = list(raw.warnings)
     # the time base covers only the span where every required source has data (a truncated
     # MCAP can end with a sample on /traction/fl whose fr/rl/rr messages were lost); within half
     # a period of that span the nearest value is held
@@ -177,15 +192,13 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
     tol = 0.01 * period
 
     # ---- 2. alignment onto the base time base
-    values: dict[str, np.ndarray] = {}
+    feeds: list[tuple[RawSource, list[str], np.ndarray | None]] = []
     for src in raw.sources:
         sigs = [s for s in src.signals if owner[s] is src]
         if not sigs:
             continue
         if src is base or _same_time(src.time, t, tol):
-            for s in sigs:
-                v = np.asarray(src.signals[s], dtype=float)
-                values[s] = v[keep] if src is base and keep is not None else v
+            feeds.append((src, sigs, None))
             continue
         # within one of the source's own periods beyond its span the end value is held (np.interp);
         # farther out there is no data: NaN, masked below
@@ -201,10 +214,7 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
                 seg = np.clip(np.searchsorted(src.time, t, side="right") - 1, 0, ds.shape[0] - 1)
                 in_gap = sgap[seg] & (t > src.time[seg] + tol) & (t < src.time[seg + 1] - tol)
                 out |= in_gap
-        for s in sigs:
-            v = np.interp(t, src.time, src.signals[s])
-            v[out] = np.nan
-            values[s] = v
+        feeds.append((src, sigs, out))
         outside = int(np.count_nonzero(out & ~in_gap))
         what = (f"{', '.join(sigs)} from {src.name} ({src.time.shape[0]} samples at "
                 f"{_rate(src.time):.4g} Hz) interpolated linearly onto {base.name}'s time base "
@@ -217,46 +227,82 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
         if in_gap.any():
             what += f"; {int(np.count_nonzero(in_gap))} samples fall in gaps of {src.name}, not interpolated"
         notes.append(what)
+    return Alignment(t, base, keep, period, owner, feeds, notes)
 
-    # ---- 3. NaN/inf runs
+
+def source_infos(sources: list[RawSource], owner: Mapping[str, RawSource],
+                 kept: set[str] | frozenset[str]) -> tuple[SourceInfo, ...]:
+    """The provenance's description of each source, with the signals it feeds among ``kept``."""
+    return tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and s in kept))
+                 for src in sources)
+
+
+@dataclass
+class Masks:
+    """Steps 3 and 4 of :func:`assemble`: where the signals are invalid, in words too."""
+
+    valid: np.ndarray  # (n,) bool: every required signal valid, not next to a gap
+    vehicle: list[str]  # the vehicle signals with a value somewhere, in VEHICLE_SIGNALS order
+    vehicle_bad: dict[str, np.ndarray]  # vehicle signal → (n,) bool where invalid (those with any)
+    masked: list[MaskedInterval]  # sorted
+    notes: list[str]
+    warnings: list[str]
+
+
+#: what a signal's missing samples are: (bad (n,) bool or None for none, the sparse rate [Hz] or
+#: None), or None for a vehicle signal with no value at all (see :func:`_missing`)
+Judge = Callable[[str], "tuple[np.ndarray | None, float | None] | None"]
+
+
+def mask_missing(t: np.ndarray, period: float, proc: ProcessingConfig, path: str, judge: Judge,
+                 vehicle_signals: list[str]) -> Masks:
+    """Steps 3 and 4 of :func:`assemble` from each signal's missing samples (``judge``): the
+    required signals' NaN/inf runs and gaps in ``t`` make ``valid`` False, the vehicle signals'
+    their own ``vehicle_bad``; the masked intervals and the notes and warnings that say so.
+
+    Raises
+    ------
+    LogError
+        A required signal mostly missing (``proc.mostly_missing``).
+    """
+    n = t.shape[0]
+    notes: list[str] = []
+    warnings: list[str] = []
     valid = np.ones(n, dtype=bool)
     runs_by_span: dict[tuple[int, int], list[str]] = {}
     sparse: dict[str, float] = {}
     for s in REQUIRED_SIGNALS:
-        filled, bad, rate = _missing(t, values[s], period, proc.gap_periods)
-        nbad = int(np.count_nonzero(bad))
+        bad, rate = judge(s)  # type: ignore[misc]
+        nbad = 0 if bad is None else int(np.count_nonzero(bad))
         if rate is not None:
             sparse[s] = rate
         if nbad == 0:
-            values[s] = filled
             continue
         if nbad > proc.mostly_missing * n or nbad == n:
             raise LogError(
                 f"required signal {s} is missing (empty, NaN or inf) in {nbad} of {n} samples "
                 f"({100.0 * nbad / n:.0f} %, limit {100.0 * proc.mostly_missing:.0f} %)", path)
-        values[s] = filled
-        valid &= ~bad
-        for span in _runs(bad):
+        valid &= ~bad  # type: ignore[operator]
+        for span in _runs(bad):  # type: ignore[arg-type]
             runs_by_span.setdefault(span, []).append(s)
-    vehicle: dict[str, np.ndarray] = {}
-    vehicle_valid: dict[str, np.ndarray] = {}
-    for s in VEHICLE_SIGNALS:
-        if s not in values:
-            continue
-        if not np.isfinite(values[s]).any():
+    vehicle: list[str] = []
+    vehicle_bad: dict[str, np.ndarray] = {}
+    for s in vehicle_signals:
+        got = judge(s)
+        if got is None:
             warnings.append(f"{s} has no value in the log; treated as not logged")
             continue
-        v, bad, rate = _missing(t, values[s], period, proc.gap_periods)
+        vehicle.append(s)
+        bad, rate = got
         if rate is not None:
             sparse[s] = rate
-        nbad = int(np.count_nonzero(bad))
+        nbad = 0 if bad is None else int(np.count_nonzero(bad))
         if nbad:
             if nbad > proc.mostly_missing * n:
                 warnings.append(f"{s} is missing in {nbad} of {n} samples ({100.0 * nbad / n:.0f} %)")
-            vehicle_valid[s] = ~bad
-            for span in _runs(bad):
+            vehicle_bad[s] = bad  # type: ignore[assignment]
+            for span in _runs(bad):  # type: ignore[arg-type]
                 runs_by_span.setdefault(span, []).append(s)
-        vehicle[s] = v
     by_rate: dict[str, list[str]] = {}
     for s, rate in sparse.items():
         by_rate.setdefault(f"{rate:.4g}", []).append(s)
@@ -285,6 +331,46 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
                      f"{proc.gap_periods:g} sample periods ({proc.gap_periods * period * 1e3:.3g} ms) "
                      f"masked; longest {longest:.6g} s")
     masked.sort(key=lambda m: (m.start_s, m.end_s, m.reason))
+    return Masks(valid, vehicle, vehicle_bad, masked, notes, warnings)
+
+
+def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
+    """Align the raw sources onto one time base, mask gaps and NaN runs, build the :class:`Log`.
+
+    Raises
+    ------
+    LogError
+        Missing required signals (all named), too few samples, a required signal mostly missing.
+    """
+    path = raw.path
+    al = align(raw, proc)
+    t, keep, owner, period, notes = al.t, al.keep, al.owner, al.period, al.notes
+    n = t.shape[0]
+    warnings = list(raw.warnings)
+    values: dict[str, np.ndarray] = {}
+    for src, sigs, out in al.feeds:
+        for s in sigs:
+            if out is None:
+                v = np.asarray(src.signals[s], dtype=float)
+                values[s] = v[keep] if src is al.base and keep is not None else v
+            else:
+                v = np.interp(t, src.time, src.signals[s])
+                v[out] = np.nan
+                values[s] = v
+
+    # ---- 3. NaN/inf runs, 4. gaps in time
+    def judge(s: str) -> tuple[np.ndarray, float | None] | None:
+        if s in VEHICLE_SIGNALS and not np.isfinite(values[s]).any():
+            return None
+        values[s], bad, rate = _missing(t, values[s], period, proc.gap_periods)
+        return bad, rate
+
+    mk = mask_missing(t, period, proc, path, judge, [s for s in VEHICLE_SIGNALS if s in values])
+    valid, masked = mk.valid, mk.masked
+    notes += mk.notes
+    warnings += mk.warnings
+    vehicle = {s: values[s] for s in mk.vehicle}
+    vehicle_valid = {s: ~b for s, b in mk.vehicle_bad.items()}
 
     def stack(stem: str) -> np.ndarray:
         """The four wheels' columns as one column-major (n, 4) array: every wheel's column is
@@ -306,9 +392,7 @@ def assemble(raw: RawLog, proc: ProcessingConfig) -> Log:
             out[:, j] = c
         return out
 
-    sources = tuple(_source_info(src, tuple(s for s in src.signals if owner[s] is src and
-                                            (s in REQUIRED_SIGNALS or s in vehicle)))
-                    for src in raw.sources)
+    sources = source_infos(raw.sources, owner, {*REQUIRED_SIGNALS, *vehicle})
     return Log(
         time=np.ascontiguousarray(t, dtype=float),
         voltage=stack("voltage"),
