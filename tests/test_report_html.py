@@ -89,10 +89,10 @@ def test_page_is_deterministic_offline_and_complete(synth, tmp_path):
     text = raw.decode("utf-8")
     # self-contained: no file is fetched (plotly.js is inlined: its text is in the page)
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)
-    # the pinned partial bundle, checked against its sha256, after the text
-    banner = f"* plotly.js (cartesian - minified) v{_bundle.VERSION}"
+    # the pinned partial bundle with scatter traces only, checked against its sha256, after the text
+    banner = f"* plotly.js (basic - minified) v{_bundle.VERSION}"
     assert text.count(banner) == 1 and text.index(banner) > text.index('id="fsm-table"')
-    assert _bundle.plotly_bundle() in text
+    assert _bundle.plotly_bundle("basic") in text and "plotly.js (cartesian" not in text
     assert 'id="verdict">FAULT<' in text and "isolated at 60.200 s" in text
     # every alarm in the table, with its candidates
     assert text.count("<tr><td>rl</td><td>r1</td>") == 1 and "L_rl R_rl voltage_rl" in text
@@ -241,7 +241,19 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
     with browser.serve(cli_out) as url, browser.browser() as (_, ctx):
         page, visit = browser.open_page(ctx, url)
         page.goto(url + HTML_FILE, wait_until="commit")
-        traces = page.wait_for_function(browser.TRACES_JS).json_value()
+        # opening draws the first screen's figure (fl, whose top shows under the summary) only
+        first = page.wait_for_function(browser.FIRST_SCREEN_JS).json_value()
+        assert first == ["bgfdi-wheel-fl"]
+        page.wait_for_timeout(300)  # nothing else is drawn while the page is not scrolled
+        assert page.evaluate("() => document.querySelectorAll('.plot-container').length") == 1
+        # lazily drawn figures draw when scrolled to (the navigation link's jump): rr, and rl within
+        # half a viewport above it; not fr, a whole figure further up
+        page.evaluate("() => document.getElementById('wheel-rr').scrollIntoView()")
+        page.wait_for_function("() => 'bgfdi-wheel-rr' in window.bgfdiDrawn")
+        page.wait_for_timeout(300)
+        drawn = page.evaluate("() => Object.keys(window.bgfdiDrawn)")
+        assert "bgfdi-wheel-rr" in drawn and "bgfdi-wheel-fr" not in drawn
+        traces = browser.draw_all(page)
         assert page.evaluate("() => document.querySelectorAll('.plot-container').length") == 4
         assert traces == {k: len(v) for k, v in figs.items()}
         assert sum(traces.values()) == sum(expected_traces(alarms, {f"{rk}_{w}" for w in WHEELS
@@ -269,7 +281,7 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
 
         page, visit = browser.open_page(ctx, url)
         page.goto(url + "windows.html", wait_until="commit")
-        page.wait_for_function(browser.TRACES_JS)
+        browser.draw_all(page)
         gd = "bgfdi-wheel-rl"
         page.evaluate(f"() => Plotly.relayout('{gd}', {{'xaxis.range': [59.5, 60.5]}})")  # the truth onset: 60 s
         page.wait_for_function(f"() => document.getElementById('{gd}').dataset.level.startsWith('raw window')")
@@ -282,18 +294,22 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
         assert visit.console_errors == [] and visit.page_errors == [] and visit.outside == []
 
 
-def test_the_inlined_bundle_is_the_pinned_one(monkeypatch, tmp_path):
-    """The kept plotly.js is the pinned file (sha256), and a changed one is refused, naming it."""
+@pytest.mark.parametrize("name", sorted(_bundle.BUNDLES))
+def test_the_inlined_bundle_is_the_pinned_one(monkeypatch, tmp_path, name):
+    """Each kept plotly.js is the pinned file (sha256), and a changed one is refused, naming it."""
+    import dataclasses
     import hashlib
 
-    assert hashlib.sha256(_bundle.BUNDLE.read_bytes()).hexdigest() == _bundle.SHA256
-    assert (_bundle.BUNDLE.parent / "LICENSE").read_text(encoding="utf-8").startswith("MIT License")
-    bad = tmp_path / "plotly-cartesian.min.js"
-    bad.write_bytes(_bundle.BUNDLE.read_bytes() + b"\n")
-    monkeypatch.setattr(_bundle, "BUNDLE", bad)
+    b = _bundle.BUNDLES[name]
+    assert hashlib.sha256(b.path.read_bytes()).hexdigest() == b.sha256
+    assert b.path.read_text(encoding="utf-8").startswith(f"/**\n* plotly.js ({name} - minified) v{_bundle.VERSION}")
+    assert (b.path.parent / "LICENSE").read_text(encoding="utf-8").startswith("MIT License")
+    bad = tmp_path / b.path.name
+    bad.write_bytes(b.path.read_bytes() + b"\n")
+    monkeypatch.setitem(_bundle.BUNDLES, name, dataclasses.replace(b, path=bad))
     _bundle.plotly_bundle.cache_clear()
     try:
-        with pytest.raises(RuntimeError, match="plotly-cartesian.min.js: sha256 .* expected"):
-            _bundle.plotly_bundle()
+        with pytest.raises(RuntimeError, match=f"{b.path.name}: sha256 .* expected"):
+            _bundle.plotly_bundle(name)
     finally:
         _bundle.plotly_bundle.cache_clear()

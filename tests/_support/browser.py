@@ -120,3 +120,23 @@ TRACES_JS = """() => {
   if (!divs.length || divs.some(d => !(d.id in drawn))) return null;
   return Object.fromEntries(divs.map(d => [d.id, d.data.length]));
 }"""
+
+
+#: JavaScript: once the page is parsed and its first screen drawn (``window.bgfdiFirstScreen``, set
+#: by the page's plotting queue), the ids of the figures drawn so far, in page order, else null
+FIRST_SCREEN_JS = """() => {
+  if (document.readyState !== 'complete' || window.bgfdiFirstScreen === undefined) return null;
+  const drawn = window.bgfdiDrawn || {};
+  return Array.from(document.querySelectorAll('.plotly-graph-div')).map(d => d.id).filter(id => id in drawn);
+}"""
+
+
+def draw_all(page: Any) -> dict[str, int]:
+    """Scroll every figure of ``page`` into view in page order, each waited for until drawn (the
+    diagnosis report draws a figure only when it comes near the viewport); returns ``TRACES_JS``'s
+    {id: traces}."""
+    ids = page.evaluate("() => Array.from(document.querySelectorAll('.plotly-graph-div')).map(d => d.id)")
+    for fid in ids:
+        page.evaluate(f"() => document.getElementById('{fid}').scrollIntoView()")
+        page.wait_for_function(f"() => '{fid}' in (window.bgfdiDrawn || {{}})")
+    return page.wait_for_function(TRACES_JS).json_value()

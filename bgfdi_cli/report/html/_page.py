@@ -2,9 +2,11 @@
 
 Layout: the summary (verdict, conclusions, provenance, ground truth, alarms), one zoomable
 figure per wheel (:mod:`._figures`), the fault signature matrix (:mod:`._summary`); then
-plotly.js, the figures' ``Plotly.newPlot`` calls, and the finer zoom levels as one JSON document
-(:mod:`._levels`), read by the page's script (:mod:`._script`) on the first zoom. The library
-comes after the text, so the summary and the matrix show while it is parsed. Div ids are fixed
+plotly.js (the pinned "basic" bundle: scatter traces only), the figures' ``Plotly.newPlot`` calls,
+and the finer zoom levels as one JSON document (:mod:`._levels`), read by the page's script
+(:mod:`._script`) on the first zoom. The library comes after the text, so the summary and the
+matrix show while it is parsed; a figure is drawn when it comes near the viewport (opening the
+page draws the first screen's figures only). Div ids are fixed
 (``bgfdi-wheel-<w>``), nothing carries a date, the JSON is written by Python's own encoder
 (plotly's "json" engine: the same text whether or not orjson is installed) from base64 typed
 arrays and rounded floats, so the same diagnosis gives the same bytes.
@@ -26,6 +28,10 @@ from bgfdi_cli.report.html._summary import esc, fsm_html, summary_html
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis import Diagnosis
 
+#: a User Timing mark as the page's head is parsed: where the page's own marks (``bgfdi-drawn:<id>``,
+#: ``bgfdi-first-screen``) are measured from, in wall and in main-thread CPU time (bench_html.py)
+START_MARK = '<script>performance.mark("bgfdi-start");</script>'
+
 #: plotly's figure options: no link to a plotly server, no logo
 PLOT_CONFIG: dict[str, Any] = {"displaylogo": False, "responsive": True, "showSendToCloud": False,
                                "modeBarButtonsToRemove": ["select2d", "lasso2d"]}
@@ -36,11 +42,11 @@ def div_id(wheel: str) -> str:
     return f"bgfdi-wheel-{wheel}"
 
 
-def plotly_js() -> str:
-    """The plotly.js bundle inlined in the page: the pinned partial bundle of :mod:`._bundle`."""
+def plotly_js(bundle: str = "cartesian") -> str:
+    """The plotly.js bundle inlined in a page: the pinned partial bundle ``bundle`` of :mod:`._bundle`."""
     from bgfdi_cli.report.html._bundle import plotly_bundle
 
-    return plotly_bundle()
+    return plotly_bundle(bundle)
 
 
 def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
@@ -61,7 +67,7 @@ def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
     title = f"bgfdi report — {Path(diag.log.provenance.path).name}"
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>{esc(title)}</title>", f"<style>{STYLE}</style>",
+           f"<title>{esc(title)}</title>", START_MARK, f"<style>{STYLE}</style>",
            "</head><body>",
            '<nav><a href="#summary">summary</a>' + "".join(
                f'<a href="#wheel-{w}">wheel {w}</a>' for w in WHEELS) + '<a href="#fsm">signature matrix</a></nav>',
@@ -82,7 +88,7 @@ def render_html(diag: Diagnosis, *, n_bins: int = _levels.OVERVIEW_BINS,
         plots.append(f'bgfdiZoom.plot("{fid}", {_json(fig["data"])}, {_json(fig["layout"])}, '
                      f"{_json(PLOT_CONFIG)}, {lv0.k}, {len(lv0.t)});")
     out.append(fsm_html(diag))
-    out += figure_scripts(plots, ZOOM_JS % {"target": TARGET_BINS})
+    out += figure_scripts(plots, ZOOM_JS % {"target": TARGET_BINS}, bundle="basic", lazy=True)
     doc = {"levels": [_levels.encode_level(lv) for lv in levels],
            "windows": [_levels.encode_level(lv) for lv in windows]}
     out.append('<script type="application/json" id="bgfdi-levels">'
@@ -101,11 +107,13 @@ def json_for_script(obj: Any) -> str:
 _json = json_for_script
 
 
-def figure_scripts(calls: list[str], extra_js: str = "") -> list[str]:
-    """The scripts at the end of a page: plotly.js, ``bgfdiPlot`` (:data:`._script.PLOT_JS`) and
+def figure_scripts(calls: list[str], extra_js: str = "", *, bundle: str = "cartesian", lazy: bool = False) -> list[str]:
+    """The scripts at the end of a page: plotly.js (the pinned ``bundle``), ``bgfdiPlot``
+    (:data:`._script.PLOT_JS`; ``lazy``: each figure drawn when it comes near the viewport) and
     ``extra_js``, then the figures' calls (``bgfdiPlot("id", data, layout, config);``)."""
-    return ['<script type="text/javascript">', plotly_js(), "</script>",
-            f'<script type="text/javascript">{PLOT_JS}{extra_js}</script>',
+    flag = "window.bgfdiLazy = true;" if lazy else ""
+    return ['<script type="text/javascript">', plotly_js(bundle), "</script>",
+            f'<script type="text/javascript">{flag}{PLOT_JS}{extra_js}</script>',
             *(f'<script type="text/javascript">{c}</script>' for c in calls)]
 
 

@@ -19,35 +19,64 @@ from __future__ import annotations
 TARGET_BINS = 1000
 
 #: ``bgfdiPlot(id, data, layout, config[, after])``: queue a figure to be drawn. The figures are
-#: drawn one at a time, the browser free to paint and scroll between two: first those near the
-#: viewport (an IntersectionObserver, 300 px ahead), then the others in page order. When one is
-#: drawn, ``window.bgfdiDrawn[id]`` records when (``performance.now()``) and ``after(gd)`` runs.
+#: drawn one at a time, the browser free to paint and scroll between two, those near the viewport
+#: first (an IntersectionObserver half a viewport ahead). With ``window.bgfdiLazy`` set (the
+#: diagnosis report) a figure is drawn only once it comes near the viewport, so opening the page
+#: draws the figures of the first screen only; otherwise all are drawn, the others in page order.
+#: When one is drawn, ``window.bgfdiDrawn[id]`` records when (``performance.now()``), a
+#: performance mark ``bgfdi-drawn:<id>`` is set and ``after(gd)`` runs. The first screen is the
+#: page's figures that intersect the viewport when the first one is queued (the text above them is
+#: parsed by then): when the last of them is drawn (when there is none: when the page is parsed),
+#: ``window.bgfdiFirstScreen`` records when and the mark ``bgfdi-first-screen`` is set.
 PLOT_JS = r"""
 (function () {
   "use strict";
   window.bgfdiDrawn = window.bgfdiDrawn || {};
-  var pending = [], busy = false, near = {};
+  var lazy = !!window.bgfdiLazy && "IntersectionObserver" in window;
+  var pending = [], busy = false, near = {}, screen = null, waiting = 0;
   var io = "IntersectionObserver" in window ? new IntersectionObserver(function (entries) {
     entries.forEach(function (e) { if (e.isIntersecting) near[e.target.id] = true; });
     next();
-  }, {rootMargin: "300px 0px"}) : null;
+  }, {rootMargin: "50% 0px"}) : null;
+  function firstScreen() {
+    if (window.bgfdiFirstScreen === undefined && waiting === 0) {
+      window.bgfdiFirstScreen = performance.now();
+      performance.mark("bgfdi-first-screen");
+    }
+  }
+  function initScreen() {  // the page's figures (already parsed) that intersect the viewport
+    screen = {};
+    var h = window.innerHeight;
+    document.querySelectorAll(".plotly-graph-div").forEach(function (el) {
+      var r = el.getBoundingClientRect();
+      if (r.height > 0 && r.bottom > 0 && r.top < h) { screen[el.id] = true; waiting++; }
+    });
+    if (waiting) return;
+    if (document.readyState === "loading") document.addEventListener("DOMContentLoaded", firstScreen);
+    else firstScreen();
+  }
   function next() {
     if (busy || !pending.length) return;
-    var k = 0;
+    var k = lazy ? -1 : 0;
     for (var i = 0; i < pending.length; i++) if (near[pending[i].id]) { k = i; break; }
+    if (k < 0) return;  // lazy: none near the viewport yet
     var job = pending.splice(k, 1)[0];
     busy = true;
     if (io) io.unobserve(job.el);
     Plotly.newPlot(job.el, job.data, job.layout, job.config).then(function () {
       window.bgfdiDrawn[job.id] = performance.now();
+      performance.mark("bgfdi-drawn:" + job.id);
+      if (screen[job.id]) { delete screen[job.id]; waiting--; firstScreen(); }
       if (job.after) job.after(job.el);
     }).finally(function () { busy = false; setTimeout(next, 0); });
   }
   window.bgfdiPlot = function (id, data, layout, config, after) {
-    var el = document.getElementById(id);
+    var el = document.getElementById(id), r = el.getBoundingClientRect(), h = window.innerHeight;
+    if (screen === null) initScreen();
+    if (r.bottom > -0.5 * h && r.top < 1.5 * h) near[id] = true;  // as the observer will say
     pending.push({id: id, el: el, data: data, layout: layout, config: config, after: after});
     if (io) io.observe(el);
-    next();  // the first figure at once, before the parser reaches the rest of the page
+    next();  // a figure near the viewport at once, before the parser reaches the rest of the page
   };
 })();
 """
@@ -186,6 +215,7 @@ table.grid th, table.grid td { border: 1px solid #ddd; padding: 2px 8px; text-al
 table.grid td:last-child { text-align: left; }
 .cols { display: flex; gap: 40px; font-size: 13px; }
 .level { font-size: 12px; color: #555; margin: 0; }
+.plotly-graph-div:empty::before { content: "the figure is drawn when it comes into view"; color: #999; font-size: 12px; }
 table.fsm th, table.fsm td { border: 1px solid #ddd; padding: 1px 6px; text-align: center; min-width: 18px; }
 table.fsm th { font-weight: normal; } table.fsm tr th:first-child { text-align: left; }
 table.fsm td.on { background: #c9d6ee; } table.fsm td.na { color: #999; background: #f3f3f3; }
