@@ -151,6 +151,60 @@ def test_raw_windows_around_onsets_when_the_levels_do_not_reach_every_sample(syn
     assert "hi" not in w["series"]["r2_fl"]  # one sample per bin: min = max
 
 
+def test_levels_read_in_small_chunks_are_the_min_max_of_the_whole_arrays(synth, monkeypatch):
+    """A level made a few bins at a time (as from a streamed diagnosis's memory maps) is the
+    whole-array min/max downsampling bit for bit, and so is the page."""
+    from bgfdi_cli.report._downsample import any_downsample, max_downsample, minmax_downsample
+    from bgfdi_cli.report.html import _levels
+
+    whole = render_html(synth)
+    monkeypatch.setattr(_levels, "CHUNK_ROWS", 700)  # not a multiple of the bin sizes
+    for k in (1, 3, 26, 7000):
+        lv = _levels.make_level(synth.time, synth.residuals, synth.thresholds, synth.masked, k)
+        n_bins = -(-synth.time.size // k)
+        t, lo, hi = minmax_downsample(synth.time, synth.residuals, n_bins)
+        np.testing.assert_array_equal(lv.t, t)
+        np.testing.assert_array_equal(lv.lo, lo)
+        np.testing.assert_array_equal(lv.hi, hi)
+        np.testing.assert_array_equal(lv.a, max_downsample(synth.thresholds, n_bins))
+        np.testing.assert_array_equal(lv.masked, any_downsample(synth.masked, n_bins))
+    assert render_html(synth) == whole
+
+
+@pytest.mark.parametrize("log", [pytest.param("puncture_rl", marks=pytest.mark.slow), "gappy"])
+def test_streamed_diagnosis_writes_the_whole_logs_html(tmp_path, monkeypatch, log):
+    """``diagnose --html`` on a log read in blocks of 2000 rows (``BGFDI_STREAM=1``), its levels
+    read from the spilled columns a few bins at a time: the whole-log page byte for byte."""
+    from _support.stream_logs import gappy_csv
+
+    import bgfdi_cli.diagnosis._stream as stream
+    from bgfdi_cli.report.html import _levels
+
+    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)
+    monkeypatch.setattr(_levels, "CHUNK_ROWS", 3000)
+    made, make = [], _levels.make_level
+
+    def recording(time, r, *args):
+        made.append((len(time), isinstance(r, np.memmap)))
+        return make(time, r, *args)
+
+    monkeypatch.setattr(_levels, "make_level", recording)
+    src = SAMPLES / "puncture_rl.csv.gz" if log == "puncture_rl" else gappy_csv(tmp_path)
+    pages = []
+    for mode in ("0", "1"):
+        out = tmp_path / f"out{mode}"
+        r = CliRunner().invoke(main, ["-q", "diagnose", str(src), "-o", str(out), "--no-report", "--html",
+                                      "--exit-zero"], env={"BGFDI_STREAM": mode}, catch_exceptions=False)
+        assert r.exit_code == 0, r.output
+        pages.append((out / HTML_FILE).read_bytes())
+    assert pages[0] == pages[1]
+    n_levels = len(levels_doc(pages[0].decode("utf-8"))["levels"])
+    assert n_levels >= 2
+    # the whole-log levels: from arrays in memory, then from the spilled columns' memory maps
+    n = made[0][0]
+    assert [m for m in made if m[0] == n] == [(n, False)] * n_levels + [(n, True)] * n_levels
+
+
 def test_fsm_highlights_the_observed_signature(synth):
     p = _Cells()
     p.feed(render_html(synth))

@@ -1,8 +1,9 @@
 """The zoom levels of the HTML report: min/max envelopes at several bin sizes, and raw windows.
 
 A residual of ``n`` samples is kept at several resolutions, all computed with the PDF's min/max
-downsampling (:func:`bgfdi_cli.report._downsample.minmax_downsample`), so no spike is lost at
-any zoom:
+downsampling (the bins and the reduction of :func:`bgfdi_cli.report._downsample.minmax_downsample`,
+read in bounded chunks, so a streamed diagnosis's memory maps are never read whole), so no spike
+is lost at any zoom:
 
 * level 0, the overview: ``n_bins`` bins over the whole log (``k0 = ceil(n / n_bins)`` samples
   per bin), drawn when the page opens;
@@ -28,8 +29,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bgfdi_cli import WHEELS
+from bgfdi_cli._spill import release
 from bgfdi_cli.model import RESIDUALS
-from bgfdi_cli.report._downsample import any_downsample, max_downsample, minmax_downsample
+from bgfdi_cli.report._downsample import _bins, _reduce_bins
 
 if TYPE_CHECKING:
     from bgfdi_cli.diagnosis import Diagnosis
@@ -67,16 +69,39 @@ class Level:
     masked: np.ndarray
 
 
+#: rows read at a time when a level is made (whole bins): one chunk of r, a and the mask is
+#: ~110 bytes a row, so ~30 MB; a streamed diagnosis's arrays are memory maps of files
+CHUNK_ROWS = 1 << 18
+
+
 def make_level(time: np.ndarray, r: np.ndarray, a: np.ndarray, masked: np.ndarray, k: int) -> Level:
     """The level of (at most) ``k`` samples per bin over the samples given (shapes (n,), (n, 3, 4)).
 
     The bins are those of :func:`minmax_downsample` for ``ceil(n / k)`` bins; ``Level.k`` is the
-    bin size that gives (``ceil(n / n_bins)``, at most ``k``)."""
+    bin size that gives (``ceil(n / n_bins)``, at most ``k``). The arrays are read a chunk of
+    whole bins (about :data:`CHUNK_ROWS` rows) at a time, each bin reduced as
+    :func:`minmax_downsample` reduces it, so the level is the same bit for bit as from the whole
+    arrays, and the memory maps of a streamed diagnosis (:mod:`bgfdi_cli.diagnosis`) are never
+    read whole: their pages are released after each chunk."""
     n = time.shape[0]
     n_bins = -(-n // k)
-    t_bin, lo, hi = minmax_downsample(time, r, n_bins)
-    return Level(-(-n // n_bins), t_bin, float(time[-1]), lo, hi, max_downsample(a, n_bins),
-                 any_downsample(masked, n_bins))
+    kk, m = _bins(n, n_bins)
+    t_bin = np.asarray(time[::kk], dtype=float)
+    shape = (m, *r.shape[1:])
+    lo, hi, amax = np.empty(shape), np.empty(shape), np.empty(shape)
+    anym = np.empty(shape, dtype=bool)
+    per = max(1, CHUNK_ROWS // kk)  # bins per chunk
+    for b0 in range(0, m, per):
+        b1 = min(m, b0 + per)
+        rows = slice(b0 * kk, min(n, b1 * kk))
+        for src, dtype, outs in ((r, float, ((lo, np.fmin), (hi, np.fmax))), (a, float, ((amax, np.fmax),)),
+                                 (masked, bool, ((anym, np.logical_or),))):
+            chunk = np.ascontiguousarray(src[rows], dtype=dtype)
+            for out, ufunc in outs:
+                out[b0:b1] = chunk if kk == 1 else _reduce_bins(chunk, kk, b1 - b0, ufunc)
+            del chunk
+            release(src)
+    return Level(kk, t_bin, float(time[-1]), lo, hi, amax, anym)
 
 
 def level_sizes(n: int, n_bins: int = OVERVIEW_BINS, budget: int = LEVEL_BUDGET) -> list[int]:
