@@ -139,10 +139,11 @@ def wheel_figure(diag: Diagnosis, wheel: str, level0: Level) -> dict[str, Any]:
         if rng is not None:
             yaxis.update({"range": [_f(rng[0], 6), _f(rng[1], 6)], "autorange": False})
         if clipped:
+            # inside the plot's top right corner, on white: above it the ground-truth labels go
             notes.append({"text": clipped + f" {UNITS[rk]}: clipped here (double-click to autoscale)",
                           "xref": f"{xref} domain", "yref": f"{yref} domain", "x": 1.0, "y": 1.0,
-                          "xanchor": "right", "yanchor": "bottom", "showarrow": False,
-                          "font": {"color": C_ALARM, "size": 11}})
+                          "xanchor": "right", "yanchor": "top", "showarrow": False,
+                          "bgcolor": "rgba(255,255,255,0.85)", "font": {"color": C_ALARM, "size": 11}})
     for fname, onset in truth:
         notes.append({"text": f"{fname} onset (truth)", "x": _f(onset), "xref": "x", "yref": "paper",
                       "y": _DOMAINS[0][1], "yanchor": "bottom", "xanchor": "left", "showarrow": False,

@@ -214,7 +214,7 @@ table.kv th { text-align: left; padding: 2px 12px 2px 0; vertical-align: top; co
 table.grid th, table.grid td { border: 1px solid #ddd; padding: 2px 8px; text-align: right; }
 table.grid td:last-child { text-align: left; }
 .cols { display: flex; gap: 40px; font-size: 13px; }
-.level { font-size: 12px; color: #555; margin: 0; }
+.level { font-size: 12px; color: #555; margin: 0; min-height: 15px; }
 .plotly-graph-div:empty::before { content: "the figure is drawn when it comes into view"; color: #999; font-size: 12px; }
 table.fsm th, table.fsm td { border: 1px solid #ddd; padding: 1px 6px; text-align: center; min-width: 18px; }
 table.fsm th { font-weight: normal; } table.fsm tr th:first-child { text-align: left; }
