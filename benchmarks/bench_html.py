@@ -167,7 +167,7 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     same = out.read_bytes() == out2.read_bytes()
     rows = [
         (f"html: report.html of {N_ROWS:,} rows [MB]", out.stat().st_size / 1e6,
-         "plotly.js cartesian bundle inlined (1.5 MB) + overview + finer levels + raw windows"),
+         "plotly.js basic bundle inlined (1.2 MB) + overview + finer levels + raw windows"),
         ("html: write incl. plotly import [s]", m["first"], "one `diagnose --html` run"),
         ("html: same, CPU time [s]", m["first_cpu"], "less sensitive to other load"),
         ("html: write, warm [s]", m["warm"], "best of 3"),
