@@ -258,13 +258,22 @@ def test_diagnose_without_html_removes_a_stale_report_html(tmp_path):
 
 @pytest.mark.slow
 def test_diagnose_html_in_a_subprocess(tmp_path):
+    """A real process reading the log in blocks (``BGFDI_STREAM=1``) writes the page that the
+    whole log gives."""
+    import os
+
     out = tmp_path / "o"
     p = subprocess.run([sys.executable, "-m", "bgfdi_cli", "diagnose", str(SAMPLES / "puncture_rl.csv.gz"),
                         "-o", str(out), "--no-report", "--html", "--exit-zero"],
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=300, env={**os.environ, "BGFDI_STREAM": "1"})
     assert p.returncode == 0, p.stderr
     text = (out / HTML_FILE).read_text(encoding="utf-8")
     assert 'bgfdiZoom.plot("bgfdi-wheel-rl"' in text and text.endswith("</body></html>\n")
+    whole = tmp_path / "whole"
+    r = CliRunner().invoke(main, ["-q", "diagnose", str(SAMPLES / "puncture_rl.csv.gz"), "-o", str(whole),
+                                  "--no-report", "--html", "--exit-zero"], env={"BGFDI_STREAM": "0"})
+    assert r.exit_code == 0, r.output
+    assert (whole / HTML_FILE).read_text(encoding="utf-8") == text
 
 
 # -- the page in a real browser ----------------------------------------------------------------
