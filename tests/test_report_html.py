@@ -89,10 +89,10 @@ def test_page_is_deterministic_offline_and_complete(synth, tmp_path):
     text = raw.decode("utf-8")
     # self-contained: no file is fetched (plotly.js is inlined: its text is in the page)
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)
-    # the pinned partial bundle, checked against its sha256, after the text
-    banner = f"* plotly.js (cartesian - minified) v{_bundle.VERSION}"
+    # the pinned partial bundle with scatter traces only, checked against its sha256, after the text
+    banner = f"* plotly.js (basic - minified) v{_bundle.VERSION}"
     assert text.count(banner) == 1 and text.index(banner) > text.index('id="fsm-table"')
-    assert _bundle.plotly_bundle() in text
+    assert _bundle.plotly_bundle("basic") in text and "plotly.js (cartesian" not in text
     assert 'id="verdict">FAULT<' in text and "isolated at 60.200 s" in text
     # every alarm in the table, with its candidates
     assert text.count("<tr><td>rl</td><td>r1</td>") == 1 and "L_rl R_rl voltage_rl" in text
@@ -151,6 +151,60 @@ def test_raw_windows_around_onsets_when_the_levels_do_not_reach_every_sample(syn
     assert "hi" not in w["series"]["r2_fl"]  # one sample per bin: min = max
 
 
+def test_levels_read_in_small_chunks_are_the_min_max_of_the_whole_arrays(synth, monkeypatch):
+    """A level made a few bins at a time (as from a streamed diagnosis's memory maps) is the
+    whole-array min/max downsampling bit for bit, and so is the page."""
+    from bgfdi_cli.report._downsample import any_downsample, max_downsample, minmax_downsample
+    from bgfdi_cli.report.html import _levels
+
+    whole = render_html(synth)
+    monkeypatch.setattr(_levels, "CHUNK_ROWS", 700)  # not a multiple of the bin sizes
+    for k in (1, 3, 26, 7000):
+        lv = _levels.make_level(synth.time, synth.residuals, synth.thresholds, synth.masked, k)
+        n_bins = -(-synth.time.size // k)
+        t, lo, hi = minmax_downsample(synth.time, synth.residuals, n_bins)
+        np.testing.assert_array_equal(lv.t, t)
+        np.testing.assert_array_equal(lv.lo, lo)
+        np.testing.assert_array_equal(lv.hi, hi)
+        np.testing.assert_array_equal(lv.a, max_downsample(synth.thresholds, n_bins))
+        np.testing.assert_array_equal(lv.masked, any_downsample(synth.masked, n_bins))
+    assert render_html(synth) == whole
+
+
+@pytest.mark.parametrize("log", [pytest.param("puncture_rl", marks=pytest.mark.slow), "gappy"])
+def test_streamed_diagnosis_writes_the_whole_logs_html(tmp_path, monkeypatch, log):
+    """``diagnose --html`` on a log read in blocks of 2000 rows (``BGFDI_STREAM=1``), its levels
+    read from the spilled columns a few bins at a time: the whole-log page byte for byte."""
+    from _support.stream_logs import gappy_csv
+
+    import bgfdi_cli.diagnosis._stream as stream
+    from bgfdi_cli.report.html import _levels
+
+    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)
+    monkeypatch.setattr(_levels, "CHUNK_ROWS", 3000)
+    made, make = [], _levels.make_level
+
+    def recording(time, r, *args):
+        made.append((len(time), isinstance(r, np.memmap)))
+        return make(time, r, *args)
+
+    monkeypatch.setattr(_levels, "make_level", recording)
+    src = SAMPLES / "puncture_rl.csv.gz" if log == "puncture_rl" else gappy_csv(tmp_path)
+    pages = []
+    for mode in ("0", "1"):
+        out = tmp_path / f"out{mode}"
+        r = CliRunner().invoke(main, ["-q", "diagnose", str(src), "-o", str(out), "--no-report", "--html",
+                                      "--exit-zero"], env={"BGFDI_STREAM": mode}, catch_exceptions=False)
+        assert r.exit_code == 0, r.output
+        pages.append((out / HTML_FILE).read_bytes())
+    assert pages[0] == pages[1]
+    n_levels = len(levels_doc(pages[0].decode("utf-8"))["levels"])
+    assert n_levels >= 2
+    # the whole-log levels: from arrays in memory, then from the spilled columns' memory maps
+    n = made[0][0]
+    assert [m for m in made if m[0] == n] == [(n, False)] * n_levels + [(n, True)] * n_levels
+
+
 def test_fsm_highlights_the_observed_signature(synth):
     p = _Cells()
     p.feed(render_html(synth))
@@ -204,13 +258,22 @@ def test_diagnose_without_html_removes_a_stale_report_html(tmp_path):
 
 @pytest.mark.slow
 def test_diagnose_html_in_a_subprocess(tmp_path):
+    """A real process reading the log in blocks (``BGFDI_STREAM=1``) writes the page that the
+    whole log gives."""
+    import os
+
     out = tmp_path / "o"
     p = subprocess.run([sys.executable, "-m", "bgfdi_cli", "diagnose", str(SAMPLES / "puncture_rl.csv.gz"),
                         "-o", str(out), "--no-report", "--html", "--exit-zero"],
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=300, env={**os.environ, "BGFDI_STREAM": "1"})
     assert p.returncode == 0, p.stderr
     text = (out / HTML_FILE).read_text(encoding="utf-8")
     assert 'bgfdiZoom.plot("bgfdi-wheel-rl"' in text and text.endswith("</body></html>\n")
+    whole = tmp_path / "whole"
+    r = CliRunner().invoke(main, ["-q", "diagnose", str(SAMPLES / "puncture_rl.csv.gz"), "-o", str(whole),
+                                  "--no-report", "--html", "--exit-zero"], env={"BGFDI_STREAM": "0"})
+    assert r.exit_code == 0, r.output
+    assert (whole / HTML_FILE).read_text(encoding="utf-8") == text
 
 
 # -- the page in a real browser ----------------------------------------------------------------
@@ -241,7 +304,19 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
     with browser.serve(cli_out) as url, browser.browser() as (_, ctx):
         page, visit = browser.open_page(ctx, url)
         page.goto(url + HTML_FILE, wait_until="commit")
-        traces = page.wait_for_function(browser.TRACES_JS).json_value()
+        # opening draws the first screen's figure (fl, whose top shows under the summary) only
+        first = page.wait_for_function(browser.FIRST_SCREEN_JS).json_value()
+        assert first == ["bgfdi-wheel-fl"]
+        page.wait_for_timeout(300)  # nothing else is drawn while the page is not scrolled
+        assert page.evaluate("() => document.querySelectorAll('.plot-container').length") == 1
+        # lazily drawn figures draw when scrolled to (the navigation link's jump): rr, and rl within
+        # half a viewport above it; not fr, a whole figure further up
+        page.evaluate("() => document.getElementById('wheel-rr').scrollIntoView()")
+        page.wait_for_function("() => 'bgfdi-wheel-rr' in window.bgfdiDrawn")
+        page.wait_for_timeout(300)
+        drawn = page.evaluate("() => Object.keys(window.bgfdiDrawn)")
+        assert "bgfdi-wheel-rr" in drawn and "bgfdi-wheel-fr" not in drawn
+        traces = browser.draw_all(page)
         assert page.evaluate("() => document.querySelectorAll('.plot-container').length") == 4
         assert traces == {k: len(v) for k, v in figs.items()}
         assert sum(traces.values()) == sum(expected_traces(alarms, {f"{rk}_{w}" for w in WHEELS
@@ -269,7 +344,7 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
 
         page, visit = browser.open_page(ctx, url)
         page.goto(url + "windows.html", wait_until="commit")
-        page.wait_for_function(browser.TRACES_JS)
+        browser.draw_all(page)
         gd = "bgfdi-wheel-rl"
         page.evaluate(f"() => Plotly.relayout('{gd}', {{'xaxis.range': [59.5, 60.5]}})")  # the truth onset: 60 s
         page.wait_for_function(f"() => document.getElementById('{gd}').dataset.level.startsWith('raw window')")
@@ -282,18 +357,22 @@ def test_page_in_headless_chromium_draws_and_zooms(cli_out, synth):
         assert visit.console_errors == [] and visit.page_errors == [] and visit.outside == []
 
 
-def test_the_inlined_bundle_is_the_pinned_one(monkeypatch, tmp_path):
-    """The kept plotly.js is the pinned file (sha256), and a changed one is refused, naming it."""
+@pytest.mark.parametrize("name", sorted(_bundle.BUNDLES))
+def test_the_inlined_bundle_is_the_pinned_one(monkeypatch, tmp_path, name):
+    """Each kept plotly.js is the pinned file (sha256), and a changed one is refused, naming it."""
+    import dataclasses
     import hashlib
 
-    assert hashlib.sha256(_bundle.BUNDLE.read_bytes()).hexdigest() == _bundle.SHA256
-    assert (_bundle.BUNDLE.parent / "LICENSE").read_text(encoding="utf-8").startswith("MIT License")
-    bad = tmp_path / "plotly-cartesian.min.js"
-    bad.write_bytes(_bundle.BUNDLE.read_bytes() + b"\n")
-    monkeypatch.setattr(_bundle, "BUNDLE", bad)
+    b = _bundle.BUNDLES[name]
+    assert hashlib.sha256(b.path.read_bytes()).hexdigest() == b.sha256
+    assert b.path.read_text(encoding="utf-8").startswith(f"/**\n* plotly.js ({name} - minified) v{_bundle.VERSION}")
+    assert (b.path.parent / "LICENSE").read_text(encoding="utf-8").startswith("MIT License")
+    bad = tmp_path / b.path.name
+    bad.write_bytes(b.path.read_bytes() + b"\n")
+    monkeypatch.setitem(_bundle.BUNDLES, name, dataclasses.replace(b, path=bad))
     _bundle.plotly_bundle.cache_clear()
     try:
-        with pytest.raises(RuntimeError, match="plotly-cartesian.min.js: sha256 .* expected"):
-            _bundle.plotly_bundle()
+        with pytest.raises(RuntimeError, match=f"{b.path.name}: sha256 .* expected"):
+            _bundle.plotly_bundle(name)
     finally:
         _bundle.plotly_bundle.cache_clear()
