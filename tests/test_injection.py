@@ -81,15 +81,17 @@ def _same(a, b):
 def test_parameter_fault_adds_replay_difference(road_log):
     sc = _sc({"target": "R", "wheel": "rl", "start": 3.0, "value": 0.2})
     faulty, eff = inject_log(road_log, PARAMS, sc)
-    # independent oracle: the two replays, run here
+    # independent oracle: the two replays, run here; the healthy one follows the logged speed and
+    # yaw rate, the faulty one takes its body force and yaw moment
     x0 = initial_state_from_log(road_log, PARAMS)
-    h = replay(PARAMS, road_log.time, road_log.voltage, x0, lift=False)
+    track = np.column_stack([road_log.vehicle["speed"], road_log.vehicle["yaw_rate"]])
+    h = replay(PARAMS, road_log.time, road_log.voltage, x0, lift=False, track=track)
     traj = type("T", (), {})()
     traj.chain = np.zeros((road_log.n, 4, 8))
     traj.chain[road_log.time >= 3.0, 2, 1] = 0.2
     traj.rho = np.zeros((road_log.n, 4))
     traj.Fx_ext = np.zeros((road_log.n, 4))
-    f = replay(PARAMS, road_log.time, road_log.voltage, x0, lift=False, trajectories=traj)
+    f = replay(PARAMS, road_log.time, road_log.voltage, x0, lift=False, trajectories=traj, body=h.body_force)
     np.testing.assert_array_equal(faulty.current, road_log.current + (f.current - h.current))
     np.testing.assert_array_equal(faulty.voltage, road_log.voltage)
     np.testing.assert_array_equal(faulty.vehicle["speed"], road_log.vehicle["speed"] + (f.speed - h.speed))
@@ -365,7 +367,8 @@ def test_plant_effect_without_fault_skips_replay(road_log):
 
 @pytest.mark.parametrize("which", ["road", "lift"])
 def test_faulty_replay_from_onset_equals_full_replay(road_log, lift_log, which):
-    """The faulty run restarts from the healthy state at the onset: bit for bit a full run."""
+    """The faulty run restarts from the healthy state at the onset: bit for bit a full run (with the
+    healthy replay's body force and yaw moment as its input, on the road)."""
     log = road_log if which == "road" else lift_log
     sc = _sc({"target": "K", "wheel": "fr", "profile": "ramp", "start": 1.0, "rate": -2.0, "max": -5.0},
              {"target": "Fx", "wheel": "rl", "start": 1.5, "value": 100.0})
@@ -374,7 +377,8 @@ def test_faulty_replay_from_onset_equals_full_replay(road_log, lift_log, which):
 
     x0 = initial_state_from_log(log, PARAMS)
     full = replay(PARAMS, log.time, log.voltage, x0, lift=which == "lift",
-                  trajectories=plant_trajectories(sc, log.time))
+                  trajectories=plant_trajectories(sc, log.time), body=eff.healthy.body_force)
+    assert (eff.healthy.body_force is None) == (which == "lift")
     for name in ("current", "motor_angle", "wheel_angle", "motor_speed", "wheel_speed", "Fx", "speed",
                  "yaw_rate", "x", "y", "heading"):
         np.testing.assert_array_equal(getattr(eff.faulty, name), getattr(full, name), err_msg=name)

@@ -2,11 +2,19 @@
 
     y_faulty(t) = y_logged(t) + (y_sim,faulty(t) − y_sim,healthy(t))
 
-The model is replayed twice, open loop, with the log's measured voltages from the log's initial
-state (:func:`bgfdi_cli.simulation.replay`); the difference is added to every plant output the
-log carries: current, motor and wheel angles (per wheel), speed, yaw rate and pose. Encoder angles
+The model is replayed twice with the log's measured voltages from the log's initial state
+(:func:`bgfdi_cli.simulation.replay`); the difference is added to every plant output the log
+carries: current, motor and wheel angles (per wheel), speed, yaw rate and pose. Encoder angles
 change by whole counts so they stay on the encoder's grid. Sensor faults are then applied to the
 (possibly changed) measured streams directly.
+
+On a road log the healthy replay follows the logged drive: the body force and yaw moment the
+model lacks (grade, rolling and aerodynamic load other than the model's, wind, the steering's
+lateral forces) are estimated sample by sample as those that bring the model's vehicle to the
+logged speed and yaw rate (read ``params.speed_latency`` later, the source's latency); the faulty
+replay is driven by the same voltages *and the same* body force and moment, so the difference is
+the fault's effect around the drive that actually happened. The scenario's ``[[road]]`` segments
+(surface, grade) act in both replays. On the lift both replays are open loop, as before.
 """
 
 from __future__ import annotations
@@ -63,6 +71,29 @@ class PlantEffect:
         return any(bool(np.any(d)) for d in self.deltas.values())
 
 
+def drive_targets(log: Any, params: ParameterSet) -> np.ndarray | None:
+    """The logged vehicle speed [m/s] and yaw rate [rad/s] a road replay follows, shape (n, 2).
+
+    Both are read ``params.speed_latency`` later (a late source, as diagnose reads them); missing
+    samples are interpolated linearly between the finite ones (the ends held). A column is NaN
+    when the log has no finite sample of it (not followed); None without a logged speed.
+    """
+    from bgfdi_cli.residuals import compensate_latency
+
+    if "speed" not in log.vehicle:
+        return None
+    t = np.asarray(log.time, dtype=float)
+    veh = compensate_latency(log, params.speed_latency).vehicle
+    out = np.full((t.shape[0], 2), np.nan)
+    for j, name in enumerate(("speed", "yaw_rate")):
+        if name in veh:
+            y = np.asarray(veh[name], dtype=float)
+            ok = np.isfinite(y)
+            if ok.any():
+                out[:, j] = np.interp(t, t[ok], y[ok])
+    return out if np.isfinite(out[:, 0]).any() else None
+
+
 def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bool | None = None,
                  always_replay: bool = False, healthy: Any = None) -> PlantEffect:
     """Replay ``log``'s voltages healthy and faulty; the difference of the outputs.
@@ -71,12 +102,18 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
     ----------
     log : Log — the measured log (its ``voltage`` (n, 4) [V] drives the replay)
     params : ParameterSet — the model (identified parameters, or the reference vehicle)
-    scenario : Scenario — only its parameter and ``Fx`` faults act here
+    scenario : Scenario — its parameter and ``Fx`` faults, and its ``[[road]]`` segments (both
+        replays; distances from the log's first sample)
     lift : bool, optional — replay on the lift (default: the log has no ``speed``)
     always_replay : bool — run the healthy replay even without a plant fault (trajectory plots)
-    healthy : SimResult, optional — the healthy replay of this log with these parameters, when
-        already computed (several scenarios on one log); not checked
+    healthy : SimResult, optional — the healthy replay of this log with these parameters and
+        road segments, when already computed (several scenarios on one log); not checked
+
+    On a road log the healthy replay follows the logged speed and yaw rate
+    (:func:`drive_targets`) and the faulty one takes its body force and yaw moment (module
+    docstring); ``healthy.body_force`` holds them.
     """
+    from bgfdi_cli.scenario import road_table
     from bgfdi_cli.simulation import check_finite, check_physical, initial_state_from_log, replay
 
     t = np.asarray(log.time, dtype=float)
@@ -87,12 +124,14 @@ def plant_effect(log: Any, params: ParameterSet, scenario: Scenario, *, lift: bo
         return PlantEffect(time=t, deltas={}, healthy=None, faulty=None, lift=bool(lift))
     check_physical(params, traj, t, scenario)
     x0 = initial_state_from_log(log, params, lift=lift)
+    road = road_table(scenario.road) if scenario.road and not lift else None
     if healthy is None:
-        healthy = replay(params, t, log.voltage, x0, lift=lift)
+        track = None if lift else drive_targets(log, params)
+        healthy = replay(params, t, log.voltage, x0, lift=lift, road=road, track=track)
         check_finite(healthy, None, what="the healthy replay of the log", path=str(log.provenance.path))
     if not traj.any:
         return PlantEffect(time=t, deltas={}, healthy=healthy, faulty=healthy, lift=bool(lift))
-    faulty = _faulty_replay(params, t, np.asarray(log.voltage, dtype=float), x0, lift, traj, healthy)
+    faulty = _faulty_replay(params, t, np.asarray(log.voltage, dtype=float), x0, lift, traj, healthy, road)
     check_finite(faulty, scenario, what="the faulty replay")
     deltas: dict[str, np.ndarray] = {}
     for stem in WHEEL_OUTPUTS:
@@ -110,23 +149,31 @@ _SIM_SERIES = ("voltage", "current", "motor_angle", "wheel_angle", "motor_speed"
 
 
 def _faulty_replay(params: ParameterSet, t: np.ndarray, voltage: np.ndarray, x0: np.ndarray, lift: bool,
-                   traj: PlantTrajectories, healthy: Any) -> Any:
+                   traj: PlantTrajectories, healthy: Any, road: np.ndarray | None) -> Any:
     """The faulty replay, integrated only from the first sample where a fault acts.
 
-    Before that sample the faulty plant is the healthy one, so its run restarts from the healthy
-    state there (replay is deterministic and memoryless in open loop: the stitched result equals
-    a full faulty replay bit for bit) and the healthy samples before it are reused.
+    It takes the healthy replay's body force and yaw moment (``healthy.body_force``, the road
+    load estimated while following the log) as a given input. Before the first faulty sample the
+    faulty plant is the healthy one, so its run restarts from the healthy state there (with its
+    inputs given, replay is deterministic and memoryless: the stitched result equals a full faulty
+    replay bit for bit) and the healthy samples before it are reused. Road segments by distance
+    would restart their odometer there: with them the faulty replay runs from the start.
     """
     from bgfdi_cli.simulation import replay
 
+    body = healthy.body_force
     active = np.any(traj.chain != 0, axis=(1, 2)) | np.any(traj.rho != 0, axis=1) | np.any(traj.Fx_ext != 0, axis=1)
     k0 = int(np.argmax(active))
-    if k0 == 0:
-        return replay(params, t, voltage, x0, lift=lift, trajectories=traj)
+    if k0 == 0 or (road is not None and bool(np.any(road[:, 0] > 0.5))):
+        return replay(params, t, voltage, x0, lift=lift, trajectories=traj, road=road, body=body)
     part_traj = PlantTrajectories(chain=traj.chain[k0:], rho=traj.rho[k0:], Fx_ext=traj.Fx_ext[k0:])
-    part = replay(params, t[k0:], voltage[k0:], healthy.state(k0), lift=lift, trajectories=part_traj)
+    part = replay(params, t[k0:], voltage[k0:], healthy.state(k0), lift=lift, trajectories=part_traj,
+                  body=None if body is None else body[k0:])
     changes: dict[str, Any] = {name: np.concatenate([getattr(healthy, name)[:k0], getattr(part, name)])
                                for name in _SIM_SERIES}
+    for name in ("body_force", "road_segment"):
+        if getattr(part, name) is not None:
+            changes[name] = np.concatenate([getattr(healthy, name)[:k0], getattr(part, name)])
     for name in ("rho", "theta"):
         h, p = getattr(healthy, name), getattr(part, name)
         head = np.broadcast_to(h[:1], (k0, *h.shape[1:])) if h.shape[0] != t.shape[0] else h[:k0]

@@ -84,8 +84,12 @@ def tire_forces(x, rho, vp, lift, fx_out, env):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def rhs(x, u, theta, rho, fext, vp, lift, dx, fx, env):  # pragma: no cover - compiled
-    """dx/dt of the plant (docs/design.md §2) into ``dx`` (25,); tire forces into ``fx`` (4,)."""
+def rhs(x, u, theta, rho, fext, vp, lift, dx, fx, env, fb):  # pragma: no cover - compiled
+    """dx/dt of the plant (docs/design.md §2) into ``dx`` (25,); tire forces into ``fx`` (4,).
+
+    ``fb`` (2,): a force on the body [N] (forward positive) and a yaw moment [N·m] (left positive)
+    the model does not otherwise know (a replay's road load, :func:`integrate`); zeros in a
+    simulated drive."""
     n_gear = vp[0]
     tire_forces(x, rho, vp, lift, fx, env)
     for j in range(4):
@@ -120,13 +124,13 @@ def rhs(x, u, theta, rho, fext, vp, lift, dx, fx, env):  # pragma: no cover - co
     psi = x[22]
     # m·dv/dt = ΣFx − Crr·m·g·cos α·tanh(v/0.1) − ½·ρ_air·CdA·v·|v| − m·g·sin α
     dx[20] = (fx[0] + fx[1] + fx[2] + fx[3] - vp[4] * m * vp[7] * math.tanh(v / 0.1) * env[3]
-              - 0.5 * vp[6] * vp[5] * v * abs(v) - m * vp[7] * env[4]) / m
+              - 0.5 * vp[6] * vp[5] * v * abs(v) - m * vp[7] * env[4] + fb[0]) / m
     if env[6] > 0.0:
         # steered: dr/dt = (r_ref − r)/τ
         dx[21] = (env[5] - r) / TAU_STEER
     else:
         # Iz·dr/dt = (track/2)·(Fx_fr + Fx_rr − Fx_fl − Fx_rl) − c_yaw·r
-        dx[21] = (half * (fx[1] + fx[3] - fx[0] - fx[2]) - vp[8] * r) / iz
+        dx[21] = (half * (fx[1] + fx[3] - fx[0] - fx[2]) - vp[8] * r + fb[1]) / iz
     dx[22] = r  # dψ/dt = r
     dx[23] = v * math.cos(psi)  # dx/dt = v·cos ψ
     dx[24] = v * math.sin(psi)  # dy/dt = v·sin ψ
@@ -158,7 +162,7 @@ def _lambda_max(x, theta, rho, vp, lift, env):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
-                  k1, k2, k3, k4, xt, fx, env):  # pragma: no cover - compiled
+                  k1, k2, k3, k4, xt, fx, env, fb):  # pragma: no cover - compiled
     """Advance ``x`` in place by ``dt`` with constant inputs; returns the number of sub-steps."""
     lam = _lambda_max(x, theta, rho, vp, lift, env)
     h = h_max
@@ -170,16 +174,16 @@ def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
     h = dt / nsub
     n = x.shape[0]
     for _ in range(nsub):
-        rhs(x, u, theta, rho, fext, vp, lift, k1, fx, env)
+        rhs(x, u, theta, rho, fext, vp, lift, k1, fx, env, fb)
         for q in range(n):
             xt[q] = x[q] + 0.5 * h * k1[q]
-        rhs(xt, u, theta, rho, fext, vp, lift, k2, fx, env)
+        rhs(xt, u, theta, rho, fext, vp, lift, k2, fx, env, fb)
         for q in range(n):
             xt[q] = x[q] + 0.5 * h * k2[q]
-        rhs(xt, u, theta, rho, fext, vp, lift, k3, fx, env)
+        rhs(xt, u, theta, rho, fext, vp, lift, k3, fx, env, fb)
         for q in range(n):
             xt[q] = x[q] + h * k3[q]
-        rhs(xt, u, theta, rho, fext, vp, lift, k4, fx, env)
+        rhs(xt, u, theta, rho, fext, vp, lift, k4, fx, env, fb)
         for q in range(n):
             x[q] = x[q] + h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
     return nsub
@@ -187,7 +191,7 @@ def _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
 
 @njit(cache=True)
 def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d_rho, fext_in,
-              vp, lift, h_max, k_tau, road, yaw_ref, steer):  # pragma: no cover - compiled
+              vp, lift, h_max, k_tau, road, yaw_ref, steer, body_in, track):  # pragma: no cover - compiled
     """Simulate over the sample times ``t`` (n,).
 
     Inputs are piecewise constant over ``[t_k, t_k+1)``. ``mode`` OPEN_LOOP uses ``u_in`` (n, 4);
@@ -199,8 +203,19 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
     (module docstring; m = 0: the configuration's surface, level); ``yaw_ref`` (n,) [rad/s]: the
     yaw-rate set-point, followed when ``steer``.
 
-    Returns ``(X (n, 25), U (n, 4), FX (n, 4), SEG (n,), nsub_total)`` — states and tire forces at
-    ``t_k``, the voltage applied from ``t_k``, the road segment in force from ``t_k`` (−1: none).
+    ``body_in`` (n or 1, 2): a body force [N] and yaw moment [N·m] held over ``[t_k, t_k+1)``
+    (the road load a replay estimates, :func:`rhs`). ``track`` (n or 1, 2): the vehicle speed
+    [m/s] and yaw rate [rad/s] a replay must follow (NaN: not followed; a first axis of length 1
+    with NaN follows nothing); on every sample where the next target is given, the body force
+    (yaw moment) replaces ``body_in``'s and is the one that reaches that target at ``t_k+1``
+    with the model's forces at ``t_k`` (dead-beat):
+
+        Fb,k = m·(v_target,k+1 − v_k)/Δt − (ΣFx − rolling − aero − m·g·sin α)(x_k)
+        Mb,k = Iz·(r_target,k+1 − r_k)/Δt − ((track/2)·(Fx_fr + Fx_rr − Fx_fl − Fx_rl) − c_yaw·r)(x_k)
+
+    Returns ``(X (n, 25), U (n, 4), FX (n, 4), SEG (n,), nsub_total, FB (n, 2))`` — states and
+    tire forces at ``t_k``, the voltage applied from ``t_k``, the road segment in force from
+    ``t_k`` (−1: none), the body force and yaw moment applied from ``t_k``.
     """
     n = t.shape[0]
     X = np.empty((n, NX))
@@ -220,6 +235,8 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
     fx = np.empty(4)
     env = np.zeros(NENV)
     SEG = np.empty(n, dtype=np.int64)
+    FB = np.zeros((n, 2))
+    fb = np.zeros(2)
     odo = 0.0  # travelled distance ∫|v|dt [m]
     kp = gains[0]
     ki = gains[1]
@@ -288,9 +305,26 @@ def integrate(t, x0, u_in, mode, v_ref, gains, u_max, theta_n, d_theta, rho_n, d
                 u[j] = uj
         for j in range(4):
             U[k, j] = u[j]
+        kb = k if body_in.shape[0] > 1 else 0
+        fb[0] = body_in[kb, 0]
+        fb[1] = body_in[kb, 1]
+        if k + 1 < n and track.shape[0] > 1 and not lift:
+            m = vp[1]
+            v = x[20]
+            r = x[21]
+            if not math.isnan(track[k + 1, 0]):
+                # the model's own longitudinal force on the body at x_k (rhs, without fb)
+                f_model = (fx[0] + fx[1] + fx[2] + fx[3] - vp[4] * m * vp[7] * math.tanh(v / 0.1) * env[3]
+                           - 0.5 * vp[6] * vp[5] * v * abs(v) - m * vp[7] * env[4])
+                fb[0] = m * (track[k + 1, 0] - v) / dt - f_model
+            if not math.isnan(track[k + 1, 1]) and env[6] <= 0.0:
+                m_model = 0.5 * vp[3] * (fx[1] + fx[3] - fx[0] - fx[2]) - vp[8] * r
+                fb[1] = vp[2] * (track[k + 1, 1] - r) / dt - m_model
+        FB[k, 0] = fb[0]
+        FB[k, 1] = fb[1]
         if k + 1 < n:
             v0 = abs(x[20])
             nsub_total += _rk4_interval(x, u, theta, rho, fext, vp, lift, dt, h_max, k_tau,
-                                        k1, k2, k3, k4, xt, fx, env)
+                                        k1, k2, k3, k4, xt, fx, env, fb)
             odo += 0.5 * (v0 + abs(x[20])) * dt
-    return X, U, FX, SEG, nsub_total
+    return X, U, FX, SEG, nsub_total, FB

@@ -61,6 +61,8 @@ class SimResult:
     road_segment : ndarray, shape (n,) int, or None — index of the scenario's road segment in force
         from ``time[k]`` (−1: the configuration's surface, level); None without road segments
     yaw_ref : ndarray, shape (n,) or None — yaw-rate set-point of a steered drive [rad/s]
+    body_force : ndarray, shape (n, 2) or None — the body force [N] and yaw moment [N·m] applied
+        from ``time[k]`` (a replay's road load, :func:`replay`); None when there was none
     """
 
     time: np.ndarray
@@ -83,6 +85,7 @@ class SimResult:
     substeps: int = 0
     road_segment: np.ndarray | None = None
     yaw_ref: np.ndarray | None = None
+    body_force: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -134,7 +137,8 @@ def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, 
          voltage: np.ndarray | None, v_ref: np.ndarray | None, trajectories: Trajectories | None,
          gains: tuple[float, float, float] = PI_GAINS, h_max: float = H_MAX,
          k_tau: float = K_TAU, road: np.ndarray | None = None,
-         yaw_ref: np.ndarray | None = None) -> SimResult:
+         yaw_ref: np.ndarray | None = None, body: np.ndarray | None = None,
+         track: np.ndarray | None = None) -> SimResult:
     t = np.ascontiguousarray(time, dtype=float)
     n = t.shape[0]
     if n < 1 or (n > 1 and not np.all(np.diff(t) > 0)):
@@ -158,10 +162,15 @@ def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, 
     yr = np.zeros(n) if yaw_ref is None else np.ascontiguousarray(yaw_ref, dtype=float)
     if yr.shape != (n,):
         raise ValueError(f"yaw_ref has shape {yr.shape}, expected ({n},)")
-    X, U, FX, SEG, nsub = _kernel.integrate(
+    body_tab = np.zeros((1, 2)) if body is None else np.ascontiguousarray(body, dtype=float)
+    track_tab = np.full((1, 2), np.nan) if track is None else np.ascontiguousarray(track, dtype=float)
+    for name, arr in (("body", body_tab), ("track", track_tab)):
+        if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] not in (1, n):
+            raise ValueError(f"{name} has shape {arr.shape}, expected ({n}, 2)")
+    X, U, FX, SEG, nsub, FB = _kernel.integrate(
         t, x0, u_in, mode, vr, np.array(gains, dtype=float), float(params.vehicle.supply_voltage),
         theta_n, d_theta, rho_n, d_rho, fext, vehicle_vector(params), bool(lift), float(h_max),
-        float(k_tau), road_tab, yr, yaw_ref is not None and not lift,
+        float(k_tau), road_tab, yr, yaw_ref is not None and not lift, body_tab, track_tab,
     )
     return SimResult(
         time=t, voltage=U, current=X[:, 0:20:5], motor_angle=X[:, 1:20:5], motor_speed=X[:, 2:20:5],
@@ -171,12 +180,14 @@ def _run(params: ParameterSet, time: np.ndarray, x0: np.ndarray, *, lift: bool, 
         theta=np.broadcast_to(theta_n[None, :, :] + d_theta, (n, 4, 8)), lift=bool(lift),
         v_ref=None if v_ref is None else vr, substeps=int(nsub),
         road_segment=SEG if road_tab.shape[0] else None, yaw_ref=None if yaw_ref is None else yr,
+        body_force=FB if (body is not None or track is not None) and not lift else None,
     )
 
 
 def replay(params: ParameterSet, time: np.ndarray, voltage: np.ndarray, x0: np.ndarray, *,
            lift: bool, trajectories: Trajectories | None = None, h_max: float = H_MAX,
-           k_tau: float = K_TAU) -> SimResult:
+           k_tau: float = K_TAU, road: np.ndarray | None = None, track: np.ndarray | None = None,
+           body: np.ndarray | None = None) -> SimResult:
     """Open-loop replay: drive the plant with given (e.g. logged) voltages.
 
     Parameters
@@ -187,11 +198,19 @@ def replay(params: ParameterSet, time: np.ndarray, voltage: np.ndarray, x0: np.n
     x0 : ndarray, shape (25,) — initial state (:func:`initial_state_from_log`, :func:`rest_state`)
     lift : bool — wheels free (Fx = 0, vehicle still)
     trajectories : fault trajectories (``.chain`` (n,4,8), ``.rho`` (n,4), ``.Fx_ext`` (n,4)) or None
+    road : ndarray, shape (m, 7), optional — road segments (``scenario.road_table``; §2.2)
+    track : ndarray, shape (n, 2), optional — a vehicle speed [m/s] and yaw rate [rad/s] to
+        follow (NaN: a column or sample not followed): the body force and yaw moment that reach
+        them from sample to sample are estimated on the way (the road load the model lacks) and
+        returned as ``body_force``
+    body : ndarray, shape (n, 2), optional — a body force [N] and yaw moment [N·m] to apply
+        (another replay's ``body_force``); a followed sample of ``track`` overrides it
 
     Identical inputs give bitwise identical outputs; a zero trajectory gives exactly the healthy run.
+    Neither ``track`` nor ``body`` acts on the lift.
     """
     return _run(params, time, x0, lift=lift, mode=_kernel.OPEN_LOOP, voltage=voltage, v_ref=None,
-                trajectories=trajectories, h_max=h_max, k_tau=k_tau)
+                trajectories=trajectories, h_max=h_max, k_tau=k_tau, road=road, body=body, track=track)
 
 
 def run_closed_loop(params: ParameterSet, time: np.ndarray, v_ref: np.ndarray, x0: np.ndarray, *,
