@@ -111,11 +111,12 @@ def command(ctx: click.Context, log: str, scenario_path: str | None, faults: tup
     scenario = scenario_from_options(scenario_path, faults)
     if scenario is None:
         raise click.UsageError("give a scenario (-s scenario.toml) or at least one --fault")
-    if scenario.has_field:  # a logged drive keeps its own road and speed sensor
+    if scenario.speed_source is not None:  # a logged drive keeps its own speed sensor
         from bgfdi_cli.errors import ScenarioError
 
-        raise ScenarioError("[[road]] and [speed_source] describe a simulated drive (bgfdi simulate); "
-                            "inject replays a logged one and cannot change them", scenario.path)
+        raise ScenarioError("[speed_source] describes a simulated drive's sensor (bgfdi simulate); "
+                            "inject replays a logged one and cannot change it (its latency is the "
+                            "parameter file's [speed_source] latency_s)", scenario.path)
     cfg = load_config(config_path)
     params = load_params(params_path, cfg)
     psrc = str(Path(params_path).name) if params_path else f"reference vehicle ({cfg.name})"

@@ -131,6 +131,10 @@ def inject_file(src: str | os.PathLike[str], dst: str | os.PathLike[str], scenar
             changed = rewrite_csv(src_s, str(tmp), src_fmt, dst_fmt, cfg.signals.csv, transform)
     doc = ground_truth(scenario, log.time)
     doc["source"] = "injected"
+    if scenario.road:  # the surfaces and grades both replays drove on, and when
+        from bgfdi_cli.simulation import road_truth
+
+        doc["road"] = road_truth(scenario, log.time, effect.healthy)
     doc["injection"] = {"source_log": Path(src_s).name, "source_sha256": log.provenance.sha256,
                         "seed": int(seed), "params": psrc, "replay": "lift" if effect.lift else "road",
                         "tool": f"bgfdi {__version__}"}

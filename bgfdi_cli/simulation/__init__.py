@@ -8,7 +8,8 @@ Public face:
 * :func:`check_physical`, :func:`check_finite` — a faulty plant's parameters in range, its
   outputs finite (``simulate`` and ``inject`` alike);
 * :func:`measure` — sensors (noise, quantization, vehicle-rate sampling, sensor faults) → ``Log``;
-* :func:`truth_document` — the ground-truth JSON document of a simulated log;
+* :func:`truth_document` — the ground-truth JSON document of a simulated log (:func:`road_truth`:
+  its road segments and when each was in force);
 * :func:`write_simulated` — a simulated log and its ground truth, written side by side.
 """
 
@@ -43,6 +44,7 @@ from bgfdi_cli.simulation._sensors import (
 )
 from bgfdi_cli.simulation._simulate import (
     CONTROLLERS,
+    road_truth,
     simulate,
     time_base,
     true_parameters,
@@ -52,7 +54,7 @@ from bgfdi_cli.simulation._simulate import (
 __all__ = [
     "CONTROLLERS", "DRIVES", "PROFILES", "YAW_PROFILES", "SimResult", "chain_matrix", "check_finite", "check_physical",
     "initial_state_from_log", "lift_excitation", "load_profile_csv", "measure", "measure_signals",
-    "profile_names", "quantize_angle", "replay", "rest_state", "run_closed_loop", "signals_to_log",
+    "profile_names", "quantize_angle", "replay", "rest_state", "road_truth", "run_closed_loop", "signals_to_log",
     "simulate", "speed_reference", "time_base", "true_parameters", "truth_document",
     "vehicle_rate", "vehicle_sample_index", "vehicle_vector", "write_simulated", "yaw_reference",
 ]

@@ -115,14 +115,15 @@ def truth_document(params: ParameterSet, scenario: Any, t: np.ndarray, *, drive:
         if sc.speed_source.rate_hz is not None:
             doc["simulation"]["speed_rate_hz"] = sc.speed_source.rate_hz
     if sc.road:
-        doc["road"] = _road_truth(sc, t, sim)
+        doc["road"] = road_truth(sc, t, sim)
     doc["true_parameters"] = true_parameters(params)
     doc["onsets_s"] = {f["name"]: f["onset_s"] for f in doc["faults"]}
     return doc
 
 
-def _road_truth(scenario: Any, t: np.ndarray, sim: SimResult | None) -> list[dict[str, Any]]:
-    """Each road segment as in the scenario, with the time intervals [on, off] it was in force."""
+def road_truth(scenario: Any, t: np.ndarray, sim: SimResult | None) -> list[dict[str, Any]]:
+    """Each road segment of ``scenario`` as in the scenario with its Burckhardt set ``c``, and the
+    time intervals [on, off] it was in force in ``sim`` (``active``; absent when ``sim`` is None)."""
     seg = None if sim is None else sim.road_segment
     out = []
     for q, r in enumerate(scenario.road):
