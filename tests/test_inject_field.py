@@ -15,7 +15,7 @@ import pytest
 
 from bgfdi_cli.config import load_config
 from bgfdi_cli.diagnosis import diagnose
-from bgfdi_cli.injection import inject_log, plant_effect
+from bgfdi_cli.injection import drive_targets, inject_log, plant_effect
 from bgfdi_cli.logs import write_log
 from bgfdi_cli.params import load_params
 from bgfdi_cli.scenario import load_scenario, parse_scenario
@@ -124,3 +124,27 @@ def test_inject_cli_drives_both_replays_on_the_scenario_road(tmp_path, healthy_d
                          str(tmp_path / "late.csv.gz")], capture_output=True, text=True, timeout=300)
     assert cp.returncode == 2 and "[speed_source]" in cp.stderr and "Traceback" not in cp.stderr
     assert not (tmp_path / "late.csv.gz").exists()
+
+
+def test_drive_targets_bridge_speed_dropouts_and_follow_no_missing_yaw_rate(healthy_drive):
+    """Missing speed samples are bridged (the replay still follows); a log without a yaw rate
+    has its yaw replayed from the model alone (no yaw moment)."""
+    sim, log = healthy_drive
+    gap = (log.time >= 9.5) & (log.time < 10.0)  # braking: a straight line over the gap
+    speed = log.vehicle["speed"].copy()
+    speed[gap] = np.nan
+    holed = dataclasses.replace(log, vehicle={**log.vehicle, "speed": speed})
+    target = drive_targets(holed, REF)
+    assert np.isfinite(target).all()
+    np.testing.assert_array_equal(target[~gap], np.column_stack([speed, log.vehicle["yaw_rate"]])[~gap])
+    eff = plant_effect(holed, REF, parse_scenario({"name": "none"}), always_replay=True)
+    assert np.abs(eff.healthy.speed - target[:, 0]).max() < 0.02  # it follows the bridge
+    no_yaw = dataclasses.replace(log, vehicle={k: v for k, v in log.vehicle.items() if k != "yaw_rate"})
+    target = drive_targets(no_yaw, REF)
+    assert np.isnan(target[:, 1]).all() and np.isfinite(target[:, 0]).all()
+    h = plant_effect(no_yaw, REF, parse_scenario({"name": "none"}), always_replay=True).healthy
+    assert not h.body_force[:, 1].any() and np.abs(h.speed - sim.speed).max() < 0.02
+    # no speed at all: the lift, open loop, no body force
+    lift = dataclasses.replace(log, vehicle={})
+    assert drive_targets(lift, REF) is None
+    assert plant_effect(lift, REF, parse_scenario({"name": "none"}), always_replay=True).healthy.body_force is None
