@@ -16,7 +16,7 @@ import pytest
 from bgfdi_cli.config import load_config
 from bgfdi_cli.diagnosis import diagnose
 from bgfdi_cli.injection import drive_targets, inject_log, plant_effect
-from bgfdi_cli.logs import write_log
+from bgfdi_cli.logs import read_log, write_log
 from bgfdi_cli.params import load_params
 from bgfdi_cli.scenario import load_scenario, parse_scenario
 from bgfdi_cli.simulation import initial_state_from_log, measure, replay, simulate
@@ -111,6 +111,13 @@ def test_inject_cli_drives_both_replays_on_the_scenario_road(tmp_path, healthy_d
     cp = subprocess.run([sys.executable, "-m", "bgfdi_cli", "inject", str(src), "-s", str(sc), "-o", str(out), "-q"],
                         capture_output=True, text=True, timeout=300)
     assert cp.returncode == 0, cp.stderr
+    # the faulty replay runs from the start here (the climb is by distance): still nothing changes
+    # before the onset, and the puncture moves the wheel's encoder after it
+    a, b = read_log(src), read_log(out)
+    pre = a.time < 9.0
+    np.testing.assert_array_equal(a.wheel_angle[pre], b.wheel_angle[pre])
+    np.testing.assert_array_equal(a.vehicle["speed"][pre], b.vehicle["speed"][pre])
+    assert np.abs(b.wheel_angle[~pre, 2] - a.wheel_angle[~pre, 2]).max() > 0.1
     truth = json.loads(out.with_name("faulty.truth.json").read_text(encoding="utf-8"))
     assert [r["surface"] for r in truth["road"]] == ["wet", "dry", "snow"]
     assert truth["road"][0]["active"] == [[3.0, 6.5]] and truth["road"][2]["active"][0][0] == 16.5
