@@ -16,8 +16,8 @@ field-late.toml). Then, each a subprocess ``python -m bgfdi_cli``:
    into the field drive, and ``evaluate --truth`` of the result;
 5. for the first 5 vehicles, ``simulate`` the field drive again (its seed) with a puncture and an
    R ramp of the rear-left wheel in the plant itself, at each onset, and ``evaluate --truth`` of those: the same faults
-   without the co-simulation's open-loop replay (which knows neither the drive's grade nor its
-   surfaces nor its steering).
+   without the co-simulation (whose replay follows the logged drive through an estimated body force
+   and yaw moment, but knows nothing of its surfaces).
 
 The tables (Markdown) are written to OUT/field_campaign.md from the cases.csv files; with
 ``--readme`` they replace the block between ``<!-- field-campaign:begin -->`` and
@@ -125,7 +125,7 @@ def prepare(out: Path, k: int, seed: int) -> None:
 
 
 #: faults simulated in the plant itself (``simulate --fault``, the field drive's seed), scored with
-#: ``evaluate --truth``: the same faults as injected, without the co-simulation's open-loop replay
+#: ``evaluate --truth``: the same faults as injected, without the co-simulation's replay
 #: vehicles (the first ones) whose faults are also simulated in the plant
 PLANT_VEHICLES = 5
 PLANT = (("puncture-rl", "rho:rl:step:start={t},value=-0.02"),
