@@ -63,3 +63,19 @@ def text_block(fig: Figure, x: float, y: float, lines: Sequence[str], **kw: Any)
     for i, line in enumerate(lines):
         if line:
             fig.text(x, y - (0.86 + 1.2 * i) * em, line, va="baseline", ha="left", fontdict=font, **kw)
+
+
+def pin_empty_axis_labels(fig: Figure) -> Figure:
+    """``fig`` with the axis labels that have no text pinned where they are, so that drawing
+    the page does not place them.
+
+    matplotlib moves every axis label clear of its tick labels when the axis is drawn, which
+    lays the ticks out a second time (the tick labels' extents); for an empty label that
+    changes nothing on the page (the insets, the upper panels of shared time axes), so the
+    page's bytes are the same without it.
+    """
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if not axis.label.get_text():
+                axis.set_label_coords(*axis.label.get_position(), transform=axis.label.get_transform())
+    return fig

@@ -172,10 +172,12 @@ def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str
     import matplotlib
 
     from bgfdi_cli._atomic import atomic_path
+    from bgfdi_cli.report._fonts import lean_font_subsets
 
-    with matplotlib.rc_context(IDENTIFY_RC):
+    with matplotlib.rc_context(IDENTIFY_RC), lean_font_subsets():
         from matplotlib.backends.backend_pdf import PdfPages
 
+        from bgfdi_cli.report._draw import pin_empty_axis_labels
         from bgfdi_cli.report._identify_road import has_road, page_road
 
         with atomic_path(Path(path)) as tmp:
@@ -190,4 +192,4 @@ def write_identify_report(res: IdentificationResult, path: str | os.PathLike[str
                     pages.append(lambda: page_truth(res, true or {},
                                                     truth_source or "the ground truth"))
                 for make in pages:
-                    pdf.savefig(make())
+                    pdf.savefig(pin_empty_axis_labels(make()))

@@ -18,7 +18,7 @@ from matplotlib.ticker import MaxNLocator
 from bgfdi_cli import WHEELS
 from bgfdi_cli.model import RESIDUALS
 from bgfdi_cli.report._binning import Binned, alarm_spans, mask_spans, pixel
-from bgfdi_cli.report._downsample import interleave
+from bgfdi_cli.report._downsample import interleave, max_downsample, minmax_downsample
 from bgfdi_cli.report._draw import axes, fmt
 from bgfdi_cli.report._marks import truth_in_log
 from bgfdi_cli.report._style import C_ALARM, C_ENV, C_MASK, C_RES, C_TRUTH, NICE_STEPS, PAGE_SIZE
@@ -59,6 +59,10 @@ class WheelCanvas:
 
         self.axes = axes(make)
         self.insets = axes(lambda: [fig.add_subplot(gs[k, 1]) for k in range(3)])
+        for ax in self.insets:
+            ax.tick_params(labelsize=6)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.yaxis.set_major_locator(MaxNLocator(4))
         for ax, rk in zip(self.axes, RESIDUALS, strict=True):
             ax.set_ylabel(f"{rk} [{UNITS[rk]}]")
             ax.set_title(ARR_TITLES[rk], fontsize=9, loc="left")
@@ -75,8 +79,9 @@ class WheelCanvas:
         for artist in self.drawn:
             artist.remove()
         self.drawn.clear()
-        for ax in self.insets:
-            ax.cla()
+        for ax in self.insets:  # kept with their ticks (re-making them costs more than the data)
+            ax.set_axis_on()
+            ax.set_title("", loc="left")
 
 
 def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | None = None) -> Figure:
@@ -138,7 +143,7 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | Non
         ax.set_ylim(bot, top)
         drawn += _clip_marks(ax, t_bin, lo_k, hi_k, bot, top, UNITS[rk])
         ax.yaxis.set_major_locator(MaxNLocator(5))
-        _inset(cv.insets[k], diag, w_idx, k, alarms, truth)
+        drawn += _inset(cv.insets[k], diag, w_idx, k, alarms, truth)
     for fname, onset in truth:
         drawn.append(axs[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
                                      xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH))
@@ -235,15 +240,19 @@ def _clip_marks(ax: Any, t_bin: np.ndarray, lo: np.ndarray, hi: np.ndarray, bot:
     return made
 
 
+#: columns of an inset's min/max envelope: its ~2.3 in at the main plots' density (1200 over ~8 in)
+INSET_BINS = 400
+
+
 def _inset(ax: Any, diag: Diagnosis, w_idx: int, k: int, alarms: list[Any],
-           truth: list[tuple[str, float]]) -> None:
-    """The residual at full resolution around its first alarm (onset, persistence, raised), or
-    without alarm around its largest |r|/a outside masked samples."""
+           truth: list[tuple[str, float]]) -> list[Any]:
+    """The residual around its first alarm (onset, persistence, raised), or without alarm around
+    its largest |r|/a outside masked samples, as a min/max envelope of :data:`INSET_BINS`
+    columns (every sample's extreme on screen); the artists made."""
     t = diag.time
-    ax.tick_params(labelsize=6)
     if t.size < 2 or np.isnan(diag.residuals[:, k, w_idx]).all():
         ax.set_axis_off()
-        return
+        return []
     r, a, m = diag.residuals[:, k, w_idx], diag.thresholds[:, k, w_idx], diag.masked[:, k, w_idx]
     if alarms:
         first = min(alarms, key=lambda e: e.start_s)
@@ -258,32 +267,38 @@ def _inset(ax: Any, diag: Diagnosis, w_idx: int, k: int, alarms: list[Any],
         i = int(np.argmax(q))
         if q[i] < 0:
             ax.set_axis_off()
-            return
+            return []
         t0, t1 = float(t[i]) - 1.0, float(t[i]) + 1.0
         title = f"no alarm; closest approach:\n|r| = {q[i]:.2f}·a at {t[i]:.2f} s"
     i0, i1 = int(np.searchsorted(t, t0)), int(np.searchsorted(t, t1, side="right"))
-    step = max(1, (i1 - i0) // 3000)  # at most ~3000 points: the inset is a few cm wide
-    ts, rs, as_ = t[i0:i1:step], r[i0:i1:step], a[i0:i1:step]
-    ax.fill_between(ts, -as_, as_, color=C_ENV, alpha=0.18, linewidth=0)
-    ax.plot(ts, as_, color=C_ENV, linewidth=0.7)
-    ax.plot(ts, -as_, color=C_ENV, linewidth=0.7)
-    ax.plot(ts, rs, color=C_RES, linewidth=0.7)
+    made: list[Any] = []
+    if i1 > i0:
+        ts, rs, as_ = t[i0:i1], r[i0:i1], a[i0:i1]
+        t_bin, r_lo, r_hi = minmax_downsample(ts, rs, INSET_BINS)
+        a_hi = max_downsample(as_, INSET_BINS)
+        made += _envelope(ax, t_bin, float(ts[-1]), a_hi)
+        made += ax.plot(*interleave(t_bin, r_lo, r_hi, float(ts[-1])), color=C_RES, linewidth=0.7)
+        x_lim = (float(ts[0]), float(ts[-1]))
+        fin = np.concatenate([r_lo[np.isfinite(r_lo)], r_hi[np.isfinite(r_hi)], a_hi[np.isfinite(a_hi)],
+                              -a_hi[np.isfinite(a_hi)]])
+    else:
+        x_lim, fin = (t0, t1), np.empty(0)
     if alarms:
-        ax.axvspan(first.onset_s, first.start_s, color=C_ALARM, alpha=0.15, linewidth=0)
-        ax.axvline(first.onset_s, color=C_ALARM, linestyle=":", linewidth=0.9)
-        ax.axvline(first.start_s, color=C_ALARM, linewidth=1.0)
+        made.append(ax.axvspan(first.onset_s, first.start_s, color=C_ALARM, alpha=0.15, linewidth=0))
+        made.append(ax.axvline(first.onset_s, color=C_ALARM, linestyle=":", linewidth=0.9))
+        made.append(ax.axvline(first.start_s, color=C_ALARM, linewidth=1.0))
     for _fname, onset in truth:
         if t0 <= onset <= t1:
-            ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=0.9)
-    ax.set_xlim(float(ts[0]) if ts.size else t0, float(ts[-1]) if ts.size else t1)
-    fin = np.concatenate([rs[np.isfinite(rs)], as_[np.isfinite(as_)], -as_[np.isfinite(as_)]])
+            made.append(ax.axvline(onset, color=C_TRUTH, linestyle="--", linewidth=0.9))
+    ax.set_xlim(*x_lim)
     if fin.size:
         lo, hi = float(fin.min()), float(fin.max())
         span = hi - lo if hi > lo else 1.0
         ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
+    else:
+        ax.set_ylim(-1.0, 1.0)
     ax.set_title(title, fontsize=6.5, loc="left")
-    ax.xaxis.set_major_locator(MaxNLocator(4))
-    ax.yaxis.set_major_locator(MaxNLocator(4))
+    return made
 
 
 def _legend_handles(truth: bool) -> list[Any]:

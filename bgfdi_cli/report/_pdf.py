@@ -51,13 +51,15 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
 
     from bgfdi_cli._atomic import atomic_path
     from bgfdi_cli._spill import release
+    from bgfdi_cli.report._fonts import lean_font_subsets
     from bgfdi_cli.report._style import PDF_METADATA, REPORT_RC
 
-    with matplotlib.rc_context(REPORT_RC):
+    with matplotlib.rc_context(REPORT_RC), lean_font_subsets():
         from matplotlib.backends.backend_pdf import PdfPages
 
         from bgfdi_cli.report import _page_fsm, _page_summary, _page_timeline, _page_trajectory, _page_wheel
         from bgfdi_cli.report._binning import bin_diagnosis
+        from bgfdi_cli.report._draw import pin_empty_axis_labels
 
         path_xy = _page_trajectory.trajectory(diagnosis)
         binned = bin_diagnosis(diagnosis, n_bins)
@@ -78,7 +80,7 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
                     with warnings.catch_warnings():
                         warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font",
                                                 category=UserWarning)
-                        pdf.savefig(make(True))
+                        pdf.savefig(pin_empty_axis_labels(make(True)))
                     # a streamed diagnosis's memory maps: the pages one page read leave the resident set
                     release(diagnosis.residuals, diagnosis.thresholds, diagnosis.masked, *diagnosis.log.vehicle.values())
 

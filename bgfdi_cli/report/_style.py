@@ -27,6 +27,9 @@ TRAJECTORY_DPI = 150  # raster formats (png)
 BASE_RC: dict[str, Any] = {
     "pdf.compression": 6,
     "pdf.fonttype": 42,  # TrueType subsets embedded (FontFile2), not Type 3 nor viewer fonts
+    # matplotlib's PDF backend sizes its font subsets by ps.fonttype: with 3 (the default) every
+    # character beyond code 255 (−, —, ±, σ) goes into a second embedded copy of its font
+    "ps.fonttype": 42,
     "pdf.use14corefonts": False,
     "svg.hashsalt": "bgfdi",
     "path.simplify": True,

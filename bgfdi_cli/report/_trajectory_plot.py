@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from bgfdi_cli._atomic import atomic_path
+from bgfdi_cli.report._fonts import lean_font_subsets
 from bgfdi_cli.report._style import (
     PDF_METADATA,
     PNG_METADATA,
@@ -102,6 +103,6 @@ def write_trajectory_plot(healthy: Any, faulty: Any, path: str | os.PathLike[str
         ax2.grid(True, lw=0.3)
         fig.tight_layout()
         meta = PDF_METADATA if fmt == "pdf" else PNG_METADATA if fmt == "png" else SVG_METADATA
-        with atomic_path(out) as tmp:
+        with atomic_path(out) as tmp, lean_font_subsets():
             fig.savefig(tmp, format=fmt, metadata=meta, dpi=TRAJECTORY_DPI)
     return out
