@@ -144,21 +144,30 @@ class Diagnosis:
 
     def peak_ratios(self, rows: int = 1 << 18) -> np.ndarray:
         """max |r|/a of each residual, shape (3, 4), over its unmasked samples with a finite
-        |r|/a; NaN where there is none. Read ``rows`` rows at a time (the arrays of a streamed
-        diagnosis are memory maps, released after each chunk)."""
+        |r|/a; NaN where there is none (:meth:`peak_samples`)."""
+        return self.peak_samples(rows)[0]
+
+    def peak_samples(self, rows: int = 1 << 18) -> tuple[np.ndarray, np.ndarray]:
+        """max |r|/a of each residual and the first sample where it is reached: values shape
+        (3, 4), NaN where no unmasked sample has a finite |r|/a, and sample indices shape (3, 4),
+        −1 there. One pass, ``rows`` rows at a time (the arrays of a streamed diagnosis are
+        memory maps, released after each chunk)."""
         from bgfdi_cli._spill import release
 
-        out = np.full(self.residuals.shape[1:], np.nan)
+        best = np.full(self.residuals.shape[1:], -1.0)
+        where = np.full(self.residuals.shape[1:], -1, dtype=np.intp)
         for i in range(0, self.residuals.shape[0], rows):
-            r, a = self.residuals[i:i + rows], self.thresholds[i:i + rows]
+            q = np.abs(self.residuals[i:i + rows])
             with np.errstate(divide="ignore", invalid="ignore"):
-                q = np.abs(r) / a
-            q[self.masked[i:i + rows] | ~np.isfinite(q)] = np.nan
-            ok = ~np.isnan(q).all(axis=0)
-            out[ok] = np.fmax(out[ok], np.nanmax(q[:, ok], axis=0))
-            del r, a, q
+                np.divide(q, self.thresholds[i:i + rows], out=q)
+            q[self.masked[i:i + rows] | ~np.isfinite(q)] = -1.0  # below any |r|/a ≥ 0
+            j = q.argmax(axis=0)  # first occurrence of the chunk's maximum
+            top = np.take_along_axis(q, j[None], axis=0)[0]
+            new = top > best  # strictly: an earlier chunk's equal maximum comes first
+            best[new], where[new] = top[new], i + j[new]
+            del q
             release(self.residuals, self.thresholds, self.masked)
-        return out
+        return np.where(where >= 0, best, np.nan), where
 
     @property
     def most_likely(self) -> tuple[str, ...]:

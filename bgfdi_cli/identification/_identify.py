@@ -67,7 +67,14 @@ from bgfdi_cli.identification._streamed import (
     slice_blocks,
     unstructured_blocks,
 )
-from bgfdi_cli.identification._structured import WheelFit, fit_wheel, n_windows, structured_bounds
+from bgfdi_cli.identification._structured import (
+    RESOLVE,
+    WheelFit,
+    fit_wheel,
+    n_windows,
+    structured_bounds,
+    windows_in_bounds,
+)
 from bgfdi_cli.identification._unstructured import quantization_bounds, unstructured_bounds
 from bgfdi_cli.identification._windows import lift_run_stats
 from bgfdi_cli.logs import Log, uniform_time_base
@@ -243,5 +250,6 @@ def _structured(fits: Sequence[WheelFit], cfg: VehicleConfig, st: IdentifySettin
             params=ChainParams.from_array(theta), delta=ChainParams.from_array(delta),
             rel_se=ChainParams.from_array(fit.rel), window_estimates=fit.windows,
             window_rel_se=fit.windows_rel, unstructured=(0.0, 0.0, 0.0), w_observer=(0.0, 0.0, 0.0),
-            w_residual=(0.0, 0.0, 0.0))
+            w_residual=(0.0, 0.0, 0.0), window_in_delta=windows_in_bounds(fit.windows_rel, floors),
+            window_rel_se_limit=ChainParams.from_array(RESOLVE * floors))
     return wheels, traces

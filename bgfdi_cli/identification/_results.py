@@ -67,6 +67,12 @@ class WheelResult:
     w_observer, w_residual, w_quantization : the candidates behind w̄ (observer, residual engine,
         encoder resolution)
     rho, delta_rho : road-calibrated rolling radius [m] and its relative bound (None: no road)
+    window_in_delta : ndarray (n_windows, 8) bool — the window estimates that entered δ̄ of each
+        parameter (:func:`~._structured.windows_in_bounds`); the others were excluded (standard
+        error above ``window_rel_se_limit``, or fewer than two windows resolve the parameter, when
+        δ̄ comes from three standard errors of the whole estimate). None: not recorded
+    window_rel_se_limit : ChainParams — the largest relative standard error of a window that
+        enters δ̄ (RESOLVE × the configuration's floor); None: not recorded
     """
 
     params: ChainParams
@@ -80,6 +86,8 @@ class WheelResult:
     w_quantization: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rho: float | None = None
     delta_rho: float | None = None
+    window_in_delta: np.ndarray | None = None
+    window_rel_se_limit: ChainParams | None = None
 
 
 @dataclass(frozen=True)

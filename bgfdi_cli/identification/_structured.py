@@ -128,9 +128,10 @@ def structured_bounds(theta: np.ndarray, rel: np.ndarray, windows: np.ndarray, w
     ``δ̄ = max(|θ̂_w − mean θ̂_w|, |θ̂_traj − mean θ̂_traj|) / θn``, never below the floor.
     """
     delta = np.empty(8)
+    used = windows_in_bounds(windows_rel, floor)
     for k in range(8):
-        ok = windows_rel[:, k] <= RESOLVE * floor[k]
-        if ok.sum() >= 2:
+        ok = used[:, k]
+        if ok.any():
             col = windows[ok, k]
             dev = float(np.max(np.abs(col - col.mean())))
         else:
@@ -140,6 +141,19 @@ def structured_bounds(theta: np.ndarray, rel: np.ndarray, windows: np.ndarray, w
             dev = max(dev, _max_abs_dev(col, float(col.mean())))
         delta[k] = max(dev / abs(float(theta[k])), float(floor[k]))
     return delta
+
+
+def windows_in_bounds(windows_rel: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """Which window estimates enter δ̄: shape (m, 8) bool, per window and parameter.
+
+    A window enters a parameter's max − mean when its relative standard error is at most
+    :data:`RESOLVE` × the parameter's floor (``windows_rel`` (m, 8), ``floor`` (8,)), and only
+    when at least two windows do (else :func:`structured_bounds` takes three standard errors of
+    the whole estimate, and no window enters). The one place the rule is decided: the bounds and
+    the identify report's "excluded" marks both read it.
+    """
+    ok = np.asarray(windows_rel) <= RESOLVE * np.asarray(floor)[None, :]
+    return ok & (ok.sum(axis=0) >= 2)[None, :]
 
 
 @njit(cache=True, nogil=True)

@@ -22,6 +22,8 @@ class Binned:
     t_bin : shape (m,) — first time of each bin [s]; t_end : last sample time [s]
     r_min, r_max : shape (m, 3, 4) — residual min/max per bin; a_max : shape (m, 3, 4) — threshold
     max per bin; masked : shape (m, 3, 4) bool — any masked sample in the bin.
+    peak, peak_at : shape (3, 4) — max |r|/a over the unmasked samples and the first sample index
+    where it is reached (:meth:`~bgfdi_cli.diagnosis.Diagnosis.peak_samples`; NaN and −1 when none).
     """
 
     t_bin: np.ndarray
@@ -30,6 +32,8 @@ class Binned:
     r_max: np.ndarray
     a_max: np.ndarray
     masked: np.ndarray
+    peak: np.ndarray
+    peak_at: np.ndarray
 
 
 #: rows read at a time by :func:`bin_diagnosis` (whole bins)
@@ -59,7 +63,8 @@ def _per_bin(y: np.ndarray, n_bins: int, ufunc: np.ufunc, dtype: type) -> np.nda
 
 def bin_diagnosis(diag: Diagnosis, n_bins: int = DEFAULT_BINS) -> Binned:
     """Downsample residuals, thresholds and mask of ``diag`` to at most ``n_bins`` columns
-    (min/max and any per bin: associative, so bins are reduced a chunk of rows at a time)."""
+    (min/max and any per bin: associative, so bins are reduced a chunk of rows at a time), and
+    find each residual's peak |r|/a."""
     t = np.asarray(diag.time, dtype=float)
     k, _ = _bins(t.shape[0], n_bins)
     t_bin = t[::k] if t.size else np.empty(0)
@@ -68,7 +73,8 @@ def bin_diagnosis(diag: Diagnosis, n_bins: int = DEFAULT_BINS) -> Binned:
     r_max = _per_bin(diag.residuals, n_bins, np.fmax, float)
     a_max = _per_bin(diag.thresholds, n_bins, np.fmax, float)
     masked = _per_bin(diag.masked, n_bins, np.logical_or, bool)
-    return Binned(t_bin, float(t[-1]) if t.size else 0.0, r_min, r_max, a_max, masked)
+    peak, peak_at = diag.peak_samples()
+    return Binned(t_bin, float(t[-1]) if t.size else 0.0, r_min, r_max, a_max, masked, peak, peak_at)
 
 
 def merge_spans(start: np.ndarray, end: np.ndarray, gap: float) -> list[tuple[float, float]]:

@@ -3,7 +3,8 @@
 Pages: (1) summary — the sources, a table of the parameters with units per wheel (value, δ̄,
 relative standard error), w̄ and their candidates, δ̄ as a heat map, the road estimates, notes;
 (2–5) one page per wheel — convergence of the recursive estimate of each parameter (method
-``rls`` or ``gradient``; the window estimates for ``ls``, those outside ±δ̄ marked), the fit of
+``rls`` or ``gradient``; the window estimates for ``ls``, those outside ±δ̄ and those excluded
+from δ̄ marked), the fit of
 each equation (Υ against Ψ·Θ̂ on the first run), and the super-twisting observer's unknown-input
 estimates d̂1..d̂3 with ±w̄; then with road drives the road calibration (ρw ± δ̄ρ, δv, the speed
 latency and what each came from), and with a ground truth that gives the simulated plant's true
@@ -111,7 +112,9 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
         d = getattr(r.delta, key)
         lo, hi = sorted((nominal * (1 - 4 * d), nominal * (1 + 4 * d)))
         if "trajectory" not in tr:
-            _windows(ax, r.window_estimates[:, k], nominal, d, (lo, hi))
+            used = None if r.window_in_delta is None else r.window_in_delta[:, k]
+            limit = None if r.window_rel_se_limit is None else getattr(r.window_rel_se_limit, key)
+            _windows(ax, r.window_estimates[:, k], nominal, d, (lo, hi), used, limit)
             ax.set_xlabel("window")
         ax.axhline(nominal, color="k", lw=0.6)
         ax.axhspan(nominal * (1 - d), nominal * (1 + d), color="C1", alpha=0.2, label="±δ̄")
@@ -146,20 +149,36 @@ def _wheel_page(res: IdentificationResult, w: str) -> Figure:
     return fig
 
 
-def _windows(ax: Any, est: np.ndarray, nominal: float, d: float, ylim: tuple[float, float]) -> None:
-    """Window estimates: filled inside the ±δ̄ band, hollow red outside it, and beyond the axis
-    drawn at its edge as a triangle pointing out (none lost, none clipped)."""
+def _windows(ax: Any, est: np.ndarray, nominal: float, d: float, ylim: tuple[float, float],
+             used: np.ndarray | None = None, limit: float | None = None) -> None:
+    """Window estimates: those that entered δ̄ (``used``, shape (m,) bool; None: all) filled
+    inside the ±δ̄ band, hollow red outside it; those excluded from δ̄ (their standard error is
+    above ``limit``, relative, or too few windows resolve the parameter) grey crosses; beyond the
+    axis drawn at its edge as a triangle pointing out (none lost, none clipped)."""
     x = np.arange(est.shape[0])
+    used = np.ones(est.shape[0], dtype=bool) if used is None else np.asarray(used, dtype=bool)
     inside = np.abs(est - nominal) <= abs(d * nominal) * (1 + 1e-12)
     beyond = (est < ylim[0]) | (est > ylim[1])
-    out = ~inside & ~beyond
-    ax.plot(x[inside], est[inside], "o", ms=3, color="C0", label="window LS, inside ±δ̄")
+    shown = ~beyond
+    ax.plot(x[inside & used & shown], est[inside & used & shown], "o", ms=3, color="C0",
+            label="window LS, inside ±δ̄")
+    out = ~inside & used & shown
     if out.any():
         ax.plot(x[out], est[out], "o", ms=4, color="C3", markerfacecolor="none", label="window outside ±δ̄")
+    excluded = ~used & shown
+    if excluded.any():
+        ax.plot(x[excluded], est[excluded], "x", ms=4, color="0.45", label="window excluded from δ̄")
+    if not used.all():
+        se = "" if limit is None else f"SE ≤ {100 * limit:.2g} %"
+        note = (f"{int((~used).sum())} of {used.size} excluded (SE > {100 * limit:.2g} %)" if used.any() and se
+                else f"{int((~used).sum())} of {used.size} excluded" if used.any()
+                else f"no window in δ̄ (two with {se or 'a small SE'} needed):\nδ̄ from 3 SE or the floor")
+        ax.text(0.99, 0.03, note, transform=ax.transAxes, ha="right", va="bottom", fontsize=5.5, color="0.35")
     for sel, y, m in ((beyond & (est > ylim[1]), ylim[1], "^"), (beyond & (est < ylim[0]), ylim[0], "v")):
-        if sel.any():
-            ax.plot(x[sel], np.full(int(sel.sum()), y), m, ms=4, color="C3", clip_on=False,
-                    label="window outside ±δ̄, beyond the axis")
+        for group, color, label in ((sel & used, "C3", "window outside ±δ̄, beyond the axis"),
+                                    (sel & ~used, "0.45", "window excluded from δ̄, beyond the axis")):
+            if group.any():
+                ax.plot(x[group], np.full(int(group.sum()), y), m, ms=4, color=color, clip_on=False, label=label)
     ax.set_xlim(-0.5, max(est.shape[0] - 0.5, 0.5))
 
 

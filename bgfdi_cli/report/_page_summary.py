@@ -111,9 +111,10 @@ def _wrap(lines: list[str], width: int) -> list[str]:
     return [w for line in lines for w in (textwrap.wrap(line, width, subsequent_indent="    ") or [""])]
 
 
-def page_summary(diag: Diagnosis) -> Figure:
+def page_summary(diag: Diagnosis, peaks: np.ndarray | None = None) -> Figure:
     """Verdict, conclusions in words, the score against the ground truth, provenance, the alarm
-    table with candidates, the peak |r|/a of every residual, unavailable residuals, masks."""
+    table with candidates, the peak |r|/a of every residual (``peaks``, shape (3, 4), when
+    already computed: :attr:`._binning.Binned.peak`), unavailable residuals, masks."""
     from bgfdi_cli.diagnosis import score
 
     fig = Figure(figsize=PAGE_SIZE)
@@ -209,7 +210,7 @@ def page_summary(diag: Diagnosis) -> Figure:
     fig.text(0.04, y0, f"Alarms ({len(alarms)})", fontsize=11, weight="bold")
     text_block(fig, 0.04, y0 - 0.012, rows)
 
-    _peak_map(fig, peak_ratios(diag))
+    _peak_map(fig, peak_ratios(diag) if peaks is None else peaks)
     side = ["Unavailable residuals"]
     side += [f"  {u.residual}: {u.reason}" for u in diag.unavailable[:6]] or ["  none"]
     if len(diag.unavailable) > 6:

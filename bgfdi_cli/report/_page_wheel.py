@@ -143,7 +143,7 @@ def page_wheel(diag: Diagnosis, w_idx: int, b: Binned, canvas: WheelCanvas | Non
         ax.set_ylim(bot, top)
         drawn += _clip_marks(ax, t_bin, lo_k, hi_k, bot, top, UNITS[rk])
         ax.yaxis.set_major_locator(MaxNLocator(5))
-        drawn += _inset(cv.insets[k], diag, w_idx, k, alarms, truth)
+        drawn += _inset(cv.insets[k], diag, b, w_idx, k, alarms, truth)
     for fname, onset in truth:
         drawn.append(axs[0].annotate(f"{fname} onset", (onset, 1.0), xycoords=("data", "axes fraction"),
                                      xytext=(2, 2), textcoords="offset points", fontsize=7, color=C_TRUTH))
@@ -244,7 +244,7 @@ def _clip_marks(ax: Any, t_bin: np.ndarray, lo: np.ndarray, hi: np.ndarray, bot:
 INSET_BINS = 400
 
 
-def _inset(ax: Any, diag: Diagnosis, w_idx: int, k: int, alarms: list[Any],
+def _inset(ax: Any, diag: Diagnosis, b: Binned, w_idx: int, k: int, alarms: list[Any],
            truth: list[tuple[str, float]]) -> list[Any]:
     """The residual around its first alarm (onset, persistence, raised), or without alarm around
     its largest |r|/a outside masked samples, as a min/max envelope of :data:`INSET_BINS`
@@ -253,7 +253,7 @@ def _inset(ax: Any, diag: Diagnosis, w_idx: int, k: int, alarms: list[Any],
     if t.size < 2 or np.isnan(diag.residuals[:, k, w_idx]).all():
         ax.set_axis_off()
         return []
-    r, a, m = diag.residuals[:, k, w_idx], diag.thresholds[:, k, w_idx], diag.masked[:, k, w_idx]
+    r, a = diag.residuals[:, k, w_idx], diag.thresholds[:, k, w_idx]
     if alarms:
         first = min(alarms, key=lambda e: e.start_s)
         pers = first.start_s - first.onset_s
@@ -261,15 +261,12 @@ def _inset(ax: Any, diag: Diagnosis, w_idx: int, k: int, alarms: list[Any],
         t0, t1 = first.onset_s - pad, first.start_s + pad
         title = f"first alarm: onset {first.onset_s:.2f} s,\nraised {first.start_s:.2f} s ({pers:.2f} s persistence)"
     else:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            q = np.abs(r) / a
-        q[m | ~np.isfinite(q)] = -1.0
-        i = int(np.argmax(q))
-        if q[i] < 0:
+        i = int(b.peak_at[k, w_idx])  # the first sample of the largest |r|/a outside masked samples
+        if i < 0:
             ax.set_axis_off()
             return []
         t0, t1 = float(t[i]) - 1.0, float(t[i]) + 1.0
-        title = f"no alarm; closest approach:\n|r| = {q[i]:.2f}·a at {t[i]:.2f} s"
+        title = f"no alarm; closest approach:\n|r| = {b.peak[k, w_idx]:.2f}·a at {t[i]:.2f} s"
     i0, i1 = int(np.searchsorted(t, t0)), int(np.searchsorted(t, t1, side="right"))
     made: list[Any] = []
     if i1 > i0:

@@ -65,7 +65,7 @@ def write_report(diagnosis: Diagnosis, path: str | os.PathLike[str], *, n_bins: 
         binned = bin_diagnosis(diagnosis, n_bins)
         wheels = _page_wheel.WheelCanvas()  # one figure for the four wheel pages (axes and ticks made once)
         # each page maker takes reuse=False to draw on a figure of its own
-        figures: list[Callable[[bool], Figure]] = [lambda reuse: _page_summary.page_summary(diagnosis)]
+        figures: list[Callable[[bool], Figure]] = [lambda reuse: _page_summary.page_summary(diagnosis, binned.peak)]
         figures += [lambda reuse, i=i: _page_wheel.page_wheel(diagnosis, i, binned, wheels if reuse else None)
                     for i in range(4)]
         figures += [lambda reuse: _page_timeline.page_timeline(diagnosis, binned),
