@@ -22,6 +22,7 @@ zero to rounding.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -192,6 +193,17 @@ def _filter_row(row: np.ndarray, halves: list[np.ndarray], dt: float, orders: tu
     return [_conv_sym(row, halves[k], sign[k], 1.0 / dt**k, x0 if k == 0 else 0.0) for k in orders]
 
 
+@functools.lru_cache(maxsize=64)
+def _halves(sigma_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernels of :func:`gaussian_kernels` in convolution form, h[k] = w[−k], k = 0..M, made
+    once per σ [samples]: the ranking filters hundreds of short stretches with the same few σ,
+    where building the kernels cost as much as filtering. Read by the FIR kernels only (never
+    written)."""
+    w = gaussian_kernels(sigma_n)
+    M = w[0].shape[0] // 2
+    return w[0][M::-1].copy(), w[1][M::-1].copy(), w[2][M::-1].copy()
+
+
 def smooth_derivatives(
     x: np.ndarray, dt: float, sigma_s: float, orders: tuple[int, ...] = (0, 1, 2), axis: int = 0,
     *, origin: float | np.ndarray | None = None,
@@ -225,9 +237,7 @@ def smooth_derivatives(
     x = np.asarray(x, dtype=float)
     if any(k not in (0, 1, 2) for k in orders):
         raise ValueError(f"derivative orders must be 0, 1 or 2, got {orders!r}")
-    w = gaussian_kernels(sigma_s / dt)
-    M = w[0].shape[0] // 2
-    halves = [wk[M::-1].copy() for wk in w]  # h[k] = w[−k], k = 0..M (convolution form)
+    halves = list(_halves(sigma_s / dt))
     if x.ndim == 1:  # one signal: the kernel's outputs are the result (no copy)
         return tuple(_filter_row(np.ascontiguousarray(x), halves, dt, orders,
                                  None if origin is None else float(np.asarray(origin))))

@@ -69,9 +69,16 @@ class Stretch:
         self.ok = ~base.masked[self.window] & np.isfinite(self.r0) & np.isfinite(self.a) & (self.a > 0)
         self._cache: dict[tuple[str, float], np.ndarray] = {}
 
-    def _run(self, log: Log, params: ParameterSet):  # noqa: ANN202 - a ResidualSet
+    def _run(self, log: Log, params: ParameterSet, wheels: tuple[int, ...] | None = None):  # noqa: ANN202
         return self._evaluate(log, params, self.cfg, differentiator=self.differentiator,
-                              filter_s=self.filter_s, structured=False)
+                              filter_s=self.filter_s, structured=False, wheels=wheels)
+
+    def _one_wheel(self, log: Log, params: ParameterSet, w: int) -> np.ndarray:
+        """r on the window with only wheel ``w`` re-evaluated (a hypothesis on that wheel's
+        parameters or sensors changes no other wheel's residuals): the full run's bits."""
+        out = np.array(self.r0, copy=True)
+        out[:, :, w] = self._run(log, params, (w,)).r[self.window][:, :, w]
+        return out
 
     def smoothed_step(self, on: np.ndarray) -> np.ndarray:
         """A step (``on``: bool, shape (n_stretch,)) as each ARR's filter sees it, shape
@@ -127,7 +134,7 @@ class Stretch:
                 wm = dataclasses.replace(wm, rho=theta["rho"])
             else:
                 wm = dataclasses.replace(wm, params=wm.params.replace(**{target: theta[target]}))
-            params = params.with_wheel(wheel, wm)
+            return self._one_wheel(log, params.with_wheel(wheel, wm), WHEELS.index(wheel))
         else:
             on = log.time >= step_s if step_s is not None else np.ones(log.n, dtype=bool)
             if eff.vehicle:
@@ -139,5 +146,5 @@ class Stretch:
                 w = WHEELS.index(wheel)
                 x = np.array(getattr(log, target), dtype=float, copy=True)
                 x[on, w] = fault_model.corrected_signal(x[on, w], target, m)
-                log = dataclasses.replace(log, **{target: x})
+                return self._one_wheel(dataclasses.replace(log, **{target: x}), params, w)
         return self._run(log, params).r[self.window]

@@ -119,6 +119,7 @@ def evaluate(
     filter_s: float | None = None,
     structured: bool = True,
     origins: Origins | None = None,
+    wheels: tuple[int, ...] | None = None,
 ) -> ResidualSet:
     """Residuals r1..r3 and thresholds a1..a3 of every wheel over the whole log (vectorized).
 
@@ -136,6 +137,12 @@ def evaluate(
     origins : Origins, optional — for a log evaluated in overlapping blocks (gaussian only): the
         value each filter subtracts first, recorded on the first block and reused on the others,
         so that each block's rows beyond the overlap are those of the whole log, bit for bit
+    wheels : tuple of int, optional — evaluate only these wheels (indices into WHEELS); the
+        others are unavailable (r, a NaN, reason "not evaluated"). Each wheel's residuals depend
+        on its own signals and parameters and the vehicle's speed only, so an evaluated wheel's r
+        and a are those of the full evaluation, bit for bit (its mask leaves out the other
+        wheels' invalid samples); the ranking re-evaluates one wheel under a fault hypothesis
+        of that wheel
 
     Returns
     -------
@@ -203,6 +210,16 @@ def evaluate(
         vw_all = model.wheel_ground_speed(v0, yaw0, params.vehicle.track)  # (n, 4) F0·vw [m/s]
         del v, v_raw
 
+    if wheels is not None:
+        for w in sorted(set(range(4)) - {int(x) for x in wheels}):
+            available[:, w] = False
+            r[:, :, w] = np.nan
+            a_s[:, :, w] = np.nan
+            a[:, :, w] = np.nan
+            for k in range(K):
+                reasons.setdefault(f"{model.RESIDUALS[k]}_{WHEELS[w]}", "not evaluated")
+    todo = [w for w in range(4) if available[:, w].any()]
+
     supply = float(params.vehicle.supply_voltage)
     roads = road_sets(cfg.uncertainty.road)  # the road surfaces r3's threshold holds on
 
@@ -246,15 +263,17 @@ def evaluate(
     # the four wheels are independent: run them on threads (the compiled filters release the GIL);
     # each writes only its own columns, so the result does not depend on the scheduling
     workers = max(1, min(4, os.cpu_count() or 1))
-    if workers > 1 and n > 20000:
+    if workers > 1 and n > 20000 and len(todo) > 1:
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            per_wheel = list(pool.map(wheel, range(4)))
+            per_wheel = list(pool.map(wheel, todo))
     else:
-        per_wheel = [wheel(w) for w in range(4)]
+        per_wheel = [wheel(w) for w in todo]
     invalid = ~np.asarray(log.valid, dtype=bool)
     for bad, _ in per_wheel:
         invalid |= bad
-    sat = np.stack([sw for _, sw in per_wheel], axis=1)  # (n, 4)
+    sat = np.zeros((n, 4), dtype=bool)  # (n, 4); a wheel not evaluated is unavailable anyway
+    for w, (_, sw) in zip(todo, per_wheel, strict=True):
+        sat[:, w] = sw
 
     time = np.asarray(log.time, dtype=float)
     masked, intervals = assemble_masks(time, r, a, available, invalid, sat, veh, sup, voltage=_WITH_VOLTAGE,
