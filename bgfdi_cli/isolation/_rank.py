@@ -81,12 +81,22 @@ class Fitter:
         self.sel = stretch.ok & _mask(inv, shape)[None]  # (n, 3, 4): the samples of the cost
         self.alarmed = stretch.ok & _mask([residual_index(n) for n in alarmed], shape)[None]
         self.inv_a = np.where(stretch.ok, 1.0 / np.where(stretch.ok, stretch.a, 1.0), 0.0)
+        self._inv_sel = np.where(self.sel, self.inv_a, 0.0)
         self.e0 = self._e(stretch.r0)
         t = stretch.log.time[stretch.window]
         self.tau = (t - 0.5 * (t[0] + t[-1]))[:, None, None]  # [s] from the window's centre
 
     def _e(self, r: np.ndarray) -> np.ndarray:
-        return np.where(self.sel, np.nan_to_num(r) * self.inv_a, 0.0)
+        """r/a on the cost's samples, 0 elsewhere (NaN and ±inf of r as by ``nan_to_num``)."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = r * self._inv_sel  # 1/a on the cost's samples, 0 elsewhere
+        e += 0.0  # −0.0 (a negative r times 0) is +0.0, as np.where's 0.0 was
+        bad = ~np.isfinite(e)
+        if bad.any():  # NaN residuals outside the cost (unavailable, masked), or an overflow
+            if (bad & self.sel).any():
+                return np.where(self.sel, np.nan_to_num(r) * self.inv_a, 0.0)
+            e[bad] = 0.0
+        return e
 
     def _slope(self, fault: str, m: float, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(e(m), de/dm at m) by a forward difference of step h (exact for a linear entry)."""
