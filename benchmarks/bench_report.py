@@ -6,6 +6,10 @@ current bias on fl from 700 s, so the report has alarms, candidates and ground-t
 draw) and diagnosed by ``bgfdi_cli.diagnosis.diagnose``; it is pickled, and the report is timed in
 a fresh interpreter that unpickles it first (so the matplotlib import is paid, as in one
 ``bgfdi diagnose`` run; numpy and the Diagnosis are already in memory, as after diagnosis).
+
+Also the ranking of that drive's alarm episodes (diagnose's isolation step: each episode's
+candidates fitted by re-running the residual engine on its window), re-run from the pickle in a
+fresh process, processor time, best of 3.
 """
 
 from __future__ import annotations
@@ -43,6 +47,31 @@ for _ in range(3):  # best of 3 (the machine is shared: CPU time is the steadier
     warm_cpu.append(time.process_time() - c3)
 print(json.dumps({{"import": t1 - t0, "first": t2 - t0, "first_cpu": c2 - c0, "second": min(warm),
                   "second_cpu": min(warm_cpu)}}))
+"""
+
+
+# the ranking of the same drive's alarms, re-run from the pickled diagnosis (its log, parameters
+# and the raw episodes), in a fresh process: CPU time, best of 3 (numba's start-up not timed)
+_RANK = r"""
+import json, pickle, time
+with open({pkl!r}, "rb") as fh:
+    d = pickle.load(fh)
+from bgfdi_cli.config import load_config
+from bgfdi_cli.diagnosis import AlarmEpisode
+from bgfdi_cli.diagnosis._diagnose import assign_candidates
+from bgfdi_cli.diagnosis._ranking import rank_alarms
+from bgfdi_cli.residuals import warm_up
+warm_up()
+cfg = load_config()
+raw = [AlarmEpisode(a.wheel, a.residual, a.start_s, a.end_s, a.onset_s, a.peak_ratio, ()) for a in d.alarms]
+alarms = assign_candidates(raw, d.fsm)
+best = float("inf")
+for _ in range(3):
+    c0 = time.process_time()
+    rank_alarms(alarms, d.fsm, d.log, d.params, cfg, differentiator=d.differentiator, filter_s=d.filter_s,
+                support=d.support)
+    best = min(best, time.process_time() - c0)
+print(json.dumps({{"cpu": best, "alarms": len(alarms)}}))
 """
 
 
@@ -100,6 +129,9 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
     proc = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=workdir)
     m = json.loads(proc.stdout.strip().splitlines()[-1])
     same = (workdir / "a.pdf").read_bytes() == (workdir / "b.pdf").read_bytes()
+    proc = subprocess.run([sys.executable, "-c", _RANK.format(pkl=str(pkl))], check=True, capture_output=True,
+                          text=True, cwd=workdir)
+    rk = json.loads(proc.stdout.strip().splitlines()[-1])
     size = (workdir / "a.pdf").stat().st_size / 1e6
     return [
         ("report: pyarrow read of the 1M-row CSV [s]", read_s, "reference for the ratios (best of 3)"),
@@ -112,6 +144,8 @@ def run(workdir: Path) -> list[tuple[str, float, str]]:
          "share of diagnose's 3x budget that the report takes"),
         ("report: PDF size [MB]", size, "min/max downsampled to ≤ 1200 columns per plot"),
         ("report: byte-identical on rewrite (1 = yes)", float(same), "deterministic PDF bytes"),
+        ("report: ranking of the drive's alarms [s CPU]", rk["cpu"],
+         f"{rk['alarms']} alarm episodes fitted on their windows (diagnose's isolation step), best of 3"),
     ]
 
 
