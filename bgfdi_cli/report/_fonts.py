@@ -20,6 +20,8 @@ from typing import Any
 LAYOUT_TABLES = ("GSUB", "GPOS", "GDEF")
 
 _LOCK = threading.Lock()
+#: how many callers are inside lean_font_subsets, and the loader it replaced (while any is)
+_STATE: dict[str, Any] = {"depth": 0}
 
 
 @contextmanager
@@ -44,9 +46,6 @@ def lean_font_subsets() -> Iterator[None]:
             _STATE["depth"] -= 1
             if _STATE["depth"] == 0:
                 subset.load_font = _STATE.pop("original")
-
-
-_STATE: dict[str, Any] = {"depth": 0}
 
 
 def _loader(load_font: Any) -> Any:
