@@ -13,9 +13,8 @@ are its frames' timestamps, interpolated onto the time base of the message that 
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -24,6 +23,7 @@ from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs import _timebase
 from bgfdi_cli.logs._assemble import RawLog, RawSource
 from bgfdi_cli.logs._candecode import physical
+from bgfdi_cli.logs._canframes import CanFrames
 from bgfdi_cli.logs._scaling import describe
 from bgfdi_cli.logs._text import one_line
 from bgfdi_cli.units import si_unit, to_si
@@ -40,32 +40,10 @@ def _load_dbc(dbc: str, path: str) -> object:
         raise LogError(f"cannot read the DBC {dbc}: {one_line(exc)}", path) from None
 
 
-def data_frames(path: str) -> Iterator[Any]:
-    """The data frames of a CAN log, in file order (python-can's reader; error and remote frames
-    left out). Any failure of the reader is a one-line LogError naming the file; the reader is
-    stopped however the iteration ends."""
-    import can
-
-    try:
-        reader = can.LogReader(path)
-    except Exception as exc:  # noqa: BLE001 - python-can's readers raise many kinds
-        raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
-    try:
-        for msg in reader:
-            if not (msg.is_error_frame or msg.is_remote_frame):
-                yield msg
-    except Exception as exc:  # noqa: BLE001
-        raise LogError(f"cannot read CAN log: {one_line(exc)}", path) from None
-    finally:
-        stop = getattr(reader, "stop", None)
-        if stop is not None:
-            stop()
-
-
-def _frames(path: str, ids: set[int]) -> dict[tuple[int, str], tuple[list[float], list[bytes]]]:
+def _frames(reader: CanFrames, ids: set[int]) -> dict[tuple[int, str], tuple[list[float], list[bytes]]]:
     """(arbitration id, channel) → (timestamps, payloads) of the data frames with a mapped id."""
     out: dict[tuple[int, str], tuple[list[float], list[bytes]]] = {}
-    for msg in data_frames(path):
+    for msg in reader:
         if msg.arbitration_id not in ids:
             continue
         key = (msg.arbitration_id, "" if msg.channel is None else str(msg.channel))
@@ -99,13 +77,15 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
             raise LogError(f"signals.can.{s}: message {e.message} has no signal {e.signal!r} (it has "
                            f"{', '.join(x.name for x in m.signals)})", path)
         msgs[s] = m
-    frames = _frames(path, {m.frame_id for m in msgs.values()})
+    reader = CanFrames(path)
+    frames = _frames(reader, {m.frame_id for m in msgs.values()})
     expected = {s: f"{e.message}.{e.signal}" for s, e in can_map.signals.items()}
     notes: list[str] = []
     warnings: list[str] = []
     done: list[str] = []
     # one source per (message, channel, multiplexer ids); signals grouped into them
     groups: dict[tuple, list[str]] = {}
+    short: list[str] = []  # messages whose every frame is shorter than the DBC's length
     for s, e in can_map.signals.items():
         m = msgs[s]
         chans = sorted(c for (i, c) in frames if i == m.frame_id)
@@ -127,8 +107,12 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
         data, ok = _matrix(payloads, m.length)
         t = np.asarray(ts, dtype=np.float64)[ok]
         if not ok.all():
-            warnings.append(f"{mname}: {int(np.count_nonzero(~ok))} frames shorter than its "
-                            f"{m.length} bytes dropped")
+            why = _too_short(m.length, [p for p, good in zip(payloads, ok, strict=True) if not good])
+            warnings.append(f"{mname}: {why}")
+            if not ok.any():  # a required signal of it is then missing: the error says why
+                short.append(f"{mname}: {why}")
+                for s in sigs:
+                    expected[s] += f": all its {why}"
         if mux_sig is not None:
             sel = np.isin(physical(data, m.get_signal_by_name(mux_sig)), mux_ids)
             data, t = data[sel], t[sel]
@@ -158,8 +142,10 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
         sources.append(RawSource(name=name, time=t, signals=values))
         t0_all.append(float(t[0]))
     if not sources:
-        raise LogError(f"none of the mapped messages is in the log ({', '.join(sorted({m.name for m in msgs.values()}))})",
-                       path)
+        why = "".join(f"; {w}" for w in ([f"{reader.format.upper()} log cut short: {reader.cut}"]
+                                          if reader.cut else []) + short)
+        raise LogError(f"none of the mapped messages is in the log ({', '.join(sorted({m.name for m in msgs.values()}))})"
+                       + why, path)
     # one time origin for every message: the earliest frame (stamps rebased as an epoch when they are one)
     tb0 = _timebase.from_float(np.array([min(t0_all)]))
     if tb0.start_ns is not None:
@@ -178,8 +164,16 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
         notes.append((tb0.note or "") + "; frame times rounded to 1 µs")
     if done:
         notes.append("converted to SI (the map's unit, else the DBC's): " + ", ".join(sorted(set(done))))
+    warnings.extend(reader.warnings(max(float(src.time[-1]) for src in sources)))
     return RawLog(path=path, sha256=sha256, format=fmt, sources=sources, expected=expected, notes=notes,
                   warnings=warnings, start_ns=tb0.start_ns)
+
+
+def _too_short(length: int, payloads: list[bytes]) -> str:
+    """What is said of a message's frames shorter than the DBC's ``length`` bytes."""
+    sizes = "/".join(str(n) for n in sorted({len(p) for p in payloads}))
+    return (f"{len(payloads)} frames shorter than its {length} bytes in the DBC dropped (the frames have "
+            f"{sizes} bytes)")
 
 
 def _check(m: object, sig: object, data: np.ndarray, v: np.ndarray, path: str) -> None:

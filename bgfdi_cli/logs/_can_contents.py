@@ -9,7 +9,8 @@ names). The frames are read once with python-can; their payloads are not decoded
 
 from __future__ import annotations
 
-from bgfdi_cli.logs._can import _load_dbc, data_frames
+from bgfdi_cli.logs._can import _load_dbc
+from bgfdi_cli.logs._canframes import CanFrames
 from bgfdi_cli.logs._describe import FileContents, Stream
 
 #: the note of a CAN log listed without a DBC
@@ -17,10 +18,10 @@ NO_DBC = ("no DBC: the messages are listed by arbitration id only; a DBC is need
           "their signals (give [signals.can] dbc = \"…\" in a configuration, --config)")
 
 
-def _frames(path: str) -> dict[tuple[int, bool, str], tuple[int, float, float]]:
+def _frames(reader: CanFrames) -> dict[tuple[int, bool, str], tuple[int, float, float]]:
     """(arbitration id, extended, channel) → (frame count, first, last timestamp) of the data frames."""
     out: dict[tuple[int, bool, str], tuple[int, float, float]] = {}
-    for msg in data_frames(path):
+    for msg in reader:
         key = (int(msg.arbitration_id), bool(msg.is_extended_id),
                "" if msg.channel is None else str(msg.channel))
         n, t0, t1 = out.get(key, (0, msg.timestamp, msg.timestamp))
@@ -35,7 +36,8 @@ def can_contents(path: str, dbc: str | None = None) -> FileContents:
     saying why. ``rate_hz`` is (frames − 1) / time from the first frame to the last."""
     fmt = path.rsplit(".", 1)[-1].lower()
     db = _load_dbc(dbc, path) if dbc is not None else None
-    frames = _frames(path)
+    reader = CanFrames(path)
+    frames = _frames(reader)
     channels = {c for _, _, c in frames}
     streams = []
     for (fid, ext, chan), (n, t0, t1) in sorted(frames.items()):
@@ -56,5 +58,6 @@ def can_contents(path: str, dbc: str | None = None) -> FileContents:
             units = tuple(str(s.unit or "").strip() for s in msg.signals)
             streams.append(Stream(name=msg.name, fields=sigs, schema=f"id {hex_id}{where}", count=n,
                                   rate_hz=rate, units=units))
-    return FileContents(path=path, format=fmt, section="can", streams=tuple(streams),
-                        note="" if db is not None else NO_DBC)
+    said = reader.warnings(None)  # the cut and python-can's warnings, beside the listing
+    note = "; ".join(([] if db is not None else [NO_DBC]) + said)
+    return FileContents(path=path, format=fmt, section="can", streams=tuple(streams), note=note)
