@@ -60,17 +60,16 @@ class _Recorder(logging.Handler):
 
 @contextlib.contextmanager
 def _recorded(out: list[str]) -> Iterator[None]:
-    """python-can's log records go to ``out`` instead of stderr while the block runs."""
+    """python-can's log records go to ``out`` while the block runs. With a handler of its own in
+    the hierarchy, logging no longer prints them on stderr through its last-resort handler (the
+    CLI configures no root handler); an application's own handlers still see them."""
     log = logging.getLogger("can")
     handler = _Recorder(out)
-    propagate = log.propagate
     log.addHandler(handler)
-    log.propagate = False
     try:
         yield
     finally:
         log.removeHandler(handler)
-        log.propagate = propagate
 
 
 class _Lines:
