@@ -9,6 +9,7 @@ whose multiplexer selects them); the first and last frame of every message are c
 cantools' own decode. Each message (and multiplexer value set) is one source whose sample times
 are its frames' timestamps, interpolated onto the time base of the message that carries
 ``voltage_fl``. The DBC's scaling applies, then its unit (or the map's) is converted to SI.
+A log cut short is read up to the cut with a warning (:mod:`~bgfdi_cli.logs._canframes`).
 """
 
 from __future__ import annotations

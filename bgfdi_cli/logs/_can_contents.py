@@ -4,7 +4,8 @@ signals with units.
 
 A content reader of :data:`bgfdi_cli.logs._describe.CONTENT_READERS` (``bgfdi inspect`` lists it
 when ``[signals.can]`` does not fit; ``bgfdi config init`` drafts the map from the DBC's signal
-names). The frames are read once with python-can; their payloads are not decoded.
+names). The frames are read once with python-can; their payloads are not decoded. A log cut
+short, and python-can's own warnings, are said in the note.
 """
 
 from __future__ import annotations
