@@ -92,9 +92,9 @@ def test_blf_whose_header_was_never_completed(logs, tmp_path):
     p.write_bytes(buf.getvalue())
     got = read_log(p, _cfg(logs))
     assert got.n == 600
-    (w,) = [w for w in got.provenance.warnings if "cut short" in w]
-    assert f"its header states 144 bytes and 0 objects, the file has {p.stat().st_size} bytes: the header " \
-           "was never completed" in w
+    (w,) = [w for w in got.provenance.warnings if "header" in w]
+    assert w.startswith(f"BLF log not closed by its writer: its header states 144 bytes and 0 objects, the "
+                        f"file has {p.stat().st_size} bytes: the header was never completed")
 
 
 def test_asc_without_end_triggerblock_and_a_cut_line(logs, tmp_path):
@@ -114,7 +114,8 @@ def test_asc_without_end_triggerblock_and_a_cut_line(logs, tmp_path):
         assert (a.timestamp, a.arbitration_id, bytes(a.data)) == (b.timestamp, b.arbitration_id, bytes(b.data))
     shown = lines[-1].strip()
     shown = shown if len(shown) <= 60 else shown[:59] + "…"
-    assert reader.cut == (f"no 'End TriggerBlock' line at its end; the last line (line {len(lines)}, "
+    assert reader.cut == ("ASC log cut short: no 'End TriggerBlock' line at its end; the last line "
+                          f"(line {len(lines)}, "
                           f"{shown!r}) has no line end: dropped")
     log = read_log(cut, _cfg(logs))
     assert any(w.startswith("ASC log cut short: no 'End TriggerBlock'") for w in log.provenance.warnings)
@@ -122,7 +123,7 @@ def test_asc_without_end_triggerblock_and_a_cut_line(logs, tmp_path):
     cut.write_bytes(text[: k + 1])
     reader = CanFrames(cut)
     assert len(list(reader)) == len(got) + 1
-    assert reader.cut == "no 'End TriggerBlock' line at its end"
+    assert reader.cut == "ASC log cut short: no 'End TriggerBlock' line at its end"
 
 
 def test_trc_cut_line_and_python_can_messages_become_warnings(logs, tmp_path):

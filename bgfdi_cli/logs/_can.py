@@ -143,8 +143,7 @@ def read_can_raw(path: str, fmt: str, can_map: CanMap | None, scaling: Mapping[s
         sources.append(RawSource(name=name, time=t, signals=values))
         t0_all.append(float(t[0]))
     if not sources:
-        why = "".join(f"; {w}" for w in ([f"{reader.format.upper()} log cut short: {reader.cut}"]
-                                          if reader.cut else []) + short)
+        why = "".join(f"; {w}" for w in ([reader.cut] if reader.cut else []) + short)
         raise LogError(f"none of the mapped messages is in the log ({', '.join(sorted({m.name for m in msgs.values()}))})"
                        + why, path)
     # one time origin for every message: the earliest frame (stamps rebased as an epoch when they are one)

@@ -139,8 +139,8 @@ class CanFrames:
     """The data frames of a CAN log, in file order (python-can's reader; error and remote frames
     left out), with what the file says about its end.
 
-    Iterate once; then :attr:`cut` says what is missing when the file stops early (``None`` for
-    a complete file), :attr:`said` holds python-can's own warnings, :attr:`objects` the number
+    Iterate once; then :attr:`cut` says what is missing when the file stops early (``"BLF log
+    cut short: …"``; ``None`` for a complete file), :attr:`said` holds python-can's own warnings, :attr:`objects` the number
     of messages python-can read (data, error and remote frames). The reader is stopped however
     the iteration ends.
     """
@@ -188,7 +188,7 @@ class CanFrames:
         frame kept, when known) and python-can's own warnings, repeats counted."""
         out = []
         if self.cut is not None:
-            out.append(f"{self.format.upper()} log cut short: {self.cut}; read {self.objects} frames"
+            out.append(f"{self.cut}; read {self.objects} frames"
                        + (f", the last at t = {last_s:.6f} s" if last_s is not None else ""))
         counts: dict[str, int] = {}
         for s in self.said:
@@ -208,10 +208,10 @@ def _blf_stated(reader: Any, size: int) -> str | None:
     if stated == size:
         return None
     if stated > size:
-        return (f"its header states {stated} bytes and {count} objects, the file has {size} bytes "
-                f"({stated - size} bytes missing)")
-    return (f"its header states {stated} bytes and {count} objects, the file has {size} bytes: "
-            "the header was never completed (the writer did not close the file), the log may end early")
+        return (f"BLF log cut short: its header states {stated} bytes and {count} objects, the file has "
+                f"{size} bytes ({stated - size} bytes missing)")
+    return (f"BLF log not closed by its writer: its header states {stated} bytes and {count} objects, the "
+            f"file has {size} bytes: the header was never completed, the log may end early")
 
 
 def _text_cut(fmt: str, lines: _Lines) -> str | None:
@@ -223,4 +223,4 @@ def _text_cut(fmt: str, lines: _Lines) -> str | None:
         n, text = lines.cut
         shown = text if len(text) <= 60 else text[:59] + "…"
         parts.append(f"the last line (line {n}, {shown!r}) has no line end: dropped")
-    return "; ".join(parts) if parts else None
+    return f"{fmt.upper()} log cut short: " + "; ".join(parts) if parts else None
