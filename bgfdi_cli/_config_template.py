@@ -46,16 +46,22 @@ _ALIASES: Mapping[str, tuple[frozenset[str], ...]] = {
         "voltage": ("voltage", "volt", "volts", "u", "udc", "vdc", "ua", "uarm", "armature voltage"),
         "current": ("current", "curr", "cur", "i", "idc", "ia", "iarm", "amps", "amp", "armature current"),
         "motor_angle": ("motor angle", "motor pos", "motor position", "motor theta", "motor enc",
-                        "motor encoder", "rotor angle", "rotor position", "motorangle", "theta m",
-                        "mot angle", "mot pos", "mot enc", "mtr angle", "mtr pos", "mot ang", "motor ang"),
+                        "motor encoder", "rotor angle", "rotor position", "motorangle", "theta m"),
         "wheel_angle": ("wheel angle", "wheel pos", "wheel position", "wheel theta", "wheel enc",
-                        "wheel encoder", "wheelangle", "theta w", "whl angle", "whl pos", "whl enc",
-                        "whl ang", "wheel ang"),
+                        "wheel encoder", "wheelangle", "theta w"),
         "speed": ("speed", "velocity", "vel", "v", "vx", "vehicle speed", "ground speed"),
         "yaw_rate": ("yaw rate", "yawrate", "gyro z", "wz", "omega z", "yaw velocity", "angular z"),
         "x": ("x", "pos x", "position x", "east"),
         "y": ("y", "pos y", "position y", "north"),
         "heading": ("heading", "yaw", "psi", "course"),
+    }.items()
+}
+#: abbreviated aliases (``MOT_FL_ANGLE``, ``WHL_FL_ANGLE``): a match scores below a full word's of the
+#: same length, so ``MOT_RR_POS.WHEEL_ANGLE`` (a wheel angle in a motor message) stays the wheel's
+_WEAK_ALIASES: Mapping[str, tuple[frozenset[str], ...]] = {
+    k: tuple(frozenset(s.split()) for s in forms) for k, forms in {
+        "motor_angle": ("mot angle", "mot pos", "mot enc", "mtr angle", "mtr pos", "mot ang", "motor ang"),
+        "wheel_angle": ("whl angle", "whl pos", "whl enc", "whl ang", "wheel ang"),
     }.items()
 }
 _GLUED_WHEELS = ("fl", "fr", "rl", "rr", "lf", "rf", "lr")
@@ -91,8 +97,9 @@ class Draft:
 
 
 def _alias_score(signal: str, ws: frozenset[str]) -> int:
-    """How many of the name's words say ``signal`` (0: no match). A name with a wheel's word is
-    a per-wheel signal's, one without is a vehicle signal's (or the time's)."""
+    """How strongly the name's words say ``signal`` (0: no match): two points per word of the
+    longest alias and of the wheel's word, one less for an abbreviated alias. A name with a wheel's
+    word is a per-wheel signal's, one without is a vehicle signal's (or the time's)."""
     has_wheel = any(f <= ws for forms in _WHEEL_WORDS.values() for f in forms)
     if signal in VEHICLE_SIGNALS or signal == "time":
         if has_wheel:
@@ -103,8 +110,9 @@ def _alias_score(signal: str, ws: frozenset[str]) -> int:
         wheel_score = max((len(f) for f in _WHEEL_WORDS[wheel] if f <= ws), default=0)
         if not wheel_score:
             return 0
-    best = max((len(f) for f in _ALIASES[stem] if f <= ws), default=0)
-    return best + wheel_score if best else 0
+    best = max([2 * len(f) for f in _ALIASES[stem] if f <= ws]
+               + [2 * len(f) - 1 for f in _WEAK_ALIASES.get(stem, ()) if f <= ws], default=0)
+    return best + 2 * wheel_score if best else 0
 
 
 def _quality(sig: str, label: str, value: Any, reference: Mapping[str, Any]) -> tuple[int, int]:

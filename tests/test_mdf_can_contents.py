@@ -118,10 +118,11 @@ def test_config_init_drafts_the_mdf_map_from_channel_names(tmp_path, window):
     text = out.read_text(encoding="utf-8")
     assert "[signals.mdf]" in text
     assert 'current_rl = "INV_RL_IDC"' in text and 'speed = "VEH_SPEED"' in text
-    assert "MOT_FL_ANGLE" in text  # listed among the names left unmapped
-    # the draft reads back: inspect with it finds the drafted signals
+    assert 'motor_angle_fl = "MOT_FL_ANGLE"' in text and 'wheel_angle_rr = "WHL_RR_ANGLE"' in text
+    # the draft reads back: inspect with it finds every drafted signal
     res = CliRunner().invoke(main, ["inspect", "--json", "--config", str(out), str(p)])
-    assert "current_rl" in json.loads(res.stdout)["errors"][0]["map"]["found"]
+    assert res.exit_code == 0, res.output
+    assert {"current_rl", "motor_angle_fl", "speed"} <= set(json.loads(res.stdout)["logs"][0]["signals"]["present"])
 
 
 def test_config_init_drafts_the_can_map_from_dbc_signal_names(tmp_path, window):
