@@ -53,6 +53,29 @@ def _best(runs: list[dict]) -> dict:
     return min(runs, key=lambda r: r["cpu"])
 
 
+#: the outputs compared between the whole-log and the block path
+OUTPUTS = ("alarms.csv", "residuals.parquet", "summary.json", "report.pdf")
+
+
+def same_outputs(a: Path, b: Path) -> bool:
+    """Whether two diagnose output folders hold the same bytes in every file of :data:`OUTPUTS`."""
+    return all((a / f).read_bytes() == (b / f).read_bytes() for f in OUTPUTS)
+
+
+def common_rows(kind: str, unit: str, whole: dict, blocks: dict, ten: dict, same: bool, whole_note: str,
+                ten_note: str) -> list[tuple[str, float, str]]:
+    """The rows every streaming benchmark prints: 1M whole and in blocks, 10M in blocks and its peak."""
+    return [
+        (f"{kind}: diagnose 1M {unit} whole, CPU [s]", whole["cpu"],
+         f"wall {whole['wall']:.2f} s, peak {whole['maxrss_mib']:.0f} MiB ({whole_note})"),
+        (f"{kind}: diagnose 1M {unit} in blocks, CPU [s]", blocks["cpu"],
+         f"wall {blocks['wall']:.2f} s, peak {blocks['maxrss_mib']:.0f} MiB; outputs identical: {same}"),
+        (f"{kind}: diagnose 10M {unit} in blocks, CPU [s]", ten["cpu"],
+         f"{ten_note}, wall {ten['wall']:.1f} s, exit {ten['code']}"),
+        (f"{kind}: diagnose 10M {unit}, peak resident memory [MiB]", ten["maxrss_mib"], "target ≤ 1536"),
+    ]
+
+
 def run(workdir: Path, log: Path | None = None, repeat: int = 2) -> list[tuple[str, float, str]]:
     """Measure; ``log`` reuses an existing 1M-row CSV (else one is simulated into ``workdir``)."""
     from bgfdi_cli.params import load_params
@@ -67,17 +90,10 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 2) -> list[tuple[s
     ten = _diagnose(big, workdir / "ten", None)  # one run: ~1 min of processor time
     read1 = _best([_fresh_read(log) for _ in range(repeat)])
     read10 = _fresh_read(big)
-    same = all((workdir / "w0" / f).read_bytes() == (workdir / "b0" / f).read_bytes()
-               for f in ("alarms.csv", "residuals.parquet", "summary.json", "report.pdf"))
+    same = same_outputs(workdir / "w0", workdir / "b0")
     big.unlink()
     return [
-        ("stream: diagnose 1M rows whole, CPU [s]", whole["cpu"],
-         f"wall {whole['wall']:.2f} s, peak {whole['maxrss_mib']:.0f} MiB (default below 256 MiB of CSV)"),
-        ("stream: diagnose 1M rows in blocks, CPU [s]", blocks["cpu"],
-         f"wall {blocks['wall']:.2f} s, peak {blocks['maxrss_mib']:.0f} MiB; outputs identical: {same}"),
-        ("stream: diagnose 10M rows in blocks, CPU [s]", ten["cpu"],
-         f"{rows:,} rows, wall {ten['wall']:.1f} s, exit {ten['code']}"),
-        ("stream: diagnose 10M rows, peak resident memory [MiB]", ten["maxrss_mib"], "target ≤ 1536"),
+        *common_rows("stream", "rows", whole, blocks, ten, same, "default below 256 MiB of CSV", f"{rows:,} rows"),
         ("stream: 10M / 1M diagnose processor time", ten["cpu"] / whole["cpu"],
          f"target ≤ 10 (wall {ten['wall'] / whole['wall']:.1f})"),
         ("stream: 10M diagnose / fresh pyarrow read of it (CPU)", ten["cpu"] / read10["cpu"],

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from _tile import tile_csv
 from bench_diagnose import make_log
-from bench_stream import _best, _child, _diagnose
+from bench_stream import _best, _child, _diagnose, common_rows, same_outputs
 
 # read_log alone in a fresh process, timed from before the imports as _CHILD times diagnose
 _READ = r"""
@@ -69,19 +69,12 @@ def run(workdir: Path, mcap1: Path | None = None, mcap10: Path | None = None,
     blocks = _best([_diagnose(mcap1, workdir / f"b{k}", None) for k in range(repeat)])
     ten = _diagnose(mcap10, workdir / "ten", None)  # one run: a few minutes of processor time
     read1 = _best([_child(_READ.format(log=str(mcap1))) for _ in range(repeat)])
-    same = all((workdir / "w0" / f).read_bytes() == (workdir / "b0" / f).read_bytes()
-               for f in ("alarms.csv", "residuals.parquet", "summary.json", "report.pdf"))
+    same = same_outputs(workdir / "w0", workdir / "b0")
     size = mcap10.stat().st_size / 2**30
     return [
-        ("mcap: diagnose 1M samples whole, CPU [s]", whole["cpu"],
-         f"wall {whole['wall']:.2f} s, peak {whole['maxrss_mib']:.0f} MiB (BGFDI_STREAM=0)"),
-        ("mcap: diagnose 1M samples in blocks, CPU [s]", blocks["cpu"],
-         f"wall {blocks['wall']:.2f} s, peak {blocks['maxrss_mib']:.0f} MiB; outputs identical: {same}"),
+        *common_rows("mcap", "samples", whole, blocks, ten, same, "BGFDI_STREAM=0", f"{size:.2f} GiB file"),
         ("mcap: read_log of the 1M-sample MCAP alone, CPU [s]", read1["cpu"],
          f"wall {read1['wall']:.2f} s, peak {read1['maxrss_mib']:.0f} MiB"),
-        ("mcap: diagnose 10M samples in blocks, CPU [s]", ten["cpu"],
-         f"{size:.2f} GiB file, wall {ten['wall']:.1f} s, exit {ten['code']}"),
-        ("mcap: diagnose 10M samples, peak resident memory [MiB]", ten["maxrss_mib"], "target ≤ 1536"),
         ("mcap: 10M / 1M diagnose processor time (both in blocks)", ten["cpu"] / blocks["cpu"],
          f"target ≤ 10 (wall {ten['wall'] / blocks['wall']:.1f}); against 1M whole: {ten['cpu'] / whole['cpu']:.2f}"),
     ]
