@@ -44,7 +44,7 @@ from bgfdi_cli.identification._peaks import RunningPeak, window_samples
 from bgfdi_cli.identification._regressors import FilteredSignals, filter_origins, filter_signals, kept_samples
 from bgfdi_cli.identification._unstructured import WheelObserver, settle_samples
 from bgfdi_cli.identification._windows import GramSums, LiftRun
-from bgfdi_cli.logs import Log, Provenance
+from bgfdi_cli.logs import Log, LogBlock, Provenance
 from bgfdi_cli.model import ARRS
 from bgfdi_cli.params import ParameterSet
 
@@ -58,19 +58,8 @@ BLOCK_ROWS = 1 << 16
 STREAM_ROWS = 1_000_000
 
 
-@dataclass(frozen=True)
-class Block:
-    """Rows ``[start, start + log.n)`` of a run; its own rows are ``[lo, hi)``, the rest context."""
-
-    start: int
-    lo: int
-    hi: int
-    log: Log
-
-    @property
-    def inner(self) -> slice:
-        """The block's own rows as a slice of ``log``'s arrays."""
-        return slice(self.lo - self.start, self.hi - self.start)
+#: rows ``[start, start + log.n)`` of a run; its own rows are ``[lo, hi)``, the rest context
+Block = LogBlock
 
 
 #: blocks(rows, overlap) → the run in blocks of ``rows`` own rows, ``overlap`` rows of context a side

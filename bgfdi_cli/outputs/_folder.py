@@ -68,26 +68,24 @@ def _write_all(d: Diagnosis, tmp: Path, report: ReportWriter | None, html: Repor
         write_alarms_parquet(d, tmp / "alarms.parquet")
         write_residuals(d, tmp / "residuals.parquet")
 
+    def others() -> None:
+        write_alarms_csv(d, tmp / "alarms.csv")
+        write_summary(d, tmp / "summary.json")
+        if report is not None:
+            report(d, tmp / REPORT_FILE)
+        if html is not None:
+            html(d, tmp / HTML_FILE)
+
     # the parquet files on a thread while the report is drawn: pyarrow's writer (LZ4, zstd)
     # releases the GIL, matplotlib holds it; every file is written on its own, so the bytes
     # do not depend on the scheduling. A streamed diagnosis (its arrays memory maps of a long
     # log) writes them first instead: a row group and the report's arrays are not held together
     if isinstance(d.residuals, np.memmap):
         tables()
-        write_alarms_csv(d, tmp / "alarms.csv")
-        write_summary(d, tmp / "summary.json")
-        if report is not None:
-            report(d, tmp / REPORT_FILE)
-        if html is not None:
-            html(d, tmp / HTML_FILE)
+        others()
         return [f for f in _ALL_FILES if (tmp / f).exists()]
     with ThreadPoolExecutor(max_workers=1) as pool:
         parquet = pool.submit(tables)
-        write_alarms_csv(d, tmp / "alarms.csv")
-        write_summary(d, tmp / "summary.json")
-        if report is not None:
-            report(d, tmp / REPORT_FILE)
-        if html is not None:
-            html(d, tmp / HTML_FILE)
+        others()
         parquet.result()
     return [f for f in _ALL_FILES if (tmp / f).exists()]
