@@ -20,7 +20,7 @@ from _support.logs import synthetic_log
 from _support.ros2 import drive_messages, drive_signal_map, typestore, write_mcap
 from _support.stream_logs import assert_blocks_are_the_whole_log, gappy_csv, interrupt_at
 
-import bgfdi_cli.logs.mcap.block_rows as block_rows
+import bgfdi_cli.logs._block_feed as block_feed
 from bgfdi_cli import WHEELS
 from bgfdi_cli.config import DEFAULT_CONFIG, load_config, parse_config
 from bgfdi_cli.logs import (
@@ -40,7 +40,7 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 @pytest.fixture(autouse=True)
 def _small_batches(monkeypatch) -> None:
-    monkeypatch.setattr(block_rows, "BATCH_ROWS", 900)  # many batches, not one per log
+    monkeypatch.setattr(block_feed, "BATCH_ROWS", 900)  # many batches, not one per log
 
 
 def assert_blocks_are_whole(path: Path, cfg=None, rows: int = 1700, overlap: int = 250) -> BlockedLog:

@@ -114,10 +114,11 @@ def _with_sha(prov: Any, sha256: str) -> Any:
 
 def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
     from bgfdi_cli.logs import default_mcap_map
+    from bgfdi_cli.logs._block_feed import RowFile
     from bgfdi_cli.logs._block_plan import assemble_plan
     from bgfdi_cli.logs._blocks import BlockedLog, _pass1
     from bgfdi_cli.logs._scaling import apply_scaling
-    from bgfdi_cli.logs.mcap.block_rows import RowFile, Rows
+    from bgfdi_cli.logs.mcap.block_rows import Rows
     from bgfdi_cli.logs.mcap.reader import _data_section_crc, open_summary, read_metadata
     from bgfdi_cli.logs.mcap.records import MAGIC
 
