@@ -51,7 +51,7 @@ STREAM_MIN_BYTES = 256 << 20
 #: under half its memory (0.43–0.44 against 1.0 GiB), benchmarks/bench_stream_mcap.py
 STREAM_MIN_SAMPLES = 500_000
 #: the formats :func:`open_blocks` can read in blocks
-_STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap")
+_STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap", "mf4", "mdf", "dat")
 #: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
 STREAM_ENV = "BGFDI_STREAM"
 
@@ -302,6 +302,12 @@ def open_blocks(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, 
         blocked = plan_mcap(p, cfg, smap)
         blocked._cfg, blocked._signal_map = cfg, signal_map
         return blocked
+    if fmt in ("mf4", "mdf", "dat"):
+        from bgfdi_cli.logs._blocks_mdf import plan_mdf
+
+        blocked = plan_mdf(p, fmt, cfg, smap)
+        blocked._cfg, blocked._signal_map = cfg, signal_map
+        return blocked
     tspec = smap.time.get("csv")
     time_unit = tspec.unit if tspec else "s"
     epoch = tspec.epoch if tspec else None
@@ -342,8 +348,8 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
              signal_map: SignalMap | None = None) -> Log | BlockedLog:
     """The log whole (:func:`~bgfdi_cli.logs.read_log`), or in blocks (:func:`open_blocks`) when
     it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it; Parquet: half),
-    or an MCAP of at least :data:`STREAM_MIN_SAMPLES` samples, that can be read so (when it
-    cannot, the reason is logged at level INFO: ``bgfdi -v``). The environment
+    or an MCAP or MDF log of at least :data:`STREAM_MIN_SAMPLES` samples of ``voltage_fl``, that
+    can be read so (when it cannot, the reason is logged at level INFO: ``bgfdi -v``). The environment
     variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import read_log
@@ -358,6 +364,11 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
 
             cfg = cfg if cfg is not None else load_config()
             big = (base_samples(p, (signal_map or cfg.signals)) or 0) >= STREAM_MIN_SAMPLES
+        elif fmt in ("mf4", "mdf", "dat"):
+            from bgfdi_cli.logs._blocks_mdf import mdf_samples
+
+            cfg = cfg if cfg is not None else load_config()
+            big = (mdf_samples(p, (signal_map or cfg.signals)) or 0) >= STREAM_MIN_SAMPLES
         else:
             try:
                 size = Path(p).stat().st_size * {"csv": 1, "parquet": 2}.get(fmt, 4)

@@ -90,27 +90,79 @@ def _locate(db: Mapping[str, object], sig: str, ch: MdfChannel, path: str) -> tu
     return int(occ[0][0]), int(occ[0][1])
 
 
-def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[str, Scaling],
-                 sha256: str, *, epoch: bool | None = None) -> RawLog:
-    """Read the mapped channels of an MDF file, one source per channel group."""
-    fmt = path.rsplit(".", 1)[-1].lower()
+def mapped(mdf: object, mdf_map: Mapping[str, MdfChannel], path: str,
+           ) -> tuple[dict[str, MdfChannel], dict[str, str], dict[str, tuple[int, int]], dict[int, list[str]]]:
+    """(signal → channel looked for, signal → how it was looked for, signal → (group, index) of
+    the channels found, group → its signals)."""
     wanted = {s: MdfChannel(s) for s in CANONICAL_SIGNALS}
     wanted.update(mdf_map)
     expected = {s: (s if ch.channel == s and ch.group is None else
                     f"channel {ch.channel!r}" + (f" of group {ch.group}" if ch.group is not None else ""))
                 for s, ch in wanted.items()}
+    db = mdf.channels_db  # type: ignore[attr-defined]
+    where = {s: loc for s, ch in wanted.items() if (loc := _locate(db, s, ch, path)) is not None}
+    by_group: dict[int, list[str]] = {}
+    for s, (g, _) in where.items():
+        by_group.setdefault(g, []).append(s)
+    return wanted, expected, where, by_group
+
+
+def numbers(name: str, g: int, s: str, v: np.ndarray, n: int, path: str) -> None:
+    """A channel's samples are numbers, one per time stamp of its group, or a LogError."""
+    if v.dtype.kind not in "fiub" or v.ndim != 1:
+        raise LogError(f"channel {name!r} of group {g} ({s}) holds {v.dtype} values, not numbers", path)
+    if v.shape[0] != n:
+        raise LogError(f"channel {name!r} of group {g}: {v.shape[0]} samples for {n} time stamps", path)
+
+
+def channel_unit(s: str, file_unit: object, scaling: Mapping[str, Scaling]) -> str | None:
+    """The unit a signal's channel is read in: the map's, else the channel's own."""
+    sc = scaling.get(s)
+    return sc.unit if sc is not None and sc.unit is not None else (str(file_unit or "").strip() or None)
+
+
+def si_values(name: str, g: int, s: str, v: np.ndarray, unit: str | None,
+              scaling: Mapping[str, Scaling], path: str) -> np.ndarray:
+    """A channel's samples in SI (float64), from ``unit`` and the map's scale and offset."""
+    sc = scaling.get(s)
+    try:
+        return to_si(v.astype(np.float64), s, unit, sc.scale if sc else 1.0, sc.offset if sc else 0.0)
+    except ValueError as exc:
+        raise LogError(f"channel {name!r} of group {g} ({s}): {one_line(exc)}", path) from None
+
+
+def check_master(t: np.ndarray, g: int, path: str) -> None:
+    """A channel group's master time: samples, finite, strictly increasing; or a LogError."""
+    if t.shape[0] == 0:
+        raise LogError(f"channel group {g} has no samples", path)
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(~np.isfinite(t[1:]) | (np.diff(t) <= 0))[0]) + 1 if t.shape[0] > 1 else 0
+        raise LogError(f"channel group {g}: master time not strictly increasing at sample {k} "
+                       f"({float(t[k])!r} s after {float(t[k - 1])!r} s)", path)
+
+
+def reader_notes(done: list[str], start_ns: int | None, epoch: bool | None) -> tuple[list[str], int | None]:
+    """The reader's notes (units converted, an epoch time base) and the epoch of time 0, if one."""
+    notes: list[str] = []
+    if done:
+        notes.append("converted to SI (the map's unit, else the channel's): " + ", ".join(sorted(set(done))))
+    is_epoch = start_ns is not None and (epoch if epoch is not None else abs(start_ns) >= EPOCH_MIN_S * 1e9)
+    if is_epoch:
+        notes.append(f"time base is an epoch (the file's start time): times are seconds from "
+                     f"{utc_text(start_ns)}")  # type: ignore[arg-type]
+    return notes, start_ns if is_epoch else None
+
+
+def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[str, Scaling],
+                 sha256: str, *, epoch: bool | None = None) -> RawLog:
+    """Read the mapped channels of an MDF file, one source per channel group."""
+    fmt = path.rsplit(".", 1)[-1].lower()
     with _quiet():
         mdf = _open(path)
         try:
-            db = mdf.channels_db
-            where = {s: loc for s, ch in wanted.items()
-                     if (loc := _locate(db, s, ch, path)) is not None}
-            by_group: dict[int, list[str]] = {}
-            for s, (g, _) in where.items():
-                by_group.setdefault(g, []).append(s)
+            wanted, expected, where, by_group = mapped(mdf, mdf_map, path)
             sources: list[RawSource] = []
             done: list[str] = []
-            notes: list[str] = []
             for g in sorted(by_group):
                 sigs = by_group[g]
                 try:
@@ -121,37 +173,16 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
                 values: dict[str, np.ndarray] = {}
                 for s, sg in zip(sigs, got, strict=True):
                     v = np.asarray(sg.samples)
-                    if v.dtype.kind not in "fiub" or v.ndim != 1:
-                        raise LogError(f"channel {sg.name!r} of group {g} ({s}) holds {v.dtype} values, "
-                                       "not numbers", path)
-                    if v.shape[0] != t.shape[0]:
-                        raise LogError(f"channel {sg.name!r} of group {g}: {v.shape[0]} samples for "
-                                       f"{t.shape[0]} time stamps", path)
-                    sc = scaling.get(s)
-                    unit = sc.unit if sc is not None and sc.unit is not None else (str(sg.unit or "").strip() or None)
-                    try:
-                        values[s] = to_si(v.astype(np.float64), s, unit,
-                                          sc.scale if sc else 1.0, sc.offset if sc else 0.0)
-                    except ValueError as exc:
-                        raise LogError(f"channel {sg.name!r} of group {g} ({s}): {one_line(exc)}", path) from None
-                    if (unit is not None and unit != si_unit(s)) or sc is not None:
-                        done.append(describe(s, unit, sc))
-                if t.shape[0] == 0:
-                    raise LogError(f"channel group {g} has no samples", path)
-                if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-                    k = int(np.flatnonzero(~np.isfinite(t[1:]) | (np.diff(t) <= 0))[0]) + 1 \
-                        if t.shape[0] > 1 else 0
-                    raise LogError(f"channel group {g}: master time not strictly increasing at sample {k} "
-                                   f"({float(t[k])!r} s after {float(t[k - 1])!r} s)", path)
+                    numbers(sg.name, g, s, v, t.shape[0], path)
+                    unit = channel_unit(s, sg.unit, scaling)
+                    values[s] = si_values(sg.name, g, s, v, unit, scaling, path)
+                    if (unit is not None and unit != si_unit(s)) or s in scaling:
+                        done.append(describe(s, unit, scaling.get(s)))
+                check_master(t, g, path)
                 sources.append(RawSource(name=f"group {g}", time=t, signals=values))
             start_ns = _start_ns(mdf)
         finally:
             mdf.close()
-    if done:
-        notes.append("converted to SI (the map's unit, else the channel's): " + ", ".join(sorted(set(done))))
-    is_epoch = start_ns is not None and (epoch if epoch is not None else abs(start_ns) >= EPOCH_MIN_S * 1e9)
-    if is_epoch:
-        notes.append(f"time base is an epoch (the file's start time): times are seconds from "
-                     f"{utc_text(start_ns)}")
+    notes, start_ns = reader_notes(done, start_ns, epoch)
     return RawLog(path=path, sha256=sha256, format=fmt, sources=sources, expected=expected,
-                  notes=notes, start_ns=start_ns if is_epoch else None)
+                  notes=notes, start_ns=start_ns)
