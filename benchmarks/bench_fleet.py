@@ -128,6 +128,29 @@ def _diagnose(logs: list[Path], out: Path, extra: list[str], client: object | No
     return res
 
 
+def _side_by_side(logs: list[Path], out: Path) -> dict:
+    """The machine's own ceiling for two workers: two fresh ``-j 1`` commands, each with half the
+    logs, run at the same time (no pool, no shared state): wall until both end, processor time of
+    both. ``-j 2`` cannot beat it; what it loses to it is the pool's cost."""
+    half = len(logs) // 2
+    b0 = _busy()
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", _CHILD.format(
+        args=["-q", "diagnose", *map(str, part), "-o", str(out / name), "--exit-zero", "-j", "1"])],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for name, part in (("a", logs[:half]), ("b", logs[half:]))]
+    res = []
+    for p in procs:
+        stdout, stderr = p.communicate()
+        if p.returncode != 0 and not stdout.strip():
+            raise RuntimeError(stderr.strip()[-2000:])
+        res.append(json.loads(stdout.strip().splitlines()[-1]))
+    wall = time.perf_counter() - t0
+    cpu = sum(r["cpu"] for r in res)
+    return {"wall": wall, "cpu": cpu, "own": 0.0, "maxrss_mib": max(r["maxrss_mib"] for r in res),
+            "others": max(0.0, _busy() - b0 - cpu) / wall, "code": max(r["code"] for r in res)}
+
+
 def _same_bytes(a: Path, b: Path) -> tuple[bool, int]:
     """Whether the two output trees hold the same files with the same bytes; how many files."""
     fa = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
@@ -156,12 +179,13 @@ def run(workdir: Path, repeat: int = 2) -> list[tuple[str, float, str]]:
 
     logs = make_logs(workdir / "logs")
     fresh_read = sum(_child(_FRESH_READ.format(log=str(p)))["wall"] for p in logs)
-    runs: dict[str, list[dict]] = {"j1": [], "j2": [], "dask": [], "dask warm": []}
+    runs: dict[str, list[dict]] = {"j1": [], "j2": [], "dask": [], "dask warm": [], "side by side": []}
     same = True
     n_files = 0
     for k in range(max(1, repeat)):
         runs["j1"].append(_diagnose(logs, workdir / f"j1-{k}", ["-j", "1"]))
         runs["j2"].append(_diagnose(logs, workdir / f"j2-{k}", ["-j", "2"]))
+        runs["side by side"].append(_side_by_side(logs, workdir / f"side-{k}"))
         with dask.config.set(WORKER_CONFIG), LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                           dashboard_address=None, env=WORKER_ENV) as cluster, \
                 Client(cluster, set_as_default=False) as client:
@@ -174,7 +198,7 @@ def run(workdir: Path, repeat: int = 2) -> list[tuple[str, float, str]]:
         print(f"# round {k + 1}: " + "; ".join(  # on stderr as it goes: a round takes minutes on a busy machine
             f"{w} wall {r[-1]['wall']:.1f} s, processor {r[-1]['cpu']:.1f} s, others {r[-1]['others']:.2f} cores"
             for w, r in runs.items()) + f"; same bytes {same}", file=sys.stderr, flush=True)
-    j1, j2, dk, dw = (_best(runs[w]) for w in ("j1", "j2", "dask", "dask warm"))
+    j1, j2, dk, dw, sbs = (_best(runs[w]) for w in ("j1", "j2", "dask", "dask warm", "side by side"))
     rows: list[tuple[str, float, str]] = [
         ("fleet: 24 fresh pyarrow reads of the logs [s]", fresh_read,
          "one fresh process per log (imports + read_csv), summed: the per-log reference"),
@@ -187,6 +211,9 @@ def run(workdir: Path, repeat: int = 2) -> list[tuple[str, float, str]]:
     rows += [
         ("fleet: throughput -j 2 / -j 1", j1["wall"] / j2["wall"],
          f"target ≥ 1.7; processor time -j 2 / -j 1 = {j2['cpu'] / j1['cpu']:.2f}"),
+        ("fleet: ceiling, two -j 1 of 12 logs side by side / -j 1", j1["wall"] / sbs["wall"],
+         f"the machine's own speed-up for two processes on this work (processor time "
+         f"{sbs['cpu'] / j1['cpu']:.2f}× -j 1's); -j 2 reaches {sbs['wall'] / j2['wall']:.2f} of it"),
         ("fleet: same, estimated for 2 idle cores", j1["cpu"] / _idle_wall(j2, 2),
          f"from processor time (-j 2: {j2['own']:.1f} s in the command, the rest over 2 workers)"),
         ("fleet: Dask (fresh workers) / -j 2, estimated for 2 idle cores",
