@@ -75,12 +75,13 @@ def test_gaps_missing_values_and_a_decimated_topic_in_blocks(tmp_path: Path) -> 
 
 
 def _json_writer_log(path: Path, n: int = 9000, rr_from: int = 40, lost: tuple[int, int] = (5000, 5040),
-                     shuffle_rr: bool = False) -> None:
+                     shuffle_rr: bool = False, sequential: bool = False) -> None:
     """Four traction topics and a vehicle topic through ``mcap.writer.Writer``: each wheel's
     messages stamped with its own offset (0, 0.2, 0.4, 0.6 ms at 1 kHz), /traction/rr starting
     ``rr_from`` samples late and losing messages ``lost``, /vehicle/state at 50 Hz with jitter;
     64 KiB chunks; a metadata record. ``shuffle_rr``: two of /traction/rr's chunks' worth of
-    messages swapped in the file (not in time order across chunks)."""
+    messages swapped in the file (not in time order across chunks). ``sequential``: the topics one
+    after the other in the file, each in time order (as a converter that writes topic by topic)."""
     from mcap.writer import CompressionType, Writer
 
     log = synthetic_log(n, seed=11)
@@ -104,7 +105,7 @@ def _json_writer_log(path: Path, n: int = 9000, rr_from: int = 40, lost: tuple[i
             t = int(base[k]) + int(rng.integers(0, 300_000))
             msgs.append((t, vch, json.dumps({"speed": float(log.vehicle["speed"][k]),
                                              "yaw_rate": float(log.vehicle["yaw_rate"][k])}).encode()))
-        msgs.sort(key=lambda m: m[0])
+        msgs.sort(key=(lambda m: (m[1], m[0])) if sequential else (lambda m: m[0]))
         if shuffle_rr:
             rr = [i for i, m in enumerate(msgs) if m[1] == chans[3]]
             a, b = rr[1000:1500], rr[4000:4500]
@@ -124,6 +125,40 @@ def test_a_file_of_mcaps_own_writer_with_topics_at_their_own_stamps(tmp_path: Pa
     assert "time base trimmed" in notes and "fall in gaps of /traction/rr" in notes
     assert "resampled linearly onto a uniform" not in notes  # the time base is /traction/fl's own
     assert [s.name for s in blocked.provenance.sources][-1] == "/vehicle/state"
+
+
+def test_topics_written_one_after_the_other_are_read_as_the_time_base_needs_them(tmp_path: Path,
+                                                                               monkeypatch) -> None:
+    """Each topic's chunks are read as the time base reaches them, not in file order: the rows
+    waiting in the topics' buffers stay a chunk and a batch per topic (~530 + 900 rows here),
+    less than one topic's length; in file order three topics would wait whole for the fourth."""
+    from bgfdi_cli.logs import _block_feed
+    from bgfdi_cli.logs.mcap.block_rows import Rows
+
+    path = tmp_path / "sequential.mcap"
+    n = 9000
+    _json_writer_log(path, n=n, sequential=True)
+    most = {"rows": 0}
+    add = _block_feed.Feed.add
+    feeds: list = []
+
+    def counting(self, table):
+        add(self, table)
+        if self not in feeds:
+            feeds.append(self)
+        most["rows"] = max(most["rows"], sum(p.shape[0] for f in feeds for p in f.parts))
+
+    monkeypatch.setattr(_block_feed.Feed, "add", counting)
+    assert_blocks_are_whole(path, rows=2000, overlap=100)
+    assert 0 < most["rows"] < n
+    def in_file_order(self, summary):
+        yield from sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+
+    monkeypatch.setattr(Rows, "order", in_file_order)
+    most["rows"] = 0
+    feeds.clear()
+    assert_blocks_are_whole(path, rows=2000, overlap=100)  # the same rows, read in file order ...
+    assert most["rows"] > 3 * n  # ... with whole topics waiting
 
 
 def test_units_and_scaling_of_the_signal_map_in_blocks(tmp_path: Path) -> None:

@@ -1,7 +1,11 @@
 """An MCAP log's decoded chunks onto the time base, in batches (:mod:`.blocks`' first pass).
 
-Each topic is one source of :mod:`~bgfdi_cli.logs._block_feed`: its rows arrive chunk by chunk in
-file order, and go onto the time base as that module puts them.
+Each topic is one source of :mod:`~bgfdi_cli.logs._block_feed`: its rows arrive chunk by chunk,
+and go onto the time base as that module puts them. The chunks are read in the order the output
+needs them (:meth:`Rows.order`): the next chunk of the topic that holds the time base back, each
+topic's chunks in file order. Loggers interleave the topics in time, and the order is then the
+file's; a file written topic after topic is read so too, each topic's chunks as the time base
+reaches them, so that no topic's rows pile up while another's are read.
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ class Rows:
                               scaling)
         self.signals = [s for f in self.feeds.values() for s in f.sigs]
         self._full: dict[str, np.ndarray] = {}  # joint-named field → present in every message so far
+        #: the topics the chunk being read goes to (None: all; :meth:`order`)
+        self.feeding: set[str] | None = None
 
     def batches(self, fh: BinaryIO, summary: Any, acc: Any) -> Iterator[dict[str, np.ndarray]]:
         from bgfdi_cli.logs.mcap.reader import indexed_chunks
@@ -40,11 +46,11 @@ class Rows:
         t = self.al.t
         n = t.shape[0]
         u0 = 0
-        for ci, records in indexed_chunks(fh, summary):
+        for ci, records in indexed_chunks(fh, summary, self.order(summary)):
             cancel.checkpoint()  # Ctrl-C stops the decoding between chunks
             if isinstance(records, BaseException):
                 raise StreamUnsupported(f"damaged chunk at byte {ci.chunk_start_offset}")
-            acc.add_chunk(records)
+            acc.add_chunk(records, self.feeding)
             del records
             for topic in self.fields:
                 if not acc.times[topic]:
@@ -71,6 +77,33 @@ class Rows:
                 u0 = u1
         if u0 < n:
             raise StreamUnsupported("the chunks changed between passes")
+
+    def order(self, summary: Any) -> Iterator[Any]:
+        """The chunk indexes in the order to read them (module docstring), each chosen when the
+        previous one has been fed: the next chunk of the topic that holds the time base back. Its
+        messages go to the topics whose next chunk it is (:attr:`feeding`); a chunk that also
+        holds the later messages of a topic read ahead (the chunk where one topic ends and the
+        next begins, in a file written topic after topic) is decoded again for that topic when it
+        gets there. Chunks without any mapped topic are skipped; without message index records
+        (which say what a chunk holds), every chunk is read once, in file order."""
+        from collections import deque
+
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        self.feeding = None
+        if any(not ci.message_index_offsets for ci in chunks):
+            yield from chunks
+            return
+        chan = {c.id: c.topic for c in summary.channels.values()}
+        holds = [{chan.get(c) for c in ci.message_index_offsets} & set(self.fields) for ci in chunks]
+        queue = {topic: deque(k for k, h in enumerate(holds) if topic in h) for topic in self.fields}
+        t = self.al.t
+        while left := [topic for topic, q in queue.items() if q]:
+            lag = min(left, key=lambda topic: self.feeds[topic].ready(t) if topic in self.feeds else -1)
+            k = queue[lag][0]
+            self.feeding = {topic for topic in holds[k] if queue[topic] and queue[topic][0] == k}
+            for topic in self.feeding:
+                queue[topic].popleft()
+            yield chunks[k]
 
     def _take(self, u0: int, u1: int) -> dict[str, np.ndarray]:
         return take_rows(self.feeds, self.al.t, u0, u1)

@@ -18,7 +18,7 @@ source each (:mod:`.streams`).
 from __future__ import annotations
 
 import zlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any, BinaryIO
 
 from bgfdi_cli.errors import LogError
@@ -115,9 +115,11 @@ def open_summary(fh: BinaryIO) -> tuple[Any, Any]:
     return reader, summary
 
 
-def indexed_chunks(fh: BinaryIO, summary: Any) -> Iterator[tuple[Any, bytes | memoryview | BaseException]]:
-    """The chunks the summary indexes, in file order: (its ChunkIndex record, its records
-    decompressed and checked against the chunk's CRC — or the exception that made them unreadable).
+def indexed_chunks(fh: BinaryIO, summary: Any, order: Iterable[Any] | None = None,
+                   ) -> Iterator[tuple[Any, bytes | memoryview | BaseException]]:
+    """The chunks the summary indexes, in file order (or ``order``'s, ChunkIndex records taken
+    one at a time as it gives them): (its ChunkIndex record, its records decompressed and checked
+    against the chunk's CRC — or the exception that made them unreadable).
 
     Raises :class:`_NoIndex` when an index points at no chunk; a chunk record that cannot be
     parsed raises what mcap raises.
@@ -125,7 +127,7 @@ def indexed_chunks(fh: BinaryIO, summary: Any) -> Iterator[tuple[Any, bytes | me
     from mcap.data_stream import ReadDataStream
     from mcap.records import Chunk
 
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+    for ci in order if order is not None else sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         fh.seek(ci.chunk_start_offset)
         head = fh.read(9)
         if len(head) != 9 or head[0] != 0x06:

@@ -239,8 +239,8 @@ class Topics:
             del self._templates[next(iter(self._templates))]
         return left
 
-    def add_chunk(self, data: bytes) -> None:
-        """All records of a decompressed chunk."""
+    def add_chunk(self, data: bytes, only: set[str] | None = None) -> None:
+        """All records of a decompressed chunk (``only``: the messages of these topics only)."""
         from mcap.data_stream import ReadDataStream
         from mcap.records import Channel, Schema
 
@@ -266,7 +266,7 @@ class Topics:
             if c not in self.channels:
                 raise LogError(f"message on channel {c}, which no channel record defines", self.path)
             topic = self.channels[c][0]
-            if topic not in self.fields:
+            if topic not in self.fields or (only is not None and topic not in only):
                 continue
             sel = np.flatnonzero(cid == c) if len(ids) > 1 else slice(None)
             if self.channels[c][1] == "cdr":
