@@ -1,10 +1,12 @@
 """MDF 4 / 3 logs in blocks (:mod:`._blocks`): each channel group read a range of records at a time.
 
-asammdf reads a range of a group's records (``select``'s ``record_offset`` and ``record_count``)
-from the data blocks that hold it, so a long log is never held whole:
+asammdf gives a range of a group's records as one fragment of its data blocks (the fragments
+its own ``iter_get`` reads; ``select`` and ``get`` with ``record_offset`` read the whole group to
+cut the range out of it), and decodes the master and each channel from that fragment, so a long
+log is never held whole:
 
-0. each mapped group's master time (8 bytes a record) and, from its first record, each channel's
-   unit and kind; from these alone the loader's decisions on the sources
+0. each mapped group's master time (8 bytes a record), read range by range, and, from its first
+   record, each channel's unit and kind; from these alone the loader's decisions on the sources
    (:func:`~bgfdi_cli.logs._assemble.align`: the time base, its trimming, which groups are
    interpolated), as the whole-log reader (:func:`~bgfdi_cli.logs._mdf.read_mdf_raw`) makes them;
 1. the groups' records, range after range, the group that holds the time base back read next
@@ -14,7 +16,8 @@ from the data blocks that hold it, so a long log is never held whole:
 
 CAN bus logging in an MDF4 file (decoded with a DBC) is read whole. Any problem the whole-log
 reader reports (a channel of text, a master time that does not increase, an unknown unit)
-raises :class:`StreamUnsupported`, so that the whole-log reader reports it.
+raises :class:`StreamUnsupported`, so that the whole-log reader reports it; so does an asammdf
+without the fragment reader (its ``_load_data``, not public: the versions the project pins).
 """
 
 from __future__ import annotations
@@ -68,9 +71,11 @@ def plan_mdf(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> Blocke
         raise StreamUnsupported("CAN bus logging in MDF4 is decoded whole")
     with ThreadPoolExecutor(max_workers=1) as pool:
         digest = pool.submit(sha256_file, path)
-        with _quiet():
+        # the file read through a file object: asammdf maps a file it opens itself into memory,
+        # and every page read would count in the process's resident memory
+        with _quiet(), open(path, "rb") as stream:
             try:
-                mdf = _open(path)
+                mdf = _open(path, stream)
             except LogError as exc:
                 raise StreamUnsupported(f"{exc} (reported by the whole-log reader)") from None
             try:
@@ -110,8 +115,8 @@ def _plan(mdf: Any, path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) ->
     done: list[str] = []
     for g in sorted(by_group):
         grp = _Group(mdf, g, [(s, wanted[s].channel, where[s][1]) for s in by_group[g]], scaling, path)
-        first = grp.select(0, 1)
-        t = np.asarray(mdf.get_master(g), dtype=np.float64)
+        first = mdf.select([(ch, g, i) for _, ch, i in grp.channels], record_offset=0, record_count=1)
+        t = grp.master()
         for (s, _, _), sg in zip(grp.channels, first, strict=True):
             numbers(sg.name, g, s, np.asarray(sg.samples), min(1, t.shape[0]), path)
             grp.units.append(unit := channel_unit(s, sg.unit, scaling))
@@ -156,27 +161,42 @@ class _Group:
         self.names: list[str] = []
         self.time = _EMPTY
 
-    def select(self, offset: int, count: int) -> list[Any]:
-        """asammdf's signals of records [offset, offset + count), each with its timestamps."""
-        return self.mdf.select([(ch, self.g, i) for _, ch, i in self.channels], record_offset=offset,
-                               record_count=count)
+    def fragments(self, offset: int, count: int) -> Iterator[Any]:
+        """asammdf's fragments of records [offset, offset + count) of the group."""
+        load = getattr(self.mdf._mdf, "_load_data", None)
+        if load is None:
+            raise StreamUnsupported("this asammdf reads no range of records by itself")
+        yield from load(self.mdf.groups[self.g], record_offset=offset, record_count=count)
+
+    def master(self) -> np.ndarray:
+        """The group's master time [s], read a range of records at a time."""
+        n = int(self.mdf.groups[self.g].channel_group.cycles_nr)
+        parts = [np.asarray(self.mdf._mdf.get_master(self.g, data=f), dtype=np.float64)
+                 for off in range(0, n, RECORDS) for f in self.fragments(off, RECORDS)]
+        return np.concatenate(parts) if parts else _EMPTY
 
     def table(self, offset: int) -> np.ndarray:
         """Records [offset, offset + :data:`RECORDS`) as a (m, channels) table in SI, their
         timestamps checked against the master pass 0 read."""
         from bgfdi_cli.logs._mdf import numbers, si_values
 
-        got = self.select(offset, RECORDS)
-        ts = np.asarray(got[0].timestamps, dtype=np.float64)
-        m = ts.shape[0]
-        if m == 0 or not np.array_equal(ts, self.time[offset:offset + m]):
-            raise StreamUnsupported(f"channel group {self.g}: the records read are not those of its master time")
-        out = np.empty((m, len(self.channels)))
-        for j, ((s, _, _), sg) in enumerate(zip(self.channels, got, strict=True)):
-            v = np.asarray(sg.samples)
-            numbers(self.names[j], self.g, s, v, m, self.path)
-            out[:, j] = si_values(self.names[j], self.g, s, v, self.units[j], self.scaling, self.path)
-        return out
+        parts = []
+        at = offset
+        for f in self.fragments(offset, RECORDS):
+            ts = np.asarray(self.mdf._mdf.get_master(self.g, data=f), dtype=np.float64)
+            m = ts.shape[0]
+            if m == 0 or not np.array_equal(ts, self.time[at:at + m]):
+                raise StreamUnsupported(f"channel group {self.g}: the records read are not those of its master time")
+            out = np.empty((m, len(self.channels)))
+            for j, (s, _, i) in enumerate(self.channels):
+                v = np.asarray(self.mdf.get(group=self.g, index=i, data=f, samples_only=True)[0])
+                numbers(self.names[j], self.g, s, v, m, self.path)
+                out[:, j] = si_values(self.names[j], self.g, s, v, self.units[j], self.scaling, self.path)
+            parts.append(out)
+            at += m
+        if not parts:
+            raise StreamUnsupported(f"channel group {self.g}: no records from {offset} on")
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
 
 def by_name(groups: list[_Group], name: str) -> _Group:

@@ -38,8 +38,9 @@ def _quiet() -> Iterator[None]:
         log.setLevel(level)
 
 
-def _open(path: str) -> object:
-    """``asammdf.MDF(path)``, or a LogError. A damaged file leaves a half-built object whose
+def _open(path: str, stream: object | None = None) -> object:
+    """``asammdf.MDF(path)`` (or of ``stream``, the file opened: asammdf then reads it, instead
+    of mapping it into memory), or a LogError. A damaged file leaves a half-built object whose
     ``__del__`` fails: it is collected here, its complaint silenced, not at exit on stderr."""
     import gc
     import sys
@@ -51,7 +52,7 @@ def _open(path: str) -> object:
     sys.unraisablehook = lambda _u: None
     try:
         try:
-            return MDF(path)
+            return MDF(path if stream is None else stream)
         except Exception as exc:  # noqa: BLE001 - asammdf raises many kinds on a damaged file
             msg = one_line(exc)
         gc.collect()
