@@ -20,6 +20,7 @@ import json
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from _tile import tile_csv
@@ -101,6 +102,32 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 2) -> list[tuple[s
         ("stream: 1M diagnose / fresh pyarrow read of it (CPU)", whole["cpu"] / read1["cpu"],
          f"read {read1['cpu']:.2f} s CPU, {read1['wall']:.2f} s wall; wall ratio {whole['wall'] / read1['wall']:.2f}"),
     ]
+
+
+def main_of(doc: str, kind: str, suffix: str, make: Callable[[Path, Path | None], tuple[Path, Path]],
+            run: Callable[..., list[tuple[str, float, str]]]) -> None:
+    """The command line of a benchmark of long logs of one format (``kind``, files ``*.suffix``):
+    ``--{kind}1``/``--{kind}10`` reuse the 1M and 10M logs, ``--csv`` the 1M-row CSV they are made
+    from, ``--keep DIR`` makes them there and keeps them; ``run(workdir, one, ten, repeat)``."""
+    import argparse
+    import tempfile
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument(f"--{kind}1", type=Path, default=None, help=f"existing 1M-sample .{suffix} to reuse")
+    ap.add_argument(f"--{kind}10", type=Path, default=None, help=f"existing 10M-sample .{suffix} to reuse")
+    ap.add_argument("--csv", type=Path, default=None, help="existing 1M-row CSV to make the logs from")
+    ap.add_argument("--keep", type=Path, default=None, help="make the logs here and keep them")
+    ap.add_argument("--repeat", type=int, default=2, help="runs of the 1M-sample measurements, best kept")
+    a = vars(ap.parse_args())
+    one, ten = a[f"{kind}1"], a[f"{kind}10"]
+    if a["keep"] is not None and (one is None or ten is None):
+        a["keep"].mkdir(parents=True, exist_ok=True)
+        one, ten = make(a["keep"], a["csv"])
+    print(f"load average {os.getloadavg()}", flush=True)
+    with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
+        for row in run(Path(tmp), one, ten, a["repeat"]):
+            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}", flush=True)
+    print(f"load average {os.getloadavg()}")
 
 
 if __name__ == "__main__":

@@ -19,14 +19,13 @@ comparison on a shared machine. ``--mcap1``/``--mcap10`` reuse files made by an 
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 from _tile import tile_csv
 from bench_diagnose import make_log
-from bench_stream import _best, _child, _diagnose, common_rows, same_outputs
+from bench_stream import _best, _child, _diagnose, common_rows, main_of, same_outputs
 
 # read_log alone in a fresh process, timed from before the imports as _CHILD times diagnose
 _READ = r"""
@@ -81,21 +80,4 @@ def run(workdir: Path, mcap1: Path | None = None, mcap10: Path | None = None,
 
 
 if __name__ == "__main__":
-    import argparse
-    import tempfile
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mcap1", type=Path, default=None, help="existing 1M-sample MCAP to reuse")
-    ap.add_argument("--mcap10", type=Path, default=None, help="existing 10M-sample MCAP to reuse")
-    ap.add_argument("--csv", type=Path, default=None, help="existing 1M-row CSV to make the MCAPs from")
-    ap.add_argument("--keep", type=Path, default=None, help="make the MCAPs here and keep them")
-    ap.add_argument("--repeat", type=int, default=2, help="runs of the 1M-sample measurements, best kept")
-    a = ap.parse_args()
-    if a.keep is not None and (a.mcap1 is None or a.mcap10 is None):
-        a.keep.mkdir(parents=True, exist_ok=True)
-        a.mcap1, a.mcap10 = make_mcaps(a.keep, a.csv)
-    print(f"load average {os.getloadavg()}", flush=True)
-    with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
-        for row in run(Path(tmp), a.mcap1, a.mcap10, a.repeat):
-            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}", flush=True)
-    print(f"load average {os.getloadavg()}")
+    main_of(__doc__, "mcap", "mcap", make_mcaps, run)

@@ -17,13 +17,12 @@ Targets (those of the CSV and MCAP logs): 10M samples in ≤ 1.5 GiB, in ≤ 10�
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 from bench_diagnose import make_log
-from bench_stream import _best, _diagnose, common_rows, same_outputs
+from bench_stream import _best, _diagnose, common_rows, main_of, same_outputs
 
 HERE = Path(__file__).resolve().parent
 
@@ -93,21 +92,4 @@ def run(workdir: Path, mdf1: Path | None = None, mdf10: Path | None = None,
 
 
 if __name__ == "__main__":
-    import argparse
-    import tempfile
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mdf1", type=Path, default=None, help="existing 1M-sample MDF4 to reuse")
-    ap.add_argument("--mdf10", type=Path, default=None, help="existing 10M-sample MDF4 to reuse")
-    ap.add_argument("--csv", type=Path, default=None, help="existing 1M-row CSV to make the MDF files from")
-    ap.add_argument("--keep", type=Path, default=None, help="make the MDF files here and keep them")
-    ap.add_argument("--repeat", type=int, default=2, help="runs of the 1M-sample measurements, best kept")
-    a = ap.parse_args()
-    if a.keep is not None and (a.mdf1 is None or a.mdf10 is None):
-        a.keep.mkdir(parents=True, exist_ok=True)
-        a.mdf1, a.mdf10 = make_mdfs(a.keep, a.csv)
-    print(f"load average {os.getloadavg()}", flush=True)
-    with tempfile.TemporaryDirectory(prefix="bgfdi-bench-") as tmp:
-        for row in run(Path(tmp), a.mdf1, a.mdf10, a.repeat):
-            print(f"{row[0]:<55s} {row[1]:>10.3f}   {row[2]}", flush=True)
-    print(f"load average {os.getloadavg()}")
+    main_of(__doc__, "mdf", "mf4", make_mdfs, run)
