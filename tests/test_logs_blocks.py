@@ -57,7 +57,7 @@ def test_jittered_stamps_are_resampled_as_the_whole_log(tmp_path: Path) -> None:
 
 def test_logs_read_whole_say_why(tmp_path: Path) -> None:
     (tmp_path / "a.blf").write_bytes(b"")
-    with pytest.raises(StreamUnsupported, match="blf logs are read whole"):
-        open_blocks(tmp_path / "a.blf")
+    with pytest.raises(StreamUnsupported, match=r"a CAN log needs a \[signals\.can\] section.*whole-log reader"):
+        open_blocks(tmp_path / "a.blf")  # every format streams; this case is left to the whole-log reader
     with pytest.raises(ValueError, match="overlap"):
         next(open_blocks(SAMPLES / "normal.csv.gz").blocks(100, 200))

@@ -14,12 +14,14 @@ Read this way: CSV, ``.csv.gz``, ``.csv.zst`` (pyarrow's streaming CSV reader on
 input stream), with float time stamps that are not an epoch (seconds or another unit); Parquet
 one row group at a time (:mod:`._blocks_parquet`; any time column type, the whole time column
 read in the first pass); MCAP chunk by chunk (:mod:`.mcap.blocks`: the topics' time stamps
-first, the first pass's rows kept in a temporary file for the second).
-Stamps that jitter or step over missing periods are resampled onto the uniform grid of
-:func:`~bgfdi_cli.logs.uniform_time_base`, decided in the first pass. Everything else — MDF
-and CAN logs, a CSV whose time is ISO-8601 text or an epoch, an MCAP variant :mod:`.mcap.blocks`
-names, a file with a defect the loader reports or salvages, a signal with a single finite
-sample — raises :class:`StreamUnsupported` with the reason; the caller then reads the whole log.
+first, the first pass's rows kept in a temporary file for the second); MDF a range of records
+of each channel group at a time (:mod:`._blocks_mdf`); CAN logs (BLF, ASC, TRC, CAN bus logging
+in MF4) frame by frame, read twice (:mod:`._blocks_can`). Stamps that jitter or step over
+missing periods are resampled onto the uniform grid of :func:`~bgfdi_cli.logs.uniform_time_base`,
+decided in the first pass. Everything else — a CSV whose time is ISO-8601 text or an epoch, an
+MCAP variant :mod:`.mcap.blocks` names, a CAN log whose frames of one message are not in time
+order, a file with a defect the loader reports or salvages, a signal with a single finite sample
+— raises :class:`StreamUnsupported` with the reason; the caller then reads the whole log.
 """
 
 from __future__ import annotations
@@ -51,7 +53,10 @@ STREAM_MIN_BYTES = 256 << 20
 #: under half its memory (0.43–0.44 against 1.0 GiB), benchmarks/bench_stream_mcap.py
 STREAM_MIN_SAMPLES = 500_000
 #: the formats :func:`open_blocks` can read in blocks
-_STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap", "mf4", "mdf", "dat")
+_STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap", "mf4", "mdf", "dat", "blf", "asc", "trc")
+#: :func:`open_log` reads a CAN log in blocks from this size on [bytes of a BLF or an MF4; an ASC or
+#: TRC counts a quarter of its size], benchmarks/bench_stream_can.py
+STREAM_MIN_CAN_BYTES = 64 << 20
 #: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
 STREAM_ENV = "BGFDI_STREAM"
 
@@ -296,16 +301,20 @@ def open_blocks(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, 
         raise StreamUnsupported(f"{fmt} logs are read whole")
     cfg = cfg if cfg is not None else load_config()
     smap = signal_map if signal_map is not None else cfg.signals
-    if fmt == "mcap":
+    from bgfdi_cli.logs._blocks_can import is_can
+
+    plan_sources: Callable[[str, str, VehicleConfig, SignalMap], BlockedLog] | None = None
+    if is_can(fmt, smap):
+        from bgfdi_cli.logs._blocks_can import plan_can as plan_sources
+    elif fmt in ("mf4", "mdf", "dat"):
+        from bgfdi_cli.logs._blocks_mdf import plan_mdf as plan_sources
+    elif fmt == "mcap":
         from bgfdi_cli.logs.mcap.blocks import plan_mcap
 
-        blocked = plan_mcap(p, cfg, smap)
-        blocked._cfg, blocked._signal_map = cfg, signal_map
-        return blocked
-    if fmt in ("mf4", "mdf", "dat"):
-        from bgfdi_cli.logs._blocks_mdf import plan_mdf
-
-        blocked = plan_mdf(p, fmt, cfg, smap)
+        def plan_sources(p: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
+            return plan_mcap(p, cfg, smap)
+    if plan_sources is not None:
+        blocked = plan_sources(p, fmt, cfg, smap)
         blocked._cfg, blocked._signal_map = cfg, signal_map
         return blocked
     tspec = smap.time.get("csv")
@@ -359,16 +368,20 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
     p = str(path)
     fmt = detect_format(p)
     if force != "0" and fmt in _STREAMED:
-        if fmt == "mcap":
+        from bgfdi_cli.logs._blocks_can import can_bytes, is_can
+
+        cfg = cfg if cfg is not None else load_config()
+        smap = signal_map or cfg.signals
+        if is_can(fmt, smap):
+            big = can_bytes(p, fmt) >= STREAM_MIN_CAN_BYTES
+        elif fmt == "mcap":
             from bgfdi_cli.logs.mcap.blocks import base_samples
 
-            cfg = cfg if cfg is not None else load_config()
-            big = (base_samples(p, (signal_map or cfg.signals)) or 0) >= STREAM_MIN_SAMPLES
+            big = (base_samples(p, smap) or 0) >= STREAM_MIN_SAMPLES
         elif fmt in ("mf4", "mdf", "dat"):
             from bgfdi_cli.logs._blocks_mdf import mdf_samples
 
-            cfg = cfg if cfg is not None else load_config()
-            big = (mdf_samples(p, (signal_map or cfg.signals)) or 0) >= STREAM_MIN_SAMPLES
+            big = (mdf_samples(p, smap) or 0) >= STREAM_MIN_SAMPLES
         else:
             try:
                 size = Path(p).stat().st_size * {"csv": 1, "parquet": 2}.get(fmt, 4)

@@ -12,7 +12,7 @@ from the data blocks that hold it, so a long log is never held whole:
    :mod:`._block_feed`, in batches that go to the block reader's first pass and to an unlinked
    temporary file, which the second pass reads back.
 
-CAN bus logging in an MDF4 file (decoded with a DBC) is read whole. Any problem the whole-log
+CAN bus logging in an MDF4 file (decoded with a DBC) is read by :mod:`._blocks_can`. Any problem the whole-log
 reader reports (a channel of text, a master time that does not increase, an unknown unit)
 raises :class:`StreamUnsupported`, so that the whole-log reader reports it.
 """
@@ -64,8 +64,6 @@ def plan_mdf(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> Blocke
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    if not smap.mdf and smap.can is not None and smap.can.signals and fmt == "mf4":
-        raise StreamUnsupported("CAN bus logging in MDF4 is decoded whole")
     with ThreadPoolExecutor(max_workers=1) as pool:
         digest = pool.submit(sha256_file, path)
         with _quiet():

@@ -1,0 +1,341 @@
+"""CAN logs in blocks (:mod:`._blocks`): BLF, ASC, TRC and CAN bus logging in MDF4, decoded with
+a DBC, read twice with python-can (:class:`~._canframes.CanFrames`), never held whole.
+
+0. the frames' time stamps and payload lengths per mapped (arbitration id, channel), 9 bytes a
+   frame (and a multiplexed message's multiplexer value, decoded a few thousand frames at a
+   time): from these alone the whole-log reader's decisions (:func:`~._can.read_can_raw`: the
+   sources, the frames shorter than the DBC dropped, the multiplexer's selection, the frames of
+   one time stamp, the epoch rebased and rounded to 1 µs, its notes and warnings, the reader's
+   own warnings) and the loader's (:func:`~bgfdi_cli.logs._assemble.align`); then each source
+   keeps its time stamps and which of its message's frames it reads (1 byte a frame);
+1. the frames again, each message's payloads decoded a few thousand frames at a time
+   (:func:`~._candecode.physical`, as the whole-log reader on all of them), the first and last
+   frame of each source checked against cantools as it checks them; the values put onto the
+   time base by :mod:`._block_feed`, in batches that go to the block reader's first pass and to
+   an unlinked temporary file, which the second pass reads back.
+
+Read so when every source's frames come in increasing time in the file (the whole-log reader
+sorts them; bounded memory cannot). Any problem the whole-log reader reports (the map, the DBC,
+a unit, a damaged file it cannot read) raises :class:`StreamUnsupported`, so that the whole-log
+reader reports it.
+"""
+
+from __future__ import annotations
+
+from array import array
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from bgfdi_cli import cancel
+from bgfdi_cli.config import SignalMap, VehicleConfig
+from bgfdi_cli.errors import LogError
+from bgfdi_cli.logs._block_plan import StreamUnsupported
+
+if TYPE_CHECKING:
+    from bgfdi_cli.logs._blocks import BlockedLog
+
+#: frames of one message whose payloads are decoded at a time
+FRAMES = 1 << 12
+#: frames read between two looks at Ctrl-C
+_CHECK = 1 << 14
+_EMPTY = np.empty(0)
+
+
+def is_can(fmt: str, smap: SignalMap) -> bool:
+    """Whether the log is read as CAN frames decoded with the DBC (as ``logs._read_raw`` decides:
+    a BLF, ASC or TRC, or an MF4 with ``[signals.can]`` and no ``[signals.mdf]``)."""
+    from bgfdi_cli.logs._formats import FORMAT_KINDS
+
+    return FORMAT_KINDS.get(fmt) == "can" or (
+        fmt == "mf4" and not smap.mdf and smap.can is not None and bool(smap.can.signals))
+
+
+def can_bytes(path: str, fmt: str) -> int:
+    """The size :func:`~._blocks.open_log` compares with ``STREAM_MIN_CAN_BYTES``: the file's,
+    a text log's (ASC, TRC: some 4 times as many bytes a frame as a BLF's) a quarter of it
+    (0 when the file cannot be read: the whole-log reader names the problem)."""
+    try:
+        size = Path(path).stat().st_size
+    except OSError:
+        return 0
+    return size // 4 if fmt in ("asc", "trc") else size
+
+
+class _Frames:
+    """Pass 0's record of the frames of one (arbitration id, channel)."""
+
+    def __init__(self, length: int, muxes: list[Any]) -> None:
+        self.length = length
+        self.muxes = muxes  # the multiplexer signals the map's signals of this message select on
+        self.times = array("d")
+        self.lens = array("B")
+        self.pending: list[bytes] = []
+        self.mux: dict[str, list[np.ndarray]] = {s.name: [] for s in muxes}
+
+    def flush(self) -> None:
+        """The multiplexer values of the pending frames at least the DBC's length long."""
+        from bgfdi_cli.logs._can import _matrix
+        from bgfdi_cli.logs._candecode import physical
+
+        if self.pending:
+            data, _ = _matrix(self.pending, self.length)
+            for s in self.muxes:
+                self.mux[s.name].append(physical(data, s))
+            self.pending = []
+
+
+class _Source:
+    """One source of the log: the frames of its message it reads, how its signals are decoded."""
+
+    def __init__(self, name: str, key: tuple[int, str], msg: Any, sigs: list[str], dbc: list[Any],
+                 units: list[tuple], reads: np.ndarray, check: tuple[int, int]) -> None:
+        self.name, self.key, self.msg, self.sigs, self.dbc, self.units = name, key, msg, sigs, dbc, units
+        self.reads = reads  # (frames of the message,) bool
+        self.check = check  # the frames cantools checks (the first and last before the epoch's rounding)
+        self.feed: Any = None
+
+
+def plan_can(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
+    """Passes 0 and 1 over a CAN log (module docstring): its :class:`~._blocks.BlockedLog`."""
+    import dataclasses
+    from concurrent.futures import ThreadPoolExecutor
+
+    from bgfdi_cli._atomic import sha256_file
+
+    if not Path(path).is_file():
+        raise LogError("no such file" if not Path(path).exists() else "not a file", path)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        digest = pool.submit(sha256_file, path)
+        try:
+            blocked = _plan(path, fmt, cfg, smap)
+        except (LogError, ValueError) as exc:  # ValueError: a DBC signal beyond its frame (cantools lets it be)
+            raise StreamUnsupported(f"{exc} (reported by the whole-log reader)") from None
+        try:
+            sha256 = digest.result()
+        except OSError as exc:
+            raise LogError(f"cannot read: {exc.strerror}", path) from None
+    blocked.provenance = dataclasses.replace(blocked.provenance, sha256=sha256)
+    return blocked
+
+
+def _pass0(path: str, ids: Mapping[int, tuple[int, list[Any]]]) -> tuple[Any, dict[tuple[int, str], _Frames]]:
+    """The frames' time stamps, lengths and multiplexer values per mapped (id, channel)."""
+    from bgfdi_cli.logs._canframes import CanFrames
+
+    reader = CanFrames(path)
+    keys: dict[tuple[int, str], _Frames] = {}
+    k = 0
+    for msg in reader:
+        k += 1
+        if k % _CHECK == 0:
+            cancel.checkpoint()  # Ctrl-C stops the reading between frames
+        i = msg.arbitration_id
+        if i not in ids:
+            continue
+        key = (i, "" if msg.channel is None else str(msg.channel))
+        rec = keys.get(key)
+        if rec is None:
+            rec = keys[key] = _Frames(*ids[i])
+        rec.times.append(msg.timestamp)
+        rec.lens.append(len(msg.data))
+        if rec.muxes:
+            rec.pending.append(bytes(msg.data))
+            if len(rec.pending) >= FRAMES:
+                rec.flush()
+    for rec in keys.values():
+        rec.flush()
+    return reader, keys
+
+
+def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
+    from bgfdi_cli.logs._assemble import RawLog, RawSource, align
+    from bgfdi_cli.logs._block_feed import RowFile, feeds_of
+    from bgfdi_cli.logs._block_plan import _pass1, assemble_plan
+    from bgfdi_cli.logs._blocks import BlockedLog
+    from bgfdi_cli.logs._can import can_groups, dbc_messages, rebase, signal_unit, source_name, too_short
+    from bgfdi_cli.logs._scaling import describe
+    from bgfdi_cli.units import si_unit, to_si
+
+    can_map = smap.can
+    scaling = smap.scaling.get("can", {})
+    db, msgs = dbc_messages(can_map, path)
+    assert can_map is not None  # dbc_messages said so
+    ids: dict[int, tuple[int, list[Any]]] = {}
+    for s, e in can_map.signals.items():
+        m = msgs[s]
+        length, muxes = ids.setdefault(m.frame_id, (m.length, []))  # type: ignore[attr-defined]
+        mux = m.get_signal_by_name(e.signal).multiplexer_signal  # type: ignore[attr-defined]
+        if mux is not None and mux not in [x.name for x in muxes]:
+            muxes.append(m.get_signal_by_name(mux))  # type: ignore[attr-defined]
+    reader, keys = _pass0(path, ids)
+    expected = {s: f"{e.message}.{e.signal}" for s, e in can_map.signals.items()}
+    notes: list[str] = []
+    warnings: list[str] = []
+    done: list[str] = []
+    short: list[str] = []
+    sources: list[RawSource] = []
+    plans: list[_Source] = []
+    for (mname, chan, mux_sig, mux_ids), sigs in can_groups(can_map, msgs, keys, path).items():
+        m = db.get_message_by_name(mname)  # type: ignore[attr-defined]
+        rec = keys[(m.frame_id, chan)]
+        lens = np.frombuffer(rec.lens, dtype=np.uint8)
+        ok = lens >= m.length
+        idx = np.flatnonzero(ok)
+        t = np.frombuffer(rec.times, dtype=np.float64)[idx]
+        if idx.shape[0] < ok.shape[0]:
+            why = too_short(m.length, ok.shape[0] - idx.shape[0], set(np.unique(lens[~ok]).tolist()))
+            warnings.append(f"{mname}: {why}")
+            if idx.shape[0] == 0:
+                short.append(f"{mname}: {why}")
+                for s in sigs:
+                    expected[s] += f": all its {why}"
+        if mux_sig is not None:
+            sel = np.isin(np.concatenate(rec.mux[mux_sig]) if rec.mux[mux_sig] else _EMPTY, mux_ids)
+            idx, t = idx[sel], t[sel]
+        if t.shape[0] == 0:
+            continue
+        name = source_name(mname, chan, mux_ids)
+        if not np.all(np.diff(t) >= 0):
+            raise StreamUnsupported(f"the frames of {name} are not in increasing time in the file "
+                                    "(the whole-log reader sorts them)")
+        keep = np.concatenate((np.diff(t) > 0, [True]))  # frames with one timestamp: the last kept
+        if not keep.all():
+            warnings.append(f"{mname}: {int(np.count_nonzero(~keep))} frames with the timestamp of the "
+                            "next one dropped")
+            t, idx = t[keep], idx[keep]
+        dbc = [m.get_signal_by_name(can_map.signals[s].signal) for s in sigs]
+        units = []
+        for s, sig in zip(sigs, dbc, strict=True):
+            unit, sc = signal_unit(s, sig, scaling)
+            units.append((s, unit, sc.scale if sc else 1.0, sc.offset if sc else 0.0))
+            try:
+                to_si(np.zeros(1), *units[-1])
+            except ValueError as exc:
+                raise StreamUnsupported(f"{mname}.{sig.name} ({s}): {exc} (reported by the whole-log reader)") from None
+            if (unit is not None and unit != si_unit(s)) or sc is not None:
+                done.append(describe(s, unit, sc))
+        reads = np.zeros(ok.shape[0], dtype=bool)
+        reads[idx] = True
+        plans.append(_Source(name, (m.frame_id, chan), m, sigs, dbc, units, reads, (int(idx[0]), int(idx[-1]))))
+        sources.append(RawSource(name=name, time=t, signals=dict.fromkeys(sigs, _EMPTY)))
+    if not sources:
+        raise StreamUnsupported("none of the mapped messages is in the log (reported by the whole-log reader)")
+    for rec in keys.values():
+        rec.times, rec.mux = array("d"), {}  # only the sources' own time stamps stay
+    start_ns, kept = rebase(sources, min(float(src.time[0]) for src in sources), notes, warnings)
+    for p, keep in zip(plans, kept, strict=True):
+        if keep is not None:
+            p.reads[np.flatnonzero(p.reads)[~keep]] = False
+    if done:
+        notes.append("converted to SI (the map's unit, else the DBC's): " + ", ".join(sorted(set(done))))
+    warnings.extend(reader.warnings(max(float(src.time[-1]) for src in sources)))
+    if len({p.name for p in plans}) < len(plans):
+        raise StreamUnsupported("two sources of one name")
+    raw = RawLog(path=path, sha256="", format=fmt, sources=sources, expected=expected, notes=notes,
+                 warnings=warnings, start_ns=start_ns)
+    al = align(raw, cfg.processing)
+    raw.notes = al.notes
+    by_name = {p.name: p for p in plans}
+    feeds = feeds_of(al, lambda name, sigs: [by_name[name].sigs.index(s) for s in sigs], {})
+    for name, f in feeds.items():
+        by_name[name].feed = f
+    spill = RowFile()
+    counts = {key: len(rec.lens) for key, rec in keys.items()}
+    try:
+        _, nonfinite, count, anchors, n = _pass1(
+            path, fmt, [], {s: s for f in feeds.values() for s in f.sigs}, {}, 0,
+            batches=spill.tee(_rows(path, al, feeds, plans, counts, reader.cut)))
+    except OSError as exc:
+        raise StreamUnsupported(f"writing the rows to the temporary folder failed ({exc})") from None
+    if n != al.t.shape[0]:
+        raise StreamUnsupported("the frames changed between passes")
+    cols = {s: s for f in feeds.values() for s in f.sigs}
+    plan = assemble_plan(path, fmt, cols, al.t, nonfinite, count, anchors, raw, cfg.processing, "")
+    blocked = BlockedLog(path, fmt, [], plan.columns, al.t, plan.fills, plan.valid, plan.vehicle_bad,
+                         plan.vehicle, plan.masked, plan.provenance, {}, 0, plan.grid)
+    blocked._source_batches = spill.reader(list(plan.columns))
+    return blocked
+
+
+class _Decoding:
+    """Pass 1's frames of one (arbitration id, channel), decoded :data:`FRAMES` at a time for the
+    sources that read them."""
+
+    def __init__(self, length: int, sources: list[_Source], path: str) -> None:
+        self.length, self.sources, self.path = length, sources, path
+        self.pending: list[bytes] = []
+        self.f0 = 0  # the message's frame of pending[0]
+
+    def flush(self) -> None:
+        from bgfdi_cli.logs._can import _check
+        from bgfdi_cli.logs._candecode import physical
+        from bgfdi_cli.units import to_si
+
+        if not self.pending:
+            return
+        n, f1 = self.length, self.f0 + len(self.pending)
+        # frames shorter than the DBC's length (read by no source) padded, so that row = frame
+        data = np.frombuffer(b"".join(p[:n].ljust(n, b"\0") for p in self.pending),
+                             dtype=np.uint8).reshape(-1, n)
+        for src in self.sources:
+            rows = np.flatnonzero(src.reads[self.f0:f1])
+            if src.feed is None or rows.shape[0] == 0:
+                continue
+            sub = data[rows]
+            table = np.empty((rows.shape[0], len(src.sigs)))
+            for j, sig in enumerate(src.dbc):
+                v = physical(sub, sig)
+                for c in {c for c in src.check if self.f0 <= c < f1}:
+                    one = data[c - self.f0:c - self.f0 + 1]
+                    _check(src.msg, sig, one, physical(one, sig), self.path)
+                table[:, j] = to_si(v, *src.units[j])
+            src.feed.add(table)
+        self.f0 = f1
+        self.pending = []
+
+
+def _rows(path: str, al: Any, feeds: Mapping[str, Any], plans: list[_Source],
+          counts: Mapping[tuple[int, str], int], cut: str | None) -> Iterator[dict[str, np.ndarray]]:
+    """Pass 1's batches on the time base, the frames read again in file order."""
+    from bgfdi_cli.logs import _block_feed
+    from bgfdi_cli.logs._block_feed import take_rows
+    from bgfdi_cli.logs._canframes import CanFrames
+
+    by_key: dict[tuple[int, str], _Decoding] = {}
+    for key in counts:
+        srcs = [p for p in plans if p.feed is not None and p.key == key]
+        if srcs:
+            by_key[key] = _Decoding(srcs[0].msg.length, srcs, path)
+    t = al.t
+    n = t.shape[0]
+    u0 = 0
+    k = 0
+    reader = CanFrames(path)
+    for msg in reader:
+        k += 1
+        if k % _CHECK == 0:
+            cancel.checkpoint()  # Ctrl-C stops the reading between frames
+        i = msg.arbitration_id
+        dec = by_key.get((i, "" if msg.channel is None else str(msg.channel)))
+        if dec is None:
+            continue
+        dec.pending.append(bytes(msg.data))
+        if len(dec.pending) >= FRAMES:
+            dec.flush()
+            u1 = min(f.ready(t) for f in feeds.values())
+            if u1 - u0 >= _block_feed.BATCH_ROWS:
+                yield take_rows(feeds, t, u0, u1)
+                u0 = u1
+    for dec in by_key.values():
+        dec.flush()
+    if reader.cut != cut or any(dec.f0 != counts[key] for key, dec in by_key.items()) \
+            or any(f.read != f.src.time.shape[0] for f in feeds.values()):
+        raise StreamUnsupported("the frames changed between passes")
+    while u0 < n:
+        u1 = min(n, u0 + _block_feed.BATCH_ROWS)
+        yield take_rows(feeds, t, u0, u1)
+        u0 = u1
+
