@@ -183,20 +183,19 @@ def test_can_logs_that_cannot_be_streamed_say_why_and_are_read_whole(logs: Path,
 
 
 def test_open_log_streams_a_large_can_log_by_its_size(logs: Path, monkeypatch) -> None:
+    """From STREAM_MIN_CAN_BYTES of a BLF on; an MF4 counts twice its size, an ASC or TRC a fifth."""
     import bgfdi_cli.logs._blocks as blocks
 
     monkeypatch.delenv("BGFDI_STREAM", raising=False)
-    blf, asc = logs / "run.blf", logs / "run.asc"
-    monkeypatch.setattr(blocks, "STREAM_MIN_CAN_BYTES", blf.stat().st_size + 1)
-    assert isinstance(open_log(blf, _cfg(logs)), Log)
-    monkeypatch.setattr(blocks, "STREAM_MIN_CAN_BYTES", blf.stat().st_size)
-    assert isinstance(open_log(blf, _cfg(logs)), BlockedLog)
-    monkeypatch.setattr(blocks, "STREAM_MIN_CAN_BYTES", asc.stat().st_size // 4 + 1)  # a text log: a quarter
-    assert isinstance(open_log(asc, _cfg(logs)), Log)
-    monkeypatch.setattr(blocks, "STREAM_MIN_CAN_BYTES", asc.stat().st_size // 4)
-    assert isinstance(open_log(asc, _cfg(logs)), BlockedLog)
+    for ext, size in (("blf", 1.0), ("mf4", 2.0), ("asc", 0.2), ("trc", 0.2)):
+        p = logs / f"run.{ext}"
+        counted = int(p.stat().st_size * size)
+        monkeypatch.setattr(blocks, "STREAM_MIN_CAN_BYTES", counted + 1)
+        assert isinstance(open_log(p, _cfg(logs)), Log), ext
+        monkeypatch.setattr(blocks, "STREAM_MIN_CAN_BYTES", counted)
+        assert isinstance(open_log(p, _cfg(logs)), BlockedLog), ext
     monkeypatch.setenv("BGFDI_STREAM", "0")
-    assert isinstance(open_log(blf, _cfg(logs)), Log)
+    assert isinstance(open_log(logs / "run.blf", _cfg(logs)), Log)
 
 
 @pytest.mark.parametrize("at_pass", [0, 1])

@@ -54,9 +54,11 @@ STREAM_MIN_BYTES = 256 << 20
 STREAM_MIN_SAMPLES = 500_000
 #: the formats :func:`open_blocks` can read in blocks
 _STREAMED = ("csv", "csv.gz", "csv.zst", "parquet", "mcap", "mf4", "mdf", "dat", "blf", "asc", "trc")
-#: :func:`open_log` reads a CAN log in blocks from this size on [bytes of a BLF or an MF4; an ASC or
-#: TRC counts a quarter of its size], benchmarks/bench_stream_can.py
-STREAM_MIN_CAN_BYTES = 64 << 20
+#: :func:`open_log` reads a CAN log in blocks from this size on [bytes of a BLF; an MF4 counts twice
+#: its size, an ASC or TRC a fifth, ``_blocks_can.can_bytes``]: about 3M frames, where the whole-log
+#: path (~190 bytes a frame of Python objects, 1.4× faster) would peak near 0.8 GiB, the blocks
+#: near 0.3 GiB (~19 bytes a frame), benchmarks/bench_stream_can.py
+STREAM_MIN_CAN_BYTES = 32 << 20
 #: :func:`open_log`'s choice forced: ``1`` (blocks whenever the log can be read so), ``0`` (whole)
 STREAM_ENV = "BGFDI_STREAM"
 
@@ -357,8 +359,10 @@ def open_log(path: str | os.PathLike[str], cfg: VehicleConfig | None = None, *,
              signal_map: SignalMap | None = None) -> Log | BlockedLog:
     """The log whole (:func:`~bgfdi_cli.logs.read_log`), or in blocks (:func:`open_blocks`) when
     it is a CSV of at least :data:`STREAM_MIN_BYTES` (compressed: a quarter of it; Parquet: half),
-    or an MCAP or MDF log of at least :data:`STREAM_MIN_SAMPLES` samples of ``voltage_fl``, that
-    can be read so (when it cannot, the reason is logged at level INFO: ``bgfdi -v``). The environment
+    an MCAP or MDF log of at least :data:`STREAM_MIN_SAMPLES` samples of ``voltage_fl``, or a CAN
+    log (BLF, ASC, TRC; an MF4 with ``[signals.can]`` and no ``[signals.mdf]``) of at least
+    :data:`STREAM_MIN_CAN_BYTES` (an MF4 counts twice its size, an ASC or TRC a fifth), that can be
+    read so (when it cannot, the reason is logged at level INFO: ``bgfdi -v``). The environment
     variable ``BGFDI_STREAM`` forces the choice: ``1`` blocks whenever possible, ``0`` whole."""
     from bgfdi_cli.config import load_config
     from bgfdi_cli.logs import read_log

@@ -54,14 +54,15 @@ def is_can(fmt: str, smap: SignalMap) -> bool:
 
 
 def can_bytes(path: str, fmt: str) -> int:
-    """The size :func:`~._blocks.open_log` compares with ``STREAM_MIN_CAN_BYTES``: the file's,
-    a text log's (ASC, TRC: some 4 times as many bytes a frame as a BLF's) a quarter of it
-    (0 when the file cannot be read: the whole-log reader names the problem)."""
+    """The size :func:`~._blocks.open_log` compares with ``STREAM_MIN_CAN_BYTES``: the file's in
+    bytes of a BLF holding as many frames (python-can's writers, the tests' drive: a BLF 11 bytes a
+    frame, an MF4 4.6, an ASC 62, a TRC 73; so an MF4 counts twice its size, an ASC or TRC a fifth);
+    0 when the file cannot be read (the whole-log reader names the problem)."""
     try:
         size = Path(path).stat().st_size
     except OSError:
         return 0
-    return size // 4 if fmt in ("asc", "trc") else size
+    return {"mf4": 2 * size, "asc": size // 5, "trc": size // 5}.get(fmt, size)
 
 
 class _Frames:
@@ -178,9 +179,17 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     short: list[str] = []
     sources: list[RawSource] = []
     plans: list[_Source] = []
-    for (mname, chan, mux_sig, mux_ids), sigs in can_groups(can_map, msgs, keys, path).items():
+    groups = can_groups(can_map, msgs, keys, path)
+    counts = {key: len(rec.lens) for key, rec in keys.items()}
+    uses = {key: 0 for key in keys}
+    for mname, chan, _, _ in groups:
+        uses[(db.get_message_by_name(mname).frame_id, chan)] += 1  # type: ignore[attr-defined]
+    for (mname, chan, mux_sig, mux_ids), sigs in groups.items():
         m = db.get_message_by_name(mname)  # type: ignore[attr-defined]
         rec = keys[(m.frame_id, chan)]
+        uses[(m.frame_id, chan)] -= 1
+        if not uses[(m.frame_id, chan)]:
+            del keys[(m.frame_id, chan)]  # its frames' times go once its last source has its own
         lens = np.frombuffer(rec.lens, dtype=np.uint8)
         ok = lens >= m.length
         idx = np.flatnonzero(ok)
@@ -223,8 +232,8 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
         sources.append(RawSource(name=name, time=t, signals=dict.fromkeys(sigs, _EMPTY)))
     if not sources:
         raise StreamUnsupported("none of the mapped messages is in the log (reported by the whole-log reader)")
-    for rec in keys.values():
-        rec.times, rec.mux = array("d"), {}  # only the sources' own time stamps stay
+    keys.clear()  # the frames of channels no source reads
+    rec = None
     start_ns, kept = rebase(sources, min(float(src.time[0]) for src in sources), notes, warnings)
     for p, keep in zip(plans, kept, strict=True):
         if keep is not None:
@@ -243,7 +252,6 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     for name, f in feeds.items():
         by_name[name].feed = f
     spill = RowFile()
-    counts = {key: len(rec.lens) for key, rec in keys.items()}
     try:
         _, nonfinite, count, anchors, n = _pass1(
             path, fmt, [], {s: s for f in feeds.values() for s in f.sigs}, {}, 0,
