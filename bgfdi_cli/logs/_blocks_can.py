@@ -167,7 +167,7 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     ids: dict[int, tuple[int, list[Any]]] = {}
     for s, e in can_map.signals.items():
         m = msgs[s]
-        length, muxes = ids.setdefault(m.frame_id, (m.length, []))  # type: ignore[attr-defined]
+        _, muxes = ids.setdefault(m.frame_id, (m.length, []))  # type: ignore[attr-defined]
         mux = m.get_signal_by_name(e.signal).multiplexer_signal  # type: ignore[attr-defined]
         if mux is not None and mux not in [x.name for x in muxes]:
             muxes.append(m.get_signal_by_name(mux))  # type: ignore[attr-defined]
@@ -176,7 +176,6 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     notes: list[str] = []
     warnings: list[str] = []
     done: list[str] = []
-    short: list[str] = []
     sources: list[RawSource] = []
     plans: list[_Source] = []
     groups = can_groups(can_map, msgs, keys, path)
@@ -198,7 +197,6 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
             why = too_short(m.length, ok.shape[0] - idx.shape[0], set(np.unique(lens[~ok]).tolist()))
             warnings.append(f"{mname}: {why}")
             if idx.shape[0] == 0:
-                short.append(f"{mname}: {why}")
                 for s in sigs:
                     expected[s] += f": all its {why}"
         if mux_sig is not None:
