@@ -176,16 +176,19 @@ def run(workdir: Path, log: Path | None = None, repeat: int = 3) -> list[tuple[s
         ("diagnose: bgfdi diagnose wall time [s]", best["wall"],
          f"fresh process, report included, exit {best['code']}, {n_files} files written"),
         ("diagnose: bgfdi diagnose CPU time (user + sys) [s]", best["cpu"], "all threads"),
-        ("diagnose: time ratio diagnose / pyarrow read", best["wall"] / t_read, "target ≤ 3"),
+        ("diagnose: time ratio diagnose / pyarrow read", best["wall"] / t_read,
+         "against the steady-state read (the target is on the fresh-process read, below)"),
         ("diagnose: peak resident memory [MiB]", best["maxrss_mib"], "target < 2048"),
         ("diagnose: start-up, same on its first 10,001 rows [s]", best_short["wall"],
          f"CPU {best_short['cpu']:.2f} s: paid once per process, whatever the length"),
         ("diagnose: marginal ratio per row (1M − 10k) / read", marginal,
-         "what each further row costs, relative to pyarrow reading it"),
+         "what each further row costs, relative to pyarrow reading it; target ≤ 2"),
         ("diagnose: pyarrow read in a fresh process [s]", t_fresh,
-         f"imports + first read_csv, timed as diagnose is; diagnose / it = {best['wall'] / t_fresh:.2f}"),
+         f"imports + first read_csv, timed as diagnose is; diagnose / it = {best['wall'] / t_fresh:.2f} "
+         "(target ≤ 2.5)"),
         ("diagnose: floor, fresh read + the outputs, engine free [s]", t_floor,
-         f"= {t_floor / t_read:.2f} × the read: no diagnose with this report can be faster"),
+         f"= {t_floor / t_read:.2f} × the read, {t_floor / t_fresh:.2f} × the fresh read: no diagnose with "
+         "this report can be faster"),
     ]
 
 
