@@ -74,3 +74,29 @@ def test_mdf_wrong_unit_and_missing_channel(tmp_path):
     (tmp_path / "bad.mf4").write_bytes(b"MDF     4.10    " + bytes(100))
     with pytest.raises(LogError, match="cannot read MDF file"):
         read_log(tmp_path / "bad.mf4", CFG)
+
+
+def test_samples_the_file_marks_invalid_are_read_as_missing(tmp_path):
+    """An int16 channel with a linear conversion and invalidation bits (asammdf's writer): the
+    converted values, except where the file marks them invalid, which are filled as missing."""
+    from asammdf import MDF, Signal
+
+    log = scenario_window("normal", 20.0, 24.0)
+    p = write_mdf(log, tmp_path / "run.mf4")
+    raw = np.round(log.voltage[:, 0] / 0.01).astype(np.int16)
+    bad = np.zeros(raw.shape[0], dtype=bool)
+    bad[300:305] = True
+    mdf = MDF(p)
+    mdf.append([Signal(raw + np.where(bad, 9000, 0).astype(np.int16), log.time, name="VOLT_FL_RAW", unit="V",
+                       conversion={"a": 0.01, "b": 0.0}, invalidation_bits=bad)])
+    q = tmp_path / "invalid.mf4"
+    mdf.save(q, overwrite=True)
+    mdf.close()
+    m = mdf_map()
+    m["voltage_fl"] = {"channel": "VOLT_FL_RAW", "group": 2}
+    got = read_log(q, config_with({"mdf": m}))
+    ok = ~bad
+    np.testing.assert_allclose(got.voltage[ok, 0], raw[ok] * 0.01, atol=1e-9)
+    # the invalid samples (+90 V in the file) are filled from their neighbours, not read
+    np.testing.assert_allclose(got.voltage[bad, 0], log.voltage[bad, 0], atol=0.2)
+    assert "samples the file marks invalid, read as missing: voltage_fl 5" in got.provenance.warnings

@@ -81,6 +81,28 @@ def test_gaps_missing_values_and_the_maps_scaling_in_blocks(tmp_path: Path) -> N
     assert_blocks_are_whole(p, config_with({"mdf": m}))
 
 
+def test_a_converted_integer_channel_with_invalid_samples_in_blocks(tmp_path: Path) -> None:
+    """int16 counts with a linear conversion in a group of their own, invalidation bits across a
+    range boundary (700 records): the invalid samples are missing on both paths, with one warning."""
+    from asammdf import MDF, Signal
+
+    log = scenario_window("normal", 20.0, 36.0)
+    p = write_mdf(log, tmp_path / "run.mf4")
+    raw = np.round(log.voltage[:, 0] / 0.01).astype(np.int16)
+    bad = np.zeros(raw.shape[0], dtype=bool)
+    bad[695:706] = True
+    mdf = MDF(p)
+    mdf.append([Signal(raw, log.time, name="VOLT_FL_RAW", unit="V", conversion={"a": 0.01, "b": 0.0},
+                       invalidation_bits=bad)])
+    q = tmp_path / "invalid.mf4"
+    mdf.save(q, overwrite=True, compression=2)
+    mdf.close()
+    m = mdf_map()
+    m["voltage_fl"] = {"channel": "VOLT_FL_RAW", "group": 2}
+    blocked = assert_blocks_are_whole(q, config_with({"mdf": m}))
+    assert "samples the file marks invalid, read as missing: voltage_fl 11" in blocked.provenance.warnings
+
+
 def test_mdf_logs_that_cannot_be_streamed_say_why_and_are_read_whole(tmp_path: Path, monkeypatch) -> None:
     from asammdf import MDF, Signal
 

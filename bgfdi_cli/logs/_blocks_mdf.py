@@ -140,6 +140,9 @@ def _plan(mdf: Any, path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) ->
         raise StreamUnsupported(f"writing the rows to the temporary folder failed ({exc})") from None
     if n != al.t.shape[0]:
         raise StreamUnsupported("the channel groups changed between passes")
+    from bgfdi_cli.logs._mdf import invalid_warnings
+
+    raw.warnings = invalid_warnings({s: k for grp in groups for s, k in zip(grp.sigs, grp.invalid, strict=True)})
     cols = {s: s for f in feeds.values() for s in f.sigs}
     plan = assemble_plan(path, fmt, cols, al.t, nonfinite, count, anchors, raw, proc, "")
     blocked = BlockedLog(path, fmt, [], plan.columns, al.t, plan.fills, plan.valid, plan.vehicle_bad,
@@ -157,6 +160,7 @@ class _Group:
         self.sigs = [s for s, _, _ in channels]
         self.units: list[str | None] = []
         self.names: list[str] = []
+        self.invalid = [0] * len(channels)  # samples the file marks invalid, per channel, so far
         self.time = _EMPTY
 
     def fragments(self, offset: int, count: int) -> Iterator[Any]:
@@ -176,7 +180,7 @@ class _Group:
     def table(self, offset: int) -> np.ndarray:
         """Records [offset, offset + :data:`RECORDS`) as a (m, channels) table in SI, their
         timestamps checked against the master pass 0 read."""
-        from bgfdi_cli.logs._mdf import numbers, si_values
+        from bgfdi_cli.logs._mdf import invalid, numbers, si_values
 
         parts = []
         at = offset
@@ -187,9 +191,12 @@ class _Group:
                 raise StreamUnsupported(f"channel group {self.g}: the records read are not those of its master time")
             out = np.empty((m, len(self.channels)))
             for j, (s, _, i) in enumerate(self.channels):
-                v = np.asarray(self.mdf.get(group=self.g, index=i, data=f, samples_only=True)[0])
+                got, bits = self.mdf.get(group=self.g, index=i, data=f, samples_only=True,
+                                         ignore_invalidation_bits=True)
+                v = np.asarray(got)
                 numbers(self.names[j], self.g, s, v, m, self.path)
                 out[:, j] = si_values(self.names[j], self.g, s, v, self.units[j], self.scaling, self.path)
+                self.invalid[j] += invalid(out[:, j], bits)
             parts.append(out)
             at += m
         if not parts:

@@ -132,6 +132,24 @@ def si_values(name: str, g: int, s: str, v: np.ndarray, unit: str | None,
         raise LogError(f"channel {name!r} of group {g} ({s}): {one_line(exc)}", path) from None
 
 
+def invalid(v: np.ndarray, bits: object) -> int:
+    """Samples the file marks invalid (its invalidation bits) set to NaN in ``v``, read as
+    missing values; how many."""
+    if bits is None:
+        return 0
+    bad = np.asarray(bits, dtype=bool)
+    k = int(np.count_nonzero(bad))
+    if k:
+        v[bad] = np.nan
+    return k
+
+
+def invalid_warnings(counts: Mapping[str, int]) -> list[str]:
+    """The warning on the samples the file marks invalid, per signal."""
+    listed = ", ".join(f"{s} {k}" for s, k in sorted(counts.items()) if k)
+    return [f"samples the file marks invalid, read as missing: {listed}"] if listed else []
+
+
 def check_master(t: np.ndarray, g: int, path: str) -> None:
     """A channel group's master time: samples, finite, strictly increasing; or a LogError."""
     if t.shape[0] == 0:
@@ -164,6 +182,7 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
             wanted, expected, where, by_group = mapped(mdf, mdf_map, path)
             sources: list[RawSource] = []
             done: list[str] = []
+            bad: dict[str, int] = {}
             for g in sorted(by_group):
                 sigs = by_group[g]
                 try:
@@ -177,6 +196,7 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
                     numbers(sg.name, g, s, v, t.shape[0], path)
                     unit = channel_unit(s, sg.unit, scaling)
                     values[s] = si_values(sg.name, g, s, v, unit, scaling, path)
+                    bad[s] = invalid(values[s], sg.invalidation_bits)
                     if (unit is not None and unit != si_unit(s)) or s in scaling:
                         done.append(describe(s, unit, scaling.get(s)))
                 check_master(t, g, path)
@@ -186,4 +206,4 @@ def read_mdf_raw(path: str, mdf_map: Mapping[str, MdfChannel], scaling: Mapping[
             mdf.close()
     notes, start_ns = reader_notes(done, start_ns, epoch)
     return RawLog(path=path, sha256=sha256, format=fmt, sources=sources, expected=expected,
-                  notes=notes, start_ns=start_ns)
+                  notes=notes, warnings=invalid_warnings(bad), start_ns=start_ns)
