@@ -7,7 +7,8 @@ DBC), each read in a fresh process
 
 * whole: ``uniform_time_base(read_log(path))`` (python-can's frames kept as Python objects, then
   decoded);
-* in blocks: ``open_blocks(path)`` and every block of 65,536 rows (the frames read twice);
+* in blocks: ``open_blocks(path)`` and every block of 65,536 rows (the frames read once, their
+  payloads spilled to a temporary file);
 * neither: the imports alone (the interpreter, numpy, python-can, cantools, bgfdi), the floor of
   both.
 

@@ -154,18 +154,26 @@ def test_multiplexed_signals_and_stamps_that_are_not_an_epoch(tmp_path: Path) ->
         in blocked.provenance.warnings
 
 
-def test_can_logs_that_cannot_be_streamed_say_why_and_are_read_whole(logs: Path, tmp_path: Path,
-                                                                     monkeypatch) -> None:
+def test_frames_out_of_time_order_in_the_file_are_sorted_in_blocks(logs: Path, tmp_path: Path,
+                                                                    monkeypatch) -> None:
+    """The whole-log reader sorts a message's frames by time; the block reader reads their payloads
+    back from its temporary file in that order: the same rows."""
     frames = _frames(logs / "run.blf")
     ids = [f.arbitration_id for f in frames]
-    j = ids.index(ids[3000], 3001)
-    frames[3000], frames[j] = frames[j], frames[3000]  # two frames of one message swapped in the file
+    for a in (3000, 5000):
+        j = ids.index(ids[a], a + 1)
+        frames[a], frames[j] = frames[j], frames[a]  # two frames of one message swapped in the file
     p = _write(tmp_path / "swapped.blf", frames)
-    with pytest.raises(StreamUnsupported, match=r"the frames of \S+ \[0\] are not in increasing time in the file"):
-        open_blocks(p, _cfg(logs))
-    monkeypatch.setenv("BGFDI_STREAM", "1")
-    got = open_log(p, _cfg(logs))
-    assert isinstance(got, Log) and got.provenance == read_log(p, _cfg(logs)).provenance  # sorted, read whole
+    assert_blocks_are_whole(p, _cfg(logs))
+    frames.append(frames.pop(100))  # one frame at the end of the file ...
+    import bgfdi_cli.logs._blocks_can as blocks_can
+
+    monkeypatch.setattr(blocks_can, "FRAMES", 16)  # ... far from its 16 neighbours in time: mapped
+    assert_blocks_are_whole(_write(tmp_path / "moved.blf", frames), _cfg(logs))
+
+
+def test_can_logs_that_cannot_be_streamed_say_why_and_are_read_whole(logs: Path, tmp_path: Path,
+                                                                     monkeypatch) -> None:
     m = can_map()
     m["voltage_fl"] = {"message": "MOT_FL_POS", "signal": "MOTOR_ANGLE"}
     blf = logs / "run.blf"

@@ -11,17 +11,17 @@ same masked intervals and provenance. Two passes over the file:
    samples gives the whole-log value, docs/design.md §1).
 
 Read this way: CSV, ``.csv.gz``, ``.csv.zst`` (pyarrow's streaming CSV reader on a decompressing
-input stream), with float time stamps that are not an epoch (seconds or another unit); Parquet
-one row group at a time (:mod:`._blocks_parquet`; any time column type, the whole time column
-read in the first pass); MCAP chunk by chunk (:mod:`.mcap.blocks`: the topics' time stamps
-first, the first pass's rows kept in a temporary file for the second); MDF a range of records
-of each channel group at a time (:mod:`._blocks_mdf`); CAN logs (BLF, ASC, TRC, CAN bus logging
-in MF4) frame by frame, read twice (:mod:`._blocks_can`). Stamps that jitter or step over
-missing periods are resampled onto the uniform grid of :func:`~bgfdi_cli.logs.uniform_time_base`,
-decided in the first pass. Everything else — a CSV whose time is ISO-8601 text or an epoch, an
-MCAP variant :mod:`.mcap.blocks` names, a CAN log whose frames of one message are not in time
-order, a file with a defect the loader reports or salvages, a signal with a single finite sample
-— raises :class:`StreamUnsupported` with the reason; the caller then reads the whole log.
+input stream), with float time stamps that are not an epoch (seconds or another unit); Parquet one
+row group at a time (:mod:`._blocks_parquet`; any time column type, the whole time column read in
+the first pass); MCAP chunk by chunk (:mod:`.mcap.blocks`: the topics' time stamps first, the
+first pass's rows kept in a temporary file for the second); MDF a range of records of each channel
+group at a time (:mod:`._blocks_mdf`); CAN logs (BLF, ASC, TRC, CAN bus logging in MF4) frame by
+frame, the payloads spilled to a temporary file (:mod:`._blocks_can`). Stamps that jitter or step
+over missing periods are resampled onto the uniform grid of
+:func:`~bgfdi_cli.logs.uniform_time_base`, decided in the first pass. Everything else — a CSV
+whose time is ISO-8601 text or an epoch, an MCAP variant :mod:`.mcap.blocks` names, a file with a
+defect the loader reports or salvages, a signal with a single finite sample — raises
+:class:`StreamUnsupported` with the reason; the caller then reads the whole log.
 """
 
 from __future__ import annotations

@@ -1,23 +1,24 @@
 """CAN logs in blocks (:mod:`._blocks`): BLF, ASC, TRC and CAN bus logging in MDF4, decoded with
-a DBC, read twice with python-can (:class:`~._canframes.CanFrames`), never held whole.
+a DBC, read once with python-can (:class:`~._canframes.CanFrames`), never held whole.
 
-0. the frames' time stamps and payload lengths per mapped (arbitration id, channel), 9 bytes a
-   frame (and a multiplexed message's multiplexer value, decoded a few thousand frames at a
-   time): from these alone the whole-log reader's decisions (:func:`~._can.read_can_raw`: the
-   sources, the frames shorter than the DBC dropped, the multiplexer's selection, the frames of
-   one time stamp, the epoch rebased and rounded to 1 µs, its notes and warnings, the reader's
-   own warnings) and the loader's (:func:`~bgfdi_cli.logs._assemble.align`); then each source
-   keeps its time stamps and which of its message's frames it reads (1 byte a frame);
-1. the frames again, each message's payloads decoded a few thousand frames at a time
-   (:func:`~._candecode.physical`, as the whole-log reader on all of them), the first and last
-   frame of each source checked against cantools as it checks them; the values put onto the
-   time base by :mod:`._block_feed`, in batches that go to the block reader's first pass and to
-   an unlinked temporary file, which the second pass reads back.
+0. the frames of every mapped (arbitration id, channel): their time stamps and payload lengths
+   (9 bytes a frame) kept, their payloads (cut or padded to the DBC's length) written to an
+   unlinked temporary file (``$TMPDIR``), a multiplexed message's multiplexer value decoded a few
+   thousand frames at a time: from these alone the whole-log reader's decisions
+   (:func:`~._can.read_can_raw`: the sources, the frames shorter than the DBC dropped, the
+   multiplexer's selection, the frames in time order, the frames of one time stamp, the epoch
+   rebased and rounded to 1 µs, its notes and warnings, the reader's own warnings) and the
+   loader's (:func:`~bgfdi_cli.logs._assemble.align`); then each source keeps its time stamps and
+   which of its message's frames it reads, in time order (4 bytes a frame);
+1. each source's payloads read back from that file a few thousand frames at a time, the source
+   that holds the time base back next, decoded with :func:`~._candecode.physical` (as the
+   whole-log reader decodes all of them), the first and last frame of each source checked
+   against cantools as it checks them; the values put onto the time base by :mod:`._block_feed`,
+   in batches that go to the block reader's first pass and to an unlinked temporary file, which
+   the second pass reads back.
 
-Read so when every source's frames come in increasing time in the file (the whole-log reader
-sorts them; bounded memory cannot). Any problem the whole-log reader reports (the map, the DBC,
-a unit, a damaged file it cannot read) raises :class:`StreamUnsupported`, so that the whole-log
-reader reports it.
+Any problem the whole-log reader reports (the map, the DBC, a unit, a damaged file it cannot
+read) raises :class:`StreamUnsupported`, so that the whole-log reader reports it.
 """
 
 from __future__ import annotations
@@ -66,37 +67,60 @@ def can_bytes(path: str, fmt: str) -> int:
 
 
 class _Frames:
-    """Pass 0's record of the frames of one (arbitration id, channel)."""
+    """Pass 0's record of the frames of one (arbitration id, channel): times, lengths, multiplexer
+    values, and the payloads (``length`` bytes each) in a temporary file."""
 
     def __init__(self, length: int, muxes: list[Any]) -> None:
+        import tempfile
+
         self.length = length
         self.muxes = muxes  # the multiplexer signals the map's signals of this message select on
         self.times = array("d")
         self.lens = array("B")
         self.pending: list[bytes] = []
         self.mux: dict[str, list[np.ndarray]] = {s.name: [] for s in muxes}
+        self.file = tempfile.TemporaryFile(prefix="bgfdi-can-")
 
     def flush(self) -> None:
-        """The multiplexer values of the pending frames at least the DBC's length long."""
+        """The pending frames' payloads to the file, their multiplexer values (of the frames at
+        least the DBC's length long) decoded."""
         from bgfdi_cli.logs._can import _matrix
         from bgfdi_cli.logs._candecode import physical
 
-        if self.pending:
-            data, _ = _matrix(self.pending, self.length)
+        if not self.pending:
+            return
+        n = self.length
+        self.file.write(b"".join(p[:n].ljust(n, b"\0") for p in self.pending))
+        if self.muxes:
+            data, _ = _matrix(self.pending, n)
             for s in self.muxes:
                 self.mux[s.name].append(physical(data, s))
-            self.pending = []
+        self.pending = []
+
+    def payloads(self, rows: np.ndarray) -> np.ndarray:
+        """The payloads of frames ``rows`` (sorted or nearly), (len(rows), length) uint8: the span of
+        the file they lie in read, or, for frames far apart in it, the file mapped."""
+        n = self.length
+        lo, hi = int(rows.min()), int(rows.max()) + 1
+        self.file.flush()
+        if hi - lo <= 64 * rows.shape[0]:
+            self.file.seek(lo * n)
+            span = np.fromfile(self.file, dtype=np.uint8, count=(hi - lo) * n).reshape(-1, n)
+            return span[rows - lo]
+        return np.asarray(np.memmap(self.file, dtype=np.uint8, mode="r", shape=(len(self.lens), n))[rows])
 
 
 class _Source:
-    """One source of the log: the frames of its message it reads, how its signals are decoded."""
+    """One source of the log: the frames of its message it reads (in time order), how its signals
+    are decoded."""
 
     def __init__(self, name: str, key: tuple[int, str], msg: Any, sigs: list[str], dbc: list[Any],
-                 units: list[tuple], reads: np.ndarray, check: tuple[int, int]) -> None:
+                 units: list[tuple], rows: np.ndarray, check: tuple[int, int]) -> None:
         self.name, self.key, self.msg, self.sigs, self.dbc, self.units = name, key, msg, sigs, dbc, units
-        self.reads = reads  # (frames of the message,) bool
+        self.rows = rows  # the message's frames it reads, in time order
         self.check = check  # the frames cantools checks (the first and last before the epoch's rounding)
         self.feed: Any = None
+        self.done = 0  # rows decoded
 
 
 def plan_can(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
@@ -142,10 +166,9 @@ def _pass0(path: str, ids: Mapping[int, tuple[int, list[Any]]]) -> tuple[Any, di
             rec = keys[key] = _Frames(*ids[i])
         rec.times.append(msg.timestamp)
         rec.lens.append(len(msg.data))
-        if rec.muxes:
-            rec.pending.append(bytes(msg.data))
-            if len(rec.pending) >= FRAMES:
-                rec.flush()
+        rec.pending.append(bytes(msg.data))
+        if len(rec.pending) >= FRAMES:
+            rec.flush()
     for rec in keys.values():
         rec.flush()
     return reader, keys
@@ -179,7 +202,7 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     sources: list[RawSource] = []
     plans: list[_Source] = []
     groups = can_groups(can_map, msgs, keys, path)
-    counts = {key: len(rec.lens) for key, rec in keys.items()}
+    files: dict[tuple[int, str], _Frames] = {}  # the payloads of the messages read
     uses = {key: 0 for key in keys}
     for mname, chan, _, _ in groups:
         uses[(db.get_message_by_name(mname).frame_id, chan)] += 1  # type: ignore[attr-defined]
@@ -187,8 +210,8 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
         m = db.get_message_by_name(mname)  # type: ignore[attr-defined]
         rec = keys[(m.frame_id, chan)]
         uses[(m.frame_id, chan)] -= 1
-        if not uses[(m.frame_id, chan)]:
-            del keys[(m.frame_id, chan)]  # its frames' times go once its last source has its own
+        if not uses[(m.frame_id, chan)]:  # its frames' times go once its last source has its own
+            files[(m.frame_id, chan)] = keys.pop((m.frame_id, chan))
         lens = np.frombuffer(rec.lens, dtype=np.uint8)
         ok = lens >= m.length
         idx = np.flatnonzero(ok)
@@ -205,9 +228,8 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
         if t.shape[0] == 0:
             continue
         name = source_name(mname, chan, mux_ids)
-        if not np.all(np.diff(t) >= 0):
-            raise StreamUnsupported(f"the frames of {name} are not in increasing time in the file "
-                                    "(the whole-log reader sorts them)")
+        order = np.argsort(t, kind="stable")  # as the whole-log reader sorts them
+        t, idx = t[order], idx[order]
         keep = np.concatenate((np.diff(t) > 0, [True]))  # frames with one timestamp: the last kept
         if not keep.all():
             warnings.append(f"{mname}: {int(np.count_nonzero(~keep))} frames with the timestamp of the "
@@ -224,18 +246,19 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
                 raise StreamUnsupported(f"{mname}.{sig.name} ({s}): {exc} (reported by the whole-log reader)") from None
             if (unit is not None and unit != si_unit(s)) or sc is not None:
                 done.append(describe(s, unit, sc))
-        reads = np.zeros(ok.shape[0], dtype=bool)
-        reads[idx] = True
-        plans.append(_Source(name, (m.frame_id, chan), m, sigs, dbc, units, reads, (int(idx[0]), int(idx[-1]))))
+        rows = idx.astype(np.int32) if ok.shape[0] < 2**31 else idx  # 4 bytes a frame
+        plans.append(_Source(name, (m.frame_id, chan), m, sigs, dbc, units, rows, (int(idx[0]), int(idx[-1]))))
         sources.append(RawSource(name=name, time=t, signals=dict.fromkeys(sigs, _EMPTY)))
     if not sources:
         raise StreamUnsupported("none of the mapped messages is in the log (reported by the whole-log reader)")
     keys.clear()  # the frames of channels no source reads
+    for frames in files.values():
+        frames.times = array("d")  # each source has its own
     rec = None
     start_ns, kept = rebase(sources, min(float(src.time[0]) for src in sources), notes, warnings)
     for p, keep in zip(plans, kept, strict=True):
         if keep is not None:
-            p.reads[np.flatnonzero(p.reads)[~keep]] = False
+            p.rows = p.rows[keep]
     if done:
         notes.append("converted to SI (the map's unit, else the DBC's): " + ", ".join(sorted(set(done))))
     warnings.extend(reader.warnings(max(float(src.time[-1]) for src in sources)))
@@ -253,7 +276,7 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     try:
         _, nonfinite, count, anchors, n = _pass1(
             path, fmt, [], {s: s for f in feeds.values() for s in f.sigs}, {}, 0,
-            batches=spill.tee(_rows(path, al, feeds, plans, counts, reader.cut)))
+            batches=spill.tee(_rows(path, al, feeds, plans, files)))
     except OSError as exc:
         raise StreamUnsupported(f"writing the rows to the temporary folder failed ({exc})") from None
     if n != al.t.shape[0]:
@@ -266,82 +289,44 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     return blocked
 
 
-class _Decoding:
-    """Pass 1's frames of one (arbitration id, channel), decoded :data:`FRAMES` at a time for the
-    sources that read them."""
+def _decode(src: _Source, frames: _Frames, path: str) -> np.ndarray:
+    """The source's next :data:`FRAMES` rows, decoded and in SI: (m, signals)."""
+    from bgfdi_cli.logs._can import _check
+    from bgfdi_cli.logs._candecode import physical
+    from bgfdi_cli.units import to_si
 
-    def __init__(self, length: int, sources: list[_Source], path: str) -> None:
-        self.length, self.sources, self.path = length, sources, path
-        self.pending: list[bytes] = []
-        self.f0 = 0  # the message's frame of pending[0]
-
-    def flush(self) -> None:
-        from bgfdi_cli.logs._can import _check
-        from bgfdi_cli.logs._candecode import physical
-        from bgfdi_cli.units import to_si
-
-        if not self.pending:
-            return
-        n, f1 = self.length, self.f0 + len(self.pending)
-        # frames shorter than the DBC's length (read by no source) padded, so that row = frame
-        data = np.frombuffer(b"".join(p[:n].ljust(n, b"\0") for p in self.pending),
-                             dtype=np.uint8).reshape(-1, n)
-        for src in self.sources:
-            rows = np.flatnonzero(src.reads[self.f0:f1])
-            if src.feed is None or rows.shape[0] == 0:
-                continue
-            sub = data[rows]
-            table = np.empty((rows.shape[0], len(src.sigs)))
-            for j, sig in enumerate(src.dbc):
-                v = physical(sub, sig)
-                for c in {c for c in src.check if self.f0 <= c < f1}:
-                    one = data[c - self.f0:c - self.f0 + 1]
-                    _check(src.msg, sig, one, physical(one, sig), self.path)
-                table[:, j] = to_si(v, *src.units[j])
-            src.feed.add(table)
-        self.f0 = f1
-        self.pending = []
+    rows = src.rows[src.done:src.done + FRAMES]
+    sub = frames.payloads(rows)
+    table = np.empty((rows.shape[0], len(src.sigs)))
+    checks = [k for k in np.flatnonzero(np.isin(rows, src.check)).tolist()]
+    for j, sig in enumerate(src.dbc):
+        v = physical(sub, sig)
+        for k in checks:
+            _check(src.msg, sig, sub[k:k + 1], v[k:k + 1], path)
+        table[:, j] = to_si(v, *src.units[j])
+    src.done += rows.shape[0]
+    return table
 
 
 def _rows(path: str, al: Any, feeds: Mapping[str, Any], plans: list[_Source],
-          counts: Mapping[tuple[int, str], int], cut: str | None) -> Iterator[dict[str, np.ndarray]]:
-    """Pass 1's batches on the time base, the frames read again in file order."""
+          files: Mapping[tuple[int, str], _Frames]) -> Iterator[dict[str, np.ndarray]]:
+    """Pass 1's batches on the time base: the source that holds the output back decoded next."""
     from bgfdi_cli.logs import _block_feed
     from bgfdi_cli.logs._block_feed import take_rows
-    from bgfdi_cli.logs._canframes import CanFrames
 
-    by_key: dict[tuple[int, str], _Decoding] = {}
-    for key in counts:
-        srcs = [p for p in plans if p.feed is not None and p.key == key]
-        if srcs:
-            by_key[key] = _Decoding(srcs[0].msg.length, srcs, path)
+    reading = [p for p in plans if p.feed is not None]
     t = al.t
     n = t.shape[0]
     u0 = 0
-    k = 0
-    reader = CanFrames(path)
-    for msg in reader:
-        k += 1
-        if k % _CHECK == 0:
-            cancel.checkpoint()  # Ctrl-C stops the reading between frames
-        i = msg.arbitration_id
-        dec = by_key.get((i, "" if msg.channel is None else str(msg.channel)))
-        if dec is None:
-            continue
-        dec.pending.append(bytes(msg.data))
-        if len(dec.pending) >= FRAMES:
-            dec.flush()
-            u1 = min(f.ready(t) for f in feeds.values())
-            if u1 - u0 >= _block_feed.BATCH_ROWS:
-                yield take_rows(feeds, t, u0, u1)
-                u0 = u1
-    for dec in by_key.values():
-        dec.flush()
-    if reader.cut != cut or any(dec.f0 != counts[key] for key, dec in by_key.items()) \
-            or any(f.read != f.src.time.shape[0] for f in feeds.values()):
-        raise StreamUnsupported("the frames changed between passes")
     while u0 < n:
-        u1 = min(n, u0 + _block_feed.BATCH_ROWS)
-        yield take_rows(feeds, t, u0, u1)
-        u0 = u1
-
+        cancel.checkpoint()  # Ctrl-C stops the decoding between pieces
+        ready = {id(p): p.feed.ready(t) for p in reading}
+        u1 = min(ready.values())
+        if u1 - u0 >= _block_feed.BATCH_ROWS or u1 == n:
+            yield take_rows(feeds, t, u0, u1)
+            u0 = u1
+            continue
+        lag = min((p for p in reading if p.done < p.rows.shape[0]), key=lambda p: ready[id(p)], default=None)
+        if lag is None:
+            raise StreamUnsupported("the sources end before the time base")
+        lag.feed.add(_decode(lag, files[lag.key], path))
