@@ -6,8 +6,9 @@ intervals, notes, the uniform grid — by the same rules (reusing the loader's `
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -17,6 +18,11 @@ from bgfdi_cli.config import VEHICLE_SIGNALS, ProcessingConfig
 from bgfdi_cli.logs._assemble import _missing, mask_missing
 from bgfdi_cli.logs._formats import REQUIRED_SIGNALS
 from bgfdi_cli.logs._types import MaskedInterval, Provenance
+
+if TYPE_CHECKING:
+    from bgfdi_cli.logs._blocks import BlockedLog
+
+_B = TypeVar("_B", bound="BlockedLog")
 
 
 class StreamUnsupported(Exception):
@@ -200,3 +206,23 @@ def _pass1(path: str, fmt: str, header: list[str], wanted: Mapping[str, object],
         del cols
         trim_heap()
     return times, nonfinite, count, anchors, i0
+
+
+def with_digest(path: str, plan: Callable[[], _B]) -> _B:
+    """``plan()`` (a first pass over the file ``path``) with the file's sha256 computed on a
+    thread meanwhile (hashlib releases the GIL, as in ``read_log``), set into the plan's
+    provenance; a file that cannot be read is a LogError."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from bgfdi_cli._atomic import sha256_file
+    from bgfdi_cli.errors import LogError
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        digest = pool.submit(sha256_file, path)
+        blocked = plan()
+        try:
+            sha256 = digest.result()
+        except OSError as exc:
+            raise LogError(f"cannot read: {exc.strerror}", path) from None
+    blocked.provenance = dataclasses.replace(blocked.provenance, sha256=sha256)
+    return blocked

@@ -125,25 +125,18 @@ class _Source:
 
 def plan_can(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
     """Passes 0 and 1 over a CAN log (module docstring): its :class:`~._blocks.BlockedLog`."""
-    import dataclasses
-    from concurrent.futures import ThreadPoolExecutor
-
-    from bgfdi_cli._atomic import sha256_file
+    from bgfdi_cli.logs._block_plan import with_digest
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        digest = pool.submit(sha256_file, path)
+
+    def plan() -> BlockedLog:
         try:
-            blocked = _plan(path, fmt, cfg, smap)
+            return _plan(path, fmt, cfg, smap)
         except (LogError, ValueError) as exc:  # ValueError: a DBC signal beyond its frame (cantools lets it be)
             raise StreamUnsupported(f"{exc} (reported by the whole-log reader)") from None
-        try:
-            sha256 = digest.result()
-        except OSError as exc:
-            raise LogError(f"cannot read: {exc.strerror}", path) from None
-    blocked.provenance = dataclasses.replace(blocked.provenance, sha256=sha256)
-    return blocked
+
+    return with_digest(path, plan)
 
 
 def _pass0(path: str, ids: Mapping[int, tuple[int, list[Any]]]) -> tuple[Any, dict[tuple[int, str], _Frames]]:

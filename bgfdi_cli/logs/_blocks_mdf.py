@@ -60,15 +60,13 @@ def mdf_samples(path: str, smap: SignalMap) -> int | None:
 
 def plan_mdf(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
     """Passes 0 and 1 over an MDF log (module docstring): its :class:`~._blocks.BlockedLog`."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    from bgfdi_cli._atomic import sha256_file
+    from bgfdi_cli.logs._block_plan import with_digest
     from bgfdi_cli.logs._mdf import _open, _quiet
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        digest = pool.submit(sha256_file, path)
+
+    def plan() -> BlockedLog:
         # the file read through a file object: asammdf maps a file it opens itself into memory,
         # and every page read would count in the process's resident memory
         with _quiet(), open(path, "rb") as stream:
@@ -77,7 +75,7 @@ def plan_mdf(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> Blocke
             except LogError as exc:
                 raise StreamUnsupported(f"{exc} (reported by the whole-log reader)") from None
             try:
-                blocked = _plan(mdf, path, fmt, cfg, smap)
+                return _plan(mdf, path, fmt, cfg, smap)
             except StreamUnsupported:
                 raise
             except LogError as exc:
@@ -86,14 +84,8 @@ def plan_mdf(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> Blocke
                 raise StreamUnsupported(f"the file needs the whole-log reader ({type(exc).__name__}: {exc})") from None
             finally:
                 mdf.close()  # type: ignore[attr-defined]
-        try:
-            sha256 = digest.result()
-        except OSError as exc:
-            raise LogError(f"cannot read: {exc.strerror}", path) from None
-    import dataclasses
 
-    blocked.provenance = dataclasses.replace(blocked.provenance, sha256=sha256)
-    return blocked
+    return with_digest(path, plan)
 
 
 def _plan(mdf: Any, path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:

@@ -81,35 +81,23 @@ def plan_mcap(path: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
     Raises :class:`StreamUnsupported` for a log to read whole (every error the whole-log reader
     would report included: it reports them), :class:`LogError` for a file that is not there.
     """
-    from concurrent.futures import ThreadPoolExecutor
-
-    from bgfdi_cli._atomic import sha256_file
+    from bgfdi_cli.logs._block_plan import with_digest
 
     if not Path(path).is_file():
         raise LogError("no such file" if not Path(path).exists() else "not a file", path)
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        digest = pool.submit(sha256_file, path)
+
+    def plan() -> BlockedLog:
         try:
             with open(path, "rb") as fh:
-                blocked = _plan(fh, path, cfg, smap)
+                return _plan(fh, path, cfg, smap)
         except StreamUnsupported:
             raise
         except LogError as exc:
             raise StreamUnsupported(f"{exc} (reported by the whole-log reader)") from None
         except Exception as exc:  # noqa: BLE001 - damaged bytes: the whole-log reader salvages or reports
             raise StreamUnsupported(f"the file needs the whole-log reader ({type(exc).__name__}: {exc})") from None
-        try:
-            sha256 = digest.result()
-        except OSError as exc:
-            raise LogError(f"cannot read: {exc.strerror}", path) from None
-    blocked.provenance = _with_sha(blocked.provenance, sha256)
-    return blocked
 
-
-def _with_sha(prov: Any, sha256: str) -> Any:
-    import dataclasses
-
-    return dataclasses.replace(prov, sha256=sha256)
+    return with_digest(path, plan)
 
 
 def _plan(fh: BinaryIO, path: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
