@@ -11,7 +11,11 @@ import can
 import numpy as np
 import pytest
 from _support.field_logs import DEFAULT_CONFIG, can_map, config_with, scenario_window, write_blf
-from _support.stream_logs import assert_blocks_are_the_whole_log, interrupt_at
+from _support.stream_logs import (
+    assert_blocks_are_the_whole_log,
+    assert_diagnose_writes_the_whole_log_bytes,
+    interrupt_at,
+)
 from cantools.database.can import Database, Message, Signal
 from cantools.database.conversion import LinearConversion
 
@@ -224,32 +228,12 @@ def test_an_interrupt_while_reading_leaves_no_file(logs: Path, tmp_path: Path, m
     assert calls["n"] == (first + 2 if at_pass else 2) and not list(spill.iterdir())
 
 
-_FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
-
-
 def test_diagnose_streamed_blf_writes_the_whole_log_bytes(tmp_path: Path, monkeypatch) -> None:
     """Every output file, the PDF report included, byte for byte (blocks of 2000 rows), on the
     puncture drive (an alarm)."""
-    from click.testing import CliRunner
-
-    import bgfdi_cli.diagnosis._stream as stream
-    from bgfdi_cli.cli import main
-    from bgfdi_cli.config import load_config
-
-    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)
     p = write_blf(scenario_window("puncture_rl", 44.0, 56.0), tmp_path / "drive.blf", tmp_path / "vehicle.dbc")
     conf = tmp_path / "vehicle.toml"
     lines = ["[signals.can]", 'dbc = "vehicle.dbc"'] + [
         f'{k} = {{ message = "{v["message"]}", signal = "{v["signal"]}" }}' for k, v in can_map().items() if k != "dbc"]
     conf.write_text(DEFAULT_CONFIG.read_text(encoding="utf-8") + "\n" + "\n".join(lines) + "\n", encoding="utf-8")
-    monkeypatch.setenv("BGFDI_STREAM", "1")
-    assert isinstance(open_log(p, load_config(conf)), BlockedLog)  # the streamed run below is in blocks
-    codes = []
-    for stream_env, out in (("0", "whole"), ("1", "blocks")):
-        res = CliRunner().invoke(main, ["-q", "diagnose", "--config", str(conf), str(p), "-o", str(tmp_path / out)],
-                                 env={"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": stream_env})
-        codes.append(res.exit_code)
-        assert res.exit_code in (0, 1), res.output
-    assert codes == [1, 1]  # the puncture raises an alarm on both paths
-    for f in _FILES:
-        assert (tmp_path / "whole" / f).read_bytes() == (tmp_path / "blocks" / f).read_bytes(), f
+    assert_diagnose_writes_the_whole_log_bytes(p, conf, tmp_path, monkeypatch)

@@ -11,7 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _support.field_logs import config_with, mdf_map, scenario_window, write_mdf
-from _support.stream_logs import assert_blocks_are_the_whole_log, interrupt_at
+from _support.stream_logs import (
+    assert_blocks_are_the_whole_log,
+    assert_diagnose_writes_the_whole_log_bytes,
+    interrupt_at,
+)
 
 import bgfdi_cli.logs._block_feed as block_feed
 import bgfdi_cli.logs._blocks_mdf as blocks_mdf
@@ -167,33 +171,12 @@ def test_an_interrupt_while_reading_leaves_no_file(tmp_path: Path, monkeypatch) 
     assert calls["n"] == 4 and not list(spill.iterdir())
 
 
-_FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
-
-
 def test_diagnose_streamed_mdf_writes_the_whole_log_bytes(tmp_path: Path, monkeypatch) -> None:
     """Every output file, the PDF report included, byte for byte (blocks of 2000 rows), on the
     puncture drive (an alarm) with holes."""
-    from click.testing import CliRunner
-
-    import bgfdi_cli.diagnosis._stream as stream
-    from bgfdi_cli.cli import main
-
-    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)
     p = write_mdf(_gappy(scenario_window("puncture_rl", 44.0, 56.0)), tmp_path / "gappy.mf4")
     conf = tmp_path / "vehicle.toml"
     lines = [f'{s} = "{c}"' for s, c in mdf_map().items()]
     conf.write_text(DEFAULT_CONFIG.read_text(encoding="utf-8") + "\n[signals.mdf]\n" + "\n".join(lines) + "\n",
                     encoding="utf-8")
-    from bgfdi_cli.config import load_config
-
-    monkeypatch.setenv("BGFDI_STREAM", "1")
-    assert isinstance(open_log(p, load_config(conf)), BlockedLog)  # the streamed run below is in blocks
-    codes = []
-    for stream_env, out in (("0", "whole"), ("1", "blocks")):
-        res = CliRunner().invoke(main, ["-q", "diagnose", "--config", str(conf), str(p), "-o", str(tmp_path / out)],
-                                 env={"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": stream_env})
-        codes.append(res.exit_code)
-        assert res.exit_code in (0, 1), res.output
-    assert codes == [1, 1]  # the puncture raises an alarm on both paths
-    for f in _FILES:
-        assert (tmp_path / "whole" / f).read_bytes() == (tmp_path / "blocks" / f).read_bytes(), f
+    assert_diagnose_writes_the_whole_log_bytes(p, conf, tmp_path, monkeypatch)

@@ -86,3 +86,30 @@ def interrupt_at(k: int) -> tuple[Callable[[], None], dict[str, int]]:
             raise KeyboardInterrupt
 
     return checkpoint, calls
+
+
+#: the files of a diagnosis compared between the whole-log and the block path
+DIAGNOSE_FILES = ("alarms.csv", "alarms.parquet", "residuals.parquet", "summary.json", "report.pdf")
+
+
+def assert_diagnose_writes_the_whole_log_bytes(log: Path, conf: Path, tmp_path: Path, monkeypatch,
+                                               code: int = 1) -> None:
+    """``bgfdi diagnose --config conf log`` in blocks (``BGFDI_STREAM=1``, blocks of 2000 rows;
+    checked to be read so) and whole (``0``): exit ``code`` on both, every output file the same
+    bytes, the PDF report included."""
+    from click.testing import CliRunner
+
+    import bgfdi_cli.diagnosis._stream as stream
+    from bgfdi_cli.cli import main
+    from bgfdi_cli.config import load_config
+    from bgfdi_cli.logs import BlockedLog, open_log
+
+    monkeypatch.setattr(stream, "BLOCK_ROWS", 2000)
+    monkeypatch.setenv("BGFDI_STREAM", "1")
+    assert isinstance(open_log(log, load_config(conf)), BlockedLog)  # the streamed run below is in blocks
+    for stream_env, out in (("0", "whole"), ("1", "blocks")):
+        res = CliRunner().invoke(main, ["-q", "diagnose", "--config", str(conf), str(log), "-o", str(tmp_path / out)],
+                                 env={"SOURCE_DATE_EPOCH": "1700000000", "BGFDI_STREAM": stream_env})
+        assert res.exit_code == code, res.output
+    for f in DIAGNOSE_FILES:
+        assert (tmp_path / "whole" / f).read_bytes() == (tmp_path / "blocks" / f).read_bytes(), f
