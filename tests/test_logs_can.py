@@ -6,8 +6,16 @@ from __future__ import annotations
 import can
 import numpy as np
 import pytest
-from _support.field_logs import EPOCH_NS, can_map, config_with, scenario_window, write_blf
-from cantools.database.can import Database, Message, Signal
+from _support.field_logs import (
+    EPOCH_NS,
+    can_map,
+    config_with,
+    mux_can_map,
+    mux_dbc,
+    scenario_window,
+    write_blf,
+)
+from cantools.database.can import Message, Signal
 from cantools.database.conversion import LinearConversion
 
 from bgfdi_cli import WHEELS
@@ -76,14 +84,7 @@ def test_blf_reads_back_in_si(tmp_path):
 def test_asc_and_multiplexed_signals(tmp_path):
     """An ASC log (python-can's ASCWriter) with the four voltages in one message multiplexed by
     wheel index, and the currents' sign reversed by the map."""
-    mux = Signal("WHEEL", 0, 8, is_multiplexer=True, is_signed=False)
-    sigs = [mux] + [Signal(f"U_{w.upper()}", 8, 16, is_signed=False, multiplexer_ids=[j], multiplexer_signal="WHEEL",
-                           conversion=LinearConversion(0.01, 0.0, False), unit="V")
-                    for j, w in enumerate(WHEELS)]
-    sigs_i = [Signal(f"I_{w.upper()}", 16 * j, 16, is_signed=True, unit="A",
-                     conversion=LinearConversion(0.01, 0.0, False)) for j, w in enumerate(WHEELS)]
-    db = Database(messages=[Message(0x300, "VOLTS", 3, sigs, strict=False), Message(0x301, "AMPS", 8, sigs_i)])
-    (tmp_path / "v.dbc").write_text(db.as_dbc_string())
+    db = mux_dbc(tmp_path / "v.dbc")
     rng = np.random.default_rng(5)
     n = 300
     t = np.arange(n) / 100.0
@@ -101,12 +102,7 @@ def test_asc_and_multiplexed_signals(tmp_path):
             angles = db.get_message_by_name("AMPS").encode({f"I_{w.upper()}": 0.0 for w in WHEELS})
             out.on_message_received(can.Message(timestamp=1000.0 + t[k] + 6e-4, arbitration_id=0x302,
                                                 is_extended_id=False, data=angles, channel=0))
-    m = {"dbc": "v.dbc"}
-    for w in WHEELS:
-        m[f"voltage_{w}"] = {"message": "VOLTS", "signal": f"U_{w.upper()}"}
-        m[f"current_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "scale": -1}
-        m[f"motor_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
-        m[f"wheel_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
+    m = mux_can_map("v.dbc")
     got = read_log(tmp_path / "run.asc", config_with({"can": m}, tmp_path / "c.toml"))
     assert not got.provenance.epoch
     np.testing.assert_allclose(got.voltage[:, 0], u[:, 0], atol=1e-9)  # the base: exact

@@ -10,14 +10,20 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from _support.field_logs import DEFAULT_CONFIG, can_map, config_with, scenario_window, write_blf
+from _support.field_logs import (
+    DEFAULT_CONFIG,
+    can_map,
+    config_with,
+    mux_can_map,
+    mux_dbc,
+    scenario_window,
+    write_blf,
+)
 from _support.stream_logs import (
     assert_blocks_are_the_whole_log,
     assert_diagnose_writes_the_whole_log_bytes,
     interrupt_at,
 )
-from cantools.database.can import Database, Message, Signal
-from cantools.database.conversion import LinearConversion
 
 import bgfdi_cli.logs._block_feed as block_feed
 import bgfdi_cli.logs._blocks_can as blocks_can
@@ -121,13 +127,7 @@ def test_short_frames_one_timestamp_twice_and_frames_within_a_microsecond(logs: 
 def test_multiplexed_signals_and_stamps_that_are_not_an_epoch(tmp_path: Path) -> None:
     """An ASC log with the four voltages in one message multiplexed by wheel index (a source per
     multiplexer value), the currents' sign reversed by the map, a multiplexed frame too short."""
-    mux = Signal("WHEEL", 0, 8, is_multiplexer=True, is_signed=False)
-    sigs = [mux] + [Signal(f"U_{w.upper()}", 8, 16, is_signed=False, multiplexer_ids=[j], multiplexer_signal="WHEEL",
-                           conversion=LinearConversion(0.01, 0.0, False), unit="V") for j, w in enumerate(WHEELS)]
-    sigs_i = [Signal(f"I_{w.upper()}", 16 * j, 16, is_signed=True, unit="A",
-                     conversion=LinearConversion(0.01, 0.0, False)) for j, w in enumerate(WHEELS)]
-    db = Database(messages=[Message(0x300, "VOLTS", 3, sigs, strict=False), Message(0x301, "AMPS", 8, sigs_i)])
-    (tmp_path / "v.dbc").write_text(db.as_dbc_string())
+    db = mux_dbc(tmp_path / "v.dbc")
     rng = np.random.default_rng(5)
     n = 3000
     t = np.arange(n) / 100.0
@@ -144,12 +144,7 @@ def test_multiplexed_signals_and_stamps_that_are_not_an_epoch(tmp_path: Path) ->
         frames.append(can.Message(timestamp=1000.0 + t[k] + 5e-4, arbitration_id=0x301, is_extended_id=False,
                                   data=data, channel=0))
     p = _write(tmp_path / "run.asc", frames)
-    m = {"dbc": "v.dbc"}
-    for w in WHEELS:
-        m[f"voltage_{w}"] = {"message": "VOLTS", "signal": f"U_{w.upper()}"}
-        m[f"current_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "scale": -1}
-        m[f"motor_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
-        m[f"wheel_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
+    m = mux_can_map("v.dbc")
     cfg = config_with({"can": m}, tmp_path / "c.toml")
     blocked = assert_blocks_are_whole(p, cfg)
     assert not blocked.provenance.epoch

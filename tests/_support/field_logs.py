@@ -192,3 +192,36 @@ def write_blf(log: Log, path: Path, dbc_path: Path, *, start_s: float = EPOCH_S,
                     data=m.encode({n: float(v[k]) for n, v in values.items()}, scaling=True, strict=False),
                     channel=0))
     return path
+
+
+def mux_dbc(path: Path) -> object:
+    """A DBC written to ``path``: the four voltages in one 3-byte message ``VOLTS`` (0x300)
+    multiplexed by wheel index (``WHEEL``, 0–3; 0.01 V a count), the four currents in ``AMPS``
+    (0x301; 0.01 A a count); its cantools Database."""
+    from cantools.database.can import Database, Message, Signal
+    from cantools.database.conversion import LinearConversion
+
+    from bgfdi_cli import WHEELS
+
+    mux = Signal("WHEEL", 0, 8, is_multiplexer=True, is_signed=False)
+    sigs = [mux] + [Signal(f"U_{w.upper()}", 8, 16, is_signed=False, multiplexer_ids=[j], multiplexer_signal="WHEEL",
+                           conversion=LinearConversion(0.01, 0.0, False), unit="V") for j, w in enumerate(WHEELS)]
+    sigs_i = [Signal(f"I_{w.upper()}", 16 * j, 16, is_signed=True, unit="A",
+                     conversion=LinearConversion(0.01, 0.0, False)) for j, w in enumerate(WHEELS)]
+    db = Database(messages=[Message(0x300, "VOLTS", 3, sigs, strict=False), Message(0x301, "AMPS", 8, sigs_i)])
+    path.write_text(db.as_dbc_string())
+    return db
+
+
+def mux_can_map(dbc: str) -> dict:
+    """``[signals.can]`` for :func:`mux_dbc`'s messages: the voltages by multiplexer value, the
+    currents with their sign reversed, the angles taken from the currents (in rad)."""
+    from bgfdi_cli import WHEELS
+
+    m: dict = {"dbc": dbc}
+    for w in WHEELS:
+        m[f"voltage_{w}"] = {"message": "VOLTS", "signal": f"U_{w.upper()}"}
+        m[f"current_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "scale": -1}
+        m[f"motor_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
+        m[f"wheel_angle_{w}"] = {"message": "AMPS", "signal": f"I_{w.upper()}", "unit": "rad"}
+    return m
