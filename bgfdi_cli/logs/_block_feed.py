@@ -1,9 +1,9 @@
 """Sources read piece by piece onto a log's time base, in batches, and the temporary file that
 keeps the batches for the block reader's second pass (:mod:`._blocks`).
 
-A log with several sources at their own times (MCAP topics, MDF channel groups) is aligned by the
-loader (:func:`~bgfdi_cli.logs._assemble.align`) from the sources' time stamps alone; each source's
-values then arrive piece by piece, in time order. A row of the time base is put out once the rows
+A log with several sources at their own times (MCAP topics, MDF channel groups, CAN messages) is
+aligned by the loader (:func:`~bgfdi_cli.logs._assemble.align`) from the sources' time stamps
+alone; each source's values then arrive piece by piece, in time order. A row of the time base is put out once the rows
 of every source it reads are there: a source taken as it is (the loader's ``_same_time``) at its
 own index, an interpolated one through the two samples that bracket it — ``np.interp`` on those
 samples, by the path the whole-log call takes (``_blocks._interp``), is the whole-log value.
@@ -13,12 +13,17 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
-from bgfdi_cli.logs._assemble import Alignment, RawSource
+from bgfdi_cli import cancel
+from bgfdi_cli.config import ProcessingConfig
+from bgfdi_cli.logs._assemble import Alignment, RawLog, RawSource
 from bgfdi_cli.logs._block_plan import StreamUnsupported
+
+if TYPE_CHECKING:
+    from bgfdi_cli.logs._blocks import BlockedLog
 
 #: rows of the time base per batch of the first pass (and of the temporary file)
 BATCH_ROWS = 1 << 16
@@ -102,6 +107,55 @@ def take_rows(feeds: Mapping[str, Feed], t: np.ndarray, u0: int, u1: int) -> dic
     for f in feeds.values():
         out.update(zip(f.sigs, f.take(t, u0, u1), strict=True))
     return out
+
+
+def rows_by_lag(feeds: Mapping[str, Feed], t: np.ndarray, piece: Callable[[str, Feed], np.ndarray],
+                what: str) -> Iterator[dict[str, np.ndarray]]:
+    """The rows of the time base ``t`` in batches of :data:`BATCH_ROWS`, the sources' values given
+    to their feeds in the order the output needs them: the feed that holds it back gets its next
+    piece (``piece(name, feed)``: the table of its rows from ``feed.read`` on), so that sources at
+    different rates advance together. ``what`` names the sources in the error raised when they
+    end before the time base."""
+    n = t.shape[0]
+    u0 = 0
+    while u0 < n:
+        cancel.checkpoint()  # Ctrl-C stops the reading between pieces
+        ready = {name: f.ready(t) for name, f in feeds.items()}
+        u1 = min(ready.values())
+        if u1 - u0 >= BATCH_ROWS or u1 == n:
+            yield take_rows(feeds, t, u0, u1)
+            u0 = u1
+            continue
+        lag = min((name for name, f in feeds.items() if f.read < f.src.time.shape[0]),
+                  key=ready.__getitem__, default=None)
+        if lag is None:
+            raise StreamUnsupported(f"the {what} end before the time base")
+        feeds[lag].add(piece(lag, feeds[lag]))
+
+
+def plan_of_feeds(path: str, fmt: str, raw: RawLog, al: Alignment, feeds: Mapping[str, Feed],
+                  batches: Iterator[dict[str, np.ndarray]], proc: ProcessingConfig) -> BlockedLog:
+    """The block reader's first pass on ``batches`` (the feeds' rows on the time base of ``al``,
+    kept in a :class:`RowFile` for the second pass) and the whole log's decisions on it
+    (:func:`~._block_plan.assemble_plan`, ``raw``: the sources with their time stamps, the
+    reader's notes and warnings, as they stand once the batches are read): the
+    :class:`~._blocks.BlockedLog`."""
+    from bgfdi_cli.logs._block_plan import _pass1, assemble_plan
+    from bgfdi_cli.logs._blocks import BlockedLog
+
+    cols = {s: s for f in feeds.values() for s in f.sigs}
+    spill = RowFile()
+    try:
+        _, nonfinite, count, anchors, n = _pass1(path, fmt, [], cols, {}, 0, batches=spill.tee(batches))
+    except OSError as exc:
+        raise StreamUnsupported(f"writing the rows to the temporary folder failed ({exc})") from None
+    if n != al.t.shape[0]:
+        raise StreamUnsupported("the sources changed between passes")
+    plan = assemble_plan(path, fmt, cols, al.t, nonfinite, count, anchors, raw, proc, "")
+    blocked = BlockedLog(path, fmt, [], plan.columns, al.t, plan.fills, plan.valid, plan.vehicle_bad,
+                         plan.vehicle, plan.masked, plan.provenance, {}, 0, plan.grid)
+    blocked._source_batches = spill.reader(list(plan.columns))
+    return blocked
 
 
 class RowFile:

@@ -24,7 +24,7 @@ read) raises :class:`StreamUnsupported`, so that the whole-log reader reports it
 from __future__ import annotations
 
 from array import array
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -119,8 +119,6 @@ class _Source:
         self.name, self.key, self.msg, self.sigs, self.dbc, self.units = name, key, msg, sigs, dbc, units
         self.rows = rows  # the message's frames it reads, in time order
         self.check = check  # the frames cantools checks (the first and last before the epoch's rounding)
-        self.feed: Any = None
-        self.done = 0  # rows decoded
 
 
 def plan_can(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
@@ -169,9 +167,7 @@ def _pass0(path: str, ids: Mapping[int, tuple[int, list[Any]]]) -> tuple[Any, di
 
 def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
     from bgfdi_cli.logs._assemble import RawLog, RawSource, align
-    from bgfdi_cli.logs._block_feed import RowFile, feeds_of
-    from bgfdi_cli.logs._block_plan import _pass1, assemble_plan
-    from bgfdi_cli.logs._blocks import BlockedLog
+    from bgfdi_cli.logs._block_feed import feeds_of, plan_of_feeds, rows_by_lag
     from bgfdi_cli.logs._can import can_groups, dbc_messages, rebase, signal_unit, source_name, too_short
     from bgfdi_cli.logs._scaling import describe
     from bgfdi_cli.units import si_unit, to_si
@@ -195,16 +191,9 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     sources: list[RawSource] = []
     plans: list[_Source] = []
     groups = can_groups(can_map, msgs, keys, path)
-    files: dict[tuple[int, str], _Frames] = {}  # the payloads of the messages read
-    uses = {key: 0 for key in keys}
-    for mname, chan, _, _ in groups:
-        uses[(db.get_message_by_name(mname).frame_id, chan)] += 1  # type: ignore[attr-defined]
     for (mname, chan, mux_sig, mux_ids), sigs in groups.items():
         m = db.get_message_by_name(mname)  # type: ignore[attr-defined]
         rec = keys[(m.frame_id, chan)]
-        uses[(m.frame_id, chan)] -= 1
-        if not uses[(m.frame_id, chan)]:  # its frames' times go once its last source has its own
-            files[(m.frame_id, chan)] = keys.pop((m.frame_id, chan))
         lens = np.frombuffer(rec.lens, dtype=np.uint8)
         ok = lens >= m.length
         idx = np.flatnonzero(ok)
@@ -244,10 +233,10 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
         sources.append(RawSource(name=name, time=t, signals=dict.fromkeys(sigs, _EMPTY)))
     if not sources:
         raise StreamUnsupported("none of the mapped messages is in the log (reported by the whole-log reader)")
+    files = {p.key: keys[p.key] for p in plans}  # the payloads of the messages read
     keys.clear()  # the frames of channels no source reads
     for frames in files.values():
         frames.times = array("d")  # each source has its own
-    rec = None
     start_ns, kept = rebase(sources, min(float(src.time[0]) for src in sources), notes, warnings)
     for p, keep in zip(plans, kept, strict=True):
         if keep is not None:
@@ -263,63 +252,24 @@ def _plan(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLo
     raw.notes = al.notes
     by_name = {p.name: p for p in plans}
     feeds = feeds_of(al, lambda name, sigs: [by_name[name].sigs.index(s) for s in sigs], {})
-    for name, f in feeds.items():
-        by_name[name].feed = f
-    spill = RowFile()
-    try:
-        _, nonfinite, count, anchors, n = _pass1(
-            path, fmt, [], {s: s for f in feeds.values() for s in f.sigs}, {}, 0,
-            batches=spill.tee(_rows(path, al, feeds, plans, files)))
-    except OSError as exc:
-        raise StreamUnsupported(f"writing the rows to the temporary folder failed ({exc})") from None
-    if n != al.t.shape[0]:
-        raise StreamUnsupported("the frames changed between passes")
-    cols = {s: s for f in feeds.values() for s in f.sigs}
-    plan = assemble_plan(path, fmt, cols, al.t, nonfinite, count, anchors, raw, cfg.processing, "")
-    blocked = BlockedLog(path, fmt, [], plan.columns, al.t, plan.fills, plan.valid, plan.vehicle_bad,
-                         plan.vehicle, plan.masked, plan.provenance, {}, 0, plan.grid)
-    blocked._source_batches = spill.reader(list(plan.columns))
-    return blocked
+    batches = rows_by_lag(feeds, al.t, lambda name, f: _decode(by_name[name], f.read, files[by_name[name].key], path),
+                          "sources")
+    return plan_of_feeds(path, fmt, raw, al, feeds, batches, cfg.processing)
 
 
-def _decode(src: _Source, frames: _Frames, path: str) -> np.ndarray:
-    """The source's next :data:`FRAMES` rows, decoded and in SI: (m, signals)."""
+def _decode(src: _Source, start: int, frames: _Frames, path: str) -> np.ndarray:
+    """The source's :data:`FRAMES` rows from row ``start`` on, decoded and in SI: (m, signals)."""
     from bgfdi_cli.logs._can import _check
     from bgfdi_cli.logs._candecode import physical
     from bgfdi_cli.units import to_si
 
-    rows = src.rows[src.done:src.done + FRAMES]
+    rows = src.rows[start:start + FRAMES]
     sub = frames.payloads(rows)
     table = np.empty((rows.shape[0], len(src.sigs)))
-    checks = [k for k in np.flatnonzero(np.isin(rows, src.check)).tolist()]
+    checks = np.flatnonzero(np.isin(rows, src.check)).tolist()
     for j, sig in enumerate(src.dbc):
         v = physical(sub, sig)
         for k in checks:
             _check(src.msg, sig, sub[k:k + 1], v[k:k + 1], path)
         table[:, j] = to_si(v, *src.units[j])
-    src.done += rows.shape[0]
     return table
-
-
-def _rows(path: str, al: Any, feeds: Mapping[str, Any], plans: list[_Source],
-          files: Mapping[tuple[int, str], _Frames]) -> Iterator[dict[str, np.ndarray]]:
-    """Pass 1's batches on the time base: the source that holds the output back decoded next."""
-    from bgfdi_cli.logs import _block_feed
-    from bgfdi_cli.logs._block_feed import take_rows
-
-    reading = [p for p in plans if p.feed is not None]
-    t = al.t
-    n = t.shape[0]
-    u0 = 0
-    while u0 < n:
-        cancel.checkpoint()  # Ctrl-C stops the decoding between pieces
-        ready = {id(p): p.feed.ready(t) for p in reading}
-        u1 = min(ready.values())
-        if u1 - u0 >= _block_feed.BATCH_ROWS or u1 == n:
-            yield take_rows(feeds, t, u0, u1)
-            u0 = u1
-            continue
-        lag = min((p for p in reading if p.done < p.rows.shape[0]), key=lambda p: ready[id(p)], default=None)
-        if lag is None:
-            raise StreamUnsupported("the sources end before the time base")
-        lag.feed.add(_decode(lag, files[lag.key], path))

@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from bgfdi_cli import cancel
 from bgfdi_cli.config import SignalMap, VehicleConfig
 from bgfdi_cli.errors import LogError
 from bgfdi_cli.logs._block_plan import StreamUnsupported
@@ -90,57 +89,52 @@ def plan_mdf(path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> Blocke
 
 def _plan(mdf: Any, path: str, fmt: str, cfg: VehicleConfig, smap: SignalMap) -> BlockedLog:
     from bgfdi_cli.logs._assemble import RawLog, RawSource, align
-    from bgfdi_cli.logs._block_feed import RowFile, feeds_of
-    from bgfdi_cli.logs._block_plan import _pass1, assemble_plan
-    from bgfdi_cli.logs._blocks import BlockedLog
-    from bgfdi_cli.logs._mdf import _start_ns, channel_unit, check_master, mapped, numbers, reader_notes
+    from bgfdi_cli.logs._block_feed import feeds_of, plan_of_feeds, rows_by_lag
+    from bgfdi_cli.logs._mdf import (
+        _start_ns,
+        channel_unit,
+        check_master,
+        invalid_warnings,
+        mapped,
+        numbers,
+        reader_notes,
+    )
     from bgfdi_cli.logs._scaling import describe
     from bgfdi_cli.units import si_unit
 
-    proc = cfg.processing
     tspec = smap.time.get("mdf")
     scaling = smap.scaling.get("mdf", {})
     wanted, expected, where, by_group = mapped(mdf, smap.mdf, path)
-    groups: list[_Group] = []
+    groups: dict[str, _Group] = {}
     done: list[str] = []
     for g in sorted(by_group):
         grp = _Group(mdf, g, [(s, wanted[s].channel, where[s][1]) for s in by_group[g]], scaling, path)
-        first = mdf.select([(ch, g, i) for _, ch, i in grp.channels], record_offset=0, record_count=1)
         t = grp.master()
-        for (s, _, _), sg in zip(grp.channels, first, strict=True):
-            numbers(sg.name, g, s, np.asarray(sg.samples), min(1, t.shape[0]), path)
+        check_master(t, g, path)
+        first = next(grp.fragments(0, 1))  # the first record: each channel's name, unit and kind
+        for s, _, i in grp.channels:
+            sg = mdf.get(group=g, index=i, data=first, ignore_invalidation_bits=True)
+            numbers(sg.name, g, s, np.asarray(sg.samples), 1, path)
             grp.units.append(unit := channel_unit(s, sg.unit, scaling))
             grp.names.append(sg.name)
             if (unit is not None and unit != si_unit(s)) or s in scaling:
                 done.append(describe(s, unit, scaling.get(s)))
-        check_master(t, g, path)
         grp.time = t
-        groups.append(grp)
+        groups[f"group {g}"] = grp
     notes, start_ns = reader_notes(done, _start_ns(mdf), tspec.epoch if tspec else None)
     raw = RawLog(path=path, sha256="", format=fmt,
-                 sources=[RawSource(f"group {grp.g}", grp.time, dict.fromkeys(grp.sigs, _EMPTY)) for grp in groups],
+                 sources=[RawSource(name, grp.time, dict.fromkeys(grp.sigs, _EMPTY)) for name, grp in groups.items()],
                  expected=expected, notes=notes, start_ns=start_ns)
-    al = align(raw, proc)
+    al = align(raw, cfg.processing)
     raw.notes = al.notes
-    feeds = feeds_of(al, lambda name, sigs: [by_name(groups, name).sigs.index(s) for s in sigs], {})
-    spill = RowFile()
-    try:
-        _, nonfinite, count, anchors, n = _pass1(
-            path, fmt, [], {s: s for f in feeds.values() for s in f.sigs}, {}, 0,
-            batches=spill.tee(_rows(al, feeds, {f"group {grp.g}": grp for grp in groups})))
-    except OSError as exc:
-        raise StreamUnsupported(f"writing the rows to the temporary folder failed ({exc})") from None
-    if n != al.t.shape[0]:
-        raise StreamUnsupported("the channel groups changed between passes")
-    from bgfdi_cli.logs._mdf import invalid_warnings
+    feeds = feeds_of(al, lambda name, sigs: [groups[name].sigs.index(s) for s in sigs], {})
 
-    raw.warnings = invalid_warnings({s: k for grp in groups for s, k in zip(grp.sigs, grp.invalid, strict=True)})
-    cols = {s: s for f in feeds.values() for s in f.sigs}
-    plan = assemble_plan(path, fmt, cols, al.t, nonfinite, count, anchors, raw, proc, "")
-    blocked = BlockedLog(path, fmt, [], plan.columns, al.t, plan.fills, plan.valid, plan.vehicle_bad,
-                         plan.vehicle, plan.masked, plan.provenance, {}, 0, plan.grid)
-    blocked._source_batches = spill.reader(list(plan.columns))
-    return blocked
+    def batches() -> Iterator[dict[str, np.ndarray]]:
+        yield from rows_by_lag(feeds, al.t, lambda name, f: groups[name].table(f.read), "channel groups")
+        raw.warnings = invalid_warnings({s: k for grp in groups.values()
+                                         for s, k in zip(grp.sigs, grp.invalid, strict=True)})
+
+    return plan_of_feeds(path, fmt, raw, al, feeds, batches(), cfg.processing)
 
 
 class _Group:
@@ -194,31 +188,3 @@ class _Group:
         if not parts:
             raise StreamUnsupported(f"channel group {self.g}: no records from {offset} on")
         return np.concatenate(parts) if len(parts) > 1 else parts[0]
-
-
-def by_name(groups: list[_Group], name: str) -> _Group:
-    return next(grp for grp in groups if f"group {grp.g}" == name)
-
-
-def _rows(al: Any, feeds: Mapping[str, Any], groups: Mapping[str, _Group]) -> Iterator[dict[str, np.ndarray]]:
-    """Pass 1's batches on the time base: the group that holds the output back is read next."""
-    from bgfdi_cli.logs import _block_feed
-    from bgfdi_cli.logs._block_feed import take_rows
-
-    t = al.t
-    n = t.shape[0]
-    u0 = 0
-    while u0 < n:
-        cancel.checkpoint()  # Ctrl-C stops the reading between ranges of records
-        ready = {name: f.ready(t) for name, f in feeds.items()}
-        u1 = min(ready.values())
-        if u1 - u0 >= _block_feed.BATCH_ROWS or u1 == n:
-            yield take_rows(feeds, t, u0, u1)
-            u0 = u1
-            continue
-        lag = min((name for name, f in feeds.items() if f.read < f.src.time.shape[0]),
-                  key=lambda name: ready[name], default=None)
-        if lag is None:
-            raise StreamUnsupported("the channel groups end before the time base")
-        f = feeds[lag]
-        f.add(groups[lag].table(f.read))
